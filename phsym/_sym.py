@@ -1,0 +1,268 @@
+"""Internal symbolic and numeric helpers shared by the declaration, proof and composition code.
+
+Nothing here is public API. The rule everywhere: a helper may answer "unknown"
+(``None``), but never a wrong ``True`` or ``False``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+
+import numpy as np
+import sympy as sp
+
+from .errors import PHSymTypeError
+
+HP_DIGITS = 50  # significant digits used to re-check numeric counterexamples
+NONZERO_THRESHOLD = sp.Float("1e-30", HP_DIGITS)
+
+
+def as_matrix(value: object, name: str, problems: list[str]) -> sp.ImmutableMatrix | None:
+    """Coerce ``value`` to an immutable sympy matrix, or record why it cannot be.
+
+    Accepted: sympy matrices, numpy arrays, nested lists/tuples of numbers or sympy
+    expressions. Strings are rejected (no parsing), as are non-finite entries.
+    """
+    if isinstance(value, str):
+        problems.append(f"{name}: expected a matrix, found the string {value!r} (strings are not parsed)")
+        return None
+    try:
+        if isinstance(value, sp.MatrixBase):
+            mat = sp.ImmutableMatrix(value)
+        elif isinstance(value, np.ndarray):
+            if value.ndim != 2:
+                problems.append(f"{name}: expected a 2-D array, found {value.ndim}-D")
+                return None
+            mat = sp.ImmutableMatrix(value.tolist())
+        elif isinstance(value, (list, tuple)):
+            rows = list(value)
+            if rows and not all(isinstance(r, (list, tuple, np.ndarray)) for r in rows):
+                problems.append(f"{name}: expected a nested list (rows of entries), found a flat sequence")
+                return None
+            lengths = {len(r) for r in rows}
+            if len(lengths) > 1:
+                problems.append(f"{name}: rows have different lengths {sorted(lengths)}")
+                return None
+            ncols = lengths.pop() if lengths else 0
+            mat = sp.ImmutableMatrix(len(rows), ncols, [_entry(e, name) for r in rows for e in r])
+        else:
+            problems.append(f"{name}: expected a matrix, found {type(value).__name__}")
+            return None
+    except PHSymTypeError as exc:
+        problems.extend(exc.problems)
+        return None
+    except (TypeError, ValueError, sp.SympifyError) as exc:
+        problems.append(f"{name}: cannot be read as a matrix ({exc})")
+        return None
+    for (i, j), e in _items(mat):
+        if e.has(sp.nan, sp.oo, -sp.oo, sp.zoo):
+            problems.append(f"{name}[{i},{j}] = {e} is not finite")
+    return mat
+
+
+def _entry(e: object, name: str) -> sp.Expr:
+    if isinstance(e, str):
+        raise PHSymTypeError(f"{name}: entry {e!r} is a string; give a sympy expression or a number")
+    if isinstance(e, (sp.Basic, int, float, np.number)):
+        return sp.sympify(e)
+    raise PHSymTypeError(
+        f"{name}: entry {e!r} of type {type(e).__name__} is not a number or sympy expression"
+    )
+
+
+def as_expr(value: object, name: str, problems: list[str]) -> sp.Expr | None:
+    """Coerce a scalar to a sympy expression, rejecting strings and non-finite values."""
+    if isinstance(value, str):
+        problems.append(f"{name}: expected a sympy expression, found the string {value!r}")
+        return None
+    if isinstance(value, sp.MatrixBase):
+        if value.shape == (1, 1):
+            value = value[0, 0]
+        else:
+            problems.append(f"{name}: expected a scalar, found a matrix of shape {value.shape}")
+            return None
+    if not isinstance(value, (sp.Basic, int, float, np.number)):
+        problems.append(f"{name}: expected a sympy expression, found {type(value).__name__}")
+        return None
+    expr = sp.sympify(value)
+    if expr.has(sp.nan, sp.oo, -sp.oo, sp.zoo):
+        problems.append(f"{name} = {expr} is not finite")
+    return expr
+
+
+def _items(mat: sp.MatrixBase) -> Iterable[tuple[tuple[int, int], sp.Expr]]:
+    rows, cols = mat.shape
+    for i in range(rows):
+        for j in range(cols):
+            yield (i, j), mat[i, j]
+
+
+def nonzero_items(mat: sp.MatrixBase) -> list[tuple[int, int, sp.Expr]]:
+    """Structurally nonzero entries (entries that are not literally 0)."""
+    return [(i, j, e) for (i, j), e in _items(mat) if e != 0]
+
+
+def free_symbols(items: Iterable[sp.Basic]) -> set[sp.Symbol]:
+    out: set[sp.Symbol] = set()
+    for it in items:
+        out |= it.free_symbols
+    return out
+
+
+def sort_symbols(symbols: Iterable[sp.Symbol]) -> list[sp.Symbol]:
+    return sorted(symbols, key=lambda s: s.name)
+
+
+def names(symbols: Iterable[sp.Symbol]) -> str:
+    return ", ".join(s.name for s in sort_symbols(symbols))
+
+
+# ---------------------------------------------------------------------------
+# zero tests
+
+
+def simplify_candidates(expr: sp.Expr) -> Iterable[sp.Expr]:
+    """Cheap-to-expensive rewritings of ``expr`` (all mathematically equal to it)."""
+    yield expr
+    yield sp.expand(expr)
+    yield sp.cancel(sp.together(expr))
+    yield sp.expand(sp.expand_trig(expr))
+    yield sp.trigsimp(sp.expand(expr))
+    yield sp.simplify(expr)
+
+
+def provably_zero(expr: sp.Expr) -> bool:
+    """True if a rewriting of ``expr`` is literally 0 (sound; may miss)."""
+    expr = sp.sympify(expr)
+    if expr == 0:
+        return True
+    if expr.is_zero is True:
+        return True
+    return any(c == 0 for c in simplify_candidates(expr))
+
+
+def is_zero(expr: sp.Expr, rng: np.random.Generator, samples: int = 4) -> bool | None:
+    """Three-valued zero test: True (proved), False (nonzero at a point, at 50 digits), None."""
+    expr = sp.sympify(expr)
+    if provably_zero(expr):
+        return True
+    if nonzero_point(expr, rng, samples) is not None:
+        return False
+    return None
+
+
+def nonzero_point(expr: sp.Expr, rng: np.random.Generator, samples: int = 4) -> dict | None:
+    """A point (symbol -> float) where ``expr`` is nonzero at 50 significant digits, if found."""
+    syms = sort_symbols(expr.free_symbols)
+    sampler = Sampler(syms)
+    for _ in range(samples):
+        point = sampler.point(sampler.sample(rng))
+        val = eval_hp(expr, point)
+        if val is not None and abs(val) > NONZERO_THRESHOLD:
+            return point
+    return None
+
+
+# ---------------------------------------------------------------------------
+# numeric evaluation
+
+
+def eval_hp(expr: sp.Expr, point: Mapping[sp.Symbol, float]) -> sp.Float | None:
+    """Evaluate ``expr`` at the exact binary values of ``point`` with 50 significant digits.
+
+    Returns ``None`` if the value is not a finite real number there.
+    """
+    subs = {s: sp.Rational(float(v)) for s, v in point.items()}
+    try:
+        val = sp.sympify(expr).evalf(HP_DIGITS, subs=subs)
+    except (TypeError, ValueError, ZeroDivisionError):
+        return None
+    if not val.is_number or val.has(sp.nan, sp.zoo, sp.oo, -sp.oo):
+        return None
+    re, im = val.as_real_imag()
+    if abs(im) > NONZERO_THRESHOLD:
+        return None
+    return sp.Float(re, HP_DIGITS)
+
+
+class Sampler:
+    """Draw values for symbols according to their sympy assumptions.
+
+    Positive symbols are drawn log-uniformly in [1e-2, 1e2], nonnegative ones the same or
+    exactly 0, real ones from a scaled normal distribution; integers from small ranges.
+    :meth:`to_unconstrained`/:meth:`from_unconstrained` map to R^k for local optimisation.
+    """
+
+    def __init__(self, symbols: Sequence[sp.Symbol]) -> None:
+        self.symbols = tuple(symbols)
+        self.kinds = tuple(_kind(s) for s in self.symbols)
+
+    def sample(self, rng: np.random.Generator) -> np.ndarray:
+        out = np.empty(len(self.symbols))
+        for k, kind in enumerate(self.kinds):
+            mag = 10.0 ** rng.uniform(-2.0, 2.0)
+            if kind == "positive":
+                out[k] = mag
+            elif kind == "nonnegative":
+                out[k] = 0.0 if rng.random() < 0.1 else mag
+            elif kind == "negative":
+                out[k] = -mag
+            elif kind == "nonpositive":
+                out[k] = 0.0 if rng.random() < 0.1 else -mag
+            elif kind == "pos_integer":
+                out[k] = float(rng.integers(1, 11))
+            elif kind == "integer":
+                out[k] = float(rng.integers(-10, 11))
+            else:
+                out[k] = rng.normal() * 10.0 ** rng.uniform(-1.0, 1.0)
+        return out
+
+    def to_unconstrained(self, values: np.ndarray) -> np.ndarray:
+        t = np.array(values, dtype=float)
+        for k, kind in enumerate(self.kinds):
+            if kind == "positive":
+                t[k] = np.log(max(values[k], 1e-300))
+            elif kind == "negative":
+                t[k] = np.log(max(-values[k], 1e-300))
+            elif kind in ("nonnegative", "nonpositive"):
+                t[k] = np.sqrt(abs(values[k]))
+        return t
+
+    def from_unconstrained(self, t: np.ndarray) -> np.ndarray:
+        v = np.array(t, dtype=float)
+        for k, kind in enumerate(self.kinds):
+            if kind == "positive":
+                v[k] = np.exp(np.clip(t[k], -690.0, 690.0))
+            elif kind == "negative":
+                v[k] = -np.exp(np.clip(t[k], -690.0, 690.0))
+            elif kind == "nonnegative":
+                v[k] = t[k] ** 2
+            elif kind == "nonpositive":
+                v[k] = -(t[k] ** 2)
+            elif kind in ("pos_integer", "integer"):
+                v[k] = float(np.round(t[k]))
+                if kind == "pos_integer":
+                    v[k] = max(v[k], 1.0)
+        return v
+
+    def point(self, values: np.ndarray) -> dict[sp.Symbol, float]:
+        return {s: float(v) for s, v in zip(self.symbols, values, strict=True)}
+
+
+def _kind(s: sp.Symbol) -> str:
+    if s.is_integer:
+        return "pos_integer" if s.is_positive else "integer"
+    if s.is_positive:
+        return "positive"
+    if s.is_negative:
+        return "negative"
+    if s.is_nonnegative:
+        return "nonnegative"
+    if s.is_nonpositive:
+        return "nonpositive"
+    return "real"
+
+
+def lambdify(symbols: Sequence[sp.Symbol], expr: sp.Basic):
+    """numpy function of the symbols' values (positional), warnings silenced by the caller."""
+    return sp.lambdify(list(symbols), expr, modules="numpy", cse=True)

@@ -1,0 +1,198 @@
+"""The ``phsym`` command.
+
+Subcommands (so far): ``verify TARGET`` and ``reproduce --out DIR``. Exit codes of
+``verify``: 0 proved, 1 refuted, 2 inconclusive, 3 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import json
+import shutil
+import sys
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import sympy as sp
+
+from .errors import PHSymError
+from .results import Status, VerificationResult
+from .system import PHSystem
+from .verify import verify
+
+__all__ = ["main"]
+
+EXIT = {Status.PROVED: 0, Status.REFUTED: 1, Status.INCONCLUSIVE: 2}
+BAD_INPUT = 3
+
+
+class TargetError(PHSymError, ValueError):
+    """A TARGET that does not name a model factory."""
+
+
+def load_factory(target: str) -> Callable[[], PHSystem]:
+    """Resolve ``path/to/file.py:function`` or ``package.module:function``."""
+    if ":" not in target:
+        raise TargetError(f"target {target!r}: expected 'file.py:function' or 'module:function'")
+    where, func = target.rsplit(":", 1)
+    if where.endswith(".py"):
+        path = Path(where)
+        if not path.is_file():
+            raise TargetError(f"target {target!r}: no file {where}")
+        spec = importlib.util.spec_from_file_location(path.stem, path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    else:
+        try:
+            module = importlib.import_module(where)
+        except ImportError as exc:
+            raise TargetError(f"target {target!r}: cannot import {where} ({exc})") from None
+    factory = getattr(module, func, None)
+    if not callable(factory):
+        raise TargetError(f"target {target!r}: {where} has no function {func!r}")
+    return factory
+
+
+def result_json(res: VerificationResult) -> dict:
+    """A JSON-ready summary of a verification result."""
+
+    def point(p):
+        return None if p is None else {str(k): v for k, v in sorted(p.items(), key=lambda kv: kv[0].name)}
+
+    return {
+        "subject": res.subject,
+        "claim": res.claim,
+        "status": res.status.value,
+        "dHdt": None if res.dHdt is None else str(res.dHdt),
+        "checks": [
+            {
+                "claim": c.claim,
+                "status": c.status.value,
+                "method": c.certificate.method if c.certificate else None,
+                "counterexample": point(c.counterexample),
+                "reason": c.reason,
+            }
+            for c in res.checks
+        ],
+        "certificate": str(res.certificate) if res.certificate else None,
+    }
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    try:
+        system = load_factory(args.target)()
+        if not isinstance(system, PHSystem):
+            raise TargetError(f"target {args.target!r} returned {type(system).__name__}, not a PHSystem")
+        res = verify(system, require_lower_bound=args.lower_bound)
+    except PHSymError as exc:
+        print(f"phsym verify: {exc}", file=sys.stderr)
+        return BAD_INPUT
+    if args.json:
+        print(json.dumps(result_json(res), indent=2))
+    else:
+        print(res)
+        if res.certificate is not None and args.certificate:
+            print(res.certificate)
+    return EXIT[res.status]
+
+
+def library_cases() -> list[tuple[str, PHSystem]]:
+    """The verification cases of the (current, smaller) main job: textbook components and
+    composites, plus deliberately broken variants that must be refuted."""
+    from models import components as c
+
+    from .compose import add_damper, network, substitute
+    from .graphs import line_incidence, ring_incidence
+
+    rlc = c.series_rlc()
+    r = rlc.params[2]
+    msd = c.mass_spring_damper()
+    d = sp.Symbol("d", positive=True)
+    return [
+        ("mass-spring-damper", msd),
+        ("series RLC", rlc),
+        ("DC motor", c.dc_motor()),
+        ("chain of 3 masses", network(line_incidence(3), c.mass("m"), c.spring("s"), "force", "in")),
+        ("ring of 6 masses", network(ring_incidence(6), c.mass("m"), c.spring("s"), "force", "in")),
+        ("negative resistor (must be refuted)", substitute(rlc, {r: -r}, name="negative_resistor")),
+        (
+            "negative damper (must be refuted)",
+            add_damper(msd, msd.port("force"), [[-d]], params=(d,), name="negative_damper"),
+        ),
+    ]
+
+
+def _write_atomically(out: Path, write: Callable[[Path], None]) -> None:
+    """Write into a fresh temporary directory, then move it to ``out``: complete or untouched."""
+    out = out.resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    try:
+        write(tmp)
+        if out.exists():
+            backup = out.with_name(out.name + ".old")
+            shutil.rmtree(backup, ignore_errors=True)
+            out.rename(backup)
+            tmp.rename(out)
+            shutil.rmtree(backup, ignore_errors=True)
+        else:
+            tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    cases = library_cases()
+    results = [(label, verify(s)) for label, s in cases]
+
+    def write(d: Path) -> None:
+        (d / "verification.json").write_text(
+            json.dumps([{"case": lbl, **result_json(r)} for lbl, r in results], indent=2) + "\n"
+        )
+        lines = ["# phsym verification report", "", "| case | claim | status |", "|---|---|---|"]
+        lines += [f"| {lbl} | {r.claim} | {r.status.value.upper()} |" for lbl, r in results]
+        lines += ["", "## Details", ""]
+        for lbl, r in results:
+            lines += [f"### {lbl}", "", "```", str(r), "```", ""]
+        (d / "verification.md").write_text("\n".join(lines))
+
+    _write_atomically(Path(args.out), write)
+    for lbl, r in results:
+        print(f"{r.status.value.upper():12s} {lbl}: {r.claim}")
+    print(f"wrote {Path(args.out) / 'verification.md'} and verification.json")
+    expected_refuted = [r for lbl, r in results if "must be refuted" in lbl]
+    expected_proved = [r for lbl, r in results if "must be refuted" not in lbl]
+    ok = all(r.status is Status.REFUTED for r in expected_refuted) and all(
+        r.status is Status.PROVED for r in expected_proved
+    )
+    return 0 if ok else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="phsym", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    v = sub.add_parser("verify", help="verify a model factory: structure and passivity")
+    v.add_argument("target", help="models/file.py:function or package.module:function")
+    v.add_argument("--json", action="store_true", help="machine-readable output")
+    v.add_argument("--certificate", action="store_true", help="print the full certificate")
+    v.add_argument("--lower-bound", action="store_true", help="also prove H >= 0")
+    v.set_defaults(func=_cmd_verify)
+    r = sub.add_parser("reproduce", help="run the main job and write its results")
+    r.add_argument("--out", required=True, help="output directory (replaced atomically)")
+    r.set_defaults(func=_cmd_reproduce)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``phsym`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

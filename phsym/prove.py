@@ -1,0 +1,508 @@
+"""Sound proofs of nonnegativity and positive semi-definiteness, and numeric refutation.
+
+Every ``prove_*`` function returns a :class:`~phsym.Certificate` or ``None`` (no proof
+found); it never returns a certificate for a false claim, as long as sympy's sign rules
+(``is_nonnegative``/``is_positive`` under the symbols' assumptions) are right.
+Every ``refute_*`` function returns a point that was re-checked at 50 significant digits,
+or ``None``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+from scipy.optimize import minimize
+
+from . import _sym
+from .results import Certificate, CheckResult, Status
+
+__all__ = [
+    "check_nonnegative",
+    "check_psd",
+    "prove_nonnegative",
+    "prove_positive",
+    "prove_psd",
+    "refute_nonnegative",
+    "refute_psd",
+]
+
+DEFAULT_SAMPLES = 400
+
+
+# ---------------------------------------------------------------------------
+# scalars
+
+
+def _sign_rewrites(expr: sp.Expr) -> Iterable[sp.Expr]:
+    """Equal forms of ``expr`` in which sympy's sign rules have a better chance."""
+    yield expr
+    ex = sp.expand(expr)
+    yield ex
+    yield sp.factor(sp.cancel(sp.together(expr)))
+    yield _pythagoras(ex, sp.cos, sp.sin, -1)
+    yield _pythagoras(ex, sp.sin, sp.cos, -1)
+    yield _pythagoras(ex, sp.cosh, sp.sinh, +1)
+    yield sp.trigsimp(ex)
+
+
+def _pythagoras(expr: sp.Expr, f, g, sign: int) -> sp.Expr:
+    """Replace even powers f(a)**(2k) by (1 + sign*g(a)**2)**k, with 1 = cos^2 + sin^2 or
+    cosh^2 = 1 + sinh^2, then expand."""
+
+    def is_even_power(e: sp.Basic) -> bool:
+        return e.is_Pow and isinstance(e.base, f) and e.exp.is_Integer and e.exp > 0 and e.exp % 2 == 0
+
+    def repl(e: sp.Pow) -> sp.Expr:
+        a = e.base.args[0]
+        if sign < 0:
+            return (1 - g(a) ** 2) ** (e.exp // 2)
+        return (1 + g(a) ** 2) ** (e.exp // 2)
+
+    return sp.expand(expr.replace(is_even_power, repl))
+
+
+def _by_sign_rules(expr: sp.Expr, strict: bool) -> str | None:
+    test = (lambda e: e.is_positive) if strict else (lambda e: e.is_nonnegative)
+    if test(expr) is True:
+        return "under the symbols' assumptions"
+    if expr.is_Add:
+        terms = expr.args
+        if all(t.is_nonnegative is True for t in terms) and (
+            not strict or any(t.is_positive is True for t in terms)
+        ):
+            return f"sum of {len(terms)} terms, each nonnegative by sign rules"
+    num, den = sp.fraction(sp.together(expr))
+    if den != 1 and den.is_positive is True and test(num) is True:
+        return "nonnegative numerator over positive denominator"
+    return None
+
+
+def prove_nonnegative(expr: sp.Expr, variables: Sequence[sp.Symbol] = ()) -> Certificate | None:
+    """Prove ``expr >= 0`` for all values of its symbols allowed by their assumptions.
+
+    Tries sign rules on several equal forms (expanded, factored, with cos^2 = 1 - sin^2
+    and the like), then, if ``variables`` are given, a quadratic-form (Gram matrix)
+    argument in monomials of the variables whose coefficient matrix is proved PSD.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from phsym.prove import prove_nonnegative
+    >>> c, m = sp.symbols("c m", positive=True); p = sp.Symbol("p", real=True)
+    >>> prove_nonnegative(c * p**2 / m**2).method
+    'sign rules'
+    >>> prove_nonnegative(p) is None
+    True
+    """
+    expr = sp.sympify(expr)
+    for form in _sign_rewrites(expr):
+        why = _by_sign_rules(form, strict=False)
+        if why is not None:
+            return Certificate(f"{_short(expr)} >= 0", "sign rules", why, data={"form": form})
+    if variables:
+        return _prove_quadratic_form(expr, variables)
+    return None
+
+
+def prove_positive(expr: sp.Expr) -> Certificate | None:
+    """Prove ``expr > 0`` by sign rules on equal forms of it (see :func:`prove_nonnegative`)."""
+    expr = sp.sympify(expr)
+    for form in _sign_rewrites(expr):
+        why = _by_sign_rules(form, strict=True)
+        if why is not None:
+            return Certificate(f"{_short(expr)} > 0", "sign rules", why, data={"form": form})
+    return None
+
+
+def _short(expr: sp.Expr, limit: int = 60) -> str:
+    s = str(expr)
+    return s if len(s) <= limit else s[: limit - 3] + "..."
+
+
+def _prove_quadratic_form(expr: sp.Expr, variables: Sequence[sp.Symbol]) -> Certificate | None:
+    """``expr = w^T Q w`` with w = (1, W) or W for generators W in the variables, Q >= 0."""
+    ex = sp.expand(expr)
+    if ex == 0:
+        return Certificate("0 >= 0", "zero")
+    vars_ = set(variables)
+    try:
+        gens = [g for g in sp.Poly(ex).gens if g.free_symbols & vars_]
+    except sp.PolynomialError:
+        return None
+    if not gens:
+        return None
+    # W: generators that enter every term with degree <= 2; plain symbols first
+    for pick in (lambda g: g.is_Symbol, lambda g: True):
+        W = [g for g in gens if pick(g)]
+        try:
+            poly = sp.Poly(ex, *W)
+        except sp.PolynomialError:
+            continue
+        if not W or poly.total_degree() > 2:
+            continue
+        homogeneous = all(sum(mon) == 2 for mon in poly.monoms())
+        basis = list(W) if homogeneous else [sp.Integer(1), *W]
+        k = len(basis)
+        Q = sp.zeros(k, k)
+        off = 0 if homogeneous else 1
+        for mon, coeff in poly.terms():
+            idx = [i for i, d in enumerate(mon) for _ in range(d)]
+            if len(idx) == 2:
+                a, b = idx[0] + off, idx[1] + off
+            elif len(idx) == 1:
+                a, b = 0, idx[0] + off
+            else:
+                a, b = 0, 0
+            if a == b:
+                Q[a, a] += coeff
+            else:
+                Q[a, b] += coeff / 2
+                Q[b, a] += coeff / 2
+        cert = prove_psd(sp.ImmutableMatrix(Q), label="Q")
+        if cert is not None:
+            return Certificate(
+                f"{_short(expr)} >= 0",
+                "quadratic form",
+                f"w^T Q w with w = {tuple(basis)}, Q >= 0",
+                data={"basis": tuple(basis), "Q": sp.ImmutableMatrix(Q)},
+                parts=(cert,),
+            )
+    return None
+
+
+# ---------------------------------------------------------------------------
+# matrices
+
+
+def _blocks(M: sp.MatrixBase) -> list[list[int]]:
+    """Index sets of the diagonal blocks of a symmetric matrix (connected components of its
+    structural nonzero pattern after expansion)."""
+    n = M.rows
+    parent = list(range(n))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i in range(n):
+        for j in range(i + 1, n):
+            if M[i, j] != 0 and sp.expand(M[i, j]) != 0:
+                parent[find(i)] = find(j)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    return sorted(groups.values())
+
+
+def prove_psd(M: sp.MatrixBase, label: str = "R") -> Certificate | None:
+    """Prove the symmetric matrix ``M`` positive semi-definite for all symbol values.
+
+    Rules, in order: zero matrix; block-diagonal split (connected components of the
+    sparsity pattern), each block by a nonnegative scalar or by a symbolic LDL^T with
+    diagonal pivoting in which every pivot is proved positive or is provably zero with a
+    provably zero row.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from phsym.prove import prove_psd
+    >>> a, b = sp.symbols("a b", positive=True)
+    >>> prove_psd(sp.Matrix([[a + b, b], [b, b]])).method
+    'LDL^T'
+    >>> prove_psd(sp.Matrix([[a, b], [b, a]])) is None   # needs a >= b
+    True
+    """
+    M = sp.ImmutableMatrix(M)
+    n = M.rows
+    if M.shape != (n, n):
+        raise ValueError(f"{label}: expected a square matrix, found {M.shape}")
+    if all(e == 0 or sp.expand(e) == 0 for e in M):
+        return Certificate(f"{label} >= 0", "zero", f"{label} is the zero matrix")
+    blocks = _blocks(M)
+    if len(blocks) == 1:
+        return _prove_block(M, blocks[0], label)
+    parts = []
+    for idx in blocks:
+        sub = M.extract(idx, idx)
+        if all(e == 0 or sp.expand(e) == 0 for e in sub):
+            continue
+        cert = _prove_block(M, idx, f"{label}[{_fmt_idx(idx)}]")
+        if cert is None:
+            return None
+        parts.append(cert)
+    method = "diagonal" if all(len(b) == 1 for b in blocks) else "block-diagonal"
+    return Certificate(
+        f"{label} >= 0",
+        method,
+        (
+            f"{len(parts)} nonzero diagonal entries, each >= 0"
+            if method == "diagonal"
+            else f"{len(parts)} nonzero blocks among blocks of sizes {[len(b) for b in blocks]}"
+        ),
+        data={"blocks": tuple(tuple(b) for b in blocks)},
+        parts=tuple(parts),
+    )
+
+
+def _fmt_idx(idx: Sequence[int]) -> str:
+    return ",".join(str(i) for i in idx)
+
+
+def _prove_block(M: sp.MatrixBase, idx: list[int], label: str) -> Certificate | None:
+    if len(idx) == 1:
+        e = M[idx[0], idx[0]]
+        cert = prove_nonnegative(e)
+        if cert is None:
+            return None
+        return Certificate(f"{label} >= 0", "nonnegative entry", f"{_short(e)} >= 0", parts=(cert,))
+    return _ldl(M.extract(idx, idx), label)
+
+
+def _ldl(A0: sp.MatrixBase, label: str) -> Certificate | None:
+    """Symbolic LDL^T with diagonal pivoting: A[order, order] = L D L^T, D >= 0."""
+    k = A0.rows
+    A = sp.Matrix(A0)
+    remaining = list(range(k))
+    order: list[int] = []
+    pivots: list[sp.Expr] = []
+    cols: dict[int, dict[int, sp.Expr]] = {}
+    pivot_certs: list[Certificate] = []
+    while remaining:
+        chosen = None
+        for r in remaining:
+            cert = prove_positive(A[r, r])
+            if cert is not None:
+                chosen = (r, cert)
+                break
+        if chosen is None:
+            zero_row = None
+            for r in remaining:
+                if _sym.provably_zero(A[r, r]) and all(
+                    _sym.provably_zero(A[r, c]) for c in remaining if c != r
+                ):
+                    zero_row = r
+                    break
+            if zero_row is None:
+                return None
+            remaining.remove(zero_row)
+            order.append(zero_row)
+            pivots.append(sp.Integer(0))
+            cols[zero_row] = {}
+            pivot_certs.append(Certificate(f"pivot {len(order)} = 0", "zero row", "row and column vanish"))
+            continue
+        r, cert = chosen
+        d = A[r, r]
+        remaining.remove(r)
+        order.append(r)
+        pivots.append(d)
+        pivot_certs.append(cert)
+        cols[r] = {i: sp.cancel(A[i, r] / d) for i in remaining}
+        for i in remaining:
+            for j in remaining:
+                if j < i:
+                    continue
+                if A[i, r] == 0 or A[r, j] == 0:
+                    continue
+                A[i, j] = sp.cancel(sp.together(A[i, j] - A[i, r] * A[r, j] / d))
+                A[j, i] = A[i, j]
+    pos = {r: t for t, r in enumerate(order)}
+    L = sp.eye(k)
+    for r, col in cols.items():
+        for i, v in col.items():
+            L[pos[i], pos[r]] = v
+    D = sp.diag(*pivots)
+    return Certificate(
+        f"{label} >= 0",
+        "LDL^T",
+        f"{label}[order, order] = L D L^T with D = diag({', '.join(_short(p, 30) for p in pivots)})",
+        data={"order": tuple(order), "L": sp.ImmutableMatrix(L), "D": sp.ImmutableMatrix(D)},
+        parts=tuple(pivot_certs),
+    )
+
+
+# ---------------------------------------------------------------------------
+# numeric refutation
+
+
+@dataclass(frozen=True)
+class _Witness:
+    point: dict[sp.Symbol, float]
+    value: sp.Float
+    vector: tuple[float, ...] | None = None
+
+
+def _search(
+    fun_of_values,
+    symbols: Sequence[sp.Symbol],
+    rng: np.random.Generator,
+    samples: int,
+    polish: int = 4,
+) -> list[np.ndarray]:
+    """Sample points, keep the lowest objective values and polish them with Nelder-Mead.
+
+    Returns candidate points (values in the symbols' domains), most negative first.
+    """
+    sampler = _sym.Sampler(symbols)
+    if not symbols:
+        return [np.empty(0)]
+    pts = [sampler.sample(rng) for _ in range(samples)]
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        vals = np.array([_safe(fun_of_values, p) for p in pts])
+        best = np.argsort(vals)[:polish]
+        out = []
+        for b in best:
+            t0 = sampler.to_unconstrained(pts[b])
+            res = minimize(
+                lambda t: _safe(fun_of_values, sampler.from_unconstrained(t)),
+                t0,
+                method="Nelder-Mead",
+                options={"maxiter": 200 * max(1, len(t0)), "xatol": 1e-10, "fatol": 1e-14},
+            )
+            cand = sampler.from_unconstrained(res.x)
+            out.append((min(res.fun, vals[b]), cand if res.fun <= vals[b] else pts[b]))
+    out.sort(key=lambda fv: fv[0])
+    return [p for _, p in out]
+
+
+def _safe(fun, values) -> float:
+    try:
+        v = float(fun(values))
+    except (ValueError, ZeroDivisionError, OverflowError, TypeError, np.linalg.LinAlgError):
+        return np.inf
+    return v if np.isfinite(v) else np.inf
+
+
+def refute_psd(M: sp.MatrixBase, rng: np.random.Generator, samples: int = DEFAULT_SAMPLES) -> _Witness | None:
+    """Find a point and a vector v with v^T M v < 0, re-checked at 50 digits."""
+    M = sp.ImmutableMatrix(M)
+    symbols = _sym.sort_symbols(M.free_symbols)
+    f = _sym.lambdify(symbols, M)
+
+    def mat(values):
+        A = np.array(f(*values), dtype=float)
+        return (A + A.T) / 2
+
+    def objective(values):
+        A = mat(values)
+        w = np.linalg.eigvalsh(A)
+        return w[0] / max(1.0, np.max(np.abs(w)))
+
+    sampler = _sym.Sampler(symbols)
+    for cand in _search(objective, symbols, rng, samples):
+        if not objective(cand) < -1e-12:
+            continue
+        A = mat(cand)
+        _, V = np.linalg.eigh(A)
+        v = V[:, 0]
+        point = sampler.point(cand)
+        vr = sp.Matrix([sp.Rational(float(x)) for x in v])
+        val = _sym.eval_hp((vr.T * M * vr)[0, 0], point)
+        if val is not None and val < -_sym.NONZERO_THRESHOLD:
+            return _Witness(point, val, tuple(float(x) for x in v))
+    return None
+
+
+def refute_nonnegative(
+    expr: sp.Expr, rng: np.random.Generator, samples: int = DEFAULT_SAMPLES
+) -> _Witness | None:
+    """Find a point where ``expr < 0``, re-checked at 50 digits."""
+    expr = sp.sympify(expr)
+    symbols = _sym.sort_symbols(expr.free_symbols)
+    f = _sym.lambdify(symbols, expr)
+
+    def objective(values):
+        v = float(f(*values))
+        return v / max(1.0, abs(v)) if v < 0 else v
+
+    sampler = _sym.Sampler(symbols)
+    for cand in _search(objective, symbols, rng, samples):
+        if not objective(cand) < -1e-12:
+            continue
+        point = sampler.point(cand)
+        val = _sym.eval_hp(expr, point)
+        if val is not None and val < -_sym.NONZERO_THRESHOLD:
+            return _Witness(point, val)
+    return None
+
+
+# ---------------------------------------------------------------------------
+# three-outcome checks
+
+
+def check_psd(
+    M: sp.MatrixBase,
+    label: str = "R",
+    rng: np.random.Generator | None = None,
+    samples: int = DEFAULT_SAMPLES,
+) -> CheckResult:
+    """PROVED (certificate), REFUTED (point and vector, 50-digit re-check) or INCONCLUSIVE.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from phsym.prove import check_psd
+    >>> a, b = sp.symbols("a b", positive=True)
+    >>> check_psd(sp.Matrix([[a, b], [b, a]])).status
+    <Status.REFUTED: 'refuted'>
+    """
+    rng = np.random.default_rng(0) if rng is None else rng
+    claim = f"{label} >= 0"
+    cert = prove_psd(M, label)
+    if cert is not None:
+        return CheckResult(claim, Status.PROVED, certificate=cert)
+    wit = refute_psd(M, rng, samples)
+    if wit is not None:
+        return CheckResult(
+            claim,
+            Status.REFUTED,
+            counterexample=wit.point,
+            reason=f"v^T {label} v = {sp.N(wit.value, 6)} < 0 for v = {np.round(wit.vector, 6).tolist()}",
+            evidence={"vector": wit.vector, "value": wit.value},
+        )
+    return CheckResult(
+        claim,
+        Status.INCONCLUSIVE,
+        reason=f"no proof (diagonal, block-diagonal, LDL^T); no counterexample in {samples} samples",
+    )
+
+
+def check_nonnegative(
+    expr: sp.Expr,
+    claim: str,
+    variables: Sequence[sp.Symbol] = (),
+    rng: np.random.Generator | None = None,
+    samples: int = DEFAULT_SAMPLES,
+) -> CheckResult:
+    """Three-outcome check of ``expr >= 0`` (see :func:`prove_nonnegative`)."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    cert = prove_nonnegative(expr, variables)
+    if cert is not None:
+        return CheckResult(
+            claim,
+            Status.PROVED,
+            certificate=Certificate(claim, cert.method, cert.detail, cert.data, cert.parts),
+        )
+    wit = refute_nonnegative(expr, rng, samples)
+    if wit is not None:
+        return CheckResult(
+            claim,
+            Status.REFUTED,
+            counterexample=wit.point,
+            reason=f"value {sp.N(wit.value, 6)} at the counterexample",
+            evidence={"value": wit.value},
+        )
+    return CheckResult(
+        claim,
+        Status.INCONCLUSIVE,
+        reason=(
+            "no proof (sign rules, sums of nonnegative terms, PSD quadratic forms); "
+            f"no counterexample in {samples} samples"
+        ),
+    )

@@ -1,0 +1,88 @@
+"""The README's Python blocks run as written; the CLI's subcommands and exit codes."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from phsym.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def readme_blocks() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    return re.findall(r"```python\n(.*?)```", text, flags=re.S)
+
+
+def test_readme_has_the_two_commands():
+    text = (ROOT / "README.md").read_text()
+    assert "pip install -e . && phsym reproduce --out results" in text
+    assert 'pip install -e ".[test]" && pytest' in text
+
+
+def test_readme_python_blocks_run(capsys):
+    blocks = readme_blocks()
+    assert len(blocks) >= 4
+    namespace: dict = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), namespace)
+    out = capsys.readouterr().out
+    assert "mass_spring_damper: dH/dt <= y^T u -- PROVED" in out
+    assert "R: expected (2, 2), found (1, 2)" in out
+
+
+def test_cli_verify_exit_codes(capsys, tmp_path):
+    assert main(["verify", "models/components.py:mass_spring_damper"]) == 0
+    assert "PROVED" in capsys.readouterr().out
+    assert main(["verify", "models.components:dc_motor", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["status"] == "proved" and data["checks"][2]["method"] == "diagonal"
+    bad = tmp_path / "bad.py"
+    bad.write_text(
+        "import sympy as sp\nimport phsym as ph\n"
+        "def neg():\n"
+        "    x = sp.Symbol('x', real=True); r = sp.Symbol('r', positive=True)\n"
+        "    return ph.PHSystem('neg', (x,), x**2/2, [[0]], R=[[-r]], params=(r,))\n"
+        "def broken():\n"
+        "    x = sp.Symbol('x', real=True)\n"
+        "    return ph.PHSystem('broken', (x,), x**2/2, [[1]])\n"
+    )
+    assert main(["verify", f"{bad}:neg"]) == 1
+    assert main(["verify", f"{bad}:broken"]) == 3
+    assert "J must be skew-symmetric" in capsys.readouterr().err
+    assert main(["verify", "models.components:nothing"]) == 3
+    assert main(["verify", "no_colon"]) == 3
+    assert main(["verify", "missing.py:f"]) == 3
+
+
+def test_cli_verify_inconclusive_exit_code(tmp_path):
+    f = tmp_path / "inc.py"
+    f.write_text(
+        "import sympy as sp\nimport phsym as ph\n"
+        "def inc():\n"
+        "    x = sp.Symbol('x', real=True)\n"
+        "    return ph.PHSystem('inc', (x,), x**2/2, [[0]], R=[[sp.log(sp.cosh(x)) * (1 + sp.sin(x)**2)]])\n"
+    )
+    assert main(["verify", f"{f}:inc"]) == 2
+
+
+def test_cli_reproduce_writes_complete_report(tmp_path):
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "stale.txt").write_text("old")
+    assert main(["reproduce", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["verification.json", "verification.md"]
+    data = json.loads((out / "verification.json").read_text())
+    status = {d["case"]: d["status"] for d in data}
+    assert status["negative resistor (must be refuted)"] == "refuted"
+    assert status["ring of 6 masses"] == "proved"
+    assert not list(tmp_path.glob(".results.*"))  # no temporary left behind
+
+
+def test_cli_requires_subcommand():
+    with pytest.raises(SystemExit):
+        main([])
