@@ -302,3 +302,23 @@ def test_change_coordinates_errors():
         ph.change_coordinates(
             sys, (sp.Symbol("m", positive=True), P), {qq: sp.Symbol("m", positive=True), pp: P}
         )
+
+
+def test_remaining_messages():
+    with pytest.raises(ph.ModelError, match=r"J: entry <object .*> of type object is not a number"):
+        msd(J=[[0, object()], [-1, 0]])
+    with pytest.raises(ph.ModelError, match=r"port 'a': g: expected a matrix, found the string"):
+        msd(ports={"a": "[[1],[0]]"})
+    f, g = sp.Function("f"), sp.Function("g")
+    a, b = ph.Port("a", [[1]]), ph.Port("b", [[1]])
+    with pytest.raises(ph.ModelError, match=r"Gamma\[0,1\] \+ Gamma\[1,0\] = f\(q\) \+ g\(q\): cannot prove it is 0"):
+        ph.Coupling((a, b), [[0, f(q)], [g(q), 0]])
+    with pytest.raises(ph.ModelError, match=r"symbols w are not declared real"):
+        ph.verify_dynamics([p, q], (q, p), H, (m, k), inputs=(sp.Symbol("w"),))
+    with pytest.raises(ph.GraphError, match=r"nodes: expected PHSystem objects, found \['int', 'int', 'int'\]"):
+        ph.network(ph.line_incidence(3), nodes=[1, 2, 3], edges=spring("s"), node_port="force", edge_port="in")
+    Q = sp.Symbol("Q", real=True)
+    with pytest.raises(ph.ModelError, match=r"new states repeat"):
+        ph.change_coordinates(msd(), (Q, Q), {q: Q, p: Q})
+    with pytest.raises(ph.ModelError, match=r"damper parameter 'd' must be a real sympy Symbol"):
+        ph.add_damper(msd(), msd().port("force"), [[c]], params=("d",))
