@@ -2,9 +2,13 @@
 
 The pipeline is one-way: declare (:class:`PHSystem`) -> compose (:func:`interconnect`,
 :func:`add_damper`, :func:`network`, :func:`substitute`, :func:`change_coordinates`) ->
-verify (:func:`verify`, :func:`verify_dynamics`, :func:`verify_match`, :func:`match`).
+verify (:func:`verify`, :func:`verify_dynamics`, :func:`verify_match`, :func:`match`) ->
+export (:func:`to_casadi`, :func:`generate_c`) -> simulate (:func:`simulate`).
 """
 
+from .build import STRICT_FLAGS, CompileError, compile_c
+from .casadi_export import CasadiModel, ExportError, sympy_to_casadi, to_casadi
+from .codegen import CIntegrator, GeneratedC, generate_c, load
 from .compose import (
     Coupling,
     Derivation,
@@ -18,15 +22,26 @@ from .compose import (
 from .errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWarning, PortError
 from .graphs import incidence_matrix, is_connected, line_incidence, ring_incidence
 from .results import Certificate, CheckResult, Status, VerificationResult
+from .simulate import CFixedStep, Cvodes, Idas, IntegratorError, SimulationResult, integrator, simulate
 from .system import PHSystem, Port
 from .verify import match, verify, verify_dynamics, verify_match
 
 __all__ = [
+    "STRICT_FLAGS",
+    "CFixedStep",
+    "CIntegrator",
+    "CasadiModel",
     "Certificate",
     "CheckResult",
+    "CompileError",
     "Coupling",
+    "Cvodes",
     "Derivation",
+    "ExportError",
+    "GeneratedC",
     "GraphError",
+    "Idas",
+    "IntegratorError",
     "ModelError",
     "PHSymError",
     "PHSymTypeError",
@@ -34,19 +49,27 @@ __all__ = [
     "PHSystem",
     "Port",
     "PortError",
+    "SimulationResult",
     "Status",
     "VerificationResult",
     "add_damper",
     "change_coordinates",
+    "compile_c",
+    "generate_c",
     "incidence_matrix",
+    "integrator",
     "interconnect",
     "is_connected",
     "line_incidence",
+    "load",
     "match",
     "network",
     "rename",
     "ring_incidence",
+    "simulate",
     "substitute",
+    "sympy_to_casadi",
+    "to_casadi",
     "verify",
     "verify_dynamics",
     "verify_match",

@@ -311,12 +311,18 @@ def test_remaining_messages():
         msd(ports={"a": "[[1],[0]]"})
     f, g = sp.Function("f"), sp.Function("g")
     a, b = ph.Port("a", [[1]]), ph.Port("b", [[1]])
-    with pytest.raises(ph.ModelError, match=r"Gamma\[0,1\] \+ Gamma\[1,0\] = f\(q\) \+ g\(q\): cannot prove it is 0"):
+    with pytest.raises(
+        ph.ModelError, match=r"Gamma\[0,1\] \+ Gamma\[1,0\] = f\(q\) \+ g\(q\): cannot prove it is 0"
+    ):
         ph.Coupling((a, b), [[0, f(q)], [g(q), 0]])
     with pytest.raises(ph.ModelError, match=r"symbols w are not declared real"):
         ph.verify_dynamics([p, q], (q, p), H, (m, k), inputs=(sp.Symbol("w"),))
-    with pytest.raises(ph.GraphError, match=r"nodes: expected PHSystem objects, found \['int', 'int', 'int'\]"):
-        ph.network(ph.line_incidence(3), nodes=[1, 2, 3], edges=spring("s"), node_port="force", edge_port="in")
+    with pytest.raises(
+        ph.GraphError, match=r"nodes: expected PHSystem objects, found \['int', 'int', 'int'\]"
+    ):
+        ph.network(
+            ph.line_incidence(3), nodes=[1, 2, 3], edges=spring("s"), node_port="force", edge_port="in"
+        )
     Q = sp.Symbol("Q", real=True)
     with pytest.raises(ph.ModelError, match=r"new states repeat"):
         ph.change_coordinates(msd(), (Q, Q), {q: Q, p: Q})

@@ -1,0 +1,284 @@
+"""Generation of standalone C99 for a pH system: CasADi-generated kernels (vector field, its
+Jacobian, H, grad H, J - R, g) plus fixed-step integrators from templates shipped with phsym
+(RK4, L-stable SDIRK3, Gonzalez discrete gradient) and an example ``main`` printing CSV."""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from string import Template
+
+import casadi as ca
+import numpy as np
+
+from .build import compile_c
+from .casadi_export import ExportError, _c_identifier, param_vector, to_casadi
+from .system import PHSystem
+
+__all__ = ["METHODS", "CIntegrator", "GeneratedC", "generate_c", "load"]
+
+METHODS = {"rk4": 0, "implicit": 1, "discrete_gradient": 2}
+_STATUS = {
+    1: "Newton did not converge (increase newton_maxit or reduce dt)",
+    2: "a state became NaN or infinite (reduce dt or use the implicit method)",
+    3: "the Newton matrix is singular",
+    4: "bad argument (dt <= 0, non-finite state, or unknown method)",
+}
+# a prefix of lines for CasADi's output only: its kernels have unused parameters
+_CASADI_PRAGMA = (
+    "/* phsym: CasADi's kernels leave some parameters unused; this file only */\n"
+    '#if defined(__GNUC__)\n#pragma GCC diagnostic ignored "-Wunused-parameter"\n#endif\n'
+)
+
+
+@dataclass(frozen=True)
+class GeneratedC:
+    """Files written by :func:`generate_c`."""
+
+    directory: Path
+    prefix: str
+    nx: int
+    nu: int
+    np: int
+    header: Path
+    sources: tuple[Path, ...]
+    main: Path
+
+    @property
+    def files(self) -> tuple[Path, ...]:
+        return (self.header, *self.sources, self.main, self.directory / f"{self.prefix}_kernels.h")
+
+
+def _fmt(values: Sequence[float]) -> str:
+    return ", ".join(repr(float(v)) for v in values) if len(values) else "0.0"
+
+
+def generate_c(
+    system: PHSystem,
+    directory: str | Path,
+    *,
+    prefix: str | None = None,
+    x0: Sequence[float] | None = None,
+    params: Mapping | Sequence[float] | None = None,
+    inputs: Sequence[float] | None = None,
+    method: str = "implicit",
+    dt: float = 1e-3,
+    t_final: float = 1.0,
+    every: int = 1,
+) -> GeneratedC:
+    """Write C99 source and header for ``system`` into ``directory`` (created or replaced
+    file by file; other files there are left alone).
+
+    ``x0``, ``params``, ``inputs``, ``method``, ``dt``, ``t_final`` and ``every`` are the
+    defaults of the example ``main``; the library itself takes them at run time. The output
+    is a pure function of the system and these arguments (byte-for-byte reproducible with
+    the same CasADi version).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from models.components import mass_spring_damper
+    >>> gen = generate_c(mass_spring_damper(), tempfile.mkdtemp(), params=[1, 1, 0.1], x0=[1, 0])
+    >>> sorted(p.name for p in gen.files)
+    ['mass_spring_damper.c', 'mass_spring_damper.h', 'mass_spring_damper_kernels.c', \
+'mass_spring_damper_kernels.h', 'mass_spring_damper_main.c']
+    """
+    if method not in METHODS:
+        raise ExportError(f"method {method!r}: expected one of {sorted(METHODS)}")
+    pre = _c_identifier(prefix or system.name)
+    model = to_casadi(system, prefix=pre)
+    nx, nu, npar = system.n, len(system.inputs), len(system.params)
+    x = ca.SX.sym("x", nx)
+    u = ca.SX.sym("u", nu)
+    p = ca.SX.sym("p", npar)
+    kernels = [
+        ca.Function(f"{pre}_f", [x, u, p], [model.f(x, u, p)]),
+        ca.Function(f"{pre}_jac_f", [x, u, p], [ca.densify(model.jac_f(x, u, p))]),
+        ca.Function(f"{pre}_H", [x, p], [model.H(x, p)]),
+        ca.Function(f"{pre}_grad_H", [x, p], [ca.densify(model.grad_H(x, p))]),
+        ca.Function(f"{pre}_JR", [x, p], [ca.densify(model.JR(x, p))]),
+        ca.Function(f"{pre}_g", [x, p], [ca.densify(model.g(x, p))]),
+    ]
+    x0v = [0.0] * nx if x0 is None else [float(v) for v in x0]
+    if len(x0v) != nx:
+        raise ExportError(f"x0: expected {nx} values, found {len(x0v)}")
+    u0 = [0.0] * nu if inputs is None else [float(v) for v in inputs]
+    if len(u0) != nu:
+        raise ExportError(f"inputs: expected {nu} values, found {len(u0)}")
+    p0 = param_vector(system, params) if params is not None or npar == 0 else [1.0] * npar
+    subs = {
+        "pre": pre,
+        "PRE": pre.upper(),
+        "name": system.name,
+        "version": _version(),
+        "nx": nx,
+        "nu": nu,
+        "np": npar,
+        "nx2": nx * nx,
+        "nxnu": max(1, nx * nu),
+        "sz_arg": max(k.sz_arg() for k in kernels),
+        "sz_res": max(k.sz_res() for k in kernels),
+        "sz_iw": max(1, *(k.sz_iw() for k in kernels)),
+        "sz_w": max(1, *(k.sz_w() for k in kernels)),
+        "x0": _fmt(x0v),
+        "u0": _fmt(u0),
+        "p0": _fmt(p0),
+        "nx_or1": max(1, nx),
+        "nu_or1": max(1, nu),
+        "np_or1": max(1, npar),
+        "names": ", ".join(f'"{s.name}"' for s in system.states),
+        "method": method,
+        "dt": repr(float(dt)),
+        "t_final": repr(float(t_final)),
+        "every": int(every),
+    }
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out, prefix=".phsym-gen.") as tmpname:
+        tmp = Path(tmpname)
+        cg = ca.CodeGenerator(f"{pre}_kernels.c", {"with_header": True, "casadi_int": "long long int"})
+        for k in kernels:
+            cg.add(k)
+        cg.generate(str(tmp) + "/")
+        kc = tmp / f"{pre}_kernels.c"
+        kc.write_text(_CASADI_PRAGMA + kc.read_text())
+        for tpl, name in (
+            ("integrators.h.in", f"{pre}.h"),
+            ("integrators.c.in", f"{pre}.c"),
+            ("main.c.in", f"{pre}_main.c"),
+        ):
+            text = resources.files("phsym").joinpath("c", tpl).read_text()
+            (tmp / name).write_text(Template(text).substitute(subs))
+        for f in sorted(tmp.iterdir()):
+            f.replace(out / f.name)
+    return GeneratedC(
+        directory=out,
+        prefix=pre,
+        nx=nx,
+        nu=nu,
+        np=npar,
+        header=out / f"{pre}.h",
+        sources=(out / f"{pre}.c", out / f"{pre}_kernels.c"),
+        main=out / f"{pre}_main.c",
+    )
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+class CIntegrator:
+    """A compiled library of :func:`generate_c`, called through ctypes.
+
+    Use :func:`load` to build (or reuse from the cache) and load it.
+    """
+
+    def __init__(self, gen: GeneratedC, library: Path) -> None:
+        self.gen = gen
+        self.library = library
+        lib = ctypes.CDLL(str(library))
+        pre = gen.prefix
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._work_size = getattr(lib, f"{pre}_work_size")
+        self._work_size.restype = ctypes.c_ulong
+        self._init = getattr(lib, f"{pre}_init")
+        self._rhs = getattr(lib, f"{pre}_rhs")
+        self._rhs.argtypes = [dp, dp, dp, dp, ctypes.c_void_p]
+        self._H = getattr(lib, f"{pre}_hamiltonian")
+        self._H.argtypes = [dp, dp, ctypes.c_void_p]
+        self._H.restype = ctypes.c_double
+        self._sim = getattr(lib, f"{pre}_simulate")
+        self._sim.argtypes = [
+            ctypes.c_int, ctypes.c_double, ctypes.c_long, ctypes.c_long,
+            dp, dp, dp, dp, dp, ctypes.c_void_p, ctypes.POINTER(ctypes.c_long),
+        ]  # fmt: skip
+        self._lib = lib
+
+    def _work(self):
+        buf = ctypes.create_string_buffer(int(self._work_size()))
+        self._init(buf)
+        return buf
+
+    @staticmethod
+    def _ptr(a: np.ndarray):
+        return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+    def _vec(self, v, n: int, label: str) -> np.ndarray:
+        a = np.ascontiguousarray(np.asarray(v, dtype=float).reshape(-1))
+        if a.size != n:
+            raise ExportError(f"{label}: expected {n} values, found {a.size}")
+        return a if n else np.zeros(1)
+
+    def rhs(self, x, u, p) -> np.ndarray:
+        """The vector field evaluated by the compiled kernel."""
+        g = self.gen
+        xv, uv, pv = self._vec(x, g.nx, "x"), self._vec(u, g.nu, "u"), self._vec(p, g.np, "p")
+        out = np.zeros(g.nx)
+        st = self._rhs(self._ptr(xv), self._ptr(uv), self._ptr(pv), self._ptr(out), self._work())
+        if st:
+            raise ExportError(f"rhs: {_STATUS.get(st, st)}")
+        return out
+
+    def hamiltonian(self, x, p) -> float:
+        g = self.gen
+        return float(
+            self._H(self._ptr(self._vec(x, g.nx, "x")), self._ptr(self._vec(p, g.np, "p")), self._work())
+        )
+
+    def simulate(self, method: str, dt: float, nsteps: int, stride: int, x0, u, p, energy: bool = False):
+        """Run ``nsteps`` fixed steps; returns (trajectory every ``stride`` steps, energy log
+        or None, status code, steps done)."""
+        if method not in METHODS:
+            raise ExportError(f"method {method!r}: expected one of {sorted(METHODS)}")
+        g = self.gen
+        x = self._vec(x0, g.nx, "x0").copy()
+        uv, pv = self._vec(u, g.nu, "u"), self._vec(p, g.np, "p")
+        traj = np.zeros((nsteps // stride + 1, g.nx))
+        elog = np.zeros((nsteps, 4)) if energy else None
+        done = ctypes.c_long(0)
+        st = self._sim(
+            METHODS[method], float(dt), int(nsteps), int(stride), self._ptr(x), self._ptr(uv), self._ptr(pv),
+            self._ptr(traj), self._ptr(elog) if energy else None, self._work(), ctypes.byref(done),
+        )  # fmt: skip
+        return traj, elog, int(st), int(done.value)
+
+    @staticmethod
+    def status_message(code: int) -> str:
+        return _STATUS.get(code, f"status {code}")
+
+
+def load(
+    system: PHSystem,
+    *,
+    directory: str | Path | None = None,
+    cache_dir: Path | None = None,
+    flags: Sequence[str] | None = None,
+    compiler: str | None = None,
+) -> CIntegrator:
+    """Generate, compile (or reuse an identical cached build) and load the C integrators."""
+    from .build import STRICT_FLAGS
+
+    tmp = None
+    if directory is None:
+        tmp = tempfile.mkdtemp(prefix="phsym-c-")
+        directory = tmp
+    try:
+        gen = generate_c(system, directory)
+        lib = compile_c(
+            gen.sources,
+            gen.prefix,
+            flags=STRICT_FLAGS if flags is None else tuple(flags),
+            compiler=compiler,
+            cache_dir=cache_dir,
+        )
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return CIntegrator(gen, lib)
