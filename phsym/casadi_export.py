@@ -149,7 +149,8 @@ def _tr_node(e: sp.Basic, mp: Mapping, memo: dict) -> ca.SX:
             return cf(_tr(e.args[0], mp, memo))
     name = type(e).__name__
     raise ExportError(
-        f"sympy function {name!r} (in {e}) is not supported by the CasADi export; supported: {', '.join(SUPPORTED)}"
+        f"sympy function {name!r} (in {e}) is not supported by the CasADi export; "
+        f"supported: {', '.join(SUPPORTED)}"
     )
 
 

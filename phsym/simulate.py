@@ -144,7 +144,7 @@ class CFixedStep:
             h = spacing[0]
             if not np.allclose(spacing, h, rtol=1e-9, atol=0):
                 raise IntegratorError(f"{self.name}: the output times t must be uniformly spaced")
-            stride = int(round(h / self.dt))
+            stride = round(h / self.dt)
             if stride < 1 or abs(stride * self.dt - h) > 1e-9 * h:
                 raise IntegratorError(
                     f"{self.name}: the output spacing {h:.6g} is not a multiple of dt = {self.dt:.6g}"

@@ -183,7 +183,7 @@ def test_grid_must_match_dt(cache):
 
 def test_generation_is_reproducible_byte_for_byte(tmp_path):
     a = ph.generate_c(nonlinear_system(), tmp_path / "a", params=PARAMS, x0=[1, 0, 0])
-    b = ph.generate_c(nonlinear_system(), tmp_path / "b", params=PARAMS, x0=[1, 0, 0])
+    ph.generate_c(nonlinear_system(), tmp_path / "b", params=PARAMS, x0=[1, 0, 0])
     for fa in a.files:
         assert fa.read_bytes() == (tmp_path / "b" / fa.name).read_bytes(), fa.name
     assert not list((tmp_path / "a").glob(".phsym-gen.*"))
