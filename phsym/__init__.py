@@ -21,6 +21,7 @@ from .compose import (
 )
 from .errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWarning, PortError
 from .graphs import incidence_matrix, is_connected, line_incidence, ring_incidence
+from .information import check_information_pattern, information_violations
 from .results import Certificate, CheckResult, Status, VerificationResult
 from .simulate import CFixedStep, Cvodes, Idas, IntegratorError, SimulationResult, integrator, simulate
 from .system import PHSystem, Port
@@ -54,9 +55,11 @@ __all__ = [
     "VerificationResult",
     "add_damper",
     "change_coordinates",
+    "check_information_pattern",
     "compile_c",
     "generate_c",
     "incidence_matrix",
+    "information_violations",
     "integrator",
     "interconnect",
     "is_connected",

@@ -65,13 +65,33 @@ def _pythagoras(expr: sp.Expr, f, g, sign: int) -> sp.Expr:
     return sp.expand(expr.replace(is_even_power, repl))
 
 
+def _term_nonnegative(t: sp.Expr, depth: int = 0) -> bool:
+    """Sign rules, plus: a product of nonnegative factors; log(a) with a - 1 >= 0
+    (cosh u - 1 = 2 sinh(u/2)^2 >= 0 included)."""
+    if t.is_nonnegative is True:
+        return True
+    if depth > 3:
+        return False
+    if t.is_Mul:
+        return all(_term_nonnegative(f, depth + 1) for f in t.args)
+    if isinstance(t, sp.log):
+        a = t.args[0] - 1
+        a2 = a.replace(lambda e: isinstance(e, sp.cosh), lambda e: 1 + 2 * sp.sinh(e.args[0] / 2) ** 2)
+        return any(_term_nonnegative(sp.expand(f), depth + 1) for f in (a, a2)) or (
+            sp.expand(a2).is_Add and all(_term_nonnegative(x, depth + 1) for x in sp.expand(a2).args)
+        )
+    return False
+
+
 def _by_sign_rules(expr: sp.Expr, strict: bool) -> str | None:
     test = (lambda e: e.is_positive) if strict else (lambda e: e.is_nonnegative)
     if test(expr) is True:
         return "under the symbols' assumptions"
+    if not strict and _term_nonnegative(expr):
+        return "product of nonnegative factors (log a >= 0 where a >= 1)"
     if expr.is_Add:
         terms = expr.args
-        if all(t.is_nonnegative is True for t in terms) and (
+        if all(_term_nonnegative(t) for t in terms) and (
             not strict or any(t.is_positive is True for t in terms)
         ):
             return f"sum of {len(terms)} terms, each nonnegative by sign rules"
@@ -79,6 +99,21 @@ def _by_sign_rules(expr: sp.Expr, strict: bool) -> str | None:
     if den != 1 and den.is_positive is True and test(num) is True:
         return "nonnegative numerator over positive denominator"
     return None
+
+
+def _negative_somewhere(expr: sp.Expr, strict: bool, samples: int = 3) -> bool:
+    """A cheap screen: True if ``expr`` is < 0 (or, with ``strict``, <= 0) at a sampled point,
+    confirmed at 50 digits. Then no proof of ``expr >= 0`` (``> 0``) can exist."""
+    syms = _sym.sort_symbols(expr.free_symbols)
+    sampler = _sym.Sampler(syms)
+    rng = np.random.default_rng(11)
+    for _ in range(samples):
+        val = _sym.eval_hp(expr, sampler.point(sampler.sample(rng)))
+        if val is not None and (
+            val < -_sym.NONZERO_THRESHOLD or (strict and abs(val) <= _sym.NONZERO_THRESHOLD)
+        ):
+            return True
+    return False
 
 
 def prove_nonnegative(expr: sp.Expr, variables: Sequence[sp.Symbol] = ()) -> Certificate | None:
@@ -99,6 +134,8 @@ def prove_nonnegative(expr: sp.Expr, variables: Sequence[sp.Symbol] = ()) -> Cer
     True
     """
     expr = sp.sympify(expr)
+    if _negative_somewhere(expr, strict=False):
+        return None
     for form in _sign_rewrites(expr):
         why = _by_sign_rules(form, strict=False)
         if why is not None:
@@ -111,6 +148,10 @@ def prove_nonnegative(expr: sp.Expr, variables: Sequence[sp.Symbol] = ()) -> Cer
 def prove_positive(expr: sp.Expr) -> Certificate | None:
     """Prove ``expr > 0`` by sign rules on equal forms of it (see :func:`prove_nonnegative`)."""
     expr = sp.sympify(expr)
+    if expr.is_positive is True:
+        return Certificate(f"{_short(expr)} > 0", "sign rules", "under the symbols' assumptions")
+    if _negative_somewhere(expr, strict=True):
+        return None
     for form in _sign_rewrites(expr):
         why = _by_sign_rules(form, strict=True)
         if why is not None:
@@ -454,10 +495,12 @@ def check_psd(
     """
     rng = np.random.default_rng(0) if rng is None else rng
     claim = f"{label} >= 0"
-    cert = prove_psd(M, label)
-    if cert is not None:
-        return CheckResult(claim, Status.PROVED, certificate=cert)
+    # a counterexample first: it is certain (50 digits) and spares hopeless proof attempts
     wit = refute_psd(M, rng, samples)
+    if wit is None:
+        cert = prove_psd(M, label)
+        if cert is not None:
+            return CheckResult(claim, Status.PROVED, certificate=cert)
     if wit is not None:
         return CheckResult(
             claim,
@@ -482,14 +525,15 @@ def check_nonnegative(
 ) -> CheckResult:
     """Three-outcome check of ``expr >= 0`` (see :func:`prove_nonnegative`)."""
     rng = np.random.default_rng(0) if rng is None else rng
-    cert = prove_nonnegative(expr, variables)
-    if cert is not None:
-        return CheckResult(
-            claim,
-            Status.PROVED,
-            certificate=Certificate(claim, cert.method, cert.detail, cert.data, cert.parts),
-        )
-    wit = refute_nonnegative(expr, rng, samples)
+    wit = refute_nonnegative(expr, rng, samples)  # first: certain, and spares hopeless proofs
+    if wit is None:
+        cert = prove_nonnegative(expr, variables)
+        if cert is not None:
+            return CheckResult(
+                claim,
+                Status.PROVED,
+                certificate=Certificate(claim, cert.method, cert.detail, cert.data, cert.parts),
+            )
     if wit is not None:
         return CheckResult(
             claim,

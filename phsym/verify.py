@@ -491,7 +491,7 @@ def verify_dynamics(
     return VerificationResult("vector field", claim, r.status, tuple(checks), dHdt)
 
 
-def match(f: Any, system: PHSystem) -> sp.ImmutableMatrix:
+def match(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol] = ()) -> sp.ImmutableMatrix:
     r"""Exact residual ``f - ((J - R) grad H + sum_p g_p u_p)``, simplified per state.
 
     Zero (every entry literally 0) iff the pH form reproduces ``f`` exactly; a nonzero
@@ -512,7 +512,9 @@ def match(f: Any, system: PHSystem) -> sp.ImmutableMatrix:
     problems: list[str] = []
     F = _as_field(f, system.n, problems)
     if F is not None:
-        free = F.free_symbols - set(system.states) - set(system.params) - set(system.inputs)
+        free = (
+            F.free_symbols - set(system.states) - set(system.params) - set(system.inputs) - set(extra_params)
+        )
         if free:
             problems.append(
                 f"f: symbols {_sym.names(free)} are free (not states, params or inputs of {system.name!r})"
@@ -524,12 +526,22 @@ def match(f: Any, system: PHSystem) -> sp.ImmutableMatrix:
 
 
 def _simplest(e: sp.Expr) -> sp.Expr:
+    """0 if ``e`` simplifies to 0; otherwise a short equal form. A residual that is nonzero
+    at a point (50 digits) gets only cheap rewriting: full simplification is spent on
+    entries that may be zero."""
+    ex = sp.expand(e)
+    if ex == 0:
+        return sp.Integer(0)
+    if _sym.nonzero_point(ex, np.random.default_rng(6), 2) is not None:
+        return min((e, ex, sp.factor_terms(ex)), key=sp.count_ops)
     if _sym.provably_zero(e):
         return sp.Integer(0)
     return min(_sym.simplify_candidates(e), key=sp.count_ops)
 
 
-def verify_match(f: Any, system: PHSystem, samples: int = 8) -> VerificationResult:
+def verify_match(
+    f: Any, system: PHSystem, samples: int = 8, extra_params: Sequence[sp.Symbol] = ()
+) -> VerificationResult:
     """Three-outcome check that ``f`` equals the pH dynamics of ``system`` exactly.
 
     PROVED when every residual entry simplifies to 0; REFUTED with a point where an entry
@@ -544,7 +556,7 @@ def verify_match(f: Any, system: PHSystem, samples: int = 8) -> VerificationResu
     >>> verify_match([p/m, -k*q - c*p/m + u], msd).status
     <Status.PROVED: 'proved'>
     """
-    res = match(f, system)
+    res = match(f, system, extra_params)
     rng = np.random.default_rng(5)
     checks = []
     for i, e in enumerate(res):

@@ -115,11 +115,18 @@ def test_quadratic_form_rule():
     assert r.counterexample[x] * r.counterexample[y] < 0
 
 
+def test_log_cosh_rule():
+    # log a >= 0 where a >= 1; cosh u = 1 + 2 sinh(u/2)^2 (the heading potential of (9))
+    assert prove_nonnegative(a * sp.log(sp.cosh(x)) + x**2 / 2) is not None
+    assert prove_nonnegative(sp.log(sp.cosh(x)) * (1 + sp.sin(x) ** 2)) is not None
+    assert prove_nonnegative(sp.log(sp.cos(x) + 1)) is None  # log(cos x + 1) < 0 for cos x < 0
+    assert check_nonnegative(sp.log(sp.cos(x) + 1), "l >= 0").status is ph.Status.REFUTED
+
+
 def test_inconclusive_when_no_proof_and_no_counterexample():
-    # nonnegative (log cosh >= 0) but beyond the sign rules used here
-    r = check_nonnegative(sp.log(sp.cosh(x)) - x**2 / 2 + x**2 / 2, "log cosh >= 0", variables=(x,))
-    assert r.status in (ph.Status.PROVED, ph.Status.INCONCLUSIVE)
-    r = check_nonnegative(sp.log(sp.cosh(x)) * (1 + sp.sin(x) ** 2), "h >= 0", variables=(x,))
+    # x^4 - x^2 y^2 ... : nonnegative (Motzkin's polynomial) but not a sum of squares
+    motzkin = x**4 * y**2 + x**2 * y**4 - 3 * x**2 * y**2 + 1
+    r = check_nonnegative(motzkin, "Motzkin >= 0", variables=(x, y))
     assert r.status is ph.Status.INCONCLUSIVE
     assert "no counterexample in" in r.reason
 

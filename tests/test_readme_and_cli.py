@@ -65,7 +65,9 @@ def test_cli_verify_inconclusive_exit_code(tmp_path):
         "import sympy as sp\nimport phsym as ph\n"
         "def inc():\n"
         "    x = sp.Symbol('x', real=True)\n"
-        "    return ph.PHSystem('inc', (x,), x**2/2, [[0]], R=[[sp.log(sp.cosh(x)) * (1 + sp.sin(x)**2)]])\n"
+        "    y = sp.Symbol('y', real=True)\n"
+        "    m = x**4*y**2 + x**2*y**4 - 3*x**2*y**2 + 1\n"
+        "    return ph.PHSystem('inc', (x, y), (x**2 + y**2)/2, [[0, 0], [0, 0]], R=[[m, 0], [0, 0]])\n"
     )
     assert main(["verify", f"{f}:inc"]) == 2
 
