@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cache
 
 import sympy as sp
 
@@ -68,7 +69,7 @@ def params() -> dict[str, sp.Symbol]:
             "kc_y",
             "kd_x",
             "kd_y",
-        )  # fmt: skip
+        )
     }
     pos["phi_star"] = sp.Symbol("phi_star", real=True)
     pos["v_star"] = sp.Symbol("v_star", real=True)
@@ -115,6 +116,7 @@ def rigid_body_robot(friction: str = "physical", index: int | None = None) -> ph
     )
 
 
+@cache  # a pure function of hashable options returning frozen objects
 def wheeled_robot(friction: str = "physical", index: int | None = None) -> Reduction:
     """The reduced robot (6), computed from (1) and the constraint (3) by
     :func:`phsym.mechanics.reduce_nonholonomic`. States (q_x, q_y, phi, p_f, p_phi)."""
@@ -263,6 +265,25 @@ def heading_velocity_truth(
     return _robots_truth(1, None, friction, potential_kind, feedforward, law="12")
 
 
+@dataclass
+class _Robot:
+    """Working data of one robot while the true closed loop is assembled."""
+
+    reduced: Reduction
+    qb: tuple
+    pb: tuple
+    to_cl: dict
+    u: sp.Matrix
+    signals: set
+    phi_meas: sp.Symbol
+
+
+def _ends(B: sp.MatrixBase, j: int) -> tuple[int, int]:
+    """(head, tail) node indices of edge j."""
+    col = list(B[:, j])
+    return col.index(1), col.index(-1)
+
+
 def _robots_truth(N, B, friction, potential_kind, feedforward, law, relative_to="front_ends"):
     P = params()
     Mr = sp.diag(P["m"], P["I_cm"])
@@ -318,15 +339,16 @@ def _robots_truth(N, B, friction, potential_kind, feedforward, law, relative_to=
         Dr_m = friction_matrix(friction, phim)
         u = -Sm.T * dU + _feedforward(feedforward, Dr_m, vstar)
         sig = {mqx, mqy, mphi, rx, ry}
-        per_robot.append((r, i, qb, pb, to_cl, u, sig, phim))
+        per_robot.append(_Robot(r, qb, pb, to_cl, u, sig, phim))
         Gp = front_map(qb[2] + P["phi_star"])
         v = Mr.inv() * (sp.Matrix(pb) + Mr * vstar)
         front_vel.append(Gp.T * v)
         nominal_vel.append(Gp.T * vstar)  # = q*' (the reference point's velocity)
     # edge terms of the laws
-    for k, (r, i, qb, pb, to_cl, u, sig, phim) in enumerate(per_robot):
+    for k, rob in enumerate(per_robot):
+        u, sig = rob.u, rob.signals
         if B is not None:
-            Gm = front_map(phim)
+            Gm = front_map(rob.phi_meas)
             for j in range(M):
                 b = B[k, j]
                 if b == 0:
@@ -338,8 +360,7 @@ def _robots_truth(N, B, friction, potential_kind, feedforward, law, relative_to=
                 if relative_to == "references":
                     # zbar measured relative to the robots' reference points q* (needs the
                     # neighbour's reference state, a controller state it does not measure)
-                    head = [kk for kk in range(N) if B[kk, j] == 1][0]
-                    tail = [kk for kk in range(N) if B[kk, j] == -1][0]
+                    head, tail = _ends(B, j)
                     rh, rt = refs[head], refs[tail]
                     zbm = zbm - (sp.Matrix(rh) - sp.Matrix(rt))
                     sig |= set(refs[k])
@@ -347,9 +368,9 @@ def _robots_truth(N, B, friction, potential_kind, feedforward, law, relative_to=
                     u = u - b * Gm * (Kf * zbm + Df * Kc * (zbm - Kd * sp.Matrix(zd_meas[j])))
                 elif law == "20":
                     u = u - b * Gm * (Kf * zbm + Df * sp.Matrix(zdot_meas[j]))
-        laws[k + 1 if i is not None else 1] = sp.ImmutableMatrix(u)
-        signals[k + 1 if i is not None else 1] = frozenset(sig)
-        per_robot[k] = (r, i, qb, pb, to_cl, u, sig, phim)
+        laws[k + 1] = sp.ImmutableMatrix(u)
+        signals[k + 1] = frozenset(sig)
+        rob.u = u
     for j in range(M):
         meas[zb_meas[j][0]], meas[zb_meas[j][1]] = zb[j]
         meas[zd_meas[j][0]], meas[zd_meas[j][1]] = zd[j]
@@ -362,18 +383,18 @@ def _robots_truth(N, B, friction, potential_kind, feedforward, law, relative_to=
         velocity |= set(zdot_meas[j])
         if relative_to == "references":
             # the measured relative front-end position in closed-loop coordinates
-            head = [kk for kk in range(N) if B[kk, j] == 1][0]
-            tail = [kk for kk in range(N) if B[kk, j] == -1][0]
+            head, tail = _ends(B, j)
             off = sp.Matrix(refs[head]) - sp.Matrix(refs[tail])
             meas[zb_meas[j][0]], meas[zb_meas[j][1]] = sp.Matrix(zb[j]) + off
             zdot_cl[j] = rel - nom
         else:
             zdot_cl[j] = rel
     # assemble the closed-loop field: plant (6) with u, reference integrators, edge states
-    for k, (r, i, qb, pb, to_cl, u, sig, phim) in enumerate(per_robot):
-        sys = r.system
+    for rob in per_robot:
+        qb, pb, to_cl = rob.qb, rob.pb, rob.to_cl
+        sys = rob.reduced.system
         (port,) = sys.ports.values()
-        f = sys.dynamics.xreplace(dict(zip(port.inputs, u, strict=True)))
+        f = sys.dynamics.xreplace(dict(zip(port.inputs, rob.u, strict=True)))
         f = sp.expand(f.xreplace(meas).xreplace(to_cl))
         phi_cl = qb[2] + P["phi_star"]
         # qbar' = q' - q*' with q*' = (cos phi, sin phi) v_f*; phibar' = phi'; pbar' = p'
@@ -425,9 +446,13 @@ def edge_coupling(law: str, index: int | None = None) -> ph.PHSystem:
     z = sp.Matrix(zb)
     if law == "20":
         return ph.PHSystem(
-            name=f"spring{s}", states=zb, hamiltonian=(z.T * Kf * z)[0, 0] / 2, J=sp.zeros(2),
-            ports={"rel": sp.eye(2)}, params=(P["kf_x"], P["kf_y"]),
-        )  # fmt: skip
+            name=f"spring{s}",
+            states=zb,
+            hamiltonian=(z.T * Kf * z)[0, 0] / 2,
+            J=sp.zeros(2),
+            ports={"rel": sp.eye(2)},
+            params=(P["kf_x"], P["kf_y"]),
+        )
     if law not in ("24", "24_corrected"):
         raise ph.ModelError(f"law={law!r}: expected '20', '24' or '24_corrected'")
     zd = sp.symbols(f"zd_x{s} zd_y{s}", real=True)
@@ -443,9 +468,14 @@ def edge_coupling(law: str, index: int | None = None) -> ph.PHSystem:
         R = sp.diag(0, 0, 1 / (P["kd_x"] * P["df_x"]), 1 / (P["kd_y"] * P["df_y"]))
         gains = (*gains, P["df_x"], P["df_y"])
     return ph.PHSystem(
-        name=f"extension{s}", states=(*zb, *zd), hamiltonian=H, J=sp.zeros(4), R=R,
-        ports={"rel": sp.Matrix.vstack(sp.eye(2), sp.zeros(2))}, params=gains,
-    )  # fmt: skip
+        name=f"extension{s}",
+        states=(*zb, *zd),
+        hamiltonian=H,
+        J=sp.zeros(4),
+        R=R,
+        ports={"rel": sp.Matrix.vstack(sp.eye(2), sp.zeros(2))},
+        params=gains,
+    )
 
 
 def formation_claim(

@@ -144,10 +144,13 @@ def provably_zero(expr: sp.Expr) -> bool:
 def is_zero(expr: sp.Expr, rng: np.random.Generator, samples: int = 4) -> bool | None:
     """Three-valued zero test: True (proved), False (nonzero at a point, at 50 digits), None."""
     expr = sp.sympify(expr)
-    if provably_zero(expr):
+    if expr == 0 or sp.expand(expr) == 0:
         return True
+    # a nonzero value first: cheap and certain, and it spares the simplification battery
     if nonzero_point(expr, rng, samples) is not None:
         return False
+    if provably_zero(expr):
+        return True
     return None
 
 

@@ -148,8 +148,10 @@ def _write_atomically(out: Path, write: Callable[[Path], None]) -> None:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     cases = library_cases()
     results = [(label, verify(s)) for label, s in cases]
+    audit = _audit_text()
 
     def write(d: Path) -> None:
+        (d / "audit.md").write_text(audit)
         (d / "verification.json").write_text(
             json.dumps([{"case": lbl, **result_json(r)} for lbl, r in results], indent=2) + "\n"
         )
@@ -163,13 +165,30 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     _write_atomically(Path(args.out), write)
     for lbl, r in results:
         print(f"{r.status.value.upper():12s} {lbl}: {r.claim}")
-    print(f"wrote {Path(args.out) / 'verification.md'} and verification.json")
+    print(f"wrote {Path(args.out) / 'verification.md'}, verification.json and audit.md")
     expected_refuted = [r for lbl, r in results if "must be refuted" in lbl]
     expected_proved = [r for lbl, r in results if "must be refuted" not in lbl]
     ok = all(r.status is Status.REFUTED for r in expected_refuted) and all(
         r.status is Status.PROVED for r in expected_proved
     )
     return 0 if ok else 1
+
+
+def _audit_text() -> str:
+    from models.audit import render, run_audit
+
+    return render(run_audit())
+
+
+def _cmd_audit(args: argparse.Namespace) -> int:
+    text = _audit_text()
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(out)
+    print(f"wrote {out}")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -181,6 +200,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--certificate", action="store_true", help="print the full certificate")
     v.add_argument("--lower-bound", action="store_true", help="also prove H >= 0")
     v.set_defaults(func=_cmd_verify)
+    a = sub.add_parser("audit", help="write the audit of the paper's claims (markdown)")
+    a.add_argument("--out", default="docs/audit.md", help="report path (default docs/audit.md)")
+    a.set_defaults(func=_cmd_audit)
     r = sub.add_parser("reproduce", help="run the main job and write its results")
     r.add_argument("--out", required=True, help="output directory (replaced atomically)")
     r.set_defaults(func=_cmd_reproduce)

@@ -196,9 +196,18 @@ class CIntegrator:
         self._H.restype = ctypes.c_double
         self._sim = getattr(lib, f"{pre}_simulate")
         self._sim.argtypes = [
-            ctypes.c_int, ctypes.c_double, ctypes.c_long, ctypes.c_long,
-            dp, dp, dp, dp, dp, ctypes.c_void_p, ctypes.POINTER(ctypes.c_long),
-        ]  # fmt: skip
+            ctypes.c_int,
+            ctypes.c_double,
+            ctypes.c_long,
+            ctypes.c_long,
+            dp,
+            dp,
+            dp,
+            dp,
+            dp,
+            ctypes.c_void_p,
+            ctypes.POINTER(ctypes.c_long),
+        ]
         self._lib = lib
 
     def _work(self):
@@ -244,9 +253,18 @@ class CIntegrator:
         elog = np.zeros((nsteps, 4)) if energy else None
         done = ctypes.c_long(0)
         st = self._sim(
-            METHODS[method], float(dt), int(nsteps), int(stride), self._ptr(x), self._ptr(uv), self._ptr(pv),
-            self._ptr(traj), self._ptr(elog) if energy else None, self._work(), ctypes.byref(done),
-        )  # fmt: skip
+            METHODS[method],
+            float(dt),
+            int(nsteps),
+            int(stride),
+            self._ptr(x),
+            self._ptr(uv),
+            self._ptr(pv),
+            self._ptr(traj),
+            self._ptr(elog) if energy else None,
+            self._work(),
+            ctypes.byref(done),
+        )
         return traj, elog, int(st), int(done.value)
 
     @staticmethod

@@ -451,10 +451,24 @@ def refute_psd(M: sp.MatrixBase, rng: np.random.Generator, samples: int = DEFAUL
 
 
 def refute_nonnegative(
-    expr: sp.Expr, rng: np.random.Generator, samples: int = DEFAULT_SAMPLES
+    expr: sp.Expr,
+    rng: np.random.Generator,
+    samples: int = DEFAULT_SAMPLES,
+    candidates: Sequence[dict] = (),
 ) -> _Witness | None:
-    """Find a point where ``expr < 0``, re-checked at 50 digits."""
+    """Find a point where ``expr < 0``, re-checked at 50 digits.
+
+    ``candidates`` (symbol -> value; symbols left out are sampled) are tried first: a
+    user's guess is checked exactly like a sampled point."""
     expr = sp.sympify(expr)
+    for cand in candidates:
+        point = {s: float(v) for s, v in cand.items() if s in expr.free_symbols}
+        missing = expr.free_symbols - set(point)
+        if missing:
+            raise ValueError(f"candidate point lacks values for {_sym.names(missing)}")
+        val = _sym.eval_hp(expr, point)
+        if val is not None and val < -_sym.NONZERO_THRESHOLD:
+            return _Witness(point, val)
     symbols = _sym.sort_symbols(expr.free_symbols)
     f = _sym.lambdify(symbols, expr)
 
@@ -522,10 +536,12 @@ def check_nonnegative(
     variables: Sequence[sp.Symbol] = (),
     rng: np.random.Generator | None = None,
     samples: int = DEFAULT_SAMPLES,
+    candidates: Sequence[dict] = (),
 ) -> CheckResult:
-    """Three-outcome check of ``expr >= 0`` (see :func:`prove_nonnegative`)."""
+    """Three-outcome check of ``expr >= 0`` (see :func:`prove_nonnegative`); ``candidates``
+    are points to try first in the search for a counterexample."""
     rng = np.random.default_rng(0) if rng is None else rng
-    wit = refute_nonnegative(expr, rng, samples)  # first: certain, and spares hopeless proofs
+    wit = refute_nonnegative(expr, rng, samples, candidates)  # first: certain, spares hopeless proofs
     if wit is None:
         cert = prove_nonnegative(expr, variables)
         if cert is not None:

@@ -40,8 +40,9 @@ class Integrator(Protocol):
 
     name: str
 
-    def run(self, model: CasadiModel, x0: np.ndarray, t: np.ndarray, u: np.ndarray, p: np.ndarray,
-            progress: bool) -> tuple[np.ndarray, dict]: ...  # fmt: skip
+    def run(
+        self, model: CasadiModel, x0: np.ndarray, t: np.ndarray, u: np.ndarray, p: np.ndarray, progress: bool
+    ) -> tuple[np.ndarray, dict]: ...
 
 
 def _progress(total: int, enabled: bool, desc: str):
@@ -296,9 +297,18 @@ def simulate(
     if elog is not None and np.all(np.isnan(elog[:, 2])):
         elog = None
     return SimulationResult(
-        system=sys_, t=tt, x=X, H=H, dHdt=supp - diss, dissipation=diss, supply=supp, outputs=outs,
-        integrator=strategy.name, stats=stats, energy_log=elog,
-    )  # fmt: skip
+        system=sys_,
+        t=tt,
+        x=X,
+        H=H,
+        dHdt=supp - diss,
+        dissipation=diss,
+        supply=supp,
+        outputs=outs,
+        integrator=strategy.name,
+        stats=stats,
+        energy_log=elog,
+    )
 
 
 def _resolve(spec: str | Integrator) -> Integrator:

@@ -424,8 +424,12 @@ def verify_dynamics(
     supply: sp.Expr | int = 0,
     form: PHSystem | None = None,
     samples: int = DEFAULT_SAMPLES,
+    candidates: Sequence[Mapping[sp.Symbol, float]] = (),
 ) -> VerificationResult:
     r"""Verify ``dH/dt = grad H . f <= supply`` for an explicit vector field ``f``.
+
+    ``candidates`` are points (symbol -> value) tried first in the search for a
+    counterexample; like every other point they are re-checked at 50 digits.
 
     Sound proofs only: an exact match of ``f`` to a verified pH ``form`` with the same
     ``H`` (then ``dH/dt = -grad H^T R grad H``); or ``supply - dH/dt`` shown nonnegative
@@ -486,7 +490,9 @@ def verify_dynamics(
                 (CheckResult(claim, Status.PROVED, certificate=cert),),
                 dHdt,
             )
-    r = check_nonnegative(sp.expand(S - dHdt), claim, variables=(*states, *inputs), samples=samples)
+    r = check_nonnegative(
+        sp.expand(S - dHdt), claim, variables=(*states, *inputs), samples=samples, candidates=candidates
+    )
     checks.append(r)
     return VerificationResult("vector field", claim, r.status, tuple(checks), dHdt)
 

@@ -77,7 +77,8 @@ def test_cli_reproduce_writes_complete_report(tmp_path):
     out.mkdir()
     (out / "stale.txt").write_text("old")
     assert main(["reproduce", "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["verification.json", "verification.md"]
+    assert sorted(p.name for p in out.iterdir()) == ["audit.md", "verification.json", "verification.md"]
+    assert (out / "audit.md").read_text() == (ROOT / "docs" / "audit.md").read_text()
     data = json.loads((out / "verification.json").read_text())
     status = {d["case"]: d["status"] for d in data}
     assert status["negative resistor (must be refuted)"] == "refuted"
