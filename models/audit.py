@@ -434,10 +434,11 @@ def _formation(B, graph: str) -> list[Finding]:
             "on the set where dH/dt = 0 the formation error vanishes (zbar -> 0)",
             f"graph={graph}, phi*=pi/2",
             ph.Status.REFUTED if ok else ph.Status.INCONCLUSIVE,
-            f"the point pbar = 0, phibar = 0, zbar = {zbar}, z^d = (K^d)^-1 zbar, qbar_y = -(B kf_y zbar_y) "
-            f"is an equilibrium of the true loop ({msg_t}) and of (26) ({msg_c}), with dH/dt = 0 there "
-            "but zbar != 0: the qbar-spring of (9) balances the along-track spring forces; the printed (30) "
-            "drops the qbar terms",
+            f"for all real a_j, the points pbar = 0, phibar = 0, zbar = {zbar}, z^d = (K^d)^-1 zbar, "
+            f"qbar_y = -(B kf_y zbar_y) are equilibria of the true loop ({msg_t}) and of (26) ({msg_c}), "
+            "with dH/dt = 0 there but zbar != 0: the qbar-spring of (9) balances the along-track spring "
+            "forces; the printed (30) drops the qbar terms. At these equilibria phi = phi* and v_f = v_f*; "
+            "only the along-track formation objective fails",
         )
     )
     return out
@@ -489,11 +490,13 @@ def _drift_candidate(B, claim) -> dict:
 
 
 def _equilibrium_with_formation_error(B, claim) -> dict:
-    """Along-track formation errors zbar_y != 0 balanced by qbar_y (for phi* = pi/2)."""
+    """A family of equilibria: along-track formation errors zbar_y = (a_1, ..., a_M) (free
+    symbols; for a ring the last is minus the sum of the others) balanced by qbar_y, for
+    phi* = pi/2."""
     Pp = paper.params()
     N, M = B.shape
     S = {s.name: s for s in claim.states}
-    vals = [sp.Rational(3, 10), sp.Rational(-1, 5), sp.Rational(-1, 10)][:M]
+    vals = list(sp.symbols(f"a_1:{M + 1}", real=True))  # free along-track errors
     if M == N:  # ring: zbar must sum to zero (sum of z and of z* vanish)
         vals[-1] = -sum(vals[:-1])
     pt = {s: sp.Integer(0) for s in claim.states}

@@ -9,6 +9,7 @@ or ``None``.
 
 from __future__ import annotations
 
+import contextlib
 import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -378,6 +379,14 @@ class _Witness:
     vector: tuple[float, ...] | None = None
 
 
+@contextlib.contextmanager
+def _quiet():
+    """Overflow and invalid values are expected while sampling wide ranges: silence them."""
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        yield
+
+
 def _search(
     fun_of_values,
     symbols: Sequence[sp.Symbol],
@@ -393,8 +402,7 @@ def _search(
     if not symbols:
         return [np.empty(0)]
     pts = [sampler.sample(rng) for _ in range(samples)]
-    with np.errstate(all="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+    with _quiet():
         vals = np.array([_safe(fun_of_values, p) for p in pts])
         best = np.argsort(vals)[:polish]
         out = []
@@ -436,9 +444,9 @@ def refute_psd(M: sp.MatrixBase, rng: np.random.Generator, samples: int = DEFAUL
         return w[0] / max(1.0, np.max(np.abs(w)))
 
     sampler = _sym.Sampler(symbols)
-    for cand in _search(objective, symbols, rng, samples):
-        if not objective(cand) < -1e-12:
-            continue
+    with _quiet():
+        cands = [c for c in _search(objective, symbols, rng, samples) if _safe(objective, c) < -1e-12]
+    for cand in cands:
         A = mat(cand)
         _, V = np.linalg.eigh(A)
         v = V[:, 0]
@@ -477,9 +485,9 @@ def refute_nonnegative(
         return v / max(1.0, abs(v)) if v < 0 else v
 
     sampler = _sym.Sampler(symbols)
-    for cand in _search(objective, symbols, rng, samples):
-        if not objective(cand) < -1e-12:
-            continue
+    with _quiet():
+        cands = [c for c in _search(objective, symbols, rng, samples) if _safe(objective, c) < -1e-12]
+    for cand in cands:
         point = sampler.point(cand)
         val = _sym.eval_hp(expr, point)
         if val is not None and val < -_sym.NONZERO_THRESHOLD:

@@ -240,8 +240,22 @@ def test_theorem_1_equilibrium_with_formation_error(graph):
     truth = paper.formation_truth(graph, "24")
     pt = _equilibrium_with_formation_error(graph, claim)
     sub = {**pt, Pp["phi_star"]: sp.pi / 2}
-    assert zero(truth.field_in(claim.states).xreplace(sub))
-    assert any(v != 0 for s, v in pt.items() if s.name.startswith("zbar"))
+    assert zero(truth.field_in(claim.states).xreplace(sub))  # identically in the free a_j
+    assert zero(claim.dynamics.xreplace(sub))
+    along = [v for s, v in pt.items() if s.name.startswith("zbar_y")]
+    assert all(v.free_symbols for v in along)  # a whole family, not a point
+
+
+def test_tree_network():
+    # a star (centre 1, leaves 2-4): any graph works for the claims and the ground truth
+    B = ph.incidence_matrix([[-1, -1, -1], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    claim = paper.formation_claim(B, "24")
+    assert ph.verify(claim).status is ph.Status.PROVED
+    truth = paper.formation_truth(B, "24")
+    ph.check_information_pattern(truth.laws, truth.signals, truth.params, truth.velocity_signals)
+    corr = paper.formation_claim(B, "24_corrected")
+    tref = paper.formation_truth(B, "24", relative_to="references")
+    assert ph.match(tref.field_in(corr.states), corr, tref.params) == sp.zeros(corr.n, 1)
 
 
 def test_audit_report_is_up_to_date():
