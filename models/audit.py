@@ -9,7 +9,7 @@ INCONCLUSIVE (with the reason).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import sympy as sp
@@ -234,6 +234,29 @@ def _proposition1() -> list[Finding]:
     return out
 
 
+def _pattern_finding(fid: str, law: str, truth: paper.Loop, graph: str, ok_text: str) -> Finding:
+    """Whether each robot's law uses only the signals of the paper's information pattern."""
+    viol = ph.information_violations(truth.laws, truth.signals, truth.params, truth.velocity_signals)
+    return Finding(
+        fid,
+        f"({law})",
+        f"law ({law}) uses only positions, headings and neighbours' relative positions",
+        f"graph={graph}",
+        ph.Status.REFUTED if viol else ph.Status.PROVED,
+        "; ".join(viol) if viol else ok_text,
+    )
+
+
+def _match_finding(
+    fid: str, ref: str, text: str, variant: str, truth: paper.Loop, claim, prefix: str = ""
+) -> Finding:
+    """Exact match of the true field against a claimed pH form, with the residual rows."""
+    f = truth.field_in(claim.states)
+    status = ph.verify_match(f, claim, extra_params=truth.params).status
+    rows = _rows(claim.states, ph.match(f, claim, truth.params))
+    return Finding(fid, ref, text, variant, status, prefix + rows)
+
+
 def _formation(B, graph: str) -> list[Finding]:
     out = []
     Pp = paper.params()
@@ -262,42 +285,22 @@ def _formation(B, graph: str) -> list[Finding]:
             msg,
         )
     )
-    viol = ph.information_violations(truth20.laws, truth20.signals, truth20.params, truth20.velocity_signals)
-    out.append(
-        Finding(
-            "F2",
-            "(20)",
-            "law (20) uses only positions, headings and neighbours' relative positions",
-            f"graph={graph}",
-            ph.Status.REFUTED if viol else ph.Status.PROVED,
-            "; ".join(viol) if viol else "every law uses only its allowed signals",
-        )
-    )
+    out.append(_pattern_finding("F2", "20", truth20, graph, "every law uses only its allowed signals"))
     claim20 = paper.formation_claim(B, "20")
-    res = ph.match(truth20.field_in(claim20.states), claim20, truth20.params)
-    m = ph.verify_match(truth20.field_in(claim20.states), claim20, extra_params=truth20.params)
     out.append(
-        Finding(
+        _match_finding(
             "F3",
             "(20) closed loop",
             "plant + law (20) equals the printed pH closed loop with D-bar",
             f"graph={graph}",
-            m.status,
-            _rows(claim20.states, res),
+            truth20,
+            claim20,
         )
     )
     # (24) and (26)
     truth = paper.formation_truth(B, "24")
-    viol = ph.information_violations(truth.laws, truth.signals, truth.params, truth.velocity_signals)
     out.append(
-        Finding(
-            "F4",
-            "(24)",
-            "law (24) uses only positions, headings and neighbours' relative positions",
-            f"graph={graph}",
-            ph.Status.REFUTED if viol else ph.Status.PROVED,
-            "; ".join(viol) if viol else "every law uses only its allowed signals (no velocities)",
-        )
+        _pattern_finding("F4", "24", truth, graph, "every law uses only its allowed signals (no velocities)")
     )
     claim = paper.formation_claim(B, "24")
     f = truth.field_in(claim.states)
@@ -312,16 +315,14 @@ def _formation(B, graph: str) -> list[Finding]:
             f"certificate: {', '.join(sorted(v.certificate.methods())) if v.certificate else v.reason}",
         )
     )
-    res = ph.match(f, claim, truth.params)
-    m = ph.verify_match(f, claim, extra_params=truth.params)
     out.append(
-        Finding(
+        _match_finding(
             "F6",
             "(24)-(26)",
             "plant + law (24) + extension (23) equals the pH form (26) exactly",
             f"graph={graph}",
-            m.status,
-            _rows(claim.states, res),
+            truth,
+            claim,
         )
     )
     # (27) vs dH/dt of (26)
@@ -393,30 +394,30 @@ def _formation(B, graph: str) -> list[Finding]:
             f"certificate: {', '.join(sorted(vc.certificate.methods())) if vc.certificate else vc.reason}",
         )
     )
-    res = ph.match(truth.field_in(corr.states), corr, truth.params)
     out.append(
-        Finding(
+        _match_finding(
             "C2",
             "corrected (26)",
             "plant + law (24) equals the corrected pH form",
             f"graph={graph}, zbar of front ends (as in the paper)",
-            ph.verify_match(truth.field_in(corr.states), corr, extra_params=truth.params).status,
-            "remaining residual (nominal front-end motion): " + _rows(corr.states, res),
+            truth,
+            corr,
+            prefix="remaining residual (nominal front-end motion): ",
         )
     )
     tref = paper.formation_truth(B, "24", relative_to="references")
-    res = ph.match(tref.field_in(corr.states), corr, tref.params)
+    c3 = _match_finding(
+        "C3",
+        "corrected (26)",
+        "with zbar measured relative to the robots' reference points, "
+        "plant + law (24) equals the corrected pH form exactly",
+        f"graph={graph}, zbar relative to q*",
+        tref,
+        corr,
+    )
     viol = ph.information_violations(tref.laws, tref.signals, tref.params, tref.velocity_signals)
     out.append(
-        Finding(
-            "C3",
-            "corrected (26)",
-            "with zbar measured relative to the robots' reference points, "
-            "plant + law (24) equals the corrected pH form exactly",
-            f"graph={graph}, zbar relative to q*",
-            ph.verify_match(tref.field_in(corr.states), corr, extra_params=tref.params).status,
-            f"{_rows(corr.states, res)}; but the information pattern then fails: {'; '.join(viol)}",
-        )
+        replace(c3, evidence=f"{c3.evidence}; but the information pattern then fails: {'; '.join(viol)}")
     )
     # Theorem 1: an equilibrium with zbar != 0 in {dH/dt = 0}
     pt = _equilibrium_with_formation_error(B, claim)
