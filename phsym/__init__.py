@@ -25,6 +25,7 @@ from .information import check_information_pattern, information_violations
 from .results import Certificate, CheckResult, Status, VerificationResult
 from .simulate import CFixedStep, Cvodes, Idas, IntegratorError, SimulationResult, integrator, simulate
 from .system import PHSystem, Port
+from .vector_field import VectorField
 from .verify import match, verify, verify_dynamics, verify_match
 
 __all__ = [
@@ -52,6 +53,7 @@ __all__ = [
     "PortError",
     "SimulationResult",
     "Status",
+    "VectorField",
     "VerificationResult",
     "add_damper",
     "change_coordinates",

@@ -17,6 +17,7 @@ import sympy as sp
 from . import _sym
 from .errors import PHSymError
 from .system import PHSystem
+from .vector_field import VectorField
 
 __all__ = ["CasadiModel", "ExportError", "sympy_to_casadi", "to_casadi"]
 
@@ -222,25 +223,31 @@ class CasadiModel:
         ``(x, p) -> H``, ``(x, p) -> dH/dx``.
     dHdt : casadi.Function
         ``(x, u, p) -> dH/dt = -grad H^T R grad H + y^T u``.
-    dissipation, supply : casadi.Function
-        ``(x, p) -> grad H^T R grad H`` and ``(x, u, p) -> y^T u``.
-    JR, g : casadi.Function
-        ``(x, p) -> J - R`` (n x n) and ``(x, p) -> [g_1 ... g_k]`` (n x m).
+    dissipation, supply : casadi.Function or None
+        ``(x, p) -> grad H^T R grad H`` and ``(x, u, p) -> y^T u`` (None for a VectorField).
+    JR, g : casadi.Function or None
+        ``(x, p) -> J - R`` (n x n) and ``(x, p) -> [g_1 ... g_k]`` (n x m) (None for a
+        VectorField).
     outputs : dict of casadi.Function
         Port name -> ``(x, p) -> y``.
     """
 
-    system: PHSystem
+    system: PHSystem | VectorField
     f: ca.Function
     jac_f: ca.Function
     H: ca.Function
     grad_H: ca.Function
     dHdt: ca.Function
-    dissipation: ca.Function
-    supply: ca.Function
-    JR: ca.Function
-    g: ca.Function
+    dissipation: ca.Function | None
+    supply: ca.Function | None
+    JR: ca.Function | None
+    g: ca.Function | None
     outputs: Mapping[str, ca.Function]
+
+    @property
+    def is_ph(self) -> bool:
+        """Whether the pH structure (J - R, g, dissipation, supply) is available."""
+        return self.JR is not None
 
     @property
     def nx(self) -> int:
@@ -260,7 +267,33 @@ def _c_identifier(name: str) -> str:
     return out if out and not out[0].isdigit() else f"m_{out}"
 
 
-def to_casadi(system: PHSystem, prefix: str | None = None) -> CasadiModel:
+def _vector_field_model(vf: VectorField, pre: str) -> CasadiModel:
+    x = ca.SX.sym("x", vf.n)
+    u = ca.SX.sym("u", 0)
+    p = ca.SX.sym("p", len(vf.params))
+    mp = {s: x[i] for i, s in enumerate(vf.states)}
+    mp.update({s: p[i] for i, s in enumerate(vf.params)})
+    memo: dict = {}
+    xdot = ca.vertcat(*[_tr(e, mp, memo) for e in vf.field])
+    H = ca.SX(0) if vf.hamiltonian is None else _tr(vf.hamiltonian, mp, memo)
+    grad = ca.vertcat(*[_tr(e, mp, memo) for e in vf.grad_H])
+    xup, xp = [x, u, p], [x, p]
+    return CasadiModel(
+        system=vf,
+        f=ca.Function(f"{pre}_f", xup, [xdot], ["x", "u", "p"], ["xdot"]),
+        jac_f=ca.Function(f"{pre}_jac_f", xup, [ca.jacobian(xdot, x)], ["x", "u", "p"], ["jac"]),
+        H=ca.Function(f"{pre}_H", xp, [H], ["x", "p"], ["H"]),
+        grad_H=ca.Function(f"{pre}_grad_H", xp, [grad], ["x", "p"], ["grad_H"]),
+        dHdt=ca.Function(f"{pre}_dHdt", xup, [ca.mtimes(grad.T, xdot)], ["x", "u", "p"], ["dHdt"]),
+        dissipation=None,
+        supply=None,
+        JR=None,
+        g=None,
+        outputs={},
+    )
+
+
+def to_casadi(system: PHSystem | VectorField, prefix: str | None = None) -> CasadiModel:
     """CasADi functions for the vector field, H, dH/dt, grad H, the Jacobian and the outputs.
 
     Parameters
@@ -279,6 +312,8 @@ def to_casadi(system: PHSystem, prefix: str | None = None) -> CasadiModel:
     2.5
     """
     pre = _c_identifier(prefix or system.name)
+    if isinstance(system, VectorField):
+        return _vector_field_model(system, pre)
     x = ca.SX.sym("x", system.n)
     u = ca.SX.sym("u", len(system.inputs))
     p = ca.SX.sym("p", len(system.params))

@@ -191,6 +191,45 @@ def _cmd_audit(args: argparse.Namespace) -> int:
     return 0
 
 
+def generate_scenarios(names: Sequence[str], out: Path, build: bool = False) -> list[Path]:
+    """Write the C of each named Section IV closed loop into ``out/<name>/`` (byte-for-byte
+    reproducible); with ``build``, also compile its example ``main``."""
+    from models.section_iv import scenario
+
+    from .build import compile_c
+    from .codegen import generate_c
+
+    written = []
+    for name in names:
+        sc = scenario(name)
+        gen = generate_c(
+            sc.system,
+            out / name,
+            x0=sc.x0,
+            params=sc.params,
+            method="implicit",
+            dt=1e-3,
+            t_final=60.0,
+            every=100,
+        )
+        written.append(gen.directory)
+        if build:
+            exe = compile_c([gen.main, *gen.sources], f"{gen.prefix}_main", shared=False)
+            print(f"built {exe}")
+    return written
+
+
+def _cmd_generate(args: argparse.Namespace) -> int:
+    try:
+        dirs = generate_scenarios(args.scenarios, Path(args.out), build=args.build)
+    except PHSymError as exc:
+        print(f"phsym generate: {exc}", file=sys.stderr)
+        return BAD_INPUT
+    for d in dirs:
+        print(f"wrote {d}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phsym", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -203,6 +242,11 @@ def build_parser() -> argparse.ArgumentParser:
     a = sub.add_parser("audit", help="write the audit of the paper's claims (markdown)")
     a.add_argument("--out", default="docs/audit.md", help="report path (default docs/audit.md)")
     a.set_defaults(func=_cmd_audit)
+    g = sub.add_parser("generate", help="write the C of Section IV closed loops (line, triangle)")
+    g.add_argument("scenarios", nargs="+", help="line and/or triangle")
+    g.add_argument("--out", required=True, help="output directory (one subdirectory per scenario)")
+    g.add_argument("--build", action="store_true", help="also compile each example main")
+    g.set_defaults(func=_cmd_generate)
     r = sub.add_parser("reproduce", help="run the main job and write its results")
     r.add_argument("--out", required=True, help="output directory (replaced atomically)")
     r.set_defaults(func=_cmd_reproduce)

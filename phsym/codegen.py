@@ -19,6 +19,7 @@ import numpy as np
 from .build import compile_c
 from .casadi_export import ExportError, _c_identifier, param_vector, to_casadi
 from .system import PHSystem
+from .vector_field import VectorField
 
 __all__ = ["METHODS", "CIntegrator", "GeneratedC", "generate_c", "load"]
 
@@ -59,7 +60,7 @@ def _fmt(values: Sequence[float]) -> str:
 
 
 def generate_c(
-    system: PHSystem,
+    system: PHSystem | VectorField,
     directory: str | Path,
     *,
     prefix: str | None = None,
@@ -101,9 +102,16 @@ def generate_c(
         ca.Function(f"{pre}_jac_f", [x, u, p], [ca.densify(model.jac_f(x, u, p))]),
         ca.Function(f"{pre}_H", [x, p], [model.H(x, p)]),
         ca.Function(f"{pre}_grad_H", [x, p], [ca.densify(model.grad_H(x, p))]),
-        ca.Function(f"{pre}_JR", [x, p], [ca.densify(model.JR(x, p))]),
-        ca.Function(f"{pre}_g", [x, p], [ca.densify(model.g(x, p))]),
     ]
+    if model.is_ph:
+        kernels += [
+            ca.Function(f"{pre}_JR", [x, p], [ca.densify(model.JR(x, p))]),
+            ca.Function(f"{pre}_g", [x, p], [ca.densify(model.g(x, p))]),
+        ]
+    elif method == "discrete_gradient":
+        raise ExportError(
+            f"method 'discrete_gradient' needs a pH system (J - R, g); {system.name!r} is not one"
+        )
     x0v = [0.0] * nx if x0 is None else [float(v) for v in x0]
     if len(x0v) != nx:
         raise ExportError(f"x0: expected {nx} values, found {len(x0v)}")
@@ -119,6 +127,7 @@ def generate_c(
         "nx": nx,
         "nu": nu,
         "np": npar,
+        "has_ph": int(model.is_ph),
         "nx2": nx * nx,
         "nxnu": max(1, nx * nu),
         "sz_arg": max(k.sz_arg() for k in kernels),
@@ -273,7 +282,7 @@ class CIntegrator:
 
 
 def load(
-    system: PHSystem,
+    system: PHSystem | VectorField,
     *,
     directory: str | Path | None = None,
     cache_dir: Path | None = None,

@@ -18,6 +18,7 @@ import sympy as sp
 from .casadi_export import CasadiModel, ExportError, param_vector, to_casadi
 from .errors import PHSymError
 from .system import PHSystem
+from .vector_field import VectorField
 
 __all__ = [
     "CFixedStep",
@@ -153,6 +154,11 @@ class CFixedStep:
         else:
             stride = 1
         nsteps = stride * (len(t) - 1)
+        if self.method == "discrete_gradient" and not model.is_ph:
+            raise IntegratorError(
+                f"{self.name}: the discrete gradient needs a pH system (J - R, g); "
+                f"{model.system.name!r} is an explicit vector field (use c_implicit or c_rk4)"
+            )
         lib = load(model.system, cache_dir=self.cache_dir)
         traj, elog, st, done = lib.simulate(self.method, self.dt, nsteps, stride, x0, u, p, energy=True)
         if st != 0:
@@ -197,7 +203,8 @@ class SimulationResult:
     ----------
     t : (K,) array
     x : (K, n) array
-    H, dHdt, dissipation, supply : (K,) arrays
+    H, dHdt : (K,) arrays
+    dissipation, supply : (K,) arrays, or None for a VectorField
         ``dissipation = grad H^T R grad H`` and ``supply = y^T u`` are powers;
         ``dHdt = supply - dissipation``.
     outputs : dict port name -> (K, m) array
@@ -207,13 +214,13 @@ class SimulationResult:
         Discrete gradient only: ``H_k, H_k+1, dt * dissipation, dt * supply`` per step.
     """
 
-    system: PHSystem
+    system: PHSystem | VectorField
     t: np.ndarray
     x: np.ndarray
     H: np.ndarray
     dHdt: np.ndarray
-    dissipation: np.ndarray
-    supply: np.ndarray
+    dissipation: np.ndarray | None
+    supply: np.ndarray | None
     outputs: Mapping[str, np.ndarray]
     integrator: str
     stats: Mapping[str, Any] = field(default_factory=dict)
@@ -229,12 +236,14 @@ class SimulationResult:
 
     def dissipated_energy(self) -> np.ndarray:
         """Cumulative dissipated energy (trapezoidal rule on the sample grid)."""
+        if self.dissipation is None:
+            raise IntegratorError(f"{self.system.name!r} is not a pH system: no dissipation to integrate")
         d = self.dissipation
         return np.concatenate([[0.0], np.cumsum(0.5 * (d[1:] + d[:-1]) * np.diff(self.t))])
 
 
 def simulate(
-    system: PHSystem | CasadiModel,
+    system: PHSystem | VectorField | CasadiModel,
     x0: Sequence[float] | Mapping[sp.Symbol, float],
     t: Sequence[float],
     params: Mapping | Sequence[float] | None = None,
@@ -290,8 +299,13 @@ def simulate(
     P = np.tile(pv.reshape(-1, 1), (1, K))
     U = np.tile(uv.reshape(-1, 1), (1, K))
     H = np.array(model.H.map(K)(Xt, P)).reshape(-1)
-    diss = np.array(model.dissipation.map(K)(Xt, P)).reshape(-1)
-    supp = np.array(model.supply.map(K)(Xt, U, P)).reshape(-1)
+    if model.is_ph:
+        diss = np.array(model.dissipation.map(K)(Xt, P)).reshape(-1)
+        supp = np.array(model.supply.map(K)(Xt, U, P)).reshape(-1)
+        dHdt = supp - diss
+    else:  # an explicit vector field: no dissipation/supply split
+        diss = supp = None
+        dHdt = np.array(model.dHdt.map(K)(Xt, U, P)).reshape(-1)
     outs = {name: np.array(f.map(K)(Xt, P)).T for name, f in model.outputs.items()}
     elog = stats.pop("energy_log", None)
     if elog is not None and np.all(np.isnan(elog[:, 2])):
@@ -301,7 +315,7 @@ def simulate(
         t=tt,
         x=X,
         H=H,
-        dHdt=supp - diss,
+        dHdt=dHdt,
         dissipation=diss,
         supply=supp,
         outputs=outs,

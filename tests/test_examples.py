@@ -19,17 +19,18 @@ def load(name: str):
 
 def test_section_iv_true_loop_settles_on_the_T5_equilibria(capsys):
     ex = load("section_iv_true_loop")
-    out = ex.run()
-    for name, (states, xf, _t) in out.items():
-        B = np.array(ex.GRAPHS[name][0], dtype=float)
-        idx = {s.name: k for k, s in enumerate(states)}
-        last, before = xf[-1], xf[-2]
+    from models.section_iv import GRAPHS
+
+    for name, res in ex.run().items():
+        B = np.array(GRAPHS[name][0], dtype=float)
+        last, before = res.x[-1], res.x[-2]
         assert np.abs(last - before).max() < 1e-5  # nearly at rest between t = 40 and 60 s
-        along = [idx[n] for n in idx if n.startswith(("zbar_y", "qbar_y"))]
+        names = [s.name for s in res.system.states]
+        along = [k for k, n in enumerate(names) if n.startswith(("zbar_y", "qbar_y"))]
         assert np.abs(last[along] - before[along]).max() < 1e-6  # the along-track errors are settled
-        assert max(abs(last[idx[f"phibar_{i}"]]) for i in (1, 2, 3)) < 1e-6  # phi -> phi*
-        zy = np.array([last[idx[f"zbar_y_{j}"]] for j in range(1, B.shape[1] + 1)])
-        qy = np.array([last[idx[f"qbar_y_{i}"]] for i in (1, 2, 3)])
+        assert max(abs(res.state(f"phibar_{i}")[-1]) for i in (1, 2, 3)) < 1e-6  # phi -> phi*
+        zy = np.array([res.state(f"zbar_y_{j}")[-1] for j in range(1, B.shape[1] + 1)])
+        qy = np.array([res.state(f"qbar_y_{i}")[-1] for i in (1, 2, 3)])
         # docs/audit.md T5: qbar_y = -(B k_f zbar_y), k_f = 2 -- and the along-track error stays
         assert np.allclose(qy, -(B @ (2.0 * zy)), atol=1e-7)
         assert np.abs(zy).max() > 1e-3

@@ -257,3 +257,42 @@ def test_simulation_result_energy_bookkeeping():
     assert np.allclose(res.outputs["force"][:, 0], res.state("p") / 1.0)
     with pytest.raises(KeyError, match=r"'z' is not a state"):
         res.state("z")
+
+
+def oscillator_field():
+    x, v = sp.symbols("x v", real=True)
+    c = sp.Symbol("c", positive=True)
+    # a van der Pol-like field: not pH, H monitored
+    return ph.VectorField(
+        "vdp", (x, v), [v, -x + c * (1 - x**2) * v], hamiltonian=(x**2 + v**2) / 2, params=(c,)
+    )
+
+
+@needs_cc
+def test_vector_field_export_and_simulation(cache):
+    vf = oscillator_field()
+    t = np.linspace(0, 2, 21)
+    ref = ph.simulate(vf, [1.0, 0.0], t, params={"c": 0.5}, integrator=ph.Cvodes(1e-12, 1e-14))
+    imp = ph.simulate(vf, [1.0, 0.0], t, params={"c": 0.5}, integrator=ph.CFixedStep("implicit", 1e-3, cache))
+    assert np.abs(imp.x - ref.x).max() < 1e-8
+    x, v = ref.x[:, 0], ref.x[:, 1]
+    assert np.allclose(ref.dHdt, 0.5 * (1 - x**2) * v**2)  # grad H . f
+    assert ref.dissipation is None and ref.supply is None
+    with pytest.raises(ph.IntegratorError, match=r"not a pH system: no dissipation"):
+        ref.dissipated_energy()
+    with pytest.raises(ph.IntegratorError, match=r"the discrete gradient needs a pH system"):
+        ph.simulate(
+            vf, [1.0, 0.0], t, params={"c": 0.5}, integrator=ph.CFixedStep("discrete_gradient", 1e-3, cache)
+        )
+    with pytest.raises(ph.ExportError, match=r"'discrete_gradient' needs a pH system"):
+        ph.generate_c(vf, cache / "x", method="discrete_gradient")
+
+
+def test_vector_field_errors():
+    x = sp.Symbol("x", real=True)
+    with pytest.raises(ph.ModelError, match=r"field: expected \(1, 1\), found \(2, 1\)"):
+        ph.VectorField("f", (x,), [x, x])
+    with pytest.raises(ph.ModelError, match=r"field: symbols w are free"):
+        ph.VectorField("f", (x,), [sp.Symbol("w", real=True)])
+    with pytest.raises(ph.ModelError, match=r"states: \[y\] must be real sympy Symbols"):
+        ph.VectorField("f", (sp.Symbol("y"),), [1])
