@@ -16,6 +16,7 @@ import sympy as sp
 
 import phsym as ph
 from models import paper
+from models.section_iv import table_values
 
 __all__ = ["Finding", "render", "run_audit"]
 
@@ -362,7 +363,7 @@ def _formation(B, graph: str) -> list[Finding]:
         )
     )
     # the same at the paper's Section IV parameters (Table I, gains of Section IV)
-    vals = section_iv_values()
+    vals = table_values()
     fv = f.xreplace(vals)
     dv = ph.verify_dynamics(
         fv, claim.states, claim.hamiltonian.xreplace(vals), (), candidates=[_drift_candidate(B, claim)]
@@ -442,31 +443,6 @@ def _formation(B, graph: str) -> list[Finding]:
             "only the along-track formation objective fails",
         )
     )
-    return out
-
-
-def section_iv_values() -> dict:
-    """Table I and the Section IV gains (phi* = pi/2, k_phi = 0.1, v_f* = 0.2)."""
-    Pp = paper.params()
-    v = {
-        "m": "0.167",
-        "I_cm": "9.69e-5",
-        "d_f": "2",
-        "d_phi": "0.2",
-        "d": "0.06",
-        "k_phi": "0.1",
-        "v_star": "0.2",
-        "kf_x": "2",
-        "kf_y": "2",
-        "df_x": "1",
-        "df_y": "1",
-        "kc_x": "3",
-        "kc_y": "3",
-        "kd_x": "1",
-        "kd_y": "1",
-    }
-    out = {Pp[k]: sp.Rational(x) for k, x in v.items()}
-    out[Pp["phi_star"]] = sp.pi / 2
     return out
 
 

@@ -117,6 +117,24 @@ def names(symbols: Iterable[sp.Symbol]) -> str:
     return ", ".join(s.name for s in sort_symbols(symbols))
 
 
+def connected_components(n: int, pairs: Iterable[tuple[int, int]]) -> list[list[int]]:
+    """Connected components of the graph on 0..n-1 with the given edges (sorted lists)."""
+    parent = list(range(n))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, j in pairs:
+        parent[find(i)] = find(j)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    return sorted(groups.values())
+
+
 # ---------------------------------------------------------------------------
 # zero tests
 

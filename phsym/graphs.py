@@ -103,16 +103,8 @@ def incidence_matrix(graph: Any) -> sp.ImmutableMatrix:
 
 def is_connected(B: sp.MatrixBase) -> bool:
     """Whether the graph of incidence matrix ``B`` is connected."""
-    n = B.rows
-    parent = list(range(n))
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
+    pairs = []
     for j in range(B.cols):
-        ends = [i for i in range(n) if B[i, j] != 0]
-        parent[find(ends[0])] = find(ends[1])
-    return len({find(i) for i in range(n)}) == 1
+        ends = [i for i in range(B.rows) if B[i, j] != 0]
+        pairs.append((ends[0], ends[1]))
+    return len(_sym.connected_components(B.rows, pairs)) == 1

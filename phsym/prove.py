@@ -224,22 +224,8 @@ def _blocks(M: sp.MatrixBase) -> list[list[int]]:
     """Index sets of the diagonal blocks of a symmetric matrix (connected components of its
     structural nonzero pattern after expansion)."""
     n = M.rows
-    parent = list(range(n))
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for i in range(n):
-        for j in range(i + 1, n):
-            if M[i, j] != 0 and sp.expand(M[i, j]) != 0:
-                parent[find(i)] = find(j)
-    groups: dict[int, list[int]] = {}
-    for i in range(n):
-        groups.setdefault(find(i), []).append(i)
-    return sorted(groups.values())
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n) if M[i, j] != 0 and sp.expand(M[i, j]) != 0]
+    return _sym.connected_components(n, pairs)
 
 
 def prove_psd(M: sp.MatrixBase, label: str = "R") -> Certificate | None:

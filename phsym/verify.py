@@ -502,7 +502,8 @@ def match(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol] = ()) -> s
 
     Zero (every entry literally 0) iff the pH form reproduces ``f`` exactly; a nonzero
     entry is shown in its simplest form found. ``f`` may use the system's states,
-    parameters and port inputs.
+    parameters and port inputs, and the symbols in ``extra_params`` (parameters of the
+    vector field that the pH form does not use -- any other symbol is an error).
 
     Examples
     --------

@@ -109,7 +109,7 @@ def test_piecewise_and_minmax_translate():
 
     X = ca.SX.sym("x")
     e = sp.Piecewise((x**2, x > 1), (-x, sp.And(x <= 1, x > -1)), (sp.Max(x, -3), True))
-    f = ca.Function("f", [X], [ph.sympy_to_casadi(e, {X: X} if False else {x: X})])
+    f = ca.Function("f", [X], [ph.sympy_to_casadi(e, {x: X})])
     for v in (2.0, 0.5, -2.0, -5.0):
         assert float(f(v)) == pytest.approx(float(e.subs(x, v)))
 
