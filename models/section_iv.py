@@ -17,7 +17,7 @@ import sympy as sp
 import phsym as ph
 from models import paper
 
-__all__ = ["GRAPHS", "Scenario", "scenario", "table_values"]
+__all__ = ["GRAPHS", "Scenario", "physical_signals", "plot", "scenario", "simulate", "table_values"]
 
 TABLE_I = {"m": "0.167", "I_cm": "9.69e-5", "d_f": "2", "d_phi": "0.2", "d": "0.06"}
 GAINS = {
@@ -99,3 +99,56 @@ def _initial_state(states, B, zstar) -> tuple[float, ...]:
         x0 |= {f"zbar_x_{j + 1}": z[j, 0] - zstar[j][0], f"zbar_y_{j + 1}": z[j, 1] - zstar[j][1]}
         x0 |= {f"zd_x_{j + 1}": 0.0, f"zd_y_{j + 1}": 0.0}
     return tuple(x0[s.name] for s in states)
+
+
+def simulate(name: str, t_final: float = 60.0, dt_out: float = 0.05) -> ph.SimulationResult:
+    """The scenario integrated with CVODES (rtol 1e-8, atol 1e-10) on a uniform output grid."""
+    sc = scenario(name)
+    t = np.linspace(0.0, t_final, round(t_final / dt_out) + 1)
+    return ph.simulate(sc.system, sc.x0, t, params=sc.params, integrator=ph.Cvodes(rtol=1e-8, atol=1e-10))
+
+
+def physical_signals(name: str, res: ph.SimulationResult) -> dict[str, np.ndarray]:
+    """phi, v_f per robot and z per edge (front ends) from the closed-loop coordinates."""
+    sc = scenario(name)
+    m, v = float(TABLE_I["m"]), float(GAINS["v_star"])
+    out = {"t": res.t}
+    for i in (1, 2, 3):
+        out[f"phi_{i}"] = res.state(f"phibar_{i}") + np.pi / 2
+        out[f"v_f_{i}"] = res.state(f"pbar_f_{i}") / m + v
+    for j, (zx, zy) in enumerate(sc.zstar, start=1):
+        out[f"z_x_{j}"] = res.state(f"zbar_x_{j}") + zx
+        out[f"z_y_{j}"] = res.state(f"zbar_y_{j}") + zy
+    out["H"] = res.H
+    return out
+
+
+def plot(name: str, signals: dict[str, np.ndarray], path) -> None:
+    """phi, v_f, z_x, z_y over time (desired values dotted), as in the paper's Figs. 3-4."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sc = scenario(name)
+    t = signals["t"]
+    fig, axes = plt.subplots(4, 1, figsize=(7, 9), sharex=True)
+    for i in (1, 2, 3):
+        axes[0].plot(t, signals[f"phi_{i}"], label=f"robot {i}")
+        axes[1].plot(t, signals[f"v_f_{i}"], label=f"robot {i}")
+    axes[0].axhline(np.pi / 2, ls=":", c="k", label="phi*")
+    axes[1].axhline(float(GAINS["v_star"]), ls=":", c="k", label="v_f*")
+    for j, (zx, zy) in enumerate(sc.zstar, start=1):
+        (line,) = axes[2].plot(t, signals[f"z_x_{j}"], label=f"edge {j}")
+        axes[2].axhline(zx, ls=":", c=line.get_color())
+        (line,) = axes[3].plot(t, signals[f"z_y_{j}"], label=f"edge {j}")
+        axes[3].axhline(zy, ls=":", c=line.get_color())
+    for ax, lab in zip(axes, ("phi [rad]", "v_f [m/s]", "z_x [m]", "z_y [m]"), strict=True):
+        ax.set_ylabel(lab)
+        ax.legend(loc="right", fontsize=7)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(f"Section IV, {name}: true closed loop of law (24) (conventions' defaults)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -16,6 +16,7 @@ import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
 import sympy as sp
 
 from .errors import PHSymError
@@ -146,12 +147,26 @@ def _write_atomically(out: Path, write: Callable[[Path], None]) -> None:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from models import section_iv
+
     cases = library_cases()
     results = [(label, verify(s)) for label, s in cases]
     audit = _audit_text()
+    runs = {name: section_iv.physical_signals(name, section_iv.simulate(name)) for name in section_iv.GRAPHS}
 
     def write(d: Path) -> None:
         (d / "audit.md").write_text(audit)
+        generate_scenarios(list(section_iv.GRAPHS), d / "generated", build=True)
+        for name, sig in runs.items():
+            keys = list(sig)
+            np.savetxt(
+                d / f"section_iv_{name}.csv",
+                np.column_stack([sig[k] for k in keys]),
+                delimiter=",",
+                header=",".join(keys),
+                comments="",
+            )
+            section_iv.plot(name, sig, d / f"section_iv_{name}.png")
         (d / "verification.json").write_text(
             json.dumps([{"case": lbl, **result_json(r)} for lbl, r in results], indent=2) + "\n"
         )
@@ -165,7 +180,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     _write_atomically(Path(args.out), write)
     for lbl, r in results:
         print(f"{r.status.value.upper():12s} {lbl}: {r.claim}")
-    print(f"wrote {Path(args.out) / 'verification.md'}, verification.json and audit.md")
+    for name, sig in runs.items():
+        final = {k: float(v[-1]) for k, v in sig.items() if k.startswith("z_")}
+        print(f"section IV {name}: z(60 s) = {', '.join(f'{k}={v:.4f}' for k, v in final.items())}")
+    print(f"wrote {args.out}: verification.md/.json, audit.md, generated/, section_iv_*.csv and .png")
     expected_refuted = [r for lbl, r in results if "must be refuted" in lbl]
     expected_proved = [r for lbl, r in results if "must be refuted" not in lbl]
     ok = all(r.status is Status.REFUTED for r in expected_refuted) and all(

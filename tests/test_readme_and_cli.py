@@ -6,6 +6,7 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from phsym.cli import main
@@ -77,7 +78,25 @@ def test_cli_reproduce_writes_complete_report(tmp_path):
     out.mkdir()
     (out / "stale.txt").write_text("old")
     assert main(["reproduce", "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["audit.md", "verification.json", "verification.md"]
+    names = sorted(p.name for p in out.iterdir())
+    assert names == [
+        "audit.md",
+        "generated",
+        "section_iv_line.csv",
+        "section_iv_line.png",
+        "section_iv_triangle.csv",
+        "section_iv_triangle.png",
+        "verification.json",
+        "verification.md",
+    ]
+    assert (out / "section_iv_line.png").stat().st_size > 10_000  # a real figure, not an empty file
+    csv = np.loadtxt(out / "section_iv_line.csv", delimiter=",", skiprows=1)
+    assert csv.shape == (1201, 14) and abs(csv[-1, 1] - np.pi / 2) < 1e-6  # t, phi_1 ... -> phi*
+    for name in ("line", "triangle"):
+        gen = out / "generated" / name
+        assert (gen / f"paper_{name}.c").read_bytes() == (
+            ROOT / "generated" / name / f"paper_{name}.c"
+        ).read_bytes()
     assert (out / "audit.md").read_text() == (ROOT / "docs" / "audit.md").read_text()
     data = json.loads((out / "verification.json").read_text())
     status = {d["case"]: d["status"] for d in data}
