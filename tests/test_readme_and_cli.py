@@ -91,7 +91,7 @@ def test_cli_reproduce_writes_complete_report(tmp_path):
     ]
     assert (out / "section_iv_line.png").stat().st_size > 10_000  # a real figure, not an empty file
     csv = np.loadtxt(out / "section_iv_line.csv", delimiter=",", skiprows=1)
-    assert csv.shape == (1201, 14) and abs(csv[-1, 1] - np.pi / 2) < 1e-6  # t, phi_1 ... -> phi*
+    assert csv.shape == (1201, 12) and abs(csv[-1, 1] - np.pi / 2) < 1e-6  # t, phi_1..3, v_f_1..3, z (4), H
     for name in ("line", "triangle"):
         gen = out / "generated" / name
         assert (gen / f"paper_{name}.c").read_bytes() == (
