@@ -449,7 +449,6 @@ def _formation(B, graph: str) -> list[Finding]:
 def _drift_candidate(B, claim) -> dict:
     """pbar = 0, w = 0 (no dissipation), headings that differ, zbar_j along the difference of
     the nominal front-end velocities: there dH/dt = v* sum_j (K^f zbar_j) . (delta cos, delta sin)."""
-    Pp = paper.params()
     N, M = B.shape
     S = {s.name: s for s in claim.states}
     heads = [0.4 * (-1) ** i * (i + 1) / N for i in range(N)]
@@ -462,7 +461,6 @@ def _drift_candidate(B, claim) -> dict:
         zx, zy = 0.1 * (np.cos(ph_h) - np.cos(ph_t)), 0.1 * (np.sin(ph_h) - np.sin(ph_t))
         pt[S[f"zbar_x_{j + 1}"]], pt[S[f"zbar_y_{j + 1}"]] = zx, zy
         pt[S[f"zd_x_{j + 1}"]], pt[S[f"zd_y_{j + 1}"]] = zx, zy  # k^d = 1 at Section IV: w = 0
-    del Pp
     return pt
 
 
