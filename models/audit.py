@@ -443,6 +443,23 @@ def _formation(B, graph: str) -> list[Finding]:
             "only the along-track formation objective fails",
         )
     )
+    # the same family for the closed loop of (20)
+    pt20 = _equilibrium_with_formation_error(B, claim20)
+    sub20 = {**pt20, Pp["phi_star"]: sp.pi / 2}
+    st_t, msg_t = _zero_matrix(truth20.field_in(claim20.states).xreplace(sub20))
+    st_c, msg_c = _zero_matrix(claim20.dynamics.xreplace(sub20).xreplace({u: 0 for u in claim20.inputs}))
+    ok = st_t is ph.Status.PROVED and st_c is ph.Status.PROVED
+    out.append(
+        Finding(
+            "T6",
+            "(20) closed loop",
+            "the equilibria of the closed loop of (20) have zbar = 0",
+            f"graph={graph}, phi*=pi/2",
+            ph.Status.REFUTED if ok else ph.Status.INCONCLUSIVE,
+            "the same family as T5 (without z^d) is an equilibrium of plant + law (20) "
+            f"({msg_t}) and of its printed pH form ({msg_c})",
+        )
+    )
     return out
 
 
@@ -477,7 +494,8 @@ def _equilibrium_with_formation_error(B, claim) -> dict:
     pt = {s: sp.Integer(0) for s in claim.states}
     for j in range(M):
         pt[S[f"zbar_y_{j + 1}"]] = vals[j]
-        pt[S[f"zd_y_{j + 1}"]] = vals[j] / Pp["kd_y"]
+        if f"zd_y_{j + 1}" in S:  # law (24): the extension at rest, w = 0
+            pt[S[f"zd_y_{j + 1}"]] = vals[j] / Pp["kd_y"]
     for i in range(N):
         pt[S[f"qbar_y_{i + 1}"]] = -sum(B[i, j] * Pp["kf_y"] * vals[j] for j in range(M))
     return pt

@@ -262,3 +262,14 @@ def test_audit_report_is_up_to_date():
     from models.audit import render, run_audit
 
     assert (ROOT / "docs" / "audit.md").read_text() == render(run_audit()), "run: phsym audit"
+
+
+def test_law_20_closed_loop_has_the_same_equilibrium_family(graph):
+    from models.audit import _equilibrium_with_formation_error
+
+    claim = paper.formation_claim(graph, "20")
+    truth = paper.formation_truth(graph, "20")
+    pt = _equilibrium_with_formation_error(graph, claim)
+    sub = {**pt, Pp["phi_star"]: sp.pi / 2}
+    assert zero(truth.field_in(claim.states).xreplace(sub))
+    assert zero(claim.dynamics.xreplace(sub).xreplace({u: 0 for u in claim.inputs}))
