@@ -267,6 +267,18 @@ def _c_identifier(name: str) -> str:
     return out if out and not out[0].isdigit() else f"m_{out}"
 
 
+def _core_functions(pre, x, u, p, xdot, H, grad, dHdt) -> dict[str, ca.Function]:
+    """The functions every exported model has: f, its Jacobian, H, grad H, dH/dt."""
+    xup, xp = [x, u, p], [x, p]
+    return {
+        "f": ca.Function(f"{pre}_f", xup, [xdot], ["x", "u", "p"], ["xdot"]),
+        "jac_f": ca.Function(f"{pre}_jac_f", xup, [ca.jacobian(xdot, x)], ["x", "u", "p"], ["jac"]),
+        "H": ca.Function(f"{pre}_H", xp, [H], ["x", "p"], ["H"]),
+        "grad_H": ca.Function(f"{pre}_grad_H", xp, [grad], ["x", "p"], ["grad_H"]),
+        "dHdt": ca.Function(f"{pre}_dHdt", xup, [dHdt], ["x", "u", "p"], ["dHdt"]),
+    }
+
+
 def _vector_field_model(vf: VectorField, pre: str) -> CasadiModel:
     x = ca.SX.sym("x", vf.n)
     u = ca.SX.sym("u", 0)
@@ -277,14 +289,9 @@ def _vector_field_model(vf: VectorField, pre: str) -> CasadiModel:
     xdot = ca.vertcat(*[_tr(e, mp, memo) for e in vf.field])
     H = ca.SX(0) if vf.hamiltonian is None else _tr(vf.hamiltonian, mp, memo)
     grad = ca.vertcat(*[_tr(e, mp, memo) for e in vf.grad_H])
-    xup, xp = [x, u, p], [x, p]
     return CasadiModel(
         system=vf,
-        f=ca.Function(f"{pre}_f", xup, [xdot], ["x", "u", "p"], ["xdot"]),
-        jac_f=ca.Function(f"{pre}_jac_f", xup, [ca.jacobian(xdot, x)], ["x", "u", "p"], ["jac"]),
-        H=ca.Function(f"{pre}_H", xp, [H], ["x", "p"], ["H"]),
-        grad_H=ca.Function(f"{pre}_grad_H", xp, [grad], ["x", "p"], ["grad_H"]),
-        dHdt=ca.Function(f"{pre}_dHdt", xup, [ca.mtimes(grad.T, xdot)], ["x", "u", "p"], ["dHdt"]),
+        **_core_functions(pre, x, u, p, xdot, H, grad, ca.mtimes(grad.T, xdot)),
         dissipation=None,
         supply=None,
         JR=None,
@@ -344,11 +351,7 @@ def to_casadi(system: PHSystem | VectorField, prefix: str | None = None) -> Casa
     xup, xp = [x, u, p], [x, p]
     return CasadiModel(
         system=system,
-        f=ca.Function(f"{pre}_f", xup, [xdot], ["x", "u", "p"], ["xdot"]),
-        jac_f=ca.Function(f"{pre}_jac_f", xup, [ca.jacobian(xdot, x)], ["x", "u", "p"], ["jac"]),
-        H=ca.Function(f"{pre}_H", xp, [H], ["x", "p"], ["H"]),
-        grad_H=ca.Function(f"{pre}_grad_H", xp, [grad], ["x", "p"], ["grad_H"]),
-        dHdt=ca.Function(f"{pre}_dHdt", xup, [-dissip + supply], ["x", "u", "p"], ["dHdt"]),
+        **_core_functions(pre, x, u, p, xdot, H, grad, -dissip + supply),
         dissipation=ca.Function(f"{pre}_dissipation", xp, [dissip], ["x", "p"], ["dissipation"]),
         supply=ca.Function(f"{pre}_supply", xup, [supply], ["x", "u", "p"], ["supply"]),
         JR=ca.Function(f"{pre}_JR", xp, [JR], ["x", "p"], ["JR"]),
