@@ -25,6 +25,18 @@ from .information import check_information_pattern, information_violations
 from .results import Certificate, CheckResult, Status, VerificationResult
 from .simulate import CFixedStep, Cvodes, Idas, IntegratorError, SimulationResult, integrator, simulate
 from .system import PHSystem, Port
+from .templated import (
+    CNetwork,
+    EdgeKernel,
+    Graph,
+    Network,
+    NetworkCasadi,
+    NetworkTemplate,
+    NodeKernel,
+    generate_network_c,
+    load_network,
+    network_casadi,
+)
 from .vector_field import VectorField
 from .verify import match, verify, verify_dynamics, verify_match
 
@@ -32,6 +44,7 @@ __all__ = [
     "STRICT_FLAGS",
     "CFixedStep",
     "CIntegrator",
+    "CNetwork",
     "CasadiModel",
     "Certificate",
     "CheckResult",
@@ -39,12 +52,18 @@ __all__ = [
     "Coupling",
     "Cvodes",
     "Derivation",
+    "EdgeKernel",
     "ExportError",
     "GeneratedC",
+    "Graph",
     "GraphError",
     "Idas",
     "IntegratorError",
     "ModelError",
+    "Network",
+    "NetworkCasadi",
+    "NetworkTemplate",
+    "NodeKernel",
     "PHSymError",
     "PHSymTypeError",
     "PHSymWarning",
@@ -60,6 +79,7 @@ __all__ = [
     "check_information_pattern",
     "compile_c",
     "generate_c",
+    "generate_network_c",
     "incidence_matrix",
     "information_violations",
     "integrator",
@@ -67,8 +87,10 @@ __all__ = [
     "is_connected",
     "line_incidence",
     "load",
+    "load_network",
     "match",
     "network",
+    "network_casadi",
     "rename",
     "ring_incidence",
     "simulate",

@@ -66,8 +66,11 @@ class _Sundials:
         return self.plugin
 
     def _make(self, model: CasadiModel, t0: float, grid: Sequence[float]) -> ca.Function:
-        x = ca.SX.sym("x", model.nx)
-        q = ca.SX.sym("q", model.nu + model.np)
+        from .templated import NetworkCasadi
+
+        sym = ca.MX if isinstance(model, NetworkCasadi) else ca.SX  # networks: mapped kernels
+        x = sym.sym("x", model.nx)
+        q = sym.sym("q", model.nu + model.np)
         u, p = q[: model.nu], q[model.nu :]
         dae = {"x": x, "p": q, "ode": model.f(x, u, p)}
         opts = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": self.max_num_steps}
@@ -159,6 +162,19 @@ class CFixedStep:
                 f"{self.name}: the discrete gradient needs a pH system (J - R, g); "
                 f"{model.system.name!r} is an explicit vector field (use c_implicit or c_rk4)"
             )
+        from .templated import NetworkCasadi, load_network
+
+        if isinstance(model, NetworkCasadi):
+            if self.method not in ("rk4", "implicit"):
+                raise IntegratorError(f"{self.name}: networks support c_rk4 and c_implicit")
+            net = load_network(model.network, cache_dir=self.cache_dir)
+            traj, st, done, iters = net.simulate(self.method, self.dt, nsteps, stride, x0, p)
+            if st != 0:
+                raise IntegratorError(
+                    f"{self.name} failed at t = {t[0] + done * self.dt:.6g} (after {done} steps of "
+                    f"dt = {self.dt:.3g}): {net.status_message(st)}"
+                )
+            return traj, {"steps": nsteps, "newton_iterations": iters, "library": str(net.library)}
         lib = load(model.system, cache_dir=self.cache_dir)
         traj, elog, st, done = lib.simulate(self.method, self.dt, nsteps, stride, x0, u, p, energy=True)
         if st != 0:
@@ -228,7 +244,7 @@ class SimulationResult:
 
     def state(self, symbol: sp.Symbol | str) -> np.ndarray:
         """The time series of one state."""
-        names = [s.name for s in self.system.states]
+        names = list(getattr(self.system, "state_names", None) or [s.name for s in self.system.states])
         key = symbol.name if isinstance(symbol, sp.Symbol) else symbol
         if key not in names:
             raise KeyError(f"{key!r} is not a state of {self.system.name!r}; states: {names}")
@@ -255,7 +271,7 @@ def simulate(
 
     Parameters
     ----------
-    system : PHSystem or CasadiModel
+    system : PHSystem, VectorField, Network (graph-templated) or their CasADi export
     x0 : sequence or mapping state -> value
     t : increasing times; the result is sampled there
     params : mapping (symbol or name -> value) or sequence in ``system.params`` order
@@ -270,7 +286,14 @@ def simulate(
     >>> bool(res.H[-1] < res.H[0])
     True
     """
-    model = system if isinstance(system, CasadiModel) else to_casadi(system)
+    from .templated import Network, NetworkCasadi, network_casadi
+
+    if isinstance(system, (CasadiModel, NetworkCasadi)):
+        model = system
+    elif isinstance(system, Network):
+        model = network_casadi(system)
+    else:
+        model = to_casadi(system)
     sys_ = model.system
     strategy = _resolve(integrator)
     tt = np.asarray(t, dtype=float).reshape(-1)
@@ -287,7 +310,9 @@ def simulate(
     if not np.all(np.isfinite(xv)):
         bad = [s.name for s, v in zip(sys_.states, xv, strict=True) if not np.isfinite(v)]
         raise ExportError(f"x0: values of {bad} are not finite")
-    pv = np.asarray(param_vector(sys_, params), dtype=float)
+    pv = np.asarray(
+        sys_.param_vector(params) if isinstance(sys_, Network) else param_vector(sys_, params), dtype=float
+    )
     uv = np.zeros(model.nu) if inputs is None else np.asarray(inputs, dtype=float).reshape(-1)
     if uv.size != model.nu:
         raise ExportError(
