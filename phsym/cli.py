@@ -219,6 +219,17 @@ def generate_scenarios(names: Sequence[str], out: Path, build: bool = False) -> 
 
     written = []
     for name in names:
+        if name == "network":  # the graph-templated C of law (24): any graph, any N at run time
+            from models.formation import formation_template
+
+            from .templated import generate_network_c
+
+            net = generate_network_c(formation_template("24"), out / name)
+            written.append(net.directory)
+            if build:
+                exe = compile_c([net.main, *net.sources], f"{net.prefix}_main", shared=False)
+                print(f"built {exe}")
+            continue
         sc = scenario(name)
         gen = generate_c(
             sc.system,
@@ -260,8 +271,10 @@ def build_parser() -> argparse.ArgumentParser:
     a = sub.add_parser("audit", help="write the audit of the paper's claims (markdown)")
     a.add_argument("--out", default="docs/audit.md", help="report path (default docs/audit.md)")
     a.set_defaults(func=_cmd_audit)
-    g = sub.add_parser("generate", help="write the C of Section IV closed loops (line, triangle)")
-    g.add_argument("scenarios", nargs="+", help="line and/or triangle")
+    g = sub.add_parser(
+        "generate", help="write the C of Section IV closed loops (line, triangle) or the templated network"
+    )
+    g.add_argument("scenarios", nargs="+", help="line, triangle and/or network (law (24), any graph)")
     g.add_argument("--out", required=True, help="output directory (one subdirectory per scenario)")
     g.add_argument("--build", action="store_true", help="also compile each example main")
     g.set_defaults(func=_cmd_generate)

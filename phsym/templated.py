@@ -527,6 +527,11 @@ class GeneratedNetworkC:
     prefix: str
     header: Path
     sources: tuple[Path, ...]
+    main: Path
+
+    @property
+    def files(self) -> tuple[Path, ...]:
+        return (self.header, *self.sources, self.main, self.directory / f"{self.prefix}_kernels.h")
 
 
 _CASADI_PRAGMA = (
@@ -547,7 +552,8 @@ def generate_network_c(
     >>> from models.formation import formation_template
     >>> gen = generate_network_c(formation_template(), tempfile.mkdtemp())
     >>> sorted(p.name for p in gen.directory.iterdir())
-    ['formation_24.c', 'formation_24.h', 'formation_24_kernels.c', 'formation_24_kernels.h']
+    ['formation_24.c', 'formation_24.h', 'formation_24_kernels.c', 'formation_24_kernels.h', \
+'formation_24_main.c']
     """
     pre = _c_identifier(prefix or template.name)
     k = _kernel_functions(template, pre)
@@ -578,12 +584,18 @@ def generate_network_c(
         cg.generate(str(tmp) + "/")
         kc = tmp / f"{pre}_kernels.c"
         kc.write_text(_CASADI_PRAGMA + kc.read_text())
-        for tpl, name in (("network.h.in", f"{pre}.h"), ("network.c.in", f"{pre}.c")):
+        for tpl, name in (
+            ("network.h.in", f"{pre}.h"),
+            ("network.c.in", f"{pre}.c"),
+            ("network_main.c.in", f"{pre}_main.c"),
+        ):
             text = resources.files("phsym").joinpath("c", tpl).read_text()
             (tmp / name).write_text(Template(text).substitute(subs))
         for f in sorted(tmp.iterdir()):
             f.replace(out / f.name)
-    return GeneratedNetworkC(out, pre, out / f"{pre}.h", (out / f"{pre}.c", out / f"{pre}_kernels.c"))
+    return GeneratedNetworkC(
+        out, pre, out / f"{pre}.h", (out / f"{pre}.c", out / f"{pre}_kernels.c"), out / f"{pre}_main.c"
+    )
 
 
 _NET_METHODS = {"rk4": 0, "implicit": 1}

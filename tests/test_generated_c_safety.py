@@ -54,3 +54,49 @@ def test_bit_identical_and_optimisation_independent(name, tmp_path):
     vb = np.array([[float(v) for v in r.split(",")] for r in b.splitlines()[1:]])
     assert va.shape == vb.shape and va.shape[0] == 21
     assert np.all(np.abs(va - vb) <= 1e-12 * np.maximum(1.0, np.abs(va)))
+
+
+def _network_input(n: int) -> str:
+    """A ring of n robots near the Section IV operating point, as the network main reads it."""
+    from models.formation import formation_template
+    from models.section_iv import table_values
+
+    net = formation_template("24").on(ph.Graph.ring(n))
+    vals = {s.name: float(v) for s, v in table_values().items()}
+    p = net.param_vector({s.name: vals[s.name] for s in net.params})
+    x0 = np.random.default_rng(n).normal(size=net.n) * 0.1
+    g = net.graph
+    text = f"{g.n_nodes} {g.n_edges}\n" + "".join(f"{h} {t}\n" for h, t in zip(g.head, g.tail, strict=True))
+    return text + " ".join(repr(float(v)) for v in (*p, *x0)) + "\n"
+
+
+def build_network(flags, cache: Path) -> Path:
+    d = ROOT / "generated" / "network"
+    srcs = [d / "formation_24_main.c", d / "formation_24.c", d / "formation_24_kernels.c"]
+    return ph.compile_c(srcs, "formation_24_main", shared=False, flags=(*BASE, *flags), cache_dir=cache)
+
+
+@pytest.mark.parametrize("method", ["implicit", "rk4"])
+def test_network_c_sanitizers_clean_and_deterministic(method, tmp_path):
+    """The templated network C on a ring of 50: sanitizer-clean, bit-identical reruns, and
+    -O0 / -O2 agree to 1e-12."""
+    text = _network_input(50)
+    dt = "0.001" if method == "implicit" else "0.0002"
+    args = (method, dt, "1", "250")
+
+    def go(exe):
+        out = subprocess.run([str(exe), *args], input=text, capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        assert "runtime error" not in out.stderr and "AddressSanitizer" not in out.stderr, out.stderr
+        return out.stdout
+
+    go(build_network(SAN, tmp_path))
+    o2 = build_network(("-O2",), tmp_path)
+    a = go(o2)
+    assert a == go(o2)
+    va = np.array([[float(v) for v in r.split(",")] for r in a.splitlines()[1:]])
+    vb = np.array(
+        [[float(v) for v in r.split(",")] for r in go(build_network(("-O0",), tmp_path)).splitlines()[1:]]
+    )
+    assert va.shape == vb.shape and va.shape[0] == round(1 / float(dt)) // 250 + 1
+    assert np.all(np.abs(va - vb) <= 1e-12 * np.maximum(1.0, np.abs(va)))
