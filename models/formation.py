@@ -29,6 +29,8 @@ def formation_template(
     friction: str = "physical",
     potential_kind: str = "logcosh",
     feedforward: str = "compensate",
+    references: bool = False,
+    noise: bool = False,
 ) -> ph.NetworkTemplate:
     """Robot + edge kernels of the true closed loop of law (24) (or (20), which uses velocities).
 
@@ -37,6 +39,16 @@ def formation_template(
     Edge j: states zbar_j (and z^d_j for (24)); zbar_j' = y_head - y_tail (19);
     z^d_j' = K^c (zbar_j - K^d z^d_j) (23); w_j = K^f zbar_j + D^f K^c (zbar_j - K^d z^d_j) (24)
     or K^f zbar_j + D^f zbar_j' (20). Energy: H of (15) per robot plus (25) per edge.
+
+    ``references=True`` adds each robot's reference point q* (``ref_x, ref_y``,
+    q*' = v_f* (cos phi, sin phi)) as monitored node states, so that absolute positions
+    q = q* + qbar can be reported; nothing depends on them.
+
+    ``noise=True`` adds position-measurement errors (``noise_x, noise_y``) as node states
+    with zero dynamics -- a sample-and-hold input that the simulation driver resets every
+    sampling period. The laws then see the measured own position qbar + n_i and the measured
+    relative front-end position zbar_j + n_head - n_tail (the plant stays exact); z^d
+    integrates the measured zbar (23).
 
     Examples
     --------
@@ -53,32 +65,50 @@ def formation_template(
     phi = qb[2] + P["phi_star"]
     a = sp.symbols("a_x a_y", real=True)
     G = paper.front_map(phi)
-    (port,) = paper.wheeled_robot(friction).system.ports.values()
-    g = port.g.xreplace({paper.wheeled_robot(friction).system.states[2]: phi})
-    node_field = sp.ImmutableMatrix(robot.field + g * (-G * sp.Matrix(a)))
+    base = paper.wheeled_robot(friction).system
+    (port,) = base.ports.values()
+    g = port.g.xreplace({base.states[2]: phi})
+    node_field = robot.field + g * (-G * sp.Matrix(a))
+    node_states = list(robot.states)
+    extra_out: list = []
+    if references:
+        ref = sp.symbols("ref_x ref_y", real=True)
+        node_states += ref
+        node_field = node_field.col_join(sp.Matrix([sp.cos(phi), sp.sin(phi)]) * P["v_star"])
+    if noise:
+        nz = sp.symbols("noise_x noise_y", real=True)
+        node_states += nz
+        # the position term -S^T dU/dqbar of (12) at the measured qbar + n: the noise enters
+        # as -(cos phi, sin phi) . n in u_f (U is quadratic in qbar_x, qbar_y)
+        u_noise = sp.Matrix([-(sp.cos(phi) * nz[0] + sp.sin(phi) * nz[1]), 0])
+        node_field = (node_field[:5, 0] + g * u_noise).col_join(node_field[5:, 0])
+        node_field = node_field.col_join(sp.zeros(2, 1))
+        extra_out = list(nz)
     Mr = sp.diag(P["m"], P["I_cm"])
     v = Mr.inv() * (sp.Matrix(pb) + Mr * sp.Matrix([P["v_star"], 0]))
     node = ph.NodeKernel(
-        states=robot.states,
+        states=tuple(node_states),
         coupling=a,
-        field=node_field,
-        output=sp.ImmutableMatrix(G.T * v),
+        field=sp.ImmutableMatrix(node_field),
+        output=sp.ImmutableMatrix(sp.Matrix([*(G.T * v), *extra_out])),
         hamiltonian=claim.hamiltonian,
     )
-    yh = sp.symbols("yh_x yh_y", real=True)
-    yt = sp.symbols("yt_x yt_y", real=True)
-    rel = sp.Matrix(yh) - sp.Matrix(yt)
+    ny = 4 if noise else 2
+    yh = sp.symbols(" ".join(f"yh_{k}" for k in range(ny)), real=True)
+    yt = sp.symbols(" ".join(f"yt_{k}" for k in range(ny)), real=True)
+    rel = sp.Matrix(yh[:2]) - sp.Matrix(yt[:2])
     ext = paper.edge_coupling(law)
     Kf = sp.diag(P["kf_x"], P["kf_y"])
     Df = sp.diag(P["df_x"], P["df_y"])
     zb = sp.Matrix(ext.states[:2])
+    zm = zb + (sp.Matrix(yh[2:]) - sp.Matrix(yt[2:]) if noise else sp.zeros(2, 1))  # measured
     if law == "24":
         zd = sp.Matrix(ext.states[2:])
         Kc, Kd = sp.diag(P["kc_x"], P["kc_y"]), sp.diag(P["kd_x"], P["kd_y"])
-        w = Kf * zb + Df * Kc * (zb - Kd * zd)
-        field = sp.Matrix.vstack(rel, Kc * (zb - Kd * zd))
+        w = Kf * zm + Df * Kc * (zm - Kd * zd)
+        field = sp.Matrix.vstack(rel, Kc * (zm - Kd * zd))
     else:
-        w = Kf * zb + Df * rel
+        w = Kf * zm + Df * rel
         field = rel
     edge = ph.EdgeKernel(
         states=ext.states,
@@ -92,4 +122,5 @@ def formation_template(
     used = set(node_field.free_symbols) | set(node.output.free_symbols) | set(claim.hamiltonian.free_symbols)
     used |= set(field.free_symbols) | set(w.free_symbols) | set(ext.hamiltonian.free_symbols)
     params = tuple(sorted(used & set(P.values()), key=lambda s: s.name))
-    return ph.NetworkTemplate(f"formation_{law}", node, edge, params)
+    name = f"formation_{law}" + ("_refs" if references else "") + ("_noise" if noise else "")
+    return ph.NetworkTemplate(name, node, edge, params)

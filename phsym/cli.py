@@ -146,27 +146,37 @@ def _write_atomically(out: Path, write: Callable[[Path], None]) -> None:
         raise
 
 
-def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from models import section_iv
+REPRODUCE_SCENARIOS = ("line", "triangle", "line_noise", "triangle_noise", "ring_failure", "ring_N")
 
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    import time
+
+    from models import figures
+    from models.scenario import load_scenario, run_scenario
+
+    start = time.perf_counter()
     cases = library_cases()
     results = [(label, verify(s)) for label, s in cases]
     audit = _audit_text()
-    runs = {name: section_iv.physical_signals(name, section_iv.simulate(name)) for name in section_iv.GRAPHS}
+    runs = {}
+    for name in REPRODUCE_SCENARIOS:
+        runs[name] = run_scenario(load_scenario(name))
+        print(f"simulated {name} ({runs[name].wall_time:.1f} s)")
 
     def write(d: Path) -> None:
         (d / "audit.md").write_text(audit)
-        generate_scenarios(list(section_iv.GRAPHS), d / "generated", build=True)
-        for name, sig in runs.items():
-            keys = list(sig)
-            np.savetxt(
-                d / f"section_iv_{name}.csv",
-                np.column_stack([sig[k] for k in keys]),
-                delimiter=",",
-                header=",".join(keys),
-                comments="",
-            )
-            section_iv.plot(name, sig, d / f"section_iv_{name}.png")
+        generate_scenarios(["line", "triangle", "network"], d / "generated", build=True)
+        for name, run in runs.items():
+            sub = d / "scenarios" / name
+            sub.mkdir(parents=True)
+            write_run(run, sub)
+        figures.plot_trajectories([runs["line"], runs["triangle"]], d / "fig2_trajectories.png")
+        figures.plot_signals(runs["line"], d / "fig3_line.png")
+        figures.plot_signals(runs["triangle"], d / "fig4_triangle.png")
+        figures.plot_energy(runs["triangle"], d / "energy_triangle.png")
+        figures.plot_trajectories([runs["ring_failure"]], d / "ring_failure.png")
+        figures.animate(runs["triangle"], d / "triangle.gif")
         (d / "verification.json").write_text(
             json.dumps([{"case": lbl, **result_json(r)} for lbl, r in results], indent=2) + "\n"
         )
@@ -176,14 +186,34 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         for lbl, r in results:
             lines += [f"### {lbl}", "", "```", str(r), "```", ""]
         (d / "verification.md").write_text("\n".join(lines))
+        lines = ["# Scenarios (true closed loops; objectives at 1 %, conventions)", ""]
+        lines += [
+            "| scenario | robots | heading met at | velocity met at | formation met at | "
+            "final formation error [m] | max dH/dt [W] | wall [s] |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for name, run in runs.items():
+            met = [
+                ("never" if run.met_at[k] is None else f"{run.met_at[k]:.3f} s")
+                for k in ("heading", "velocity", "formation")
+            ]
+            lines.append(
+                f"| {name} | {run.scenario.robots} | {' | '.join(met)} | "
+                f"{run.final_error['formation']:.4g} | {run.max_dHdt:.3g} | {run.wall_time:.1f} |"
+            )
+        (d / "scenarios.md").write_text("\n".join(lines) + "\n")
 
     _write_atomically(Path(args.out), write)
     for lbl, r in results:
         print(f"{r.status.value.upper():12s} {lbl}: {r.claim}")
-    for name, sig in runs.items():
-        final = {k: float(v[-1]) for k, v in sig.items() if k.startswith("z_")}
-        print(f"section IV {name}: z(60 s) = {', '.join(f'{k}={v:.4f}' for k, v in final.items())}")
-    print(f"wrote {args.out}: verification.md/.json, audit.md, generated/, section_iv_*.csv and .png")
+    for name, run in runs.items():
+        met = ", ".join(f"{k} {'never' if v is None else f'{v:.3f} s'}" for k, v in run.met_at.items())
+        print(f"{name}: met at {met}; final formation error {run.final_error['formation']:.4g} m")
+    print(
+        f"wrote {args.out} in {time.perf_counter() - start:.0f} s: verification.md/.json, audit.md, "
+        "generated/, scenarios/<name>/ (summary.json, states, figures), scenarios.md, fig2-4, "
+        "energy_triangle.png, ring_failure.png, triangle.gif"
+    )
     expected_refuted = [r for lbl, r in results if "must be refuted" in lbl]
     expected_proved = [r for lbl, r in results if "must be refuted" not in lbl]
     ok = all(r.status is Status.REFUTED for r in expected_refuted) and all(
@@ -230,6 +260,9 @@ def generate_scenarios(names: Sequence[str], out: Path, build: bool = False) -> 
                 exe = compile_c([net.main, *net.sources], f"{net.prefix}_main", shared=False)
                 print(f"built {exe}")
             continue
+        if name not in ("line", "triangle"):  # any scenario: the templated C + its input
+            written.append(_generate_from_scenario(name, out, build))
+            continue
         sc = scenario(name)
         gen = generate_c(
             sc.system,
@@ -248,6 +281,40 @@ def generate_scenarios(names: Sequence[str], out: Path, build: bool = False) -> 
     return written
 
 
+def _generate_from_scenario(spec: str, out: Path, build: bool) -> Path:
+    """The graph-templated C of a scenario's closed loop, ``input.txt`` for its example main
+    (graph, parameters, initial state) and ``run.sh``; noise and failure are not in the C."""
+    from models.scenario import _initial_state, load_scenario
+
+    from .build import compile_c
+    from .templated import generate_network_c
+
+    sc = load_scenario(spec)
+    tmpl = sc.template()
+    d = out / sc.name
+    gen = generate_network_c(tmpl, d)
+    net = tmpl.on(sc.graph_obj)
+    p = net.param_vector({s.name: sc.values[s.name] for s in net.params})
+    x0 = _initial_state(sc, net)
+    g = net.graph
+    lines = [f"{g.n_nodes} {g.n_edges}"] + [f"{h} {t}" for h, t in zip(g.head, g.tail, strict=True)]
+    lines += [" ".join(repr(float(v)) for v in p), " ".join(repr(float(v)) for v in x0)]
+    (d / "input.txt").write_text("\n".join(lines) + "\n")
+    method = "rk4" if sc.integrator == "c_rk4" else "implicit"
+    (d / "states.txt").write_text("\n".join(f"x{k} {n}" for k, n in enumerate(net.state_names)) + "\n")
+    (d / "run.sh").write_text(
+        "#!/bin/sh\n# build: cc -std=c99 -O2 *.c -lm -o main\n"
+        f"./main {method} {sc.dt} "
+        f"{sc.t_final:g} {round(sc.sample_dt / sc.dt)} < input.txt\n"
+    )
+    if sc.noise or sc.failure:
+        print(f"note: {sc.name}: the generated main runs the nominal loop (no noise, no failure)")
+    if build:
+        exe = compile_c([gen.main, *gen.sources], f"{gen.prefix}_main", shared=False)
+        print(f"built {exe}")
+    return d
+
+
 def _cmd_generate(args: argparse.Namespace) -> int:
     try:
         dirs = generate_scenarios(args.scenarios, Path(args.out), build=args.build)
@@ -256,6 +323,60 @@ def _cmd_generate(args: argparse.Namespace) -> int:
         return BAD_INPUT
     for d in dirs:
         print(f"wrote {d}")
+    return 0
+
+
+def write_run(run, d: Path, figures: bool = True) -> None:
+    """A simulated scenario into ``d``: states.npz / states.csv (samples every sample_dt),
+    summary.json (schema in the README) and, with ``figures``, signals.png (Figs. 3-4 style),
+    trajectories.png (Fig. 2 style) and energy.png."""
+    from models import figures as fig
+    from models.scenario import summary
+
+    sig = run.signals
+    cols, data = ["t"], [run.t[:, None]]
+    for key, arr in sig.items():
+        if arr.ndim == 1:
+            cols.append(key)
+            data.append(arr[:, None])
+        else:
+            cols += [f"{key}_{i + 1}" for i in range(arr.shape[1])]
+            data.append(arr)
+    table = np.hstack(data)
+    np.savez_compressed(d / "states.npz", t=run.t, **sig)
+    np.savetxt(d / "states.csv", table, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
+    (d / "summary.json").write_text(json.dumps(summary(run), indent=2) + "\n")
+    if figures:
+        fig.plot_signals(run, d / "signals.png")
+        fig.plot_trajectories([run], d / "trajectories.png")
+        fig.plot_energy(run, d / "energy.png")
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from models.scenario import load_scenario, run_scenario
+
+    from .simulate import IntegratorError
+
+    try:
+        sc = load_scenario(args.scenario, args.set or [])
+    except PHSymError as exc:
+        print(f"phsym simulate: {exc}", file=sys.stderr)
+        return BAD_INPUT
+    try:
+        run = run_scenario(sc, progress=args.progress)
+    except IntegratorError as exc:
+        print(f"phsym simulate: {exc}", file=sys.stderr)
+        return 1
+    _write_atomically(Path(args.out), lambda d: write_run(run, d, figures=not args.no_figures))
+    print(
+        f"{sc.name}: {sc.robots} robots, {len(sc.zstar)} edges, {sc.t_final:g} s "
+        f"in {run.wall_time:.2f} s ({sc.integrator})"
+    )
+    for k, v in run.met_at.items():
+        met = "never (not within 1 % at the end)" if v is None else f"from t = {v:.3f} s"
+        print(f"  {k:9s} met {met}; final error {run.final_error[k]:.3g}")
+    print(f"  max dH/dt = {run.max_dHdt:.3g}")
+    print(f"wrote {args.out}: summary.json, states.npz/.csv" + ("" if args.no_figures else ", *.png"))
     return 0
 
 
@@ -274,10 +395,24 @@ def build_parser() -> argparse.ArgumentParser:
     g = sub.add_parser(
         "generate", help="write the C of Section IV closed loops (line, triangle) or the templated network"
     )
-    g.add_argument("scenarios", nargs="+", help="line, triangle and/or network (law (24), any graph)")
+    g.add_argument(
+        "scenarios",
+        nargs="+",
+        help="line, triangle (unrolled Section IV C), network (the templated law (24)), or any scenario "
+        "(TOML path or bundled name: templated C + input.txt for its main)",
+    )
     g.add_argument("--out", required=True, help="output directory (one subdirectory per scenario)")
     g.add_argument("--build", action="store_true", help="also compile each example main")
     g.set_defaults(func=_cmd_generate)
+    s = sub.add_parser("simulate", help="simulate a scenario (TOML file or bundled name)")
+    s.add_argument("scenario", help="path to a .toml file, or a bundled name (line, triangle, ring_N, ...)")
+    s.add_argument("--out", required=True, help="output directory (replaced atomically)")
+    s.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="override a scenario entry (value read as TOML)"
+    )
+    s.add_argument("--no-figures", action="store_true", help="skip the figures")
+    s.add_argument("--progress", action="store_true", help="show a progress bar")
+    s.set_defaults(func=_cmd_simulate)
     r = sub.add_parser("reproduce", help="run the main job and write its results")
     r.add_argument("--out", required=True, help="output directory (replaced atomically)")
     r.set_defaults(func=_cmd_reproduce)

@@ -81,17 +81,36 @@ def test_cli_reproduce_writes_complete_report(tmp_path):
     names = sorted(p.name for p in out.iterdir())
     assert names == [
         "audit.md",
+        "energy_triangle.png",
+        "fig2_trajectories.png",
+        "fig3_line.png",
+        "fig4_triangle.png",
         "generated",
-        "section_iv_line.csv",
-        "section_iv_line.png",
-        "section_iv_triangle.csv",
-        "section_iv_triangle.png",
+        "ring_failure.png",
+        "scenarios",
+        "scenarios.md",
+        "triangle.gif",
         "verification.json",
         "verification.md",
     ]
-    assert (out / "section_iv_line.png").stat().st_size > 10_000  # a real figure, not an empty file
-    csv = np.loadtxt(out / "section_iv_line.csv", delimiter=",", skiprows=1)
-    assert csv.shape == (1201, 12) and abs(csv[-1, 1] - np.pi / 2) < 1e-6  # t, phi_1..3, v_f_1..3, z (4), H
+    for f in (
+        "fig2_trajectories.png",
+        "fig3_line.png",
+        "fig4_triangle.png",
+        "energy_triangle.png",
+        "ring_failure.png",
+    ):
+        assert (out / f).stat().st_size > 10_000, f  # a real figure, not an empty file
+    assert (out / "triangle.gif").read_bytes()[:6] == b"GIF89a"
+    scen = sorted(p.name for p in (out / "scenarios").iterdir())
+    assert scen == sorted(["line", "triangle", "line_noise", "triangle_noise", "ring_failure", "ring_N"])
+    doc = json.loads((out / "scenarios" / "line" / "summary.json").read_text())
+    assert [s["t"] for s in doc["samples"]] == [0, 1, 5, 10, 20, 40, 60]
+    assert abs(doc["samples"][-1]["phi"][0] - np.pi / 2) < 1e-6
+    assert doc["objectives"]["formation"]["met_at"] is None  # the along-track offset (audit T5)
+    assert (out / "generated" / "network" / "formation_24.c").read_bytes() == (
+        ROOT / "generated" / "network" / "formation_24.c"
+    ).read_bytes()
     for name in ("line", "triangle"):
         gen = out / "generated" / name
         assert (gen / f"paper_{name}.c").read_bytes() == (

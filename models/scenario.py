@@ -1,0 +1,701 @@
+"""Scenario files (TOML) for the paper's Section IV and its variants, and the simulation
+driver behind ``phsym simulate`` / ``phsym reproduce``.
+
+A scenario names a graph, the law and the conventions' options, Table I/II values, gains,
+z*, the horizon and the integrator; optional tables add measurement noise (sample and hold)
+and a robot failure (the robot stops, its edges drop). The closed loop is the *true* loop of
+the law (:func:`models.formation.formation_template`, graph-templated, equal to
+:func:`models.paper.formation_truth`), not the paper's claimed (26).
+
+Every key is checked: unknown keys, wrong types and out-of-range values raise
+:class:`ScenarioError` naming the key.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import phsym as ph
+from models import paper
+from models.formation import LAWS, formation_template
+
+__all__ = [
+    "SCENARIO_DIR",
+    "Run",
+    "Scenario",
+    "ScenarioError",
+    "load_scenario",
+    "parse_override",
+    "run_scenario",
+    "summary",
+]
+
+SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+REPORT_TIMES = (0.0, 1.0, 5.0, 10.0, 20.0, 40.0, 60.0)
+GRID = 1e-3  # the objective grid (conventions: 1 ms or finer)
+INTEGRATORS = ("cvodes", "idas", "c_rk4", "c_implicit")
+PHYSICAL = ("m", "I_cm", "d_f", "d_phi", "d")
+GAINS = ("k_phi", "v_star", "kf_x", "kf_y", "df_x", "df_y", "kc_x", "kc_y", "kd_x", "kd_y")
+
+
+class ScenarioError(ph.PHSymError, ValueError):
+    """A scenario file or override that is not valid; the message names the key."""
+
+
+def _num(key: str, v: Any, *, positive: bool = False, nonneg: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ScenarioError(f"{key}: expected a number, found {type(v).__name__} {v!r}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise ScenarioError(f"{key}: expected a finite number, found {v!r}")
+    if positive and x <= 0:
+        raise ScenarioError(f"{key}: expected a positive number, found {v!r}")
+    if nonneg and x < 0:
+        raise ScenarioError(f"{key}: expected a number >= 0, found {v!r}")
+    return x
+
+
+def _int(key: str, v: Any, least: int) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ScenarioError(f"{key}: expected an integer, found {type(v).__name__} {v!r}")
+    if v < least:
+        raise ScenarioError(f"{key}: expected an integer >= {least}, found {v}")
+    return v
+
+
+def _str(key: str, v: Any, allowed: Sequence[str]) -> str:
+    if not isinstance(v, str) or v not in allowed:
+        raise ScenarioError(f"{key}: expected one of {list(allowed)}, found {v!r}")
+    return v
+
+
+def _list(key: str, v: Any, n: int | None = None) -> list[float]:
+    if not isinstance(v, list):
+        raise ScenarioError(f"{key}: expected a list of numbers, found {type(v).__name__} {v!r}")
+    out = [_num(f"{key}[{i}]", x) for i, x in enumerate(v)]
+    if n is not None and len(out) != n:
+        raise ScenarioError(f"{key}: expected {n} values (one per robot), found {len(out)}")
+    return out
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Gaussian position-measurement noise, sampled and held at ``rate`` Hz."""
+
+    std: float = 0.0
+    rate: float = 100.0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Failure:
+    """At ``time`` robot ``robot`` (1-based) stops and its edges drop."""
+
+    time: float
+    robot: int
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario (see the README for the keys)."""
+
+    name: str
+    graph: str
+    robots: int
+    law: str
+    friction: str
+    feedforward: str
+    potential: str
+    t_final: float
+    report_times: tuple[float, ...]
+    integrator: str
+    dt: float
+    rtol: float
+    atol: float
+    sample_dt: float
+    values: Mapping[str, float]
+    zstar: tuple[tuple[float, float], ...]
+    q_x: tuple[float, ...]
+    q_y: tuple[float, ...]
+    phi: tuple[float, ...]
+    noise: Noise | None = None
+    failure: Failure | None = None
+    source: str = ""
+
+    @property
+    def graph_obj(self) -> ph.Graph:
+        return ph.Graph.line(self.robots) if self.graph == "line" else ph.Graph.ring(self.robots)
+
+    def template(self) -> ph.NetworkTemplate:
+        return formation_template(
+            self.law,
+            self.friction,
+            self.potential,
+            self.feedforward,
+            references=True,
+            noise=self.noise is not None,
+        )
+
+
+_TOP = {
+    "name",
+    "description",
+    "graph",
+    "robots",
+    "law",
+    "friction",
+    "feedforward",
+    "potential",
+    "t_final",
+    "report_times",
+    "integrator",
+    "dt",
+    "rtol",
+    "atol",
+    "sample_dt",
+    "phi_star",
+    "zstar",
+    "spacing",
+    "initial",
+    "noise",
+    "failure",
+    *PHYSICAL,
+    *GAINS,
+}
+_INITIAL = {"q_x", "q_y", "phi", "layout", "perturbation", "heading_spread", "seed"}
+_NOISE = {"std", "rate", "seed"}
+_FAILURE = {"time", "robot"}
+
+
+def _polygon(n: int, side: float) -> np.ndarray:
+    """Vertices of a regular n-gon with the given side, counter-clockwise, centred at 0."""
+    radius = side / (2 * math.sin(math.pi / n))
+    ang = 2 * math.pi * np.arange(n) / n - math.pi / 2
+    return radius * np.stack([np.cos(ang), np.sin(ang)], 1)
+
+
+def _validate(raw: Mapping[str, Any], source: str) -> Scenario:
+    unknown = sorted(set(raw) - _TOP)
+    if unknown:
+        raise ScenarioError(f"unknown keys {unknown}; known: {sorted(_TOP)}")
+    for tbl, keys in (("initial", _INITIAL), ("noise", _NOISE), ("failure", _FAILURE)):
+        if tbl in raw:
+            if not isinstance(raw[tbl], Mapping):
+                raise ScenarioError(f"{tbl}: expected a table, found {raw[tbl]!r}")
+            bad = sorted(set(raw[tbl]) - keys)
+            if bad:
+                raise ScenarioError(f"unknown keys {[f'{tbl}.{k}' for k in bad]}; known: {sorted(keys)}")
+    name = raw.get("name", Path(source).stem or "scenario")
+    if not isinstance(name, str) or not name:
+        raise ScenarioError(f"name: expected a non-empty string, found {name!r}")
+    graph = _str("graph", raw.get("graph", "line"), ("line", "ring"))
+    robots = _int("robots", raw.get("robots", 3), 2 if graph == "line" else 3)
+    law = _str("law", raw.get("law", "24"), LAWS)
+    friction = _str("friction", raw.get("friction", "physical"), paper.FRICTIONS)
+    feedforward = _str("feedforward", raw.get("feedforward", "compensate"), paper.FEEDFORWARDS)
+    potential = _str("potential", raw.get("potential", "logcosh"), paper.POTENTIALS)
+    t_final = _num("t_final", raw.get("t_final", 60.0), positive=True)
+    rt = raw.get("report_times", [t for t in REPORT_TIMES if t <= t_final])
+    report = _list("report_times", rt)
+    bad = [t for t in report if not 0 <= t <= t_final]
+    if bad:
+        raise ScenarioError(f"report_times: {bad} lie outside [0, t_final = {t_final}]")
+    if abs(t_final / GRID - round(t_final / GRID)) > 1e-9:
+        raise ScenarioError(f"t_final: expected a multiple of 1 ms, found {t_final}")
+    integ = _str("integrator", raw.get("integrator", "cvodes"), INTEGRATORS)
+    dt = _num("dt", raw.get("dt", 1e-3), positive=True)
+    if abs(GRID / dt - round(GRID / dt)) > 1e-9:
+        raise ScenarioError(f"dt: expected 1 ms divided by an integer (the objective grid), found {dt}")
+    rtol = _num("rtol", raw.get("rtol", 1e-8), positive=True)
+    atol = _num("atol", raw.get("atol", 1e-10), positive=True)
+    sample_dt = _num("sample_dt", raw.get("sample_dt", 0.01), positive=True)
+    if abs(sample_dt / GRID - round(sample_dt / GRID)) > 1e-9:
+        raise ScenarioError(f"sample_dt: expected a multiple of 1 ms, found {sample_dt}")
+    off = [t for t in report if abs(t / sample_dt - round(t / sample_dt)) > 1e-9]
+    if off:
+        raise ScenarioError(f"report_times: {off} are not multiples of sample_dt = {sample_dt}")
+    values: dict[str, float] = {}
+    defaults = {
+        "m": 0.167,
+        "I_cm": 9.69e-5,
+        "d_f": 2.0,
+        "d_phi": 0.2,
+        "d": 0.06,
+        "k_phi": 0.1,
+        "v_star": 0.2,
+        **{g: v for g, v in zip(GAINS[2:], (2, 2, 1, 1, 3, 3, 1, 1), strict=True)},
+    }
+    for k in (*PHYSICAL, *GAINS):
+        values[k] = _num(k, raw.get(k, defaults[k]), positive=True)
+    values["phi_star"] = _num("phi_star", raw.get("phi_star", math.pi / 2))
+    M = robots - 1 if graph == "line" else robots
+    zs = raw.get("zstar", "polygon")
+    spacing = _num("spacing", raw.get("spacing", 0.3), positive=True)
+    if zs == "polygon":
+        g = ph.Graph.line(robots) if graph == "line" else ph.Graph.ring(robots)
+        if graph == "line":  # a line along x, spacing apart
+            zstar = tuple((spacing, 0.0) for _ in range(M))
+        else:
+            P = _polygon(robots, spacing)
+            zstar = tuple(tuple(map(float, P[h] - P[t])) for h, t in zip(g.head, g.tail, strict=True))
+    elif isinstance(zs, list):
+        if len(zs) != M:
+            raise ScenarioError(f"zstar: expected {M} pairs (one per edge of the {graph}), found {len(zs)}")
+        zstar = tuple(tuple(_list(f"zstar[{j}]", z, 2)) for j, z in enumerate(zs))
+    else:
+        raise ScenarioError(f"zstar: expected a list of [x, y] pairs or 'polygon', found {zs!r}")
+    init = raw.get("initial", {"layout": "formation"})
+    layout = _str(
+        "initial.layout",
+        init.get("layout", "explicit" if "q_x" in init else "formation"),
+        ("explicit", "formation"),
+    )
+    if layout == "explicit":
+        missing = [k for k in ("q_x", "q_y", "phi") if k not in init]
+        if missing:
+            raise ScenarioError(f"initial: missing {[f'initial.{k}' for k in missing]}")
+        qx = _list("initial.q_x", init["q_x"], robots)
+        qy = _list("initial.q_y", init["q_y"], robots)
+        ph0 = _list("initial.phi", init["phi"], robots)
+    else:
+        # the desired formation (front ends at z*, chained from robot 1), perturbed (seeded)
+        pert = _num("initial.perturbation", init.get("perturbation", 0.05), nonneg=True)
+        spread = _num("initial.heading_spread", init.get("heading_spread", 0.3), nonneg=True)
+        seed = _int("initial.seed", init.get("seed", 0), 0)
+        rng = np.random.default_rng(seed)
+        pos = np.zeros((robots, 2))
+        g = ph.Graph.line(robots) if graph == "line" else ph.Graph.ring(robots)
+        for j in range(robots - 1):  # the first robots-1 edges chain 1 -> 2 -> ... -> N
+            pos[g.head[j]] = pos[g.tail[j]] + np.array(zstar[j])
+        pos += rng.uniform(-pert, pert, size=pos.shape)
+        ph0 = list(values["phi_star"] + rng.uniform(-spread, spread, size=robots))
+        d = values["d"]
+        qx = list(pos[:, 0] - d * np.cos(ph0))  # the front end sits at the formation point
+        qy = list(pos[:, 1] - d * np.sin(ph0))
+    noise = None
+    if "noise" in raw:
+        n = raw["noise"]
+        noise = Noise(
+            std=_num("noise.std", n.get("std", 1e-3), nonneg=True),
+            rate=_num("noise.rate", n.get("rate", 100.0), positive=True),
+            seed=_int("noise.seed", n.get("seed", 0), 0),
+        )
+        hold = 1.0 / noise.rate
+        if abs(hold / GRID - round(hold / GRID)) > 1e-9:
+            raise ScenarioError(
+                f"noise.rate: the hold period 1/rate must be a multiple of 1 ms, found {hold}"
+            )
+    failure = None
+    if "failure" in raw:
+        f = raw["failure"]
+        if "time" not in f or "robot" not in f:
+            raise ScenarioError("failure: expected failure.time and failure.robot")
+        ft = _num("failure.time", f["time"], positive=True)
+        if not ft < t_final or abs(ft / GRID - round(ft / GRID)) > 1e-9:
+            raise ScenarioError(
+                f"failure.time: expected a multiple of 1 ms in (0, t_final = {t_final}), found {ft}"
+            )
+        fr = _int("failure.robot", f["robot"], 1)
+        if fr > robots:
+            raise ScenarioError(f"failure.robot: expected 1..{robots}, found {fr}")
+        if graph != "ring" or robots < 4:
+            raise ScenarioError("failure: needs a ring of at least 4 robots (the rest must stay connected)")
+        failure = Failure(ft, fr)
+    return Scenario(
+        name=name,
+        graph=graph,
+        robots=robots,
+        law=law,
+        friction=friction,
+        feedforward=feedforward,
+        potential=potential,
+        t_final=t_final,
+        report_times=tuple(report),
+        integrator=integ,
+        dt=dt,
+        rtol=rtol,
+        atol=atol,
+        sample_dt=sample_dt,
+        values=values,
+        zstar=zstar,
+        q_x=tuple(map(float, qx)),
+        q_y=tuple(map(float, qy)),
+        phi=tuple(map(float, ph0)),
+        noise=noise,
+        failure=failure,
+        source=source,
+    )
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``key=value`` with the value read as TOML (``kf_x=3``, ``report_times=[0, 1, 5]``);
+    a bare word that is not TOML (``friction=as_printed``) is taken as a string.
+
+    Examples
+    --------
+    >>> parse_override("report_times=[0, 1, 5]"), parse_override("friction=as_printed")
+    (('report_times', [0, 1, 5]), ('friction', 'as_printed'))
+    """
+    if "=" not in text:
+        raise ScenarioError(f"--set {text!r}: expected key=value")
+    key, value = (s.strip() for s in text.split("=", 1))
+    if not key:
+        raise ScenarioError(f"--set {text!r}: empty key")
+    try:
+        parsed = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        if not value or any(c in value for c in "[]{}\"'=,"):
+            raise ScenarioError(f"--set {key}: {value!r} is not a TOML value") from None
+        parsed = value
+    return key, parsed
+
+
+def load_scenario(spec: str | Path, overrides: Sequence[str] = ()) -> Scenario:
+    """A scenario by file path or by name (``line`` -> ``models/scenarios/line.toml``), with
+    ``key=value`` overrides (dotted keys reach tables: ``noise.std=0.002``)."""
+    path = Path(spec)
+    if not path.suffix and not path.exists():
+        path = SCENARIO_DIR / f"{spec}.toml"
+    if not path.is_file():
+        known = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+        raise ScenarioError(f"scenario {str(spec)!r}: no such file (bundled scenarios: {known})")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+    for item in overrides:
+        key, value = parse_override(item)
+        parts = key.split(".")
+        if len(parts) == 1:
+            if key not in _TOP or key in ("initial", "noise", "failure"):
+                raise ScenarioError(
+                    f"--set {key}: unknown key; known: {sorted(_TOP - {'initial', 'noise', 'failure'})}"
+                )
+            raw[key] = value
+        elif len(parts) == 2 and parts[0] in ("initial", "noise", "failure"):
+            allowed = {"initial": _INITIAL, "noise": _NOISE, "failure": _FAILURE}[parts[0]]
+            if parts[1] not in allowed:
+                raise ScenarioError(
+                    f"--set {key}: unknown key; known: {sorted(f'{parts[0]}.{k}' for k in allowed)}"
+                )
+            raw.setdefault(parts[0], {})[parts[1]] = value
+        else:
+            raise ScenarioError(f"--set {key}: unknown key")
+    return _validate(raw, str(path))
+
+
+# ---------------------------------------------------------------------------- simulation
+
+
+def _initial_state(sc: Scenario, net: ph.Network) -> np.ndarray:
+    """Table II (or the generated layout) in the closed-loop coordinates: qbar(0) = 0,
+    pbar(0) = -M v* (p(0) = 0), zbar(0) = z(0) - z*, z^d(0) = 0, q*(0) = q(0), noise 0."""
+    v = sc.values
+    qx, qy, phi = (np.array(a) for a in (sc.q_x, sc.q_y, sc.phi))
+    r = np.stack([qx + v["d"] * np.cos(phi), qy + v["d"] * np.sin(phi)], 1)
+    g = net.graph
+    x = {}
+    for i in range(sc.robots):
+        k = i + 1
+        x |= {f"qbar_x_{k}": 0.0, f"qbar_y_{k}": 0.0, f"phibar_{k}": phi[i] - v["phi_star"]}
+        x |= {f"pbar_f_{k}": -v["m"] * v["v_star"], f"pbar_phi_{k}": 0.0}
+        x |= {f"ref_x_{k}": qx[i], f"ref_y_{k}": qy[i], f"noise_x_{k}": 0.0, f"noise_y_{k}": 0.0}
+    for j, (h, t) in enumerate(zip(g.head, g.tail, strict=True)):
+        z = r[h] - r[t]
+        x |= {f"zbar_x_{j + 1}": z[0] - sc.zstar[j][0], f"zbar_y_{j + 1}": z[1] - sc.zstar[j][1]}
+        x |= {f"zd_x_{j + 1}": 0.0, f"zd_y_{j + 1}": 0.0}
+    return np.array([x[n] for n in net.state_names])
+
+
+@dataclass
+class _Segment:
+    """One graph over one time interval: the network, which original robots/edges it holds."""
+
+    net: ph.Network
+    robots: list[int]  # original 0-based robot index of each node
+    edges: list[int]  # original 0-based edge index of each edge
+    t0: float
+    t1: float
+
+
+class _Stepper:
+    """Advances a network state by a number of 1 ms grid intervals and returns the grid states."""
+
+    def __init__(self, sc: Scenario, net: ph.Network, p: np.ndarray) -> None:
+        self.sc, self.net, self.p = sc, net, p
+        if sc.integrator in ("cvodes", "idas"):
+            import casadi as ca
+
+            cas = ph.network_casadi(net)
+            x = ca.MX.sym("x", net.n)
+            q = ca.MX.sym("q", len(p))
+            self._dae = {"x": x, "p": q, "ode": cas.f(x, ca.MX(0, 1), q)}
+            self._ca = ca
+            self._F: dict[int, Any] = {}
+        else:
+            self.lib = ph.load_network(net)
+        self.steps = 0
+
+    def advance(self, x: np.ndarray, k: int) -> np.ndarray:
+        """States at the k grid points after x (k x n)."""
+        sc = self.sc
+        if sc.integrator in ("cvodes", "idas"):
+            if k not in self._F:
+                ca = self._ca
+                opts = {"abstol": sc.atol, "reltol": sc.rtol, "max_num_steps": 1_000_000}
+                grid = [GRID * (i + 1) for i in range(k)]
+                self._F[k] = ca.integrator("seg", sc.integrator, self._dae, 0.0, grid, opts)
+            try:
+                out = self._F[k](x0=x, p=self.p)["xf"]
+            except RuntimeError as exc:
+                raise ph.IntegratorError(f"{sc.integrator}: {str(exc).strip().splitlines()[-1]}") from None
+            X = np.array(out).T.reshape(k, -1)
+        else:
+            method = "implicit" if sc.integrator == "c_implicit" else "rk4"
+            stride = round(GRID / sc.dt)
+            traj, st, done, _ = self.lib.simulate(method, sc.dt, k * stride, stride, x, self.p)
+            if st:
+                raise ph.IntegratorError(
+                    f"{sc.integrator} (dt = {sc.dt:g}) failed after {done} steps: "
+                    f"{self.lib.status_message(st)}"
+                )
+            X = traj[1:]
+        if not np.all(np.isfinite(X)):
+            raise ph.IntegratorError(f"{sc.integrator}: the state is not finite")
+        self.steps += k
+        return X
+
+
+@dataclass
+class Run:
+    """A simulated scenario: samples every ``sample_dt`` (per robot / per edge arrays with
+    NaN where a robot or edge is not part of the network), objective bookkeeping on the 1 ms
+    grid, and timing."""
+
+    scenario: Scenario
+    t: np.ndarray
+    signals: dict[str, np.ndarray]  # name -> (K, robots) or (K, edges) or (K,)
+    met_at: dict[str, float | None]
+    final_error: dict[str, float]
+    max_dHdt: float
+    wall_time: float
+    failed_robot: int | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def _segments(sc: Scenario) -> list[_Segment]:
+    tmpl = sc.template()
+    g = sc.graph_obj
+    if sc.failure is None:
+        return [_Segment(tmpl.on(g), list(range(sc.robots)), list(range(g.n_edges)), 0.0, sc.t_final)]
+    k = sc.failure.robot - 1
+    keep_r = [i for i in range(sc.robots) if i != k]
+    keep_e = [j for j in range(g.n_edges) if k not in (g.head[j], g.tail[j])]
+    pos = {r: i for i, r in enumerate(keep_r)}
+    g2 = ph.Graph(len(keep_r), tuple(pos[g.head[j]] for j in keep_e), tuple(pos[g.tail[j]] for j in keep_e))
+    return [
+        _Segment(tmpl.on(g), list(range(sc.robots)), list(range(g.n_edges)), 0.0, sc.failure.time),
+        _Segment(tmpl.on(g2), keep_r, keep_e, sc.failure.time, sc.t_final),
+    ]
+
+
+def run_scenario(sc: Scenario, progress: bool = False) -> Run:
+    """Simulate ``sc`` and evaluate the objectives of (4) on the 1 ms grid.
+
+    "Met at" is the first grid time from which the error stays within 1 % of the target
+    (conventions) to the end, for every robot (heading, velocity) or edge (formation) in
+    the network at that time; None if the final sample violates it."""
+    start = time.perf_counter()
+    v = sc.values
+    segs = _segments(sc)
+    N, M = sc.robots, len(sc.zstar)
+    n_grid = round(sc.t_final / GRID)
+    every = round(sc.sample_dt / GRID)
+    K = n_grid // every + 1
+    names = ("q_x", "q_y", "phi", "v_f", "v_phi")
+    sig = {k: np.full((K, N), np.nan) for k in names}
+    sig |= {k: np.full((K, M), np.nan) for k in ("z_x", "z_y", "zd_x", "zd_y")}
+    sig["H"] = np.full(K, np.nan)
+    sig["dHdt"] = np.full(K, np.nan)
+    last_bad = {"heading": -GRID, "velocity": -GRID, "formation": -GRID}  # last violation
+    ever_bad = {"heading": True, "velocity": True, "formation": True}
+    zs = np.array(sc.zstar)
+    znorm = np.linalg.norm(zs, axis=1)
+    rng = np.random.default_rng(sc.noise.seed) if sc.noise else None
+    hold = round(1.0 / (sc.noise.rate * GRID)) if sc.noise else None
+    x = None
+    stopped: dict[str, np.ndarray] = {}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_grid, desc=sc.name, unit="ms")
+    try:
+        for s_i, seg in enumerate(segs):
+            net = seg.net
+            idx = {n: i for i, n in enumerate(net.state_names)}
+            p = net.param_vector({s.name: v[s.name] for s in net.params})
+            stepper = _Stepper(sc, net, p)
+            if x is None:
+                x = _initial_state(sc, net)
+            else:  # carry the surviving robots' and edges' states over
+                prev = segs[s_i - 1]
+                old_idx = {n: i for i, n in enumerate(prev.net.state_names)}
+                xn = np.zeros(net.n)
+                for new_i, r in enumerate(seg.robots):
+                    for s in net.template.node.states:
+                        xn[idx[f"{s.name}_{new_i + 1}"]] = x[old_idx[f"{s.name}_{prev.robots.index(r) + 1}"]]
+                for new_j, e in enumerate(seg.edges):
+                    for s in net.template.edge.states:
+                        xn[idx[f"{s.name}_{new_j + 1}"]] = x[old_idx[f"{s.name}_{prev.edges.index(e) + 1}"]]
+                x = xn
+            cols = _columns(net, idx)
+            g0, g1 = round(seg.t0 / GRID), round(seg.t1 / GRID)
+            if g0 == 0:
+                for key, bad in _errors(x[None, :], cols, v, znorm[seg.edges]).items():
+                    if bad[0]:
+                        last_bad[key] = 0.0
+                    ever_bad[key] = bool(bad[0])
+                _record(sig, cols, seg, x[None, :], np.array([0]), every, v, zs, stopped, stepper, p)
+            chunk = hold if hold else 1000
+            gi = g0
+            while gi < g1:
+                if rng is not None:  # new measurement errors, held for one sampling period
+                    for i in range(len(seg.robots)):
+                        x[idx[f"noise_x_{i + 1}"]], x[idx[f"noise_y_{i + 1}"]] = rng.normal(
+                            0, sc.noise.std, 2
+                        )
+                k = min(chunk, g1 - gi)
+                X = stepper.advance(x, k)
+                grid_idx = np.arange(gi + 1, gi + k + 1)
+                errs = _errors(X, cols, v, znorm[seg.edges])
+                for key, bad in errs.items():
+                    if bad.any():
+                        last_bad[key] = grid_idx[np.nonzero(bad)[0][-1]] * GRID
+                    ever_bad[key] = bool(bad[-1])
+                _record(sig, cols, seg, X, grid_idx, every, v, zs, stopped, stepper, p)
+                x = X[-1].copy()
+                gi += k
+                if bar is not None:
+                    bar.update(k)
+            if s_i + 1 < len(segs):  # the failed robot stops where it is
+                k = sc.failure.robot - 1
+                i = seg.robots.index(k)
+                stopped = {
+                    "q_x": x[idx[f"ref_x_{i + 1}"]] + x[idx[f"qbar_x_{i + 1}"]],
+                    "q_y": x[idx[f"ref_y_{i + 1}"]] + x[idx[f"qbar_y_{i + 1}"]],
+                    "phi": x[idx[f"phibar_{i + 1}"]] + v["phi_star"],
+                    "robot": k,
+                }
+    finally:
+        if bar is not None:
+            bar.close()
+    # met from the grid point after the last violation; None if violated at the end
+    met_at = {k: (None if ever_bad[k] else float(round(last_bad[k] + GRID, 6))) for k in last_bad}
+    # final errors over the robots and edges of the final network (a failed robot is out)
+    final_error = {
+        "heading": float(np.max(np.abs(x[cols["phibar"]]))),
+        "velocity": float(np.max(np.abs(x[cols["pbar_f"]] / v["m"]))),
+        "formation": float(np.max(np.hypot(x[cols["zbar_x"]], x[cols["zbar_y"]])))
+        if len(cols["zbar_x"])
+        else 0.0,
+    }
+    return Run(
+        sc,
+        np.arange(K) * sc.sample_dt,
+        sig,
+        met_at,
+        final_error,
+        float(np.nanmax(sig["dHdt"])),
+        time.perf_counter() - start,
+        failed_robot=None if sc.failure is None else sc.failure.robot,
+    )
+
+
+def _columns(net: ph.Network, idx: Mapping[str, int]) -> dict[str, np.ndarray]:
+    g = net.graph
+    c = {}
+    for key in ("qbar_x", "qbar_y", "phibar", "pbar_f", "pbar_phi", "ref_x", "ref_y"):
+        c[key] = np.array([idx[f"{key}_{i + 1}"] for i in range(g.n_nodes)])
+    for key in ("zbar_x", "zbar_y", "zd_x", "zd_y"):
+        c[key] = np.array([idx[f"{key}_{j + 1}"] for j in range(g.n_edges)], dtype=int)
+    return c
+
+
+def _errors(X, cols, v, znorm) -> dict[str, np.ndarray]:
+    """Per grid point: is any robot / edge outside 1 % of its target (conventions)?"""
+    head = np.abs(X[:, cols["phibar"]]) > 0.01 * abs(v["phi_star"])
+    vel = np.abs(X[:, cols["pbar_f"]] / v["m"]) > 0.01 * abs(v["v_star"])
+    if len(cols["zbar_x"]):
+        form = np.hypot(X[:, cols["zbar_x"]], X[:, cols["zbar_y"]]) > 0.01 * znorm
+    else:
+        form = np.zeros((X.shape[0], 1), dtype=bool)
+    return {"heading": head.any(1), "velocity": vel.any(1), "formation": form.any(1)}
+
+
+def _record(sig, cols, seg, X, grid_idx, every, v, zs, stopped, stepper, p) -> None:
+    keep = grid_idx % every == 0
+    if not keep.any():
+        return
+    Xs = X[keep]
+    rows = grid_idx[keep] // every
+    r, e = seg.robots, seg.edges
+    sig["q_x"][np.ix_(rows, r)] = Xs[:, cols["ref_x"]] + Xs[:, cols["qbar_x"]]
+    sig["q_y"][np.ix_(rows, r)] = Xs[:, cols["ref_y"]] + Xs[:, cols["qbar_y"]]
+    sig["phi"][np.ix_(rows, r)] = Xs[:, cols["phibar"]] + v["phi_star"]
+    sig["v_f"][np.ix_(rows, r)] = Xs[:, cols["pbar_f"]] / v["m"] + v["v_star"]
+    sig["v_phi"][np.ix_(rows, r)] = Xs[:, cols["pbar_phi"]] / v["I_cm"]
+    if e:
+        sig["z_x"][np.ix_(rows, e)] = Xs[:, cols["zbar_x"]] + zs[e, 0]
+        sig["z_y"][np.ix_(rows, e)] = Xs[:, cols["zbar_y"]] + zs[e, 1]
+        sig["zd_x"][np.ix_(rows, e)] = Xs[:, cols["zd_x"]]
+        sig["zd_y"][np.ix_(rows, e)] = Xs[:, cols["zd_y"]]
+    if stopped:
+        k = stopped["robot"]
+        sig["q_x"][rows, k], sig["q_y"][rows, k], sig["phi"][rows, k] = (
+            stopped["q_x"],
+            stopped["q_y"],
+            stopped["phi"],
+        )
+        sig["v_f"][rows, k] = sig["v_phi"][rows, k] = 0.0
+    cas = getattr(stepper, "_cas", None)
+    if cas is None:
+        cas = stepper._cas = ph.network_casadi(seg.net)
+    K = Xs.shape[0]
+    P = np.tile(p.reshape(-1, 1), (1, K))
+    sig["H"][rows] = np.array(cas.H.map(K)(Xs.T, P)).ravel()
+    sig["dHdt"][rows] = np.array(cas.dHdt.map(K)(Xs.T, np.zeros((0, K)), P)).ravel()
+
+
+def summary(run: Run) -> dict:
+    """The ``summary.json`` document (schema in the README)."""
+    sc = run.scenario
+    samples = []
+    for t in sc.report_times:
+        k = round(t / sc.sample_dt)
+        if abs(k * sc.sample_dt - t) > 1e-9:
+            k = int(np.argmin(np.abs(run.t - t)))
+        row: dict[str, Any] = {"t": float(run.t[k])}
+        for key in ("q_x", "q_y", "phi", "v_f", "v_phi", "z_x", "z_y", "zd_x", "zd_y"):
+            row[key] = [None if np.isnan(val) else float(val) for val in run.signals[key][k]]
+        row["H"] = float(run.signals["H"][k])
+        samples.append(row)
+    return {
+        "scenario": sc.name,
+        "robots": sc.robots,
+        "edges": len(sc.zstar),
+        "samples": samples,
+        "objectives": {
+            k: {"met_at": run.met_at[k], "final_error": run.final_error[k]}
+            for k in ("heading", "velocity", "formation")
+        },
+        "max_dHdt": run.max_dHdt,
+    }
