@@ -97,7 +97,16 @@ def _tr_node(e: sp.Basic, mp: Mapping, memo: dict) -> ca.SX:
             out = out + t
         return out
     if e.is_Mul:
-        facs = [_tr(a, mp, memo) for a in e.args]
+        args = list(e.args)
+        # sinh(u) / cosh(u) -> tanh(u): one call instead of two, and no inf/inf for |u| > 710
+        for a in list(args):
+            if isinstance(a, sp.sinh) and sp.Pow(sp.cosh(a.args[0]), -1) in args:
+                args.remove(a)
+                args.remove(sp.Pow(sp.cosh(a.args[0]), -1))
+                args.append(sp.tanh(a.args[0]))
+        if len(args) == 1:
+            return _tr(args[0], mp, memo)
+        facs = [_tr(a, mp, memo) for a in args]
         out = facs[0]
         for f in facs[1:]:
             out = out * f

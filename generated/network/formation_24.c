@@ -93,11 +93,9 @@ static int finite_vec(const double *v, long n) {
 
 static int call(kernel k, const double *a0, const double *a1, const double *a2, const double *a3,
                 double *r0, double *r1, double *r2, layout *L) {
-    const double *arg[SZ_ARG]; /* SZ_ARG >= 4: the edge kernels have four arguments */
-    double *res[SZ_RES];       /* SZ_RES >= 9: the edge Jacobian has nine blocks */
-    int i;
-    for (i = 0; i < SZ_ARG; ++i) arg[i] = NULL;
-    for (i = 0; i < SZ_RES; ++i) res[i] = NULL;
+    /* the kernels are SX functions: they read only their own inputs and outputs */
+    const double *arg[SZ_ARG];
+    double *res[SZ_RES];
     arg[0] = a0;
     arg[1] = a1;
     arg[2] = a2;
