@@ -23,7 +23,16 @@ from .errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWar
 from .graphs import incidence_matrix, is_connected, line_incidence, ring_incidence
 from .information import check_information_pattern, information_violations
 from .results import Certificate, CheckResult, Status, VerificationResult
-from .simulate import CFixedStep, Cvodes, Idas, IntegratorError, SimulationResult, integrator, simulate
+from .simulate import (
+    CFixedStep,
+    CRosenbrock,
+    Cvodes,
+    Idas,
+    IntegratorError,
+    SimulationResult,
+    integrator,
+    simulate,
+)
 from .system import PHSystem, Port
 from .templated import (
     CNetwork,
@@ -45,6 +54,7 @@ __all__ = [
     "CFixedStep",
     "CIntegrator",
     "CNetwork",
+    "CRosenbrock",
     "CasadiModel",
     "Certificate",
     "CheckResult",

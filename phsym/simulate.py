@@ -22,6 +22,7 @@ from .vector_field import VectorField
 
 __all__ = [
     "CFixedStep",
+    "CRosenbrock",
     "Cvodes",
     "Idas",
     "Integrator",
@@ -68,11 +69,12 @@ class _Sundials:
     def _make(self, model: CasadiModel, t0: float, grid: Sequence[float]) -> ca.Function:
         from .templated import NetworkCasadi
 
-        sym = ca.MX if isinstance(model, NetworkCasadi) else ca.SX  # networks: mapped kernels
-        x = sym.sym("x", model.nx)
-        q = sym.sym("q", model.nu + model.np)
+        x = ca.SX.sym("x", model.nx)
+        q = ca.SX.sym("q", model.nu + model.np)
         u, p = q[: model.nu], q[model.nu :]
-        dae = {"x": x, "p": q, "ode": model.f(x, u, p)}
+        # networks: the mapped kernels expanded to SX (linear in N, as fast as a hand-written SX model)
+        f = model.f.expand() if isinstance(model, NetworkCasadi) else model.f
+        dae = {"x": x, "p": q, "ode": f(x, u, p)}
         opts = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": self.max_num_steps}
         return ca.integrator(f"{model.system.name}_{self.plugin}", self.plugin, dae, t0, list(grid), opts)
 
@@ -124,6 +126,37 @@ class Idas(_Sundials):
 
 
 @dataclass(frozen=True)
+class CRosenbrock:
+    """Adaptive ROS34PW2 (Rosenbrock-W, order 3 with an order-2 error estimate, L-stable) in
+    the generated C of a graph-templated :class:`~phsym.Network`; W is the block
+    lower-triangular part of the Jacobian (node blocks, edge blocks, edge <- node couplings),
+    so each step costs four RHS evaluations and small block LUs, never an N x N
+    factorisation. Networks only."""
+
+    rtol: float = 1e-6
+    atol: float = 1e-9
+    cache_dir: Path | None = None
+
+    @property
+    def name(self) -> str:
+        return "c_rosenbrock"
+
+    def run(self, model, x0, t, u, p, progress):
+        from .templated import NetworkCasadi, load_network
+
+        if not isinstance(model, NetworkCasadi):
+            raise IntegratorError("c_rosenbrock: available for graph-templated networks (phsym.Network) only")
+        net = load_network(model.network, cache_dir=self.cache_dir)
+        traj, st, stats = net.integrate_adaptive(t, x0, p, self.rtol, self.atol)
+        if st:
+            raise IntegratorError(
+                f"c_rosenbrock failed after t = {t[len(traj) - 1]:.6g} (rtol {self.rtol:g}): "
+                f"{net.status_message(st)}"
+            )
+        return traj, {**stats, "library": str(net.library)}
+
+
+@dataclass(frozen=True)
 class CFixedStep:
     """A generated C integrator with fixed step ``dt``.
 
@@ -165,8 +198,8 @@ class CFixedStep:
         from .templated import NetworkCasadi, load_network
 
         if isinstance(model, NetworkCasadi):
-            if self.method not in ("rk4", "implicit"):
-                raise IntegratorError(f"{self.name}: networks support c_rk4 and c_implicit")
+            if self.method not in ("rk4", "implicit", "rosenbrock"):
+                raise IntegratorError(f"{self.name}: networks support c_rk4, c_implicit and c_rosenbrock")
             net = load_network(model.network, cache_dir=self.cache_dir)
             traj, st, done, iters = net.simulate(self.method, self.dt, nsteps, stride, x0, p)
             if st != 0:
@@ -191,12 +224,14 @@ _NAMED = {
     "c_rk4": lambda **kw: CFixedStep("rk4", **kw),
     "c_implicit": lambda **kw: CFixedStep("implicit", **kw),
     "c_discrete_gradient": lambda **kw: CFixedStep("discrete_gradient", **kw),
+    "c_rosenbrock": lambda **kw: CRosenbrock(**kw),
 }
 
 
 def integrator(name: str, **options: Any) -> Integrator:
     """The integrator strategy called ``name`` (``"cvodes"``, ``"idas"``, ``"c_rk4"``,
-    ``"c_implicit"``, ``"c_discrete_gradient"``), with options (``rtol``, ``atol`` or ``dt``).
+    ``"c_implicit"``, ``"c_discrete_gradient"``; for networks also ``"c_rosenbrock"``), with
+    options (``rtol``, ``atol`` or ``dt``).
 
     Examples
     --------

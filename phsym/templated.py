@@ -20,8 +20,9 @@ A :class:`Network` is a template on a :class:`Graph`. Its state is
 - :func:`network_casadi`: CasADi functions built with ``map`` over the kernels;
 - :func:`generate_network_c` / :func:`load_network`: C99 whose size does not depend on N --
   the kernels, loops over the run-time edge list, the sparse Jacobian assembled from
-  per-node / per-edge blocks, and fixed-step RK4 / SDIRK3 integrators whose Newton solve
-  uses the block-diagonal part of the Jacobian (no dense N x N algebra, no malloc).
+  per-node / per-edge blocks, fixed-step RK4 / SDIRK3 / ROS34PW2 and an adaptive ROS34PW2,
+  whose linear solves use the block lower-triangular part of the Jacobian (node blocks, edge
+  blocks, edge <- node couplings): no N x N factorisation, no malloc.
 """
 
 from __future__ import annotations
@@ -598,7 +599,7 @@ def generate_network_c(
     )
 
 
-_NET_METHODS = {"rk4": 0, "implicit": 1}
+_NET_METHODS = {"rk4": 0, "implicit": 1, "rosenbrock": 2}
 _NET_STATUS = {
     1: "Newton did not converge (reduce dt or raise newton_maxit)",
     2: "a state became NaN or infinite (reduce dt or use the implicit method)",
@@ -628,6 +629,22 @@ class CNetwork:
             ("jac_nnz", [ctypes.c_long, ctypes.c_long, ip, ip], ctypes.c_long),
             ("jac_pattern", [ctypes.c_long, ctypes.c_long, ip, ip, lp, lp], ctypes.c_int),
             ("jac_values", [ctypes.c_long, ctypes.c_long, ip, ip, dp, dp, dp, ctypes.c_void_p], ctypes.c_int),
+            (
+                "integrate_adaptive",
+                [
+                    ctypes.c_long,
+                    ctypes.c_long,
+                    ip,
+                    ip,
+                    *[ctypes.c_double] * 4,
+                    dp,
+                    dp,
+                    dp,
+                    ctypes.c_void_p,
+                    lp,
+                ],
+                ctypes.c_int,
+            ),
             (
                 "simulate",
                 [
@@ -714,9 +731,9 @@ class CNetwork:
         return coo_matrix((vals, (r, c)), shape=(n, n)).tocsr()
 
     def simulate(self, method: str, dt: float, nsteps: int, stride: int, x0, p):
-        """``nsteps`` fixed steps of ``method`` (``"rk4"`` or ``"implicit"``: SDIRK3 with a
-        block-Jacobi Newton solve). Returns (states every ``stride`` steps, status, steps done,
-        Newton iterations)."""
+        """``nsteps`` fixed steps of ``method``: ``"rk4"``; ``"implicit"`` (SDIRK3, Newton with
+        the block lower-triangular Jacobian); ``"rosenbrock"`` (ROS34PW2 with that W).
+        Returns (states every ``stride`` steps, status, steps done, Newton iterations)."""
         if method not in _NET_METHODS:
             raise ExportError(f"method {method!r}: expected one of {sorted(_NET_METHODS)}")
         x = self._x(x0).copy()
@@ -737,6 +754,41 @@ class CNetwork:
             ctypes.byref(iters),
         )
         return traj, int(st), int(done.value), int(iters.value)
+
+    def integrate_adaptive(self, t, x0, p, rtol: float = 1e-6, atol: float = 1e-9):
+        """Adaptive ROS34PW2 (Rosenbrock-W, order 3 with an order-2 error estimate, L-stable;
+        W = the block-diagonal Jacobian) through the times ``t``. Returns (states at ``t``,
+        status, stats dict: steps, rejected, rhs, jacobians)."""
+        tt = np.asarray(t, dtype=float).reshape(-1)
+        if tt.size < 1 or np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(tt)):
+            raise ExportError("t: expected finite, strictly increasing times")
+        x = self._x(x0).copy()
+        pv = self._pv(p)
+        traj = np.zeros((tt.size, self.network.n))
+        traj[0] = x
+        h = ctypes.c_double(0.0)
+        stats = np.zeros(4, dtype=np.int_)
+        lp = ctypes.POINTER(ctypes.c_long)
+        st = 0
+        for k in range(1, tt.size):
+            st = self._fn["integrate_adaptive"](
+                *self._g(),
+                tt[k - 1],
+                tt[k],
+                float(rtol),
+                float(atol),
+                self._p(x),
+                self._p(pv),
+                ctypes.byref(h),
+                self._work,
+                stats.ctypes.data_as(lp),
+            )
+            if st:
+                traj = traj[:k]
+                break
+            traj[k] = x
+        names = ("steps", "rejected", "rhs", "jacobians")
+        return traj, int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
 
     @staticmethod
     def status_message(code: int) -> str:

@@ -143,12 +143,18 @@ def _triangle_start():
 
 @needs_cc
 @pytest.mark.parametrize(
-    ("method", "order", "dts", "tol"), [("rk4", 4, (5e-4, 2.5e-4), 0.6), ("implicit", 3, (0.01, 0.005), 0.2)]
+    ("method", "order", "dts", "tol"),
+    [
+        ("rk4", 4, (5e-4, 2.5e-4), 0.6),
+        ("implicit", 3, (0.01, 0.005), 0.2),
+        ("rosenbrock", 3, (0.005, 0.0025), 0.35),
+    ],
 )
 def test_network_integrators_converge_at_their_order(method, order, dts, tol, cache):
     """Observed order log2(e(dt) / e(dt/2)) against CVODES at rtol 1e-13 over 1 s (Section IV
     triangle). The stiff rotation mode (~ -2064 1/s) keeps RK4 (stable to dt ~ 1.3e-3)
-    pre-asymptotic, hence its wider band (measured 4.55; SDIRK3 3.02)."""
+    pre-asymptotic, hence its wider band (measured 4.55; SDIRK3 3.02). ROS34PW2 uses the block
+    lower-triangular W, not the exact Jacobian (measured 2.76)."""
     net, x0, p = _triangle_start()
     lib = ph.load_network(net, cache_dir=cache)
     ref = ph.simulate(net, x0, [0.0, 1.0], params=p, integrator=ph.Cvodes(rtol=1e-13, atol=1e-15)).x[-1]
@@ -208,3 +214,28 @@ def test_graph_constructors_match_incidence_conventions():
         assert ph.Graph.ring(n).incidence() == ph.ring_incidence(n)
         assert ph.Graph.line(n).incidence() == ph.line_incidence(n)
         assert ph.Graph.from_incidence(ph.ring_incidence(n)) == ph.Graph.ring(n)
+
+
+@needs_cc
+def test_adaptive_rosenbrock_meets_its_tolerance(cache):
+    """c_rosenbrock (adaptive ROS34PW2) on the Section IV triangle over 20 s: the final error
+    against CVODES at rtol 1e-12 falls with the tolerance and stays below 50 rtol."""
+    net, x0, p = _triangle_start()
+    ref = ph.simulate(net, x0, [0.0, 20.0], params=p, integrator=ph.Cvodes(rtol=1e-12, atol=1e-14)).x[-1]
+    errs = []
+    for rtol in (1e-5, 1e-7):
+        res = ph.simulate(
+            net, x0, [0.0, 10.0, 20.0], params=p, integrator=ph.CRosenbrock(rtol, rtol * 1e-3, cache)
+        )
+        errs.append(np.abs(res.x[-1] - ref).max())
+        assert errs[-1] < 50 * rtol
+        assert res.stats["steps"] > 0 and res.stats["rejected"] < res.stats["steps"]
+    assert errs[1] < errs[0] / 10
+    with pytest.raises(ph.IntegratorError, match="c_rosenbrock: available for graph-templated networks"):
+        ph.simulate(
+            section_iv.scenario("line").system,
+            section_iv.scenario("line").x0,
+            [0, 1],
+            params=section_iv.scenario("line").params,
+            integrator="c_rosenbrock",
+        )

@@ -36,7 +36,8 @@ typedef int (*kernel)(const double **, double **, long long int *, double *, int
 /* the workspace, carved from the caller's buffer */
 typedef struct {
     long n, nn, ne;
-    double *w, *y, *a, *k[4], *yv, *g0, *r, *mn, *me, *dydx, *fna, *blk;
+    double *w, *y, *a, *k[4], *yv, *g0, *r, *mn, *me, *dydx, *fna, *blk, *wn, *we, *xn, *er, *wen;
+    double hg; /* h * gamma of the factorised Newton / W matrix */
     long long int *iw;
     int *piv;
 } layout;
@@ -62,6 +63,11 @@ static unsigned long carve(long N, long M, void *buf, layout *L) {
     L->dydx = d;            d += N * NY * NXN;
     L->fna = d;             d += N * NXN * NA;
     L->blk = d;             d += 16 * BLK;
+    L->wn = d;              d += N * NXN * NXN;
+    L->we = d;              d += M * NXE * NXE;
+    L->xn = d;              d += n;
+    L->er = d;              d += n;
+    L->wen = d;             d += M * 2 * NXE * NXN;
     nd = (unsigned long)(d - (double *)buf);
     L->iw = (long long int *)d;
     L->piv = (int *)(L->iw + SZ_IW);
@@ -270,16 +276,17 @@ static int jacobian(const double *x, const double *p, double *values, double new
         if (formation_24_edge_jac(argv, resv, L->iw, L->w, 0)) return FORMATION_24_BAD_ARGUMENT;
 #define OUT(size) (values ? values + k : t1)
 #define ADV(size) do { if (values) k += (size); } while (0)
-        if (NZ_FN_A && NZ_WH_XE) { matmul(fh, B[3], OUT(0), NXN, NA, NXE); ADV(NXN * NXE); }
-        if (NZ_FN_A && NZ_WT_XE) { matmul(ft, B[6], OUT(0), NXN, NA, NXE); ADV(NXN * NXE); }
+        /* without values only the diagonal blocks (for the Newton / W matrix) are formed */
+        if (NZ_FN_A && NZ_WH_XE) { if (values) matmul(fh, B[3], OUT(0), NXN, NA, NXE); ADV(NXN * NXE); }
+        if (NZ_FN_A && NZ_WT_XE) { if (values) matmul(ft, B[6], OUT(0), NXN, NA, NXE); ADV(NXN * NXE); }
         if (NZ_FN_A && NZ_WH_YH) {
             double *o = OUT(0);
             chain3(fh, B[4], dh, t0, o);
             if (newton_c > 0.0) { int q2; for (q2 = 0; q2 < NXN * NXN; ++q2) L->mn[h * NXN * NXN + q2] += o[q2]; }
             ADV(NXN * NXN);
         }
-        if (NZ_FN_A && NZ_WH_YT) { chain3(fh, B[5], dt, t0, OUT(0)); ADV(NXN * NXN); }
-        if (NZ_FN_A && NZ_WT_YH) { chain3(ft, B[7], dh, t0, OUT(0)); ADV(NXN * NXN); }
+        if (NZ_FN_A && NZ_WH_YT) { if (values) chain3(fh, B[5], dt, t0, OUT(0)); ADV(NXN * NXN); }
+        if (NZ_FN_A && NZ_WT_YH) { if (values) chain3(ft, B[7], dh, t0, OUT(0)); ADV(NXN * NXN); }
         if (NZ_FN_A && NZ_WT_YT) {
             double *o = OUT(0);
             chain3(ft, B[8], dt, t0, o);
@@ -291,8 +298,19 @@ static int jacobian(const double *x, const double *p, double *values, double new
             ADV(NXE * NXE);
         }
         if (newton_c > 0.0) copy(B[0], L->me + j * NXE * NXE, NXE * NXE);
-        if (NZ_FE_YH) { matmul(B[1], dh, OUT(0), NXE, NY, NXN); ADV(NXE * NXN); }
-        if (NZ_FE_YT) { matmul(B[2], dt, OUT(0), NXE, NY, NXN); ADV(NXE * NXN); }
+        /* edge <- node blocks: also kept (raw) for the block lower-triangular Newton / W matrix */
+        if (NZ_FE_YH) {
+            double *o = newton_c > 0.0 ? L->wen + 2 * j * NXE * NXN : OUT(0);
+            matmul(B[1], dh, o, NXE, NY, NXN);
+            if (values && o != values + k) copy(o, values + k, NXE * NXN);
+            ADV(NXE * NXN);
+        }
+        if (NZ_FE_YT) {
+            double *o = newton_c > 0.0 ? L->wen + (2 * j + 1) * NXE * NXN : OUT(0);
+            matmul(B[2], dt, o, NXE, NY, NXN);
+            if (values && o != values + k) copy(o, values + k, NXE * NXN);
+            ADV(NXE * NXN);
+        }
 #undef OUT
 #undef ADV
     }
@@ -366,6 +384,7 @@ static int newton_matrix(const double *x, const double *p, double c, layout *L, 
     long i;
     int st = jacobian(x, p, NULL, c, L, head, tail);
     if (st) return st;
+    L->hg = c;
     for (i = 0; i < L->nn; ++i) {
         scale_shift(L->mn + i * NXN * NXN, NXN, c);
         if (lu_factor(L->mn + i * NXN * NXN, L->piv + i * NXN, NXN)) return FORMATION_24_SINGULAR;
@@ -377,11 +396,28 @@ static int newton_matrix(const double *x, const double *p, double c, layout *L, 
     return FORMATION_24_OK;
 }
 
-static void block_solve(double *r, layout *L) {
+/* solve (I - hg W) v = r in place, W = [[J_nn (block-diagonal), 0], [J_en, J_ee (block-diagonal)]]:
+ * node blocks first, then each edge with the coupling to its two end nodes moved to the right */
+static void block_solve(double *r, layout *L, const int *head, const int *tail) {
     long i;
+    int a, b;
     for (i = 0; i < L->nn; ++i) lu_solve(L->mn + i * NXN * NXN, L->piv + i * NXN, r + i * NXN, NXN);
-    for (i = 0; i < L->ne; ++i)
-        lu_solve(L->me + i * NXE * NXE, L->piv + L->nn * NXN + i * NXE, r + L->nn * NXN + i * NXE, NXE);
+    for (i = 0; i < L->ne; ++i) {
+        double *re = r + L->nn * NXN + i * NXE;
+        if (NZ_FE_YH || NZ_FE_YT) {
+            const double *vh = r + (long)head[i] * NXN, *vt = r + (long)tail[i] * NXN;
+            const double *Jh = L->wen + 2 * i * NXE * NXN, *Jt = Jh + NXE * NXN;
+            for (a = 0; a < NXE; ++a) {
+                double acc = 0.0;
+                for (b = 0; b < NXN; ++b) {
+                    if (NZ_FE_YH) acc += Jh[a + b * NXE] * vh[b];
+                    if (NZ_FE_YT) acc += Jt[a + b * NXE] * vt[b];
+                }
+                re[a] += L->hg * acc;
+            }
+        }
+        lu_solve(L->me + i * NXE * NXE, L->piv + L->nn * NXN + i * NXE, re, NXE);
+    }
 }
 
 static double norm_inf(const double *v, long n) {
@@ -430,7 +466,7 @@ static int step_sdirk(double dt, double *x, const double *p, layout *L, const in
             double dn, yn;
             if ((st = rhs(L->yv, p, L->k[s], L, head, tail))) return st;
             for (i = 0; i < L->n; ++i) L->r[i] = L->g0[i] + dt * g * L->k[s][i] - L->yv[i];
-            block_solve(L->r, L);
+            block_solve(L->r, L, head, tail);
             for (i = 0; i < L->n; ++i) L->yv[i] += L->r[i];
             ++*iters;
             if (!finite_vec(L->yv, L->n)) return FORMATION_24_NONFINITE;
@@ -450,6 +486,8 @@ static int step_sdirk(double dt, double *x, const double *p, layout *L, const in
     return finite_vec(x, L->n) ? FORMATION_24_OK : FORMATION_24_NONFINITE;
 }
 
+static int ros_fixed(double dt, double *x, const double *p, layout *L, const int *head, const int *tail);
+
 int formation_24_simulate(long n_nodes, long n_edges, const int *head, const int *tail, int method,
                     double dt, long nsteps, long stride, double *x, const double *p, double *traj,
                     void *work, long *steps_done, long *newton_iterations) {
@@ -459,7 +497,8 @@ int formation_24_simulate(long n_nodes, long n_edges, const int *head, const int
     if (steps_done) *steps_done = 0;
     if (newton_iterations) *newton_iterations = 0;
     if (!check_graph(n_nodes, n_edges, head, tail) || work == NULL || x == NULL) return FORMATION_24_BAD_ARGUMENT;
-    if (!(dt > 0.0) || nsteps < 0 || stride < 1 || (method != FORMATION_24_RK4 && method != FORMATION_24_IMPLICIT))
+    if (!(dt > 0.0) || nsteps < 0 || stride < 1 ||
+        (method != FORMATION_24_RK4 && method != FORMATION_24_IMPLICIT && method != FORMATION_24_ROSENBROCK))
         return FORMATION_24_BAD_ARGUMENT;
     carve(n_nodes, n_edges, work, &L);
     if (!finite_vec(x, L.n)) return FORMATION_24_BAD_ARGUMENT;
@@ -468,10 +507,11 @@ int formation_24_simulate(long n_nodes, long n_edges, const int *head, const int
         row = 1;
     }
     for (k = 0; k < nsteps; ++k) {
-        double *backup = method == FORMATION_24_RK4 ? L.g0 : L.k[3]; /* unused by that method */
+        double *backup = method == FORMATION_24_IMPLICIT ? L.k[3] : L.er; /* unused by that method */
         for (i = 0; i < L.n; ++i) backup[i] = x[i];
-        st = method == FORMATION_24_RK4 ? step_rk4(dt, x, p, &L, head, tail)
-                                  : step_sdirk(dt, x, p, &L, head, tail, &iters);
+        st = method == FORMATION_24_RK4        ? step_rk4(dt, x, p, &L, head, tail)
+             : method == FORMATION_24_IMPLICIT ? step_sdirk(dt, x, p, &L, head, tail, &iters)
+                                         : ros_fixed(dt, x, p, &L, head, tail);
         if (st) { /* x keeps the last good state */
             for (i = 0; i < L.n; ++i) x[i] = backup[i];
             break;
@@ -484,4 +524,190 @@ int formation_24_simulate(long n_nodes, long n_edges, const int *head, const int
     }
     if (newton_iterations) *newton_iterations = iters;
     return st;
+}
+
+/* ---- adaptive Rosenbrock-W: ROS34PW2 (Rang & Angermann 2005), order 3, embedded order 2,
+ * stiffly accurate, L-stable. W is the block lower-triangular part of the Jacobian: node
+ * blocks, edge blocks and the edge <- node couplings (the large d / I_cm entries of the
+ * front-end velocity); only the node <- edge forces are left out. W is re-evaluated on a
+ * rejected step and every W_REUSE steps. */
+
+#define W_REUSE 5
+
+static void block_matvec(const double *v, double *out, layout *L, const int *head, const int *tail) {
+    long b;
+    int i, j;
+    for (b = 0; b < L->nn; ++b) {
+        const double *A = L->wn + b * NXN * NXN, *x = v + b * NXN;
+        double *o = out + b * NXN;
+        for (i = 0; i < NXN; ++i) {
+            double s = 0.0;
+            for (j = 0; j < NXN; ++j) s += A[i + j * NXN] * x[j];
+            o[i] = s;
+        }
+    }
+    for (b = 0; b < L->ne; ++b) {
+        const double *A = L->we + b * NXE * NXE, *x = v + L->nn * NXN + b * NXE;
+        double *o = out + L->nn * NXN + b * NXE;
+        const double *vh = v + (long)head[b] * NXN, *vt = v + (long)tail[b] * NXN;
+        const double *Jh = L->wen + 2 * b * NXE * NXN, *Jt = Jh + NXE * NXN;
+        for (i = 0; i < NXE; ++i) {
+            double s = 0.0;
+            for (j = 0; j < NXE; ++j) s += A[i + j * NXE] * x[j];
+            for (j = 0; j < NXN; ++j) {
+                if (NZ_FE_YH) s += Jh[i + j * NXE] * vh[j];
+                if (NZ_FE_YT) s += Jt[i + j * NXE] * vt[j];
+            }
+            o[i] = s;
+        }
+    }
+}
+
+static int w_blocks(const double *x, const double *p, layout *L, const int *head, const int *tail) {
+    int st = jacobian(x, p, NULL, 1.0, L, head, tail);
+    if (st) return st;
+    {
+        long i;
+        for (i = 0; i < L->nn * NXN * NXN; ++i) L->wn[i] = L->mn[i];
+        for (i = 0; i < L->ne * NXE * NXE; ++i) L->we[i] = L->me[i];
+    }
+    return FORMATION_24_OK;
+}
+
+static int w_factor(double hg, layout *L) {
+    long i, k;
+    L->hg = hg;
+    for (i = 0; i < L->nn; ++i) {
+        double *m = L->mn + i * NXN * NXN;
+        for (k = 0; k < NXN * NXN; ++k) m[k] = L->wn[i * NXN * NXN + k];
+        scale_shift(m, NXN, hg);
+        if (lu_factor(m, L->piv + i * NXN, NXN)) return FORMATION_24_SINGULAR;
+    }
+    for (i = 0; i < L->ne; ++i) {
+        double *m = L->me + i * NXE * NXE;
+        for (k = 0; k < NXE * NXE; ++k) m[k] = L->we[i * NXE * NXE + k];
+        scale_shift(m, NXE, hg);
+        if (lu_factor(m, L->piv + L->nn * NXN + i * NXE, NXE)) return FORMATION_24_SINGULAR;
+    }
+    return FORMATION_24_OK;
+}
+
+/* one ROS34PW2 step of size h from x into L->xn, error estimate into L->er */
+static int ros_step(double h, const double *x, const double *p, layout *L, const int *head,
+                    const int *tail) {
+    static const double g = 0.435866521508459;
+    static const double A[4][3] = {{0.0, 0.0, 0.0},
+                                   {0.87173304301691801, 0.0, 0.0},
+                                   {0.84457060015369423, -0.11299064236484185, 0.0},
+                                   {0.0, 0.0, 1.0}};
+    static const double G[4][3] = {{0.0, 0.0, 0.0},
+                                   {-0.87173304301691801, 0.0, 0.0},
+                                   {-0.90338057013044082, 0.054180672388095326, 0.0},
+                                   {0.24212380706095346, -1.2232505839045147, 0.54526025533510214}};
+    static const double b[4] = {0.24212380706095346, -1.2232505839045147, 1.5452602553351020,
+                                0.435866521508459};
+    static const double bh[4] = {0.37810903145819369, -0.096042292212423178, 0.5, 0.2179332607542295};
+    long i;
+    int s, j, st;
+    (void)g;
+    for (s = 0; s < 4; ++s) {
+        for (i = 0; i < L->n; ++i) {
+            double y = x[i], gk = 0.0;
+            for (j = 0; j < s; ++j) {
+                y += A[s][j] * L->k[j][i];
+                gk += G[s][j] * L->k[j][i];
+            }
+            L->yv[i] = y;
+            L->g0[i] = gk;
+        }
+        if ((st = rhs(L->yv, p, L->r, L, head, tail))) return st;
+        block_matvec(L->g0, L->xn, L, head, tail); /* xn as scratch: W * sum gamma_sj k_j */
+        for (i = 0; i < L->n; ++i) L->k[s][i] = h * (L->r[i] + L->xn[i]);
+        block_solve(L->k[s], L, head, tail);
+    }
+    for (i = 0; i < L->n; ++i) {
+        L->xn[i] = x[i] + b[0] * L->k[0][i] + b[1] * L->k[1][i] + b[2] * L->k[2][i] + b[3] * L->k[3][i];
+        L->er[i] = (b[0] - bh[0]) * L->k[0][i] + (b[1] - bh[1]) * L->k[1][i] + (b[2] - bh[2]) * L->k[2][i] +
+                   (b[3] - bh[3]) * L->k[3][i];
+    }
+    return finite_vec(L->xn, L->n) ? FORMATION_24_OK : FORMATION_24_NONFINITE;
+}
+
+/* one fixed ROS34PW2 step with W evaluated at x (for the order tests and fixed-step use) */
+static int ros_fixed(double dt, double *x, const double *p, layout *L, const int *head, const int *tail) {
+    long i;
+    int st;
+    if ((st = w_blocks(x, p, L, head, tail))) return st;
+    if ((st = w_factor(dt * 0.435866521508459, L))) return st;
+    if ((st = ros_step(dt, x, p, L, head, tail))) return st;
+    for (i = 0; i < L->n; ++i) x[i] = L->xn[i];
+    return FORMATION_24_OK;
+}
+
+/* integrate x from t0 to t1 in place with error control (RMS norm, weights atol + rtol |x|);
+ * *h: initial step in, last accepted step out (<= 0: choose one); stats[0..3] are increased by
+ * accepted steps, rejected steps, RHS evaluations, Jacobian evaluations. */
+int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head, const int *tail, double t0,
+                              double t1, double rtol, double atol, double *x, const double *p,
+                              double *h, void *work, long *stats) {
+    layout L;
+    double t = t0, hh, hg_factored = -1.0;
+    long i, since_w = W_REUSE, rejects_in_row = 0;
+    int st;
+    if (!check_graph(n_nodes, n_edges, head, tail) || work == NULL || x == NULL || h == NULL)
+        return FORMATION_24_BAD_ARGUMENT;
+    if (!(t1 >= t0) || !(rtol > 0.0) || !(atol > 0.0)) return FORMATION_24_BAD_ARGUMENT;
+    carve(n_nodes, n_edges, work, &L);
+    if (!finite_vec(x, L.n)) return FORMATION_24_BAD_ARGUMENT;
+    hh = *h > 0.0 ? *h : 1e-4 * (1.0 + (t1 - t0));
+    while (t < t1) {
+        double err = 0.0, fac, hprop = hh;
+        int last = 0;
+        if (t + 1.0001 * hh >= t1) {
+            hh = t1 - t;
+            last = 1;
+        }
+        if (since_w >= W_REUSE) {
+            if ((st = w_blocks(x, p, &L, head, tail))) return st;
+            if (stats) stats[3]++;
+            since_w = 0;
+            hg_factored = -1.0;
+        }
+        if (hg_factored != hh) {
+            if ((st = w_factor(hh * 0.435866521508459, &L))) return st;
+            hg_factored = hh;
+        }
+        st = ros_step(hh, x, p, &L, head, tail);
+        if (stats) stats[2] += 4;
+        if (st == FORMATION_24_OK) {
+            for (i = 0; i < L.n; ++i) {
+                double sc = atol + rtol * (fabs(x[i]) > fabs(L.xn[i]) ? fabs(x[i]) : fabs(L.xn[i]));
+                double e = L.er[i] / sc;
+                err += e * e;
+            }
+            err = sqrt(err / (double)L.n);
+        } else if (st == FORMATION_24_NONFINITE) {
+            err = 1e10;
+        } else {
+            return st;
+        }
+        if (err <= 1.0) {
+            for (i = 0; i < L.n; ++i) x[i] = L.xn[i];
+            t = last ? t1 : t + hh;
+            if (stats) stats[0]++;
+            since_w++;
+            rejects_in_row = 0;
+            fac = err > 0.0 ? 0.9 * pow(err, -1.0 / 3.0) : 5.0;
+            fac = fac > 5.0 ? 5.0 : (fac < 0.2 ? 0.2 : fac);
+            *h = last ? (hprop < hh * fac ? hprop : hh * fac) : hh * fac;
+            hh *= fac;
+        } else {
+            if (stats) stats[1]++;
+            since_w = W_REUSE; /* re-evaluate W at x */
+            fac = 0.9 * pow(err, -1.0 / 3.0);
+            hh *= fac < 0.1 ? 0.1 : (fac > 0.5 ? 0.5 : fac);
+            if (++rejects_in_row > 50 || hh < 1e-14 * (1.0 + fabs(t))) return FORMATION_24_NEWTON_FAILED;
+        }
+    }
+    return FORMATION_24_OK;
 }

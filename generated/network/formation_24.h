@@ -17,6 +17,7 @@
 
 #define FORMATION_24_RK4 0          /* classical explicit Runge-Kutta, order 4 */
 #define FORMATION_24_IMPLICIT 1     /* SDIRK3 (Alexander), L-stable; Newton with the block-diagonal Jacobian */
+#define FORMATION_24_ROSENBROCK 2   /* ROS34PW2 (Rosenbrock-W, order 3, L-stable), W = block-diagonal Jacobian */
 
 #define FORMATION_24_OK 0
 #define FORMATION_24_NEWTON_FAILED 1
@@ -43,5 +44,13 @@ int formation_24_jac_values(long n_nodes, long n_edges, const int *head, const i
 int formation_24_simulate(long n_nodes, long n_edges, const int *head, const int *tail, int method,
                     double dt, long nsteps, long stride, double *x, const double *p, double *traj,
                     void *work, long *steps_done, long *newton_iterations);
+
+/* adaptive ROS34PW2 (Rosenbrock-W, order 3(2), L-stable) from t0 to t1 in place; *h: initial
+ * step in (<= 0: automatic), last accepted step out; stats (may be NULL), 4 counters increased:
+ * accepted steps, rejected steps, RHS evaluations, Jacobian evaluations. Returns
+ * FORMATION_24_NEWTON_FAILED when the step size collapses. */
+int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head, const int *tail, double t0,
+                              double t1, double rtol, double atol, double *x, const double *p,
+                              double *h, void *work, long *stats);
 
 #endif
