@@ -7,7 +7,8 @@ by each approach side by side in one run:
 (c) hand-written CasADi SX model + casadi.integrator (cvodes)
 (d) hand-written C RHS (benchmarks/handwritten.c) + its RK4 at dt = 1e-3
 (e) phsym -> CasADi (map over the kernels) + cvodes
-(f) phsym's generated C: RK4 (dt = 1e-3) and SDIRK3 with the block-Jacobi Newton (dt = 0.01)
+(f) phsym's generated C: RK4 (dt = 1e-3), SDIRK3 (dt = 0.01) and the adaptive ROS34PW2
+    (rtol 1e-6 / atol 1e-9), the implicit ones with the block lower-triangular Jacobian
 
 Each (approach, N) runs in its own process (peak memory = that process's max RSS, Python and
 the libraries included) with a 5 minute limit; an approach whose build alone is known to take
@@ -50,6 +51,7 @@ APPROACHES = (
     "e_phsym_casadi",
     "f_phsym_c_rk4",
     "f_phsym_c_implicit",
+    "f_phsym_c_rosenbrock",
 )
 SKIP = {
     ("b_sympy_lambdify", n): "build > 5 min (sympy ~31 ms/robot + lambdify; perf-baselines.md)"
