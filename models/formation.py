@@ -18,7 +18,7 @@ import sympy as sp
 import phsym as ph
 from models import paper
 
-__all__ = ["LAWS", "formation_template"]
+__all__ = ["LAWS", "formation_network", "formation_template"]
 
 LAWS = ("20", "24")
 
@@ -124,3 +124,13 @@ def formation_template(
     params = tuple(sorted(used & set(P.values()), key=lambda s: s.name))
     name = f"formation_{law}" + ("_refs" if references else "") + ("_noise" if noise else "")
     return ph.NetworkTemplate(name, node, edge, params)
+
+
+def formation_network(graph, **options) -> ph.Network:
+    """``formation_template(**options)`` on ``graph`` (a :class:`phsym.Graph`, an incidence
+    matrix or a networkx graph), with the paper's graph checks
+    (:func:`models.paper.check_formation_graph`: warns for a disconnected graph and for a cyclic
+    graph that is not a ring)."""
+    g = graph if isinstance(graph, ph.Graph) else ph.Graph.from_incidence(graph)
+    paper.check_formation_graph(g)
+    return formation_template(**options).on(g)

@@ -31,6 +31,7 @@ __all__ = [
     "FRICTIONS",
     "POTENTIALS",
     "Loop",
+    "check_formation_graph",
     "edge_coupling",
     "formation_claim",
     "formation_truth",
@@ -478,6 +479,44 @@ def edge_coupling(law: str, index: int | None = None) -> ph.PHSystem:
     )
 
 
+def check_formation_graph(incidence) -> str:
+    """Classify the formation graph and warn where the paper's Theorem 1 does not apply.
+
+    Returns ``"tree"``, ``"ring"``, ``"cyclic"`` (has a cycle, not a ring) or
+    ``"disconnected"``. Warns (:class:`phsym.PHSymWarning`) for the last two: the objectives
+    need a connected graph, and Theorem 1 covers acyclic graphs and rings only.
+    """
+    import warnings
+
+    g = incidence if isinstance(incidence, ph.Graph) else ph.Graph.from_incidence(incidence)
+    N, M = g.n_nodes, g.n_edges
+    pairs = list(zip(g.tail, g.head, strict=True))
+    from phsym import _sym
+
+    if len(_sym.connected_components(N, pairs)) != 1:
+        warnings.warn(
+            f"formation graph ({N} nodes, {M} edges) is disconnected: the objectives need a connected graph",
+            ph.PHSymWarning,
+            stacklevel=2,
+        )
+        return "disconnected"
+    if M == N - 1:
+        return "tree"
+    degree = [0] * N
+    for t, h in pairs:
+        degree[t] += 1
+        degree[h] += 1
+    if M == N and all(k == 2 for k in degree):
+        return "ring"
+    warnings.warn(
+        f"formation graph ({N} nodes, {M} edges) has a cycle but is not a ring: the paper's Theorem 1 "
+        "covers acyclic graphs and rings only",
+        ph.PHSymWarning,
+        stacklevel=2,
+    )
+    return "cyclic"
+
+
 def formation_claim(
     incidence: sp.MatrixBase, law: str = "24", friction: str = "physical", potential_kind: str = "logcosh"
 ) -> ph.PHSystem:
@@ -490,6 +529,7 @@ def formation_claim(
     (D^f K^d)^-1, no virtual damper) -- exact for ``formation_truth(relative_to="references")``.
     """
     B = ph.incidence_matrix(incidence)
+    check_formation_graph(B)
     N, M = B.shape
     P = params()
     damped = law != "24_corrected"
@@ -523,6 +563,7 @@ def formation_truth(
     zbar_j = (r_head - q*_head) - (r_tail - q*_tail) - z*_j: the variant for which a pH form
     is exact, at the price of the neighbours' reference states in the law."""
     B = ph.incidence_matrix(incidence)
+    check_formation_graph(B)
     if law not in ("20", "24"):
         raise ph.ModelError(f"law={law!r}: expected '20' or '24'")
     _check_option(relative_to, ("front_ends", "references"), "relative_to")

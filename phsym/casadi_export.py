@@ -403,4 +403,30 @@ def param_vector(
     bad = [n for n, v in zip(names, vals, strict=True) if not math.isfinite(v)]
     if bad:
         raise ExportError(f"params: values of {bad} are not finite")
+    check_assumptions(system.params, vals)
     return vals
+
+
+def check_assumptions(symbols: Sequence[sp.Symbol], values: Sequence[float]) -> None:
+    """Values must satisfy the declared assumptions of their symbols (a mass declared
+    ``positive`` cannot be 0 or -1): the proofs were made under them.
+
+    Raises
+    ------
+    ExportError
+        Naming every parameter whose value violates its assumption.
+    """
+    problems = []
+    for s, v in zip(symbols, values, strict=True):
+        for flag, ok in (
+            ("positive", v > 0),
+            ("nonnegative", v >= 0),
+            ("negative", v < 0),
+            ("nonpositive", v <= 0),
+            ("nonzero", v != 0),
+        ):
+            if getattr(s, f"is_{flag}") is True and not ok:
+                problems.append(f"params: {s.name} = {float(v)!r} violates its assumption {flag} (proofs use it)")
+                break
+    if problems:
+        raise ExportError(problems)

@@ -44,7 +44,7 @@ import sympy as sp
 
 from . import _sym
 from .build import STRICT_FLAGS, compile_c
-from .casadi_export import ExportError, _c_identifier, _tr
+from .casadi_export import ExportError, _c_identifier, _tr, check_assumptions
 from .errors import GraphError, ModelError, PHSymTypeError
 from .vector_field import VectorField
 
@@ -369,6 +369,7 @@ class Network:
         if not np.all(np.isfinite(v)):
             bad = [s.name for s, x in zip(ps, v, strict=True) if not np.isfinite(x)]
             raise ExportError(f"params: values of {bad} are not finite")
+        check_assumptions(ps, list(v))
         return v
 
 

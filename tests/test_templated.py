@@ -50,7 +50,11 @@ def test_assembled_template_equals_formation_truth(law, graph):
     measurements (paper eqs. (20), (24)): equal at 40 random states to 1e-12 relative."""
     net = formation_template(law).on(graph)
     vf = net.assemble()
-    truth = paper.formation_truth(graph.incidence(), law)
+    if graph is STAR_CHORD:
+        with pytest.warns(ph.PHSymWarning, match="has a cycle but is not a ring"):
+            truth = paper.formation_truth(graph.incidence(), law)
+    else:
+        truth = paper.formation_truth(graph.incidence(), law)
     syms = {s.name: s for s in truth.states}
     ref_field = truth.field_in([syms[n] for n in net.state_names])
     pnames = [s.name for s in net.params]
@@ -239,3 +243,37 @@ def test_adaptive_rosenbrock_meets_its_tolerance(cache):
             params=section_iv.scenario("line").params,
             integrator="c_rosenbrock",
         )
+
+
+def test_formation_graph_checks():
+    """Theorem 1 covers acyclic graphs and rings: a cyclic graph that is not a ring warns, as
+    does a disconnected one; trees and rings do not."""
+    import warnings
+
+    from models.formation import formation_network
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert paper.check_formation_graph(ph.Graph.line(4)) == "tree"
+        assert paper.check_formation_graph(ph.Graph(4, head=(1, 2, 3), tail=(0, 0, 0))) == "tree"
+        assert paper.check_formation_graph(ph.Graph.ring(5)) == "ring"
+        formation_network(ph.Graph.ring(4))
+    with pytest.warns(ph.PHSymWarning, match=r"\(4 nodes, 4 edges\) has a cycle but is not a ring"):
+        assert paper.check_formation_graph(STAR_CHORD) == "cyclic"
+    with pytest.warns(ph.PHSymWarning, match="has a cycle but is not a ring"):
+        formation_network(STAR_CHORD)
+    with pytest.warns(ph.PHSymWarning, match="is disconnected"):
+        assert paper.check_formation_graph(ph.Graph(4, head=(1, 3), tail=(0, 2))) == "disconnected"
+
+
+def test_parameter_values_must_satisfy_their_assumptions():
+    """A mass declared positive cannot be simulated at m = 0 or m < 0 (the proofs assume m > 0)."""
+    net = formation_template().on(ph.Graph.ring(3))
+    bad = _params(None, net) | {"m": 0.0, "kf_x": -2.0}
+    with pytest.raises(ph.ExportError, match=r"m = 0.0 violates its assumption positive") as err:
+        net.param_vector(bad)
+    assert "kf_x = -2.0 violates its assumption positive" in str(err.value)
+    sc = section_iv.scenario("line")
+    vals = {s.name: v for s, v in sc.params.items()} | {"I_cm": -1e-4}
+    with pytest.raises(ph.ExportError, match=r"I_cm = -0.0001 violates its assumption positive"):
+        ph.simulate(sc.system, sc.x0, [0, 1], params=vals)
