@@ -426,7 +426,9 @@ def check_assumptions(symbols: Sequence[sp.Symbol], values: Sequence[float]) -> 
             ("nonzero", v != 0),
         ):
             if getattr(s, f"is_{flag}") is True and not ok:
-                problems.append(f"params: {s.name} = {float(v)!r} violates its assumption {flag} (proofs use it)")
+                problems.append(
+                    f"params: {s.name} = {float(v)!r} violates its assumption {flag} (proofs use it)"
+                )
                 break
     if problems:
         raise ExportError(problems)

@@ -82,7 +82,103 @@ def result_json(res: VerificationResult) -> dict:
     }
 
 
+def verify_scenario(spec: str) -> list[dict]:
+    """The checks of ``phsym verify SCENARIO``: the claimed pH closed loop of the scenario's
+    law on its graph (structure and passivity), matching against the true loop (plant + law),
+    the information pattern of the law, and dH/dt <= 0 along the true loop at the scenario's
+    parameter values. Each entry: check, status, detail."""
+    import sympy as sp
+
+    from models import paper
+    from models.scenario import load_scenario
+
+    from .information import information_violations
+    from .verify import verify_dynamics, verify_match
+
+    sc = load_scenario(spec)
+    if sc.robots > 12:
+        raise TargetError(
+            f"scenario {sc.name!r}: {sc.robots} robots; the symbolic checks of the unrolled loop are "
+            "limited to 12 (the kernels are the same for any N: verify ring_N with robots <= 12)"
+        )
+    B = sc.graph_obj.incidence()
+    out = []
+    claim = paper.formation_claim(B, sc.law, sc.friction, sc.potential)
+    res = verify(claim)
+    out.append(
+        {
+            "check": f"claimed pH form of law ({sc.law}): J skew, R >= 0, dH/dt <= y^T u",
+            "status": res.status,
+            "detail": str(res).splitlines()[0],
+        }
+    )
+    truth = paper.formation_truth(B, sc.law, sc.friction, sc.potential, sc.feedforward)
+    m = verify_match(truth.field, claim, extra_params=truth.params)
+    why = m.reason or "exact"
+    out.append(
+        {
+            "check": "matching: plant + law equals the claimed closed loop",
+            "status": m.status,
+            "detail": why if len(why) < 400 else why[:400] + " ... (see phsym audit)",
+        }
+    )
+    bad = information_violations(truth.laws, truth.signals, truth.params, truth.velocity_signals)
+    out.append(
+        {
+            "check": "information pattern (own position/heading, neighbours' relative positions, "
+            "no velocities)",
+            "status": Status.REFUTED if bad else Status.PROVED,
+            "detail": "; ".join(bad) if bad else "every law uses allowed signals only",
+        }
+    )
+    P = paper.params()
+    sub = {
+        P[k]: sp.nsimplify(v) if k == "phi_star" else sp.Rational(repr(v))
+        for k, v in sc.values.items()
+        if k in P
+    }
+    sub[P["phi_star"]] = sp.pi / 2 if abs(sc.values["phi_star"] - np.pi / 2) < 1e-15 else sub[P["phi_star"]]
+    field = truth.field.xreplace(sub)
+    H = claim.hamiltonian.xreplace(sub)
+    from models.audit import _drift_candidate
+
+    guess = _drift_candidate(B, claim)  # headings apart, zbar along the nominal drift, w = 0
+    for key in list(guess):
+        if key.name.startswith("zd_"):
+            guess[key] = guess[key] / sc.values[f"kd_{key.name[3]}"]
+    d = verify_dynamics(field, truth.states, H, (), candidates=[guess])
+    detail = d.reason or ""
+    if d.status is Status.REFUTED:
+        value = sp.N(
+            field.dot(sp.Matrix([sp.diff(H, x) for x in truth.states])).xreplace(d.counterexample), 4
+        )
+        detail = f"dH/dt = {value} > 0 at a state with pbar = 0 (re-checked at 50 digits)"
+    out.append(
+        {
+            "check": "dH/dt <= 0 along the true loop at the scenario's values",
+            "status": d.status,
+            "detail": detail,
+        }
+    )
+    return out
+
+
 def _cmd_verify(args: argparse.Namespace) -> int:
+    if ":" not in args.target:  # a scenario
+        try:
+            checks = verify_scenario(args.target)
+        except PHSymError as exc:
+            print(f"phsym verify: {exc}", file=sys.stderr)
+            return BAD_INPUT
+        if args.json:
+            print(json.dumps([{**c, "status": c["status"].value} for c in checks], indent=2))
+        else:
+            for c in checks:
+                print(f"{c['status'].value.upper():12s} {c['check']}: {c['detail']}")
+        statuses = {c["status"] for c in checks}
+        if Status.REFUTED in statuses:
+            return EXIT[Status.REFUTED]
+        return EXIT[Status.INCONCLUSIVE] if Status.INCONCLUSIVE in statuses else EXIT[Status.PROVED]
     try:
         system = load_factory(args.target)()
         if not isinstance(system, PHSystem):
@@ -383,8 +479,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phsym", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    v = sub.add_parser("verify", help="verify a model factory: structure and passivity")
-    v.add_argument("target", help="models/file.py:function or package.module:function")
+    v = sub.add_parser(
+        "verify",
+        help="verify a model factory (structure, passivity) or a scenario (also matching, information)",
+    )
+    v.add_argument("target", help="models/file.py:function, package.module:function, or a scenario")
     v.add_argument("--json", action="store_true", help="machine-readable output")
     v.add_argument("--certificate", action="store_true", help="print the full certificate")
     v.add_argument("--lower-bound", action="store_true", help="also prove H >= 0")

@@ -221,3 +221,16 @@ def test_cli_generate_scenario_writes_c_and_input(tmp_path):
     }
     first = (d / "input.txt").read_text().splitlines()[0]
     assert first == "12 12"
+
+
+def test_cli_verify_scenario(capsys):
+    """`phsym verify SCENARIO`: the claimed (26) is a pH system (proved) but not the closed loop
+    of (24) (refuted, audit F6), (24) respects the information pattern (proved), and dH/dt <= 0
+    fails along the true loop at the Section IV values (refuted, audit F9): exit code 1."""
+    assert main(["verify", "line", "--json"]) == 1
+    checks = json.loads(capsys.readouterr().out)
+    assert [c["status"] for c in checks] == ["proved", "refuted", "proved", "refuted"]
+    assert checks[3]["detail"].startswith("dH/dt = ") and "> 0" in checks[3]["detail"]
+    assert main(["verify", "nosuch"]) == 3
+    with pytest.raises(SystemExit):
+        main(["verify"])
