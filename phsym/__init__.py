@@ -33,6 +33,7 @@ from .simulate import (
     integrator,
     simulate,
 )
+from .sweeps import SweepError, case_id, grid, seeds, sweep
 from .system import PHSystem, Port
 from .templated import (
     CNetwork,
@@ -82,14 +83,17 @@ __all__ = [
     "PortError",
     "SimulationResult",
     "Status",
+    "SweepError",
     "VectorField",
     "VerificationResult",
     "add_damper",
+    "case_id",
     "change_coordinates",
     "check_information_pattern",
     "compile_c",
     "generate_c",
     "generate_network_c",
+    "grid",
     "incidence_matrix",
     "information_violations",
     "integrator",
@@ -103,8 +107,10 @@ __all__ = [
     "network_casadi",
     "rename",
     "ring_incidence",
+    "seeds",
     "simulate",
     "substitute",
+    "sweep",
     "sympy_to_casadi",
     "to_casadi",
     "verify",

@@ -476,6 +476,56 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from models.scenario import parse_override
+    from models.sweep import plot_sweep, run_sweep, write_table
+
+    from .sweeps import grid, seeds
+
+    try:
+        if bool(args.grid) == (args.samples is not None):
+            raise TargetError("sweep: give --grid key=v1,v2,... (one or more) or --samples N, not both")
+        if args.grid:
+            axes = {}
+            for g in args.grid:
+                if "=" not in g:
+                    raise TargetError(f"--grid {g!r}: expected key=v1,v2,... or key=[v1, v2]")
+                key, text = (t.strip() for t in g.split("=", 1))
+                items = [text] if text.startswith("[") else text.split(",")
+                vals = [parse_override(f"{key}={item}")[1] for item in items]
+                axes[key] = vals[0] if text.startswith("[") else vals
+            cases = grid(**axes)
+            keys = list(axes)
+        else:
+            cases = seeds(args.samples, args.seed, args.vary)
+            keys = [args.vary]
+        out = Path(args.out)
+        rows = run_sweep(
+            args.scenario,
+            cases,
+            args.set or [],
+            store=out / "cases",
+            workers=args.workers,
+            client=args.scheduler,
+            progress=args.progress,
+        )
+    except PHSymError as exc:
+        print(f"phsym sweep: {exc}", file=sys.stderr)
+        return BAD_INPUT
+    write_table(rows, out / "table.csv", keys)
+    plot_sweep(rows, keys, out / "sweep.png", title=f"{args.scenario}: {len(rows)} cases")
+    failed = [r for r in rows if r.get("error")]
+    resumed = sum(bool(r.get("resumed")) for r in rows)
+    wall = sum(r["wall_time"] for r in rows if not r.get("resumed"))
+    print(
+        f"{len(rows)} cases ({resumed} resumed from {out / 'cases'}, {len(failed)} failed); "
+        f"{wall:.1f} s of case time; wrote {out / 'table.csv'} and {out / 'sweep.png'}"
+    )
+    for r in failed[:5]:
+        print(f"  failed: {', '.join(f'{k}={r.get(k)}' for k in keys)}: {r['error']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phsym", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -512,6 +562,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-figures", action="store_true", help="skip the figures")
     s.add_argument("--progress", action="store_true", help="show a progress bar")
     s.set_defaults(func=_cmd_simulate)
+    w = sub.add_parser("sweep", help="run a scenario over a grid of values or over noise seeds")
+    w.add_argument("scenario", help="path to a .toml file, or a bundled name")
+    w.add_argument("--out", required=True, help="output directory (cases/ is the resumable store)")
+    w.add_argument("--grid", action="append", metavar="KEY=V1,V2,...", help="a grid axis (repeatable)")
+    w.add_argument("--samples", type=int, help="Monte Carlo: this many seeds")
+    w.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    w.add_argument("--vary", default="noise.seed", help="the key the seeds go to (default noise.seed)")
+    w.add_argument("--set", action="append", metavar="KEY=VALUE", help="override for every case")
+    w.add_argument("--workers", type=int, default=1, help="processes on this machine")
+    w.add_argument("--scheduler", help="a Dask scheduler address (tcp://host:port): run there")
+    w.add_argument("--progress", action="store_true", help="show a progress bar")
+    w.set_defaults(func=_cmd_sweep)
     r = sub.add_parser("reproduce", help="run the main job and write its results")
     r.add_argument("--out", required=True, help="output directory (replaced atomically)")
     r.set_defaults(func=_cmd_reproduce)

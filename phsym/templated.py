@@ -32,7 +32,7 @@ import shutil
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from importlib import resources
 from pathlib import Path
 from string import Template
@@ -796,6 +796,25 @@ class CNetwork:
         return _NET_STATUS.get(code, f"status {code}")
 
 
+@lru_cache(maxsize=32)
+def _built(template: NetworkTemplate, cache_dir, flags, compiler) -> tuple[GeneratedNetworkC, Path]:
+    """Generate (into a temporary directory) and compile once per template and options; the
+    library itself lives in the content-addressed build cache."""
+    tmp = tempfile.mkdtemp(prefix="phsym-net-")
+    try:
+        gen = generate_network_c(template, tmp)
+        lib = compile_c(
+            gen.sources,
+            gen.prefix,
+            flags=STRICT_FLAGS if flags is None else flags,
+            compiler=compiler,
+            cache_dir=cache_dir,
+        )
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return gen, lib
+
+
 def load_network(
     net: Network,
     *,
@@ -805,21 +824,21 @@ def load_network(
     compiler: str | None = None,
 ) -> CNetwork:
     """Generate the template's C, compile it (or reuse an identical cached build) and bind it
-    to ``net.graph``. The build depends on the template only: every N shares it."""
-    tmp = None
+    to ``net.graph``. The build depends on the template only: every N shares it, and within a
+    process a template is generated once (sweeps reuse it for every case)."""
     if directory is None:
-        tmp = tempfile.mkdtemp(prefix="phsym-net-")
-        directory = tmp
-    try:
-        gen = generate_network_c(net.template, directory)
-        lib = compile_c(
-            gen.sources,
-            gen.prefix,
-            flags=STRICT_FLAGS if flags is None else tuple(flags),
-            compiler=compiler,
-            cache_dir=cache_dir,
-        )
-    finally:
-        if tmp is not None:
-            shutil.rmtree(tmp, ignore_errors=True)
+        key = (net.template, cache_dir, None if flags is None else tuple(flags), compiler)
+        gen, lib = _built(*key)
+        if not lib.exists():  # the build cache was cleared meanwhile: build again
+            _built.cache_clear()
+            gen, lib = _built(*key)
+        return CNetwork(gen, lib, net)
+    gen = generate_network_c(net.template, directory)
+    lib = compile_c(
+        gen.sources,
+        gen.prefix,
+        flags=STRICT_FLAGS if flags is None else tuple(flags),
+        compiler=compiler,
+        cache_dir=cache_dir,
+    )
     return CNetwork(gen, lib, net)
