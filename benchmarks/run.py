@@ -355,13 +355,17 @@ def one(approach: str, N: int, out: Path) -> dict:
         import phsym as ph
 
         net, cas, _, b = phsym_build(N, None, False)
-        res["build_s"] = b
         pv = net.param_vector({k: p[k] for k in PNAMES})
+        t0 = time.perf_counter()
+        strategy = ph.Cvodes(RTOL, ATOL)
+        F = strategy._make(cas, 0.0, [T_FINAL])  # what ph.simulate builds: cvodes on the expanded map
+        res["build_s"] = b + time.perf_counter() - t0  # like (c): the integrator is part of the build
         res["rhs_ns_per_robot"] = time_calls(lambda: cas.f(x0, [], pv)) * 1e9 / N
         t0 = time.perf_counter()
-        r = ph.simulate(net, x0, [0.0, T_FINAL], params=pv, integrator=ph.Cvodes(RTOL, ATOL))
+        xf = np.array(F(x0=x0, p=pv)["xf"]).ravel()
         res["sim_s"] = time.perf_counter() - t0
-        xf = r.x[-1]
+        st = F.stats()
+        res["rhs_calls"], res["steps"] = int(st.get("nfevals", 0)), int(st.get("nsteps", 0))
     elif approach.startswith("f_phsym_c"):
         net, cas, lib, b = phsym_build(N, Path(tempfile.mkdtemp()), True)
         res["build_s"] = b
