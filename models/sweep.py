@@ -126,6 +126,7 @@ def plot_sweep(rows: Sequence[Mapping], keys: Sequence[str], path: str | Path, t
             met = sum(r[f"{k}_met_at"] is not None for r in ok)
             ax.set_title(f"{k}: final error (met in {met}/{len(ok)} cases)", fontsize=9)
             ax.set_xlabel("final error")
+            ax.tick_params(axis="x", labelrotation=30)
     fig.suptitle(title or f"sweep of {len(rows)} cases ({len(rows) - len(ok)} failed)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
