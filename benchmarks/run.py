@@ -370,16 +370,24 @@ def one(approach: str, N: int, out: Path) -> dict:
         net, cas, lib, b = phsym_build(N, Path(tempfile.mkdtemp()), True)
         res["build_s"] = b
         pv = net.param_vector({k: p[k] for k in PNAMES})
-        method, dt = ("rk4", 1e-3) if approach.endswith("rk4") else ("implicit", 1e-2)
-        t0 = time.perf_counter()
-        traj, st, done, iters = lib.simulate(method, dt, round(T_FINAL / dt), round(T_FINAL / dt), x0, pv)
-        res["sim_s"] = time.perf_counter() - t0
-        if st:
-            raise RuntimeError(f"{approach}: status {st} after {done} steps")
-        res["dt"] = dt
-        res["rhs_calls"] = (
-            4 * round(T_FINAL / dt) if method == "rk4" else int(iters) + 3 * round(T_FINAL / dt)
-        )
+        if approach.endswith("rosenbrock"):  # adaptive, at the tolerances of (c) and (e)
+            t0 = time.perf_counter()
+            traj, st, stats = lib.integrate_adaptive([0.0, T_FINAL], x0, pv, RTOL, ATOL)
+            res["sim_s"] = time.perf_counter() - t0
+            if st:
+                raise RuntimeError(f"{approach}: status {st}")
+            res["rhs_calls"], res["steps"] = stats["rhs"], stats["steps"]
+        else:
+            method, dt = ("rk4", 1e-3) if approach.endswith("rk4") else ("implicit", 1e-2)
+            t0 = time.perf_counter()
+            traj, st, done, iters = lib.simulate(method, dt, round(T_FINAL / dt), round(T_FINAL / dt), x0, pv)
+            res["sim_s"] = time.perf_counter() - t0
+            if st:
+                raise RuntimeError(f"{approach}: status {st} after {done} steps")
+            res["dt"] = dt
+            res["rhs_calls"] = (
+                4 * round(T_FINAL / dt) if method == "rk4" else int(iters) + 3 * round(T_FINAL / dt)
+            )
         res["rhs_ns_per_robot"] = c_rhs_timing(N)["phsym_ns_per_robot"]
         xf = traj[-1]
     else:
