@@ -551,7 +551,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(TOML path or bundled name: templated C + input.txt for its main)",
     )
     g.add_argument("--out", required=True, help="output directory (one subdirectory per scenario)")
-    g.add_argument("--build", action="store_true", help="also compile each example main")
+    g.add_argument("--no-build", dest="build", action="store_false", help="skip compiling the example mains")
     g.set_defaults(func=_cmd_generate)
     s = sub.add_parser("simulate", help="simulate a scenario (TOML file or bundled name)")
     s.add_argument("scenario", help="path to a .toml file, or a bundled name (line, triangle, ring_N, ...)")

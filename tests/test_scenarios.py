@@ -213,8 +213,9 @@ def test_cli_simulate_end_to_end(tmp_path, capsys):
     assert names == sorted(p.name for p in out.iterdir())  # the earlier result is untouched
 
 
-def test_cli_generate_scenario_writes_c_and_input(tmp_path):
+def test_cli_generate_scenario_writes_c_and_input(tmp_path, capsys):
     assert main(["generate", "ring_N", "--out", str(tmp_path)]) == 0
+    assert "built " in capsys.readouterr().out  # and its main is compiled
     d = tmp_path / "ring_N"
     assert {"formation_24_refs.c", "formation_24_refs_main.c", "input.txt", "run.sh", "states.txt"} <= {
         p.name for p in d.iterdir()
@@ -234,3 +235,9 @@ def test_cli_verify_scenario(capsys):
     assert main(["verify", "nosuch"]) == 3
     with pytest.raises(SystemExit):
         main(["verify"])
+
+
+def test_cli_audit_writes_the_report(tmp_path):
+    out = tmp_path / "docs" / "audit.md"
+    assert main(["audit", "--out", str(out)]) == 0
+    assert out.read_text() == (Path(__file__).resolve().parents[1] / "docs" / "audit.md").read_text()
