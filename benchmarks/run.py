@@ -465,11 +465,15 @@ def main() -> None:
     ap.add_argument("--approaches", default=",".join(APPROACHES))
     ap.add_argument("--out", default=str(HERE / "results"))
     ap.add_argument("--one", nargs=3, metavar=("APPROACH", "N", "OUT"), help=argparse.SUPPRESS)
+    ap.add_argument("--report-only", action="store_true", help="redo the table and plot from results.json")
     args = ap.parse_args()
     if args.one:
         print(json.dumps(one(args.one[0], int(args.one[1]), Path(args.one[2]))))
         return
     out = Path(args.out)
+    if args.report_only:
+        write_report(json.loads((out / "results.json").read_text()), out)
+        return
     out.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix="phsym-bench-"))
     sizes = [int(s) for s in args.sizes.split(",")]
@@ -500,9 +504,22 @@ def main() -> None:
         "rows": rows,
     }
     (out / "results.json").write_text(json.dumps(doc, indent=2) + "\n")
-    (out / "results.md").write_text(markdown(doc))
-    plot(doc, out / "time_vs_N.png")
+    write_report(doc, out)
     print(f"wrote {out}/results.json, results.md, time_vs_N.png")
+
+
+def write_report(doc: dict, out: Path) -> None:
+    """results.md (all rows, then one approach x N table per measure) and time_vs_N.png."""
+    tables = [
+        ("20 s simulation [s]", "sim_s", ".3g"),
+        ("max abs error of the final state", "max_abs_error", ".1e"),
+        ("build [s]", "build_s", ".2f"),
+        ("one RHS evaluation [ns per robot]", "rhs_ns_per_robot", ".0f"),
+        ("peak RSS [MB]", "peak_mb", ".0f"),
+    ]
+    text = markdown(doc) + "".join(f"\n### {t}\n\n" + pivot(doc, f, fm) for t, f, fm in tables)
+    (out / "results.md").write_text(text)
+    plot(doc, out / "time_vs_N.png")
 
 
 def markdown(doc: dict) -> str:
@@ -521,6 +538,27 @@ def markdown(doc: dict) -> str:
             f"{r.get('rhs_ns_per_robot', float('nan')):.0f} | "
             f"{r['sim_s']:.3f} | {r['peak_mb']:.0f} | {r.get('max_abs_error', float('nan')):.1e} |"
         )
+    return "\n".join(lines) + "\n"
+
+
+def pivot(doc: dict, field: str, fmt: str) -> str:
+    """approach x N table of one field (skips and errors shown as such)."""
+    sizes = sorted({r["N"] for r in doc["rows"]})
+    lines = ["| approach | " + " | ".join(f"N={n}" for n in sizes) + " |", "|---" * (len(sizes) + 1) + "|"]
+    for a in APPROACHES:
+        cells = []
+        for n in sizes:
+            r = next((r for r in doc["rows"] if r["approach"] == a and r["N"] == n), None)
+            if r is None:
+                cells.append("")
+            elif "skipped" in r:
+                cells.append("skipped")
+            elif "error" in r:
+                cells.append("error")
+            else:
+                v = r.get(field)
+                cells.append("" if v is None else format(v, fmt))
+        lines.append(f"| {a} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
