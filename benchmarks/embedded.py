@@ -22,7 +22,7 @@ sys.path.insert(0, str(HERE.parent))
 def main() -> None:
     import phsym as ph
     from models.formation import formation_template
-    from models.scenario import _initial_state, load_scenario
+    from models.scenario import initial_state, load_scenario
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(HERE / "results"))
@@ -31,7 +31,7 @@ def main() -> None:
     for name in ("line", "triangle"):
         sc = load_scenario(name)
         net = formation_template().on(sc.graph_obj)
-        x0 = _initial_state(sc, net)
+        x0 = initial_state(sc, net)
         p = net.param_vector({s.name: sc.values[s.name] for s in net.params})
         ref = ph.simulate(net, x0, [0.0, 60.0], params=p, integrator=ph.Cvodes(1e-12, 1e-14, 10**7)).x[-1]
         lib = ph.load_network(net)

@@ -88,10 +88,10 @@ PNAMES = (
 def initial(N: int) -> np.ndarray:
     import phsym as ph
     from models.formation import formation_template
-    from models.scenario import _initial_state, load_scenario
+    from models.scenario import initial_state, load_scenario
 
     sc = load_scenario("ring_N", [f"robots={N}"])
-    return _initial_state(sc, formation_template().on(ph.Graph.ring(N)))
+    return initial_state(sc, formation_template().on(ph.Graph.ring(N)))
 
 
 def ring(N: int):

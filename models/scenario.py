@@ -32,6 +32,7 @@ __all__ = [
     "Run",
     "Scenario",
     "ScenarioError",
+    "initial_state",
     "load_scenario",
     "parse_override",
     "run_scenario",
@@ -395,7 +396,7 @@ def load_scenario(spec: str | Path, overrides: Sequence[str] = ()) -> Scenario:
 # ---------------------------------------------------------------------------- simulation
 
 
-def _initial_state(sc: Scenario, net: ph.Network) -> np.ndarray:
+def initial_state(sc: Scenario, net: ph.Network) -> np.ndarray:
     """Table II (or the generated layout) in the closed-loop coordinates: qbar(0) = 0,
     pbar(0) = -M v* (p(0) = 0), zbar(0) = z(0) - z*, z^d(0) = 0, q*(0) = q(0), noise 0."""
     v = sc.values
@@ -415,7 +416,7 @@ def _initial_state(sc: Scenario, net: ph.Network) -> np.ndarray:
     return np.array([x[n] for n in net.state_names])
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Segment:
     """One graph over one time interval: the network, which original robots/edges it holds."""
 
@@ -431,13 +432,13 @@ class _Stepper:
 
     def __init__(self, sc: Scenario, net: ph.Network, p: np.ndarray) -> None:
         self.sc, self.net, self.p = sc, net, p
+        self.cas = ph.network_casadi(net)  # H and dH/dt on the samples; the ODE for SUNDIALS
         if sc.integrator in ("cvodes", "idas"):
             import casadi as ca
 
-            cas = ph.network_casadi(net)
             x = ca.MX.sym("x", net.n)
             q = ca.MX.sym("q", len(p))
-            self._dae = {"x": x, "p": q, "ode": cas.f(x, ca.MX(0, 1), q)}
+            self._dae = {"x": x, "p": q, "ode": self.cas.f(x, ca.MX(0, 1), q)}
             self._ca = ca
             self._F: dict[int, Any] = {}
         else:
@@ -474,7 +475,7 @@ class _Stepper:
         return X
 
 
-@dataclass
+@dataclass(frozen=True)
 class Run:
     """A simulated scenario: samples every ``sample_dt`` (per robot / per edge arrays with
     NaN where a robot or edge is not part of the network), objective bookkeeping on the 1 ms
@@ -545,7 +546,7 @@ def run_scenario(sc: Scenario, progress: bool = False) -> Run:
             p = net.param_vector({s.name: v[s.name] for s in net.params})
             stepper = _Stepper(sc, net, p)
             if x is None:
-                x = _initial_state(sc, net)
+                x = initial_state(sc, net)
             else:  # carry the surviving robots' and edges' states over
                 prev = segs[s_i - 1]
                 old_idx = {n: i for i, n in enumerate(prev.net.state_names)}
@@ -666,9 +667,7 @@ def _record(sig, cols, seg, X, grid_idx, every, v, zs, stopped, stepper, p) -> N
             stopped["phi"],
         )
         sig["v_f"][rows, k] = sig["v_phi"][rows, k] = 0.0
-    cas = getattr(stepper, "_cas", None)
-    if cas is None:
-        cas = stepper._cas = ph.network_casadi(seg.net)
+    cas = stepper.cas
     K = Xs.shape[0]
     P = np.tile(p.reshape(-1, 1), (1, K))
     sig["H"][rows] = np.array(cas.H.map(K)(Xs.T, P)).ravel()

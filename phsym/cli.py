@@ -380,7 +380,7 @@ def generate_scenarios(names: Sequence[str], out: Path, build: bool = False) -> 
 def _generate_from_scenario(spec: str, out: Path, build: bool) -> Path:
     """The graph-templated C of a scenario's closed loop, ``input.txt`` for its example main
     (graph, parameters, initial state) and ``run.sh``; noise and failure are not in the C."""
-    from models.scenario import _initial_state, load_scenario
+    from models.scenario import initial_state, load_scenario
 
     from .build import compile_c
     from .templated import generate_network_c
@@ -391,7 +391,7 @@ def _generate_from_scenario(spec: str, out: Path, build: bool) -> Path:
     gen = generate_network_c(tmpl, d)
     net = tmpl.on(sc.graph_obj)
     p = net.param_vector({s.name: sc.values[s.name] for s in net.params})
-    x0 = _initial_state(sc, net)
+    x0 = initial_state(sc, net)
     g = net.graph
     lines = [f"{g.n_nodes} {g.n_edges}"] + [f"{h} {t}" for h, t in zip(g.head, g.tail, strict=True)]
     lines += [" ".join(repr(float(v)) for v in p), " ".join(repr(float(v)) for v in x0)]

@@ -45,6 +45,7 @@ import sympy as sp
 from . import _sym
 from .build import STRICT_FLAGS, compile_c
 from .casadi_export import ExportError, _c_identifier, _tr, check_assumptions
+from .codegen import _CASADI_PRAGMA
 from .errors import GraphError, ModelError, PHSymTypeError
 from .vector_field import VectorField
 
@@ -376,37 +377,52 @@ class Network:
 # ---------------------------------------------------------------------------- CasADi kernels
 
 
-def _kernel_functions(t: NetworkTemplate, pre: str) -> dict[str, ca.Function]:
-    """The per-node and per-edge CasADi kernels (and their dense Jacobian blocks)."""
+def _kernel_exprs(t: NetworkTemplate) -> dict[str, ca.SX]:
+    """The kernels' SX inputs and outputs: node (x, a, p -> f, y, H), edge (xe, yh, yt, p ->
+    f, w_head, w_tail, H)."""
     n, e = t.node, t.edge
     s = t.sizes
-    xn, a, p = ca.SX.sym("x", s["nx_node"]), ca.SX.sym("a", s["n_coupling"]), ca.SX.sym("p", len(t.params))
-    xe = ca.SX.sym("xe", s["nx_edge"])
-    yh, yt = ca.SX.sym("yh", s["n_output"]), ca.SX.sym("yt", s["n_output"])
-    mp = dict(zip(n.states, ca.vertsplit(xn), strict=True)) if s["nx_node"] else {}
-    mp |= dict(zip(n.coupling, ca.vertsplit(a), strict=True)) if s["n_coupling"] else {}
-    mp |= dict(zip(t.params, ca.vertsplit(p), strict=True)) if t.params else {}
+    X = {
+        "x": ca.SX.sym("x", s["nx_node"]),
+        "a": ca.SX.sym("a", s["n_coupling"]),
+        "p": ca.SX.sym("p", len(t.params)),
+        "xe": ca.SX.sym("xe", s["nx_edge"]),
+        "yh": ca.SX.sym("yh", s["n_output"]),
+        "yt": ca.SX.sym("yt", s["n_output"]),
+    }
+
+    def bind(syms, vec):
+        return dict(zip(syms, ca.vertsplit(vec), strict=True)) if len(syms) else {}
+
+    P = bind(t.params, X["p"])
+    mp = bind(n.states, X["x"]) | bind(n.coupling, X["a"]) | P
     memo: dict = {}
-    fn = ca.vertcat(*[_tr(x, mp, memo) for x in n.field])
-    hn = ca.vertcat(*[_tr(x, mp, memo) for x in n.output])
-    Hn = _tr(n.hamiltonian, mp, memo)
-    me = dict(zip(e.states, ca.vertsplit(xe), strict=True)) if s["nx_edge"] else {}
-    me |= dict(zip(e.head, ca.vertsplit(yh), strict=True)) | dict(zip(e.tail, ca.vertsplit(yt), strict=True))
-    me |= dict(zip(t.params, ca.vertsplit(p), strict=True)) if t.params else {}
+    X["fn"] = ca.vertcat(*[_tr(v, mp, memo) for v in n.field])
+    X["hn"] = ca.vertcat(*[_tr(v, mp, memo) for v in n.output])
+    X["Hn"] = _tr(n.hamiltonian, mp, memo)
+    me = bind(e.states, X["xe"]) | bind(e.head, X["yh"]) | bind(e.tail, X["yt"]) | P
     memo = {}
-    fe = ca.vertcat(*[_tr(x, me, memo) for x in e.field])
-    wh = ca.vertcat(*[_tr(x, me, memo) for x in e.to_head])
-    wt = ca.vertcat(*[_tr(x, me, memo) for x in e.to_tail])
-    He = _tr(e.hamiltonian, me, memo)
+    X["fe"] = ca.vertcat(*[_tr(v, me, memo) for v in e.field])
+    X["wh"] = ca.vertcat(*[_tr(v, me, memo) for v in e.to_head])
+    X["wt"] = ca.vertcat(*[_tr(v, me, memo) for v in e.to_tail])
+    X["He"] = _tr(e.hamiltonian, me, memo)
+    return X
+
+
+def _kernel_functions(t: NetworkTemplate, pre: str) -> dict[str, ca.Function]:
+    """The per-node and per-edge CasADi kernels (and their dense Jacobian blocks)."""
+    X = _kernel_exprs(t)
+    xn, a, p, xe, yh, yt = (X[k] for k in ("x", "a", "p", "xe", "yh", "yt"))
+    fn, hn, fe, wh, wt = (X[k] for k in ("fn", "hn", "fe", "wh", "wt"))
     d = ca.densify
     J = ca.jacobian
     return {
         "node_f": ca.Function(f"{pre}_node_f", [xn, a, p], [fn]),
         "node_y": ca.Function(f"{pre}_node_y", [xn, p], [hn]),
-        "node_H": ca.Function(f"{pre}_node_H", [xn, p], [Hn]),
+        "node_H": ca.Function(f"{pre}_node_H", [xn, p], [X["Hn"]]),
         "node_jac": ca.Function(f"{pre}_node_jac", [xn, a, p], [d(J(fn, xn)), d(J(fn, a)), d(J(hn, xn))]),
         "edge_f": ca.Function(f"{pre}_edge_f", [xe, yh, yt, p], [fe, wh, wt]),
-        "edge_H": ca.Function(f"{pre}_edge_H", [xe, p], [He]),
+        "edge_H": ca.Function(f"{pre}_edge_H", [xe, p], [X["He"]]),
         "edge_jac": ca.Function(
             f"{pre}_edge_jac",
             [xe, yh, yt, p],
@@ -417,26 +433,11 @@ def _kernel_functions(t: NetworkTemplate, pre: str) -> dict[str, ca.Function]:
 
 def _structurally_nonzero(t: NetworkTemplate) -> dict[str, bool]:
     """Which Jacobian blocks of the kernels are structurally nonzero (zero blocks are skipped)."""
-    n, e = t.node, t.edge
-    s = t.sizes
-    xn, a, p = ca.SX.sym("x", s["nx_node"]), ca.SX.sym("a", s["n_coupling"]), ca.SX.sym("p", len(t.params))
-    xe, yh, yt = ca.SX.sym("xe", s["nx_edge"]), ca.SX.sym("yh", s["n_output"]), ca.SX.sym("yt", s["n_output"])
-    mp = dict(zip(n.states, ca.vertsplit(xn), strict=True))
-    mp |= dict(zip(n.coupling, ca.vertsplit(a), strict=True)) if s["n_coupling"] else {}
-    mp |= dict(zip(t.params, ca.vertsplit(p), strict=True)) if t.params else {}
-    memo: dict = {}
-    fn = ca.vertcat(*[_tr(x, mp, memo) for x in n.field])
-    me = dict(zip(e.states, ca.vertsplit(xe), strict=True)) if s["nx_edge"] else {}
-    me |= dict(zip(e.head, ca.vertsplit(yh), strict=True)) | dict(zip(e.tail, ca.vertsplit(yt), strict=True))
-    me |= dict(zip(t.params, ca.vertsplit(p), strict=True)) if t.params else {}
-    memo = {}
-    fe = ca.vertcat(*[_tr(x, me, memo) for x in e.field])
-    wh = ca.vertcat(*[_tr(x, me, memo) for x in e.to_head])
-    wt = ca.vertcat(*[_tr(x, me, memo) for x in e.to_tail])
-    out = {"fn_a": ca.jacobian(fn, a).nnz() > 0}
-    for vn, v in (("fe", fe), ("wh", wh), ("wt", wt)):
-        for wn, w in (("xe", xe), ("yh", yh), ("yt", yt)):
-            out[f"{vn}_{wn}"] = ca.jacobian(v, w).nnz() > 0 if w.numel() else False
+    X = _kernel_exprs(t)
+    out = {"fn_a": ca.jacobian(X["fn"], X["a"]).nnz() > 0}
+    for vn in ("fe", "wh", "wt"):
+        for wn in ("xe", "yh", "yt"):
+            out[f"{vn}_{wn}"] = ca.jacobian(X[vn], X[wn]).nnz() > 0 if X[wn].numel() else False
     return out
 
 
@@ -534,12 +535,6 @@ class GeneratedNetworkC:
     @property
     def files(self) -> tuple[Path, ...]:
         return (self.header, *self.sources, self.main, self.directory / f"{self.prefix}_kernels.h")
-
-
-_CASADI_PRAGMA = (
-    "/* phsym: CasADi's kernels leave some parameters unused; this file only */\n"
-    '#if defined(__GNUC__)\n#pragma GCC diagnostic ignored "-Wunused-parameter"\n#endif\n'
-)
 
 
 def generate_network_c(

@@ -28,10 +28,10 @@ def _values(names):
 def test_true_loop_ring_of_6_for_an_hour(method):
     """The true loop of law (24) on a ring of 6 (ring_N layout): finite throughout, H bounded
     by its initial value, the headings and velocities converged, the formation at rest."""
-    from models.scenario import _initial_state, load_scenario
+    from models.scenario import initial_state, load_scenario
 
     net = formation_template().on(ph.Graph.ring(6))
-    x0 = _initial_state(load_scenario("ring_N", ["robots=6"]), net)
+    x0 = initial_state(load_scenario("ring_N", ["robots=6"]), net)
     p = _values(s.name for s in net.params)
     t = np.linspace(0.0, HOUR, 361)
     res = ph.simulate(net, x0, t, params=p, integrator=ph.CFixedStep(method, dt=1e-2))
