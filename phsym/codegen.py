@@ -147,24 +147,13 @@ def generate_c(
         "every": int(every),
     }
     out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=out, prefix=".phsym-gen.") as tmpname:
-        tmp = Path(tmpname)
-        cg = ca.CodeGenerator(f"{pre}_kernels.c", {"with_header": True, "casadi_int": "long long int"})
-        for k in kernels:
-            cg.add(k)
-        cg.generate(str(tmp) + "/")
-        kc = tmp / f"{pre}_kernels.c"
-        kc.write_text(_CASADI_PRAGMA + kc.read_text())
-        for tpl, name in (
-            ("integrators.h.in", f"{pre}.h"),
-            ("integrators.c.in", f"{pre}.c"),
-            ("main.c.in", f"{pre}_main.c"),
-        ):
-            text = resources.files("phsym").joinpath("c", tpl).read_text()
-            (tmp / name).write_text(Template(text).substitute(subs))
-        for f in sorted(tmp.iterdir()):
-            f.replace(out / f.name)
+    _write_sources(
+        out,
+        pre,
+        kernels,
+        (("integrators.h.in", f"{pre}.h"), ("integrators.c.in", f"{pre}.c"), ("main.c.in", f"{pre}_main.c")),
+        subs,
+    )
     return GeneratedC(
         directory=out,
         prefix=pre,
@@ -175,6 +164,26 @@ def generate_c(
         sources=(out / f"{pre}.c", out / f"{pre}_kernels.c"),
         main=out / f"{pre}_main.c",
     )
+
+
+def _write_sources(out: Path, pre: str, kernels, templates, subs: dict) -> None:
+    """CasADi's code for ``kernels`` as ``<pre>_kernels.c/.h`` (with the pragma) and each
+    template of ``phsym/c`` filled with ``subs``: written into a temporary directory inside
+    ``out``, then moved into place file by file (other files in ``out`` are left alone)."""
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out, prefix=".phsym-gen.") as tmpname:
+        tmp = Path(tmpname)
+        cg = ca.CodeGenerator(f"{pre}_kernels.c", {"with_header": True, "casadi_int": "long long int"})
+        for k in kernels:
+            cg.add(k)
+        cg.generate(str(tmp) + "/")
+        kc = tmp / f"{pre}_kernels.c"
+        kc.write_text(_CASADI_PRAGMA + kc.read_text())
+        for tpl, name in templates:
+            text = resources.files("phsym").joinpath("c", tpl).read_text()
+            (tmp / name).write_text(Template(text).substitute(subs))
+        for f in sorted(tmp.iterdir()):
+            f.replace(out / f.name)
 
 
 def _version() -> str:

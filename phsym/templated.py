@@ -33,9 +33,7 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
-from importlib import resources
 from pathlib import Path
-from string import Template
 from typing import Any
 
 import casadi as ca
@@ -45,7 +43,7 @@ import sympy as sp
 from . import _sym
 from .build import STRICT_FLAGS, compile_c
 from .casadi_export import ExportError, _c_identifier, _tr, check_assumptions
-from .codegen import _CASADI_PRAGMA
+from .codegen import _write_sources
 from .errors import GraphError, ModelError, PHSymTypeError
 from .vector_field import VectorField
 
@@ -572,24 +570,12 @@ def generate_network_c(
         **{f"NZ_{key.upper()}": int(v) for key, v in nz.items()},
     }
     out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=out, prefix=".phsym-gen.") as tmpname:
-        tmp = Path(tmpname)
-        cg = ca.CodeGenerator(f"{pre}_kernels.c", {"with_header": True, "casadi_int": "long long int"})
-        for f in k.values():
-            cg.add(f)
-        cg.generate(str(tmp) + "/")
-        kc = tmp / f"{pre}_kernels.c"
-        kc.write_text(_CASADI_PRAGMA + kc.read_text())
-        for tpl, name in (
-            ("network.h.in", f"{pre}.h"),
-            ("network.c.in", f"{pre}.c"),
-            ("network_main.c.in", f"{pre}_main.c"),
-        ):
-            text = resources.files("phsym").joinpath("c", tpl).read_text()
-            (tmp / name).write_text(Template(text).substitute(subs))
-        for f in sorted(tmp.iterdir()):
-            f.replace(out / f.name)
+    templates = (
+        ("network.h.in", f"{pre}.h"),
+        ("network.c.in", f"{pre}.c"),
+        ("network_main.c.in", f"{pre}_main.c"),
+    )
+    _write_sources(out, pre, k.values(), templates, subs)
     return GeneratedNetworkC(
         out, pre, out / f"{pre}.h", (out / f"{pre}.c", out / f"{pre}_kernels.c"), out / f"{pre}_main.c"
     )
