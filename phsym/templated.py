@@ -302,17 +302,6 @@ class Network:
     def states(self) -> tuple[sp.Symbol, ...]:
         return tuple(sp.Symbol(n, real=True) for n in self.state_names)
 
-    def node_slice(self, i: int) -> slice:
-        """Indices of node ``i``'s states (0-based node index)."""
-        k = self.template.sizes["nx_node"]
-        return slice(i * k, (i + 1) * k)
-
-    def edge_slice(self, j: int) -> slice:
-        """Indices of edge ``j``'s states (0-based edge index)."""
-        s = self.template.sizes
-        off = self.graph.n_nodes * s["nx_node"]
-        return slice(off + j * s["nx_edge"], off + (j + 1) * s["nx_edge"])
-
     def assemble(self) -> VectorField:
         """The unrolled symbolic closed loop (every node and edge written out); for small N.
 
@@ -529,10 +518,6 @@ class GeneratedNetworkC:
     header: Path
     sources: tuple[Path, ...]
     main: Path
-
-    @property
-    def files(self) -> tuple[Path, ...]:
-        return (self.header, *self.sources, self.main, self.directory / f"{self.prefix}_kernels.h")
 
 
 def generate_network_c(
