@@ -54,7 +54,7 @@ def as_matrix(value: object, name: str, problems: list[str]) -> sp.ImmutableMatr
     except (TypeError, ValueError, sp.SympifyError) as exc:
         problems.append(f"{name}: cannot be read as a matrix ({exc})")
         return None
-    for (i, j), e in _items(mat):
+    for i, j, e in nonzero_items(mat):
         if e.has(sp.nan, sp.oo, -sp.oo, sp.zoo):
             problems.append(f"{name}[{i},{j}] = {e} is not finite")
     return mat
@@ -98,8 +98,11 @@ def _items(mat: sp.MatrixBase) -> Iterable[tuple[tuple[int, int], sp.Expr]]:
 
 
 def nonzero_items(mat: sp.MatrixBase) -> list[tuple[int, int, sp.Expr]]:
-    """Structurally nonzero entries (entries that are not literally 0)."""
-    return [(i, j, e) for (i, j), e in _items(mat) if e != 0]
+    """Structurally nonzero entries (entries that are not literally 0), row by row.
+
+    Read from the matrix's sparse (dict-of-keys) form: the cost follows the number of
+    nonzeros, not the size."""
+    return [(i, j, e) for (i, j), e in sorted(mat.todok().items()) if e != 0]
 
 
 def free_symbols(items: Iterable[sp.Basic]) -> set[sp.Symbol]:

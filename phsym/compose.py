@@ -6,22 +6,28 @@ structure from the parts' proofs instead of simplifying the whole system.
 from __future__ import annotations
 
 import warnings
+import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import sympy as sp
 
 from . import _sym
-from .errors import GraphError, ModelError, PHSymTypeError, PHSymWarning, PortError
+from .errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWarning, PortError
 from .graphs import incidence_matrix, is_connected
 from .results import Certificate
 from .system import PHSystem, Port
 
 __all__ = [
+    "CoordinateChange",
     "Coupling",
+    "Damping",
     "Derivation",
+    "Interconnection",
+    "Renaming",
+    "Substitution",
     "add_damper",
     "change_coordinates",
     "interconnect",
@@ -33,22 +39,195 @@ __all__ = [
 
 @dataclass(frozen=True, eq=False)
 class Derivation:
-    """How a composite system was built (read by :func:`phsym.verify`).
+    """How a composite system was built: the operation, its parts and its arguments.
+
+    One subclass per operation (:class:`Interconnection`, :class:`Damping`,
+    :class:`Renaming`, :class:`Substitution`, :class:`CoordinateChange`). A derivation
+    is a *recipe*: :meth:`rebuild` runs the operation again on the parts. :func:`phsym.verify`
+    cites the parts' proofs only for a system that its recipe reproduces exactly (same
+    states, ``H``, ``J``, ``R``, ports and parameters); any other system -- a copy made with
+    :func:`dataclasses.replace` with a changed field, or a hand-made ``derivation=`` -- is
+    proved from its own matrices. A certificate therefore always belongs to the exact
+    matrices it certifies.
 
     Attributes
     ----------
-    kind : str
-        ``"interconnect"``, ``"damper"``, ``"coordinates"``, ``"substitute"`` or ``"rename"``.
     parts : tuple of PHSystem
         The systems it was built from.
-    data : mapping
-        Kind-specific data (couplings and state offsets, the damper matrix, the inverse
-        Jacobian of a coordinate change, the substitution, the renaming).
     """
 
-    kind: str
     parts: tuple[PHSystem, ...]
-    data: Mapping[str, Any] = field(default_factory=dict)
+
+    kind: ClassVar[str] = ""
+
+    def rebuild(self, name: str) -> PHSystem:
+        """Run the operation again on :attr:`parts` (the result is named ``name``)."""
+        raise NotImplementedError
+
+    def reproduces(self, system: PHSystem) -> bool:
+        """Does running the recipe again give exactly ``system`` (up to its name)?
+
+        A system made by a composition function of this module is known to be its
+        recipe's result (a registry of the objects it returned, held weakly), so the
+        answer is immediate; any other system -- a copy, a hand-made ``derivation=``,
+        an unpickled object -- is rebuilt from the parts and compared structurally.
+
+        Examples
+        --------
+        >>> import dataclasses
+        >>> import phsym as ph
+        >>> from models.components import mass_spring_damper
+        >>> msd = mass_spring_damper()
+        >>> heavy = ph.substitute(msd, {msd.params[0]: 2})
+        >>> heavy.derivation.reproduces(heavy)
+        True
+        >>> tampered = dataclasses.replace(heavy, R=[[0, 0], [0, 0]])
+        >>> tampered.derivation.reproduces(tampered)
+        False
+        """
+        if _PROVENANCE.get(system) is self:
+            return True
+        try:
+            again = self.rebuild(system.name)
+        except (PHSymError, TypeError, ValueError, KeyError, AttributeError):
+            return False
+        return same_content(again, system)
+
+
+# system -> the derivation it was returned with, for the systems this module built
+_PROVENANCE: weakref.WeakKeyDictionary[PHSystem, Derivation] = weakref.WeakKeyDictionary()
+
+
+def _sealed(system: PHSystem) -> PHSystem:
+    """Record that ``system`` is exactly what its derivation's recipe produces."""
+    _PROVENANCE[system] = system.derivation
+    return system
+
+
+def same_content(a: PHSystem, b: PHSystem) -> bool:
+    """Structural equality of everything a proof depends on: states, ``H``, ``J``, ``R``,
+    ports (name, ``g``, inputs) and parameters (symbols carry their assumptions)."""
+    if a.states != b.states or a.params != b.params:
+        return False
+    if a.hamiltonian != b.hamiltonian or a.J != b.J or a.R != b.R:
+        return False
+    pa = [(p.name, p.g, p.inputs) for p in a.ports.values()]
+    pb = [(p.name, p.g, p.inputs) for p in b.ports.values()]
+    return pa == pb
+
+
+@dataclass(frozen=True, eq=False)
+class Interconnection(Derivation):
+    """Built by :func:`interconnect` or :func:`network`: parts coupled by skew couplings.
+
+    Attributes
+    ----------
+    couplings : tuple of Coupling
+    offsets : mapping
+        Part name -> index of its first state in the composite.
+    incidence : sympy.ImmutableMatrix or None
+        The graph's incidence matrix (networks only).
+    port_dim : int or None
+        The coupling port dimension (networks only).
+    """
+
+    couplings: tuple[Coupling, ...] = ()
+    offsets: Mapping[str, int] = field(default_factory=dict)
+    incidence: sp.ImmutableMatrix | None = None
+    port_dim: int | None = None
+
+    kind: ClassVar[str] = "interconnect"
+
+    def rebuild(self, name: str) -> PHSystem:
+        used = {(p.owner, p.name): 1 for c in self.couplings for p in c.ports}
+        extra = {} if self.incidence is None else {"incidence": self.incidence, "port_dim": self.port_dim}
+        return _assemble(self.parts, self.couplings, used, name, extra=extra)
+
+
+@dataclass(frozen=True, eq=False)
+class Damping(Derivation):
+    """Built by :func:`add_damper`: ``R + G D G^T`` with the damped ports' ``G``.
+
+    Attributes
+    ----------
+    ports : tuple of Port
+    D : sympy.ImmutableMatrix
+    params : tuple of sympy.Symbol
+        The damper's own parameters.
+    G : sympy.ImmutableMatrix
+        The damped ports' input maps, side by side.
+    """
+
+    ports: tuple[Port, ...] = ()
+    D: sp.ImmutableMatrix | None = None
+    params: tuple[sp.Symbol, ...] = ()
+    G: sp.ImmutableMatrix | None = None
+
+    kind: ClassVar[str] = "damper"
+
+    def rebuild(self, name: str) -> PHSystem:
+        return add_damper(self.parts[0], self.ports, self.D, self.params, name=name)
+
+
+@dataclass(frozen=True, eq=False)
+class Renaming(Derivation):
+    """Built by :func:`rename`: states and inputs renamed with a suffix, assumptions kept.
+
+    Attributes
+    ----------
+    suffix : str
+    mapping : mapping
+        Old symbol -> new symbol (states and port inputs).
+    """
+
+    suffix: str = ""
+    mapping: Mapping[sp.Symbol, sp.Symbol] = field(default_factory=dict)
+
+    kind: ClassVar[str] = "rename"
+
+    def rebuild(self, name: str) -> PHSystem:
+        return rename(self.parts[0], self.suffix, name=name)
+
+
+@dataclass(frozen=True, eq=False)
+class Substitution(Derivation):
+    """Built by :func:`substitute`: parameters replaced by values.
+
+    Attributes
+    ----------
+    values : mapping
+        Parameter -> value.
+    """
+
+    values: Mapping[sp.Symbol, sp.Expr] = field(default_factory=dict)
+
+    kind: ClassVar[str] = "substitute"
+
+    def rebuild(self, name: str) -> PHSystem:
+        return substitute(self.parts[0], self.values, name=name)
+
+
+@dataclass(frozen=True, eq=False)
+class CoordinateChange(Derivation):
+    """Built by :func:`change_coordinates`: ``x = phi(xi)``.
+
+    Attributes
+    ----------
+    new_states : tuple of sympy.Symbol
+    phi : mapping
+        Old state -> its expression in the new states.
+    Phi_inv : sympy.ImmutableMatrix
+        ``(d phi / d xi)^{-1}``.
+    """
+
+    new_states: tuple[sp.Symbol, ...] = ()
+    phi: Mapping[sp.Symbol, sp.Expr] = field(default_factory=dict)
+    Phi_inv: sp.ImmutableMatrix | None = None
+
+    kind: ClassVar[str] = "coordinates"
+
+    def rebuild(self, name: str) -> PHSystem:
+        return change_coordinates(self.parts[0], self.new_states, self.phi, name=name)
 
 
 @dataclass(frozen=True, eq=False)
@@ -265,19 +444,17 @@ def _assemble(
     params: list[sp.Symbol] = []
     for s in systems:
         params.extend(x for x in s.params if x not in params)
-    return PHSystem(
-        name=name,
-        states=tuple(x for s in systems for x in s.states),
-        hamiltonian=sp.Add(*[s.hamiltonian for s in systems]),
-        J=sp.ImmutableMatrix(J),
-        R=sp.ImmutableMatrix(R),
-        ports=ext,
-        params=tuple(params),
-        derivation=Derivation(
-            "interconnect",
-            tuple(systems),
-            {"couplings": tuple(couplings), "offsets": dict(offsets), **(extra or {})},
-        ),
+    return _sealed(
+        PHSystem(
+            name=name,
+            states=tuple(x for s in systems for x in s.states),
+            hamiltonian=sp.Add(*[s.hamiltonian for s in systems]),
+            J=sp.ImmutableMatrix(J),
+            R=sp.ImmutableMatrix(R),
+            ports=ext,
+            params=tuple(params),
+            derivation=Interconnection(tuple(systems), tuple(couplings), dict(offsets), **(extra or {})),
+        )
     )
 
 
@@ -289,17 +466,18 @@ def _lift(g: sp.MatrixBase, offset: int, n: int) -> sp.ImmutableMatrix:
 
 
 def _add_coupling(J: sp.Matrix, c: Coupling, offsets: Mapping[str, int]) -> None:
-    """J += G Gamma G^T, block by block over the ports, skipping zero blocks of Gamma."""
-    starts = np.cumsum([0] + [p.dim for p in c.ports])
-    for a, pa in enumerate(c.ports):
-        for b, pb in enumerate(c.ports):
-            block = c.matrix[starts[a] : starts[a + 1], starts[b] : starts[b + 1]]
-            if all(e == 0 for e in block):
-                continue
-            contrib = pa.g * block * pb.g.T
-            oa, ob = offsets[pa.owner], offsets[pb.owner]
-            for i, j, e in _sym.nonzero_items(contrib):
-                J[oa + i, ob + j] += e
+    """J += G Gamma G^T, one structurally nonzero entry of Gamma at a time:
+    ``Gamma[r, s]`` adds ``Gamma[r, s] g_a[:, i] g_b[:, j]^T`` (r the i-th input of port a,
+    s the j-th input of port b). The cost follows Gamma's nonzeros, not its size."""
+    where = [(p, k) for p in c.ports for k in range(p.dim)]
+    cols = {id(p): [_sym.nonzero_items(p.g[:, k]) for k in range(p.dim)] for p in c.ports}
+    for r, s, e in _sym.nonzero_items(c.matrix):
+        pa, i = where[r]
+        pb, j = where[s]
+        oa, ob = offsets[pa.owner], offsets[pb.owner]
+        for ia, _, ga in cols[id(pa)][i]:
+            for jb, _, gb in cols[id(pb)][j]:
+                J[oa + ia, ob + jb] += ga * e * gb
 
 
 # ---------------------------------------------------------------------------
@@ -372,15 +550,17 @@ def add_damper(
     G = sp.Matrix.hstack(*[p.g for p in ports])
     R = sp.ImmutableMatrix(system.R + G * Dm * G.T)
     remaining = [p for p in system.ports.values() if p.name not in names]
-    return PHSystem(
-        name=name or f"{system.name}+damper",
-        states=system.states,
-        hamiltonian=system.hamiltonian,
-        J=system.J,
-        R=R,
-        ports=remaining,
-        params=(*system.params, *new_params),
-        derivation=Derivation("damper", (system,), {"G": sp.ImmutableMatrix(G), "D": Dm}),
+    return _sealed(
+        PHSystem(
+            name=name or f"{system.name}+damper",
+            states=system.states,
+            hamiltonian=system.hamiltonian,
+            J=system.J,
+            R=R,
+            ports=remaining,
+            params=(*system.params, *new_params),
+            derivation=Damping((system,), ports, Dm, new_params, sp.ImmutableMatrix(G)),
+        )
     )
 
 
@@ -406,15 +586,17 @@ def rename(system: PHSystem, suffix: str, name: str | None = None) -> PHSystem:
     ports = [
         Port(p.name, p.g.xreplace(mapping), tuple(inputs[u] for u in p.inputs)) for p in system.ports.values()
     ]
-    return PHSystem(
-        name=name or f"{system.name}_{suffix}",
-        states=tuple(mapping[x] for x in system.states),
-        hamiltonian=system.hamiltonian.xreplace(mapping),
-        J=system.J.xreplace(mapping),
-        R=system.R.xreplace(mapping),
-        ports=ports,
-        params=system.params,
-        derivation=Derivation("rename", (system,), {"mapping": both}),
+    return _sealed(
+        PHSystem(
+            name=name or f"{system.name}_{suffix}",
+            states=tuple(mapping[x] for x in system.states),
+            hamiltonian=system.hamiltonian.xreplace(mapping),
+            J=system.J.xreplace(mapping),
+            R=system.R.xreplace(mapping),
+            ports=ports,
+            params=system.params,
+            derivation=Renaming((system,), suffix, both),
+        )
     )
 
 
@@ -487,8 +669,11 @@ def network(
             PHSymWarning,
             stacklevel=2,
         )
-    BI = sp.kronecker_product(sp.Matrix(B), sp.eye(k))
-    Gamma = sp.BlockMatrix([[sp.zeros(N * k), -BI], [BI.T, sp.zeros(M * k)]]).as_explicit()
+    Gamma = sp.zeros(N * k + M * k)  # [[0, -B (x) I_k], [B^T (x) I_k, 0]], filled from B's nonzeros
+    for i, j, b in _sym.nonzero_items(B):
+        for r in range(k):
+            Gamma[i * k + r, N * k + j * k + r] = -b
+            Gamma[N * k + j * k + r, i * k + r] = b
     coupling = Coupling(tuple(nports + eports), Gamma)
     used = {(p.owner, p.name): 1 for p in nports + eports}
     parts = node_sys + edge_sys
@@ -577,15 +762,17 @@ def substitute(system: PHSystem, values: Mapping[sp.Symbol, Any], name: str | No
     for e in subs.values():
         new_params.extend(s for s in _sym.sort_symbols(e.free_symbols) if s not in new_params)
     ports = [Port(p.name, p.g.xreplace(subs), p.inputs) for p in system.ports.values()]
-    return PHSystem(
-        name=name or system.name,
-        states=system.states,
-        hamiltonian=system.hamiltonian.xreplace(subs),
-        J=system.J.xreplace(subs),
-        R=system.R.xreplace(subs),
-        ports=ports,
-        params=tuple(new_params),
-        derivation=Derivation("substitute", (system,), {"values": subs}),
+    return _sealed(
+        PHSystem(
+            name=name or system.name,
+            states=system.states,
+            hamiltonian=system.hamiltonian.xreplace(subs),
+            J=system.J.xreplace(subs),
+            R=system.R.xreplace(subs),
+            ports=ports,
+            params=tuple(new_params),
+            derivation=Substitution((system,), subs),
+        )
     )
 
 
@@ -667,13 +854,15 @@ def change_coordinates(
     ports = [
         Port(p.name, (Pinv * p.g.xreplace(phi)).applyfunc(sp.cancel), p.inputs) for p in system.ports.values()
     ]
-    return PHSystem(
-        name=name or system.name,
-        states=xi,
-        hamiltonian=system.hamiltonian.xreplace(phi),
-        J=tr(system.J),
-        R=tr(system.R),
-        ports=ports,
-        params=system.params,
-        derivation=Derivation("coordinates", (system,), {"Phi_inv": sp.ImmutableMatrix(Pinv), "phi": phi}),
+    return _sealed(
+        PHSystem(
+            name=name or system.name,
+            states=xi,
+            hamiltonian=system.hamiltonian.xreplace(phi),
+            J=tr(system.J),
+            R=tr(system.R),
+            ports=ports,
+            params=system.params,
+            derivation=CoordinateChange((system,), xi, phi, sp.ImmutableMatrix(Pinv)),
+        )
     )

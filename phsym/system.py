@@ -267,9 +267,19 @@ class PHSystem:
 
     @cached_property
     def grad_H(self) -> sp.ImmutableMatrix:
-        """Gradient of H with respect to the states (n x 1)."""
+        """Gradient of H with respect to the states (n x 1).
+
+        Each state differentiates only the terms of ``H`` that contain it, so a sum of
+        many parts' Hamiltonians costs its size, not its size times the number of states.
+        """
         H = self.hamiltonian
-        return sp.ImmutableMatrix([sp.diff(H, s) for s in self.states])
+        terms = H.args if H.is_Add else (H,)
+        by_state: dict[sp.Symbol, list[sp.Expr]] = {s: [] for s in self.states}
+        for t in terms:
+            for s in t.free_symbols:
+                if s in by_state:
+                    by_state[s].append(t)
+        return sp.ImmutableMatrix([sp.diff(sp.Add(*by_state[s]), s) for s in self.states])
 
     @property
     def inputs(self) -> tuple[sp.Symbol, ...]:

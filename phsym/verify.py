@@ -3,7 +3,8 @@ vector field, and matching of a claimed pH form against an explicit vector field
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import functools
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -11,6 +12,7 @@ import numpy as np
 import sympy as sp
 
 from . import _sym
+from .compose import CoordinateChange, Damping, Derivation, Interconnection, Renaming, Substitution
 from .errors import ModelError
 from .prove import DEFAULT_SAMPLES, check_nonnegative, check_psd, prove_nonnegative, prove_positive
 from .results import Certificate, CheckResult, Status, VerificationResult
@@ -34,25 +36,54 @@ class _Structure:
 
 
 _CACHE_ATTR = "_phsym_structure"
+_BOUND_ATTR = "_phsym_lower_bound"
+
+
+def _derivation(system: PHSystem) -> Derivation | None:
+    """The system's derivation if its recipe reproduces the system exactly, else None.
+
+    This is the rule that keeps every reused certificate sound: the parts' proofs are
+    cited only for the very matrices the operation produces from those parts. A copy
+    made with :func:`dataclasses.replace` that changes a field, or a hand-made
+    ``derivation=``, is proved from its own matrices.
+    """
+    d = system.derivation
+    if d is None:
+        return None
+    if not isinstance(d, Derivation) or type(d) is Derivation:
+        return None
+    return d if d.reproduces(system) else None
 
 
 def structure(system: PHSystem, samples: int = DEFAULT_SAMPLES) -> _Structure:
     """Structure checks of a system, computed once per system object.
 
-    A composite is proved from its parts' (cached) proofs and its coupling, never by
-    simplifying its own matrices -- unless a part's proof fails and a direct attempt is
-    the only way left (the certificate then says so).
+    A composite whose derivation reproduces it is proved from its parts' (cached) proofs
+    and the operation, never by simplifying its own matrices -- unless a part's proof
+    fails and a direct attempt is the only way left (the certificate then says so).
     """
     cached = system.__dict__.get(_CACHE_ATTR)
     if cached is not None:
         return cached
-    d = system.derivation
+    d = _derivation(system)
     if d is None:
         out = _leaf_structure(system, samples)
+        if system.derivation is not None:
+            out = _Structure(*(_note_stale(r) for r in out.all()))
     else:
-        out = _DERIVED[d.kind](system, samples)
+        out = _DERIVED[type(d)](system, d, samples)
     system.__dict__[_CACHE_ATTR] = out  # memo of a pure function on an immutable object
     return out
+
+
+_STALE = "proved from the system's own matrices: its derivation does not reproduce them"
+
+
+def _note_stale(r: CheckResult) -> CheckResult:
+    if r.status is not Status.PROVED:
+        return r
+    cert = Certificate(r.claim, "direct", _STALE, parts=(r.certificate,))
+    return CheckResult(r.claim, r.status, certificate=cert)
 
 
 def _entrywise(M: sp.MatrixBase, label: str, sign: int, claim: str) -> CheckResult:
@@ -90,17 +121,78 @@ def _entrywise(M: sp.MatrixBase, label: str, sign: int, claim: str) -> CheckResu
 
 
 def _leaf_structure(system: PHSystem, samples: int) -> _Structure:
+    return _matrix_structure(system.J, system.R, samples)
+
+
+@functools.lru_cache(maxsize=512)
+def _matrix_structure(J: sp.ImmutableMatrix, R: sp.ImmutableMatrix, samples: int) -> _Structure:
+    """The structure checks of (J, R): a pure function of the matrices (their symbols carry
+    their assumptions), memoised so that many separately declared copies of one component
+    are proved once."""
     rng = np.random.default_rng(2)
-    skew = _entrywise(system.J, "J", +1, SKEW)
-    sym = _entrywise(system.R, "R", -1, SYM)
-    psd = check_psd(system.R, "R", rng=rng, samples=samples)
+    skew = _entrywise(J, "J", +1, SKEW)
+    sym = _entrywise(R, "R", -1, SYM)
+    psd = check_psd(R, "R", rng=rng, samples=samples)
     return _Structure(skew, sym, psd)
+
+
+@functools.lru_cache(maxsize=512)
+def _hamiltonian_bound(H: sp.Expr, states: tuple[sp.Symbol, ...], samples: int) -> CheckResult:
+    """``H >= 0`` directly (memoised like :func:`_matrix_structure`)."""
+    return check_nonnegative(H, LOWER, variables=states, samples=samples)
+
+
+def _content_key(s: PHSystem) -> tuple:
+    """Everything a proof about ``s`` depends on (hashable; symbols carry assumptions)."""
+    ports = tuple((p.name, p.g, p.inputs) for p in s.ports.values())
+    return (s.states, s.params, s.hamiltonian, s.J, s.R, ports)
 
 
 def _cite(result: CheckResult, system: PHSystem, how: str) -> Certificate | None:
     if result.certificate is None:
         return None
     return Certificate(result.claim, "cited", f"{how} {system.name!r}", parts=(result.certificate,))
+
+
+def _type_root(system: PHSystem) -> PHSystem:
+    """Follow renamings (that reproduce their system) back to the system they copy."""
+    d = _derivation(system)
+    while isinstance(d, Renaming):
+        system = d.parts[0]
+        d = _derivation(system)
+    return system
+
+
+def _grouped_citations(
+    parts: Sequence[tuple[PHSystem, CheckResult]], root_result: Callable[[PHSystem], CheckResult]
+) -> tuple[Certificate, ...]:
+    """One citation per *type* of part: renamed copies of one system share its proof,
+    cited once with the number of copies (so a network's certificate does not grow with N)."""
+    groups: dict[tuple, list[PHSystem]] = {}
+    roots: dict[tuple, PHSystem] = {}
+    for s, _ in parts:
+        root = _type_root(s)
+        key = _content_key(root)
+        groups.setdefault(key, []).append(s)
+        roots.setdefault(key, root)
+    certs = []
+    for key, members in groups.items():
+        root = roots[key]
+        r = root_result(root)
+        if len(members) == 1 and members[0] is root:
+            certs.append(_cite(r, root, "proof of"))
+        else:
+            certs.append(
+                Certificate(
+                    r.claim,
+                    "cited",
+                    f"{len(members)} renamed copies of {root.name!r} (same matrices up to the renaming of "
+                    "states and inputs, same assumptions); proof of "
+                    f"{root.name!r}",
+                    parts=(r.certificate,),
+                )
+            )
+    return tuple(certs)
 
 
 def _combine_parts(
@@ -111,13 +203,19 @@ def _combine_parts(
     extra: Sequence[Certificate] = (),
     lift: Mapping[str, int] | None = None,
     n: int = 0,
+    root_result: Callable[[PHSystem], CheckResult] | None = None,
 ) -> CheckResult:
     """Conjunction of the parts' results. ``lift`` (part name -> state offset in a
-    composite with ``n`` states) maps a part's refuting vector into the composite."""
+    composite with ``n`` states) maps a part's refuting vector into the composite.
+    With ``root_result`` (the same check on a part's type root), renamed copies are cited
+    once per type."""
     statuses = [r.status for _, r in parts]
     status = Status.combine(statuses)
     if status is Status.PROVED:
-        certs = tuple(_cite(r, s, "proof of") for s, r in parts)
+        if root_result is None:
+            certs = tuple(_cite(r, s, "proof of") for s, r in parts)
+        else:
+            certs = _grouped_citations(parts, root_result)
         return CheckResult(
             claim, status, certificate=Certificate(claim, method, detail, parts=(*certs, *extra))
         )
@@ -140,38 +238,47 @@ def _combine_parts(
     return CheckResult(claim, status, reason=f"part {s.name!r}: {r.reason}")
 
 
-def _interconnect_structure(system: PHSystem, samples: int) -> _Structure:
-    d = system.derivation
+def _interconnect_structure(system: PHSystem, d: Interconnection, samples: int) -> _Structure:
     parts = [(p, structure(p, samples)) for p in d.parts]
-    couplings = d.data["couplings"]
-    # (only unique part objects matter: copies share the template's cached proof)
+    couplings = d.couplings
     gamma = tuple(c.certificate for c in couplings)
+    ntypes = len({_content_key(_type_root(p)) for p in d.parts})
+
+    def root(attr: str) -> Callable[[PHSystem], CheckResult]:
+        return lambda s: getattr(structure(s, samples), attr)
+
     skew = _combine_parts(
         SKEW,
         [(p, st.skew) for p, st in parts],
         "composition",
-        f"blkdiag of {len(parts)} skew J's plus G Gamma G^T with {len(couplings)} skew Gamma",
+        f"blkdiag of {len(parts)} skew J's ({ntypes} types) "
+        f"plus G Gamma G^T with {len(couplings)} skew Gamma",
         extra=gamma,
+        root_result=root("skew"),
     )
     sym = _combine_parts(
-        SYM, [(p, st.sym) for p, st in parts], "block-diagonal", f"{len(parts)} symmetric blocks"
+        SYM,
+        [(p, st.sym) for p, st in parts],
+        "block-diagonal",
+        f"{len(parts)} symmetric blocks ({ntypes} types)",
+        root_result=root("sym"),
     )
     psd = _combine_parts(
         PSD,
         [(p, st.psd) for p, st in parts],
         "block-diagonal",
-        f"{len(parts)} PSD blocks",
-        lift=d.data["offsets"],
+        f"{len(parts)} PSD blocks ({ntypes} types)",
+        lift=d.offsets,
         n=system.n,
+        root_result=root("psd"),
     )
     return _Structure(skew, sym, psd)
 
 
-def _damper_structure(system: PHSystem, samples: int) -> _Structure:
-    d = system.derivation
+def _damper_structure(system: PHSystem, d: Damping, samples: int) -> _Structure:
     (base,) = d.parts
     st = structure(base, samples)
-    D = d.data["D"]
+    D = d.D
     dsym = _entrywise(D, "D", -1, "D = D^T")
     dpsd = check_psd(D, "D", rng=np.random.default_rng(3), samples=samples)
     skew = _carry(st.skew, base, "J unchanged by a damper; proof of")
@@ -214,18 +321,81 @@ def _carry(result: CheckResult, base: PHSystem, how: str, mapping: Mapping | Non
     )
 
 
-def _rename_structure(system: PHSystem, samples: int) -> _Structure:
-    d = system.derivation
+def _rename_structure(system: PHSystem, d: Renaming, samples: int) -> _Structure:
     (base,) = d.parts
     st = structure(base, samples)
-    how = "renamed copy of"
-    m = d.data["mapping"]
-    return _Structure(*(_carry(r, base, how, m) for r in st.all()))
+    return _Structure(*(_carry(r, base, "renamed copy of", d.mapping) for r in st.all()))
 
 
-def _coordinates_structure(system: PHSystem, samples: int) -> _Structure:
-    d = system.derivation
+_SIGN_KEYS = {
+    # assumption -> the property that must hold when the assumption is False
+    "positive": "nonpositive",
+    "negative": "nonnegative",
+    "nonnegative": "negative",
+    "nonpositive": "positive",
+    "zero": "nonzero",
+    "nonzero": "zero",
+}
+
+
+def _has(value: sp.Expr, prop: str) -> bool:
+    """Is ``prop`` (a sympy assumption name) provably true of ``value``?"""
+    if getattr(value, f"is_{prop}", None) is True:
+        return True
+    if value.is_real is not True:
+        return False
+    if prop == "positive":
+        return prove_positive(value) is not None
+    if prop == "negative":
+        return prove_positive(-value) is not None
+    if prop == "nonnegative":
+        return prove_nonnegative(value) is not None
+    if prop == "nonpositive":
+        return prove_nonnegative(-value) is not None
+    if prop == "nonzero":
+        return prove_positive(value) is not None or prove_positive(-value) is not None
+    if prop == "zero":
+        return _sym.provably_zero(value)
+    return False
+
+
+def _admissible(value: sp.Expr, symbol: sp.Symbol) -> bool:
+    """Does ``value`` provably satisfy every assumption of ``symbol``?
+
+    Every assumption declared True must provably hold of ``value`` (sign facts by the
+    proof rules, others by sympy); every assumption declared False must provably fail
+    (sign facts: the complementary sign fact is proved). Unknown means not admissible.
+    A proof that holds for every value allowed by ``symbol``'s assumptions then holds
+    for ``value``.
+    """
+    value = sp.sympify(value)
+    for key, flag in symbol.assumptions0.items():
+        if flag is True:
+            if not _has(value, key):
+                return False
+        elif flag is False:
+            if getattr(value, f"is_{key}", None) is False:
+                continue
+            if key in _SIGN_KEYS and _has(value, _SIGN_KEYS[key]):
+                continue
+            return False
+    return True
+
+
+def _coordinates_structure(system: PHSystem, d: CoordinateChange, samples: int) -> _Structure:
+    """Congruence carries the base proofs only if ``phi`` maps the new states (under their
+    assumptions) into the base's domain: every old state's assumptions hold of its
+    expression. Otherwise the base proofs say nothing about the new points, and the new
+    matrices are proved (or refuted) directly."""
     (base,) = d.parts
+    outside = [x for x in base.states if not _admissible(d.phi[x], x)]
+    if outside:
+        why = (
+            f"phi does not provably map into the domain of {base.name!r} "
+            f"(assumptions of {_sym.names(outside)} not shown for their expressions)"
+        )
+        leaf = _leaf_structure(system, samples)
+        return _Structure(*(_direct(r, why) for r in leaf.all()))
     st = structure(base, samples)
     out = []
     for r, label in ((st.skew, "J"), (st.sym, "R"), (st.psd, "R")):
@@ -233,8 +403,9 @@ def _coordinates_structure(system: PHSystem, samples: int) -> _Structure:
             cert = Certificate(
                 r.claim,
                 "congruence",
-                f"{label}' = Phi^-1 {label}(phi(xi)) Phi^-T preserves the property",
-                data={"Phi_inv": d.data["Phi_inv"]},
+                f"{label}' = Phi^-1 {label}(phi(xi)) Phi^-T preserves the property; "
+                "phi maps into the base's domain",
+                data={"Phi_inv": d.Phi_inv},
                 parts=(_cite(r, base, "proof of"),),
             )
             out.append(CheckResult(r.claim, Status.PROVED, certificate=cert))
@@ -246,28 +417,17 @@ def _coordinates_structure(system: PHSystem, samples: int) -> _Structure:
     return _Structure(skew, sym, psd)
 
 
-def _admissible(value: sp.Expr, param: sp.Symbol) -> bool:
-    """Does ``value`` provably satisfy the sign assumptions of ``param``?"""
-    if value.is_real is not True:
-        return False
-    if param.is_positive and prove_positive(value) is None:
-        return False
-    if param.is_nonnegative and not param.is_positive and prove_nonnegative(value) is None:
-        return False
-    if param.is_negative and prove_positive(-value) is None:
-        return False
-    if param.is_nonpositive and not param.is_negative and prove_nonnegative(-value) is None:
-        return False
-    if param.is_integer and value.is_integer is not True:
-        return False
-    return True
+def _direct(r: CheckResult, why: str) -> CheckResult:
+    if r.status is not Status.PROVED:
+        return r
+    return CheckResult(
+        r.claim, r.status, certificate=Certificate(r.claim, "direct", why, parts=(r.certificate,))
+    )
 
 
-def _substitute_structure(system: PHSystem, samples: int) -> _Structure:
-    d = system.derivation
+def _substitute_structure(system: PHSystem, d: Substitution, samples: int) -> _Structure:
     (base,) = d.parts
-    values = d.data["values"]
-    bad = [k for k, v in values.items() if not _admissible(v, k)]
+    bad = [k for k, v in d.values.items() if not _admissible(v, k)]
     if not bad:
         st = structure(base, samples)
         if all(r.status is Status.PROVED for r in st.all()):
@@ -276,13 +436,60 @@ def _substitute_structure(system: PHSystem, samples: int) -> _Structure:
     return _leaf_structure(system, samples)
 
 
-_DERIVED = {
-    "interconnect": _interconnect_structure,
-    "damper": _damper_structure,
-    "rename": _rename_structure,
-    "coordinates": _coordinates_structure,
-    "substitute": _substitute_structure,
+_DERIVED: dict[type, Callable[[PHSystem, Any, int], _Structure]] = {
+    Interconnection: _interconnect_structure,
+    Damping: _damper_structure,
+    Renaming: _rename_structure,
+    CoordinateChange: _coordinates_structure,
+    Substitution: _substitute_structure,
 }
+
+
+# ---------------------------------------------------------------------------
+# H >= 0, from the parts where the system is a composite
+
+LOWER = "H >= 0"
+
+
+def lower_bound(system: PHSystem, samples: int = DEFAULT_SAMPLES) -> CheckResult:
+    """``H >= 0``, computed once per system object; a composite (reproduced by its
+    derivation) from its parts: a sum of parts' Hamiltonians (interconnections, networks:
+    one proof per type of part), the base's ``H`` (dampers), a renamed copy, an admissible
+    instance or coordinate change. Otherwise, or when a part's proof fails, directly."""
+    cached = system.__dict__.get(_BOUND_ATTR)
+    if cached is not None:
+        return cached
+    d = _derivation(system)
+    out = None
+    if isinstance(d, Interconnection):
+        parts = [(p, lower_bound(p, samples)) for p in d.parts]
+        if all(r.status is Status.PROVED for _, r in parts):
+            out = _combine_parts(
+                LOWER,
+                parts,
+                "sum",
+                f"H = sum of {len(parts)} parts' Hamiltonians, each >= 0",
+                root_result=lambda s: lower_bound(s, samples),
+            )
+    elif (
+        isinstance(d, (Damping, Renaming))
+        or (isinstance(d, Substitution) and all(_admissible(v, k) for k, v in d.values.items()))
+        or (isinstance(d, CoordinateChange) and all(_admissible(d.phi[x], x) for x in d.parts[0].states))
+    ):
+        (base,) = d.parts
+        r = lower_bound(base, samples)
+        if r.status is Status.PROVED:
+            how = {
+                Damping: "H unchanged by a damper; proof of",
+                Renaming: "renamed copy of",
+                Substitution: "instance (values satisfy the parameters' assumptions) of",
+                CoordinateChange: "H' = H(phi(xi)) with phi into the domain of",
+            }[type(d)]
+            out = _carry(r, base, how)
+    if out is None:
+        out = _hamiltonian_bound(system.hamiltonian, system.states, samples)
+    system.__dict__[_BOUND_ATTR] = out
+    return out
 
 
 # ---------------------------------------------------------------------------
@@ -336,10 +543,10 @@ def verify(
     """
     st = structure(system, samples)
     gH = system.grad_H
-    dissip = (gH.T * system.R * gH)[0, 0]
+    dissip = sp.Add(*[gH[i] * e * gH[j] for i, j, e in _sym.nonzero_items(system.R)])
     supply = sp.Add(*[(system.output(p).T * sp.Matrix(p.inputs))[0, 0] for p in system.ports.values()])
     dHdt = -dissip + supply
-    if system.derivation is None:
+    if _derivation(system) is None:
         dHdt = sp.expand(dHdt)
     claim = "dH/dt <= y^T u" if system.ports else "dH/dt <= 0"
     pieces = st.all()
@@ -384,9 +591,7 @@ def verify(
             passivity = CheckResult(claim, Status.INCONCLUSIVE, reason=reason)
     checks = [*pieces, passivity]
     if require_lower_bound:
-        checks.append(
-            check_nonnegative(system.hamiltonian, "H >= 0", variables=system.states, samples=samples)
-        )
+        checks.append(lower_bound(system, samples))
     checks = [
         CheckResult(
             c.claim, c.status, c.certificate, _fill(c.counterexample, system.states), c.reason, c.evidence

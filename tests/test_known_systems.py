@@ -117,7 +117,8 @@ def test_chain_of_three_masses_matches_hand_written_matrices():
     assert res.status is ph.Status.PROVED
     assert zero(res.dHdt)  # lossless network
     # the node template is proved once and cited by every copy
-    assert "renamed copy of 'm'" in str(res.certificate)
+    assert "3 renamed copies of 'm'" in str(res.certificate)
+    assert "2 renamed copies of 's'" in str(res.certificate)
 
 
 def test_negative_resistor_refuted_with_point():
