@@ -1,7 +1,23 @@
 """The ``phsym`` command.
 
-Subcommands (so far): ``verify TARGET`` and ``reproduce --out DIR``. Exit codes of
-``verify``: 0 proved, 1 refuted, 2 inconclusive, 3 bad input.
+Subcommands: ``verify``, ``audit``, ``generate``, ``simulate``, ``sweep``, ``reproduce``. Every
+``--out`` goes through :mod:`phsym.outdir`: a new directory, an empty one, or one the same command
+wrote before (it holds ``.phsym-output``); phsym replaces only its own files there and never
+deletes anything else. ``.``, ``..``, ``""``, the root, the home directory, a repository root and
+symbolic links are refused; ``--force`` writes into another non-empty directory without deleting
+anything.
+
+Exit codes (all subcommands; the verdicts 0-2 are those of ``verify``):
+
+- 0: proved (``verify``), or done;
+- 1: refuted (``verify``), or the run's own check failed (``simulate``: the integrator failed;
+  ``reproduce``: a case did not get its expected verdict);
+- 2: inconclusive (``verify``);
+- 3: bad input or environment: an unknown target or scenario, an invalid model, a refused
+  ``--out``, no C compiler, an unreadable file;
+- 4: the target crashed while being imported or called (``SyntaxError``, ``TypeError``, ...),
+  or phsym itself did (a traceback is printed);
+- 64: wrong command-line usage (``EX_USAGE``; argparse's own 2 would read as inconclusive).
 """
 
 from __future__ import annotations
@@ -10,16 +26,17 @@ import argparse
 import importlib
 import importlib.util
 import json
-import shutil
 import sys
-import tempfile
+import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 import sympy as sp
 
 from .errors import PHSymError
+from .outdir import output_dir, output_file
 from .results import Status, VerificationResult
 from .system import PHSystem
 from .verify import verify
@@ -28,6 +45,21 @@ __all__ = ["main"]
 
 EXIT = {Status.PROVED: 0, Status.REFUTED: 1, Status.INCONCLUSIVE: 2}
 BAD_INPUT = 3
+"""Bad input or environment (unknown target, invalid model, refused --out, no C compiler)."""
+CRASHED = 4
+"""The target (or phsym) raised an exception that is neither a verdict nor a rejection."""
+USAGE = 64
+"""Wrong command-line usage (``EX_USAGE`` of sysexits.h)."""
+
+EXIT_CODES = f"""exit codes:
+  0   proved (verify), or done
+  1   refuted (verify); simulate: the integrator failed; reproduce: a case missed its verdict
+  2   inconclusive (verify)
+  {BAD_INPUT}   bad input or environment: unknown target/scenario, invalid model, refused --out,
+      no C compiler, unreadable file
+  {CRASHED}   the target crashed while imported or called (or phsym did; traceback printed)
+  {USAGE}  wrong command-line usage
+"""
 
 
 class TargetError(PHSymError, ValueError):
@@ -167,7 +199,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     if ":" not in args.target:  # a scenario
         try:
             checks = verify_scenario(args.target)
-        except PHSymError as exc:
+        except (PHSymError, OSError, UnicodeDecodeError) as exc:
             print(f"phsym verify: {exc}", file=sys.stderr)
             return BAD_INPUT
         if args.json:
@@ -183,6 +215,13 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         system = load_factory(args.target)()
         if not isinstance(system, PHSystem):
             raise TargetError(f"target {args.target!r} returned {type(system).__name__}, not a PHSystem")
+    except PHSymError as exc:
+        print(f"phsym verify: {exc}", file=sys.stderr)
+        return BAD_INPUT
+    except Exception as exc:  # the target's own code failed: not a verdict
+        print(f"phsym verify: target {args.target!r} crashed: {_crash_line(exc)}", file=sys.stderr)
+        return CRASHED
+    try:
         res = verify(system, require_lower_bound=args.lower_bound)
     except PHSymError as exc:
         print(f"phsym verify: {exc}", file=sys.stderr)
@@ -194,6 +233,16 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         if res.certificate is not None and args.certificate:
             print(res.certificate)
     return EXIT[res.status]
+
+
+def _crash_line(exc: BaseException) -> str:
+    """``Type: message (file, line n)`` of an exception, in one line."""
+    msg = f"{type(exc).__name__}: {exc}"
+    if not isinstance(exc, SyntaxError):
+        frames = traceback.extract_tb(exc.__traceback__)
+        if frames:
+            msg += f" ({frames[-1].filename}, line {frames[-1].lineno})"
+    return " ".join(msg.split())
 
 
 def library_cases() -> list[tuple[str, PHSystem]]:
@@ -222,26 +271,6 @@ def library_cases() -> list[tuple[str, PHSystem]]:
     ]
 
 
-def _write_atomically(out: Path, write: Callable[[Path], None]) -> None:
-    """Write into a fresh temporary directory, then move it to ``out``: complete or untouched."""
-    out = out.resolve()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
-        write(tmp)
-        if out.exists():
-            backup = out.with_name(out.name + ".old")
-            shutil.rmtree(backup, ignore_errors=True)
-            out.rename(backup)
-            tmp.rename(out)
-            shutil.rmtree(backup, ignore_errors=True)
-        else:
-            tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
 REPRODUCE_SCENARIOS = ("line", "triangle", "line_noise", "triangle_noise", "ring_failure", "ring_N")
 
 
@@ -252,6 +281,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from models.scenario import load_scenario, run_scenario
 
     start = time.perf_counter()
+    target = output_dir(args.out, "reproduce", force=args.force)
     cases = library_cases()
     results = [(label, verify(s)) for label, s in cases]
     audit = _audit_text()
@@ -299,7 +329,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             )
         (d / "scenarios.md").write_text("\n".join(lines) + "\n")
 
-    _write_atomically(Path(args.out), write)
+    target.write(write)
     for lbl, r in results:
         print(f"{r.status.value.upper():12s} {lbl}: {r.claim}")
     for name, run in runs.items():
@@ -325,13 +355,9 @@ def _audit_text() -> str:
 
 
 def _cmd_audit(args: argparse.Namespace) -> int:
-    text = _audit_text()
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(out)
-    print(f"wrote {out}")
+    target = output_file(args.out, signature="Generated by `phsym audit`", force=args.force)
+    target.write_text(_audit_text())
+    print(f"wrote {args.out}")
     return 0
 
 
@@ -412,13 +438,15 @@ def _generate_from_scenario(spec: str, out: Path, build: bool) -> Path:
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
-    try:
-        dirs = generate_scenarios(args.scenarios, Path(args.out), build=args.build)
-    except PHSymError as exc:
-        print(f"phsym generate: {exc}", file=sys.stderr)
-        return BAD_INPUT
+    target = output_dir(args.out, "generate", force=args.force)
+    dirs: list[Path] = []
+
+    def write(d: Path) -> None:
+        dirs.extend(p.relative_to(d) for p in generate_scenarios(args.scenarios, d, build=args.build))
+
+    target.write(write, prune="touched")  # other scenarios' subdirectories stay
     for d in dirs:
-        print(f"wrote {d}")
+        print(f"wrote {Path(args.out) / d}")
     return 0
 
 
@@ -458,12 +486,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     except PHSymError as exc:
         print(f"phsym simulate: {exc}", file=sys.stderr)
         return BAD_INPUT
+    target = output_dir(args.out, "simulate", force=args.force)  # before the long run
     try:
         run = run_scenario(sc, progress=args.progress)
     except IntegratorError as exc:
         print(f"phsym simulate: {exc}", file=sys.stderr)
         return 1
-    _write_atomically(Path(args.out), lambda d: write_run(run, d, figures=not args.no_figures))
+    target.write(lambda d: write_run(run, d, figures=not args.no_figures))
     print(
         f"{sc.name}: {sc.robots} robots, {len(sc.zstar)} edges, {sc.t_final:g} s "
         f"in {run.wall_time:.2f} s ({sc.integrator})"
@@ -500,11 +529,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             cases = seeds(args.samples, args.seed, args.vary)
             keys = [args.vary]
         out = Path(args.out)
+        target = output_dir(args.out, "sweep", force=args.force)
         rows = run_sweep(
             args.scenario,
             cases,
             args.set or [],
-            store=out / "cases",
+            store=target.store("cases"),
             workers=args.workers,
             client=args.scheduler,
             progress=args.progress,
@@ -512,8 +542,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     except PHSymError as exc:
         print(f"phsym sweep: {exc}", file=sys.stderr)
         return BAD_INPUT
-    write_table(rows, out / "table.csv", keys)
-    plot_sweep(rows, keys, out / "sweep.png", title=f"{args.scenario}: {len(rows)} cases")
+
+    def write(d: Path) -> None:
+        write_table(rows, d / "table.csv", keys)
+        plot_sweep(rows, keys, d / "sweep.png", title=f"{args.scenario}: {len(rows)} cases")
+
+    target.write(write)  # cases/ (the store) is kept
     failed = [r for r in rows if r.get("error")]
     resumed = sum(bool(r.get("resumed")) for r in rows)
     wall = sum(r["wall_time"] for r in rows if not r.get("resumed"))
@@ -526,12 +560,37 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with usage errors on exit code 64 (``EX_USAGE``), apart from the verdicts."""
+
+    def error(self, message: str) -> NoReturn:
+        self.print_usage(sys.stderr)
+        self.exit(USAGE, f"{self.prog}: error: {message}\n")
+
+
+FORCE_HELP = (
+    "also write into a non-empty directory phsym did not write (or another command wrote): "
+    "same-named files are overwritten, nothing else is deleted"
+)
+OUT_HELP = (
+    "output directory: new, empty, or written by this command before (only phsym's own files "
+    "are replaced); not ., .., ~, / or a repository root"
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="phsym", description=__doc__.splitlines()[0])
+    parser = _Parser(
+        prog="phsym",
+        description=__doc__.splitlines()[0],
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     v = sub.add_parser(
         "verify",
         help="verify a model factory (structure, passivity) or a scenario (also matching, information)",
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     v.add_argument("target", help="models/file.py:function, package.module:function, or a scenario")
     v.add_argument("--json", action="store_true", help="machine-readable output")
@@ -539,7 +598,12 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--lower-bound", action="store_true", help="also prove H >= 0")
     v.set_defaults(func=_cmd_verify)
     a = sub.add_parser("audit", help="write the audit of the paper's claims (markdown)")
-    a.add_argument("--out", default="docs/audit.md", help="report path (default docs/audit.md)")
+    a.add_argument(
+        "--out",
+        default="docs/audit.md",
+        help="report file (default docs/audit.md); an existing file is replaced only if phsym audit wrote it",
+    )
+    a.add_argument("--force", action="store_true", help="replace an existing file phsym did not write")
     a.set_defaults(func=_cmd_audit)
     g = sub.add_parser(
         "generate", help="write the C of Section IV closed loops (line, triangle) or the templated network"
@@ -550,12 +614,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="line, triangle (unrolled Section IV C), network (the templated law (24)), or any scenario "
         "(TOML path or bundled name: templated C + input.txt for its main)",
     )
-    g.add_argument("--out", required=True, help="output directory (one subdirectory per scenario)")
+    g.add_argument("--out", required=True, help=OUT_HELP + "; one subdirectory per scenario")
+    g.add_argument("--force", action="store_true", help=FORCE_HELP)
     g.add_argument("--no-build", dest="build", action="store_false", help="skip compiling the example mains")
     g.set_defaults(func=_cmd_generate)
     s = sub.add_parser("simulate", help="simulate a scenario (TOML file or bundled name)")
     s.add_argument("scenario", help="path to a .toml file, or a bundled name (line, triangle, ring_N, ...)")
-    s.add_argument("--out", required=True, help="output directory (replaced atomically)")
+    s.add_argument("--out", required=True, help=OUT_HELP)
+    s.add_argument("--force", action="store_true", help=FORCE_HELP)
     s.add_argument(
         "--set", action="append", metavar="KEY=VALUE", help="override a scenario entry (value read as TOML)"
     )
@@ -564,7 +630,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_simulate)
     w = sub.add_parser("sweep", help="run a scenario over a grid of values or over noise seeds")
     w.add_argument("scenario", help="path to a .toml file, or a bundled name")
-    w.add_argument("--out", required=True, help="output directory (cases/ is the resumable store)")
+    w.add_argument("--out", required=True, help=OUT_HELP + "; cases/ is the resumable store")
+    w.add_argument("--force", action="store_true", help=FORCE_HELP)
     w.add_argument("--grid", action="append", metavar="KEY=V1,V2,...", help="a grid axis (repeatable)")
     w.add_argument("--samples", type=int, help="Monte Carlo: this many seeds")
     w.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
@@ -575,16 +642,31 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--progress", action="store_true", help="show a progress bar")
     w.set_defaults(func=_cmd_sweep)
     r = sub.add_parser("reproduce", help="run the main job and write its results")
-    r.add_argument("--out", required=True, help="output directory (replaced atomically)")
+    r.add_argument("--out", required=True, help=OUT_HELP)
+    r.add_argument("--force", action="store_true", help=FORCE_HELP)
     r.set_defaults(func=_cmd_reproduce)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``phsym`` console script."""
+    """Entry point of the ``phsym`` console script.
+
+    Returns the exit code (see the module docstring). A :class:`~phsym.errors.PHSymError` or an
+    ``OSError`` of any subcommand (a refused ``--out``, no C compiler, ...) is reported in one
+    message and gives ``3``; any other exception prints its traceback and gives ``4``. Usage
+    errors raise ``SystemExit(64)``.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except (PHSymError, OSError) as exc:
+        print(f"phsym {args.command}: {exc}", file=sys.stderr)
+        return BAD_INPUT
+    except Exception:
+        traceback.print_exc()
+        print(f"phsym {args.command}: internal error (traceback above)", file=sys.stderr)
+        return CRASHED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -75,11 +75,11 @@ def test_cli_verify_inconclusive_exit_code(tmp_path):
 
 def test_cli_reproduce_writes_complete_report(tmp_path):
     out = tmp_path / "results"
-    out.mkdir()
-    (out / "stale.txt").write_text("old")
+    out.mkdir()  # an empty directory is accepted (one with files of the user's is not: test_outdir_safety)
     assert main(["reproduce", "--out", str(out)]) == 0
     names = sorted(p.name for p in out.iterdir())
     assert names == [
+        ".phsym-output",
         "audit.md",
         "energy_triangle.png",
         "fig2_trajectories.png",
@@ -125,5 +125,6 @@ def test_cli_reproduce_writes_complete_report(tmp_path):
 
 
 def test_cli_requires_subcommand():
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit) as exc:
         main([])
+    assert exc.value.code == 64  # EX_USAGE, not 2 (INCONCLUSIVE)

@@ -189,6 +189,7 @@ def test_cli_simulate_end_to_end(tmp_path, capsys):
     )
     names = sorted(p.name for p in out.iterdir())
     assert names == [
+        ".phsym-output",
         "energy.png",
         "signals.png",
         "states.csv",
@@ -233,8 +234,9 @@ def test_cli_verify_scenario(capsys):
     assert [c["status"] for c in checks] == ["proved", "refuted", "proved", "refuted"]
     assert checks[3]["detail"].startswith("dH/dt = ") and "> 0" in checks[3]["detail"]
     assert main(["verify", "nosuch"]) == 3
-    with pytest.raises(SystemExit):
+    with pytest.raises(SystemExit) as exc:
         main(["verify"])
+    assert exc.value.code == 64
 
 
 def test_cli_audit_writes_the_report(tmp_path):
