@@ -12,8 +12,8 @@ Every ``--out`` of the CLI goes through this module. The rules (compare ``git cl
   A directory written by another phsym command is refused (a ``simulate`` must not replace a
   ``reproduce``).
 - Anything else is refused. With ``force``, phsym writes its files into such a directory too:
-  it overwrites files that have the same names as its outputs and never deletes a file it did
-  not write.
+  it overwrites files that have the same names as its outputs and deletes nothing (not even the
+  files another phsym command listed).
 - The outputs are built in a hidden temporary directory ``.<name>.phsym-tmp-<random>`` beside
   the target and moved in when complete, so a failed or interrupted run leaves the earlier
   result as it was. A temporary directory left by a killed run (it holds the marker
@@ -297,8 +297,7 @@ def _inspect(path: Path, text: str, command: str, force: bool) -> _Marker:
         if marker.command != command and not force:
             raise OutputDirError(
                 f"--out {text!r}: written by `phsym {marker.command}`, not `phsym {command}`; give "
-                f"another directory, or --force to add this command's files (nothing is deleted but "
-                f"the files phsym listed in {MARKER})"
+                "another directory, or --force to add this command's files (nothing is deleted)"
             )
         return marker
     others = os.listdir(path)
@@ -417,7 +416,9 @@ class OutputDir:
                 + ("" if self.force else ", or give --force to overwrite same-named files")
             )
         new = set(files)
-        if prune == "all":
+        if before.command != self.command:  # --force into another command's output: its files
+            ours, stale = set(), set()  # are left alone and no longer listed (like a user's)
+        elif prune == "all":
             stale = ours - new
         else:
             tops = {PurePosixPath(f).parts[0] for f in files}

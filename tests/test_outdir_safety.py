@@ -183,6 +183,19 @@ def test_force_writes_into_a_foreign_directory_and_deletes_nothing(tmp_path):
     assert (out / "notebook.ipynb").read_text() == "mine"
 
 
+def test_force_over_another_commands_output_deletes_none_of_its_files(tmp_path):
+    out = tmp_path / "res"
+    output_dir(out, "simulate").write(lambda d: (d / "summary.json").write_text("simulate"))
+    with pytest.raises(OutputDirError, match="written by `phsym simulate`, not `phsym generate`"):
+        output_dir(out, "generate")
+    output_dir(out, "generate", force=True).write(lambda d: (d / "a.c").write_text("generate"))
+    assert (out / "summary.json").read_text() == "simulate"
+    doc = json.loads((out / MARKER).read_text())
+    assert doc["command"] == "generate" and doc["files"] == ["a.c"]
+    output_dir(out, "generate").write(lambda d: (d / "b.c").write_text("generate"))
+    assert sorted(tree(out)) == [MARKER, "b.c", "summary.json"]  # a.c was generate's, summary.json not
+
+
 def test_stale_temporary_directories_are_cleaned(tmp_path):
     done = subprocess.Popen([sys.executable, "-c", "pass"])
     done.wait()
