@@ -11,6 +11,7 @@ from collections.abc import Iterable, Mapping, Sequence
 import numpy as np
 import sympy as sp
 
+from ._deadline import NO_DEADLINE, Deadline
 from .errors import PHSymTypeError
 
 HP_DIGITS = 50  # significant digits used to re-check numeric counterexamples
@@ -139,46 +140,77 @@ def connected_components(n: int, pairs: Iterable[tuple[int, int]]) -> list[list[
 # zero tests
 
 
-def simplify_candidates(expr: sp.Expr) -> Iterable[sp.Expr]:
-    """Cheap-to-expensive rewritings of ``expr`` (all mathematically equal to it)."""
+def simplify_candidates(expr: sp.Expr, deadline: Deadline = NO_DEADLINE) -> Iterable[sp.Expr]:
+    """Cheap-to-expensive rewritings of ``expr`` (all mathematically equal to it).
+
+    Each rewriting is bounded by ``deadline`` (:class:`~phsym._deadline.TimeLimitError` is
+    raised at it); where single calls cannot be interrupted, the expensive ones are skipped
+    for expressions that :meth:`~phsym._deadline.Deadline.affordable` rejects."""
     yield expr
-    yield sp.expand(expr)
-    yield sp.cancel(sp.together(expr))
-    yield sp.expand(sp.expand_trig(expr))
-    yield sp.trigsimp(sp.expand(expr))
-    yield sp.simplify(expr)
+    with deadline.bounded("expand"):
+        ex = sp.expand(expr)
+    yield ex
+    if not deadline.affordable(expr):
+        return
+    with deadline.bounded("cancel"):
+        c = sp.cancel(sp.together(expr))
+    yield c
+    with deadline.bounded("expand_trig"):
+        c = sp.expand(sp.expand_trig(expr))
+    yield c
+    with deadline.bounded("trigsimp"):
+        c = sp.trigsimp(ex)
+    yield c
+    with deadline.bounded("simplify"):
+        c = sp.simplify(expr)
+    yield c
 
 
-def provably_zero(expr: sp.Expr) -> bool:
-    """True if a rewriting of ``expr`` is literally 0 (sound; may miss)."""
+def provably_zero(expr: sp.Expr, deadline: Deadline = NO_DEADLINE) -> bool:
+    """True if a rewriting of ``expr`` is literally 0 (sound; may miss).
+
+    Raises :class:`~phsym._deadline.TimeLimitError` at ``deadline``."""
     expr = sp.sympify(expr)
     if expr == 0:
         return True
-    if expr.is_zero is True:
-        return True
-    return any(c == 0 for c in simplify_candidates(expr))
+    with deadline.bounded("assumptions"):
+        if expr.is_zero is True:
+            return True
+    return any(c == 0 for c in simplify_candidates(expr, deadline))
 
 
-def is_zero(expr: sp.Expr, rng: np.random.Generator, samples: int = 4) -> bool | None:
-    """Three-valued zero test: True (proved), False (nonzero at a point, at 50 digits), None."""
+def is_zero(
+    expr: sp.Expr, rng: np.random.Generator, samples: int = 4, deadline: Deadline = NO_DEADLINE
+) -> bool | None:
+    """Three-valued zero test: True (proved), False (nonzero at a point, at 50 digits), None.
+
+    Raises :class:`~phsym._deadline.TimeLimitError` at ``deadline``."""
     expr = sp.sympify(expr)
-    if expr == 0 or sp.expand(expr) == 0:
+    if expr == 0:
         return True
+    with deadline.bounded("expand"):
+        if sp.expand(expr) == 0:
+            return True
     # a nonzero value first: cheap and certain, and it spares the simplification battery
-    if nonzero_point(expr, rng, samples) is not None:
+    if nonzero_point(expr, rng, samples, deadline) is not None:
         return False
-    if provably_zero(expr):
+    if provably_zero(expr, deadline):
         return True
     return None
 
 
-def nonzero_point(expr: sp.Expr, rng: np.random.Generator, samples: int = 4) -> dict | None:
-    """A point (symbol -> float) where ``expr`` is nonzero at 50 significant digits, if found."""
+def nonzero_point(
+    expr: sp.Expr, rng: np.random.Generator, samples: int = 4, deadline: Deadline = NO_DEADLINE
+) -> dict | None:
+    """A point (symbol -> float) where ``expr`` is nonzero at 50 significant digits, if found.
+
+    Raises :class:`~phsym._deadline.TimeLimitError` at ``deadline``."""
     syms = sort_symbols(expr.free_symbols)
     sampler = Sampler(syms)
     for _ in range(samples):
         point = sampler.point(sampler.sample(rng))
-        val = eval_hp(expr, point)
+        with deadline.bounded("evalf"):
+            val = eval_hp(expr, point)
         if val is not None and abs(val) > NONZERO_THRESHOLD:
             return point
     return None

@@ -5,6 +5,12 @@ found); it never returns a certificate for a false claim, as long as sympy's sig
 (``is_nonnegative``/``is_positive`` under the symbols' assumptions) are right.
 Every ``refute_*`` function returns a point that was re-checked at 50 significant digits,
 or ``None``.
+
+Every function takes a ``deadline`` (:class:`phsym._deadline.Deadline`, default: none). Each
+rewriting, simplification and evaluation step is bounded by it; at the deadline
+``prove_*``/``refute_*`` raise :class:`phsym._deadline.TimeLimitError` (a ``TimeoutError``)
+and ``check_*`` return INCONCLUSIVE with the reason "time limit reached in <step>" -- never
+PROVED or REFUTED because of the limit. A counterexample re-checked before the deadline stands.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ import sympy as sp
 from scipy.optimize import minimize
 
 from . import _sym
+from ._deadline import NO_DEADLINE, Deadline, TimeLimitError
 from .results import Certificate, CheckResult, Status
 
 __all__ = [
@@ -38,16 +45,28 @@ DEFAULT_SAMPLES = 400
 # scalars
 
 
-def _sign_rewrites(expr: sp.Expr) -> Iterable[sp.Expr]:
-    """Equal forms of ``expr`` in which sympy's sign rules have a better chance."""
+def _sign_rewrites(expr: sp.Expr, deadline: Deadline = NO_DEADLINE) -> Iterable[sp.Expr]:
+    """Equal forms of ``expr`` in which sympy's sign rules have a better chance.
+
+    Each rewrite is bounded by ``deadline``; where a single call cannot be interrupted (off
+    the main thread) the expensive ones are skipped for expressions that
+    :meth:`~phsym._deadline.Deadline.affordable` rejects."""
     yield expr
-    ex = sp.expand(expr)
+    with deadline.bounded("expand"):
+        ex = sp.expand(expr)
     yield ex
-    yield sp.factor(sp.cancel(sp.together(expr)))
-    yield _pythagoras(ex, sp.cos, sp.sin, -1)
-    yield _pythagoras(ex, sp.sin, sp.cos, -1)
-    yield _pythagoras(ex, sp.cosh, sp.sinh, +1)
-    yield sp.trigsimp(ex)
+    if not deadline.affordable(expr):
+        return
+    with deadline.bounded("factor"):
+        form = sp.factor(sp.cancel(sp.together(expr)))
+    yield form
+    for f, g, sign in ((sp.cos, sp.sin, -1), (sp.sin, sp.cos, -1), (sp.cosh, sp.sinh, +1)):
+        with deadline.bounded(f"{f.__name__}^2 rewrite"):
+            form = _pythagoras(ex, f, g, sign)
+        yield form
+    with deadline.bounded("trigsimp"):
+        form = sp.trigsimp(ex)
+    yield form
 
 
 def _pythagoras(expr: sp.Expr, f, g, sign: int) -> sp.Expr:
@@ -102,14 +121,17 @@ def _by_sign_rules(expr: sp.Expr, strict: bool) -> str | None:
     return None
 
 
-def _negative_somewhere(expr: sp.Expr, strict: bool, samples: int = 3) -> bool:
+def _negative_somewhere(
+    expr: sp.Expr, strict: bool, samples: int = 3, deadline: Deadline = NO_DEADLINE
+) -> bool:
     """A cheap screen: True if ``expr`` is < 0 (or, with ``strict``, <= 0) at a sampled point,
     confirmed at 50 digits. Then no proof of ``expr >= 0`` (``> 0``) can exist."""
     syms = _sym.sort_symbols(expr.free_symbols)
     sampler = _sym.Sampler(syms)
     rng = np.random.default_rng(11)
     for _ in range(samples):
-        val = _sym.eval_hp(expr, sampler.point(sampler.sample(rng)))
+        with deadline.bounded("evalf"):
+            val = _sym.eval_hp(expr, sampler.point(sampler.sample(rng)))
         if val is not None and (
             val < -_sym.NONZERO_THRESHOLD or (strict and abs(val) <= _sym.NONZERO_THRESHOLD)
         ):
@@ -117,7 +139,9 @@ def _negative_somewhere(expr: sp.Expr, strict: bool, samples: int = 3) -> bool:
     return False
 
 
-def prove_nonnegative(expr: sp.Expr, variables: Sequence[sp.Symbol] = ()) -> Certificate | None:
+def prove_nonnegative(
+    expr: sp.Expr, variables: Sequence[sp.Symbol] = (), *, deadline: Deadline = NO_DEADLINE
+) -> Certificate | None:
     """Prove ``expr >= 0`` for all values of its symbols allowed by their assumptions.
 
     Tries sign rules on several equal forms (expanded, factored, with cos^2 = 1 - sin^2
@@ -135,26 +159,30 @@ def prove_nonnegative(expr: sp.Expr, variables: Sequence[sp.Symbol] = ()) -> Cer
     True
     """
     expr = sp.sympify(expr)
-    if _negative_somewhere(expr, strict=False):
+    if _negative_somewhere(expr, strict=False, deadline=deadline):
         return None
-    for form in _sign_rewrites(expr):
-        why = _by_sign_rules(form, strict=False)
+    for form in _sign_rewrites(expr, deadline):
+        with deadline.bounded("sign rules"):
+            why = _by_sign_rules(form, strict=False)
         if why is not None:
             return Certificate(f"{_short(expr)} >= 0", "sign rules", why, data={"form": form})
     if variables:
-        return _prove_quadratic_form(expr, variables)
+        return _prove_quadratic_form(expr, variables, deadline)
     return None
 
 
-def prove_positive(expr: sp.Expr) -> Certificate | None:
+def prove_positive(expr: sp.Expr, *, deadline: Deadline = NO_DEADLINE) -> Certificate | None:
     """Prove ``expr > 0`` by sign rules on equal forms of it (see :func:`prove_nonnegative`)."""
     expr = sp.sympify(expr)
-    if expr.is_positive is True:
+    with deadline.bounded("sign rules"):
+        positive = expr.is_positive is True
+    if positive:
         return Certificate(f"{_short(expr)} > 0", "sign rules", "under the symbols' assumptions")
-    if _negative_somewhere(expr, strict=True):
+    if _negative_somewhere(expr, strict=True, deadline=deadline):
         return None
-    for form in _sign_rewrites(expr):
-        why = _by_sign_rules(form, strict=True)
+    for form in _sign_rewrites(expr, deadline):
+        with deadline.bounded("sign rules"):
+            why = _by_sign_rules(form, strict=True)
         if why is not None:
             return Certificate(f"{_short(expr)} > 0", "sign rules", why, data={"form": form})
     return None
@@ -165,14 +193,18 @@ def _short(expr: sp.Expr, limit: int = 60) -> str:
     return s if len(s) <= limit else s[: limit - 3] + "..."
 
 
-def _prove_quadratic_form(expr: sp.Expr, variables: Sequence[sp.Symbol]) -> Certificate | None:
+def _prove_quadratic_form(
+    expr: sp.Expr, variables: Sequence[sp.Symbol], deadline: Deadline = NO_DEADLINE
+) -> Certificate | None:
     """``expr = w^T Q w`` with w = (1, W) or W for generators W in the variables, Q >= 0."""
-    ex = sp.expand(expr)
+    with deadline.bounded("expand"):
+        ex = sp.expand(expr)
     if ex == 0:
         return Certificate("0 >= 0", "zero")
     vars_ = set(variables)
     try:
-        gens = [g for g in sp.Poly(ex).gens if g.free_symbols & vars_]
+        with deadline.bounded("Poly"):
+            gens = [g for g in sp.Poly(ex).gens if g.free_symbols & vars_]
     except sp.PolynomialError:
         return None
     if not gens:
@@ -181,7 +213,8 @@ def _prove_quadratic_form(expr: sp.Expr, variables: Sequence[sp.Symbol]) -> Cert
     for pick in (lambda g: g.is_Symbol, lambda g: True):
         W = [g for g in gens if pick(g)]
         try:
-            poly = sp.Poly(ex, *W)
+            with deadline.bounded("Poly"):
+                poly = sp.Poly(ex, *W)
         except sp.PolynomialError:
             continue
         if not W or poly.total_degree() > 2:
@@ -204,7 +237,7 @@ def _prove_quadratic_form(expr: sp.Expr, variables: Sequence[sp.Symbol]) -> Cert
             else:
                 Q[a, b] += coeff / 2
                 Q[b, a] += coeff / 2
-        cert = prove_psd(sp.ImmutableMatrix(Q), label="Q")
+        cert = prove_psd(sp.ImmutableMatrix(Q), label="Q", deadline=deadline)
         if cert is not None:
             return Certificate(
                 f"{_short(expr)} >= 0",
@@ -220,15 +253,18 @@ def _prove_quadratic_form(expr: sp.Expr, variables: Sequence[sp.Symbol]) -> Cert
 # matrices
 
 
-def _blocks(M: sp.MatrixBase) -> list[list[int]]:
+def _blocks(M: sp.MatrixBase, deadline: Deadline = NO_DEADLINE) -> list[list[int]]:
     """Index sets of the diagonal blocks of a symmetric matrix (connected components of its
     structural nonzero pattern after expansion)."""
     n = M.rows
-    pairs = [(i, j) for i in range(n) for j in range(i + 1, n) if M[i, j] != 0 and sp.expand(M[i, j]) != 0]
+    with deadline.bounded("expand"):
+        pairs = [
+            (i, j) for i in range(n) for j in range(i + 1, n) if M[i, j] != 0 and sp.expand(M[i, j]) != 0
+        ]
     return _sym.connected_components(n, pairs)
 
 
-def prove_psd(M: sp.MatrixBase, label: str = "R") -> Certificate | None:
+def prove_psd(M: sp.MatrixBase, label: str = "R", *, deadline: Deadline = NO_DEADLINE) -> Certificate | None:
     """Prove the symmetric matrix ``M`` positive semi-definite for all symbol values.
 
     Rules, in order: zero matrix; block-diagonal split (connected components of the
@@ -250,17 +286,19 @@ def prove_psd(M: sp.MatrixBase, label: str = "R") -> Certificate | None:
     n = M.rows
     if M.shape != (n, n):
         raise ValueError(f"{label}: expected a square matrix, found {M.shape}")
-    if all(e == 0 or sp.expand(e) == 0 for e in M):
+    with deadline.bounded("expand"):
+        zero = all(e == 0 or sp.expand(e) == 0 for e in M)
+    if zero:
         return Certificate(f"{label} >= 0", "zero", f"{label} is the zero matrix")
-    blocks = _blocks(M)
+    blocks = _blocks(M, deadline)
     if len(blocks) == 1:
-        return _prove_block(M, blocks[0], label)
+        return _prove_block(M, blocks[0], label, deadline)
     parts = []
     for idx in blocks:
         sub = M.extract(idx, idx)
         if all(e == 0 or sp.expand(e) == 0 for e in sub):
             continue
-        cert = _prove_block(M, idx, f"{label}[{_fmt_idx(idx)}]")
+        cert = _prove_block(M, idx, f"{label}[{_fmt_idx(idx)}]", deadline)
         if cert is None:
             return None
         parts.append(cert)
@@ -282,17 +320,19 @@ def _fmt_idx(idx: Sequence[int]) -> str:
     return ",".join(str(i) for i in idx)
 
 
-def _prove_block(M: sp.MatrixBase, idx: list[int], label: str) -> Certificate | None:
+def _prove_block(
+    M: sp.MatrixBase, idx: list[int], label: str, deadline: Deadline = NO_DEADLINE
+) -> Certificate | None:
     if len(idx) == 1:
         e = M[idx[0], idx[0]]
-        cert = prove_nonnegative(e)
+        cert = prove_nonnegative(e, deadline=deadline)
         if cert is None:
             return None
         return Certificate(f"{label} >= 0", "nonnegative entry", f"{_short(e)} >= 0", parts=(cert,))
-    return _ldl(M.extract(idx, idx), label)
+    return _ldl(M.extract(idx, idx), label, deadline)
 
 
-def _ldl(A0: sp.MatrixBase, label: str) -> Certificate | None:
+def _ldl(A0: sp.MatrixBase, label: str, deadline: Deadline = NO_DEADLINE) -> Certificate | None:
     """Symbolic LDL^T with diagonal pivoting: A[order, order] = L D L^T, D >= 0."""
     k = A0.rows
     A = sp.Matrix(A0)
@@ -304,15 +344,15 @@ def _ldl(A0: sp.MatrixBase, label: str) -> Certificate | None:
     while remaining:
         chosen = None
         for r in remaining:
-            cert = prove_positive(A[r, r])
+            cert = prove_positive(A[r, r], deadline=deadline)
             if cert is not None:
                 chosen = (r, cert)
                 break
         if chosen is None:
             zero_row = None
             for r in remaining:
-                if _sym.provably_zero(A[r, r]) and all(
-                    _sym.provably_zero(A[r, c]) for c in remaining if c != r
+                if _sym.provably_zero(A[r, r], deadline) and all(
+                    _sym.provably_zero(A[r, c], deadline) for c in remaining if c != r
                 ):
                     zero_row = r
                     break
@@ -330,14 +370,16 @@ def _ldl(A0: sp.MatrixBase, label: str) -> Certificate | None:
         order.append(r)
         pivots.append(d)
         pivot_certs.append(cert)
-        cols[r] = {i: sp.cancel(A[i, r] / d) for i in remaining}
+        with deadline.bounded("cancel"):
+            cols[r] = {i: sp.cancel(A[i, r] / d) for i in remaining}
         for i in remaining:
             for j in remaining:
                 if j < i:
                     continue
                 if A[i, r] == 0 or A[r, j] == 0:
                     continue
-                A[i, j] = sp.cancel(sp.together(A[i, j] - A[i, r] * A[r, j] / d))
+                with deadline.bounded("cancel"):
+                    A[i, j] = sp.cancel(sp.together(A[i, j] - A[i, r] * A[r, j] / d))
                 A[j, i] = A[i, j]
     pos = {r: t for t, r in enumerate(order)}
     L = sp.eye(k)
@@ -379,25 +421,42 @@ def _search(
     rng: np.random.Generator,
     samples: int,
     polish: int = 4,
+    deadline: Deadline = NO_DEADLINE,
 ) -> list[np.ndarray]:
     """Sample points, keep the lowest objective values and polish them with Nelder-Mead.
 
-    Returns candidate points (values in the symbols' domains), most negative first.
+    Returns candidate points (values in the symbols' domains), most negative first. Sampling
+    and polishing stop at ``deadline`` (with the points found so far).
     """
     sampler = _sym.Sampler(symbols)
     if not symbols:
         return [np.empty(0)]
-    pts = [sampler.sample(rng) for _ in range(samples)]
+
+    def stop(xk: np.ndarray) -> None:
+        if deadline.expired():
+            raise StopIteration  # Nelder-Mead returns its best point so far
+
+    pts: list[np.ndarray] = []
     with _quiet():
-        vals = np.array([_safe(fun_of_values, p) for p in pts])
+        vals_: list[float] = []
+        for _ in range(samples):
+            if deadline.expired():
+                break
+            pts.append(sampler.sample(rng))
+            vals_.append(_safe(fun_of_values, pts[-1]))
+        vals = np.array(vals_)
         best = np.argsort(vals)[:polish]
         out = []
         for b in best:
+            if deadline.expired():
+                out.append((vals[b], pts[b]))
+                continue
             t0 = sampler.to_unconstrained(pts[b])
             res = minimize(
                 lambda t: _safe(fun_of_values, sampler.from_unconstrained(t)),
                 t0,
                 method="Nelder-Mead",
+                callback=stop,
                 options={"maxiter": 200 * max(1, len(t0)), "xatol": 1e-10, "fatol": 1e-14},
             )
             cand = sampler.from_unconstrained(res.x)
@@ -414,11 +473,21 @@ def _safe(fun, values) -> float:
     return v if np.isfinite(v) else np.inf
 
 
-def refute_psd(M: sp.MatrixBase, rng: np.random.Generator, samples: int = DEFAULT_SAMPLES) -> _Witness | None:
-    """Find a point and a vector v with v^T M v < 0, re-checked at 50 digits."""
+def refute_psd(
+    M: sp.MatrixBase,
+    rng: np.random.Generator,
+    samples: int = DEFAULT_SAMPLES,
+    *,
+    deadline: Deadline = NO_DEADLINE,
+) -> _Witness | None:
+    """Find a point and a vector v with v^T M v < 0, re-checked at 50 digits.
+
+    Raises :class:`~phsym._deadline.TimeLimitError` if ``deadline`` passes before a
+    counterexample is confirmed."""
     M = sp.ImmutableMatrix(M)
     symbols = _sym.sort_symbols(M.free_symbols)
-    f = _sym.lambdify(symbols, M)
+    with deadline.bounded("lambdify"):
+        f = _sym.lambdify(symbols, M)
 
     def mat(values):
         A = np.array(f(*values), dtype=float)
@@ -431,16 +500,22 @@ def refute_psd(M: sp.MatrixBase, rng: np.random.Generator, samples: int = DEFAUL
 
     sampler = _sym.Sampler(symbols)
     with _quiet():
-        cands = [c for c in _search(objective, symbols, rng, samples) if _safe(objective, c) < -1e-12]
+        cands = [
+            c
+            for c in _search(objective, symbols, rng, samples, deadline=deadline)
+            if _safe(objective, c) < -1e-12
+        ]
     for cand in cands:
         A = mat(cand)
         _, V = np.linalg.eigh(A)
         v = V[:, 0]
         point = sampler.point(cand)
         vr = sp.Matrix([sp.Rational(float(x)) for x in v])
-        val = _sym.eval_hp((vr.T * M * vr)[0, 0], point)
+        with deadline.bounded("counterexample re-check"):
+            val = _sym.eval_hp((vr.T * M * vr)[0, 0], point)
         if val is not None and val < -_sym.NONZERO_THRESHOLD:
             return _Witness(point, val, tuple(float(x) for x in v))
+    deadline.check("counterexample search")
     return None
 
 
@@ -449,22 +524,28 @@ def refute_nonnegative(
     rng: np.random.Generator,
     samples: int = DEFAULT_SAMPLES,
     candidates: Sequence[dict] = (),
+    *,
+    deadline: Deadline = NO_DEADLINE,
 ) -> _Witness | None:
     """Find a point where ``expr < 0``, re-checked at 50 digits.
 
     ``candidates`` (symbol -> value; symbols left out are sampled) are tried first: a
-    user's guess is checked exactly like a sampled point."""
+    user's guess is checked exactly like a sampled point. Raises
+    :class:`~phsym._deadline.TimeLimitError` if ``deadline`` passes before a
+    counterexample is confirmed."""
     expr = sp.sympify(expr)
     for cand in candidates:
         point = {s: float(v) for s, v in cand.items() if s in expr.free_symbols}
         missing = expr.free_symbols - set(point)
         if missing:
             raise ValueError(f"candidate point lacks values for {_sym.names(missing)}")
-        val = _sym.eval_hp(expr, point)
+        with deadline.bounded("counterexample re-check"):
+            val = _sym.eval_hp(expr, point)
         if val is not None and val < -_sym.NONZERO_THRESHOLD:
             return _Witness(point, val)
     symbols = _sym.sort_symbols(expr.free_symbols)
-    f = _sym.lambdify(symbols, expr)
+    with deadline.bounded("lambdify"):
+        f = _sym.lambdify(symbols, expr)
 
     def objective(values):
         v = float(f(*values))
@@ -472,12 +553,18 @@ def refute_nonnegative(
 
     sampler = _sym.Sampler(symbols)
     with _quiet():
-        cands = [c for c in _search(objective, symbols, rng, samples) if _safe(objective, c) < -1e-12]
+        cands = [
+            c
+            for c in _search(objective, symbols, rng, samples, deadline=deadline)
+            if _safe(objective, c) < -1e-12
+        ]
     for cand in cands:
         point = sampler.point(cand)
-        val = _sym.eval_hp(expr, point)
+        with deadline.bounded("counterexample re-check"):
+            val = _sym.eval_hp(expr, point)
         if val is not None and val < -_sym.NONZERO_THRESHOLD:
             return _Witness(point, val)
+    deadline.check("counterexample search")
     return None
 
 
@@ -485,13 +572,23 @@ def refute_nonnegative(
 # three-outcome checks
 
 
+def time_limit_result(claim: str, exc: TimeLimitError) -> CheckResult:
+    """The INCONCLUSIVE result of a check stopped at its deadline."""
+    reason = f"time limit reached in {exc.step}"
+    return CheckResult(claim, Status.INCONCLUSIVE, reason=reason, evidence={"time_limit": exc.step})
+
+
 def check_psd(
     M: sp.MatrixBase,
     label: str = "R",
     rng: np.random.Generator | None = None,
     samples: int = DEFAULT_SAMPLES,
+    deadline: Deadline = NO_DEADLINE,
 ) -> CheckResult:
     """PROVED (certificate), REFUTED (point and vector, 50-digit re-check) or INCONCLUSIVE.
+
+    At ``deadline`` the result is INCONCLUSIVE with "time limit reached in <step>" (unless a
+    counterexample was confirmed before it).
 
     Examples
     --------
@@ -504,11 +601,14 @@ def check_psd(
     rng = np.random.default_rng(0) if rng is None else rng
     claim = f"{label} >= 0"
     # a counterexample first: it is certain (50 digits) and spares hopeless proof attempts
-    wit = refute_psd(M, rng, samples)
-    if wit is None:
-        cert = prove_psd(M, label)
-        if cert is not None:
-            return CheckResult(claim, Status.PROVED, certificate=cert)
+    try:
+        wit = refute_psd(M, rng, samples, deadline=deadline)
+        if wit is None:
+            cert = prove_psd(M, label, deadline=deadline)
+            if cert is not None:
+                return CheckResult(claim, Status.PROVED, certificate=cert)
+    except TimeLimitError as exc:
+        return time_limit_result(claim, exc)
     if wit is not None:
         return CheckResult(
             claim,
@@ -531,19 +631,25 @@ def check_nonnegative(
     rng: np.random.Generator | None = None,
     samples: int = DEFAULT_SAMPLES,
     candidates: Sequence[dict] = (),
+    deadline: Deadline = NO_DEADLINE,
 ) -> CheckResult:
     """Three-outcome check of ``expr >= 0`` (see :func:`prove_nonnegative`); ``candidates``
-    are points to try first in the search for a counterexample."""
+    are points to try first in the search for a counterexample. At ``deadline`` the result
+    is INCONCLUSIVE with "time limit reached in <step>" (see :func:`check_psd`)."""
     rng = np.random.default_rng(0) if rng is None else rng
-    wit = refute_nonnegative(expr, rng, samples, candidates)  # first: certain, spares hopeless proofs
-    if wit is None:
-        cert = prove_nonnegative(expr, variables)
-        if cert is not None:
-            return CheckResult(
-                claim,
-                Status.PROVED,
-                certificate=Certificate(claim, cert.method, cert.detail, cert.data, cert.parts),
-            )
+    try:
+        # first: certain, spares hopeless proofs
+        wit = refute_nonnegative(expr, rng, samples, candidates, deadline=deadline)
+        if wit is None:
+            cert = prove_nonnegative(expr, variables, deadline=deadline)
+            if cert is not None:
+                return CheckResult(
+                    claim,
+                    Status.PROVED,
+                    certificate=Certificate(claim, cert.method, cert.detail, cert.data, cert.parts),
+                )
+    except TimeLimitError as exc:
+        return time_limit_result(claim, exc)
     if wit is not None:
         return CheckResult(
             claim,
