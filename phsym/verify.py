@@ -3,6 +3,7 @@ vector field, and matching of a claimed pH form against an explicit vector field
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -11,8 +12,16 @@ import numpy as np
 import sympy as sp
 
 from . import _sym
+from ._deadline import DEFAULT_TIME_LIMIT, NO_DEADLINE, Deadline, TimeLimitError
 from .errors import ModelError
-from .prove import DEFAULT_SAMPLES, check_nonnegative, check_psd, prove_nonnegative, prove_positive
+from .prove import (
+    DEFAULT_SAMPLES,
+    check_nonnegative,
+    check_psd,
+    prove_nonnegative,
+    prove_positive,
+    time_limit_result,
+)
 from .results import Certificate, CheckResult, Status, VerificationResult
 from .system import PHSystem
 
@@ -36,26 +45,38 @@ class _Structure:
 _CACHE_ATTR = "_phsym_structure"
 
 
-def structure(system: PHSystem, samples: int = DEFAULT_SAMPLES) -> _Structure:
-    """Structure checks of a system, computed once per system object.
+def structure(
+    system: PHSystem, samples: int = DEFAULT_SAMPLES, time_limit: float | None = DEFAULT_TIME_LIMIT
+) -> _Structure:
+    """Structure checks of a system, computed once per system object and time limit.
 
     A composite is proved from its parts' (cached) proofs and its coupling, never by
     simplifying its own matrices -- unless a part's proof fails and a direct attempt is
-    the only way left (the certificate then says so).
+    the only way left (the certificate then says so). ``time_limit``: seconds per check.
     """
-    cached = system.__dict__.get(_CACHE_ATTR)
+    memo = system.__dict__.setdefault(_CACHE_ATTR, {})  # time limit -> structure
+    cached = memo.get(time_limit)
     if cached is not None:
         return cached
     d = system.derivation
     if d is None:
-        out = _leaf_structure(system, samples)
+        out = _leaf_structure(system, samples, time_limit)
     else:
-        out = _DERIVED[d.kind](system, samples)
-    system.__dict__[_CACHE_ATTR] = out  # memo of a pure function on an immutable object
+        out = _DERIVED[d.kind](system, samples, time_limit)
+    memo[time_limit] = out  # memo of a pure function on an immutable object
     return out
 
 
-def _entrywise(M: sp.MatrixBase, label: str, sign: int, claim: str) -> CheckResult:
+def _entrywise(
+    M: sp.MatrixBase, label: str, sign: int, claim: str, time_limit: float | None = None
+) -> CheckResult:
+    try:
+        return _entrywise_until(M, label, sign, claim, Deadline.after(time_limit))
+    except TimeLimitError as exc:
+        return time_limit_result(claim, exc)
+
+
+def _entrywise_until(M: sp.MatrixBase, label: str, sign: int, claim: str, deadline: Deadline) -> CheckResult:
     rng = np.random.default_rng(1)
     n = M.rows
     op = "+" if sign > 0 else "-"
@@ -67,9 +88,9 @@ def _entrywise(M: sp.MatrixBase, label: str, sign: int, claim: str) -> CheckResu
             e = M[i, j] + sign * M[j, i]
             if e == 0:
                 continue
-            z = _sym.is_zero(e, rng)
+            z = _sym.is_zero(e, rng, deadline=deadline)
             if z is False:
-                point = _sym.nonzero_point(e, rng)
+                point = _sym.nonzero_point(e, rng, deadline=deadline)
                 return CheckResult(
                     claim,
                     Status.REFUTED,
@@ -89,11 +110,11 @@ def _entrywise(M: sp.MatrixBase, label: str, sign: int, claim: str) -> CheckResu
     )
 
 
-def _leaf_structure(system: PHSystem, samples: int) -> _Structure:
+def _leaf_structure(system: PHSystem, samples: int, time_limit: float | None) -> _Structure:
     rng = np.random.default_rng(2)
-    skew = _entrywise(system.J, "J", +1, SKEW)
-    sym = _entrywise(system.R, "R", -1, SYM)
-    psd = check_psd(system.R, "R", rng=rng, samples=samples)
+    skew = _entrywise(system.J, "J", +1, SKEW, time_limit)
+    sym = _entrywise(system.R, "R", -1, SYM, time_limit)
+    psd = check_psd(system.R, "R", rng=rng, samples=samples, deadline=Deadline.after(time_limit))
     return _Structure(skew, sym, psd)
 
 
@@ -140,9 +161,9 @@ def _combine_parts(
     return CheckResult(claim, status, reason=f"part {s.name!r}: {r.reason}")
 
 
-def _interconnect_structure(system: PHSystem, samples: int) -> _Structure:
+def _interconnect_structure(system: PHSystem, samples: int, time_limit: float | None) -> _Structure:
     d = system.derivation
-    parts = [(p, structure(p, samples)) for p in d.parts]
+    parts = [(p, structure(p, samples, time_limit)) for p in d.parts]
     couplings = d.data["couplings"]
     # (only unique part objects matter: copies share the template's cached proof)
     gamma = tuple(c.certificate for c in couplings)
@@ -167,13 +188,15 @@ def _interconnect_structure(system: PHSystem, samples: int) -> _Structure:
     return _Structure(skew, sym, psd)
 
 
-def _damper_structure(system: PHSystem, samples: int) -> _Structure:
+def _damper_structure(system: PHSystem, samples: int, time_limit: float | None) -> _Structure:
     d = system.derivation
     (base,) = d.parts
-    st = structure(base, samples)
+    st = structure(base, samples, time_limit)
     D = d.data["D"]
-    dsym = _entrywise(D, "D", -1, "D = D^T")
-    dpsd = check_psd(D, "D", rng=np.random.default_rng(3), samples=samples)
+    dsym = _entrywise(D, "D", -1, "D = D^T", time_limit)
+    dpsd = check_psd(
+        D, "D", rng=np.random.default_rng(3), samples=samples, deadline=Deadline.after(time_limit)
+    )
     skew = _carry(st.skew, base, "J unchanged by a damper; proof of")
     sym = _combine_parts(SYM, [(base, st.sym), (base, dsym)], "sum", "R + G D G^T with R, D symmetric")
     if st.psd.status is Status.PROVED and dpsd.status is Status.PROVED:
@@ -189,13 +212,17 @@ def _damper_structure(system: PHSystem, samples: int) -> _Structure:
         )
     else:
         psd = _direct_psd(
-            system, samples, f"sum rule failed (base: {st.psd.status.value}, D: {dpsd.status.value})"
+            system,
+            samples,
+            f"sum rule failed (base: {st.psd.status.value}, D: {dpsd.status.value})",
+            time_limit,
         )
     return _Structure(skew, sym, psd)
 
 
-def _direct_psd(system: PHSystem, samples: int, why: str) -> CheckResult:
-    r = check_psd(system.R, "R", rng=np.random.default_rng(4), samples=samples)
+def _direct_psd(system: PHSystem, samples: int, why: str, time_limit: float | None = None) -> CheckResult:
+    deadline = Deadline.after(time_limit)
+    r = check_psd(system.R, "R", rng=np.random.default_rng(4), samples=samples, deadline=deadline)
     if r.status is Status.PROVED:
         return CheckResult(PSD, r.status, certificate=Certificate(PSD, "direct", why, parts=(r.certificate,)))
     if r.status is Status.REFUTED:
@@ -214,19 +241,19 @@ def _carry(result: CheckResult, base: PHSystem, how: str, mapping: Mapping | Non
     )
 
 
-def _rename_structure(system: PHSystem, samples: int) -> _Structure:
+def _rename_structure(system: PHSystem, samples: int, time_limit: float | None) -> _Structure:
     d = system.derivation
     (base,) = d.parts
-    st = structure(base, samples)
+    st = structure(base, samples, time_limit)
     how = "renamed copy of"
     m = d.data["mapping"]
     return _Structure(*(_carry(r, base, how, m) for r in st.all()))
 
 
-def _coordinates_structure(system: PHSystem, samples: int) -> _Structure:
+def _coordinates_structure(system: PHSystem, samples: int, time_limit: float | None) -> _Structure:
     d = system.derivation
     (base,) = d.parts
-    st = structure(base, samples)
+    st = structure(base, samples, time_limit)
     out = []
     for r, label in ((st.skew, "J"), (st.sym, "R"), (st.psd, "R")):
         if r.status is Status.PROVED:
@@ -240,40 +267,47 @@ def _coordinates_structure(system: PHSystem, samples: int) -> _Structure:
             out.append(CheckResult(r.claim, Status.PROVED, certificate=cert))
         else:
             out.append(None)
-    skew = out[0] or _entrywise(system.J, "J", +1, SKEW)
-    sym = out[1] or _entrywise(system.R, "R", -1, SYM)
-    psd = out[2] or _direct_psd(system, samples, f"base {base.name!r}: {st.psd.status.value}")
+    skew = out[0] or _entrywise(system.J, "J", +1, SKEW, time_limit)
+    sym = out[1] or _entrywise(system.R, "R", -1, SYM, time_limit)
+    psd = out[2] or _direct_psd(system, samples, f"base {base.name!r}: {st.psd.status.value}", time_limit)
     return _Structure(skew, sym, psd)
 
 
-def _admissible(value: sp.Expr, param: sp.Symbol) -> bool:
-    """Does ``value`` provably satisfy the sign assumptions of ``param``?"""
+def _admissible(value: sp.Expr, param: sp.Symbol, time_limit: float | None = None) -> bool:
+    """Does ``value`` provably satisfy the sign assumptions of ``param``? (False at the time limit.)"""
+    try:
+        return _admissible_until(value, param, Deadline.after(time_limit))
+    except TimeLimitError:
+        return False
+
+
+def _admissible_until(value: sp.Expr, param: sp.Symbol, dl: Deadline) -> bool:
     if value.is_real is not True:
         return False
-    if param.is_positive and prove_positive(value) is None:
+    if param.is_positive and prove_positive(value, deadline=dl) is None:
         return False
-    if param.is_nonnegative and not param.is_positive and prove_nonnegative(value) is None:
+    if param.is_nonnegative and not param.is_positive and prove_nonnegative(value, deadline=dl) is None:
         return False
-    if param.is_negative and prove_positive(-value) is None:
+    if param.is_negative and prove_positive(-value, deadline=dl) is None:
         return False
-    if param.is_nonpositive and not param.is_negative and prove_nonnegative(-value) is None:
+    if param.is_nonpositive and not param.is_negative and prove_nonnegative(-value, deadline=dl) is None:
         return False
     if param.is_integer and value.is_integer is not True:
         return False
     return True
 
 
-def _substitute_structure(system: PHSystem, samples: int) -> _Structure:
+def _substitute_structure(system: PHSystem, samples: int, time_limit: float | None) -> _Structure:
     d = system.derivation
     (base,) = d.parts
     values = d.data["values"]
-    bad = [k for k, v in values.items() if not _admissible(v, k)]
+    bad = [k for k, v in values.items() if not _admissible(v, k, time_limit)]
     if not bad:
-        st = structure(base, samples)
+        st = structure(base, samples, time_limit)
         if all(r.status is Status.PROVED for r in st.all()):
             how = "instance (values satisfy the parameters' assumptions) of"
             return _Structure(*(_carry(r, base, how) for r in st.all()))
-    return _leaf_structure(system, samples)
+    return _leaf_structure(system, samples, time_limit)
 
 
 _DERIVED = {
@@ -302,6 +336,7 @@ def verify(
     *,
     require_lower_bound: bool = False,
     samples: int = DEFAULT_SAMPLES,
+    time_limit: float | None = DEFAULT_TIME_LIMIT,
 ) -> VerificationResult:
     r"""Verify the pH structure of a system and its passivity with respect to all its ports.
 
@@ -317,6 +352,10 @@ def verify(
         Also prove ``H >= 0``.
     samples : int
         Number of random points for refutation searches.
+    time_limit : float or None
+        Seconds per check (each of ``J + J^T = 0``, ``R = R^T``, ``R >= 0``, the dissipation
+        inequality, ``H >= 0``, and of each part of a composite); ``None`` is unlimited. A
+        check that reaches it is INCONCLUSIVE with the reason "time limit reached in <step>".
 
     Returns
     -------
@@ -334,13 +373,14 @@ def verify(
     >>> res.dHdt
     -c*p**2/m**2 + p*u_force/m
     """
-    st = structure(system, samples)
+    st = structure(system, samples, time_limit)
     gH = system.grad_H
     dissip = (gH.T * system.R * gH)[0, 0]
     supply = sp.Add(*[(system.output(p).T * sp.Matrix(p.inputs))[0, 0] for p in system.ports.values()])
     dHdt = -dissip + supply
     if system.derivation is None:
-        dHdt = sp.expand(dHdt)
+        with contextlib.suppress(TimeLimitError), Deadline.after(time_limit).bounded("expand"):
+            dHdt = sp.expand(dHdt)
     claim = "dH/dt <= y^T u" if system.ports else "dH/dt <= 0"
     pieces = st.all()
     struct_status = Status.combine([r.status for r in pieces])
@@ -358,7 +398,11 @@ def verify(
     else:
         # R may be indefinite where grad H never points: test the inequality itself.
         r = check_nonnegative(
-            dissip, f"{claim} (grad H^T R grad H >= 0)", variables=system.states, samples=samples
+            dissip,
+            f"{claim} (grad H^T R grad H >= 0)",
+            variables=system.states,
+            samples=samples,
+            deadline=Deadline.after(time_limit),
         )
         if r.status is Status.PROVED and st.skew.status is Status.PROVED:
             passivity = CheckResult(
@@ -385,7 +429,13 @@ def verify(
     checks = [*pieces, passivity]
     if require_lower_bound:
         checks.append(
-            check_nonnegative(system.hamiltonian, "H >= 0", variables=system.states, samples=samples)
+            check_nonnegative(
+                system.hamiltonian,
+                "H >= 0",
+                variables=system.states,
+                samples=samples,
+                deadline=Deadline.after(time_limit),
+            )
         )
     checks = [
         CheckResult(
@@ -425,11 +475,15 @@ def verify_dynamics(
     form: PHSystem | None = None,
     samples: int = DEFAULT_SAMPLES,
     candidates: Sequence[Mapping[sp.Symbol, float]] = (),
+    time_limit: float | None = DEFAULT_TIME_LIMIT,
 ) -> VerificationResult:
     r"""Verify ``dH/dt = grad H . f <= supply`` for an explicit vector field ``f``.
 
     ``candidates`` are points (symbol -> value) tried first in the search for a
     counterexample; like every other point they are re-checked at 50 digits.
+    ``time_limit`` (seconds per check, ``None``: unlimited) bounds the check of the
+    inequality, and each check of the match to ``form`` and of its verification; a check
+    that reaches it is INCONCLUSIVE with the reason "time limit reached in <step>".
 
     Sound proofs only: an exact match of ``f`` to a verified pH ``form`` with the same
     ``H`` (then ``dH/dt = -grad H^T R grad H``); or ``supply - dH/dt`` shown nonnegative
@@ -468,14 +522,21 @@ def verify_dynamics(
         problems.append(f"symbols {_sym.names(notreal)} are not declared real")
     if problems:
         raise ModelError(problems, context="verify_dynamics")
-    gH = sp.Matrix([sp.diff(H, s) for s in states])
-    dHdt = sp.expand((gH.T * F)[0, 0])
     claim = "dH/dt <= 0" if S == 0 else f"dH/dt <= {S}"
+    deadline = Deadline.after(time_limit)  # of the inequality's check, from here
+    gH = sp.Matrix([sp.diff(H, s) for s in states])
+    dHdt = (gH.T * F)[0, 0]
+    with contextlib.suppress(TimeLimitError), deadline.bounded("expand"):
+        dHdt = sp.expand(dHdt)
     checks: list[CheckResult] = []
     if form is not None:
-        m = verify_match(F, form, samples=samples)
-        v = verify(form, samples=samples)
-        same_H = _sym.provably_zero(form.hamiltonian - H) and tuple(form.states) == states
+        m = verify_match(F, form, samples=samples, time_limit=time_limit)
+        v = verify(form, samples=samples, time_limit=time_limit)
+        try:
+            same_H = _sym.provably_zero(form.hamiltonian - H, Deadline.after(time_limit))
+        except TimeLimitError:
+            same_H = False
+        same_H = same_H and tuple(form.states) == states
         if m.status is Status.PROVED and v.status is Status.PROVED and same_H and not form.ports and S == 0:
             cert = Certificate(
                 claim,
@@ -490,9 +551,20 @@ def verify_dynamics(
                 (CheckResult(claim, Status.PROVED, certificate=cert),),
                 dHdt,
             )
-    r = check_nonnegative(
-        sp.expand(S - dHdt), claim, variables=(*states, *inputs), samples=samples, candidates=candidates
-    )
+    try:
+        with deadline.bounded("expand"):
+            slack = sp.expand(S - dHdt)
+    except TimeLimitError as exc:
+        r = time_limit_result(claim, exc)
+    else:
+        r = check_nonnegative(
+            slack,
+            claim,
+            variables=(*states, *inputs),
+            samples=samples,
+            candidates=candidates,
+            deadline=deadline,
+        )
     checks.append(r)
     return VerificationResult("vector field", claim, r.status, tuple(checks), dHdt)
 
@@ -516,6 +588,11 @@ def match(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol] = ()) -> s
     >>> match([p/m, -k*q + u], msd).T
     Matrix([[0, c*p/m]])
     """
+    return sp.ImmutableMatrix([_simplest(e) for e in _residual(f, system, extra_params)])
+
+
+def _residual(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol]) -> sp.ImmutableMatrix:
+    """``f - ((J - R) grad H + sum_p g_p u_p)`` unsimplified, after checking ``f``'s symbols."""
     problems: list[str] = []
     F = _as_field(f, system.n, problems)
     if F is not None:
@@ -528,31 +605,41 @@ def match(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol] = ()) -> s
             )
     if problems:
         raise ModelError(problems, context=f"match against {system.name!r}")
-    res = F - system.dynamics
-    return sp.ImmutableMatrix([_simplest(e) for e in res])
+    return sp.ImmutableMatrix(F - system.dynamics)
 
 
-def _simplest(e: sp.Expr) -> sp.Expr:
+def _simplest(e: sp.Expr, deadline: Deadline = NO_DEADLINE) -> sp.Expr:
     """0 if ``e`` simplifies to 0; otherwise a short equal form. A residual that is nonzero
     at a point (50 digits) gets only cheap rewriting: full simplification is spent on
-    entries that may be zero."""
-    ex = sp.expand(e)
+    entries that may be zero. Raises :class:`TimeLimitError` at ``deadline``."""
+    with deadline.bounded("expand"):
+        ex = sp.expand(e)
     if ex == 0:
         return sp.Integer(0)
-    if _sym.nonzero_point(ex, np.random.default_rng(6), 2) is not None:
-        return min((e, ex, sp.factor_terms(ex)), key=sp.count_ops)
-    if _sym.provably_zero(e):
+    if _sym.nonzero_point(ex, np.random.default_rng(6), 2, deadline) is not None:
+        with deadline.bounded("factor_terms"):
+            return min((e, ex, sp.factor_terms(ex)), key=sp.count_ops)
+    if _sym.provably_zero(e, deadline):
         return sp.Integer(0)
-    return min(_sym.simplify_candidates(e), key=sp.count_ops)
+    forms = list(_sym.simplify_candidates(e, deadline))
+    with deadline.bounded("count_ops"):
+        return min(forms, key=sp.count_ops)
 
 
 def verify_match(
-    f: Any, system: PHSystem, samples: int = 8, extra_params: Sequence[sp.Symbol] = ()
+    f: Any,
+    system: PHSystem,
+    samples: int = 8,
+    extra_params: Sequence[sp.Symbol] = (),
+    *,
+    time_limit: float | None = DEFAULT_TIME_LIMIT,
 ) -> VerificationResult:
     """Three-outcome check that ``f`` equals the pH dynamics of ``system`` exactly.
 
     PROVED when every residual entry simplifies to 0; REFUTED with a point where an entry
-    is nonzero at 50 digits; INCONCLUSIVE otherwise.
+    is nonzero at 50 digits; INCONCLUSIVE otherwise. ``time_limit`` is in seconds per
+    entry (``None``: unlimited); an entry that reaches it is INCONCLUSIVE with the reason
+    "time limit reached in <step>".
 
     Examples
     --------
@@ -563,41 +650,42 @@ def verify_match(
     >>> verify_match([p/m, -k*q - c*p/m + u], msd).status
     <Status.PROVED: 'proved'>
     """
-    res = match(f, system, extra_params)
+    res = _residual(f, system, extra_params)
     rng = np.random.default_rng(5)
     checks = []
-    for i, e in enumerate(res):
+    for i, raw in enumerate(res):
         claim = f"residual[{system.states[i]}] = 0"
-        if e == 0:
-            checks.append(
-                CheckResult(
-                    claim, Status.PROVED, certificate=Certificate(claim, "simplification", "simplifies to 0")
-                )
-            )
-            continue
-        point = _sym.nonzero_point(e, rng, samples)
-        if point is not None:
-            val = _sym.eval_hp(e, point)
-            checks.append(
-                CheckResult(
-                    claim,
-                    Status.REFUTED,
-                    counterexample=point,
-                    reason=f"residual {e} = {sp.N(val, 6)} there",
-                    evidence={"residual": e},
-                )
-            )
-        else:
-            checks.append(
-                CheckResult(
-                    claim,
-                    Status.INCONCLUSIVE,
-                    reason=f"residual {e} not simplified to 0, nonzero nowhere sampled",
-                )
-            )
+        try:
+            checks.append(_match_entry(claim, raw, rng, samples, Deadline.after(time_limit)))
+        except TimeLimitError as exc:
+            checks.append(time_limit_result(claim, exc))
     return VerificationResult(
         subject=f"f vs {system.name}",
         claim="f = (J - R) grad H + g u",
         status=Status.combine([c.status for c in checks]),
         checks=tuple(checks),
+    )
+
+
+def _match_entry(
+    claim: str, raw: sp.Expr, rng: np.random.Generator, samples: int, deadline: Deadline
+) -> CheckResult:
+    e = _simplest(raw, deadline)
+    if e == 0:
+        return CheckResult(
+            claim, Status.PROVED, certificate=Certificate(claim, "simplification", "simplifies to 0")
+        )
+    point = _sym.nonzero_point(e, rng, samples, deadline)
+    if point is not None:
+        with deadline.bounded("evalf"):
+            val = _sym.eval_hp(e, point)
+        return CheckResult(
+            claim,
+            Status.REFUTED,
+            counterexample=point,
+            reason=f"residual {e} = {sp.N(val, 6)} there",
+            evidence={"residual": e},
+        )
+    return CheckResult(
+        claim, Status.INCONCLUSIVE, reason=f"residual {e} not simplified to 0, nonzero nowhere sampled"
     )
