@@ -37,6 +37,7 @@ assumptions system stores only deduced (true) facts.
 from __future__ import annotations
 
 import math
+import numbers
 import signal
 import threading
 import time
@@ -91,7 +92,7 @@ class Deadline:
         """A deadline ``seconds`` from now; ``None`` is unlimited."""
         if seconds is None:
             return cls(None)
-        if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not seconds >= 0:
+        if isinstance(seconds, bool) or not isinstance(seconds, numbers.Real) or not seconds >= 0:
             raise ValueError(f"time_limit: expected seconds >= 0 or None, found {seconds!r}")
         if math.isinf(seconds):
             return cls(None)
