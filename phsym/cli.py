@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
+from ._deadline import DEFAULT_TIME_LIMIT
 from .errors import PHSymError
 from .results import Status, VerificationResult
 from .system import PHSystem
@@ -183,7 +184,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         system = load_factory(args.target)()
         if not isinstance(system, PHSystem):
             raise TargetError(f"target {args.target!r} returned {type(system).__name__}, not a PHSystem")
-        res = verify(system, require_lower_bound=args.lower_bound)
+        res = verify(system, require_lower_bound=args.lower_bound, time_limit=args.time_limit)
     except PHSymError as exc:
         print(f"phsym verify: {exc}", file=sys.stderr)
         return BAD_INPUT
@@ -526,6 +527,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _seconds(text: str) -> float:
+    value = float(text)
+    if not value >= 0:
+        raise ValueError(text)  # argparse: "invalid _seconds value"
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="phsym", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -537,6 +545,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--json", action="store_true", help="machine-readable output")
     v.add_argument("--certificate", action="store_true", help="print the full certificate")
     v.add_argument("--lower-bound", action="store_true", help="also prove H >= 0")
+    v.add_argument(
+        "--time-limit", type=_seconds, default=DEFAULT_TIME_LIMIT, metavar="SECONDS",
+        help=f"seconds per check of a model factory (default {DEFAULT_TIME_LIMIT:g})",
+    )  # fmt: skip
     v.set_defaults(func=_cmd_verify)
     a = sub.add_parser("audit", help="write the audit of the paper's claims (markdown)")
     a.add_argument("--out", default="docs/audit.md", help="report path (default docs/audit.md)")
