@@ -35,6 +35,7 @@ from typing import NoReturn
 import numpy as np
 import sympy as sp
 
+from ._deadline import DEFAULT_TIME_LIMIT
 from .errors import PHSymError
 from .outdir import output_dir, output_file
 from .results import Status, VerificationResult
@@ -222,7 +223,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         print(f"phsym verify: target {args.target!r} crashed: {_crash_line(exc)}", file=sys.stderr)
         return CRASHED
     try:
-        res = verify(system, require_lower_bound=args.lower_bound)
+        res = verify(system, require_lower_bound=args.lower_bound, time_limit=args.time_limit)
     except PHSymError as exc:
         print(f"phsym verify: {exc}", file=sys.stderr)
         return BAD_INPUT
@@ -578,6 +579,13 @@ OUT_HELP = (
 )
 
 
+def _seconds(text: str) -> float:
+    value = float(text)
+    if not value >= 0:
+        raise ValueError(text)  # argparse: "invalid _seconds value"
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="phsym",
@@ -596,6 +604,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--json", action="store_true", help="machine-readable output")
     v.add_argument("--certificate", action="store_true", help="print the full certificate")
     v.add_argument("--lower-bound", action="store_true", help="also prove H >= 0")
+    v.add_argument(
+        "--time-limit", type=_seconds, default=DEFAULT_TIME_LIMIT, metavar="SECONDS",
+        help=f"seconds per check of a model factory (default {DEFAULT_TIME_LIMIT:g})",
+    )  # fmt: skip
     v.set_defaults(func=_cmd_verify)
     a = sub.add_parser("audit", help="write the audit of the paper's claims (markdown)")
     a.add_argument(

@@ -3,6 +3,7 @@ vector field, and matching of a claimed pH form against an explicit vector field
 
 from __future__ import annotations
 
+import contextlib
 import functools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -12,9 +13,17 @@ import numpy as np
 import sympy as sp
 
 from . import _sym
+from ._deadline import DEFAULT_TIME_LIMIT, NO_DEADLINE, Deadline, TimeLimitError
 from .compose import CoordinateChange, Damping, Derivation, Interconnection, Renaming, Substitution
 from .errors import ModelError
-from .prove import DEFAULT_SAMPLES, check_nonnegative, check_psd, prove_nonnegative, prove_positive
+from .prove import (
+    DEFAULT_SAMPLES,
+    check_nonnegative,
+    check_psd,
+    prove_nonnegative,
+    prove_positive,
+    time_limit_result,
+)
 from .results import Certificate, CheckResult, Status, VerificationResult
 from .system import PHSystem
 
@@ -55,24 +64,28 @@ def _derivation(system: PHSystem) -> Derivation | None:
     return d if d.reproduces(system) else None
 
 
-def structure(system: PHSystem, samples: int = DEFAULT_SAMPLES) -> _Structure:
-    """Structure checks of a system, computed once per system object.
+def structure(
+    system: PHSystem, samples: int = DEFAULT_SAMPLES, time_limit: float | None = DEFAULT_TIME_LIMIT
+) -> _Structure:
+    """Structure checks of a system, computed once per system object and time limit.
 
     A composite whose derivation reproduces it is proved from its parts' (cached) proofs
     and the operation, never by simplifying its own matrices -- unless a part's proof
     fails and a direct attempt is the only way left (the certificate then says so).
+    ``time_limit``: seconds per check.
     """
-    cached = system.__dict__.get(_CACHE_ATTR)
+    memo = system.__dict__.setdefault(_CACHE_ATTR, {})  # (samples, time limit) -> structure
+    cached = memo.get((samples, time_limit))
     if cached is not None:
         return cached
     d = _derivation(system)
     if d is None:
-        out = _leaf_structure(system, samples)
+        out = _leaf_structure(system, samples, time_limit)
         if system.derivation is not None:
             out = _Structure(*(_note_stale(r) for r in out.all()))
     else:
-        out = _DERIVED[type(d)](system, d, samples)
-    system.__dict__[_CACHE_ATTR] = out  # memo of a pure function on an immutable object
+        out = _DERIVED[type(d)](system, d, samples, time_limit)
+    memo[(samples, time_limit)] = out  # memo of a pure function on an immutable object
     return out
 
 
@@ -86,7 +99,16 @@ def _note_stale(r: CheckResult) -> CheckResult:
     return CheckResult(r.claim, r.status, certificate=cert)
 
 
-def _entrywise(M: sp.MatrixBase, label: str, sign: int, claim: str) -> CheckResult:
+def _entrywise(
+    M: sp.MatrixBase, label: str, sign: int, claim: str, time_limit: float | None = None
+) -> CheckResult:
+    try:
+        return _entrywise_until(M, label, sign, claim, Deadline.after(time_limit))
+    except TimeLimitError as exc:
+        return time_limit_result(claim, exc)
+
+
+def _entrywise_until(M: sp.MatrixBase, label: str, sign: int, claim: str, deadline: Deadline) -> CheckResult:
     rng = np.random.default_rng(1)
     n = M.rows
     op = "+" if sign > 0 else "-"
@@ -98,9 +120,9 @@ def _entrywise(M: sp.MatrixBase, label: str, sign: int, claim: str) -> CheckResu
             e = M[i, j] + sign * M[j, i]
             if e == 0:
                 continue
-            z = _sym.is_zero(e, rng)
+            z = _sym.is_zero(e, rng, deadline=deadline)
             if z is False:
-                point = _sym.nonzero_point(e, rng)
+                point = _sym.nonzero_point(e, rng, deadline=deadline)
                 return CheckResult(
                     claim,
                     Status.REFUTED,
@@ -120,26 +142,30 @@ def _entrywise(M: sp.MatrixBase, label: str, sign: int, claim: str) -> CheckResu
     )
 
 
-def _leaf_structure(system: PHSystem, samples: int) -> _Structure:
-    return _matrix_structure(system.J, system.R, samples)
+def _leaf_structure(system: PHSystem, samples: int, time_limit: float | None) -> _Structure:
+    return _matrix_structure(system.J, system.R, samples, time_limit)
 
 
 @functools.lru_cache(maxsize=512)
-def _matrix_structure(J: sp.ImmutableMatrix, R: sp.ImmutableMatrix, samples: int) -> _Structure:
+def _matrix_structure(
+    J: sp.ImmutableMatrix, R: sp.ImmutableMatrix, samples: int, time_limit: float | None
+) -> _Structure:
     """The structure checks of (J, R): a pure function of the matrices (their symbols carry
     their assumptions), memoised so that many separately declared copies of one component
     are proved once."""
     rng = np.random.default_rng(2)
-    skew = _entrywise(J, "J", +1, SKEW)
-    sym = _entrywise(R, "R", -1, SYM)
-    psd = check_psd(R, "R", rng=rng, samples=samples)
+    skew = _entrywise(J, "J", +1, SKEW, time_limit)
+    sym = _entrywise(R, "R", -1, SYM, time_limit)
+    psd = check_psd(R, "R", rng=rng, samples=samples, deadline=Deadline.after(time_limit))
     return _Structure(skew, sym, psd)
 
 
 @functools.lru_cache(maxsize=512)
-def _hamiltonian_bound(H: sp.Expr, states: tuple[sp.Symbol, ...], samples: int) -> CheckResult:
+def _hamiltonian_bound(
+    H: sp.Expr, states: tuple[sp.Symbol, ...], samples: int, time_limit: float | None
+) -> CheckResult:
     """``H >= 0`` directly (memoised like :func:`_matrix_structure`)."""
-    return check_nonnegative(H, LOWER, variables=states, samples=samples)
+    return check_nonnegative(H, LOWER, variables=states, samples=samples, deadline=Deadline.after(time_limit))
 
 
 def _content_key(s: PHSystem) -> tuple:
@@ -238,14 +264,16 @@ def _combine_parts(
     return CheckResult(claim, status, reason=f"part {s.name!r}: {r.reason}")
 
 
-def _interconnect_structure(system: PHSystem, d: Interconnection, samples: int) -> _Structure:
-    parts = [(p, structure(p, samples)) for p in d.parts]
+def _interconnect_structure(
+    system: PHSystem, d: Interconnection, samples: int, time_limit: float | None
+) -> _Structure:
+    parts = [(p, structure(p, samples, time_limit)) for p in d.parts]
     couplings = d.couplings
     gamma = tuple(c.certificate for c in couplings)
     ntypes = len({_content_key(_type_root(p)) for p in d.parts})
 
     def root(attr: str) -> Callable[[PHSystem], CheckResult]:
-        return lambda s: getattr(structure(s, samples), attr)
+        return lambda s: getattr(structure(s, samples, time_limit), attr)
 
     skew = _combine_parts(
         SKEW,
@@ -275,12 +303,14 @@ def _interconnect_structure(system: PHSystem, d: Interconnection, samples: int) 
     return _Structure(skew, sym, psd)
 
 
-def _damper_structure(system: PHSystem, d: Damping, samples: int) -> _Structure:
+def _damper_structure(system: PHSystem, d: Damping, samples: int, time_limit: float | None) -> _Structure:
     (base,) = d.parts
-    st = structure(base, samples)
+    st = structure(base, samples, time_limit)
     D = d.D
-    dsym = _entrywise(D, "D", -1, "D = D^T")
-    dpsd = check_psd(D, "D", rng=np.random.default_rng(3), samples=samples)
+    dsym = _entrywise(D, "D", -1, "D = D^T", time_limit)
+    dpsd = check_psd(
+        D, "D", rng=np.random.default_rng(3), samples=samples, deadline=Deadline.after(time_limit)
+    )
     skew = _carry(st.skew, base, "J unchanged by a damper; proof of")
     sym = _combine_parts(SYM, [(base, st.sym), (base, dsym)], "sum", "R + G D G^T with R, D symmetric")
     if st.psd.status is Status.PROVED and dpsd.status is Status.PROVED:
@@ -296,13 +326,17 @@ def _damper_structure(system: PHSystem, d: Damping, samples: int) -> _Structure:
         )
     else:
         psd = _direct_psd(
-            system, samples, f"sum rule failed (base: {st.psd.status.value}, D: {dpsd.status.value})"
+            system,
+            samples,
+            f"sum rule failed (base: {st.psd.status.value}, D: {dpsd.status.value})",
+            time_limit,
         )
     return _Structure(skew, sym, psd)
 
 
-def _direct_psd(system: PHSystem, samples: int, why: str) -> CheckResult:
-    r = check_psd(system.R, "R", rng=np.random.default_rng(4), samples=samples)
+def _direct_psd(system: PHSystem, samples: int, why: str, time_limit: float | None = None) -> CheckResult:
+    deadline = Deadline.after(time_limit)
+    r = check_psd(system.R, "R", rng=np.random.default_rng(4), samples=samples, deadline=deadline)
     if r.status is Status.PROVED:
         return CheckResult(PSD, r.status, certificate=Certificate(PSD, "direct", why, parts=(r.certificate,)))
     if r.status is Status.REFUTED:
@@ -321,9 +355,9 @@ def _carry(result: CheckResult, base: PHSystem, how: str, mapping: Mapping | Non
     )
 
 
-def _rename_structure(system: PHSystem, d: Renaming, samples: int) -> _Structure:
+def _rename_structure(system: PHSystem, d: Renaming, samples: int, time_limit: float | None) -> _Structure:
     (base,) = d.parts
-    st = structure(base, samples)
+    st = structure(base, samples, time_limit)
     return _Structure(*(_carry(r, base, "renamed copy of", d.mapping) for r in st.all()))
 
 
@@ -338,29 +372,31 @@ _SIGN_KEYS = {
 }
 
 
-def _has(value: sp.Expr, prop: str) -> bool:
+def _has(value: sp.Expr, prop: str, dl: Deadline = NO_DEADLINE) -> bool:
     """Is ``prop`` (a sympy assumption name) provably true of ``value``?"""
     if getattr(value, f"is_{prop}", None) is True:
         return True
     if value.is_real is not True:
         return False
     if prop == "positive":
-        return prove_positive(value) is not None
+        return prove_positive(value, deadline=dl) is not None
     if prop == "negative":
-        return prove_positive(-value) is not None
+        return prove_positive(-value, deadline=dl) is not None
     if prop == "nonnegative":
-        return prove_nonnegative(value) is not None
+        return prove_nonnegative(value, deadline=dl) is not None
     if prop == "nonpositive":
-        return prove_nonnegative(-value) is not None
+        return prove_nonnegative(-value, deadline=dl) is not None
     if prop == "nonzero":
-        return prove_positive(value) is not None or prove_positive(-value) is not None
+        return (
+            prove_positive(value, deadline=dl) is not None or prove_positive(-value, deadline=dl) is not None
+        )
     if prop == "zero":
-        return _sym.provably_zero(value)
+        return _sym.provably_zero(value, dl)
     return False
 
 
-def _admissible(value: sp.Expr, symbol: sp.Symbol) -> bool:
-    """Does ``value`` provably satisfy every assumption of ``symbol``?
+def _admissible(value: sp.Expr, symbol: sp.Symbol, time_limit: float | None = None) -> bool:
+    """Does ``value`` provably satisfy every assumption of ``symbol``? (False at the time limit.)
 
     Every assumption declared True must provably hold of ``value`` (sign facts by the
     proof rules, others by sympy); every assumption declared False must provably fail
@@ -368,35 +404,43 @@ def _admissible(value: sp.Expr, symbol: sp.Symbol) -> bool:
     A proof that holds for every value allowed by ``symbol``'s assumptions then holds
     for ``value``.
     """
-    value = sp.sympify(value)
+    try:
+        return _admissible_until(sp.sympify(value), symbol, Deadline.after(time_limit))
+    except TimeLimitError:
+        return False
+
+
+def _admissible_until(value: sp.Expr, symbol: sp.Symbol, dl: Deadline) -> bool:
     for key, flag in symbol.assumptions0.items():
         if flag is True:
-            if not _has(value, key):
+            if not _has(value, key, dl):
                 return False
         elif flag is False:
             if getattr(value, f"is_{key}", None) is False:
                 continue
-            if key in _SIGN_KEYS and _has(value, _SIGN_KEYS[key]):
+            if key in _SIGN_KEYS and _has(value, _SIGN_KEYS[key], dl):
                 continue
             return False
     return True
 
 
-def _coordinates_structure(system: PHSystem, d: CoordinateChange, samples: int) -> _Structure:
+def _coordinates_structure(
+    system: PHSystem, d: CoordinateChange, samples: int, time_limit: float | None
+) -> _Structure:
     """Congruence carries the base proofs only if ``phi`` maps the new states (under their
     assumptions) into the base's domain: every old state's assumptions hold of its
     expression. Otherwise the base proofs say nothing about the new points, and the new
     matrices are proved (or refuted) directly."""
     (base,) = d.parts
-    outside = [x for x in base.states if not _admissible(d.phi[x], x)]
+    outside = [x for x in base.states if not _admissible(d.phi[x], x, time_limit)]
     if outside:
         why = (
             f"phi does not provably map into the domain of {base.name!r} "
             f"(assumptions of {_sym.names(outside)} not shown for their expressions)"
         )
-        leaf = _leaf_structure(system, samples)
+        leaf = _leaf_structure(system, samples, time_limit)
         return _Structure(*(_direct(r, why) for r in leaf.all()))
-    st = structure(base, samples)
+    st = structure(base, samples, time_limit)
     out = []
     for r, label in ((st.skew, "J"), (st.sym, "R"), (st.psd, "R")):
         if r.status is Status.PROVED:
@@ -411,9 +455,9 @@ def _coordinates_structure(system: PHSystem, d: CoordinateChange, samples: int) 
             out.append(CheckResult(r.claim, Status.PROVED, certificate=cert))
         else:
             out.append(None)
-    skew = out[0] or _entrywise(system.J, "J", +1, SKEW)
-    sym = out[1] or _entrywise(system.R, "R", -1, SYM)
-    psd = out[2] or _direct_psd(system, samples, f"base {base.name!r}: {st.psd.status.value}")
+    skew = out[0] or _entrywise(system.J, "J", +1, SKEW, time_limit)
+    sym = out[1] or _entrywise(system.R, "R", -1, SYM, time_limit)
+    psd = out[2] or _direct_psd(system, samples, f"base {base.name!r}: {st.psd.status.value}", time_limit)
     return _Structure(skew, sym, psd)
 
 
@@ -425,18 +469,20 @@ def _direct(r: CheckResult, why: str) -> CheckResult:
     )
 
 
-def _substitute_structure(system: PHSystem, d: Substitution, samples: int) -> _Structure:
+def _substitute_structure(
+    system: PHSystem, d: Substitution, samples: int, time_limit: float | None
+) -> _Structure:
     (base,) = d.parts
-    bad = [k for k, v in d.values.items() if not _admissible(v, k)]
+    bad = [k for k, v in d.values.items() if not _admissible(v, k, time_limit)]
     if not bad:
-        st = structure(base, samples)
+        st = structure(base, samples, time_limit)
         if all(r.status is Status.PROVED for r in st.all()):
             how = "instance (values satisfy the parameters' assumptions) of"
             return _Structure(*(_carry(r, base, how) for r in st.all()))
-    return _leaf_structure(system, samples)
+    return _leaf_structure(system, samples, time_limit)
 
 
-_DERIVED: dict[type, Callable[[PHSystem, Any, int], _Structure]] = {
+_DERIVED: dict[type, Callable[[PHSystem, Any, int, float | None], _Structure]] = {
     Interconnection: _interconnect_structure,
     Damping: _damper_structure,
     Renaming: _rename_structure,
@@ -451,33 +497,39 @@ _DERIVED: dict[type, Callable[[PHSystem, Any, int], _Structure]] = {
 LOWER = "H >= 0"
 
 
-def lower_bound(system: PHSystem, samples: int = DEFAULT_SAMPLES) -> CheckResult:
+def lower_bound(
+    system: PHSystem, samples: int = DEFAULT_SAMPLES, time_limit: float | None = DEFAULT_TIME_LIMIT
+) -> CheckResult:
     """``H >= 0``, computed once per system object; a composite (reproduced by its
     derivation) from its parts: a sum of parts' Hamiltonians (interconnections, networks:
     one proof per type of part), the base's ``H`` (dampers), a renamed copy, an admissible
     instance or coordinate change. Otherwise, or when a part's proof fails, directly."""
-    cached = system.__dict__.get(_BOUND_ATTR)
+    memo = system.__dict__.setdefault(_BOUND_ATTR, {})  # (samples, time limit) -> result
+    cached = memo.get((samples, time_limit))
     if cached is not None:
         return cached
     d = _derivation(system)
     out = None
     if isinstance(d, Interconnection):
-        parts = [(p, lower_bound(p, samples)) for p in d.parts]
+        parts = [(p, lower_bound(p, samples, time_limit)) for p in d.parts]
         if all(r.status is Status.PROVED for _, r in parts):
             out = _combine_parts(
                 LOWER,
                 parts,
                 "sum",
                 f"H = sum of {len(parts)} parts' Hamiltonians, each >= 0",
-                root_result=lambda s: lower_bound(s, samples),
+                root_result=lambda s: lower_bound(s, samples, time_limit),
             )
     elif (
         isinstance(d, (Damping, Renaming))
-        or (isinstance(d, Substitution) and all(_admissible(v, k) for k, v in d.values.items()))
-        or (isinstance(d, CoordinateChange) and all(_admissible(d.phi[x], x) for x in d.parts[0].states))
+        or (isinstance(d, Substitution) and all(_admissible(v, k, time_limit) for k, v in d.values.items()))
+        or (
+            isinstance(d, CoordinateChange)
+            and all(_admissible(d.phi[x], x, time_limit) for x in d.parts[0].states)
+        )
     ):
         (base,) = d.parts
-        r = lower_bound(base, samples)
+        r = lower_bound(base, samples, time_limit)
         if r.status is Status.PROVED:
             how = {
                 Damping: "H unchanged by a damper; proof of",
@@ -487,8 +539,8 @@ def lower_bound(system: PHSystem, samples: int = DEFAULT_SAMPLES) -> CheckResult
             }[type(d)]
             out = _carry(r, base, how)
     if out is None:
-        out = _hamiltonian_bound(system.hamiltonian, system.states, samples)
-    system.__dict__[_BOUND_ATTR] = out
+        out = _hamiltonian_bound(system.hamiltonian, system.states, samples, time_limit)
+    memo[(samples, time_limit)] = out
     return out
 
 
@@ -509,6 +561,7 @@ def verify(
     *,
     require_lower_bound: bool = False,
     samples: int = DEFAULT_SAMPLES,
+    time_limit: float | None = DEFAULT_TIME_LIMIT,
 ) -> VerificationResult:
     r"""Verify the pH structure of a system and its passivity with respect to all its ports.
 
@@ -524,6 +577,10 @@ def verify(
         Also prove ``H >= 0``.
     samples : int
         Number of random points for refutation searches.
+    time_limit : float or None
+        Seconds per check (each of ``J + J^T = 0``, ``R = R^T``, ``R >= 0``, the dissipation
+        inequality, ``H >= 0``, and of each part of a composite); ``None`` is unlimited. A
+        check that reaches it is INCONCLUSIVE with the reason "time limit reached in <step>".
 
     Returns
     -------
@@ -541,13 +598,14 @@ def verify(
     >>> res.dHdt
     -c*p**2/m**2 + p*u_force/m
     """
-    st = structure(system, samples)
+    st = structure(system, samples, time_limit)
     gH = system.grad_H
     dissip = sp.Add(*[gH[i] * e * gH[j] for i, j, e in _sym.nonzero_items(system.R)])
     supply = sp.Add(*[(system.output(p).T * sp.Matrix(p.inputs))[0, 0] for p in system.ports.values()])
     dHdt = -dissip + supply
     if _derivation(system) is None:
-        dHdt = sp.expand(dHdt)
+        with contextlib.suppress(TimeLimitError), Deadline.after(time_limit).bounded("expand"):
+            dHdt = sp.expand(dHdt)
     claim = "dH/dt <= y^T u" if system.ports else "dH/dt <= 0"
     pieces = st.all()
     struct_status = Status.combine([r.status for r in pieces])
@@ -565,7 +623,11 @@ def verify(
     else:
         # R may be indefinite where grad H never points: test the inequality itself.
         r = check_nonnegative(
-            dissip, f"{claim} (grad H^T R grad H >= 0)", variables=system.states, samples=samples
+            dissip,
+            f"{claim} (grad H^T R grad H >= 0)",
+            variables=system.states,
+            samples=samples,
+            deadline=Deadline.after(time_limit),
         )
         if r.status is Status.PROVED and st.skew.status is Status.PROVED:
             passivity = CheckResult(
@@ -591,7 +653,7 @@ def verify(
             passivity = CheckResult(claim, Status.INCONCLUSIVE, reason=reason)
     checks = [*pieces, passivity]
     if require_lower_bound:
-        checks.append(lower_bound(system, samples))
+        checks.append(lower_bound(system, samples, time_limit))
     checks = [
         CheckResult(
             c.claim, c.status, c.certificate, _fill(c.counterexample, system.states), c.reason, c.evidence
@@ -630,11 +692,15 @@ def verify_dynamics(
     form: PHSystem | None = None,
     samples: int = DEFAULT_SAMPLES,
     candidates: Sequence[Mapping[sp.Symbol, float]] = (),
+    time_limit: float | None = DEFAULT_TIME_LIMIT,
 ) -> VerificationResult:
     r"""Verify ``dH/dt = grad H . f <= supply`` for an explicit vector field ``f``.
 
     ``candidates`` are points (symbol -> value) tried first in the search for a
     counterexample; like every other point they are re-checked at 50 digits.
+    ``time_limit`` (seconds per check, ``None``: unlimited) bounds the check of the
+    inequality, and each check of the match to ``form`` and of its verification; a check
+    that reaches it is INCONCLUSIVE with the reason "time limit reached in <step>".
 
     Sound proofs only: an exact match of ``f`` to a verified pH ``form`` with the same
     ``H`` (then ``dH/dt = -grad H^T R grad H``); or ``supply - dH/dt`` shown nonnegative
@@ -673,14 +739,21 @@ def verify_dynamics(
         problems.append(f"symbols {_sym.names(notreal)} are not declared real")
     if problems:
         raise ModelError(problems, context="verify_dynamics")
-    gH = sp.Matrix([sp.diff(H, s) for s in states])
-    dHdt = sp.expand((gH.T * F)[0, 0])
     claim = "dH/dt <= 0" if S == 0 else f"dH/dt <= {S}"
+    deadline = Deadline.after(time_limit)  # of the inequality's check, from here
+    gH = sp.Matrix([sp.diff(H, s) for s in states])
+    dHdt = (gH.T * F)[0, 0]
+    with contextlib.suppress(TimeLimitError), deadline.bounded("expand"):
+        dHdt = sp.expand(dHdt)
     checks: list[CheckResult] = []
     if form is not None:
-        m = verify_match(F, form, samples=samples)
-        v = verify(form, samples=samples)
-        same_H = _sym.provably_zero(form.hamiltonian - H) and tuple(form.states) == states
+        m = verify_match(F, form, samples=samples, time_limit=time_limit)
+        v = verify(form, samples=samples, time_limit=time_limit)
+        try:
+            same_H = _sym.provably_zero(form.hamiltonian - H, Deadline.after(time_limit))
+        except TimeLimitError:
+            same_H = False
+        same_H = same_H and tuple(form.states) == states
         if m.status is Status.PROVED and v.status is Status.PROVED and same_H and not form.ports and S == 0:
             cert = Certificate(
                 claim,
@@ -695,9 +768,20 @@ def verify_dynamics(
                 (CheckResult(claim, Status.PROVED, certificate=cert),),
                 dHdt,
             )
-    r = check_nonnegative(
-        sp.expand(S - dHdt), claim, variables=(*states, *inputs), samples=samples, candidates=candidates
-    )
+    try:
+        with deadline.bounded("expand"):
+            slack = sp.expand(S - dHdt)
+    except TimeLimitError as exc:
+        r = time_limit_result(claim, exc)
+    else:
+        r = check_nonnegative(
+            slack,
+            claim,
+            variables=(*states, *inputs),
+            samples=samples,
+            candidates=candidates,
+            deadline=deadline,
+        )
     checks.append(r)
     return VerificationResult("vector field", claim, r.status, tuple(checks), dHdt)
 
@@ -721,6 +805,11 @@ def match(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol] = ()) -> s
     >>> match([p/m, -k*q + u], msd).T
     Matrix([[0, c*p/m]])
     """
+    return sp.ImmutableMatrix([_simplest(e) for e in _residual(f, system, extra_params)])
+
+
+def _residual(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol]) -> sp.ImmutableMatrix:
+    """``f - ((J - R) grad H + sum_p g_p u_p)`` unsimplified, after checking ``f``'s symbols."""
     problems: list[str] = []
     F = _as_field(f, system.n, problems)
     if F is not None:
@@ -733,31 +822,41 @@ def match(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol] = ()) -> s
             )
     if problems:
         raise ModelError(problems, context=f"match against {system.name!r}")
-    res = F - system.dynamics
-    return sp.ImmutableMatrix([_simplest(e) for e in res])
+    return sp.ImmutableMatrix(F - system.dynamics)
 
 
-def _simplest(e: sp.Expr) -> sp.Expr:
+def _simplest(e: sp.Expr, deadline: Deadline = NO_DEADLINE) -> sp.Expr:
     """0 if ``e`` simplifies to 0; otherwise a short equal form. A residual that is nonzero
     at a point (50 digits) gets only cheap rewriting: full simplification is spent on
-    entries that may be zero."""
-    ex = sp.expand(e)
+    entries that may be zero. Raises :class:`TimeLimitError` at ``deadline``."""
+    with deadline.bounded("expand"):
+        ex = sp.expand(e)
     if ex == 0:
         return sp.Integer(0)
-    if _sym.nonzero_point(ex, np.random.default_rng(6), 2) is not None:
-        return min((e, ex, sp.factor_terms(ex)), key=sp.count_ops)
-    if _sym.provably_zero(e):
+    if _sym.nonzero_point(ex, np.random.default_rng(6), 2, deadline) is not None:
+        with deadline.bounded("factor_terms"):
+            return min((e, ex, sp.factor_terms(ex)), key=sp.count_ops)
+    if _sym.provably_zero(e, deadline):
         return sp.Integer(0)
-    return min(_sym.simplify_candidates(e), key=sp.count_ops)
+    forms = list(_sym.simplify_candidates(e, deadline))
+    with deadline.bounded("count_ops"):
+        return min(forms, key=sp.count_ops)
 
 
 def verify_match(
-    f: Any, system: PHSystem, samples: int = 8, extra_params: Sequence[sp.Symbol] = ()
+    f: Any,
+    system: PHSystem,
+    samples: int = 8,
+    extra_params: Sequence[sp.Symbol] = (),
+    *,
+    time_limit: float | None = DEFAULT_TIME_LIMIT,
 ) -> VerificationResult:
     """Three-outcome check that ``f`` equals the pH dynamics of ``system`` exactly.
 
     PROVED when every residual entry simplifies to 0; REFUTED with a point where an entry
-    is nonzero at 50 digits; INCONCLUSIVE otherwise.
+    is nonzero at 50 digits; INCONCLUSIVE otherwise. ``time_limit`` is in seconds per
+    entry (``None``: unlimited); an entry that reaches it is INCONCLUSIVE with the reason
+    "time limit reached in <step>".
 
     Examples
     --------
@@ -768,41 +867,42 @@ def verify_match(
     >>> verify_match([p/m, -k*q - c*p/m + u], msd).status
     <Status.PROVED: 'proved'>
     """
-    res = match(f, system, extra_params)
+    res = _residual(f, system, extra_params)
     rng = np.random.default_rng(5)
     checks = []
-    for i, e in enumerate(res):
+    for i, raw in enumerate(res):
         claim = f"residual[{system.states[i]}] = 0"
-        if e == 0:
-            checks.append(
-                CheckResult(
-                    claim, Status.PROVED, certificate=Certificate(claim, "simplification", "simplifies to 0")
-                )
-            )
-            continue
-        point = _sym.nonzero_point(e, rng, samples)
-        if point is not None:
-            val = _sym.eval_hp(e, point)
-            checks.append(
-                CheckResult(
-                    claim,
-                    Status.REFUTED,
-                    counterexample=point,
-                    reason=f"residual {e} = {sp.N(val, 6)} there",
-                    evidence={"residual": e},
-                )
-            )
-        else:
-            checks.append(
-                CheckResult(
-                    claim,
-                    Status.INCONCLUSIVE,
-                    reason=f"residual {e} not simplified to 0, nonzero nowhere sampled",
-                )
-            )
+        try:
+            checks.append(_match_entry(claim, raw, rng, samples, Deadline.after(time_limit)))
+        except TimeLimitError as exc:
+            checks.append(time_limit_result(claim, exc))
     return VerificationResult(
         subject=f"f vs {system.name}",
         claim="f = (J - R) grad H + g u",
         status=Status.combine([c.status for c in checks]),
         checks=tuple(checks),
+    )
+
+
+def _match_entry(
+    claim: str, raw: sp.Expr, rng: np.random.Generator, samples: int, deadline: Deadline
+) -> CheckResult:
+    e = _simplest(raw, deadline)
+    if e == 0:
+        return CheckResult(
+            claim, Status.PROVED, certificate=Certificate(claim, "simplification", "simplifies to 0")
+        )
+    point = _sym.nonzero_point(e, rng, samples, deadline)
+    if point is not None:
+        with deadline.bounded("evalf"):
+            val = _sym.eval_hp(e, point)
+        return CheckResult(
+            claim,
+            Status.REFUTED,
+            counterexample=point,
+            reason=f"residual {e} = {sp.N(val, 6)} there",
+            evidence={"residual": e},
+        )
+    return CheckResult(
+        claim, Status.INCONCLUSIVE, reason=f"residual {e} not simplified to 0, nonzero nowhere sampled"
     )
