@@ -41,7 +41,7 @@ import numpy as np
 import sympy as sp
 
 from . import _sym
-from .build import STRICT_FLAGS, compile_c
+from .build import STRICT_FLAGS, compile_c, is_verified
 from .casadi_export import ExportError, _c_identifier, _tr, check_assumptions
 from .codegen import _write_sources
 from .errors import GraphError, ModelError, PHSymTypeError
@@ -795,7 +795,7 @@ def load_network(
     if directory is None:
         key = (net.template, cache_dir, None if flags is None else tuple(flags), compiler)
         gen, lib = _built(*key)
-        if not lib.exists():  # the build cache was cleared meanwhile: build again
+        if not is_verified(lib):  # the build cache was cleared or damaged meanwhile: build again
             _built.cache_clear()
             gen, lib = _built(*key)
         return CNetwork(gen, lib, net)
