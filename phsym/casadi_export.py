@@ -15,6 +15,7 @@ import casadi as ca
 import sympy as sp
 
 from . import _sym
+from .cnames import c_identifier, check_c_identifier, unique_identifiers
 from .errors import PHSymError
 from .system import PHSystem
 from .vector_field import VectorField
@@ -271,9 +272,11 @@ class CasadiModel:
         return len(self.system.params)
 
 
-def _c_identifier(name: str) -> str:
-    out = "".join(ch if ch.isalnum() or ch == "_" else "_" for ch in name)
-    return out if out and not out[0].isdigit() else f"m_{out}"
+def c_prefix(name: str, prefix: str | None) -> str:
+    """The C prefix of exported functions: ``prefix`` if given (it must be a C identifier that
+    is neither a keyword nor reserved, see :func:`phsym.cnames.check_c_identifier`), else
+    ``name`` made an identifier."""
+    return c_identifier(name) if prefix is None else check_c_identifier(prefix)
 
 
 def _core_functions(pre, x, u, p, xdot, H, grad, dHdt) -> dict[str, ca.Function]:
@@ -316,7 +319,8 @@ def to_casadi(system: PHSystem | VectorField, prefix: str | None = None) -> Casa
     ----------
     system : PHSystem
     prefix : str, optional
-        Prefix of the function names (default: the system name made a C identifier).
+        Prefix of the function names (default: the system name made a C identifier). A
+        given prefix must be a C identifier, not a keyword and not reserved.
 
     Examples
     --------
@@ -327,7 +331,7 @@ def to_casadi(system: PHSystem | VectorField, prefix: str | None = None) -> Casa
     >>> float(model.H([1.0, 2.0], [2.0, 3.0, 0.5]))   # p^2/2m + k q^2/2 = 1 + 1.5
     2.5
     """
-    pre = _c_identifier(prefix or system.name)
+    pre = c_prefix(system.name, prefix)
     if isinstance(system, VectorField):
         return _vector_field_model(system, pre)
     x = ca.SX.sym("x", system.n)
@@ -354,9 +358,10 @@ def to_casadi(system: PHSystem | VectorField, prefix: str | None = None) -> Casa
     dissip = ca.mtimes(grad.T, ca.mtimes(R, grad))
     supply = ca.mtimes(y.T, u) if system.ports else ca.SX(0)
     outs = {}
+    port_ids = unique_identifiers((pt.name for pt in system.ports.values()), "port")
     for pt in system.ports.values():
         yp = mat(pt.g.T) @ grad
-        outs[pt.name] = ca.Function(f"{pre}_y_{_c_identifier(pt.name)}", [x, p], [yp], ["x", "p"], ["y"])
+        outs[pt.name] = ca.Function(f"{pre}_y_{port_ids[pt.name]}", [x, p], [yp], ["x", "p"], ["y"])
     xup, xp = [x, u, p], [x, p]
     return CasadiModel(
         system=system,

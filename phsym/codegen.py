@@ -5,6 +5,8 @@ Jacobian, H, grad H, J - R, g) plus fixed-step integrators from templates shippe
 from __future__ import annotations
 
 import ctypes
+import math
+import re
 import shutil
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -17,11 +19,12 @@ import casadi as ca
 import numpy as np
 
 from .build import compile_c
-from .casadi_export import ExportError, _c_identifier, param_vector, to_casadi
+from .casadi_export import ExportError, c_prefix, param_vector, to_casadi
+from .cnames import c_comment, c_string
 from .system import PHSystem
 from .vector_field import VectorField
 
-__all__ = ["METHODS", "CIntegrator", "GeneratedC", "generate_c", "load"]
+__all__ = ["MAX_STEPS", "METHODS", "CIntegrator", "GeneratedC", "check_steps", "generate_c", "load"]
 
 METHODS = {"rk4": 0, "implicit": 1, "discrete_gradient": 2}
 _STATUS = {
@@ -59,6 +62,41 @@ def _fmt(values: Sequence[float]) -> str:
     return ", ".join(repr(float(v)) for v in values) if len(values) else "0.0"
 
 
+def _csv_field(text: str) -> str:
+    """``text`` as one CSV field (RFC 4180: quoted when it holds a comma, quote or line break)."""
+    return '"' + text.replace('"', '""') + '"' if any(c in text for c in ',"\r\n') else text
+
+
+# the largest step count a generated main or a ctypes call accepts: far beyond any feasible
+# run and far below a 64-bit LONG_MAX (a 32-bit long lowers the limit to its LONG_MAX)
+MAX_STEPS = 10**12
+_LONG_MAX = 2 ** (8 * ctypes.sizeof(ctypes.c_long) - 1) - 1
+
+
+def check_steps(dt: float, nsteps: int, stride: int = 1) -> None:
+    """Refuse a step size or step count that C cannot take: ``dt`` must be finite and positive,
+    ``nsteps`` in ``0..min(MAX_STEPS, LONG_MAX)`` and ``stride`` in ``1..LONG_MAX`` (a larger
+    Python int would wrap silently in a ctypes ``long``).
+
+    Raises
+    ------
+    ExportError
+        Naming ``dt`` and the step count it gives.
+    """
+    dtf = float(dt)
+    if not (math.isfinite(dtf) and dtf > 0):
+        raise ExportError(f"dt = {dt!r}: the step size must be finite and positive")
+    limit = min(MAX_STEPS, _LONG_MAX)
+    if not 0 <= int(nsteps) <= limit:
+        raise ExportError(
+            f"dt = {dtf!r} gives {int(nsteps)} steps, outside 0..{limit}: use a larger dt or a shorter run"
+        )
+    if not 1 <= int(stride) <= _LONG_MAX:
+        raise ExportError(
+            f"dt = {dtf!r} gives {int(stride)} steps per output, outside 1..{_LONG_MAX}: use a larger dt"
+        )
+
+
 def generate_c(
     system: PHSystem | VectorField,
     directory: str | Path,
@@ -91,7 +129,8 @@ def generate_c(
     """
     if method not in METHODS:
         raise ExportError(f"method {method!r}: expected one of {sorted(METHODS)}")
-    pre = _c_identifier(prefix or system.name)
+    dt, t_final, every = _main_defaults(dt, t_final, every)
+    pre = c_prefix(system.name, prefix)
     model = to_casadi(system, prefix=pre)
     nx, nu, npar = system.n, len(system.inputs), len(system.params)
     x = ca.SX.sym("x", nx)
@@ -118,12 +157,16 @@ def generate_c(
     u0 = [0.0] * nu if inputs is None else [float(v) for v in inputs]
     if len(u0) != nu:
         raise ExportError(f"inputs: expected {nu} values, found {len(u0)}")
+    for label, vals in (("x0", x0v), ("inputs", u0)):
+        bad = [i for i, v in enumerate(vals) if not math.isfinite(v)]
+        if bad:
+            raise ExportError(f"{label}: entries {bad} are not finite")
     p0 = param_vector(system, params) if params is not None or npar == 0 else [1.0] * npar
     subs = {
         "pre": pre,
         "PRE": pre.upper(),
-        "name": system.name,
-        "version": _version(),
+        "name": c_comment(system.name),
+        "version": c_comment(_version()),
         "nx": nx,
         "nu": nu,
         "np": npar,
@@ -140,11 +183,13 @@ def generate_c(
         "nx_or1": max(1, nx),
         "nu_or1": max(1, nu),
         "np_or1": max(1, npar),
-        "names": ", ".join(f'"{s.name}"' for s in system.states),
-        "method": method,
-        "dt": repr(float(dt)),
-        "t_final": repr(float(t_final)),
-        "every": int(every),
+        "names": ", ".join(c_string(_csv_field(s.name)) for s in system.states),
+        "method": c_comment(method),
+        "method_literal": c_string(method),
+        "dt": repr(dt),
+        "t_final": repr(t_final),
+        "max_steps": f"{MAX_STEPS}.0",
+        "every": every,
     }
     out = Path(directory)
     _write_sources(
@@ -153,6 +198,7 @@ def generate_c(
         kernels,
         (("integrators.h.in", f"{pre}.h"), ("integrators.c.in", f"{pre}.c"), ("main.c.in", f"{pre}_main.c")),
         subs,
+        f"system {system.name!r}",
     )
     return GeneratedC(
         directory=out,
@@ -166,10 +212,44 @@ def generate_c(
     )
 
 
-def _write_sources(out: Path, pre: str, kernels, templates, subs: dict) -> None:
+def _main_defaults(dt: float, t_final: float, every: int) -> tuple[float, float, int]:
+    """The example main's defaults, checked: C gets finite numbers and a step count it can hold."""
+    problems = []
+    dtf, tf = float(dt), float(t_final)
+    if not (math.isfinite(dtf) and dtf > 0):
+        problems.append(f"dt = {dt!r}: expected a finite step size > 0")
+    if not (math.isfinite(tf) and tf >= 0):
+        problems.append(f"t_final = {t_final!r}: expected a finite time >= 0")
+    if not problems and not tf / dtf + 0.5 <= MAX_STEPS:
+        problems.append(f"dt = {dtf!r}, t_final = {tf!r}: more than {MAX_STEPS} steps")
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or not 1 <= every <= MAX_STEPS:
+        problems.append(f"every = {every!r}: expected an integer in 1..{MAX_STEPS}")
+    if problems:
+        raise ExportError(problems, context="generate_c")
+    return dtf, tf, int(every)
+
+
+_OWN_MARKS = ("generated by phsym", "generated by CasADi")
+
+
+def _owner_line(path: Path) -> str | None:
+    """The first line of a phsym header without the version: it names what it was made for."""
+    try:
+        with path.open(encoding="utf-8", errors="replace") as fh:
+            line = fh.readline()
+    except OSError:
+        return None
+    return re.sub(r"\(generated by phsym[^)]*\)", "(generated by phsym)", line.rstrip("\n"))
+
+
+def _write_sources(out: Path, pre: str, kernels, templates, subs: dict, owner: str) -> None:
     """CasADi's code for ``kernels`` as ``<pre>_kernels.c/.h`` (with the pragma) and each
     template of ``phsym/c`` filled with ``subs``: written into a temporary directory inside
-    ``out``, then moved into place file by file (other files in ``out`` are left alone)."""
+    ``out``, then moved into place file by file (other files in ``out`` are left alone).
+
+    Files are replaced only if phsym wrote them for the same ``owner`` (a system or template
+    whose name gives the same prefix, e.g. ``a.b`` and ``a_b``, is refused, naming both).
+    """
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out, prefix=".phsym-gen.") as tmpname:
         tmp = Path(tmpname)
@@ -182,8 +262,36 @@ def _write_sources(out: Path, pre: str, kernels, templates, subs: dict) -> None:
         for tpl, name in templates:
             text = resources.files("phsym").joinpath("c", tpl).read_text()
             (tmp / name).write_text(Template(text).substitute(subs))
+        _check_replaceable(out, tmp, pre, owner)
         for f in sorted(tmp.iterdir()):
             f.replace(out / f.name)
+
+
+def _check_replaceable(out: Path, tmp: Path, pre: str, owner: str) -> None:
+    """Refuse to replace files that phsym did not write, or wrote for something else."""
+    problems = []
+    for f in sorted(tmp.iterdir()):
+        old = out / f.name
+        if not old.exists():
+            continue
+        try:
+            head = old.read_bytes()[:600].decode("utf-8", "replace")
+        except OSError as exc:
+            problems.append(f"{old}: cannot be read ({exc})")
+            continue
+        if not any(mark in head for mark in _OWN_MARKS):
+            problems.append(f"{old} was not written by phsym: not replaced")
+    header = out / f"{pre}.h"
+    old_line, new_line = _owner_line(header), _owner_line(tmp / f"{pre}.h")
+    if not problems and old_line is not None and old_line != new_line:
+        m = re.search(r"((?:pH system|network) '.*') \(generated by phsym", old_line)
+        other = f"the {m.group(1)}" if m else f"the code of {header.name}"
+        problems.append(
+            f"{owner} and {other} already generated there both have the C prefix {pre!r}: "
+            "pass a distinct prefix= or use another directory"
+        )
+    if problems:
+        raise ExportError(problems, context=f"generating C for {owner} in {out}")
 
 
 def _version() -> str:
@@ -264,6 +372,7 @@ class CIntegrator:
         or None, status code, steps done)."""
         if method not in METHODS:
             raise ExportError(f"method {method!r}: expected one of {sorted(METHODS)}")
+        check_steps(dt, nsteps, stride)
         g = self.gen
         x = self._vec(x0, g.nx, "x0").copy()
         uv, pv = self._vec(u, g.nu, "u"), self._vec(p, g.np, "p")

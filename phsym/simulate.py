@@ -175,8 +175,9 @@ class CFixedStep:
         return f"c_{self.method}"
 
     def run(self, model, x0, t, u, p, progress):
-        from .codegen import load
+        from .codegen import check_steps, load
 
+        check_steps(self.dt, 0)  # a finite dt > 0, before it divides anything
         spacing = np.diff(t)
         if len(t) > 1:
             h = spacing[0]
@@ -190,6 +191,7 @@ class CFixedStep:
         else:
             stride = 1
         nsteps = stride * (len(t) - 1)
+        check_steps(self.dt, nsteps, stride)  # before compiling; a ctypes long would wrap silently
         if self.method == "discrete_gradient" and not model.is_ph:
             raise IntegratorError(
                 f"{self.name}: the discrete gradient needs a pH system (J - R, g); "

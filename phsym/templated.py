@@ -42,8 +42,9 @@ import sympy as sp
 
 from . import _sym
 from .build import STRICT_FLAGS, compile_c, is_verified
-from .casadi_export import ExportError, _c_identifier, _tr, check_assumptions
-from .codegen import _write_sources
+from .casadi_export import ExportError, _tr, c_prefix, check_assumptions
+from .cnames import c_comment
+from .codegen import MAX_STEPS, _write_sources, check_steps
 from .errors import GraphError, ModelError, PHSymTypeError
 from .vector_field import VectorField
 
@@ -478,7 +479,7 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
     27
     """
     t, g = net.template, net.graph
-    pre = _c_identifier(prefix or t.name)
+    pre = c_prefix(t.name, prefix)
     k = _kernel_functions(t, pre)
     s = t.sizes
     N, M = g.n_nodes, g.n_edges
@@ -535,14 +536,15 @@ def generate_network_c(
     ['formation_24.c', 'formation_24.h', 'formation_24_kernels.c', 'formation_24_kernels.h', \
 'formation_24_main.c']
     """
-    pre = _c_identifier(prefix or template.name)
+    pre = c_prefix(template.name, prefix)
     k = _kernel_functions(template, pre)
     nz = _structurally_nonzero(template)
     s = template.sizes
     subs = {
         "pre": pre,
         "PRE": pre.upper(),
-        "name": template.name,
+        "name": c_comment(template.name),
+        "max_steps": f"{MAX_STEPS}.0",
         "NXN": s["nx_node"],
         "NA": s["n_coupling"],
         "NY": s["n_output"],
@@ -560,7 +562,7 @@ def generate_network_c(
         ("network.c.in", f"{pre}.c"),
         ("network_main.c.in", f"{pre}_main.c"),
     )
-    _write_sources(out, pre, k.values(), templates, subs)
+    _write_sources(out, pre, k.values(), templates, subs, f"network template {template.name!r}")
     return GeneratedNetworkC(
         out, pre, out / f"{pre}.h", (out / f"{pre}.c", out / f"{pre}_kernels.c"), out / f"{pre}_main.c"
     )
@@ -703,6 +705,7 @@ class CNetwork:
         Returns (states every ``stride`` steps, status, steps done, Newton iterations)."""
         if method not in _NET_METHODS:
             raise ExportError(f"method {method!r}: expected one of {sorted(_NET_METHODS)}")
+        check_steps(dt, nsteps, stride)
         x = self._x(x0).copy()
         pv = self._pv(p)
         traj = np.zeros((nsteps // stride + 1, self.network.n))

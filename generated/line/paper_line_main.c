@@ -7,16 +7,22 @@
  *   T_FINAL final time                           (default 60.0)
  *   EVERY   print every EVERY steps              (default 100)
  * Initial state, inputs and parameters are those given to phsym.generate_c.
+ * DT must be finite and > 0, T_FINAL finite and >= 0, and T_FINAL / DT at most 1000000000000.0 steps.
  * Exit status: 0 on success, 1 on bad arguments, 2 on an integrator failure. */
+#include <errno.h>
+#include <float.h>
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include "paper_line.h"
 
+#define MAX_STEPS 1000000000000.0
+
 static const double X0[23] = {0.0, 0.0, 0.10920367320510338, -0.033400000000000006, 0.0, 0.0, 0.0, 0.31920367320510334, -0.033400000000000006, 0.0, 0.0, 0.0, -0.09079632679489658, -0.033400000000000006, 0.0, -0.24228942842714074, 0.017326544759993262, 0.0, 0.0, -0.22573106897060846, 0.002783713780380559, 0.0, 0.0};
 static const double U0[1] = {0.0};
 static const double P0[15] = {9.69e-05, 0.06, 2.0, 0.2, 1.0, 1.0, 0.1, 3.0, 3.0, 1.0, 1.0, 2.0, 2.0, 0.167, 0.2};
-static const char *const NAMES[23] = {"qbar_x_1", "qbar_y_1", "phibar_1", "pbar_f_1", "pbar_phi_1", "qbar_x_2", "qbar_y_2", "phibar_2", "pbar_f_2", "pbar_phi_2", "qbar_x_3", "qbar_y_3", "phibar_3", "pbar_f_3", "pbar_phi_3", "zbar_x_1", "zbar_y_1", "zd_x_1", "zd_y_1", "zbar_x_2", "zbar_y_2", "zd_x_2", "zd_y_2"};
+static const char *const NAMES[23] = {"qbar_x_1", "qbar_y_1", "phibar_1", "pbar_f_1", "pbar_phi_1", "qbar_x_2", "qbar_y_2", "phibar_2", "pbar_f_2", "pbar_phi_2", "qbar_x_3", "qbar_y_3", "phibar_3", "pbar_f_3", "pbar_phi_3", "zbar_x_1", "zbar_y_1", "zd_x_1", "zd_y_1", "zbar_x_2", "zbar_y_2", "zd_x_2", "zd_y_2"}; /* the states, as CSV header fields */
 
 static int parse_method(const char *s) {
     if (strcmp(s, "rk4") == 0) return PAPER_LINE_RK4;
@@ -25,24 +31,47 @@ static int parse_method(const char *s) {
     return -1;
 }
 
+/* the whole of s as a number (no trailing characters, no overflow) */
+static int parse_double(const char *s, double *out) {
+    char *end;
+    errno = 0;
+    *out = strtod(s, &end);
+    return end != s && *end == '\0' && errno == 0;
+}
+
+static int parse_long(const char *s, long *out) {
+    char *end;
+    errno = 0;
+    *out = strtol(s, &end, 10);
+    return end != s && *end == '\0' && errno == 0;
+}
+
 int main(int argc, char **argv) {
     paper_line_work w;
     double x[23];
     int method = parse_method("implicit");
-    double dt = 0.001, t_final = 60.0;
+    double dt = 0.001, t_final = 60.0, steps;
     long every = 100, nsteps, s;
     int i, st;
-    if (argc > 1) method = parse_method(argv[1]);
-    if (argc > 2) dt = strtod(argv[2], NULL);
-    if (argc > 3) t_final = strtod(argv[3], NULL);
-    if (argc > 4) every = strtol(argv[4], NULL, 10);
-    if (method < 0 || !(dt > 0.0) || !(t_final >= 0.0) || every < 1) {
+    if (argc > 5 || (argc > 1 && (method = parse_method(argv[1])) < 0) ||
+        (argc > 2 && !parse_double(argv[2], &dt)) || (argc > 3 && !parse_double(argv[3], &t_final)) ||
+        (argc > 4 && !parse_long(argv[4], &every))) {
         fprintf(stderr, "usage: %s [rk4|implicit|discrete_gradient [DT [T_FINAL [EVERY]]]]\n", argv[0]);
         return 1;
     }
+    /* written so that NaN fails every test */
+    if (!(dt > 0.0 && dt <= DBL_MAX) || !(t_final >= 0.0 && t_final <= DBL_MAX) || every < 1) {
+        fprintf(stderr, "bad arguments: DT must be finite and > 0, T_FINAL finite and >= 0, EVERY >= 1\n");
+        return 1;
+    }
+    steps = t_final / dt + 0.5; /* checked before the conversion to long */
+    if (!(steps <= MAX_STEPS && steps < (double)LONG_MAX)) {
+        fprintf(stderr, "bad arguments: T_FINAL / DT = %g steps, more than %.0f\n", t_final / dt, MAX_STEPS);
+        return 1;
+    }
+    nsteps = (long)steps;
     paper_line_init(&w);
     for (i = 0; i < 23; ++i) x[i] = X0[i];
-    nsteps = (long)(t_final / dt + 0.5);
     printf("t");
     for (i = 0; i < 23; ++i) printf(",%s", NAMES[i]);
     printf(",H\n");

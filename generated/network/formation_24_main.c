@@ -7,7 +7,12 @@
  *   METHOD: rk4 | implicit;  EVERY: print every EVERY steps
  * input (whitespace separated): N M, then M pairs "head tail" (0-based), then 16 parameters,
  *   then N * 5 + M * 4 initial states.
+ * DT must be finite and > 0, T_FINAL finite and >= 0, and T_FINAL / DT at most 1000000000000.0 steps.
+ * Exit status: 0 on success, 1 on an integrator failure, 2 on bad arguments or input.
  */
+#include <errno.h>
+#include <float.h>
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -21,25 +26,48 @@
 #endif
 #define MAX_X (MAX_NODES * FORMATION_24_NX_NODE + MAX_EDGES * FORMATION_24_NX_EDGE)
 #define WORK_DOUBLES (64 * (MAX_X + 64) + 4096)
+#define MAX_STEPS 1000000000000.0
+
+/* the whole of s as a number (no trailing characters, no overflow) */
+static int parse_double(const char *s, double *out) {
+    char *end;
+    errno = 0;
+    *out = strtod(s, &end);
+    return end != s && *end == '\0' && errno == 0;
+}
+
+static int parse_long(const char *s, long *out) {
+    char *end;
+    errno = 0;
+    *out = strtol(s, &end, 10);
+    return end != s && *end == '\0' && errno == 0;
+}
 
 int main(int argc, char **argv) {
     static int head[MAX_EDGES], tail[MAX_EDGES];
     static double x[MAX_X], p[FORMATION_24_NP > 0 ? FORMATION_24_NP : 1], work[WORK_DOUBLES];
     long n_nodes, n_edges, nx, j, k, nsteps, every;
-    double dt, t_final;
+    double dt, t_final, steps;
     int method;
     if (argc != 5) {
         fprintf(stderr, "usage: %s rk4|implicit DT T_FINAL EVERY < input\n", argv[0]);
         return 2;
     }
     method = strcmp(argv[1], "rk4") == 0 ? FORMATION_24_RK4 : strcmp(argv[1], "implicit") == 0 ? FORMATION_24_IMPLICIT : -1;
-    dt = atof(argv[2]);
-    t_final = atof(argv[3]);
-    every = atol(argv[4]);
-    if (method < 0 || !(dt > 0.0) || !(t_final >= 0.0) || every < 1) {
-        fprintf(stderr, "bad arguments: METHOD must be rk4 or implicit, DT > 0, T_FINAL >= 0, EVERY >= 1\n");
+    /* written so that NaN fails every test */
+    if (method < 0 || !parse_double(argv[2], &dt) || !(dt > 0.0 && dt <= DBL_MAX) ||
+        !parse_double(argv[3], &t_final) || !(t_final >= 0.0 && t_final <= DBL_MAX) ||
+        !parse_long(argv[4], &every) || every < 1) {
+        fprintf(stderr, "bad arguments: METHOD must be rk4 or implicit, DT finite and > 0, T_FINAL finite "
+                        "and >= 0, EVERY an integer >= 1\n");
         return 2;
     }
+    steps = t_final / dt + 0.5; /* checked before the conversion to long */
+    if (!(steps <= MAX_STEPS && steps < (double)LONG_MAX)) {
+        fprintf(stderr, "bad arguments: T_FINAL / DT = %g steps, more than %.0f\n", t_final / dt, MAX_STEPS);
+        return 2;
+    }
+    nsteps = (long)steps;
     if (scanf("%ld %ld", &n_nodes, &n_edges) != 2 || n_nodes < 1 || n_nodes > MAX_NODES || n_edges < 0 ||
         n_edges > MAX_EDGES) {
         fprintf(stderr, "input: expected N (1..%d) and M (0..%d)\n", MAX_NODES, MAX_EDGES);
@@ -68,7 +96,6 @@ int main(int argc, char **argv) {
         fprintf(stderr, "workspace too small for this graph (raise MAX_NODES / MAX_EDGES)\n");
         return 2;
     }
-    nsteps = (long)(t_final / dt + 0.5);
     printf("t");
     for (k = 0; k < nx; ++k) printf(",x%ld", k);
     printf("\n");
