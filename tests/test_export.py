@@ -210,7 +210,7 @@ def test_compile_failure_raises_with_compiler_output(tmp_path):
     bad.write_text("int f(void) { int unused; return 0 }\n")
     with pytest.raises(ph.CompileError, match=r"(?s)C compilation failed.*bad.c.*error"):
         ph.compile_c([bad], "bad", cache_dir=tmp_path / "cache")
-    assert not any((tmp_path / "cache").glob("*/libbad.so"))
+    assert not any((tmp_path / "cache").rglob("libbad.so"))  # no library left behind, at any depth
     with pytest.raises(ph.CompileError, match=r"no C compiler found \(looked for no-such-cc"):
         ph.compile_c([bad], "bad", compiler="no-such-cc", cache_dir=tmp_path / "cache")
 
