@@ -110,27 +110,26 @@ def _entrywise(
 
 def _entrywise_until(M: sp.MatrixBase, label: str, sign: int, claim: str, deadline: Deadline) -> CheckResult:
     rng = np.random.default_rng(1)
-    n = M.rows
     op = "+" if sign > 0 else "-"
     unknown = []
-    for i in range(n):
-        for j in range(i, n):
-            if sign < 0 and i == j:
-                continue
-            e = M[i, j] + sign * M[j, i]
-            if e == 0:
-                continue
-            z = _sym.is_zero(e, rng, deadline=deadline)
-            if z is False:
-                point = _sym.nonzero_point(e, rng, deadline=deadline)
-                return CheckResult(
-                    claim,
-                    Status.REFUTED,
-                    counterexample=point or {},
-                    reason=f"{label}[{i},{j}] {op} {label}[{j},{i}] = {e} is nonzero there",
-                )
-            if z is None:
-                unknown.append(f"{label}[{i},{j}] {op} {label}[{j},{i}] = {e}")
+    # only pairs with a structurally nonzero entry can fail
+    pairs = sorted({(min(i, j), max(i, j)) for i, j, _ in _sym.nonzero_items(M)})
+    for i, j in pairs:
+        if sign < 0 and i == j:
+            continue
+        e = M[i, j] + sign * M[j, i]
+        if e == 0 or sp.expand(e) == 0:
+            continue
+        point = _sym.nonzero_point(e, rng, deadline=deadline)  # certain (50 digits), and it is the witness
+        if point is not None:
+            return CheckResult(
+                claim,
+                Status.REFUTED,
+                counterexample=point,
+                reason=f"{label}[{i},{j}] {op} {label}[{j},{i}] = {e} is nonzero there",
+            )
+        if not _sym.provably_zero(e, deadline):
+            unknown.append(f"{label}[{i},{j}] {op} {label}[{j},{i}] = {e}")
     if unknown:
         return CheckResult(
             claim, Status.INCONCLUSIVE, reason=f"cannot simplify to 0 (nonzero nowhere sampled): {unknown[0]}"
