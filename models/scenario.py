@@ -14,6 +14,7 @@ Every key is checked: unknown keys, wrong types and out-of-range values raise
 from __future__ import annotations
 
 import math
+import re
 import time
 import tomllib
 from collections.abc import Mapping, Sequence
@@ -76,6 +77,21 @@ def _str(key: str, v: Any, allowed: Sequence[str]) -> str:
     if not isinstance(v, str) or v not in allowed:
         raise ScenarioError(f"{key}: expected one of {list(allowed)}, found {v!r}")
     return v
+
+
+_NAME = re.compile(r"[A-Za-z0-9_-]+")
+MAX_STEPS = 10**9  # fixed-step integrators: at most this many steps of dt per run
+MAX_STRIDE = 10**6  # dt >= 1 ms / 10**6 = 1 ns
+
+
+def _grid_count(key: str, x: float, unit: float = GRID, what: str = "1 ms") -> int:
+    """``x / unit`` as an integer >= 1 (``x`` a positive multiple of ``unit``), else an error
+    naming ``key``; the tolerance is relative, so tiny values (1e-13) are not taken for 0."""
+    r = x / unit
+    k = round(r)
+    if k < 1 or abs(r - k) > 1e-9 * max(1.0, r):
+        raise ScenarioError(f"{key}: expected a positive multiple of {what}, found {x!r}")
+    return k
 
 
 def _list(key: str, v: Any, n: int | None = None) -> list[float]:
@@ -195,8 +211,14 @@ def _validate(raw: Mapping[str, Any], source: str) -> Scenario:
             if bad:
                 raise ScenarioError(f"unknown keys {[f'{tbl}.{k}' for k in bad]}; known: {sorted(keys)}")
     name = raw.get("name", Path(source).stem or "scenario")
-    if not isinstance(name, str) or not name:
-        raise ScenarioError(f"name: expected a non-empty string, found {name!r}")
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        # the name is a directory under --out (generate, reproduce): no separators, no '..'
+        raise ScenarioError(
+            f"name: expected an identifier of letters, digits, '_' and '-' (it names the output "
+            f"directory), found {name!r}"
+        )
+    if "description" in raw and not isinstance(raw["description"], str):
+        raise ScenarioError(f"description: expected a string, found {raw['description']!r}")
     graph = _str("graph", raw.get("graph", "line"), ("line", "ring"))
     robots = _int("robots", raw.get("robots", 3), 2 if graph == "line" else 3)
     law = _str("law", raw.get("law", "24"), LAWS)
@@ -209,17 +231,25 @@ def _validate(raw: Mapping[str, Any], source: str) -> Scenario:
     bad = [t for t in report if not 0 <= t <= t_final]
     if bad:
         raise ScenarioError(f"report_times: {bad} lie outside [0, t_final = {t_final}]")
-    if abs(t_final / GRID - round(t_final / GRID)) > 1e-9:
-        raise ScenarioError(f"t_final: expected a multiple of 1 ms, found {t_final}")
+    n_grid = _grid_count("t_final", t_final)
     integ = _str("integrator", raw.get("integrator", "cvodes"), INTEGRATORS)
     dt = _num("dt", raw.get("dt", 1e-3), positive=True)
-    if abs(GRID / dt - round(GRID / dt)) > 1e-9:
-        raise ScenarioError(f"dt: expected 1 ms divided by an integer (the objective grid), found {dt}")
+    stride = GRID / dt
+    if dt > GRID or stride > MAX_STRIDE or abs(stride - round(stride)) > 1e-9 * stride:
+        raise ScenarioError(
+            f"dt: expected 1 ms divided by an integer of at most {MAX_STRIDE:.0e} (the objective grid), "
+            f"found {dt!r}"
+        )
+    if integ in ("c_rk4", "c_implicit") and n_grid * round(stride) > MAX_STEPS:
+        raise ScenarioError(
+            f"dt: t_final / dt = {n_grid * round(stride):.3g} steps of {integ}, more than {MAX_STEPS:.0e}; "
+            "raise dt or shorten t_final"
+        )
     rtol = _num("rtol", raw.get("rtol", 1e-8), positive=True)
     atol = _num("atol", raw.get("atol", 1e-10), positive=True)
     sample_dt = _num("sample_dt", raw.get("sample_dt", 0.01), positive=True)
-    if abs(sample_dt / GRID - round(sample_dt / GRID)) > 1e-9:
-        raise ScenarioError(f"sample_dt: expected a multiple of 1 ms, found {sample_dt}")
+    if _grid_count("sample_dt", sample_dt) > n_grid:
+        raise ScenarioError(f"sample_dt: {sample_dt} is longer than t_final = {t_final}")
     off = [t for t in report if abs(t / sample_dt - round(t / sample_dt)) > 1e-9]
     if off:
         raise ScenarioError(f"report_times: {off} are not multiples of sample_dt = {sample_dt}")
@@ -239,6 +269,8 @@ def _validate(raw: Mapping[str, Any], source: str) -> Scenario:
     values["phi_star"] = _num("phi_star", raw.get("phi_star", math.pi / 2))
     M = robots - 1 if graph == "line" else robots
     zs = raw.get("zstar", "polygon")
+    if "spacing" in raw and zs != "polygon":
+        raise ScenarioError("spacing: applies to zstar = 'polygon' only; zstar is given explicitly")
     spacing = _num("spacing", raw.get("spacing", 0.3), positive=True)
     if zs == "polygon":
         g = ph.Graph.line(robots) if graph == "line" else ph.Graph.ring(robots)
@@ -259,6 +291,16 @@ def _validate(raw: Mapping[str, Any], source: str) -> Scenario:
         init.get("layout", "explicit" if "q_x" in init else "formation"),
         ("explicit", "formation"),
     )
+    other = {
+        "explicit": ("layout", "q_x", "q_y", "phi"),
+        "formation": ("layout", "perturbation", "heading_spread", "seed"),
+    }[layout]
+    extra = sorted(set(init) - set(other))
+    if extra:
+        raise ScenarioError(
+            f"{[f'initial.{k}' for k in extra]}: do not apply to initial.layout = {layout!r} "
+            f"(its keys: {[f'initial.{k}' for k in other[1:]]})"
+        )
     if layout == "explicit":
         missing = [k for k in ("q_x", "q_y", "phi") if k not in init]
         if missing:
@@ -290,19 +332,22 @@ def _validate(raw: Mapping[str, Any], source: str) -> Scenario:
             seed=_int("noise.seed", n.get("seed", 0), 0),
         )
         hold = 1.0 / noise.rate
-        if abs(hold / GRID - round(hold / GRID)) > 1e-9:
+        r = hold / GRID
+        if round(r) < 1 or abs(r - round(r)) > 1e-9 * max(1.0, r):
             raise ScenarioError(
-                f"noise.rate: the hold period 1/rate must be a multiple of 1 ms, found {hold}"
+                f"noise.rate: the hold period 1/rate must be a positive multiple of 1 ms "
+                f"(rate <= 1000 Hz, 1000/rate an integer), found rate = {noise.rate!r} (1/rate = {hold:g} s)"
             )
     failure = None
     if "failure" in raw:
         f = raw["failure"]
         if "time" not in f or "robot" not in f:
             raise ScenarioError("failure: expected failure.time and failure.robot")
-        ft = _num("failure.time", f["time"], positive=True)
-        if not ft < t_final or abs(ft / GRID - round(ft / GRID)) > 1e-9:
+        ft = _num("failure.time", f["time"])
+        r = ft / GRID
+        if not 0 < ft <= t_final or round(r) < 1 or abs(r - round(r)) > 1e-9 * max(1.0, r):
             raise ScenarioError(
-                f"failure.time: expected a multiple of 1 ms in (0, t_final = {t_final}), found {ft}"
+                f"failure.time: expected a multiple of 1 ms in [1 ms, t_final = {t_final}], found {ft!r}"
             )
         fr = _int("failure.robot", f["robot"], 1)
         if fr > robots:
