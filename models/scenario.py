@@ -13,7 +13,9 @@ Every key is checked: unknown keys, wrong types and out-of-range values raise
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import re
 import time
 import tomllib
@@ -35,8 +37,10 @@ __all__ = [
     "ScenarioError",
     "initial_state",
     "load_scenario",
+    "memory_estimate",
     "parse_override",
     "run_scenario",
+    "scenario_path",
     "summary",
 ]
 
@@ -404,15 +408,22 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, parsed
 
 
-def load_scenario(spec: str | Path, overrides: Sequence[str] = ()) -> Scenario:
-    """A scenario by file path or by name (``line`` -> ``models/scenarios/line.toml``), with
-    ``key=value`` overrides (dotted keys reach tables: ``noise.std=0.002``)."""
+def scenario_path(spec: str | Path) -> Path:
+    """The file of a scenario given by path or by bundled name (``line`` ->
+    ``models/scenarios/line.toml``)."""
     path = Path(spec)
     if not path.suffix and not path.exists():
         path = SCENARIO_DIR / f"{spec}.toml"
     if not path.is_file():
         known = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
         raise ScenarioError(f"scenario {str(spec)!r}: no such file (bundled scenarios: {known})")
+    return path
+
+
+def load_scenario(spec: str | Path, overrides: Sequence[str] = ()) -> Scenario:
+    """A scenario by file path or by name (``line`` -> ``models/scenarios/line.toml``), with
+    ``key=value`` overrides (dotted keys reach tables: ``noise.std=0.002``)."""
+    path = scenario_path(spec)
     try:
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
@@ -473,7 +484,15 @@ class _Segment:
 
 
 class _Stepper:
-    """Advances a network state by a number of 1 ms grid intervals and returns the grid states."""
+    """Advances a network state by a number of 1 ms grid intervals and returns the grid states.
+
+    SUNDIALS (``cvodes``, ``idas``) integrate the network's CasADi ODE expanded to SX: the MX
+    graph of the mapped kernels, differentiated by the integrator for its Jacobian, grows much
+    faster than linearly in N (``ring_N`` at N = 5000 needed several GB); the SX expression is
+    linear in N. CasADi's per-step evaluation warnings and SUNDIALS' internal warnings are off
+    (a blow-up printed >100,000 lines); a failure raises one :class:`phsym.IntegratorError`
+    with the absolute simulation time, found by re-running the failed chunk 1 ms at a time.
+    """
 
     def __init__(self, sc: Scenario, net: ph.Network, p: np.ndarray) -> None:
         self.sc, self.net, self.p = sc, net, p
@@ -481,43 +500,103 @@ class _Stepper:
         if sc.integrator in ("cvodes", "idas"):
             import casadi as ca
 
-            x = ca.MX.sym("x", net.n)
-            q = ca.MX.sym("q", len(p))
-            self._dae = {"x": x, "p": q, "ode": self.cas.f(x, ca.MX(0, 1), q)}
+            x = ca.SX.sym("x", net.n)
+            q = ca.SX.sym("q", len(p))
+            f = self.cas.f.expand()  # SX: memory and time linear in N
+            self._dae = {"x": x, "p": q, "ode": f(x, ca.SX(0, 1), q)}
             self._ca = ca
             self._F: dict[int, Any] = {}
         else:
             self.lib = ph.load_network(net)
         self.steps = 0
 
-    def advance(self, x: np.ndarray, k: int) -> np.ndarray:
-        """States at the k grid points after x (k x n)."""
+    def _sundials(self, k: int) -> Any:
+        if k not in self._F:
+            if len(self._F) >= 2:  # the regular piece and one remainder: drop the oldest
+                self._F.pop(next(iter(self._F)))
+            sc = self.sc
+            opts = {
+                "abstol": sc.atol,
+                "reltol": sc.rtol,
+                "max_num_steps": 1_000_000,
+                "disable_internal_warnings": True,  # SUNDIALS' "t + h = t" and similar, per step
+                "show_eval_warnings": False,  # CasADi's "Inf detected for output ode", per call
+            }
+            grid = [GRID * (i + 1) for i in range(k)]
+            self._F[k] = self._ca.integrator("seg", sc.integrator, self._dae, 0.0, grid, opts)
+        return self._F[k]
+
+    def _call(self, k: int, x: np.ndarray) -> np.ndarray:
+        """The k grid states after ``x`` (k x n), evaluated into a NumPy buffer: converting
+        CasADi's n x k DM output costs ~70 bytes per value (900 kB per robot per 1 s chunk)."""
+        x0 = np.ascontiguousarray(x, dtype=float)
+        p = np.ascontiguousarray(self.p, dtype=float)
+        out = np.empty((k, x0.size))  # row-major k x n is CasADi's column-major n x k
+        buf, evaluate = self._sundials(k).buffer()
+        buf.set_arg(0, memoryview(x0))  # x0; z0, u and the adjoint seeds stay empty
+        buf.set_arg(2, memoryview(p))
+        buf.set_res(0, memoryview(out))  # xf; the other outputs are not computed
+        evaluate()  # raises RuntimeError on failure
+        return out
+
+    def _locate(self, x: np.ndarray, k: int, t0: float) -> tuple[float, str]:
+        """Re-run a failed SUNDIALS chunk one grid interval at a time: the last grid time
+        reached with a finite state, and the integrator's message for the next interval."""
+        xi = x
+        for i in range(k):
+            try:
+                xn = self._call(1, xi)[0]
+            except RuntimeError as exc:
+                return t0 + i * GRID, str(exc).strip().splitlines()[-1]
+            if not np.all(np.isfinite(xn)):
+                return t0 + i * GRID, "the state is not finite"
+            xi = xn
+        return t0 + k * GRID, "no failure when re-run 1 ms at a time"
+
+    def advance(self, x: np.ndarray, k: int, t0: float = 0.0) -> np.ndarray:
+        """States at the k grid points after x (k x n); ``t0`` is the time of ``x`` (for the
+        error message: an :class:`phsym.IntegratorError` names the absolute time of a failure)."""
         sc = self.sc
         if sc.integrator in ("cvodes", "idas"):
-            if k not in self._F:
-                ca = self._ca
-                opts = {"abstol": sc.atol, "reltol": sc.rtol, "max_num_steps": 1_000_000}
-                grid = [GRID * (i + 1) for i in range(k)]
-                self._F[k] = ca.integrator("seg", sc.integrator, self._dae, 0.0, grid, opts)
             try:
-                out = self._F[k](x0=x, p=self.p)["xf"]
+                X = self._call(k, x)
             except RuntimeError as exc:
-                raise ph.IntegratorError(f"{sc.integrator}: {str(exc).strip().splitlines()[-1]}") from None
-            X = np.array(out).T.reshape(k, -1)
+                msg = str(exc).strip().splitlines()[-1]
+                t_ok, why = self._locate(x, k, t0)
+                raise ph.IntegratorError(
+                    f"{sc.integrator} failed between t = {t_ok:.6g} s and {t_ok + GRID:.6g} s "
+                    f"(reached t = {t_ok:.6g} s): {why if t_ok < t0 + k * GRID else msg}"
+                ) from None
         else:
             method = "implicit" if sc.integrator == "c_implicit" else "rk4"
             stride = round(GRID / sc.dt)
             traj, st, done, _ = self.lib.simulate(method, sc.dt, k * stride, stride, x, self.p)
             if st:
+                t_fail = t0 + done * sc.dt
                 raise ph.IntegratorError(
-                    f"{sc.integrator} (dt = {sc.dt:g}) failed after {done} steps: "
-                    f"{self.lib.status_message(st)}"
+                    f"{sc.integrator} (dt = {sc.dt:g}) failed at t = {t_fail:.6g} s "
+                    f"(after {self.steps * stride + done} steps): {self.lib.status_message(st)}"
                 )
             X = traj[1:]
-        if not np.all(np.isfinite(X)):
-            raise ph.IntegratorError(f"{sc.integrator}: the state is not finite")
+        bad = ~np.all(np.isfinite(X), axis=1)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise ph.IntegratorError(
+                f"{sc.integrator}: the state is not finite at t = {t0 + (i + 1) * GRID:.6g} s "
+                f"(finite at t = {t0 + i * GRID:.6g} s)"
+            )
         self.steps += k
         return X
+
+
+PIECE_VALUES = 2**21  # at most this many grid-state values (16 MB) from one integrator call
+
+
+def _piece(chunk: int, n: int) -> int:
+    """Grid intervals per integrator call: the largest divisor of ``chunk`` (the noise hold,
+    or 1 s) with at most :data:`PIECE_VALUES` values of the n states, so pieces tile chunks."""
+    cap = max(1, PIECE_VALUES // max(n, 1))
+    return max(d for d in range(1, min(chunk, cap) + 1) if chunk % d == 0)
 
 
 @dataclass(frozen=True)
@@ -553,12 +632,50 @@ def _segments(sc: Scenario) -> list[_Segment]:
     ]
 
 
+# Measured peak resident memory of ring_N runs (t_final = 1 s, N = 2000 and 5000), per robot:
+# cvodes 38 kB (the SX ODE, its sparse Jacobian, integrator work for one piece), c_implicit 8 kB.
+BYTES_PER_ROBOT = {"cvodes": 40_000, "idas": 40_000, "c_rk4": 10_000, "c_implicit": 10_000}
+BASE_BYTES = 250_000_000  # Python, NumPy, CasADi, the compiled kernels
+
+
+def memory_estimate(sc: Scenario) -> int:
+    """Bytes a run of ``sc`` needs, roughly: the measured cost per robot of its integrator
+    (:data:`BYTES_PER_ROBOT`) plus the sampled signals (every ``sample_dt``, 9 values per
+    robot and edge, held three times over while ``phsym simulate`` writes them)."""
+    K = round(sc.t_final / sc.sample_dt) + 1
+    signals = K * (5 * sc.robots + 4 * len(sc.zstar) + 2) * 8 * 3
+    return BASE_BYTES + BYTES_PER_ROBOT[sc.integrator] * sc.robots + signals
+
+
+def _available_memory() -> int | None:
+    """Bytes of memory available to a new run (``MemAvailable``; else free pages), or None."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
 def run_scenario(sc: Scenario, progress: bool = False) -> Run:
     """Simulate ``sc`` and evaluate the objectives of (4) on the 1 ms grid.
 
     "Met at" is the first grid time from which the error stays within 1 % of the target
     (conventions) to the end, for every robot (heading, velocity) or edge (formation) in
     the network at that time; None if the final sample violates it."""
+    need, avail = memory_estimate(sc), _available_memory()
+    if avail is not None and need > avail:
+        raise ph.IntegratorError(
+            f"{sc.name}: needs about {need / 1e9:.1f} GB ({sc.robots} robots with {sc.integrator}: "
+            f"~{BYTES_PER_ROBOT[sc.integrator] / 1e3:.0f} kB per robot, plus the signals sampled every "
+            f"{sc.sample_dt:g} s), {avail / 1e9:.1f} GB available: not started; lower robots or "
+            "t_final, raise sample_dt, or use c_implicit"
+        )
     start = time.perf_counter()
     v = sc.values
     segs = _segments(sc)
@@ -612,15 +729,16 @@ def run_scenario(sc: Scenario, progress: bool = False) -> Run:
                     ever_bad[key] = bool(bad[0])
                 _record(sig, cols, seg, x[None, :], np.array([0]), every, v, zs, stopped, stepper, p)
             chunk = hold if hold else 1000
+            piece = _piece(chunk, net.n)  # grid states held at once: memory bounded in N
             gi = g0
             while gi < g1:
-                if rng is not None:  # new measurement errors, held for one sampling period
+                if rng is not None and (gi - g0) % chunk == 0:  # new measurement errors, held
                     for i in range(len(seg.robots)):
                         x[idx[f"noise_x_{i + 1}"]], x[idx[f"noise_y_{i + 1}"]] = rng.normal(
                             0, sc.noise.std, 2
                         )
-                k = min(chunk, g1 - gi)
-                X = stepper.advance(x, k)
+                k = min(piece, g1 - gi)
+                X = stepper.advance(x, k, gi * GRID)
                 grid_idx = np.arange(gi + 1, gi + k + 1)
                 errs = _errors(X, cols, v, znorm[seg.edges])
                 for key, bad in errs.items():
@@ -660,7 +778,7 @@ def run_scenario(sc: Scenario, progress: bool = False) -> Run:
         sig,
         met_at,
         final_error,
-        float(np.nanmax(sig["dHdt"])),
+        float(np.max(sig["dHdt"])),  # every sample is set and finite (_record raises otherwise)
         time.perf_counter() - start,
         failed_robot=None if sc.failure is None else sc.failure.robot,
     )
@@ -715,31 +833,66 @@ def _record(sig, cols, seg, X, grid_idx, every, v, zs, stopped, stepper, p) -> N
     cas = stepper.cas
     K = Xs.shape[0]
     P = np.tile(p.reshape(-1, 1), (1, K))
-    sig["H"][rows] = np.array(cas.H.map(K)(Xs.T, P)).ravel()
-    sig["dHdt"][rows] = np.array(cas.dHdt.map(K)(Xs.T, np.zeros((0, K)), P)).ravel()
+    H = np.array(cas.H.map(K)(Xs.T, P)).ravel()
+    dH = np.array(cas.dHdt.map(K)(Xs.T, np.zeros((0, K)), P)).ravel()
+    sig["H"][rows] = H
+    sig["dHdt"][rows] = dH
+    bad = ~(np.isfinite(H) & np.isfinite(dH))
+    if bad.any():  # a state that is finite but so large that the energy overflows: diverged
+        i = int(np.argmax(bad))
+        raise ph.IntegratorError(
+            f"{stepper.sc.integrator}: the run diverged: H = {H[i]:.3g}, dH/dt = {dH[i]:.3g} "
+            f"at t = {grid_idx[keep][i] * GRID:.6g} s"
+        )
+
+
+def _finite(v: float, path: str, flagged: list[str]) -> float | None:
+    """``float(v)``, or None (with ``path`` added to ``flagged``) if it is NaN or infinite."""
+    x = float(v)
+    if math.isfinite(x):
+        return x
+    flagged.append(path)
+    return None
 
 
 def summary(run: Run) -> dict:
-    """The ``summary.json`` document (schema in the README)."""
+    """The ``summary.json`` document (schema in the README).
+
+    Plain JSON only (``json.dumps(doc, allow_nan=False)`` succeeds): NaN in the per-robot
+    and per-edge arrays means "not in the network" and is written as null; any other
+    non-finite number is written as null and its path listed under ``non_finite`` (a key
+    present only then). :func:`run_scenario` raises on a diverging run, so a run it returns
+    has none."""
     sc = run.scenario
+    flagged: list[str] = []
     samples = []
-    for t in sc.report_times:
+    for j, t in enumerate(sc.report_times):
         k = round(t / sc.sample_dt)
         if abs(k * sc.sample_dt - t) > 1e-9:
             k = int(np.argmin(np.abs(run.t - t)))
         row: dict[str, Any] = {"t": float(run.t[k])}
         for key in ("q_x", "q_y", "phi", "v_f", "v_phi", "z_x", "z_y", "zd_x", "zd_y"):
-            row[key] = [None if np.isnan(val) else float(val) for val in run.signals[key][k]]
-        row["H"] = float(run.signals["H"][k])
+            row[key] = [
+                None if np.isnan(val) else _finite(val, f"samples[{j}].{key}[{i}]", flagged)
+                for i, val in enumerate(run.signals[key][k])
+            ]
+        row["H"] = _finite(run.signals["H"][k], f"samples[{j}].H", flagged)
         samples.append(row)
-    return {
+    doc: dict[str, Any] = {
         "scenario": sc.name,
         "robots": sc.robots,
         "edges": len(sc.zstar),
         "samples": samples,
         "objectives": {
-            k: {"met_at": run.met_at[k], "final_error": run.final_error[k]}
+            k: {
+                "met_at": run.met_at[k],
+                "final_error": _finite(run.final_error[k], f"objectives.{k}.final_error", flagged),
+            }
             for k in ("heading", "velocity", "formation")
         },
-        "max_dHdt": run.max_dHdt,
+        "max_dHdt": _finite(run.max_dHdt, "max_dHdt", flagged),
     }
+    if flagged:
+        doc["non_finite"] = flagged
+    json.dumps(doc, allow_nan=False)  # the guarantee above
+    return doc

@@ -75,7 +75,14 @@ class _Sundials:
         # networks: the mapped kernels expanded to SX (linear in N, as fast as a hand-written SX model)
         f = model.f.expand() if isinstance(model, NetworkCasadi) else model.f
         dae = {"x": x, "p": q, "ode": f(x, u, p)}
-        opts = {"abstol": self.atol, "reltol": self.rtol, "max_num_steps": self.max_num_steps}
+        opts = {
+            "abstol": self.atol,
+            "reltol": self.rtol,
+            "max_num_steps": self.max_num_steps,
+            # one clear IntegratorError instead of a warning per step (x' = x^2 printed >100,000)
+            "disable_internal_warnings": True,
+            "show_eval_warnings": False,
+        }
         return ca.integrator(f"{model.system.name}_{self.plugin}", self.plugin, dae, t0, list(grid), opts)
 
     def run(self, model, x0, t, u, p, progress):
