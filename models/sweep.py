@@ -9,6 +9,7 @@ reused (the build cache then serves every further process).
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 from collections.abc import Mapping, Sequence
 from functools import partial
@@ -18,7 +19,7 @@ from typing import Any
 import numpy as np
 
 import phsym as ph
-from models.scenario import load_scenario, run_scenario
+from models.scenario import load_scenario, run_scenario, scenario_path
 
 __all__ = ["plot_sweep", "run_sweep", "scenario_case", "write_table"]
 
@@ -50,8 +51,12 @@ def run_sweep(
     workers: int = 1,
     client: Any = None,
     progress: bool = False,
+    **options: Any,
 ) -> list[dict]:
-    """:func:`phsym.sweep.run_cases` of :func:`scenario_case` for scenario ``spec``.
+    """:func:`phsym.sweeps.run_cases` of :func:`scenario_case` for scenario ``spec``; a case's
+    id (its file in ``store``) covers the scenario file's contents, ``base``, the case's
+    values and the phsym version, so another scenario or other base overrides never resume
+    from this sweep's results. ``options``: ``connect_timeout``, ``no_worker_timeout``.
 
     Examples
     --------
@@ -61,7 +66,12 @@ def run_sweep(
     """
     load_scenario(spec, list(base))  # fail early on a bad scenario or base override
     fn = partial(scenario_case, str(spec), tuple(base))
-    return ph.sweep(fn, cases, store=store, workers=workers, client=client, progress=progress)
+    # the store keys every case on the scenario's contents and the base overrides as well
+    text = scenario_path(spec).read_bytes()
+    context = {"scenario": hashlib.sha256(text).hexdigest(), "base": list(base)}
+    return ph.sweep(
+        fn, cases, store=store, workers=workers, client=client, progress=progress, context=context, **options
+    )
 
 
 COLUMNS = (

@@ -56,7 +56,7 @@ def test_failing_case_is_a_row_and_the_store_resumes(tmp_path):
     assert len(list(tmp_path.glob("*.json"))) == 3
     (tmp_path / f"{rows[2]['case_id']}.json").unlink()  # as if interrupted before the last case
     again = ph.sweep(_square, cases, store=tmp_path)
-    assert [r["resumed"] for r in again] == [True, True, False]
+    assert [r["resumed"] for r in again] == [True, False, False]  # the failed case is retried
     assert [r.get("y") for r in again] == [1, None, 9]
 
 
