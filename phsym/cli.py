@@ -491,6 +491,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 if "=" not in g:
                     raise TargetError(f"--grid {g!r}: expected key=v1,v2,... or key=[v1, v2]")
                 key, text = (t.strip() for t in g.split("=", 1))
+                if key in axes:
+                    raise TargetError(f"--grid {key}: given twice (one --grid per key)")
                 items = [text] if text.startswith("[") else text.split(",")
                 vals = [parse_override(f"{key}={item}")[1] for item in items]
                 axes[key] = vals[0] if text.startswith("[") else vals
@@ -523,6 +525,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     )
     for r in failed[:5]:
         print(f"  failed: {', '.join(f'{k}={r.get(k)}' for k in keys)}: {r['error']}")
+    if rows and len(failed) == len(rows):
+        print(f"phsym sweep: all {len(rows)} cases failed", file=sys.stderr)
+        return 1
     return 0
 
 
