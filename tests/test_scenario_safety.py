@@ -133,7 +133,12 @@ def test_summary_is_strict_json_and_flags_non_finite_values():
     doc = summary(bad)
     text = json.dumps(doc, allow_nan=False)
     assert doc["max_dHdt"] is None and doc["samples"][0]["H"] is None
-    assert doc["non_finite"] == ["samples[0].H", "samples[1].H", "objectives.formation.final_error", "max_dHdt"]
+    assert doc["non_finite"] == [
+        "samples[0].H",
+        "samples[1].H",
+        "objectives.formation.final_error",
+        "max_dHdt",
+    ]
     assert "Infinity" not in text and "NaN" not in text
 
 
