@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 import numbers
 import signal
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -163,6 +164,14 @@ class _Guard:
         self._prev_due: float | None = None
         self._prev_interval = 0.0
         self._prev_on_exit = False
+        self._prev_hook: object = None
+
+    def _unraisable(self, unraisable: object) -> None:
+        """An alarm that lands in a finalizer or a GC callback is swallowed there (and the
+        timer repeats): keep it out of ``sys.unraisablehook``; pass everything else on."""
+        if isinstance(getattr(unraisable, "exc_value", None), _Alarm):
+            return
+        self._prev_hook(unraisable)
 
     def __enter__(self) -> _Guard:
         self.deadline.check(self.step)
@@ -173,6 +182,8 @@ class _Guard:
         now = time.monotonic()
         self._prev_due = now + delay if delay > 0 else None
         self._prev_interval = interval
+        self._prev_hook = sys.unraisablehook
+        sys.unraisablehook = self._unraisable
         self._armed = True
         self._active = True
         self._arm(now)
@@ -210,6 +221,7 @@ class _Guard:
             signal.setitimer(signal.ITIMER_REAL, 0)
             prev = self._prev_handler
             signal.signal(signal.SIGALRM, prev if prev is not None else signal.SIG_DFL)
+            sys.unraisablehook = self._prev_hook
             now = time.monotonic()
             due = now if self._prev_on_exit else self._prev_due
             if due is not None:

@@ -223,3 +223,32 @@ def test_numeric_search_stops_at_the_deadline():
     with pytest.raises(TimeLimitError, match="counterexample search"):
         refute_nonnegative(expr, rng, samples=10**7, deadline=Deadline.after(0.5))
     assert time.monotonic() - t0 < 0.5 + SLACK
+
+
+def test_an_alarm_swallowed_by_a_finalizer_is_not_reported_and_the_limit_still_holds():
+    # an object whose finalizer runs (and is interrupted) while the guarded call is slow
+    import gc
+    import sys
+
+    seen = []
+    hook = sys.unraisablehook
+    sys.unraisablehook = seen.append
+    try:
+
+        class Slow:
+            def __del__(self):
+                t = time.monotonic()
+                while time.monotonic() - t < 0.3:
+                    pass
+
+        start = time.monotonic()
+        with pytest.raises(TimeLimitError):
+            with Deadline.after(0.2).bounded("busy"):
+                Slow()
+                gc.collect()
+                while True:
+                    sum(range(1000))
+        assert time.monotonic() - start < 5
+    finally:
+        sys.unraisablehook = hook
+    assert not [u for u in seen if type(u.exc_value).__name__ == "_Alarm"]

@@ -1,0 +1,387 @@
+"""Templated networks from pH parts, and their proofs for *every* graph.
+
+:func:`ph_template` turns a verified agent and a verified coupling (two
+:class:`~phsym.PHSystem` s and the ports that connect them) into a
+:class:`~phsym.NetworkTemplate`: the node kernel is the agent's pH vector field with its port
+input as the coupling input, the edge kernel the coupling's, wired as :func:`phsym.network`
+wires them (``u_edge = y_head - y_tail``, ``u_node = -sum_head y_edge + sum_tail y_edge``).
+The template then exports to CasADi and C at any N with code whose size does not depend on N.
+
+:func:`verify_network` proves a templated :class:`~phsym.Network` without unrolling it:
+
+- a template made by :func:`ph_template` (and still exactly what it made, checked like a
+  derivation) is proved from the two types' own proofs, once each, plus the fact that the
+  ``(B kron I)`` interconnection is skew for every incidence matrix ``B``;
+- a hand-written template is proved by four kernel-level facts which together give
+  ``dH/dt <= 0`` for every graph: the node field is affine in its coupling input,
+  ``f_n = f0(x) + G(x) a``; its output is the conjugate one, ``h_n = G^T grad H_n``; the node
+  drift dissipates, ``grad H_n . f0 <= 0``; and every edge dissipates what it exchanges,
+  ``y_h . w_h + y_t . w_t + grad H_e . f_e <= 0`` for all ``x_e, y_h, y_t``. Then
+  ``dH/dt = sum_i grad H_n . f0(x_i) + sum_j (y_h . w_h + y_t . w_t + grad H_e . f_e) <= 0``.
+  When a fact fails, the one-edge network is searched for a counterexample (a genuine one:
+  that graph is a network of the template); otherwise the verdict is INCONCLUSIVE and names
+  the kernel and the fact.
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import sympy as sp
+
+from . import _sym
+from ._deadline import DEFAULT_TIME_LIMIT
+from .errors import ModelError, PHSymTypeError, PortError
+from .prove import DEFAULT_SAMPLES
+from .results import Certificate, CheckResult, Status, VerificationResult
+from .system import PHSystem
+from .templated import EdgeKernel, Graph, Network, NetworkTemplate, NodeKernel
+
+__all__ = ["ph_template", "verify_network"]
+
+
+@dataclass(frozen=True, eq=False)
+class _Source:
+    node: PHSystem
+    edge: PHSystem
+    node_port: str
+    edge_port: str
+
+
+# template -> the pH types it was made from (held weakly, like compose's provenance)
+_SOURCES: weakref.WeakKeyDictionary[NetworkTemplate, _Source] = weakref.WeakKeyDictionary()
+
+
+def _fresh(base: str, k: int, taken: set[str]) -> tuple[sp.Symbol, ...]:
+    out = []
+    for r in range(k):
+        name = f"{base}_{r}" if k > 1 else base
+        while name in taken:
+            name += "_"
+        taken.add(name)
+        out.append(sp.Symbol(name, real=True))
+    return tuple(out)
+
+
+def ph_template(
+    node: PHSystem, edge: PHSystem, node_port: str, edge_port: str, name: str | None = None
+) -> NetworkTemplate:
+    """A :class:`~phsym.NetworkTemplate` of pH agents on the nodes and pH couplings on the edges.
+
+    Parameters
+    ----------
+    node, edge : PHSystem
+        The agent type and the coupling type. Each must have exactly the one port that
+        connects it (damp or remove any other port first: a templated network has no external
+        inputs); the two ports have one dimension.
+    node_port, edge_port : str
+        The connecting ports.
+    name : str, optional
+        Template name (default ``"<node>_<edge>"``).
+
+    Returns
+    -------
+    NetworkTemplate
+        With the node's states, the edge's states and the union of their parameters (shared by
+        every copy, as in :func:`phsym.network`).
+
+    Raises
+    ------
+    PortError
+        A missing port, a port other than the connecting one, different port dimensions.
+    ModelError
+        Node and edge share state symbols.
+
+    Examples
+    --------
+    >>> import phsym as ph
+    >>> from models.components import mass, spring
+    >>> tpl = ph.ph_template(mass("m"), spring("s"), "force", "in")
+    >>> net = tpl.on(ph.Graph.line(3))
+    >>> net.n, ph.verify(net).status
+    (5, <Status.PROVED: 'proved'>)
+    """
+    for label, s in (("node", node), ("edge", edge)):
+        if not isinstance(s, PHSystem):
+            raise PHSymTypeError(f"ph_template: {label} must be a PHSystem, found {type(s).__name__}")
+    problems: list[str] = []
+    for label, s, pn in (("node", node, node_port), ("edge", edge, edge_port)):
+        if pn not in s.ports:
+            known = ", ".join(repr(k) for k in s.ports) or "none"
+            problems.append(f"{label} {s.name!r} has no port {pn!r}; its ports: {known}")
+        others = [k for k in s.ports if k != pn]
+        if others:
+            problems.append(
+                f"{label} {s.name!r}: ports {others} are not the connecting port {pn!r}; a templated "
+                "network has no external inputs (terminate them with phsym.add_damper)"
+            )
+    if problems:
+        raise PortError(problems, context="ph_template")
+    pn_, pe_ = node.port(node_port), edge.port(edge_port)
+    if pn_.dim != pe_.dim:
+        raise PortError(
+            f"ph_template: node port {node.name}.{node_port} has dimension {pn_.dim}, "
+            f"edge port {edge.name}.{edge_port} has {pe_.dim}"
+        )
+    shared = set(node.states) & set(edge.states)
+    if shared:
+        raise ModelError(
+            f"node {node.name!r} and edge {edge.name!r} share the state symbols {_sym.names(shared)} "
+            "(rename one with phsym.rename)",
+            context="ph_template",
+        )
+    k = pn_.dim
+    taken = {s.name for s in (*node.states, *edge.states, *node.params, *edge.params)}
+    a = _fresh("a", k, taken)
+    yh = _fresh("yh", k, taken)
+    yt = _fresh("yt", k, taken)
+    fn = node.dynamics.xreplace(dict(zip(pn_.inputs, a, strict=True)))
+    hn = node.output(node_port)
+    rel = [h - t for h, t in zip(yh, yt, strict=True)]
+    fe = edge.dynamics.xreplace(dict(zip(pe_.inputs, rel, strict=True)))
+    ye = edge.output(edge_port)
+    params: list[sp.Symbol] = list(node.params)
+    params += [p for p in edge.params if p not in params]
+    tpl = NetworkTemplate(
+        name or f"{node.name}_{edge.name}",
+        NodeKernel(node.states, a, fn, hn, node.hamiltonian),
+        EdgeKernel(edge.states, yh, yt, fe, -ye, ye, edge.hamiltonian),
+        tuple(params),
+    )
+    _SOURCES[tpl] = _Source(node, edge, node_port, edge_port)
+    return tpl
+
+
+# ---------------------------------------------------------------------------- proofs
+
+CLAIM = "dH/dt <= 0 on every graph"
+
+
+def verify_network(
+    net: Network,
+    *,
+    require_lower_bound: bool = False,
+    samples: int = DEFAULT_SAMPLES,
+    time_limit: float | None = DEFAULT_TIME_LIMIT,
+) -> VerificationResult:
+    """Verify a templated network for every graph (see the module docstring).
+
+    Called by :func:`phsym.verify` for a :class:`~phsym.Network`; the graph of ``net`` is
+    not unrolled, so the work and the certificate do not depend on N.
+    """
+    from .verify import lower_bound, verify
+
+    if not isinstance(net, Network):
+        raise PHSymTypeError(f"verify_network: expected a Network, found {type(net).__name__}")
+    t = net.template
+    src = _SOURCES.get(t)
+    if src is not None:
+        res = _verify_from_types(net, src, samples, time_limit, verify, lower_bound, require_lower_bound)
+    else:
+        res = _verify_kernels(net, samples, time_limit, require_lower_bound)
+    return res
+
+
+def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, require_lower_bound):
+    t = net.template
+    kinds = (("node", src.node), ("edge", src.edge))
+    checks: list[CheckResult] = []
+    parts = []
+    for label, s in kinds:
+        r = verify(s, samples=samples, time_limit=time_limit)
+        parts.append((label, s, r))
+    statuses = [r.status for _, _, r in parts]
+    status = Status.combine(statuses)
+    coupling = Certificate(
+        "(B kron I) coupling is power-conserving",
+        "skew by construction",
+        "u_edge = (B^T kron I) y_node, u_node = -(B kron I) y_edge: [[0, -B], [B^T, 0]] kron I is skew "
+        "for every incidence matrix B",
+    )
+    if status is Status.PROVED:
+        cert = Certificate(
+            CLAIM,
+            "pH types",
+            f"every node a copy of {src.node.name!r}, every edge a copy of {src.edge.name!r} "
+            f"({net.graph.n_nodes} and {net.graph.n_edges} here; the proof holds for any graph)",
+            parts=(
+                *(
+                    Certificate(r.claim, "cited", f"proof of {label} type {s.name!r}", parts=(r.certificate,))
+                    for label, s, r in parts
+                ),
+                coupling,
+            ),
+        )
+        checks.append(CheckResult(CLAIM, Status.PROVED, certificate=cert))
+    else:
+        label, s, r = next(p for p in parts if p[2].status is status)
+        bad = next(c for c in r.checks if c.status is status)
+        if status is Status.REFUTED:
+            checks.append(
+                CheckResult(
+                    f"{bad.claim} ({label} type {s.name!r})",
+                    status,
+                    counterexample=bad.counterexample,
+                    reason=f"{label} type {s.name!r}: {bad.reason} (every copy, other states arbitrary)",
+                    evidence=dict(bad.evidence),
+                )
+            )
+        else:
+            checks.append(CheckResult(CLAIM, status, reason=f"{label} type {s.name!r}: {bad.reason}"))
+    if require_lower_bound:
+        bounds = [(label, s, lower_bound(s, samples, time_limit)) for label, s in kinds]
+        st = Status.combine([b.status for _, _, b in bounds])
+        if st is Status.PROVED:
+            checks.append(
+                CheckResult(
+                    "H >= 0",
+                    st,
+                    certificate=Certificate(
+                        "H >= 0",
+                        "sum",
+                        "H = sum of node and edge Hamiltonians, each type >= 0",
+                        parts=tuple(b.certificate for _, _, b in bounds),
+                    ),
+                )
+            )
+        else:
+            label, s, b = next(x for x in bounds if x[2].status is st)
+            checks.append(
+                CheckResult(
+                    "H >= 0",
+                    st,
+                    counterexample=b.counterexample,
+                    reason=f"{label} type {s.name!r}: {b.reason}",
+                    evidence=dict(b.evidence),
+                )
+                if st is Status.REFUTED
+                else CheckResult("H >= 0", st, reason=f"{label} type {s.name!r}: {b.reason}")
+            )
+    return VerificationResult(
+        subject=t.name,
+        claim=CLAIM + (" and H >= 0" if require_lower_bound else ""),
+        status=Status.combine([c.status for c in checks]),
+        checks=tuple(checks),
+    )
+
+
+def _grad(H: sp.Expr, xs: Sequence[sp.Symbol]) -> sp.Matrix:
+    return sp.Matrix([sp.diff(H, s) for s in xs])
+
+
+def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound: bool) -> VerificationResult:
+    from ._deadline import Deadline, TimeLimitError
+    from .prove import check_nonnegative, time_limit_result
+    from .verify import verify_dynamics
+
+    t = net.template
+    n, e = t.node, t.edge
+    checks: list[CheckResult] = []
+    if n.hamiltonian == 0 and e.hamiltonian == 0:
+        checks.append(
+            CheckResult(
+                CLAIM,
+                Status.INCONCLUSIVE,
+                reason="the template declares no energy (node and edge hamiltonian are 0)",
+            )
+        )
+        return VerificationResult(t.name, CLAIM, Status.INCONCLUSIVE, tuple(checks))
+    a = sp.Matrix(n.coupling)
+    G = n.field.jacobian(a)
+    facts: list[CheckResult] = []
+    try:
+        dl = Deadline.after(time_limit)
+        affine = all(_sym.provably_zero(sp.diff(gij, ai), dl) for gij in G for ai in n.coupling)
+        f0 = n.field.xreplace(dict.fromkeys(n.coupling, 0))
+        conj = affine and all(
+            _sym.provably_zero(v, dl) for v in (G.T * _grad(n.hamiltonian, n.states) - n.output)
+        )
+    except TimeLimitError as exc:
+        r = time_limit_result(CLAIM, exc)
+        return VerificationResult(t.name, CLAIM, r.status, (r,))
+    if not affine:
+        facts.append(
+            CheckResult("node field affine in its coupling input", Status.INCONCLUSIVE, reason="not shown")
+        )
+    elif not conj:
+        facts.append(
+            CheckResult(
+                "node output = G^T grad H_node",
+                Status.INCONCLUSIVE,
+                reason="not shown (not the conjugate output)",
+            )
+        )
+    else:
+        drift = (_grad(n.hamiltonian, n.states).T * f0)[0, 0]
+        facts.append(
+            check_nonnegative(
+                sp.expand(-drift),
+                "node kernel: grad H_node . f0 <= 0",
+                variables=n.states,
+                samples=samples,
+                deadline=Deadline.after(time_limit),
+            )
+        )
+        yh, yt = sp.Matrix(e.head), sp.Matrix(e.tail)
+        bal = (yh.T * e.to_head + yt.T * e.to_tail + _grad(e.hamiltonian, e.states).T * e.field)[0, 0]
+        facts.append(
+            check_nonnegative(
+                sp.expand(-bal),
+                "edge kernel: y_h . w_h + y_t . w_t + grad H_edge . f_edge <= 0",
+                variables=(*e.states, *e.head, *e.tail),
+                samples=samples,
+                deadline=Deadline.after(time_limit),
+            )
+        )
+    if all(f.status is Status.PROVED for f in facts):
+        cert = Certificate(
+            CLAIM,
+            "kernel energy balance",
+            "dH/dt = sum_i grad H_n . f0(x_i) + sum_j (y_h.w_h + y_t.w_t + grad H_e.f_e) <= 0 for any graph "
+            "(node field affine in a with the conjugate output)",
+            parts=tuple(f.certificate for f in facts),
+        )
+        checks.append(CheckResult(CLAIM, Status.PROVED, certificate=cert))
+    else:
+        failed = next(f for f in facts if f.status is not Status.PROVED)
+        one = t.on(Graph(2, (1,), (0,))).assemble()
+        d = verify_dynamics(
+            one.field, one.states, one.hamiltonian, t.params, samples=samples, time_limit=time_limit
+        )
+        if d.status is Status.REFUTED:
+            (c,) = d.checks
+            checks.append(
+                CheckResult(
+                    CLAIM,
+                    Status.REFUTED,
+                    counterexample=c.counterexample,
+                    reason=(
+                        "dH/dt > 0 on the one-edge network "
+                        f"(states {', '.join(s.name for s in one.states)}); "
+                        f"kernel fact not holding: {failed.claim} ({failed.status.value})"
+                    ),
+                    evidence=dict(c.evidence),
+                )
+            )
+        else:
+            checks.append(
+                CheckResult(
+                    CLAIM,
+                    Status.INCONCLUSIVE,
+                    reason=f"{failed.claim}: {failed.reason or failed.status.value}; "
+                    "no counterexample on the one-edge network",
+                )
+            )
+    if require_lower_bound:
+        from .prove import check_nonnegative as cn
+
+        for label, H, xs in (("node", n.hamiltonian, n.states), ("edge", e.hamiltonian, e.states)):
+            checks.append(cn(H, f"H_{label} >= 0", variables=xs, samples=samples))
+    return VerificationResult(
+        subject=t.name,
+        claim=CLAIM + (" and H >= 0" if require_lower_bound else ""),
+        status=Status.combine([c.status for c in checks]),
+        checks=tuple(checks),
+    )
