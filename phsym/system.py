@@ -258,6 +258,30 @@ class PHSystem:
             out[p.name] = replace(p, owner=self.name)
         return out
 
+    # ------------------------------------------------------------------ pickling
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The constructor arguments, and nothing else.
+
+        Cached derived quantities and cached proofs (everything else in ``__dict__``) are
+        left out: an unpickled system is rebuilt by the constructor, so it is validated
+        again, and :func:`phsym.verify` proves it afresh (its derivation is trusted only if
+        rebuilding the recipe reproduces it).
+        """
+        return {
+            "name": self.name,
+            "states": self.states,
+            "hamiltonian": self.hamiltonian,
+            "J": self.J,
+            "R": self.R,
+            "ports": tuple(self.ports.values()),
+            "params": self.params,
+            "derivation": self.derivation,
+        }
+
+    def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]:
+        return (_from_state, (self.__getstate__(),))
+
     # ------------------------------------------------------------------ derived quantities
 
     @property
@@ -333,6 +357,11 @@ class PHSystem:
     def __repr__(self) -> str:
         ports = ", ".join(f"{p.name}:{p.dim}" for p in self.ports.values())
         return f"PHSystem({self.name!r}, n={self.n}, ports=[{ports}], params={len(self.params)})"
+
+
+def _from_state(state: dict[str, Any]) -> PHSystem:
+    """Unpickling: rebuild through the constructor (validation included)."""
+    return PHSystem(**state)
 
 
 def _latex_text(s: str) -> str:
