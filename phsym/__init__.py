@@ -24,6 +24,7 @@ from .compose import (
     rename,
     substitute,
 )
+from .control import to_control
 from .errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWarning, PortError
 from .graphs import incidence_matrix, is_connected, line_incidence, ring_incidence
 from .information import check_information_pattern, information_violations
@@ -123,6 +124,7 @@ __all__ = [
     "sweep",
     "sympy_to_casadi",
     "to_casadi",
+    "to_control",
     "verify",
     "verify_dynamics",
     "verify_match",
