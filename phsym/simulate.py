@@ -285,6 +285,50 @@ class SimulationResult:
             raise KeyError(f"{key!r} is not a state of {self.system.name!r}; states: {names}")
         return self.x[:, names.index(key)]
 
+    def to_xarray(self) -> Any:
+        """The result as an ``xarray.Dataset`` (needs ``pip install "phsym[data]"``).
+
+        Dimensions ``time`` and ``state`` (coordinates: the times and the state names), and
+        ``output`` when the system has ports. Variables: ``x`` (time, state), ``H``, ``dHdt``,
+        ``dissipation`` and ``supply`` (time; the last two for pH systems), ``y`` (time,
+        output; output names as in :func:`phsym.control.output_names`, with a ``port``
+        coordinate). For networks the ``state`` dimension also carries ``part`` (the robot
+        ``node_<i>``, edge or part each state belongs to) and, for a graph-templated
+        :class:`~phsym.Network`, ``variable`` (the kernel's state name); see
+        :func:`phsym._tables.state_labels`. Attributes: system, integrator and numeric stats.
+
+        Examples
+        --------
+        >>> from models.components import mass_spring_damper
+        >>> msd = {"m": 1, "k": 1, "c": 0.5}
+        >>> res = simulate(mass_spring_damper(), [1.0, 0.0], [0.0, 0.5, 1.0], params=msd)
+        >>> ds = res.to_xarray()
+        >>> dict(ds.x.sizes), ds.state.values.tolist()
+        ({'time': 3, 'state': 2}, ['q', 'p'])
+        >>> float(ds.x.sel(state="q", time=0.0))
+        1.0
+        """
+        from ._tables import to_xarray
+
+        return to_xarray(self)
+
+    def to_dataframe(self) -> Any:
+        """The result as a wide ``pandas.DataFrame`` indexed by ``time`` (needs
+        ``pip install "phsym[data]"``): one column per state (its name), ``H``, ``dHdt``,
+        ``dissipation``, ``supply`` (pH systems) and one per output (``y_<port>``).
+
+        Examples
+        --------
+        >>> from models.components import mass_spring_damper
+        >>> msd = {"m": 1, "k": 1, "c": 0.5}
+        >>> res = simulate(mass_spring_damper(), [1.0, 0.0], [0.0, 0.5, 1.0], params=msd)
+        >>> list(res.to_dataframe().columns)
+        ['q', 'p', 'H', 'dHdt', 'dissipation', 'supply', 'y_force']
+        """
+        from ._tables import to_dataframe
+
+        return to_dataframe(self)
+
     def dissipated_energy(self) -> np.ndarray:
         """Cumulative dissipated energy (trapezoidal rule on the sample grid)."""
         if self.dissipation is None:
