@@ -6,6 +6,8 @@ verify (:func:`verify`, :func:`verify_dynamics`, :func:`verify_match`, :func:`ma
 export (:func:`to_casadi`, :func:`generate_c`) -> simulate (:func:`simulate`).
 """
 
+import logging as _logging
+
 from .build import STRICT_FLAGS, CompileError, compile_c
 from .casadi_export import CasadiModel, ExportError, sympy_to_casadi, to_casadi
 from .codegen import CIntegrator, GeneratedC, generate_c, load
@@ -131,3 +133,6 @@ __all__ = [
 ]
 
 __version__ = "0.1.0"
+
+# library code logs to the "phsym" logger; applications (the phsym command) configure it
+_logging.getLogger("phsym").addHandler(_logging.NullHandler())

@@ -26,6 +26,7 @@ import argparse
 import importlib
 import importlib.util
 import json
+import logging
 import sys
 import traceback
 from collections.abc import Callable, Sequence
@@ -593,6 +594,10 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=EXIT_CODES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"phsym {_version()}")
+    noise = parser.add_mutually_exclusive_group()
+    noise.add_argument("-v", "--verbose", action="count", default=0, help="more log messages (-vv: debug)")
+    noise.add_argument("-q", "--quiet", action="store_true", help="log errors only")
     sub = parser.add_subparsers(dest="command", required=True)
     v = sub.add_parser(
         "verify",
@@ -660,6 +665,34 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+class _CLIHandler(logging.StreamHandler):
+    """The handler :func:`main` puts on the ``phsym`` logger (one at a time, on stderr)."""
+
+
+def _configure_logging(level: int) -> Callable[[], None]:
+    """Library modules log to ``logging.getLogger("phsym")``; the command line shows them on
+    stderr at ``level`` (WARNING by default, ``-v`` INFO, ``-vv`` DEBUG, ``-q`` ERROR).
+    Returns the function that undoes it (``main`` may run inside another program)."""
+    log = logging.getLogger("phsym")
+    handler = _CLIHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("phsym: %(levelname)s: %(message)s"))
+    before = log.level
+    log.addHandler(handler)
+    log.setLevel(level)
+
+    def restore() -> None:
+        log.removeHandler(handler)
+        log.setLevel(before)
+
+    return restore
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``phsym`` console script.
 
@@ -670,6 +703,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    restore = _configure_logging(logging.ERROR if args.quiet else logging.WARNING - 10 * min(args.verbose, 2))
     try:
         return args.func(args)
     except (PHSymError, OSError) as exc:
@@ -679,6 +713,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         traceback.print_exc()
         print(f"phsym {args.command}: internal error (traceback above)", file=sys.stderr)
         return CRASHED
+    finally:
+        restore()
 
 
 if __name__ == "__main__":  # pragma: no cover

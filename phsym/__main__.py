@@ -1,0 +1,12 @@
+"""``python -m phsym``: the ``phsym`` command (see :mod:`phsym.cli`)."""
+
+from __future__ import annotations
+
+import sys
+
+from .cli import main
+
+__all__: list[str] = []
+
+if __name__ == "__main__":
+    sys.exit(main())
