@@ -563,12 +563,10 @@ def pivot(doc: dict, field: str, fmt: str) -> str:
 
 
 def plot(doc: dict, path: Path) -> None:
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot, no backend switch
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig = Figure(figsize=(7, 5))
+    ax = fig.subplots()
     for a in APPROACHES:
         pts = [(r["N"], r["sim_s"]) for r in doc["rows"] if r["approach"] == a and "sim_s" in r]
         if pts:
@@ -581,7 +579,6 @@ def plot(doc: dict, path: Path) -> None:
     ax.set_title("Ring, law (24): simulation time vs N")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -13,13 +13,13 @@ from models.scenario import Run
 __all__ = ["animate", "plot_energy", "plot_signals", "plot_trajectories"]
 
 
-def _plt():
-    import matplotlib
+def _subplots(*args, figsize: tuple[float, float], **kwargs):
+    """A figure and its axes, without pyplot: no backend switch, no global figure registry
+    (the caller's interactive backend is left alone; savefig renders with Agg)."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*args, **kwargs)
 
 
 def _front(run: Run, k: int) -> np.ndarray:
@@ -55,11 +55,12 @@ def plot_trajectories(runs: Sequence[Run], path: str | Path, times: Sequence[flo
     """Fig. 2: per run, the axle-centre paths with the formation (front ends joined along
     the edges) at ``times``, and beside it the formation shape relative to its centroid at
     the same times against the desired shape z* (dotted)."""
-    plt = _plt()
-    fig, axes = plt.subplots(
+    import matplotlib
+
+    fig, axes = _subplots(
         len(runs), 2, figsize=(10, 5.2 * len(runs)), squeeze=False, gridspec_kw={"width_ratios": [1, 1.2]}
     )
-    cmap = plt.get_cmap("viridis")
+    cmap = matplotlib.colormaps["viridis"]
     for (ax, bx), run in zip(axes, runs, strict=True):
         s = run.signals
         for i in range(run.scenario.robots):
@@ -114,14 +115,12 @@ def plot_trajectories(runs: Sequence[Run], path: str | Path, times: Sequence[flo
     fig.suptitle("True closed loop of law (24) (conventions' defaults)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def plot_signals(run: Run, path: str | Path) -> None:
     """Figs. 3-4: phi, v_f per robot; z_x, z_y per edge; desired values dotted."""
-    plt = _plt()
     sc, s, t = run.scenario, run.signals, run.t
-    fig, axes = plt.subplots(4, 1, figsize=(7.5, 9.5), sharex=True)
+    fig, axes = _subplots(4, 1, figsize=(7.5, 9.5), sharex=True)
     many = sc.robots > 6
     for i in range(sc.robots):
         lab = None if many else f"robot {i + 1}"
@@ -149,14 +148,12 @@ def plot_signals(run: Run, path: str | Path) -> None:
     )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def plot_energy(run: Run, path: str | Path) -> None:
     """H(t) of (25) along the true loop, and dH/dt (the power H loses is -dH/dt)."""
-    plt = _plt()
     t, s = run.t, run.signals
-    fig, (a, b) = plt.subplots(2, 1, figsize=(7.5, 6), sharex=True)
+    fig, (a, b) = _subplots(2, 1, figsize=(7.5, 6), sharex=True)
     a.semilogy(t, np.maximum(s["H"], 1e-300))
     a.set_ylabel("H [J]")
     a.grid(alpha=0.3, which="both")
@@ -177,13 +174,11 @@ def plot_energy(run: Run, path: str | Path) -> None:
     )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def animate(run: Run, path: str | Path, frames: int = 80, fps: int = 10) -> None:
     """A GIF of the formation in a window that follows its centroid: robots as heading
     arrows with 2 s trails, front ends joined along the edges, the desired shape dotted."""
-    plt = _plt()
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     s = run.signals
@@ -192,7 +187,7 @@ def animate(run: Run, path: str | Path, frames: int = 80, fps: int = 10) -> None
     half = max(0.35, 1.3 * float(np.abs(P).max()) + 0.1)
     trail = max(1, round(2.0 / (run.t[1] - run.t[0])))
     g = run.scenario.graph_obj
-    fig, ax = plt.subplots(figsize=(5.5, 5.5))
+    fig, ax = _subplots(figsize=(5.5, 5.5))
 
     def draw(n):
         ax.clear()
@@ -231,4 +226,3 @@ def animate(run: Run, path: str | Path, frames: int = 80, fps: int = 10) -> None
 
     anim = FuncAnimation(fig, draw, frames=len(ks), blit=False)
     anim.save(str(path), writer=PillowWriter(fps=fps))
-    plt.close(fig)

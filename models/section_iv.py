@@ -125,14 +125,12 @@ def physical_signals(name: str, res: ph.SimulationResult) -> dict[str, np.ndarra
 
 def plot(name: str, signals: dict[str, np.ndarray], path) -> None:
     """phi, v_f, z_x, z_y over time (desired values dotted), as in the paper's Figs. 3-4."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left alone
 
     sc = scenario(name)
     t = signals["t"]
-    fig, axes = plt.subplots(4, 1, figsize=(7, 9), sharex=True)
+    fig = Figure(figsize=(7, 9))
+    axes = fig.subplots(4, 1, sharex=True)
     for i in (1, 2, 3):
         axes[0].plot(t, signals[f"phi_{i}"], label=f"robot {i}")
         axes[1].plot(t, signals[f"v_f_{i}"], label=f"robot {i}")
@@ -151,4 +149,3 @@ def plot(name: str, signals: dict[str, np.ndarray], path) -> None:
     fig.suptitle(f"Section IV, {name}: true closed loop of law (24) (conventions' defaults)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)

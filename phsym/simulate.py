@@ -54,7 +54,7 @@ class Integrator(Protocol):
 def _progress(total: int, enabled: bool, desc: str):
     if not enabled:
         return None
-    from tqdm import tqdm
+    from tqdm.auto import tqdm  # a notebook widget in Jupyter, text elsewhere
 
     return tqdm(total=total, desc=desc, unit="interval")
 
