@@ -89,12 +89,12 @@ def state_labels(system: Any) -> dict[str, list[Any]]:
     if not isinstance(d, Interconnection):
         return {}
     labels: list[str | None] = [None] * (n or 0)
-    for part in d.parts:
-        start = d.offsets.get(part.name)
-        if start is None or start + part.n > len(labels):
+    for sub in d.parts:
+        start = d.offsets.get(sub.name)
+        if start is None or start + sub.n > len(labels):
             return {}
-        for i in range(start, start + part.n):
-            labels[i] = part.name
+        for i in range(start, start + sub.n):
+            labels[i] = sub.name
     if any(lab is None for lab in labels):
         return {}
     return {"part": [str(lab) for lab in labels]}

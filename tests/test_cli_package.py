@@ -85,3 +85,12 @@ def test_quiet_and_verbose_exclude_each_other(capsys):
 def test_library_has_a_null_handler_only():
     hs = logging.getLogger("phsym").handlers
     assert any(isinstance(h, logging.NullHandler) for h in hs)
+
+
+def test_py_typed_is_shipped():
+    import importlib.resources
+    import tomllib
+
+    assert importlib.resources.files("phsym").joinpath("py.typed").is_file()
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert "py.typed" in cfg["tool"]["setuptools"]["package-data"]["phsym"]
