@@ -687,7 +687,10 @@ def summary(run: Run) -> dict:
             row[key] = [None if np.isnan(val) else float(val) for val in run.signals[key][k]]
         row["H"] = float(run.signals["H"][k])
         samples.append(row)
+    from models.summary_schema import header  # schema version and units (models/schemas/)
+
     return {
+        **header(),
         "scenario": sc.name,
         "robots": sc.robots,
         "edges": len(sc.zstar),

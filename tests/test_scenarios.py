@@ -134,7 +134,7 @@ def test_objectives_against_an_independent_1ms_evaluation():
 def test_summary_schema(tmp_path):
     sc = load_scenario("triangle", ["t_final=2", "report_times=[0, 1, 2]"])
     doc = summary(run_scenario(sc))
-    assert set(doc) == {"scenario", "robots", "edges", "samples", "objectives", "max_dHdt"}
+    assert set(doc) == {"schema", "units", "scenario", "robots", "edges", "samples", "objectives", "max_dHdt"}
     assert doc["scenario"] == "triangle" and doc["robots"] == 3 and doc["edges"] == 3
     assert len(doc["samples"]) == 3
     for s in doc["samples"]:
