@@ -102,3 +102,26 @@ def test_results_pickle():
     np.testing.assert_array_equal(res2.H, res.H)
     assert res2.outputs.keys() == res.outputs.keys()
     assert _content(res2.system) == _content(res.system)
+
+
+def _verify_status(system: ph.PHSystem) -> tuple[str, str]:
+    return system.name, ph.verify(system).status.value
+
+
+def test_systems_cross_a_process_pool():
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=1) as pool:
+        assert pool.submit(_verify_status, _composed()).result(timeout=300) == ("network+damper", "proved")
+
+
+def test_network_results_pickle():
+    q, p, a, yh, yt, z = sp.symbols("q p a yh yt z", real=True)
+    m, k = sp.symbols("m k", positive=True)
+    node = ph.NodeKernel((q, p), (a,), [p / m, a], [p / m], hamiltonian=p**2 / (2 * m))
+    edge = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-k * z], [k * z], hamiltonian=k * z**2 / 2)
+    net = ph.NetworkTemplate("chain", node, edge, (m, k)).on(ph.Graph.line(3))
+    res = ph.simulate(net, np.linspace(0.1, 0.8, net.n), [0.0, 0.5, 1.0], params={"m": 1.0, "k": 2.0})
+    back = pickle.loads(pickle.dumps(res))
+    np.testing.assert_array_equal(back.x, res.x)
+    assert back.system.state_names == net.state_names
