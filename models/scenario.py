@@ -878,7 +878,10 @@ def summary(run: Run) -> dict:
             ]
         row["H"] = _finite(run.signals["H"][k], f"samples[{j}].H", flagged)
         samples.append(row)
+    from models.summary_schema import header  # schema version and units (models/schemas/)
+
     doc: dict[str, Any] = {
+        **header(),
         "scenario": sc.name,
         "robots": sc.robots,
         "edges": len(sc.zstar),

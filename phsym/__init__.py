@@ -6,6 +6,8 @@ verify (:func:`verify`, :func:`verify_dynamics`, :func:`verify_match`, :func:`ma
 export (:func:`to_casadi`, :func:`generate_c`) -> simulate (:func:`simulate`).
 """
 
+import logging as _logging
+
 from .build import STRICT_FLAGS, CompileError, compile_c
 from .casadi_export import CasadiModel, ExportError, sympy_to_casadi, to_casadi
 from .codegen import CIntegrator, GeneratedC, generate_c, load
@@ -24,6 +26,7 @@ from .compose import (
     rename,
     substitute,
 )
+from .control import to_control
 from .errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWarning, PortError
 from .graphs import incidence_matrix, is_connected, line_incidence, ring_incidence
 from .information import check_information_pattern, information_violations
@@ -123,9 +126,13 @@ __all__ = [
     "sweep",
     "sympy_to_casadi",
     "to_casadi",
+    "to_control",
     "verify",
     "verify_dynamics",
     "verify_match",
 ]
 
 __version__ = "0.1.0"
+
+# library code logs to the "phsym" logger; applications (the phsym command) configure it
+_logging.getLogger("phsym").addHandler(_logging.NullHandler())
