@@ -30,6 +30,7 @@ from .control import to_control
 from .errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWarning, PortError
 from .graphs import incidence_matrix, is_connected, line_incidence, ring_incidence
 from .information import check_information_pattern, information_violations
+from .network_proof import ph_template, verify_network
 from .results import Certificate, CheckResult, Status, VerificationResult
 from .simulate import (
     CFixedStep,
@@ -118,6 +119,7 @@ __all__ = [
     "match",
     "network",
     "network_casadi",
+    "ph_template",
     "rename",
     "ring_incidence",
     "seeds",
@@ -130,6 +132,7 @@ __all__ = [
     "verify",
     "verify_dynamics",
     "verify_match",
+    "verify_network",
 ]
 
 __version__ = "0.1.0"

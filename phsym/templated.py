@@ -254,10 +254,37 @@ class Graph:
         """From a validated incidence matrix or networkx graph (see :func:`phsym.incidence_matrix`)."""
         from .graphs import incidence_matrix
 
+        if hasattr(B, "nodes") and hasattr(B, "edges") and not isinstance(B, sp.MatrixBase):
+            return cls.from_networkx(B)
         M = incidence_matrix(B)
         head = [list(M[:, j]).index(1) for j in range(M.cols)]
         tail = [list(M[:, j]).index(-1) for j in range(M.cols)]
         return cls(M.rows, tuple(head), tuple(tail))
+
+    @classmethod
+    def from_networkx(cls, graph: Any) -> Graph:
+        """From a networkx graph's edge list, in O(N + M): nodes in ``list(graph.nodes)``
+        order, edges in ``list(graph.edges)`` order, each oriented tail -> head as listed (a
+        ``DiGraph`` as it is directed), as :func:`phsym.incidence_matrix` orients them.
+
+        Examples
+        --------
+        >>> import networkx as nx
+        >>> g = Graph.from_networkx(nx.star_graph(3))
+        >>> g.n_nodes, g.tail, g.head
+        (4, (0, 0, 0), (1, 2, 3))
+        """
+        if getattr(graph, "is_multigraph", lambda: False)():
+            raise GraphError("multigraphs are not supported: give one edge per node pair")
+        pos = {v: i for i, v in enumerate(graph.nodes)}
+        tail, head = [], []
+        for j, e in enumerate(graph.edges):
+            u, v = e[0], e[1]
+            if u == v:
+                raise GraphError(f"edge {j + 1} ({u!r}, {v!r}) is a self-loop")
+            tail.append(pos[u])
+            head.append(pos[v])
+        return cls(len(pos), tuple(head), tuple(tail))
 
     def incidence(self) -> sp.ImmutableMatrix:
         """The incidence matrix (dense; for small graphs)."""

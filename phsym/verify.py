@@ -15,7 +15,7 @@ import sympy as sp
 from . import _sym
 from ._deadline import DEFAULT_TIME_LIMIT, NO_DEADLINE, Deadline, TimeLimitError
 from .compose import CoordinateChange, Damping, Derivation, Interconnection, Renaming, Substitution
-from .errors import ModelError
+from .errors import ModelError, PHSymTypeError
 from .prove import (
     DEFAULT_SAMPLES,
     check_nonnegative,
@@ -597,6 +597,17 @@ def verify(
     >>> res.dHdt
     -c*p**2/m**2 + p*u_force/m
     """
+    from .network_proof import verify_network
+    from .templated import Network
+
+    if isinstance(system, Network):
+        return verify_network(
+            system, require_lower_bound=require_lower_bound, samples=samples, time_limit=time_limit
+        )
+    if not isinstance(system, PHSystem):
+        raise PHSymTypeError(
+            f"verify: expected a PHSystem or a templated Network, found {type(system).__name__}"
+        )
     st = structure(system, samples, time_limit)
     gH = system.grad_H
     dissip = sp.Add(*[gH[i] * e * gH[j] for i, j, e in _sym.nonzero_items(system.R)])
