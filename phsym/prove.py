@@ -18,7 +18,7 @@ import numpy as np
 import sympy as sp
 from scipy.optimize import minimize
 
-from . import _sym
+from . import _sym, facts
 from .results import Certificate, CheckResult, Status
 
 __all__ = [
@@ -74,20 +74,22 @@ def _term_nonnegative(t: sp.Expr, depth: int = 0) -> bool:
     if depth > 3:
         return False
     if t.is_Mul:
-        return all(_term_nonnegative(f, depth + 1) for f in t.args)
+        return all(_term_nonnegative(f, depth + 1) for f in t.args) or facts.nonnegative(t)
     if isinstance(t, sp.log):
         a = t.args[0] - 1
         a2 = a.replace(lambda e: isinstance(e, sp.cosh), lambda e: 1 + 2 * sp.sinh(e.args[0] / 2) ** 2)
         return any(_term_nonnegative(sp.expand(f), depth + 1) for f in (a, a2)) or (
             sp.expand(a2).is_Add and all(_term_nonnegative(x, depth + 1) for x in sp.expand(a2).args)
         )
-    return False
+    return facts.nonnegative(t)
 
 
 def _by_sign_rules(expr: sp.Expr, strict: bool) -> str | None:
     test = (lambda e: e.is_positive) if strict else (lambda e: e.is_nonnegative)
     if test(expr) is True:
         return "under the symbols' assumptions"
+    if not strict and facts.nonnegative(expr):
+        return facts.REASON
     if not strict and _term_nonnegative(expr):
         return "product of nonnegative factors (log a >= 0 where a >= 1)"
     if expr.is_Add:
@@ -289,7 +291,7 @@ def _prove_block(M: sp.MatrixBase, idx: list[int], label: str) -> Certificate | 
         if cert is None:
             return None
         return Certificate(f"{label} >= 0", "nonnegative entry", f"{_short(e)} >= 0", parts=(cert,))
-    return _ldl(M.extract(idx, idx), label)
+    return _ldl(M.extract(idx, idx), label) or facts.prove_psd_forms(M.extract(idx, idx), label)
 
 
 def _ldl(A0: sp.MatrixBase, label: str) -> Certificate | None:

@@ -493,6 +493,14 @@ def verify_dynamics(
     r = check_nonnegative(
         sp.expand(S - dHdt), claim, variables=(*states, *inputs), samples=samples, candidates=candidates
     )
+    if r.status is Status.INCONCLUSIVE:
+        # function atoms of the states (tanh(q), sin(q), ...) as generators of a quadratic form
+        from . import facts  # (local: keeps this fallback self-contained)
+
+        cert = facts.prove_with_atoms(sp.expand(S - dHdt), (*states, *inputs))
+        if cert is not None:
+            cert = Certificate(claim, cert.method, cert.detail, cert.data, cert.parts)
+            r = CheckResult(claim, Status.PROVED, certificate=cert)
     checks.append(r)
     return VerificationResult("vector field", claim, r.status, tuple(checks), dHdt)
 
