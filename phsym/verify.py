@@ -792,6 +792,19 @@ def verify_dynamics(
             candidates=candidates,
             deadline=deadline,
         )
+    if r.status is Status.INCONCLUSIVE and "time_limit" not in r.evidence:
+        # function atoms of the states (tanh(q), sin(q), ...) as generators of a quadratic form
+        from . import facts  # (local: keeps this fallback self-contained)
+
+        try:
+            with deadline.bounded("function-atom quadratic form"):
+                cert = facts.prove_with_atoms(slack, (*states, *inputs))
+        except TimeLimitError as exc:
+            r = time_limit_result(claim, exc)
+        else:
+            if cert is not None:
+                cert = Certificate(claim, cert.method, cert.detail, cert.data, cert.parts)
+                r = CheckResult(claim, Status.PROVED, certificate=cert)
     checks.append(r)
     return VerificationResult("vector field", claim, r.status, tuple(checks), dHdt)
 
