@@ -18,7 +18,7 @@ Every factory is a pure function of its options.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 
 import sympy as sp
@@ -230,6 +230,9 @@ class Loop:
         Measured signals that are velocities (not available to the velocity-free law).
     measurement_map : dict Symbol -> Expr
         Each measured signal in the closed-loop coordinates.
+    controller_dynamics : dict Symbol -> Expr
+        The rate of each controller state (reference point q*, edge state z^d of (23)) as a
+        function of the measured signals; the closed loop's rows of these states are derived from it.
     """
 
     states: tuple[sp.Symbol, ...]
@@ -239,6 +242,7 @@ class Loop:
     velocity_signals: frozenset
     measurement_map: Mapping[sp.Symbol, sp.Expr]
     params: tuple[sp.Symbol, ...]
+    controller_dynamics: Mapping[sp.Symbol, sp.Expr] = field(default_factory=dict)
 
     def field_in(self, states: Sequence[sp.Symbol]) -> sp.ImmutableMatrix:
         """The vector field with its rows in the order of ``states`` (a permutation of ours)."""
@@ -313,6 +317,7 @@ def _robots_truth(N, B, friction, potential_kind, feedforward, law, relative_to=
     nominal_vel: list[sp.Matrix] = []
     refs: list[tuple[sp.Symbol, sp.Symbol]] = []
     per_robot = []
+    ctrl: dict[sp.Symbol, sp.Expr] = {}
     for r, i in zip(robots, idx, strict=True):
         qx, qy, phi, pf, pphi = r.system.states
         s = _sfx(i)
@@ -321,6 +326,7 @@ def _robots_truth(N, B, friction, potential_kind, feedforward, law, relative_to=
         mqx, mqy, mphi = sp.symbols(f"meas_q_x{s} meas_q_y{s} meas_phi{s}", real=True)
         rx, ry = sp.symbols(f"ref_x{s} ref_y{s}", real=True)
         refs.append((rx, ry))
+        ctrl[rx], ctrl[ry] = sp.cos(mphi) * P["v_star"], sp.sin(mphi) * P["v_star"]  # q*'
         # closed-loop coordinates: qbar = q - q*, phibar = phi - phi*, pbar = p - M v*
         to_cl = {
             phi: qb[2] + P["phi_star"],
@@ -391,15 +397,14 @@ def _robots_truth(N, B, friction, potential_kind, feedforward, law, relative_to=
         else:
             zdot_cl[j] = rel
     # assemble the closed-loop field: plant (6) with u, reference integrators, edge states
-    for rob in per_robot:
+    for rob, (rx, ry) in zip(per_robot, refs, strict=True):
         qb, pb, to_cl = rob.qb, rob.pb, rob.to_cl
         sys = rob.reduced.system
         (port,) = sys.ports.values()
         f = sys.dynamics.xreplace(dict(zip(port.inputs, rob.u, strict=True)))
         f = sp.expand(f.xreplace(meas).xreplace(to_cl))
-        phi_cl = qb[2] + P["phi_star"]
         # qbar' = q' - q*' with q*' = (cos phi, sin phi) v_f*; phibar' = phi'; pbar' = p'
-        fq = sp.Matrix([f[0] - sp.cos(phi_cl) * P["v_star"], f[1] - sp.sin(phi_cl) * P["v_star"], f[2]])
+        fq = sp.Matrix([f[0] - ctrl[rx].xreplace(meas), f[1] - ctrl[ry].xreplace(meas), f[2]])
         left = {x for x in f.free_symbols if x.name.startswith("ref_")}
         if left:
             raise ph.ModelError(f"the closed loop depends on the reference states {left} themselves")
@@ -411,8 +416,14 @@ def _robots_truth(N, B, friction, potential_kind, feedforward, law, relative_to=
             fields.extend(zdot_cl[j])
         if law in ("24", "24_corrected"):
             for j in range(M):
+                zbm = sp.Matrix(zb_meas[j])
+                if relative_to == "references":
+                    head, tail = _ends(B, j)
+                    zbm = zbm - (sp.Matrix(refs[head]) - sp.Matrix(refs[tail]))
+                rate = Kc * (zbm - Kd * sp.Matrix(zd_meas[j]))  # (23)
+                ctrl.update(zip(zd_meas[j], rate, strict=True))
                 cl_states.extend(zd[j])
-                fields.extend(Kc * (sp.Matrix(zb[j]) - Kd * sp.Matrix(zd[j])))
+                fields.extend(rate.xreplace(meas))
     field = sp.ImmutableMatrix([sp.expand(e) for e in fields])
     syms = set(field.free_symbols)
     for law_i in laws.values():
@@ -426,6 +437,7 @@ def _robots_truth(N, B, friction, potential_kind, feedforward, law, relative_to=
         velocity_signals=frozenset(velocity),
         measurement_map=dict(meas),
         params=tuple(used),
+        controller_dynamics=ctrl,
     )
 
 
