@@ -24,6 +24,15 @@ from .compose import (
     rename,
     substitute,
 )
+from .controller import (
+    CompiledController,
+    Controller,
+    DiscreteGradient,
+    ExactLinear,
+    GeneratedController,
+    ImplicitEuler,
+    generate_controller_c,
+)
 from .errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWarning, PortError
 from .graphs import incidence_matrix, is_connected, line_incidence, ring_incidence
 from .information import check_information_pattern, information_violations
@@ -65,17 +74,23 @@ __all__ = [
     "Certificate",
     "CheckResult",
     "CompileError",
+    "CompiledController",
+    "Controller",
     "CoordinateChange",
     "Coupling",
     "Cvodes",
     "Damping",
     "Derivation",
+    "DiscreteGradient",
     "EdgeKernel",
+    "ExactLinear",
     "ExportError",
     "GeneratedC",
+    "GeneratedController",
     "Graph",
     "GraphError",
     "Idas",
+    "ImplicitEuler",
     "IntegratorError",
     "Interconnection",
     "ModelError",
@@ -102,6 +117,7 @@ __all__ = [
     "check_information_pattern",
     "compile_c",
     "generate_c",
+    "generate_controller_c",
     "generate_network_c",
     "grid",
     "incidence_matrix",

@@ -1,0 +1,792 @@
+"""What one agent runs: a control law as a function of declared measurements and of the
+controller's own states, plus those states' equations -- and its export as standalone C99.
+
+A :class:`Controller` is checked when it is built: its law and its state equations may use only
+its declared measurements, its own states and its parameters (the information pattern of
+:func:`phsym.information_violations`); anything else (a velocity, a non-neighbour's position) is
+refused with the offending symbol named. :func:`generate_controller_c` writes, per controller,
+``<prefix>_<name>_init(state*)`` and ``<prefix>_<name>_step(state*, const measurement*, real dt,
+output*)``: no heap, no globals, no stdio, only ``<math.h>``; ``real`` is ``double``, or
+``float`` with ``-DPHSYM_REAL_FLOAT`` (then the ``f`` math functions and ``F`` literals, as
+printed by sympy's C99 printer for ``float32``). The controller states are discretised by a
+strategy object (:class:`ExactLinear`, :class:`ImplicitEuler`, :class:`DiscreteGradient`).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import sympy as sp
+from sympy.codegen.ast import float32, float64, real
+from sympy.printing.c import C99CodePrinter
+
+from .errors import ModelError, PHSymTypeError
+from .information import information_violations
+
+__all__ = [
+    "STATUS_CODES",
+    "CompiledController",
+    "Controller",
+    "DiscreteGradient",
+    "Discretisation",
+    "ExactLinear",
+    "GeneratedController",
+    "ImplicitEuler",
+    "c_identifier",
+    "discrete_update",
+    "generate_controller_c",
+]
+
+STATUS_CODES: dict[str, int] = {
+    "OK": 0,
+    "NULL_POINTER": 1,
+    "BAD_DT": 2,
+    "BAD_MEASUREMENT": 3,
+    "NOT_FINITE": 4,
+}
+"""The status codes ``step`` returns (``<PREFIX>_<NAME>``). On any code but ``OK`` the state is
+left unchanged; on ``NOT_FINITE`` the outputs are written but the state is not advanced."""
+
+_C_KEYWORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto if inline "
+    "int long register restrict return short signed sizeof static struct switch typedef union unsigned "
+    "void volatile while _Bool _Complex _Imaginary real".split()
+)
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,62}\Z")
+
+
+def c_identifier(name: str, what: str = "name") -> str:
+    """``name`` if it is a valid C99 identifier that is not a keyword, else a :class:`ModelError`.
+
+    A local validator until the shared escaping helper of :mod:`phsym.codegen` can be used here.
+
+    Examples
+    --------
+    >>> c_identifier("robot_1")
+    'robot_1'
+    >>> c_identifier("robot 1", "controller name")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    phsym.errors.ModelError: controller name 'robot 1' is not a C identifier (letters, digits, _; ...)
+    """
+    if not isinstance(name, str) or not _IDENT.match(name) or name in _C_KEYWORDS or name.startswith("__"):
+        raise ModelError(
+            f"{what} {name!r} is not a C identifier (letters, digits, _; not starting with a digit or __; "
+            "at most 63 characters; not a keyword)"
+        )
+    return name
+
+
+def _comment(text: str) -> str:
+    """``text`` safe inside a C block comment: printable ASCII, no comment delimiters."""
+    safe = "".join(ch if 32 <= ord(ch) < 127 else "?" for ch in str(text))
+    return safe.replace("*/", "* /").replace("/*", "/ *")
+
+
+def _tuple(xs) -> tuple:
+    return tuple(xs)
+
+
+@dataclass(frozen=True)
+class Controller:
+    """A control law with its own states, as one agent runs it.
+
+    Parameters
+    ----------
+    name : str
+        A C identifier (the generated functions are ``<prefix>_<name>_init`` / ``_step``).
+    measurements : tuple of Symbol
+        What the agent measures of itself, in the order of ``measurement.own[]``.
+    neighbour_measurements : tuple of tuple of Symbol
+        Per neighbour slot, what the agent measures about that neighbour (``measurement.nb[k][]``);
+        every slot has the same length.
+    states : tuple of Symbol
+        The controller's own states (``state.x[]``).
+    neighbour_states : tuple of tuple of Symbol
+        Per neighbour slot, the controller states kept for that neighbour (``state.nb[k][]``).
+    law : Matrix
+        The outputs (``output.u[]``), a column in the measurements, states and ``params``.
+    dynamics : Mapping Symbol -> Expr
+        The rate of every state (own and per neighbour).
+    params : tuple of Symbol
+        Parameters (given numbers when C is generated).
+    initial : Mapping Symbol -> Expr
+        Initial value of a state, in the measurements and parameters (set at the first ``step``);
+        states not listed start at 0.
+    outputs : tuple of str
+        Names of the outputs (for the header); default ``u0, u1, ...``.
+    velocities : frozenset of Symbol
+        Symbols that are velocities, named as such when a law uses one.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> q, xc, v, a, k = sp.symbols("q x_c v a k", real=True)
+    >>> c = Controller("pd", (q,), states=(xc,), law=sp.Matrix([-k * (xc + a * q)]),
+    ...                dynamics={xc: -a * (xc + a * q)}, params=(a, k))
+    >>> c.n_outputs, c.all_states
+    (1, (x_c,))
+    >>> Controller("bad", (q,), law=sp.Matrix([-k * q - v]), params=(k,), velocities={v})
+    Traceback (most recent call last):
+    ...
+    phsym.errors.ModelError: controller 'bad': 1 problem:
+      - law of agent bad uses v (a velocity), which it does not measure
+    """
+
+    name: str
+    measurements: tuple[sp.Symbol, ...]
+    neighbour_measurements: tuple[tuple[sp.Symbol, ...], ...] = ()
+    states: tuple[sp.Symbol, ...] = ()
+    neighbour_states: tuple[tuple[sp.Symbol, ...], ...] = ()
+    law: sp.ImmutableMatrix = field(default_factory=lambda: sp.ImmutableMatrix([]))
+    dynamics: Mapping[sp.Symbol, sp.Expr] = field(default_factory=dict)
+    params: tuple[sp.Symbol, ...] = ()
+    initial: Mapping[sp.Symbol, sp.Expr] = field(default_factory=dict)
+    outputs: tuple[str, ...] = ()
+    velocities: frozenset = frozenset()
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "measurements", _tuple(self.measurements))
+        set_(self, "neighbour_measurements", tuple(_tuple(s) for s in self.neighbour_measurements))
+        set_(self, "states", _tuple(self.states))
+        set_(self, "neighbour_states", tuple(_tuple(s) for s in self.neighbour_states))
+        set_(self, "law", sp.ImmutableMatrix(self.law))
+        set_(self, "dynamics", {s: sp.sympify(e) for s, e in dict(self.dynamics).items()})
+        set_(self, "params", _tuple(self.params))
+        set_(self, "initial", {s: sp.sympify(e) for s, e in dict(self.initial).items()})
+        set_(self, "velocities", frozenset(self.velocities))
+        if not self.outputs:
+            set_(self, "outputs", tuple(f"u{k}" for k in range(self.law.rows)))
+        set_(self, "outputs", _tuple(self.outputs))
+        problems = self._problems()
+        if problems:
+            raise ModelError(problems, context=f"controller {self.name!r}")
+
+    def _problems(self) -> list[str]:
+        out: list[str] = []
+        try:
+            c_identifier(self.name, "controller name")
+        except ModelError as exc:
+            out.append(str(exc))
+        for k, o in enumerate(self.outputs):
+            if not (isinstance(o, str) and _IDENT.match(o)):
+                out.append(f"outputs[{k}] = {o!r} is not a C identifier")
+        if len(self.outputs) != self.law.rows:
+            out.append(
+                f"outputs: expected {self.law.rows} names (one per law row), found {len(self.outputs)}"
+            )
+        if self.law.cols > 1:
+            out.append(f"law: expected a column ({self.law.rows}, 1), found {self.law.shape}")
+        if self.law.rows == 0:
+            out.append("law: no outputs")
+        for what, slots in (("neighbour_measurements", self.neighbour_measurements),
+                            ("neighbour_states", self.neighbour_states)):  # fmt: skip
+            if len({len(s) for s in slots}) > 1:
+                out.append(f"{what}: every neighbour slot must have the same length, found "
+                           f"{[len(s) for s in slots]}")  # fmt: skip
+        if self.neighbour_states and len(self.neighbour_states) != len(self.neighbour_measurements):
+            out.append(f"neighbour_states: {len(self.neighbour_states)} slots but "
+                       f"{len(self.neighbour_measurements)} neighbour measurement slots")  # fmt: skip
+        seen: dict[sp.Symbol, str] = {}
+        for role, syms in (("measurement", self.all_measurements), ("state", self.all_states),
+                           ("parameter", self.params)):  # fmt: skip
+            for s in syms:
+                if not isinstance(s, sp.Symbol):
+                    out.append(f"{role} {s!r} is not a sympy Symbol")
+                elif s in seen:
+                    out.append(f"{s.name} is declared twice (as a {seen[s]} and as a {role})")
+                else:
+                    seen[s] = role
+        states = set(self.all_states)
+        missing = [s.name for s in self.all_states if s not in self.dynamics]
+        if missing:
+            out.append(f"dynamics: no rate for the states {missing}")
+        extra = [s for s in self.dynamics if s not in states]
+        if extra:
+            out.append(f"dynamics: {[str(s) for s in extra]} are not states")
+        bad_init = [s for s in self.initial if s not in states]
+        if bad_init:
+            out.append(f"initial: {[str(s) for s in bad_init]} are not states")
+        known = set(self.all_measurements) | set(self.params)
+        for s, e in self.initial.items():
+            free = e.free_symbols - known
+            if free:
+                out.append(f"initial value of {s.name} uses {sorted(map(str, free))}: only measurements "
+                           "and parameters are known at the first step")  # fmt: skip
+        signals = set(self.all_measurements) | states
+        rows = [*self.law, *(self.dynamics.get(s, 0) for s in self.all_states)]
+        out += information_violations(
+            {self.name: sp.Matrix(rows)}, {self.name: signals}, self.params, self.velocities
+        )
+        return out
+
+    @property
+    def all_measurements(self) -> tuple[sp.Symbol, ...]:
+        """Own measurements, then each neighbour slot's."""
+        return self.measurements + tuple(s for slot in self.neighbour_measurements for s in slot)
+
+    @property
+    def all_states(self) -> tuple[sp.Symbol, ...]:
+        """Own states, then each neighbour slot's."""
+        return self.states + tuple(s for slot in self.neighbour_states for s in slot)
+
+    @property
+    def n_outputs(self) -> int:
+        """Number of outputs (rows of the law)."""
+        return self.law.rows
+
+    @property
+    def n_neighbours(self) -> int:
+        """Number of neighbour slots this controller uses."""
+        return len(self.neighbour_measurements)
+
+    def rate_matrix(self) -> sp.ImmutableMatrix:
+        """The state equations as a column in the order of :attr:`all_states`."""
+        return sp.ImmutableMatrix([self.dynamics[s] for s in self.all_states])
+
+    def evaluate(self, values: Mapping[sp.Symbol, float], measurement, state) -> tuple[list, list]:
+        """The outputs and the state rates at numbers (``measurement``, ``state`` flat, in the
+        order of :attr:`all_measurements` and :attr:`all_states`), parameters from ``values``."""
+        sub = dict(values)
+        sub.update(zip(self.all_measurements, measurement, strict=True))
+        sub.update(zip(self.all_states, state, strict=True))
+        u = [float(sp.N(e.xreplace(sub), 20)) for e in self.law]
+        f = [float(sp.N(e.xreplace(sub), 20)) for e in self.rate_matrix()]
+        return u, f
+
+
+# ---------------------------------------------------------------------------- discretisation
+
+
+@dataclass(frozen=True)
+class Discretisation:
+    """How the controller states are advanced over a sampling period ``dt`` with the
+    measurements held (zero-order hold). The state equations must be affine in the states,
+    x' = A x + b(measurements); the update is returned as an explicit expression in x_k."""
+
+    name = "base"
+
+    def update(self, A: sp.Matrix, x: sp.Matrix, b: sp.Matrix, dt: sp.Symbol) -> sp.Matrix:
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class ImplicitEuler(Discretisation):
+    """x_{k+1} = x_k + dt (A x_{k+1} + b): unconditionally stable for a Hurwitz A."""
+
+    name = "implicit Euler"
+
+    def update(self, A, x, b, dt):
+        n = A.rows
+        return (sp.eye(n) - dt * A).LUsolve(x + dt * b)
+
+
+@dataclass(frozen=True)
+class DiscreteGradient(Discretisation):
+    """x_{k+1} = x_k + dt (A (x_k + x_{k+1}) / 2 + b): the discrete gradient of a quadratic storage
+    (the midpoint), for which the controller's passivity inequality holds exactly in discrete time."""
+
+    name = "discrete gradient (midpoint)"
+
+    def update(self, A, x, b, dt):
+        n = A.rows
+        return (sp.eye(n) - dt * A / 2).LUsolve((sp.eye(n) + dt * A / 2) * x + dt * b)
+
+
+@dataclass(frozen=True)
+class ExactLinear(Discretisation):
+    """The exact solution over ``dt`` with the measurements held: x_{k+1} = e^{A dt} x_k +
+    A^{-1}(e^{A dt} - I) b (dt b where A_ii = 0). Needs a diagonal A."""
+
+    name = "exact (zero-order hold)"
+
+    def update(self, A, x, b, dt):
+        off = [(i, j) for i in range(A.rows) for j in range(A.cols) if i != j and A[i, j] != 0]
+        if off:
+            raise ModelError(f"ExactLinear needs a diagonal A, found A[{off[0][0]},{off[0][1]}] = "
+                             f"{A[off[0]]}: use ImplicitEuler or DiscreteGradient")  # fmt: skip
+        rows = []
+        for i in range(A.rows):
+            a = A[i, i]
+            if a == 0:
+                rows.append(x[i] + dt * b[i])
+            else:
+                e = sp.exp(a * dt)
+                rows.append(e * x[i] + (e - 1) / a * b[i])
+        return sp.Matrix(rows)
+
+
+def discrete_update(controller: Controller, method: Discretisation, dt: sp.Symbol) -> sp.Matrix:
+    """The state at the next sample as a function of the state, the held measurements and ``dt``.
+
+    Raises :class:`ModelError` naming the state whose rate is not affine in the states.
+    """
+    x = sp.Matrix(controller.all_states)
+    f = controller.rate_matrix()
+    if not x:
+        return sp.Matrix([])
+    A = f.jacobian(x)
+    bad = [
+        controller.all_states[i].name
+        for i in range(A.rows)
+        if any(sp.simplify(e) != 0 for e in A[i, :].jacobian(x))
+    ]
+    if bad:
+        raise ModelError(f"the rates of {bad} are not affine in the controller states: "
+                         f"{method.name} needs x' = A x + b(measurements)")  # fmt: skip
+    if A.free_symbols & set(controller.all_measurements):
+        raise ModelError("the state matrix A depends on the measurements: the update would not be explicit")
+    b = sp.expand(f - A * x)
+    return sp.Matrix(method.update(A, x, b, dt))
+
+
+# ---------------------------------------------------------------------------- C
+
+
+@dataclass(frozen=True)
+class GeneratedController:
+    """The files :func:`generate_controller_c` wrote.
+
+    Attributes
+    ----------
+    directory, header, source : Path
+    prefix : str
+    controllers : tuple of str
+        The controller names (functions ``<prefix>_<name>_init`` and ``_step``).
+    max_neighbours, n_own, n_per_neighbour, n_states, n_neighbour_states, n_outputs : int
+        The layout sizes (also ``#define``\\ d in the header).
+    """
+
+    directory: Path
+    header: Path
+    source: Path
+    prefix: str
+    controllers: tuple[str, ...]
+    max_neighbours: int
+    n_own: int
+    n_per_neighbour: int
+    n_states: int
+    n_neighbour_states: int
+    n_outputs: int
+
+
+def _numeric(values: Mapping[sp.Symbol, object], params: Sequence[sp.Symbol]) -> dict:
+    missing = [p.name for p in params if p not in values]
+    if missing:
+        raise ModelError(f"values: no number for the parameters {missing}")
+    out = {}
+    for p in params:
+        v = sp.N(sp.sympify(values[p]), 17)
+        if not v.is_real or not v.is_finite:
+            raise ModelError(f"values: {p.name} = {values[p]!r} is not a finite real number")
+        out[p] = sp.Float(v, 17)
+    return out
+
+
+class _Printer(C99CodePrinter):
+    """sympy's C99 printer; ``pi`` and ``E`` as 17-digit numbers (M_PI is not C99)."""
+
+    def _print_Pi(self, expr):
+        return self._print(sp.Float(math.pi, 17))
+
+    def _print_Exp1(self, expr):
+        return self._print(sp.Float(math.e, 17))
+
+
+def _printers() -> tuple[C99CodePrinter, C99CodePrinter]:
+    return (
+        _Printer({"type_aliases": {real: float64}}),
+        _Printer({"type_aliases": {real: float32}}),
+    )
+
+
+def _assignments(lhs: Sequence[str], exprs: Sequence[sp.Expr], indent: str = "    ") -> list[str]:
+    """Common subexpressions and assignments, printed twice (double, float) under PHSYM_REAL_FLOAT."""
+    tmp = sp.numbered_symbols("t_")
+    reps, red = sp.cse(list(exprs), symbols=tmp, optimizations="basic")
+    pd, pf = _printers()
+    lines = ["#ifdef PHSYM_REAL_FLOAT"]
+    for printer in (pf, pd):
+        for s, e in reps:
+            lines.append(f"{indent}const real {s.name} = {printer.doprint(e)};")
+        for name, e in zip(lhs, red, strict=True):
+            lines.append(f"{indent}{name} = {printer.doprint(e)};")
+        if printer is pf:
+            lines.append("#else")
+    lines.append("#endif")
+    return lines
+
+
+def generate_controller_c(
+    controllers: Controller | Sequence[Controller],
+    directory: str | Path,
+    values: Mapping[sp.Symbol, object],
+    *,
+    prefix: str = "phsym_ctrl",
+    method: Discretisation | None = None,
+    max_neighbours: int | None = None,
+    description: str = "",
+) -> GeneratedController:
+    """Write ``<prefix>.h`` and ``<prefix>.c``: for every controller, ``init`` and ``step``.
+
+    Parameters
+    ----------
+    controllers : Controller or sequence of Controller
+        Controllers sharing one layout (same own measurement, state and output counts; neighbour
+        slots of the same width), e.g. one per robot of a formation.
+    directory : path
+        Created if missing; the two files are (re)written.
+    values : mapping Symbol -> number
+        A number for every parameter of every controller (baked into the C as literals).
+    prefix : str
+        A C identifier; names every type, macro and function.
+    method : Discretisation
+        How the controller states are advanced (default :class:`ImplicitEuler`).
+    max_neighbours : int, optional
+        ``<PREFIX>_MAX_NEIGHBOURS`` (default: the most slots any controller uses).
+    description : str
+        A line for the header comment (escaped).
+
+    Returns
+    -------
+    GeneratedController
+
+    Examples
+    --------
+    >>> import tempfile, sympy as sp
+    >>> q, xc, a, k = sp.symbols("q x_c a k", real=True)
+    >>> c = Controller("pd", (q,), states=(xc,), law=sp.Matrix([-k * (xc + a * q)]),
+    ...                dynamics={xc: -a * (xc + a * q)}, params=(a, k))
+    >>> g = generate_controller_c(c, tempfile.mkdtemp(), {a: 2, k: 1})
+    >>> "int phsym_ctrl_pd_step(phsym_ctrl_state *s" in g.source.read_text()
+    True
+    """
+    ctrls = (controllers,) if isinstance(controllers, Controller) else tuple(controllers)
+    if not ctrls or not all(isinstance(c, Controller) for c in ctrls):
+        raise PHSymTypeError("controllers: expected a Controller or a non-empty sequence of them")
+    method = ImplicitEuler() if method is None else method
+    if not isinstance(method, Discretisation):
+        raise PHSymTypeError(f"method: expected a Discretisation strategy, found {type(method).__name__}")
+    c_identifier(prefix, "prefix")
+    names = [c.name for c in ctrls]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    problems = [f"controller name {n!r} is used twice" for n in dup]
+
+    def common(what: str, get) -> int:
+        sizes = {c.name: get(c) for c in ctrls}
+        if len(set(sizes.values())) > 1:
+            problems.append(f"{what} differs between controllers: {sizes}")
+        return max(sizes.values())
+
+    n_own = common("number of own measurements", lambda c: len(c.measurements))
+    n_pn = common(
+        "measurements per neighbour",
+        lambda c: len(c.neighbour_measurements[0]) if c.neighbour_measurements else 0,
+    )
+    n_x = common("number of own states", lambda c: len(c.states))
+    n_xn = common("states per neighbour", lambda c: len(c.neighbour_states[0]) if c.neighbour_states else 0)
+    n_u = common("number of outputs", lambda c: c.n_outputs)
+    common("output names", lambda c: c.outputs)
+    most = max(c.n_neighbours for c in ctrls)
+    if max_neighbours is None:
+        max_neighbours = max(most, 1)
+    elif not isinstance(max_neighbours, int) or max_neighbours < max(most, 1):
+        problems.append(f"max_neighbours = {max_neighbours!r}: the controllers use up to {most} slots")
+    if problems:
+        raise ModelError(problems, context="generate_controller_c")
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    P = prefix.upper()
+    bodies = []
+    dt = sp.Symbol("dt", positive=True)
+    for c in ctrls:
+        nums = _numeric(values, c.params)
+        bodies.append(_step_function(c, prefix, P, nums, method, dt, n_xn))
+    header = _header(ctrls, prefix, P, method, description, max_neighbours, n_own, n_pn, n_x, n_xn, n_u)
+    h = d / f"{prefix}.h"
+    src = d / f"{prefix}.c"
+    h.write_text(header)
+    src.write_text(
+        f"/* {_comment(prefix)}.c: generated by phsym (phsym.controller); do not edit. */\n"
+        f'#include "{prefix}.h"\n\n#include <math.h>\n#include <stddef.h>\n\n' + "\n".join(bodies)
+    )
+    return GeneratedController(d, h, src, prefix, tuple(names), max_neighbours, n_own, n_pn, n_x, n_xn, n_u)
+
+
+def _c_names(c: Controller) -> dict[sp.Symbol, sp.Symbol]:
+    """Each measurement and state as a C local named after it (validated)."""
+    out = {}
+    for s in (*c.all_measurements, *c.all_states):
+        out[s] = sp.Symbol(c_identifier(s.name, f"symbol of controller {c.name!r}"), real=True)
+    return out
+
+
+def _step_function(c, prefix, P, nums, method, dt, n_xn) -> str:
+    ren = _c_names(c)
+    fn = f"{prefix}_{c.name}"
+    load = []
+    for k, s in enumerate(c.measurements):
+        load.append(f"    const real {ren[s].name} = m->own[{k}];")
+    for j, slot in enumerate(c.neighbour_measurements):
+        for k, s in enumerate(slot):
+            load.append(f"    const real {ren[s].name} = m->nb[{j}][{k}];")
+    for k, s in enumerate(c.states):
+        load.append(f"    const real {ren[s].name} = s->x[{k}];")
+    for j, slot in enumerate(c.neighbour_states):
+        for k, s in enumerate(slot):
+            load.append(f"    const real {ren[s].name} = s->nb[{j}][{k}];")
+    nm = len(c.all_measurements)
+    check_m = " ||\n            ".join(f"!isfinite({ren[s].name})" for s in c.all_measurements) or "0"
+    law = [e.xreplace(nums).xreplace(ren) for e in c.law]
+    nxt = discrete_update(c, method, dt)
+    nxt = [sp.expand(e).xreplace(nums).xreplace(ren) for e in nxt]
+    targets = [f"x_next[{k}]" for k in range(len(c.all_states))]
+    dt_c = sp.Symbol("dt", real=True)
+    nxt = [e.xreplace({dt: dt_c}) for e in nxt]
+    init_exprs = [c.initial.get(s, sp.S.Zero).xreplace(nums).xreplace(ren) for s in c.all_states]
+    init_targets = [f"s->x[{k}]" for k in range(len(c.states))] + [
+        f"s->nb[{j}][{k}]" for j, slot in enumerate(c.neighbour_states) for k in range(len(slot))
+    ]
+    lines = [
+        f"/* {_comment(c.name)}: own measurements {len(c.measurements)}, neighbour slots {c.n_neighbours}, "
+        f"states {len(c.all_states)}, outputs {c.n_outputs}. */",
+        f"void {fn}_init({prefix}_state *s)",
+        "{",
+        "    int j, k;",
+        "    if (s == NULL) {",
+        "        return;",
+        "    }",
+        f"    for (k = 0; k < {P}_N_STATES; ++k) {{",
+        "        s->x[k] = 0;",
+        "    }",
+        f"    for (j = 0; j < {P}_MAX_NEIGHBOURS; ++j) {{",
+        f"        for (k = 0; k < {P}_N_NEIGHBOUR_STATES; ++k) {{",
+        "            s->nb[j][k] = 0;",
+        "        }",
+        "    }",
+        "    s->started = 0;",
+        "}",
+        "",
+        f"int {fn}_step({prefix}_state *s, const {prefix}_measurement *m, real dt, {prefix}_output *out)",
+        "{",
+    ]
+    n_all = len(c.all_states)
+    if n_all:
+        lines.append(f"    real x_next[{n_all}];")
+    lines += [
+        "    if (s == NULL || m == NULL || out == NULL) {",
+        f"        return {P}_NULL_POINTER;",
+        "    }",
+        "    if (!(dt > 0) || !isfinite(dt)) {",
+        f"        return {P}_BAD_DT;",
+        "    }",
+    ]
+    if nm:
+        lines.append("    {")
+        lines += ["    " + ln for ln in load[:nm]]
+        lines += [
+            f"        if ({check_m}) {{",
+            f"            return {P}_BAD_MEASUREMENT;",
+            "        }",
+        ]
+        lines += ["        if (!s->started) {"]
+        lines += _assignments(init_targets, init_exprs, indent="            ") if init_targets else []
+        lines += ["            s->started = 1;", "        }", "    }"]
+    else:
+        lines += ["    s->started = 1;"]
+    lines.append("    {")
+    lines += ["    " + ln for ln in load]
+    lines += _assignments([f"out->u[{k}]" for k in range(c.n_outputs)] + targets, law + nxt, "        ")
+    fin = " ||\n            ".join(
+        [f"!isfinite(out->u[{k}])" for k in range(c.n_outputs)] + [f"!isfinite({t})" for t in targets]
+    )
+    lines += [f"        if ({fin}) {{", f"            return {P}_NOT_FINITE;", "        }", "    }"]
+    for k in range(len(c.states)):
+        lines.append(f"    s->x[{k}] = x_next[{k}];")
+    off = len(c.states)
+    for j, slot in enumerate(c.neighbour_states):
+        for k in range(len(slot)):
+            lines.append(f"    s->nb[{j}][{k}] = x_next[{off}];")
+            off += 1
+    lines += [f"    return {P}_OK;", "}", ""]
+    return "\n".join(lines)
+
+
+def _header(ctrls, prefix, P, method, description, max_nb, n_own, n_pn, n_x, n_xn, n_u) -> str:
+    c0 = ctrls[0]
+    doc = [
+        f"{prefix}.h: the controllers {', '.join(c.name for c in ctrls)}, generated by phsym.",
+        _comment(description) if description else "",
+        "",
+        "Call init once, then step every sampling period dt with the latest measurements.",
+        "step computes the outputs from the state and measurements at the sample, then advances",
+        f"the controller states over dt by {method.name} with the measurements held. At the first",
+        "step after init, states with a measured initial value are set from the measurements.",
+        "No heap, no globals, no I/O; only <math.h>. real is double, or float with -DPHSYM_REAL_FLOAT.",
+        "",
+        "Status codes: " + ", ".join(f"{P}_{k} = {v}" for k, v in STATUS_CODES.items()) + ".",
+        "On any code but OK the state is not advanced (NOT_FINITE: outputs written, state kept).",
+        "",
+        "Layouts (per controller):",
+    ]
+    for c in ctrls:
+        doc.append(f"  {c.name}:")
+        doc.append("    measurement.own = (" + ", ".join(s.name for s in c.measurements) + ")")
+        for j, slot in enumerate(c.neighbour_measurements):
+            doc.append(f"    measurement.nb[{j}] = (" + ", ".join(s.name for s in slot) + ")")
+        doc.append("    state.x = (" + ", ".join(s.name for s in c.states) + ")")
+        for j, slot in enumerate(c.neighbour_states):
+            doc.append(f"    state.nb[{j}] = (" + ", ".join(s.name for s in slot) + ")")
+        doc.append("    output.u = (" + ", ".join(c.outputs) + ")")
+    g = f"{P}_H"
+    lines = ["/*"]
+    lines += [(" * " + _comment(x)).rstrip() for x in doc]
+    lines += [" */", f"#ifndef {g}", f"#define {g}", ""]
+    lines += [
+        "#ifdef PHSYM_REAL_FLOAT",
+        "typedef float real;",
+        "#else",
+        "typedef double real;",
+        "#endif",
+        "",
+        f"#define {P}_MAX_NEIGHBOURS {max_nb}",
+        f"#define {P}_N_OWN {max(n_own, 1)}",
+        f"#define {P}_N_PER_NEIGHBOUR {max(n_pn, 1)}",
+        f"#define {P}_N_STATES {max(n_x, 1)}",
+        f"#define {P}_N_NEIGHBOUR_STATES {max(n_xn, 1)}",
+        f"#define {P}_N_OUTPUTS {n_u}",
+    ]
+    lines += [f"#define {P}_{k} {v}" for k, v in STATUS_CODES.items()]
+    lines += [
+        "",
+        "typedef struct {",
+        f"    real own[{P}_N_OWN];",
+        f"    real nb[{P}_MAX_NEIGHBOURS][{P}_N_PER_NEIGHBOUR];",
+        f"}} {prefix}_measurement;",
+        "",
+        "typedef struct {",
+        f"    real x[{P}_N_STATES];",
+        f"    real nb[{P}_MAX_NEIGHBOURS][{P}_N_NEIGHBOUR_STATES];",
+        "    int started;",
+        f"}} {prefix}_state;",
+        "",
+        "typedef struct {",
+        f"    real u[{P}_N_OUTPUTS]; /* " + _comment(", ".join(c0.outputs)) + " */",
+        f"}} {prefix}_output;",
+        "",
+    ]
+    for c in ctrls:
+        fn = f"{prefix}_{c.name}"
+        lines += [
+            f"void {fn}_init({prefix}_state *s);",
+            f"int {fn}_step({prefix}_state *s, const {prefix}_measurement *m, real dt,"
+            f" {prefix}_output *out);",
+        ]
+    lines += ["", f"#endif /* {g} */", ""]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------- ctypes
+
+
+class CompiledController:
+    """The generated controllers compiled to a shared library and called through ctypes.
+
+    Parameters
+    ----------
+    generated : GeneratedController
+    real : ``"double"`` or ``"float"`` (the latter compiles with ``-DPHSYM_REAL_FLOAT``)
+    compiler : str, optional
+        Passed to :func:`phsym.compile_c`.
+
+    Examples
+    --------
+    >>> import tempfile, sympy as sp
+    >>> q, xc, a, k = sp.symbols("q x_c a k", real=True)
+    >>> c = Controller("pd", (q,), states=(xc,), law=sp.Matrix([-k * (xc + a * q)]),
+    ...                dynamics={xc: -a * (xc + a * q)}, params=(a, k))
+    >>> lib = CompiledController(generate_controller_c(c, tempfile.mkdtemp(), {a: 2, k: 1}))
+    >>> s = lib.init("pd")
+    >>> lib.step("pd", s, [1.0], [], 0.1)
+    (0, [-2.0])
+    """
+
+    def __init__(self, generated: GeneratedController, real: str = "double", compiler: str | None = None):
+        import ctypes
+
+        from .build import STRICT_FLAGS, compile_c
+
+        if real not in ("double", "float"):
+            raise ModelError(f"real={real!r}: expected 'double' or 'float'")
+        flags = (*STRICT_FLAGS, "-fPIC") + (("-DPHSYM_REAL_FLOAT",) if real == "float" else ())
+        g = generated
+        path = compile_c(
+            [g.source, g.header], f"{g.prefix}_{real}", shared=True, flags=flags, compiler=compiler
+        )
+        self.generated = g
+        self.real = real
+        R = ctypes.c_float if real == "float" else ctypes.c_double
+        self._R = R
+
+        class Measurement(ctypes.Structure):
+            _fields_ = [
+                ("own", R * max(g.n_own, 1)),
+                ("nb", (R * max(g.n_per_neighbour, 1)) * g.max_neighbours),
+            ]
+
+        class State(ctypes.Structure):
+            _fields_ = [
+                ("x", R * max(g.n_states, 1)),
+                ("nb", (R * max(g.n_neighbour_states, 1)) * g.max_neighbours),
+                ("started", ctypes.c_int),
+            ]
+
+        class Output(ctypes.Structure):
+            _fields_ = [("u", R * g.n_outputs)]
+
+        self.Measurement, self.State, self.Output = Measurement, State, Output
+        self._lib = ctypes.CDLL(str(path))
+        self._fns = {}
+        for name in g.controllers:
+            init = getattr(self._lib, f"{g.prefix}_{name}_init")
+            init.argtypes, init.restype = [ctypes.POINTER(State)], None
+            step = getattr(self._lib, f"{g.prefix}_{name}_step")
+            step.argtypes = [ctypes.POINTER(State), ctypes.POINTER(Measurement), R, ctypes.POINTER(Output)]
+            step.restype = ctypes.c_int
+            self._fns[name] = (init, step)
+
+    def _fn(self, name: str):
+        if name not in self._fns:
+            raise ModelError(f"no controller {name!r} in {self.generated.prefix} (has {list(self._fns)})")
+        return self._fns[name]
+
+    def init(self, name: str):
+        """A fresh state of controller ``name`` (its ``init`` called)."""
+        s = self.State()
+        self._fn(name)[0](s)
+        return s
+
+    def step(self, name: str, state, own, neighbours, dt: float) -> tuple[int, list[float]]:
+        """One ``step``: ``own`` measurements, ``neighbours`` one sequence per slot; returns
+        (status, outputs) and advances ``state`` in place."""
+        m = self.Measurement()
+        for k, v in enumerate(own):
+            m.own[k] = v
+        for j, slot in enumerate(neighbours):
+            for k, v in enumerate(slot):
+                m.nb[j][k] = v
+        out = self.Output()
+        status = self._fn(name)[1](state, m, dt, out)
+        return int(status), [float(v) for v in out.u]
+
+    def state_values(self, name: str, state) -> list[float]:
+        """The state of controller ``name`` flat, in the order of :attr:`Controller.all_states`."""
+        g = self.generated
+        vals = [float(state.x[k]) for k in range(g.n_states)]
+        vals += [float(state.nb[j][k]) for j in range(g.max_neighbours) for k in range(g.n_neighbour_states)]
+        return vals

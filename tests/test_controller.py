@@ -1,0 +1,195 @@
+"""The per-robot controller (issue 15): information pattern, C generation compiled with warnings as
+errors, and every step output compared with the symbolic law (24) and the discretised (23)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import phsym as ph
+from models.controller import controller_values, paper_controllers
+from phsym.controller import (
+    CompiledController,
+    Controller,
+    DiscreteGradient,
+    ExactLinear,
+    ImplicitEuler,
+    c_identifier,
+    discrete_update,
+    generate_controller_c,
+)
+
+
+def _pd():
+    q, xc, a, k = sp.symbols("q x_c a k", real=True)
+    return Controller(
+        "pd", (q,), states=(xc,), law=sp.Matrix([-k * (xc + a * q)]), dynamics={xc: -a * (xc + a * q)},
+        params=(a, k),
+    )  # fmt: skip
+
+
+# ---------------------------------------------------------------- refusals name the offending thing
+
+
+def test_law_20_needs_velocities_and_is_refused():
+    with pytest.raises(ph.ModelError, match=r"meas_zdot_x_1 \(a velocity\)"):
+        paper_controllers(ph.line_incidence(3), law="20")
+
+
+def test_non_neighbour_position_refused():
+    q1, q3, k = sp.symbols("q_1 q_3 k", real=True)
+    with pytest.raises(ph.ModelError, match=r"uses q_3, which it does not measure"):
+        Controller("robot_1", (q1,), law=sp.Matrix([-k * (q1 - q3)]), params=(k,))
+
+
+def test_state_equation_checked_too():
+    q, x, v = sp.symbols("q x v", real=True)
+    with pytest.raises(ph.ModelError, match=r"uses v \(a velocity\)"):
+        Controller("c", (q,), states=(x,), law=sp.Matrix([x]), dynamics={x: v}, velocities={v})
+
+
+def test_missing_rate_and_bad_names():
+    q, x = sp.symbols("q x", real=True)
+    with pytest.raises(ph.ModelError, match=r"no rate for the states \['x'\]") as err:
+        Controller("my ctrl", (q,), states=(x,), law=sp.Matrix([x]), outputs=("u-1",))
+    assert any("'my ctrl' is not a C identifier" in p for p in err.value.problems)
+    assert any("'u-1' is not a C identifier" in p for p in err.value.problems)
+
+
+def test_c_identifier_refuses_keywords_and_comment_breakers():
+    for bad in ("int", "a*/b", "1x", "__x", "", "x y"):
+        with pytest.raises(ph.ModelError, match="is not a C identifier"):
+            c_identifier(bad)
+
+
+def test_missing_parameter_value_named():
+    c = _pd()
+    a = sp.Symbol("a", real=True)
+    with pytest.raises(ph.ModelError, match=r"no number for the parameters \['k'\]"):
+        generate_controller_c(c, "unused-dir", {a: 1})
+
+
+def test_exact_linear_needs_diagonal():
+    x1, x2, q = sp.symbols("x1 x2 q", real=True)
+    c = Controller("c", (q,), states=(x1, x2), law=sp.Matrix([x1]), dynamics={x1: x2, x2: -x1 + q})
+    with pytest.raises(ph.ModelError, match=r"ExactLinear needs a diagonal A, found A\[0,1\]"):
+        discrete_update(c, ExactLinear(), sp.Symbol("dt"))
+
+
+def test_nonlinear_state_equation_refused():
+    x, q = sp.symbols("x q", real=True)
+    c = Controller("c", (q,), states=(x,), law=sp.Matrix([x]), dynamics={x: -(x**3) + q})
+    with pytest.raises(ph.ModelError, match=r"rates of \['x'\] are not affine"):
+        discrete_update(c, ImplicitEuler(), sp.Symbol("dt"))
+
+
+# ---------------------------------------------------------------- the paper's controllers
+
+
+def test_paper_law_is_the_audit_law():
+    """The controller's law is formation_truth's law with zbar = -b rel - z*, zd states."""
+    from models import paper
+
+    B = ph.line_incidence(3)
+    loop = paper.formation_truth(B, "24")
+    c2 = paper_controllers(B)[1]
+    rel = sp.symbols("rel_x_2_1 rel_y_2_1 rel_x_2_2 rel_y_2_2", real=True)
+    zs = sp.symbols("zstar_x_1 zstar_y_1 zstar_x_2 zstar_y_2", real=True)
+    back = {  # robot 2 is the head of edge 1 (b = +1), the tail of edge 2 (b = -1)
+        rel[0]: -(sp.Symbol("meas_zbar_x_1", real=True) + zs[0]),
+        rel[1]: -(sp.Symbol("meas_zbar_y_1", real=True) + zs[1]),
+        rel[2]: sp.Symbol("meas_zbar_x_2", real=True) + zs[2],
+        rel[3]: sp.Symbol("meas_zbar_y_2", real=True) + zs[3],
+    }
+    back.update({sp.Symbol(f"zd_{a}_{j}", real=True): sp.Symbol(f"meas_zd_{a}_{j}", real=True)
+                 for a in "xy" for j in (1, 2)})  # fmt: skip
+    assert sp.simplify(c2.law.xreplace(back) - loop.laws[2]) == sp.zeros(2, 1)
+    assert c2.n_neighbours == 2 and [s.name for s in c2.states] == ["ref_x_2", "ref_y_2"]
+    assert not (c2.law.free_symbols & loop.velocity_signals)
+
+
+@pytest.fixture(scope="module")
+def line_c(tmp_path_factory):
+    cs = paper_controllers(ph.line_incidence(3))
+    gen = generate_controller_c(cs, tmp_path_factory.mktemp("ctrl"), controller_values("line"), prefix="line")
+    return cs, gen
+
+
+def test_generated_api_and_no_forbidden_things(line_c):
+    cs, gen = line_c
+    src, hdr = gen.source.read_text(), gen.header.read_text()
+    for name in ("robot_1", "robot_2", "robot_3"):
+        assert f"void line_{name}_init(line_state *s);" in hdr
+        assert f"int line_{name}_step(line_state *s, const line_measurement *m, real dt," in hdr
+    assert "#define LINE_MAX_NEIGHBOURS 2" in hdr
+    assert "measurement.nb[1] = (rel_x_2_2, rel_y_2_2)" in hdr
+    includes = {ln for ln in (src + hdr).splitlines() if ln.startswith("#include")}
+    assert includes == {'#include "line.h"', "#include <math.h>", "#include <stddef.h>"}
+    for bad in ("malloc", "printf", "static ", "stdio", "M_PI"):
+        assert bad not in src
+    assert "sinf(" in src and "sin(" in src  # float and double bodies
+
+
+def _random_inputs(c, rng):
+    own = [rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0.5, 2.5)]
+    nb = [[rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5)] for _ in range(c.n_neighbours)]
+    return own, nb
+
+
+@pytest.mark.parametrize("method", [ImplicitEuler(), DiscreteGradient(), ExactLinear()], ids=lambda m: m.name)
+def test_step_matches_symbolic_law(line_c, tmp_path, method):
+    cs, _ = line_c
+    values = controller_values("line")
+    gen = generate_controller_c(cs, tmp_path, values, prefix="line", method=method)
+    lib = CompiledController(gen)
+    rng = np.random.default_rng(15)
+    dt = sp.Symbol("dt", positive=True)
+    for c in cs:
+        nxt = discrete_update(c, method, dt)
+        s = lib.init(c.name)
+        x = None
+        for _ in range(5):
+            own, nb = _random_inputs(c, rng)
+            h = float(rng.uniform(1e-3, 0.05))
+            flat_m = own + [v for slot in nb for v in slot]
+            if x is None:  # first step: reference from the measured position, z^d = 0
+                x = [own[0], own[1]] + [0.0] * (len(c.all_states) - 2)
+            status, u = lib.step(c.name, s, own, nb, h)
+            assert status == 0
+            u_sym, _ = c.evaluate(values, flat_m, x)
+            np.testing.assert_allclose(u, u_sym, rtol=1e-12, atol=1e-12)
+            sub = (
+                dict(values)
+                | dict(zip(c.all_measurements, flat_m, strict=True))
+                | dict(zip(c.all_states, x, strict=True))
+            )
+            sub[dt] = h
+            x = [float(sp.N(e.xreplace(sub), 20)) for e in nxt]
+            got = lib.state_values(c.name, s)[: len(c.states)]
+            got += [float(s.nb[j][k]) for j in range(c.n_neighbours) for k in range(2)]
+            np.testing.assert_allclose(got, x, rtol=1e-12, atol=1e-12)
+
+
+def test_float_build_close_to_double(line_c):
+    cs, gen = line_c
+    ld, lf = CompiledController(gen), CompiledController(gen, real="float")
+    rng = np.random.default_rng(3)
+    c = cs[1]
+    sd, sf = ld.init(c.name), lf.init(c.name)
+    for _ in range(20):
+        own, nb = _random_inputs(c, rng)
+        _, ud = ld.step(c.name, sd, own, nb, 0.01)
+        _, uf = lf.step(c.name, sf, own, nb, 0.01)
+        np.testing.assert_allclose(uf, ud, rtol=1e-4, atol=1e-4)
+
+
+def test_status_codes(line_c):
+    cs, gen = line_c
+    lib = CompiledController(gen)
+    s = lib.init("robot_1")
+    assert lib.step("robot_1", s, [0, 0, 1.5], [[0.4, 0]], 0.0)[0] == ph.controller.STATUS_CODES["BAD_DT"]
+    bad = lib.step("robot_1", s, [float("nan"), 0, 1.5], [[0.4, 0]], 0.01)[0]
+    assert bad == ph.controller.STATUS_CODES["BAD_MEASUREMENT"]
+    assert s.started == 0  # refused steps leave the state alone
+    assert lib.step("robot_1", s, [0, 0, 1.5], [[0.4, 0]], 0.01)[0] == 0 and s.started == 1
