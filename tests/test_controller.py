@@ -3,6 +3,10 @@ errors, and every step output compared with the symbolic law (24) and the discre
 
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -10,13 +14,16 @@ import sympy as sp
 import phsym as ph
 from models.controller import controller_values, paper_controllers
 from phsym.controller import (
+    ARM_LINUX_TARGET,
     CompiledController,
     Controller,
     DiscreteGradient,
     ExactLinear,
     ImplicitEuler,
     c_identifier,
+    cross_compile,
     discrete_update,
+    elf_info,
     generate_controller_c,
 )
 
@@ -193,3 +200,72 @@ def test_status_codes(line_c):
     assert bad == ph.controller.STATUS_CODES["BAD_MEASUREMENT"]
     assert s.started == 0  # refused steps leave the state alone
     assert lib.step("robot_1", s, [0, 0, 1.5], [[0.4, 0]], 0.01)[0] == 0 and s.started == 1
+
+
+# ---------------------------------------------------------------- Cortex-M4F and qemu-arm
+
+try:
+    import ziglang  # noqa: F401
+
+    HAVE_ZIG = True
+except ImportError:  # pragma: no cover
+    HAVE_ZIG = False
+needs_zig = pytest.mark.skipif(not HAVE_ZIG and not os.environ.get("CI"), reason="ziglang not installed")
+
+
+@needs_zig
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_cross_compile_cortex_m4(line_c, tmp_path, real):
+    _, gen = line_c
+    obj = cross_compile([gen.source], tmp_path / f"line_{real}.o", real=real)
+    info = elf_info(obj)
+    assert info.machine == 40 and info.bits == 32  # EM_ARM
+    sizes = {k: info.size(k) for k in (".text", ".data", ".bss")}
+    print(f"Cortex-M4F {real}: {sizes}")
+    assert sizes[".data"] == 0 and sizes[".bss"] == 0  # no globals
+    assert 0 < sizes[".text"] < 16384
+    if shutil.which("readelf"):
+        out = subprocess.run(["readelf", "-h", "-A", str(obj)], capture_output=True, text=True).stdout
+        assert "ARM" in out and "Thumb-2" in out and "VFP registers" in out
+
+
+def _record(cs, n=40, seed=7):
+    """A recorded measurement sequence: per sample, every controller once (index, dt, inputs)."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for _ in range(n):
+        for k, c in enumerate(cs):
+            own, nb = _random_inputs(c, rng)
+            nb = nb + [[0.0, 0.0]] * (2 - len(nb))
+            rows.append((k, 0.01, own + [v for slot in nb for v in slot]))
+    return rows
+
+
+def _run(cmd, rows):
+    text = "".join(f"{k} {dt!r} " + " ".join(repr(v) for v in vals) + "\n" for k, dt, vals in rows)
+    res = subprocess.run(cmd, input=text, capture_output=True, text=True, timeout=300, check=True)
+    return np.array([[float(v) for v in ln.split()] for ln in res.stdout.splitlines()])
+
+
+QEMU = shutil.which("qemu-arm")
+
+
+@needs_zig
+@pytest.mark.skipif(QEMU is None and not os.environ.get("CI"), reason="qemu-arm not installed (not in CI)")
+@pytest.mark.parametrize("real,tol", [("double", 1e-12), ("float", 2e-4)])
+def test_arm_build_under_qemu_matches_native(line_c, tmp_path, real, tol):
+    assert QEMU is not None, "qemu-arm is required in CI (.ci/run installs qemu-user)"
+    cs, gen = line_c
+    flags = (*ph.STRICT_FLAGS, "-lm") + (("-DPHSYM_REAL_FLOAT",) if real == "float" else ())
+    native = ph.compile_c([gen.main, gen.source, gen.header], f"line_main_{real}", shared=False, flags=flags)
+    arm = cross_compile([gen.main, gen.source], tmp_path / "line_arm", target=ARM_LINUX_TARGET, real=real,
+                        link=True)  # fmt: skip
+    assert elf_info(arm).machine == 40
+    rows = _record(cs)
+    a, b = _run([str(native)], rows), _run([QEMU, str(arm)], rows)
+    assert a.shape == (len(rows), 3) and np.all(a[:, 0] == 0) and np.all(b[:, 0] == 0)
+    np.testing.assert_allclose(b, a, rtol=tol, atol=tol)
+    if real == "float":  # and the float build is within the stated tolerance of double
+        ref = _run([str(ph.compile_c([gen.main, gen.source, gen.header], "line_main_double", shared=False,
+                                     flags=(*ph.STRICT_FLAGS, "-lm")))], rows)  # fmt: skip
+        np.testing.assert_allclose(b, ref, rtol=tol, atol=tol)
