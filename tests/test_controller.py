@@ -269,3 +269,16 @@ def test_arm_build_under_qemu_matches_native(line_c, tmp_path, real, tol):
         ref = _run([str(ph.compile_c([gen.main, gen.source, gen.header], "line_main_double", shared=False,
                                      flags=(*ph.STRICT_FLAGS, "-lm")))], rows)  # fmt: skip
         np.testing.assert_allclose(b, ref, rtol=tol, atol=tol)
+
+
+def test_cli_generate_controller(tmp_path, capsys):
+    from phsym.cli import main
+
+    assert main(["generate", "line", "--controller", "--no-build", "--out", str(tmp_path / "c")]) == 0
+    d = tmp_path / "c" / "line"
+    assert {p.name for p in d.iterdir()} == {
+        "line_controller.c", "line_controller.h", "line_controller_main.c", "BUILD.md"
+    }  # fmt: skip
+    assert "line_controller_robot_1_step(&state, m, dt, u)" in (d / "BUILD.md").read_text()
+    assert main(["generate", "ring_N", "--controller", "--out", str(tmp_path / "d")]) == 3
+    assert "--controller: scenario 'ring_N'" in capsys.readouterr().err

@@ -110,3 +110,35 @@ def test_generated_network_main_runs_a_ring_without_python(tmp_path):
     assert np.abs(last[1:] - traj[-1]).max() <= 1e-12 * max(1.0, np.abs(traj[-1]).max())
     bad = subprocess.run([str(exe), "euler", "0.001", "1", "1"], input=text, capture_output=True, text=True)
     assert bad.returncode == 2 and "METHOD must be rk4 or implicit" in bad.stderr
+
+
+@pytest.mark.parametrize("name", ["line", "triangle"])
+def test_generated_controller_is_up_to_date(name, tmp_path):
+    """generated/controller/<name>: each robot's law (24) controller C (sympy's printer, no CasADi)."""
+    from phsym.cli import generate_controllers
+
+    generate_controllers([name], tmp_path)
+    ours = GENERATED / "controller" / name
+    assert sorted(p.name for p in ours.iterdir()) == sorted(p.name for p in (tmp_path / name).iterdir())
+    for f in ours.iterdir():
+        assert f.read_bytes() == (tmp_path / name / f.name).read_bytes(), (
+            f"generated/controller/{name}/{f.name} is stale: run "
+            "`phsym generate line triangle --controller --out generated/controller`"
+        )
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler")
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_generated_controller_compiles_strict(real, tmp_path):
+    d = GENERATED / "controller" / "triangle"
+    flags = (*ph.STRICT_FLAGS, "-lm") + (("-DPHSYM_REAL_FLOAT",) if real == "float" else ())
+    exe = ph.compile_c(
+        [d / "triangle_controller_main.c", d / "triangle_controller.c", d / "triangle_controller.h"],
+        f"triangle_controller_main_{real}",
+        shared=False,
+        flags=flags,
+        cache_dir=tmp_path,
+    )
+    rec = "0 0.01 0.83 0.17 1.68 0.1 0.2 -0.3 0.0\n1 0.01 1.0 0.19 1.89 0.1 0.2 -0.3 0.0\n"
+    out = subprocess.run([str(exe)], input=rec, capture_output=True, text=True, check=True).stdout.split("\n")
+    assert [ln.split()[0] for ln in out if ln] == ["0", "0"]
