@@ -487,9 +487,9 @@ Native, double and float:
     cc -std=c99 -O2 -Wall -Wextra -Werror -pedantic -c {p}.c
     cc -std=c99 -O2 -Wall -Wextra -Werror -pedantic -DPHSYM_REAL_FLOAT -c {p}.c
 
-Cortex-M4F (Thumb-2, FPv4-SP hard float), with the `ziglang` package:
+Cortex-M4F (Thumb-2, FPv4-SP hard float; zig's plain `cortex_m4` has no FPU), with `ziglang`:
 
-    python -m ziglang cc -target thumb-linux-musleabihf -mcpu=cortex_m4 -std=c99 -O2 \\
+    python -m ziglang cc -target thumb-linux-musleabihf -mcpu=cortex_m4+vfp4d16sp -std=c99 -O2 \\
         -Wall -Wextra -Werror -pedantic -DPHSYM_REAL_FLOAT -c {p}.c
 
 The test driver as a static ARM Linux executable, run under `qemu-arm` (Debian `qemu-user`);

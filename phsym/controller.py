@@ -604,8 +604,9 @@ def _driver(ctrls, prefix, P) -> str:
 
 # ---------------------------------------------------------------------------- cross-compilation
 
-ARM_TARGET = ("-target", "thumb-linux-musleabihf", "-mcpu=cortex_m4")
-"""zig cc flags for a Cortex-M4F (Thumb-2, FPv4-SP hard float)."""
+ARM_TARGET = ("-target", "thumb-linux-musleabihf", "-mcpu=cortex_m4+vfp4d16sp")
+"""zig cc flags for a Cortex-M4F (Thumb-2, FPv4-SP hard float). zig's plain ``-mcpu=cortex_m4`` has
+no FPU: float arithmetic then goes through the soft-float ``__aeabi_f*`` routines."""
 ARM_LINUX_TARGET = ("-target", "arm-linux-musleabihf")
 """zig cc flags for a static ARM Linux executable (runs under ``qemu-arm``)."""
 

@@ -15,6 +15,7 @@ import phsym as ph
 from models.controller import controller_values, paper_controllers
 from phsym.controller import (
     ARM_LINUX_TARGET,
+    ARM_TARGET,
     CompiledController,
     Controller,
     DiscreteGradient,
@@ -213,11 +214,15 @@ except ImportError:  # pragma: no cover
 needs_zig = pytest.mark.skipif(not HAVE_ZIG and not os.environ.get("CI"), reason="ziglang not installed")
 
 
+M4 = ("-target", "thumb-linux-musleabihf", "-mcpu=cortex_m4")  # as in the issue: no FPU in zig's model
+
+
 @needs_zig
+@pytest.mark.parametrize("target", [M4, ARM_TARGET], ids=["cortex_m4", "cortex_m4+fpv4"])
 @pytest.mark.parametrize("real", ["double", "float"])
-def test_cross_compile_cortex_m4(line_c, tmp_path, real):
+def test_cross_compile_cortex_m4(line_c, tmp_path, real, target):
     _, gen = line_c
-    obj = cross_compile([gen.source], tmp_path / f"line_{real}.o", real=real)
+    obj = cross_compile([gen.source], tmp_path / f"line_{real}.o", real=real, target=target)
     info = elf_info(obj)
     assert info.machine == 40 and info.bits == 32  # EM_ARM
     sizes = {k: info.size(k) for k in (".text", ".data", ".bss")}
@@ -225,8 +230,10 @@ def test_cross_compile_cortex_m4(line_c, tmp_path, real):
     assert sizes[".data"] == 0 and sizes[".bss"] == 0  # no globals
     assert 0 < sizes[".text"] < 16384
     if shutil.which("readelf"):
-        out = subprocess.run(["readelf", "-h", "-A", str(obj)], capture_output=True, text=True).stdout
+        out = subprocess.run(["readelf", "-h", "-A", "-s", str(obj)], capture_output=True, text=True).stdout
         assert "ARM" in out and "Thumb-2" in out and "VFP registers" in out
+        if target == ARM_TARGET and real == "float":  # single precision on the FPU, no soft-float calls
+            assert "Tag_FP_arch" in out and "__aeabi_f" not in out
 
 
 def _record(cs, n=40, seed=7):
