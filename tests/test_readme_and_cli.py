@@ -34,6 +34,7 @@ def test_readme_python_blocks_run(capsys):
     out = capsys.readouterr().out
     assert "mass_spring_damper: dH/dt <= y^T u -- PROVED" in out
     assert "R: expected (2, 2), found (1, 2)" in out
+    assert "0 0.336432 -0.023299" in out  # "Deploying the controller": robot_2's compiled step
 
 
 def test_cli_verify_exit_codes(capsys, tmp_path):
