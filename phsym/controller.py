@@ -294,8 +294,10 @@ class ImplicitEuler(Discretisation):
 
 @dataclass(frozen=True)
 class DiscreteGradient(Discretisation):
-    """x_{k+1} = x_k + dt (A (x_k + x_{k+1}) / 2 + b): the discrete gradient of a quadratic storage
-    (the midpoint), for which the controller's passivity inequality holds exactly in discrete time."""
+    """x_{k+1} = x_k + dt (A (x_k + x_{k+1}) / 2 + b): the midpoint rule, which is the discrete
+    gradient of a quadratic storage. For A = (J - R) Q with the storage x^T Q x / 2, the storage
+    changes over a step by exactly -dt xm^T Q R Q xm + dt (Q xm)^T b (xm the midpoint): the
+    controller's own dissipation inequality holds in discrete time."""
 
     name = "discrete gradient (midpoint)"
 
@@ -517,7 +519,7 @@ def generate_controller_c(
     dt = sp.Symbol("dt", positive=True)
     for c in ctrls:
         nums = _numeric(values, c.params)
-        bodies.append(_step_function(c, prefix, P, nums, method, dt, n_xn))
+        bodies.append(_step_function(c, prefix, P, nums, method, dt))
     header = _header(ctrls, prefix, P, method, description, max_neighbours, n_own, n_pn, n_x, n_xn, n_u)
     h = d / f"{prefix}.h"
     src = d / f"{prefix}.c"
@@ -697,15 +699,32 @@ def elf_info(path: str | Path) -> ElfInfo:
     return ElfInfo(machine, bits, sections)
 
 
+_MATH = frozenset(
+    "sin cos tan sinh cosh tanh exp log sqrt pow fabs atan2 asin acos atan floor ceil fmod".split()
+)
+_RESERVED = frozenset("s m out dt x_next j k main isfinite NULL".split()) | _MATH
+
+
 def _c_names(c: Controller) -> dict[sp.Symbol, sp.Symbol]:
-    """Each measurement and state as a C local named after it (validated)."""
-    out = {}
+    """Each measurement and state as a C local named after it (validated; names of the generated
+    function's own locals and of <math.h> are refused)."""
+    out, problems = {}, []
     for s in (*c.all_measurements, *c.all_states):
-        out[s] = sp.Symbol(c_identifier(s.name, f"symbol of controller {c.name!r}"), real=True)
+        what = f"symbol of controller {c.name!r}"
+        try:
+            name = c_identifier(s.name, what)
+        except ModelError as exc:
+            problems.append(str(exc))
+            continue
+        if name in _RESERVED or re.match(r"t_\d+\Z", name) or (name[-1] == "f" and name[:-1] in _MATH):
+            problems.append(f"{what} {name!r} clashes with a name of the generated C (rename it)")
+        out[s] = sp.Symbol(name, real=True)
+    if problems:
+        raise ModelError(problems, context="generate_controller_c")
     return out
 
 
-def _step_function(c, prefix, P, nums, method, dt, n_xn) -> str:
+def _step_function(c, prefix, P, nums, method, dt) -> str:
     ren = _c_names(c)
     fn = f"{prefix}_{c.name}"
     load = []

@@ -71,6 +71,14 @@ def test_c_identifier_refuses_keywords_and_comment_breakers():
             c_identifier(bad)
 
 
+def test_symbols_clashing_with_generated_names_refused(tmp_path):
+    dt, x, q = sp.symbols("dt x t_0", real=True)
+    c = Controller("c", (dt, q), states=(x,), law=sp.Matrix([x + dt + q]), dynamics={x: -x})
+    with pytest.raises(ph.ModelError, match="'dt' clashes with a name of the generated C") as err:
+        generate_controller_c(c, tmp_path, {})
+    assert any("'t_0' clashes" in p for p in err.value.problems)
+
+
 def test_missing_parameter_value_named():
     c = _pd()
     a = sp.Symbol("a", real=True)
