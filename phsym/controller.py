@@ -411,6 +411,22 @@ class _Printer(C99CodePrinter):
         return self._print(sp.Float(math.e, 17))
 
 
+def _tanh(expr: sp.Expr) -> sp.Expr:
+    """sinh(a) / cosh(a) -> tanh(a) (one call instead of two, and no overflow for large a)."""
+
+    def rule(m: sp.Mul) -> sp.Expr:
+        args = list(m.args)
+        for f in [a for a in args if isinstance(a, sp.sinh)]:
+            inv = sp.Pow(sp.cosh(f.args[0]), -1)
+            if inv in args:
+                args.remove(f)
+                args.remove(inv)
+                args.append(sp.tanh(f.args[0]))
+        return sp.Mul(*args)
+
+    return expr.replace(lambda t: t.is_Mul, rule)
+
+
 def _printers() -> tuple[C99CodePrinter, C99CodePrinter]:
     return (
         _Printer({"type_aliases": {real: float64}}),
@@ -421,7 +437,7 @@ def _printers() -> tuple[C99CodePrinter, C99CodePrinter]:
 def _assignments(lhs: Sequence[str], exprs: Sequence[sp.Expr], indent: str = "    ") -> list[str]:
     """Common subexpressions and assignments, printed twice (double, float) under PHSYM_REAL_FLOAT."""
     tmp = sp.numbered_symbols("t_")
-    reps, red = sp.cse(list(exprs), symbols=tmp, optimizations="basic")
+    reps, red = sp.cse([_tanh(e) for e in exprs], symbols=tmp, optimizations="basic")
     pd, pf = _printers()
     lines = ["#ifdef PHSYM_REAL_FLOAT"]
     for printer in (pf, pd):

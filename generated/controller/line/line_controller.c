@@ -74,31 +74,29 @@ int line_controller_robot_1_step(line_controller_state *s, const line_controller
         const real t_1 = sinf(meas_phi_1);
         const real t_2 = -5.0F*rel_x_1_1 + 3.0F*zd_x_1 + 2.0F;
         const real t_3 = 5.0F*rel_y_1_1 - 3.0F*zd_y_1;
-        const real t_4 = meas_phi_1 - 1.57079633F;
-        const real t_5 = 0.2F*dt;
-        const real t_6 = 3.0F*dt;
-        const real t_7 = 1.0F/(t_6 + 1);
+        const real t_4 = 0.2F*dt;
+        const real t_5 = 3.0F*dt;
+        const real t_6 = 1.0F/(t_5 + 1);
         out->u[0] = -t_0*t_2 - t_0*(meas_q_x_1 - ref_x_1) + t_1*t_3 - t_1*(meas_q_y_1 - ref_y_1) + 0.4F;
-        out->u[1] = 0.06F*t_0*t_3 + 0.06F*t_1*t_2 - 0.1F*sinhf(t_4)/coshf(t_4);
-        x_next[0] = ref_x_1 + t_0*t_5;
-        x_next[1] = ref_y_1 + t_1*t_5;
-        x_next[2] = t_7*(-1.2F*dt + rel_x_1_1*t_6 + zd_x_1);
-        x_next[3] = t_7*(rel_y_1_1*t_6 + zd_y_1);
+        out->u[1] = 0.06F*t_0*t_3 + 0.06F*t_1*t_2 - 0.1F*tanhf(meas_phi_1 - 1.57079633F);
+        x_next[0] = ref_x_1 + t_0*t_4;
+        x_next[1] = ref_y_1 + t_1*t_4;
+        x_next[2] = t_6*(-1.2F*dt + rel_x_1_1*t_5 + zd_x_1);
+        x_next[3] = t_6*(rel_y_1_1*t_5 + zd_y_1);
 #else
         const real t_0 = cos(meas_phi_1);
         const real t_1 = sin(meas_phi_1);
         const real t_2 = -5.0*rel_x_1_1 + 3.0*zd_x_1 + 2.0000000000000001;
         const real t_3 = 5.0*rel_y_1_1 - 3.0*zd_y_1;
-        const real t_4 = meas_phi_1 - 1.5707963267948966;
-        const real t_5 = 0.2*dt;
-        const real t_6 = 3.0*dt;
-        const real t_7 = 1.0/(t_6 + 1);
+        const real t_4 = 0.2*dt;
+        const real t_5 = 3.0*dt;
+        const real t_6 = 1.0/(t_5 + 1);
         out->u[0] = -t_0*t_2 - t_0*(meas_q_x_1 - ref_x_1) + t_1*t_3 - t_1*(meas_q_y_1 - ref_y_1) + 0.4;
-        out->u[1] = 0.06*t_0*t_3 + 0.06*t_1*t_2 - 0.1*sinh(t_4)/cosh(t_4);
-        x_next[0] = ref_x_1 + t_0*t_5;
-        x_next[1] = ref_y_1 + t_1*t_5;
-        x_next[2] = t_7*(-1.2000000000000001*dt + rel_x_1_1*t_6 + zd_x_1);
-        x_next[3] = t_7*(rel_y_1_1*t_6 + zd_y_1);
+        out->u[1] = 0.06*t_0*t_3 + 0.06*t_1*t_2 - 0.1*tanh(meas_phi_1 - 1.5707963267948966);
+        x_next[0] = ref_x_1 + t_0*t_4;
+        x_next[1] = ref_y_1 + t_1*t_4;
+        x_next[2] = t_6*(-1.2000000000000001*dt + rel_x_1_1*t_5 + zd_x_1);
+        x_next[3] = t_6*(rel_y_1_1*t_5 + zd_y_1);
 #endif
         if (!isfinite(out->u[0]) ||
             !isfinite(out->u[1]) ||
@@ -202,19 +200,18 @@ int line_controller_robot_2_step(line_controller_state *s, const line_controller
         const real t_5 = -5.0F*rel_x_2_2 + 3.0F*zd_x_2 + 2.0F;
         const real t_6 = 0.06F*t_0;
         const real t_7 = 0.06F*t_1;
-        const real t_8 = meas_phi_2 - 1.57079633F;
-        const real t_9 = 0.2F*dt;
-        const real t_10 = 3.0F*dt;
-        const real t_11 = 1.0F/(t_10 + 1);
-        const real t_12 = 1.2F*dt;
+        const real t_8 = 0.2F*dt;
+        const real t_9 = 3.0F*dt;
+        const real t_10 = 1.0F/(t_9 + 1);
+        const real t_11 = 1.2F*dt;
         out->u[0] = t_0*t_4 - t_0*t_5 - t_0*(meas_q_x_2 - ref_x_2) + t_1*t_2 + t_1*t_3 - t_1*(meas_q_y_2 - ref_y_2) + 0.4F;
-        out->u[1] = t_2*t_6 + t_3*t_6 - t_4*t_7 + t_5*t_7 - 0.1F*sinhf(t_8)/coshf(t_8);
-        x_next[0] = ref_x_2 + t_0*t_9;
-        x_next[1] = ref_y_2 + t_1*t_9;
-        x_next[2] = t_11*(-rel_x_2_1*t_10 - t_12 + zd_x_1);
-        x_next[3] = t_11*(-rel_y_2_1*t_10 + zd_y_1);
-        x_next[4] = t_11*(rel_x_2_2*t_10 - t_12 + zd_x_2);
-        x_next[5] = t_11*(rel_y_2_2*t_10 + zd_y_2);
+        out->u[1] = t_2*t_6 + t_3*t_6 - t_4*t_7 + t_5*t_7 - 0.1F*tanhf(meas_phi_2 - 1.57079633F);
+        x_next[0] = ref_x_2 + t_0*t_8;
+        x_next[1] = ref_y_2 + t_1*t_8;
+        x_next[2] = t_10*(-rel_x_2_1*t_9 - t_11 + zd_x_1);
+        x_next[3] = t_10*(-rel_y_2_1*t_9 + zd_y_1);
+        x_next[4] = t_10*(rel_x_2_2*t_9 - t_11 + zd_x_2);
+        x_next[5] = t_10*(rel_y_2_2*t_9 + zd_y_2);
 #else
         const real t_0 = cos(meas_phi_2);
         const real t_1 = sin(meas_phi_2);
@@ -224,19 +221,18 @@ int line_controller_robot_2_step(line_controller_state *s, const line_controller
         const real t_5 = -5.0*rel_x_2_2 + 3.0*zd_x_2 + 2.0000000000000001;
         const real t_6 = 0.06*t_0;
         const real t_7 = 0.06*t_1;
-        const real t_8 = meas_phi_2 - 1.5707963267948966;
-        const real t_9 = 0.2*dt;
-        const real t_10 = 3.0*dt;
-        const real t_11 = 1.0/(t_10 + 1);
-        const real t_12 = 1.2000000000000001*dt;
+        const real t_8 = 0.2*dt;
+        const real t_9 = 3.0*dt;
+        const real t_10 = 1.0/(t_9 + 1);
+        const real t_11 = 1.2000000000000001*dt;
         out->u[0] = t_0*t_4 - t_0*t_5 - t_0*(meas_q_x_2 - ref_x_2) + t_1*t_2 + t_1*t_3 - t_1*(meas_q_y_2 - ref_y_2) + 0.4;
-        out->u[1] = t_2*t_6 + t_3*t_6 - t_4*t_7 + t_5*t_7 - 0.1*sinh(t_8)/cosh(t_8);
-        x_next[0] = ref_x_2 + t_0*t_9;
-        x_next[1] = ref_y_2 + t_1*t_9;
-        x_next[2] = t_11*(-rel_x_2_1*t_10 - t_12 + zd_x_1);
-        x_next[3] = t_11*(-rel_y_2_1*t_10 + zd_y_1);
-        x_next[4] = t_11*(rel_x_2_2*t_10 - t_12 + zd_x_2);
-        x_next[5] = t_11*(rel_y_2_2*t_10 + zd_y_2);
+        out->u[1] = t_2*t_6 + t_3*t_6 - t_4*t_7 + t_5*t_7 - 0.1*tanh(meas_phi_2 - 1.5707963267948966);
+        x_next[0] = ref_x_2 + t_0*t_8;
+        x_next[1] = ref_y_2 + t_1*t_8;
+        x_next[2] = t_10*(-rel_x_2_1*t_9 - t_11 + zd_x_1);
+        x_next[3] = t_10*(-rel_y_2_1*t_9 + zd_y_1);
+        x_next[4] = t_10*(rel_x_2_2*t_9 - t_11 + zd_x_2);
+        x_next[5] = t_10*(rel_y_2_2*t_9 + zd_y_2);
 #endif
         if (!isfinite(out->u[0]) ||
             !isfinite(out->u[1]) ||
@@ -328,31 +324,29 @@ int line_controller_robot_3_step(line_controller_state *s, const line_controller
         const real t_1 = sinf(meas_phi_3);
         const real t_2 = 5.0F*rel_y_3_2 + 3.0F*zd_y_2;
         const real t_3 = 5.0F*rel_x_3_2 + 3.0F*zd_x_2 + 2.0F;
-        const real t_4 = meas_phi_3 - 1.57079633F;
-        const real t_5 = 0.2F*dt;
-        const real t_6 = 3.0F*dt;
-        const real t_7 = 1.0F/(t_6 + 1);
+        const real t_4 = 0.2F*dt;
+        const real t_5 = 3.0F*dt;
+        const real t_6 = 1.0F/(t_5 + 1);
         out->u[0] = t_0*t_3 - t_0*(meas_q_x_3 - ref_x_3) + t_1*t_2 - t_1*(meas_q_y_3 - ref_y_3) + 0.4F;
-        out->u[1] = 0.06F*t_0*t_2 - 0.06F*t_1*t_3 - 0.1F*sinhf(t_4)/coshf(t_4);
-        x_next[0] = ref_x_3 + t_0*t_5;
-        x_next[1] = ref_y_3 + t_1*t_5;
-        x_next[2] = t_7*(-1.2F*dt - rel_x_3_2*t_6 + zd_x_2);
-        x_next[3] = t_7*(-rel_y_3_2*t_6 + zd_y_2);
+        out->u[1] = 0.06F*t_0*t_2 - 0.06F*t_1*t_3 - 0.1F*tanhf(meas_phi_3 - 1.57079633F);
+        x_next[0] = ref_x_3 + t_0*t_4;
+        x_next[1] = ref_y_3 + t_1*t_4;
+        x_next[2] = t_6*(-1.2F*dt - rel_x_3_2*t_5 + zd_x_2);
+        x_next[3] = t_6*(-rel_y_3_2*t_5 + zd_y_2);
 #else
         const real t_0 = cos(meas_phi_3);
         const real t_1 = sin(meas_phi_3);
         const real t_2 = 5.0*rel_y_3_2 + 3.0*zd_y_2;
         const real t_3 = 5.0*rel_x_3_2 + 3.0*zd_x_2 + 2.0000000000000001;
-        const real t_4 = meas_phi_3 - 1.5707963267948966;
-        const real t_5 = 0.2*dt;
-        const real t_6 = 3.0*dt;
-        const real t_7 = 1.0/(t_6 + 1);
+        const real t_4 = 0.2*dt;
+        const real t_5 = 3.0*dt;
+        const real t_6 = 1.0/(t_5 + 1);
         out->u[0] = t_0*t_3 - t_0*(meas_q_x_3 - ref_x_3) + t_1*t_2 - t_1*(meas_q_y_3 - ref_y_3) + 0.4;
-        out->u[1] = 0.06*t_0*t_2 - 0.06*t_1*t_3 - 0.1*sinh(t_4)/cosh(t_4);
-        x_next[0] = ref_x_3 + t_0*t_5;
-        x_next[1] = ref_y_3 + t_1*t_5;
-        x_next[2] = t_7*(-1.2000000000000001*dt - rel_x_3_2*t_6 + zd_x_2);
-        x_next[3] = t_7*(-rel_y_3_2*t_6 + zd_y_2);
+        out->u[1] = 0.06*t_0*t_2 - 0.06*t_1*t_3 - 0.1*tanh(meas_phi_3 - 1.5707963267948966);
+        x_next[0] = ref_x_3 + t_0*t_4;
+        x_next[1] = ref_y_3 + t_1*t_4;
+        x_next[2] = t_6*(-1.2000000000000001*dt - rel_x_3_2*t_5 + zd_x_2);
+        x_next[3] = t_6*(-rel_y_3_2*t_5 + zd_y_2);
 #endif
         if (!isfinite(out->u[0]) ||
             !isfinite(out->u[1]) ||

@@ -88,18 +88,17 @@ int triangle_controller_robot_1_step(triangle_controller_state *s, const triangl
         const real t_3 = -5.0F*rel_y_1_1 + 3.0F*zd_y_1 + 1.29903811F;
         const real t_4 = 5.0F*rel_y_1_3 + 3.0F*zd_y_3;
         const real t_5 = 5.0F*rel_x_1_3 + 3.0F*zd_x_3 - 1.5F;
-        const real t_6 = meas_phi_1 - 1.57079633F;
-        const real t_7 = 0.2F*dt;
-        const real t_8 = 3.0F*dt;
-        const real t_9 = 1.0F/(t_8 + 1);
+        const real t_6 = 0.2F*dt;
+        const real t_7 = 3.0F*dt;
+        const real t_8 = 1.0F/(t_7 + 1);
         out->u[0] = -t_0*t_2 + t_0*t_5 - t_0*(meas_q_x_1 - ref_x_1) - t_1*t_3 + t_1*t_4 - t_1*(meas_q_y_1 - ref_y_1) + 0.4F;
-        out->u[1] = -0.06F*t_0*t_3 + 0.06F*t_0*t_4 + 0.06F*t_1*t_2 - 0.06F*t_1*t_5 - 0.1F*sinhf(t_6)/coshf(t_6);
-        x_next[0] = ref_x_1 + t_0*t_7;
-        x_next[1] = ref_y_1 + t_1*t_7;
-        x_next[2] = t_9*(-0.45F*dt + rel_x_1_1*t_8 + zd_x_1);
-        x_next[3] = t_9*(-0.779422863F*dt + rel_y_1_1*t_8 + zd_y_1);
-        x_next[4] = t_9*(0.9F*dt - rel_x_1_3*t_8 + zd_x_3);
-        x_next[5] = t_9*(-rel_y_1_3*t_8 + zd_y_3);
+        out->u[1] = -0.06F*t_0*t_3 + 0.06F*t_0*t_4 + 0.06F*t_1*t_2 - 0.06F*t_1*t_5 - 0.1F*tanhf(meas_phi_1 - 1.57079633F);
+        x_next[0] = ref_x_1 + t_0*t_6;
+        x_next[1] = ref_y_1 + t_1*t_6;
+        x_next[2] = t_8*(-0.45F*dt + rel_x_1_1*t_7 + zd_x_1);
+        x_next[3] = t_8*(-0.779422863F*dt + rel_y_1_1*t_7 + zd_y_1);
+        x_next[4] = t_8*(0.9F*dt - rel_x_1_3*t_7 + zd_x_3);
+        x_next[5] = t_8*(-rel_y_1_3*t_7 + zd_y_3);
 #else
         const real t_0 = cos(meas_phi_1);
         const real t_1 = sin(meas_phi_1);
@@ -107,18 +106,17 @@ int triangle_controller_robot_1_step(triangle_controller_state *s, const triangl
         const real t_3 = -5.0*rel_y_1_1 + 3.0*zd_y_1 + 1.2990381056766578;
         const real t_4 = 5.0*rel_y_1_3 + 3.0*zd_y_3;
         const real t_5 = 5.0*rel_x_1_3 + 3.0*zd_x_3 - 1.4999999999999999;
-        const real t_6 = meas_phi_1 - 1.5707963267948966;
-        const real t_7 = 0.2*dt;
-        const real t_8 = 3.0*dt;
-        const real t_9 = 1.0/(t_8 + 1);
+        const real t_6 = 0.2*dt;
+        const real t_7 = 3.0*dt;
+        const real t_8 = 1.0/(t_7 + 1);
         out->u[0] = -t_0*t_2 + t_0*t_5 - t_0*(meas_q_x_1 - ref_x_1) - t_1*t_3 + t_1*t_4 - t_1*(meas_q_y_1 - ref_y_1) + 0.4;
-        out->u[1] = -0.06*t_0*t_3 + 0.06*t_0*t_4 + 0.06*t_1*t_2 - 0.06*t_1*t_5 - 0.1*sinh(t_6)/cosh(t_6);
-        x_next[0] = ref_x_1 + t_0*t_7;
-        x_next[1] = ref_y_1 + t_1*t_7;
-        x_next[2] = t_9*(-0.44999999999999998*dt + rel_x_1_1*t_8 + zd_x_1);
-        x_next[3] = t_9*(-0.7794228634059947*dt + rel_y_1_1*t_8 + zd_y_1);
-        x_next[4] = t_9*(0.89999999999999997*dt - rel_x_1_3*t_8 + zd_x_3);
-        x_next[5] = t_9*(-rel_y_1_3*t_8 + zd_y_3);
+        out->u[1] = -0.06*t_0*t_3 + 0.06*t_0*t_4 + 0.06*t_1*t_2 - 0.06*t_1*t_5 - 0.1*tanh(meas_phi_1 - 1.5707963267948966);
+        x_next[0] = ref_x_1 + t_0*t_6;
+        x_next[1] = ref_y_1 + t_1*t_6;
+        x_next[2] = t_8*(-0.44999999999999998*dt + rel_x_1_1*t_7 + zd_x_1);
+        x_next[3] = t_8*(-0.7794228634059947*dt + rel_y_1_1*t_7 + zd_y_1);
+        x_next[4] = t_8*(0.89999999999999997*dt - rel_x_1_3*t_7 + zd_x_3);
+        x_next[5] = t_8*(-rel_y_1_3*t_7 + zd_y_3);
 #endif
         if (!isfinite(out->u[0]) ||
             !isfinite(out->u[1]) ||
@@ -226,20 +224,19 @@ int triangle_controller_robot_2_step(triangle_controller_state *s, const triangl
         const real t_5 = -5.0F*rel_x_2_2 + 3.0F*zd_x_2 + 0.75F;
         const real t_6 = 0.06F*t_1;
         const real t_7 = 0.06F*t_0;
-        const real t_8 = meas_phi_2 - 1.57079633F;
-        const real t_9 = 0.2F*dt;
-        const real t_10 = 3.0F*dt;
-        const real t_11 = 1.0F/(t_10 + 1);
-        const real t_12 = 0.45F*dt;
-        const real t_13 = 0.779422863F*dt;
+        const real t_8 = 0.2F*dt;
+        const real t_9 = 3.0F*dt;
+        const real t_10 = 1.0F/(t_9 + 1);
+        const real t_11 = 0.45F*dt;
+        const real t_12 = 0.779422863F*dt;
         out->u[0] = t_0*t_2 - t_0*t_5 - t_0*(meas_q_x_2 - ref_x_2) + t_1*t_3 + t_1*t_4 - t_1*(meas_q_y_2 - ref_y_2) + 0.4F;
-        out->u[1] = -t_2*t_6 + t_3*t_7 + t_4*t_7 + t_5*t_6 - 0.1F*sinhf(t_8)/coshf(t_8);
-        x_next[0] = ref_x_2 + t_0*t_9;
-        x_next[1] = ref_y_2 + t_1*t_9;
-        x_next[2] = t_11*(-rel_x_2_1*t_10 - t_12 + zd_x_1);
-        x_next[3] = t_11*(-rel_y_2_1*t_10 - t_13 + zd_y_1);
-        x_next[4] = t_11*(rel_x_2_2*t_10 - t_12 + zd_x_2);
-        x_next[5] = t_11*(rel_y_2_2*t_10 + t_13 + zd_y_2);
+        out->u[1] = -t_2*t_6 + t_3*t_7 + t_4*t_7 + t_5*t_6 - 0.1F*tanhf(meas_phi_2 - 1.57079633F);
+        x_next[0] = ref_x_2 + t_0*t_8;
+        x_next[1] = ref_y_2 + t_1*t_8;
+        x_next[2] = t_10*(-rel_x_2_1*t_9 - t_11 + zd_x_1);
+        x_next[3] = t_10*(-rel_y_2_1*t_9 - t_12 + zd_y_1);
+        x_next[4] = t_10*(rel_x_2_2*t_9 - t_11 + zd_x_2);
+        x_next[5] = t_10*(rel_y_2_2*t_9 + t_12 + zd_y_2);
 #else
         const real t_0 = cos(meas_phi_2);
         const real t_1 = sin(meas_phi_2);
@@ -249,20 +246,19 @@ int triangle_controller_robot_2_step(triangle_controller_state *s, const triangl
         const real t_5 = -5.0*rel_x_2_2 + 3.0*zd_x_2 + 0.74999999999999997;
         const real t_6 = 0.06*t_1;
         const real t_7 = 0.06*t_0;
-        const real t_8 = meas_phi_2 - 1.5707963267948966;
-        const real t_9 = 0.2*dt;
-        const real t_10 = 3.0*dt;
-        const real t_11 = 1.0/(t_10 + 1);
-        const real t_12 = 0.44999999999999998*dt;
-        const real t_13 = 0.7794228634059947*dt;
+        const real t_8 = 0.2*dt;
+        const real t_9 = 3.0*dt;
+        const real t_10 = 1.0/(t_9 + 1);
+        const real t_11 = 0.44999999999999998*dt;
+        const real t_12 = 0.7794228634059947*dt;
         out->u[0] = t_0*t_2 - t_0*t_5 - t_0*(meas_q_x_2 - ref_x_2) + t_1*t_3 + t_1*t_4 - t_1*(meas_q_y_2 - ref_y_2) + 0.4;
-        out->u[1] = -t_2*t_6 + t_3*t_7 + t_4*t_7 + t_5*t_6 - 0.1*sinh(t_8)/cosh(t_8);
-        x_next[0] = ref_x_2 + t_0*t_9;
-        x_next[1] = ref_y_2 + t_1*t_9;
-        x_next[2] = t_11*(-rel_x_2_1*t_10 - t_12 + zd_x_1);
-        x_next[3] = t_11*(-rel_y_2_1*t_10 - t_13 + zd_y_1);
-        x_next[4] = t_11*(rel_x_2_2*t_10 - t_12 + zd_x_2);
-        x_next[5] = t_11*(rel_y_2_2*t_10 + t_13 + zd_y_2);
+        out->u[1] = -t_2*t_6 + t_3*t_7 + t_4*t_7 + t_5*t_6 - 0.1*tanh(meas_phi_2 - 1.5707963267948966);
+        x_next[0] = ref_x_2 + t_0*t_8;
+        x_next[1] = ref_y_2 + t_1*t_8;
+        x_next[2] = t_10*(-rel_x_2_1*t_9 - t_11 + zd_x_1);
+        x_next[3] = t_10*(-rel_y_2_1*t_9 - t_12 + zd_y_1);
+        x_next[4] = t_10*(rel_x_2_2*t_9 - t_11 + zd_x_2);
+        x_next[5] = t_10*(rel_y_2_2*t_9 + t_12 + zd_y_2);
 #endif
         if (!isfinite(out->u[0]) ||
             !isfinite(out->u[1]) ||
@@ -369,18 +365,17 @@ int triangle_controller_robot_3_step(triangle_controller_state *s, const triangl
         const real t_4 = 5.0F*rel_x_3_3 - 3.0F*zd_x_3 + 1.5F;
         const real t_5 = 5.0F*rel_y_3_2 + 3.0F*zd_y_2 - 1.29903811F;
         const real t_6 = 0.06F*t_1;
-        const real t_7 = meas_phi_3 - 1.57079633F;
-        const real t_8 = 0.2F*dt;
-        const real t_9 = 3.0F*dt;
-        const real t_10 = 1.0F/(t_9 + 1);
+        const real t_7 = 0.2F*dt;
+        const real t_8 = 3.0F*dt;
+        const real t_9 = 1.0F/(t_8 + 1);
         out->u[0] = t_0*t_3 + t_0*t_4 - t_0*(meas_q_x_3 - ref_x_3) + t_1*t_2 + t_1*t_5 - t_1*(meas_q_y_3 - ref_y_3) + 0.4F;
-        out->u[1] = 0.06F*t_0*t_2 + 0.06F*t_0*t_5 - t_3*t_6 - t_4*t_6 - 0.1F*sinhf(t_7)/coshf(t_7);
-        x_next[0] = ref_x_3 + t_0*t_8;
-        x_next[1] = ref_y_3 + t_1*t_8;
-        x_next[2] = t_10*(-0.45F*dt - rel_x_3_2*t_9 + zd_x_2);
-        x_next[3] = t_10*(0.779422863F*dt - rel_y_3_2*t_9 + zd_y_2);
-        x_next[4] = t_10*(0.9F*dt + rel_x_3_3*t_9 + zd_x_3);
-        x_next[5] = t_10*(rel_y_3_3*t_9 + zd_y_3);
+        out->u[1] = 0.06F*t_0*t_2 + 0.06F*t_0*t_5 - t_3*t_6 - t_4*t_6 - 0.1F*tanhf(meas_phi_3 - 1.57079633F);
+        x_next[0] = ref_x_3 + t_0*t_7;
+        x_next[1] = ref_y_3 + t_1*t_7;
+        x_next[2] = t_9*(-0.45F*dt - rel_x_3_2*t_8 + zd_x_2);
+        x_next[3] = t_9*(0.779422863F*dt - rel_y_3_2*t_8 + zd_y_2);
+        x_next[4] = t_9*(0.9F*dt + rel_x_3_3*t_8 + zd_x_3);
+        x_next[5] = t_9*(rel_y_3_3*t_8 + zd_y_3);
 #else
         const real t_0 = cos(meas_phi_3);
         const real t_1 = sin(meas_phi_3);
@@ -389,18 +384,17 @@ int triangle_controller_robot_3_step(triangle_controller_state *s, const triangl
         const real t_4 = 5.0*rel_x_3_3 - 3.0*zd_x_3 + 1.4999999999999999;
         const real t_5 = 5.0*rel_y_3_2 + 3.0*zd_y_2 - 1.2990381056766578;
         const real t_6 = 0.06*t_1;
-        const real t_7 = meas_phi_3 - 1.5707963267948966;
-        const real t_8 = 0.2*dt;
-        const real t_9 = 3.0*dt;
-        const real t_10 = 1.0/(t_9 + 1);
+        const real t_7 = 0.2*dt;
+        const real t_8 = 3.0*dt;
+        const real t_9 = 1.0/(t_8 + 1);
         out->u[0] = t_0*t_3 + t_0*t_4 - t_0*(meas_q_x_3 - ref_x_3) + t_1*t_2 + t_1*t_5 - t_1*(meas_q_y_3 - ref_y_3) + 0.4;
-        out->u[1] = 0.06*t_0*t_2 + 0.06*t_0*t_5 - t_3*t_6 - t_4*t_6 - 0.1*sinh(t_7)/cosh(t_7);
-        x_next[0] = ref_x_3 + t_0*t_8;
-        x_next[1] = ref_y_3 + t_1*t_8;
-        x_next[2] = t_10*(-0.44999999999999998*dt - rel_x_3_2*t_9 + zd_x_2);
-        x_next[3] = t_10*(0.7794228634059947*dt - rel_y_3_2*t_9 + zd_y_2);
-        x_next[4] = t_10*(0.89999999999999997*dt + rel_x_3_3*t_9 + zd_x_3);
-        x_next[5] = t_10*(rel_y_3_3*t_9 + zd_y_3);
+        out->u[1] = 0.06*t_0*t_2 + 0.06*t_0*t_5 - t_3*t_6 - t_4*t_6 - 0.1*tanh(meas_phi_3 - 1.5707963267948966);
+        x_next[0] = ref_x_3 + t_0*t_7;
+        x_next[1] = ref_y_3 + t_1*t_7;
+        x_next[2] = t_9*(-0.44999999999999998*dt - rel_x_3_2*t_8 + zd_x_2);
+        x_next[3] = t_9*(0.7794228634059947*dt - rel_y_3_2*t_8 + zd_y_2);
+        x_next[4] = t_9*(0.89999999999999997*dt + rel_x_3_3*t_8 + zd_x_3);
+        x_next[5] = t_9*(rel_y_3_3*t_8 + zd_y_3);
 #endif
         if (!isfinite(out->u[0]) ||
             !isfinite(out->u[1]) ||
