@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 import phsym as ph
-from models import paper
+from models import corrections, paper
 from models.formation import LAWS, formation_template
 
 __all__ = [
@@ -136,6 +136,10 @@ class Scenario:
         return ph.Graph.line(self.robots) if self.graph == "line" else ph.Graph.ring(self.robots)
 
     def template(self) -> ph.NetworkTemplate:
+        if corrections.is_corrected(self.law):  # issue 18: the candidate corrections
+            return corrections.corrected_template(
+                self.law, self.friction, self.potential, self.feedforward, True, self.noise is not None
+            )
         return formation_template(
             self.law,
             self.friction,
@@ -199,7 +203,7 @@ def _validate(raw: Mapping[str, Any], source: str) -> Scenario:
         raise ScenarioError(f"name: expected a non-empty string, found {name!r}")
     graph = _str("graph", raw.get("graph", "line"), ("line", "ring"))
     robots = _int("robots", raw.get("robots", 3), 2 if graph == "line" else 3)
-    law = _str("law", raw.get("law", "24"), LAWS)
+    law = _str("law", raw.get("law", "24"), (*LAWS, *corrections.LAWS))
     friction = _str("friction", raw.get("friction", "physical"), paper.FRICTIONS)
     feedforward = _str("feedforward", raw.get("feedforward", "compensate"), paper.FEEDFORWARDS)
     potential = _str("potential", raw.get("potential", "logcosh"), paper.POTENTIALS)
@@ -413,6 +417,8 @@ def initial_state(sc: Scenario, net: ph.Network) -> np.ndarray:
         z = r[h] - r[t]
         x |= {f"zbar_x_{j + 1}": z[0] - sc.zstar[j][0], f"zbar_y_{j + 1}": z[1] - sc.zstar[j][1]}
         x |= {f"zd_x_{j + 1}": 0.0, f"zd_y_{j + 1}": 0.0}
+    if corrections.is_corrected(sc.law):
+        x |= corrections.initial_overrides(sc, net)
     return np.array([x[n] for n in net.state_names])
 
 

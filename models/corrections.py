@@ -1,0 +1,309 @@
+"""Candidate corrections of the formation law (24) (issue 18), each checked by phsym.
+
+The audit (``docs/audit.md``, T5) shows that the set where dH/dt = 0 of law (24) contains
+equilibria with an along-track formation error balanced by the qbar spring of (9). Three
+candidates, built from the objects of :mod:`models.paper` and within the paper's information
+pattern (no velocities; own position and heading; neighbours' relative front-end positions; the
+controller's own states):
+
+* ``corrected_a``: law (24) unchanged, but each robot's reference point q*(0) is chosen so that
+  the references are themselves in formation, B^T q*(0) = z* (needs the formation offsets and a
+  common agreement on where the formation starts);
+* ``corrected_b``: no qbar spring: law (24) without the position part of (12) (the heading
+  spring, the feed-forward and the formation terms stay);
+* ``corrected_c``: leader-follower: robot 1 keeps the qbar spring (it tracks its reference),
+  the others only the heading, the feed-forward and the formation terms.
+
+Each law is written in the robot's measurements (:func:`corrected_truth`, derived from
+:func:`models.paper.formation_truth` by removing the qbar-spring force where the candidate has
+none), its claimed pH form is built by phsym composition (:func:`corrected_claim`), and
+:func:`corrected_template` gives the graph-templated closed loop that the scenarios simulate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+import phsym as ph
+from models import paper
+from models.formation import formation_template
+
+__all__ = [
+    "CANDIDATES",
+    "LAWS",
+    "Candidate",
+    "consistent_references",
+    "corrected_claim",
+    "corrected_template",
+    "corrected_truth",
+    "initial_overrides",
+    "is_corrected",
+    "spring_weights",
+]
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One candidate correction.
+
+    Attributes
+    ----------
+    law : str
+        The scenario key (``law = "corrected_a"``).
+    title : str
+        One line naming the change.
+    springs : str
+        Which robots keep the qbar spring of (9): ``"all"``, ``"none"`` or ``"leader"`` (robot 1).
+    references : str
+        ``"initial"`` (q*(0) = q(0), as in (7)) or ``"consistent"`` (B^T q*(0) = z*).
+    cost : str
+        What the robots need beyond the paper's law (24).
+    """
+
+    law: str
+    title: str
+    springs: str
+    references: str
+    cost: str
+
+
+CANDIDATES: dict[str, Candidate] = {
+    c.law: c
+    for c in (
+        Candidate(
+            "corrected_a",
+            "(a) formation-consistent reference points: law (24), q*(0) with B^T q*(0) = z*",
+            "all",
+            "consistent",
+            "each robot needs its formation offset (where its reference starts relative to the others): "
+            "the z* of its edges and a common anchor agreed before the start",
+        ),
+        Candidate(
+            "corrected_b",
+            "(b) no qbar spring: law (24) without the position part of (12)",
+            "none",
+            "initial",
+            "none (less than (24): no own absolute position, no reference integrator)",
+        ),
+        Candidate(
+            "corrected_c",
+            "(c) leader-follower: robot 1 keeps the qbar spring, the others do not",
+            "leader",
+            "initial",
+            "one robot is designated leader (a role assignment); followers need no absolute position",
+        ),
+    )
+}
+LAWS = tuple(CANDIDATES)
+
+
+def _candidate(law: str) -> Candidate:
+    if law not in CANDIDATES:
+        raise ph.ModelError(f"law={law!r}: expected one of {list(CANDIDATES)}")
+    return CANDIDATES[law]
+
+
+def spring_weights(law: str, n: int) -> tuple[int, ...]:
+    """1 for each robot that keeps the qbar spring of (9), 0 otherwise.
+
+    Examples
+    --------
+    >>> spring_weights("corrected_c", 3)
+    (1, 0, 0)
+    """
+    springs = _candidate(law).springs
+    if springs == "all":
+        return (1,) * n
+    if springs == "none":
+        return (0,) * n
+    return (1,) + (0,) * (n - 1)
+
+
+def consistent_references(incidence, q0: np.ndarray, zstar: np.ndarray) -> np.ndarray:
+    """Reference points q*(0) closest to q(0) (least squares) with B^T q*(0) = z*.
+
+    ``q0`` is (N, 2) (axle centres), ``zstar`` is (M, 2). For a ring, z* must sum to zero.
+
+    Examples
+    --------
+    >>> B = ph.line_incidence(2)
+    >>> consistent_references(B, np.array([[0.0, 0.0], [0.5, 0.0]]), np.array([[0.4, 0.0]])).round(3)
+    array([[0.05, 0.  ],
+           [0.45, 0.  ]])
+    """
+    Bt = np.array(sp.Matrix(ph.incidence_matrix(incidence)), dtype=float).T
+    q0 = np.asarray(q0, dtype=float)
+    zs = np.asarray(zstar, dtype=float)
+    out = q0 - np.linalg.pinv(Bt) @ (Bt @ q0 - zs)
+    if not np.allclose(Bt @ out, zs, atol=1e-12):
+        raise ph.ModelError("z* is not a formation of this graph (for a ring, z* must sum to zero)")
+    return out
+
+
+# ---------------------------------------------------------------------------- symbolic loops
+
+
+def _spring_force(qbar_x: sp.Expr, qbar_y: sp.Expr, phi: sp.Expr) -> sp.Matrix:
+    """-S^T d(qbar_x^2/2 + qbar_y^2/2)/dqbar: the (u_f, u_phi) of the qbar spring of (9)."""
+    return sp.Matrix([-(qbar_x * sp.cos(phi) + qbar_y * sp.sin(phi)), 0])
+
+
+def corrected_truth(
+    incidence,
+    law: str,
+    friction: str = "physical",
+    potential_kind: str = "logcosh",
+    feedforward: str = "compensate",
+) -> paper.Loop:
+    """The true closed loop of candidate ``law``: plant (6, computed), reference integrators,
+    extension (23) and the candidate law in each robot's measurements, in the coordinates
+    (qbar, pbar, zbar, z^d) of :func:`models.paper.formation_truth`.
+
+    Derived from the loop of law (24): robots without the qbar spring get the spring's force
+    (at their measured position error) removed from their law; the field changes by the
+    plant's input map times that change. Candidate (a) has the law and field of (24) (its
+    change is the initial reference points only).
+    """
+    B = ph.incidence_matrix(incidence)
+    base = paper.formation_truth(B, "24", friction, potential_kind, feedforward)
+    P = paper.params()
+    weights = spring_weights(law, B.rows)
+    laws = dict(base.laws)
+    field = sp.Matrix(base.field)
+    pos = {s: k for k, s in enumerate(base.states)}
+    for i, w in enumerate(weights, start=1):
+        if w == 1:
+            continue
+        mqx, mqy, mphi = sp.symbols(f"meas_q_x_{i} meas_q_y_{i} meas_phi_{i}", real=True)
+        rx, ry = sp.symbols(f"ref_x_{i} ref_y_{i}", real=True)
+        du = -_spring_force(mqx - rx, mqy - ry, mphi)  # remove the spring force from the law
+        laws[i] = sp.ImmutableMatrix(sp.Matrix(laws[i]) + du)
+        du_cl = sp.expand(du.xreplace(base.measurement_map))
+        if du_cl.free_symbols & {rx, ry}:
+            raise ph.ModelError(f"robot {i}: the law change depends on its reference state itself")
+        red = paper.wheeled_robot(friction, i).system
+        (port,) = red.ports.values()
+        phibar = sp.Symbol(f"phibar_{i}", real=True)
+        g = port.g.xreplace({red.states[2]: phibar + P["phi_star"]})
+        rows = [f"qbar_x_{i}", f"qbar_y_{i}", f"phibar_{i}", f"pbar_f_{i}", f"pbar_phi_{i}"]
+        delta = g * du_cl
+        for r, name in enumerate(rows):
+            k = pos[sp.Symbol(name, real=True)]
+            field[k] = sp.expand(field[k] + delta[r])
+    return paper.Loop(
+        states=base.states,
+        field=sp.ImmutableMatrix(field),
+        laws=laws,
+        signals=base.signals,
+        velocity_signals=base.velocity_signals,
+        measurement_map=base.measurement_map,
+        params=base.params,
+    )
+
+
+def corrected_claim(
+    incidence, law: str, friction: str = "physical", potential_kind: str = "logcosh"
+) -> ph.PHSystem:
+    """The candidate's pH form, by composition: robots (15) with front-end ports on the nodes,
+    the qbar spring of (9) kept only where the candidate keeps it, and the extension of law
+    (24) as it acts (``edge_coupling("24_corrected")``: H' with D^f K^c, R' = (D^f K^d)^-1,
+    no virtual damper) on the edges."""
+    B = ph.incidence_matrix(incidence)
+    paper.check_formation_graph(B)
+    N, M = B.shape
+    nodes = []
+    for i, w in enumerate(spring_weights(law, N), start=1):
+        node = paper.robot_closed_loop_node(friction, potential_kind, i, front_ports=True, damper_port=False)
+        if w == 0:
+            qx, qy = node.states[:2]
+            node = ph.PHSystem(
+                name=node.name,
+                states=node.states,
+                hamiltonian=node.hamiltonian - (qx**2 + qy**2) / 2,
+                J=node.J,
+                R=node.R,
+                ports={"front": node.ports["front"].g},
+                params=node.params,
+            )
+        nodes.append(node)
+    edges = [paper.edge_coupling("24_corrected", j) for j in range(1, M + 1)]
+    return ph.network(B, nodes=nodes, edges=edges, node_port="front", edge_port="rel", name=f"claim_{law}")
+
+
+# ---------------------------------------------------------------------------- simulation
+
+
+def corrected_template(
+    law: str,
+    friction: str = "physical",
+    potential_kind: str = "logcosh",
+    feedforward: str = "compensate",
+    references: bool = True,
+    noise: bool = False,
+) -> ph.NetworkTemplate:
+    """The graph-templated true closed loop of candidate ``law``.
+
+    The kernels of law (24) (:func:`models.formation.formation_template`) with one more node
+    state, ``spring`` (constant: 1 where the robot keeps the qbar spring of (9), 0 where it
+    does not; set by :func:`initial_overrides`): the node's law gets ``(1 - spring)`` times
+    minus the spring force at its measured position error (qbar + noise) added, which removes
+    the spring where ``spring = 0``. The monitored H drops the spring energy likewise.
+
+    Examples
+    --------
+    >>> corrected_template("corrected_b").node.states[-1]
+    spring
+    """
+    _candidate(law)
+    base = formation_template("24", friction, potential_kind, feedforward, references, noise)
+    P = paper.params()
+    node = base.node
+    names = {s.name: s for s in node.states}
+    qx, qy, phib = names["qbar_x"], names["qbar_y"], names["phibar"]
+    phi = phib + P["phi_star"]
+    nx, ny = (names["noise_x"], names["noise_y"]) if noise else (0, 0)
+    spring = sp.Symbol("spring", real=True)
+    red = paper.wheeled_robot(friction).system
+    (port,) = red.ports.values()
+    g = port.g.xreplace({red.states[2]: phi})
+    du = -(1 - spring) * _spring_force(qx + nx, qy + ny, phi)
+    field = sp.Matrix(node.field)
+    field[:5, 0] = field[:5, 0] + g * du
+    field = field.col_join(sp.zeros(1, 1))
+    H = node.hamiltonian - (1 - spring) * (qx**2 + qy**2) / 2
+    new = ph.NodeKernel(
+        states=(*node.states, spring),
+        coupling=node.coupling,
+        field=sp.ImmutableMatrix(field),
+        output=node.output,
+        hamiltonian=H,
+    )
+    return ph.NetworkTemplate(base.name.replace("formation_24", law), new, base.edge, base.params)
+
+
+def initial_overrides(sc, net: ph.Network) -> dict[str, float]:
+    """Initial values of the candidate's own states for scenario ``sc`` on ``net``: ``spring_i``
+    (:func:`spring_weights`), and for (a) the formation-consistent reference points with
+    qbar(0) = q(0) - q*(0)."""
+    cand = _candidate(sc.law)
+    n = net.graph.n_nodes
+    out = {f"spring_{i + 1}": float(w) for i, w in enumerate(spring_weights(sc.law, n))}
+    if cand.references == "consistent":
+        g = net.graph
+        B = sp.zeros(n, g.n_edges)
+        for j, (h, t) in enumerate(zip(g.head, g.tail, strict=True)):
+            B[h, j], B[t, j] = 1, -1
+        q0 = np.stack([np.array(sc.q_x), np.array(sc.q_y)], 1)
+        ref = consistent_references(B, q0, np.array(sc.zstar))
+        for i in range(n):
+            out |= {f"ref_x_{i + 1}": ref[i, 0], f"ref_y_{i + 1}": ref[i, 1]}
+            out |= {f"qbar_x_{i + 1}": q0[i, 0] - ref[i, 0], f"qbar_y_{i + 1}": q0[i, 1] - ref[i, 1]}
+    return out
+
+
+def is_corrected(law: str) -> bool:
+    """Whether ``law`` names a candidate of this module."""
+    return law in CANDIDATES
