@@ -39,6 +39,12 @@ __all__ = [
     "corrected_claim",
     "corrected_template",
     "corrected_truth",
+    "front_claim",
+    "front_law",
+    "front_node",
+    "front_template",
+    "front_truth",
+    "front_velocity",
     "initial_overrides",
     "is_corrected",
     "spring_weights",
@@ -114,7 +120,7 @@ def spring_weights(law: str, n: int) -> tuple[int, ...]:
     >>> spring_weights("corrected_c", 3)
     (1, 0, 0)
     """
-    springs = _candidate(law).springs
+    springs = _candidate(law).springs  # (d) keeps none
     if springs == "all":
         return (1,) * n
     if springs == "none":
@@ -257,7 +263,8 @@ def corrected_template(
     >>> corrected_template("corrected_b").node.states[-1]
     spring
     """
-    _candidate(law)
+    if _candidate(law) is FRONT:
+        return front_template(friction, noise)
     base = formation_template("24", friction, potential_kind, feedforward, references, noise)
     P = paper.params()
     node = base.node
@@ -289,6 +296,8 @@ def initial_overrides(sc, net: ph.Network) -> dict[str, float]:
     (:func:`spring_weights`), and for (a) the formation-consistent reference points with
     qbar(0) = q(0) - q*(0)."""
     cand = _candidate(sc.law)
+    if cand is FRONT:
+        return {}
     n = net.graph.n_nodes
     out = {f"spring_{i + 1}": float(w) for i, w in enumerate(spring_weights(sc.law, n))}
     if cand.references == "consistent":
@@ -307,3 +316,215 @@ def initial_overrides(sc, net: ph.Network) -> dict[str, float]:
 def is_corrected(law: str) -> bool:
     """Whether ``law`` names a candidate of this module."""
     return law in CANDIDATES
+
+
+# ---------------------------------------------------------------------------- (d) front-end reference
+
+
+FRONT = Candidate(
+    "corrected_d",
+    "(d) front-end velocity reference: track v*(phi) = G(phi)^-T (cos, sin)(phi*) v_f*, heading spring "
+    "k_phi (1 - cos phibar), no qbar spring, no reference point",
+    "none",
+    "none",
+    "none (less than (24): no own absolute position, no reference integrator); needs v_f* > 0 and enough "
+    "rotational friction, d_phi >= I_cm v_f*/d + m^2 v_f*^2 / (4 d_f)",
+)
+CANDIDATES[FRONT.law] = FRONT
+LAWS = tuple(CANDIDATES)
+
+
+def front_velocity(phibar: sp.Expr, v: sp.Expr) -> sp.Matrix:
+    """v*(phi) = G(phi)^-T (cos phi*, sin phi*) v: the body velocity (v_f, v_phi) that moves the
+    front end with the common velocity (cos phi*, sin phi*) v, i.e. G(phi)^T v*(phi) = (cos, sin)(phi*) v.
+
+    Examples
+    --------
+    >>> th, v = sp.symbols("theta v", real=True)
+    >>> front_velocity(th, v).T
+    Matrix([[v*cos(theta), -v*sin(theta)/d]])
+    """
+    d = paper.params()["d"]
+    return sp.Matrix([v * sp.cos(phibar), -v * sp.sin(phibar) / d])
+
+
+def front_law(
+    phi: sp.Expr, coupling: sp.Matrix, friction: str = "physical", v: sp.Expr | None = None
+) -> sp.Matrix:
+    """The (d) law of one robot from its measured heading ``phi`` and its formation force
+    ``coupling`` = sum_j B_ij w_j: u = D^r v*(phi) + M^r (dv*/dphi) v*_phi(phi)
+    - (0, k_phi sin phibar) - G(phi) coupling (no velocity: v*(phi) is a function of the heading)."""
+    P = paper.params()
+    v = P["v_star"] if v is None else v
+    t = sp.Dummy("t", real=True)
+    th = phi - P["phi_star"]
+    vs = front_velocity(th, v)
+    M = sp.diag(P["m"], P["I_cm"])
+    dvs = sp.diff(front_velocity(t, v), t).xreplace({t: th})
+    ff = paper.friction_matrix(friction, phi) * vs + M * dvs * vs[1]
+    return ff - sp.Matrix([0, P["k_phi"] * sp.sin(th)]) - paper.front_map(phi) * coupling
+
+
+def _margin_symbols():
+    P = paper.params()
+    vp = sp.Symbol("v_star", positive=True)
+    delta = sp.Symbol("delta_phi", positive=True)
+    dphi = P["I_cm"] * vp / P["d"] + P["m"] ** 2 * vp**2 / (4 * P["d_f"]) + delta
+    return vp, delta, dphi
+
+
+def front_truth(incidence, friction: str = "physical", margin: bool = False) -> paper.Loop:
+    """The true closed loop of (d): plant (6, computed) with :func:`front_law` written in each
+    robot's measurements (own heading, relative front-end positions, edge states), extension
+    (23), in the coordinates (phibar, pbar = p - M^r v*(phi), zbar, z^d); v_f* > 0. The front
+    ends' velocities come from the plant's kinematics (the Jacobian of r(q) times q').
+
+    ``margin=True`` writes d_phi = I_cm v_f*/d + m^2 v_f*^2/(4 d_f) + delta_phi (delta_phi > 0)."""
+    B = ph.incidence_matrix(incidence)
+    paper.check_formation_graph(B)
+    if friction != "physical":
+        raise ph.ModelError("candidate (d) is built for friction='physical' (D^r constant)")
+    P = paper.params()
+    vp, _, dphi = _margin_symbols()
+    N, M = B.shape
+    Mr = sp.diag(P["m"], P["I_cm"])
+    Kf, Df = sp.diag(P["kf_x"], P["kf_y"]), sp.diag(P["df_x"], P["df_y"])
+    Kc, Kd = sp.diag(P["kc_x"], P["kc_y"]), sp.diag(P["kd_x"], P["kd_y"])
+    zb = [sp.Matrix(sp.symbols(f"zbar_x_{j} zbar_y_{j}", real=True)) for j in range(1, M + 1)]
+    zd = [sp.Matrix(sp.symbols(f"zd_x_{j} zd_y_{j}", real=True)) for j in range(1, M + 1)]
+    zbm = [sp.Matrix(sp.symbols(f"meas_zbar_x_{j} meas_zbar_y_{j}", real=True)) for j in range(1, M + 1)]
+    zdm = [sp.Matrix(sp.symbols(f"meas_zd_x_{j} meas_zd_y_{j}", real=True)) for j in range(1, M + 1)]
+    meas: dict = {}
+    for j in range(M):
+        meas |= dict(zip(zbm[j], zb[j], strict=True)) | dict(zip(zdm[j], zd[j], strict=True))
+    states, fields, laws, signals, front_vel = [], [], {}, {}, []
+    for i in range(1, N + 1):
+        red = paper.wheeled_robot(friction, i).system
+        qx, qy, phi, pf, pphi = red.states
+        (port,) = red.ports.values()
+        phib, pbf, pbp = sp.symbols(f"phibar_{i} pbar_f_{i} pbar_phi_{i}", real=True)
+        mphi = sp.Symbol(f"meas_phi_{i}", real=True)
+        meas[mphi] = phib + P["phi_star"]
+        a = sp.zeros(2, 1)
+        sig = {mphi}
+        for j in range(M):
+            if B[i - 1, j] != 0:
+                a += B[i - 1, j] * (Kf * zbm[j] + Df * Kc * (zbm[j] - Kd * zdm[j]))
+                sig |= set(zbm[j]) | set(zdm[j])
+        u = front_law(mphi, a, friction, vp)
+        laws[i] = sp.ImmutableMatrix(u)
+        signals[i] = frozenset(sig)
+        vs = front_velocity(phib, vp)
+        p_cl = sp.Matrix([pbf, pbp]) + Mr * vs
+        to_cl = {phi: phib + P["phi_star"], pf: p_cl[0], pphi: p_cl[1]}
+        f = red.dynamics.xreplace(dict(zip(port.inputs, u, strict=True))).xreplace(meas).xreplace(to_cl)
+        # phibar' = phi'; pbar' = p' - M^r (dv*/dphibar) phi'
+        dp = sp.Matrix(f[3:5]) - Mr * sp.diff(vs, phib) * f[2]
+        states += [phib, pbf, pbp]
+        fields += [f[2], dp[0], dp[1]]
+        r = sp.Matrix([qx + P["d"] * sp.cos(phi), qy + P["d"] * sp.sin(phi)])
+        front_vel.append((r.jacobian([qx, qy, phi]) * sp.Matrix(f[:3])).xreplace(to_cl))
+    for j in range(M):
+        states += list(zb[j])
+        fields += list(sum((B[k, j] * front_vel[k] for k in range(N)), sp.zeros(2, 1)))
+    for j in range(M):
+        states += list(zd[j])
+        fields += list(Kc * (zb[j] - Kd * zd[j]))
+    field = sp.Matrix([sp.expand(e) for e in fields])
+    if margin:
+        field = field.xreplace({P["d_phi"]: dphi})
+    syms = set(field.free_symbols).union(*(law.free_symbols for law in laws.values()))
+    params = tuple(sorted(syms - set(states) - set(meas), key=lambda s: s.name))
+    return paper.Loop(
+        states=tuple(states),
+        field=sp.ImmutableMatrix(field),
+        laws=laws,
+        signals=signals,
+        velocity_signals=frozenset(),
+        measurement_map=meas,
+        params=params,
+    )
+
+
+def front_node(index: int, margin: bool = False) -> ph.PHSystem:
+    """The claimed pH form of one robot under (d): states (phibar, pbar), H = k_phi (1 - cos phibar)
+    + pbar^T (M^r)^-1 pbar / 2, J = [[0, e_2^T], [-e_2, -(C - C^T)/2]],
+    R = blkdiag(v_f*/(d k_phi), D^r + (C + C^T)/2) with C = M^r (dv*/dphibar) e_2^T, and a front
+    port g = [0; G(phi)]. ``margin=True``: R with d_phi of :func:`front_truth`, written so that
+    its Schur complement is visibly nonnegative."""
+    P = paper.params()
+    vp, delta, _ = _margin_symbols()
+    phib, pf, pp = sp.symbols(f"phibar_{index} pbar_f_{index} pbar_phi_{index}", real=True)
+    M = sp.diag(P["m"], P["I_cm"])
+    C = M * sp.diff(front_velocity(phib, vp), phib) * sp.Matrix([[0, 1]])
+    J = sp.zeros(3)
+    J[0, 2], J[2, 0] = 1, -1
+    J[1:, 1:] = -(C - C.T) / 2
+    R = sp.zeros(3)
+    R[0, 0] = vp / (P["d"] * P["k_phi"])
+    R[1:, 1:] = sp.diag(P["d_f"], P["d_phi"]) + (C + C.T) / 2
+    if margin:  # d_phi - I v cos/d = 2 I v sin^2(phibar/2)/d + m^2 v^2 (sin^2 + cos^2)/(4 d_f) + delta
+        R[2, 2] = (
+            2 * P["I_cm"] * vp * sp.sin(phib / 2) ** 2 / P["d"]
+            + P["m"] ** 2 * vp**2 * (sp.sin(phib) ** 2 + sp.cos(phib) ** 2) / (4 * P["d_f"])
+            + delta
+        )
+    pv = sp.Matrix([pf, pp])
+    H = P["k_phi"] * (1 - sp.cos(phib)) + (pv.T * M.inv() * pv)[0, 0] / 2
+    g = sp.Matrix.vstack(sp.zeros(1, 2), paper.front_map(phib + P["phi_star"]))
+    used = (R.free_symbols | J.free_symbols | H.free_symbols | g.free_symbols) - {phib, pf, pp}
+    return ph.PHSystem(
+        name=f"robot_{index}",
+        states=(phib, pf, pp),
+        hamiltonian=H,
+        J=J,
+        R=R,
+        ports={"front": g},
+        params=tuple(sorted(used, key=lambda s: s.name)),
+    )
+
+
+def front_claim(incidence, margin: bool = False) -> ph.PHSystem:
+    """The claimed pH form of (d) on a graph: :func:`front_node` on the nodes, the extension of
+    law (24) as it acts (``edge_coupling("24_corrected")``) on the edges."""
+    B = ph.incidence_matrix(incidence)
+    paper.check_formation_graph(B)
+    N, M = B.shape
+    nodes = [front_node(i, margin) for i in range(1, N + 1)]
+    edges = [paper.edge_coupling("24_corrected", j) for j in range(1, M + 1)]
+    return ph.network(
+        B, nodes=nodes, edges=edges, node_port="front", edge_port="rel", name="claim_corrected_d"
+    )
+
+
+def front_template(friction: str = "physical", noise: bool = False) -> ph.NetworkTemplate:
+    """The graph-templated true loop of (d) for the scenarios, in the scenarios' coordinates
+    (qbar, pbar = p - M^r (v_f*, 0), monitored reference q* of (7) so that q = q* + qbar can be
+    reported; nothing depends on qbar or q*). The law sees only its heading and the coupling;
+    the edges are those of law (24) (measured zbar with noise, extension (23))."""
+    base = formation_template("24", friction, "logcosh", "compensate", True, noise)
+    P = paper.params()
+    names = {s.name: s for s in base.node.states}
+    phib, pbf, pbp = names["phibar"], names["pbar_f"], names["pbar_phi"]
+    phi = phib + P["phi_star"]
+    red = paper.wheeled_robot(friction).system
+    qx, qy, phis, pf, pphi = red.states
+    (port,) = red.ports.values()
+    u = front_law(phi, sp.Matrix(base.node.coupling), friction)
+    to_cl = {phis: phi, pf: pbf + P["m"] * P["v_star"], pphi: pbp}
+    f = red.dynamics.xreplace(dict(zip(port.inputs, u, strict=True))).xreplace(to_cl)
+    ref = P["v_star"] * sp.Matrix([sp.cos(phi), sp.sin(phi)])
+    rows = [f[0] - ref[0], f[1] - ref[1], f[2], f[3], f[4], ref[0], ref[1]]
+    if noise:
+        rows += [0, 0]
+    M = sp.diag(P["m"], P["I_cm"])
+    pfront = sp.Matrix([pbf, pbp]) + M * sp.Matrix([P["v_star"], 0]) - M * front_velocity(phib, P["v_star"])
+    H = P["k_phi"] * (1 - sp.cos(phib)) + (pfront.T * M.inv() * pfront)[0, 0] / 2
+    node = ph.NodeKernel(
+        states=base.node.states,
+        coupling=base.node.coupling,
+        field=sp.ImmutableMatrix([sp.expand(r) for r in rows]),
+        output=base.node.output,
+        hamiltonian=H,
+    )
+    return ph.NetworkTemplate(base.name.replace("formation_24", FRONT.law), node, base.edge, base.params)
