@@ -565,8 +565,8 @@ def _theorem_steps() -> list[Finding]:
             "T4",
             "Thm. 1 cases 1-2",
             "line graphs: ker B = {0}; rings: B^T B = B B^T, ker B = span(1), "
-            "sum of z_j = 0, and the triangle's z* sum to 0",
-            "N = 2..8",
+            "sum of z_j = 0, and the triangle's z* sum to 0 (checked for N = 2..8, not a proof for every N)",
+            "checked for N = 2..8",
             ph.Status.PROVED if ok else ph.Status.REFUTED,
             "; ".join(facts),
         )

@@ -237,16 +237,21 @@ def _reference_consistency() -> Finding:
     )
 
 
-def check_candidates() -> list[tuple[corrections.Candidate, list[Finding]]]:
-    """Checks 1-3 of every candidate (symbolic, all parameters symbolic unless stated)."""
+def check_candidates(
+    graphs: tuple[str, ...] = ("line3", "ring3"),
+) -> list[tuple[corrections.Candidate, list[Finding]]]:
+    """Checks 1-3 of every candidate (symbolic, all parameters symbolic unless stated), the
+    per-graph checks on ``graphs`` (the report uses both)."""
     out = []
     for cand in corrections.CANDIDATES.values():
         law = cand.law
         if cand is corrections.FRONT:
-            out.append((cand, _front_checks()))
+            out.append((cand, _front_checks(graphs)))
             continue
         findings: list[Finding] = []
         for graph, B in GRAPHS:
+            if graph not in graphs:
+                continue
             truth = corrections.corrected_truth(B, law)
             claim = corrections.corrected_claim(B, law)
             findings.append(
@@ -294,7 +299,7 @@ def check_candidates() -> list[tuple[corrections.Candidate, list[Finding]]]:
     return out
 
 
-def _front_checks() -> list[Finding]:
+def _front_checks(graphs: tuple[str, ...] = ("line3", "ring3")) -> list[Finding]:
     """Checks 1-3 of candidate (d) (front-end velocity reference)."""
     import itertools
 
@@ -305,6 +310,8 @@ def _front_checks() -> list[Finding]:
     cond = "d_phi = I_cm v_f*/d + m^2 v_f*^2/(4 d_f) + delta_phi, delta_phi > 0, v_f* > 0"
     out: list[Finding] = []
     for graph, B in GRAPHS:
+        if graph not in graphs:
+            continue
         truth = corrections.front_truth(B)
         claim = corrections.front_claim(B)
         tm = corrections.front_truth(B, margin=True)
@@ -569,6 +576,15 @@ def _met(v) -> str:
     return "never" if v is None else f"{v:.3f} s"
 
 
+def check_rows(checks) -> list[str]:
+    """One table row per candidate and check."""
+    return [
+        f"| {cand.law} | {f.id} | {f.claim} | {f.variant} | **{f.status.value.upper()}** |"
+        for cand, findings in checks
+        for f in findings
+    ]
+
+
 def render_checks(checks) -> str:
     """The checks section (what the fast test compares with the document)."""
     lines = [
@@ -577,9 +593,7 @@ def render_checks(checks) -> str:
         "| candidate | check | claim | variant | status |",
         "|---|---|---|---|---|",
     ]
-    for cand, findings in checks:
-        for f in findings:
-            lines.append(f"| {cand.law} | {f.id} | {f.claim} | {f.variant} | **{f.status.value.upper()}** |")
+    lines += check_rows(checks)
     for cand, findings in checks:
         lines += ["", f'### {cand.title} (`law = "{cand.law}"`)', ""]
         for f in findings:
