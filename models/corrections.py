@@ -84,8 +84,9 @@ CANDIDATES: dict[str, Candidate] = {
             "(a) formation-consistent reference points: law (24), q*(0) with B^T q*(0) = z*",
             "all",
             "consistent",
-            "each robot needs its formation offset (where its reference starts relative to the others): "
-            "the z* of its edges and a common anchor agreed before the start",
+            "the initial reference points q*(0) with B^T q*(0) = z* must be fixed before the start from all "
+            "robots' initial positions (here: least squares, computed centrally) or agreed in advance: a "
+            "one-time global agreement",
         ),
         Candidate(
             "corrected_b",

@@ -479,8 +479,8 @@ def _front_checks(graphs: tuple[str, ...] = ("line3", "ring3")) -> list[Finding]
             f"pbar = 0, zbar = 0, z^d = 0 is an equilibrium of the true loop ({msg0}); it is unstable: the "
             f"Jacobian there has an eigenvalue with real part {re:.4g} > 0 at the Section IV parameters. "
             "No continuous law makes one heading globally attractive on the circle (Bhat and Bernstein, "
-            "Systems & Control Letters 39, 2000), so such equilibria cannot be removed; law (24) avoids "
-            "them only by treating phibar as a real number",
+            "Systems & Control Letters 39, 2000): some initial states must fail to converge to it; law "
+            "(24) avoids this only by treating phibar as a real number",
         )
     )
     # 2d: the Section IV parameters satisfy the condition (exact arithmetic)
@@ -659,15 +659,15 @@ def render(result: dict) -> str:
         "",
         "**(d) removes the drift instead of fighting it**: each robot tracks the body velocity",
         "v*(phi) = G(phi)^-T (cos, sin)(phi*) v_f* that moves its *front end* with the common velocity,",
-        "whatever its heading (v_f* = v_f* cos phibar, v_phi* = -(v_f*/d) sin phibar: the steering is part",
-        "of the reference). v*(phi) depends on the heading only, so the law needs no velocity. Its true",
+        "whatever its heading (v*(phi) = (v_f* cos phibar, -(v_f*/d) sin phibar): the steering is part of",
+        "the reference). v*(phi) depends on the heading only, so the law needs no velocity. Its true",
         "loop matches its pH form exactly for all parameters (2b), and the form is passive, so dH/dt <= 0",
         "along the true loop, when the rotational friction covers the gyroscopic term of the heading-",
         "dependent reference: d_phi >= I_cm v_f*/d + m^2 v_f*^2/(4 d_f), v_f* > 0 (2a, 2c; without the",
-        "condition the form is refuted; Table I satisfies it with a margin of 0.1995 kg m^2/s, 2d).",
+        "condition the form is refuted, 2e; Table I satisfies it, 2d).",
         "LaSalle then gives pbar = 0, w = 0, zbar = 0 and sin(phibar_i) = 0 (3a-3c; the graph step checked",
-        "for N = 2..8). Check 3 as asked is REFUTED only by robots reversed by pi (3d), which are",
-        "unstable equilibria and which no continuous law on the circle can avoid.",
+        "for N = 2..8). Check 3 as asked is REFUTED only by robots reversed by pi (3d): unstable",
+        "equilibria; no continuous law makes one heading attractive from every heading on the circle.",
     ]
     if runs:
         met = [law for law in corrections.LAWS if all(_all_met(runs[(law, n)]) for n in ("line", "triangle"))]
