@@ -207,7 +207,7 @@ def _t5_family(truth, claim, B, graph: str) -> Finding:
     ev = (
         "the family is an equilibrium of this loop (" + msg + ")"
         if st is ph.Status.PROVED
-        else "the family is not an equilibrium: " + msg
+        else "the family is not an equilibrium (for any a != 0): " + msg
     )
     return Finding(
         "3d",
@@ -639,10 +639,13 @@ def render(result: dict) -> str:
             c2 += " if d_phi >= I_cm v_f*/d + m^2 v_f*^2/(4 d_f) and v_f* > 0 (2c); refuted without (2e)"
         c3 = f"**{v['3'].value.upper()}**"
         if v["3"] is ph.Status.PROVED and v["2"] is not ph.Status.PROVED:
-            c3 += " for the equilibria on {pbar = 0, w = 0}; not a convergence proof (2 fails)"
+            c3 += (
+                " for the equilibria on {pbar = 0, w = 0} (graph step checked for N = 2..8); not a "
+                "convergence proof (2 fails)"
+            )
         bad3 = [f.id for f in findings if f.id.startswith("3") and f.status is not ph.Status.PROVED]
         if v["3"] is ph.Status.REFUTED and set(bad3) == {"3d"}:
-            c3 += " only by unstable reversed robots (3d); 3a-3c proved"
+            c3 += " only by unstable reversed robots (3d); 3a-3c proved (graph step checked for N = 2..8)"
         lines.append(f"| {cand.title} | **{v['1'].value.upper()}** | {c2} | {c3} | {cand.cost} |")
     lines += [
         "",
