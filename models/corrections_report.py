@@ -199,16 +199,26 @@ def _linear_step(law: str) -> Finding:
 def _t5_family(truth, claim, B, graph: str) -> Finding:
     pt = audit._equilibrium_with_formation_error(B, claim)
     sub = {**pt, paper.params()["phi_star"]: sp.pi / 2}
-    st, msg = audit._zero_matrix(truth.field_in(claim.states).xreplace(sub))
+    res = truth.field_in(claim.states).xreplace(sub)
+    st, msg = audit._zero_matrix(res)
+    a = sorted({s for s in sp.Matrix(list(pt.values())).free_symbols if s.name.startswith("a_")}, key=str)
     status = {
         ph.Status.PROVED: ph.Status.REFUTED,
         ph.Status.REFUTED: ph.Status.PROVED,
     }.get(st, ph.Status.INCONCLUSIVE)
-    ev = (
-        "the family is an equilibrium of this loop (" + msg + ")"
-        if st is ph.Status.PROVED
-        else "the family is not an equilibrium (for any a != 0): " + msg
-    )
+    ev = "the family is an equilibrium of this loop (" + msg + ")"
+    if st is ph.Status.REFUTED:
+        # the residual is linear in a: the family member with a = 0 is the only equilibrium iff full rank
+        A = sp.Matrix(res).jacobian(a)
+        linear = sp.expand(sp.Matrix(res) - A * sp.Matrix(a)) == sp.zeros(len(res), 1)
+        full = linear and A.rank(simplify=True) == len(a)
+        if not full:
+            status = ph.Status.INCONCLUSIVE
+        ev = (
+            f"the family is not an equilibrium for any a != 0 (residual linear in a, rank {len(a)}): "
+            if full
+            else "the residual does not vanish identically, but some a != 0 may still be equilibria: "
+        ) + msg
     return Finding(
         "3d",
         "audit T5",
