@@ -704,7 +704,7 @@ def run_scenario(sc: Scenario, progress: bool = False) -> Run:
     stopped: dict[str, np.ndarray] = {}
     bar = None
     if progress:
-        from tqdm import tqdm
+        from tqdm.auto import tqdm
 
         bar = tqdm(total=n_grid, desc=sc.name, unit="ms")
     try:

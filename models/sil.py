@@ -169,12 +169,10 @@ def met_at(run: SilRun, tol: float = 0.01) -> dict[str, float | None]:
 
 def plot_sil(runs: list[SilRun], reference: dict, path: str | Path) -> None:
     """phi, v_f and z_x of SIL runs against the continuous-time closed loop."""
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left alone
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(4, 1, figsize=(7, 10), sharex=True)
+    fig = Figure(figsize=(7, 10))
+    axes = fig.subplots(4, 1, sharex=True)
     t = reference["t"]
     for ax, group in zip(axes[:3], ("phi", "v_f", "z_x"), strict=True):
         keys = sorted(k for k in reference if k.startswith(group + "_") and k[len(group) + 1 :].isdigit())
@@ -204,7 +202,6 @@ def plot_sil(runs: list[SilRun], reference: dict, path: str | Path) -> None:
     fig.suptitle(f"Section IV {runs[0].name}: compiled controllers (SIL) vs continuous time")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def main(out: str | Path = "docs/figures/sil_line.png", name: str = "line", t_final: float = 60.0) -> dict:

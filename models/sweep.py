@@ -99,17 +99,15 @@ def write_table(rows: Sequence[Mapping], path: str | Path, keys: Sequence[str]) 
 def plot_sweep(rows: Sequence[Mapping], keys: Sequence[str], path: str | Path, title: str = "") -> None:
     """Two grid axes: heat maps of the formation's final error and the heading's settle time;
     one axis or seeds: the distributions of the final errors."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left alone
 
     ok = [r for r in rows if r.get("error") is None]
     if len(keys) == 2 and not any(k.endswith("seed") for k in keys):
         a, b = keys
         xs = sorted({r[a] for r in rows})
         ys = sorted({r[b] for r in rows})
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+        fig = Figure(figsize=(11, 4.5))
+        axes = fig.subplots(1, 2)
         for ax, col, lab in (
             (axes[0], "formation_final_error", "formation final error [m]"),
             (axes[1], "heading_met_at", "heading objective met at [s] (blank: never)"),
@@ -129,7 +127,8 @@ def plot_sweep(rows: Sequence[Mapping], keys: Sequence[str], path: str | Path, t
                     ax.text(j, i, f"{v:.3g}", ha="center", va="center", fontsize=7, color="w")
             fig.colorbar(im, ax=ax)
     else:
-        fig, axes = plt.subplots(1, 3, figsize=(12, 4))
+        fig = Figure(figsize=(12, 4))
+        axes = fig.subplots(1, 3)
         for ax, k in zip(axes, ("heading", "velocity", "formation"), strict=True):
             vals = [r[f"{k}_final_error"] for r in ok]
             ax.hist(vals, bins=min(30, max(5, len(vals) // 5)), color="C0", alpha=0.8)
@@ -140,4 +139,3 @@ def plot_sweep(rows: Sequence[Mapping], keys: Sequence[str], path: str | Path, t
     fig.suptitle(title or f"sweep of {len(rows)} cases ({len(rows) - len(ok)} failed)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)

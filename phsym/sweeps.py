@@ -306,7 +306,7 @@ def run_cases(
     todo = [(c, i) for c, i in zip(cases, ids, strict=True) if i not in done]
     bar = None
     if progress:
-        from tqdm import tqdm
+        from tqdm.auto import tqdm
 
         bar = tqdm(total=len(cases), initial=len(done), desc="sweep", unit="case")
 

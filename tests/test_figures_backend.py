@@ -11,9 +11,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# owned by another change in flight (models/sweep.py: the sweep figures); remove when fixed
-PENDING = {"models/sweep.py"}
-
 
 def test_no_backend_switch_in_library_code():
     offenders = sorted(
@@ -22,16 +19,17 @@ def test_no_backend_switch_in_library_code():
         for p in (ROOT / d).rglob("*.py")
         if re.search(r"matplotlib\.use\(|import matplotlib\.pyplot", p.read_text())
     )
-    assert set(offenders) <= PENDING, f"matplotlib.use or pyplot in library code: {offenders}"
+    assert not offenders, f"matplotlib.use or pyplot in library code: {offenders}"
 
 
 def test_no_plain_tqdm_in_phsym():
     offenders = sorted(
         str(p.relative_to(ROOT))
-        for p in (ROOT / "phsym").rglob("*.py")
+        for d in ("phsym", "models")
+        for p in (ROOT / d).rglob("*.py")
         if re.search(r"from tqdm import tqdm", p.read_text())
     )
-    assert set(offenders) <= {"phsym/sweeps.py"}, f"use tqdm.auto: {offenders}"
+    assert not offenders, f"use tqdm.auto: {offenders}"
 
 
 SCRIPT = textwrap.dedent(
