@@ -26,6 +26,8 @@ from scipy.optimize import minimize
 
 from . import _sym, facts
 from ._deadline import NO_DEADLINE, Deadline, TimeLimitError
+from ._deadline import _alarms_available as _deadline_alarms
+from ._deadline import _cheap as _deadline_cheap
 from .results import Certificate, CheckResult, Status
 
 __all__ = [
@@ -93,21 +95,29 @@ def _term_nonnegative(t: sp.Expr, depth: int = 0) -> bool:
     if depth > 3:
         return False
     if t.is_Mul:
-        return all(_term_nonnegative(f, depth + 1) for f in t.args) or facts.nonnegative(t)
+        return all(_term_nonnegative(f, depth + 1) for f in t.args) or _facts_nonnegative(t)
     if isinstance(t, sp.log):
         a = t.args[0] - 1
         a2 = a.replace(lambda e: isinstance(e, sp.cosh), lambda e: 1 + 2 * sp.sinh(e.args[0] / 2) ** 2)
         return any(_term_nonnegative(sp.expand(f), depth + 1) for f in (a, a2)) or (
             sp.expand(a2).is_Add and all(_term_nonnegative(x, depth + 1) for x in sp.expand(a2).args)
         )
-    return facts.nonnegative(t)
+    return _facts_nonnegative(t)
+
+
+def _facts_nonnegative(expr: sp.Expr) -> bool:
+    """:func:`phsym.facts.nonnegative`, skipped for expensive expressions where no alarm can
+    interrupt it (off the main thread; the callers' guards bound it elsewhere)."""
+    if not _deadline_alarms() and not _deadline_cheap(expr):
+        return False
+    return facts.nonnegative(expr)
 
 
 def _by_sign_rules(expr: sp.Expr, strict: bool) -> str | None:
     test = (lambda e: e.is_positive) if strict else (lambda e: e.is_nonnegative)
     if test(expr) is True:
         return "under the symbols' assumptions"
-    if not strict and facts.nonnegative(expr):
+    if not strict and _facts_nonnegative(expr):
         return facts.REASON
     if not strict and _term_nonnegative(expr):
         return "product of nonnegative factors (log a >= 0 where a >= 1)"
@@ -335,6 +345,8 @@ def _prove_block(
     cert = _ldl(sub, label, deadline)
     if cert is not None:
         return cert
+    if not all(deadline.affordable(e) for e in sub):
+        return None  # off the main thread nothing interrupts the factorisations: skip them
     with deadline.bounded("rank-one/Gram forms"):
         return facts.prove_psd_forms(sub, label)
 

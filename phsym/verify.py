@@ -792,7 +792,7 @@ def verify_dynamics(
             candidates=candidates,
             deadline=deadline,
         )
-    if r.status is Status.INCONCLUSIVE and "time_limit" not in r.evidence:
+    if r.status is Status.INCONCLUSIVE and "time_limit" not in r.evidence and deadline.affordable(slack):
         # function atoms of the states (tanh(q), sin(q), ...) as generators of a quadratic form
         from . import facts  # (local: keeps this fallback self-contained)
 
