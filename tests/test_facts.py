@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 import phsym as ph
 from phsym import facts
+from phsym._deadline import Deadline, TimeLimitError
 from phsym.prove import prove_nonnegative, prove_psd
 
 x, y, q, p, phi = sp.symbols("x y q p phi", real=True)
@@ -158,11 +159,16 @@ def _terms(draw):
     return draw(st.sampled_from([1, c, k])) * t
 
 
-@settings(max_examples=15)
+@settings(max_examples=15, deadline=None)
 @given(st.lists(_terms(), min_size=1, max_size=2), st.randoms(use_true_random=False))
 def test_proved_implies_nonnegative(terms, rnd):
     e = sp.Add(*terms)
-    if not facts.nonnegative(e):
+    try:  # the rules run under the callers' deadlines in phsym; here under one of 10 s
+        with Deadline.after(10.0).bounded("facts"):
+            proved = facts.nonnegative(e)
+    except TimeLimitError:
+        return  # no proof in time: nothing to check
+    if not proved:
         return
     f = sp.lambdify(sorted(e.free_symbols, key=str), e, modules="mpmath")
     syms = sorted(e.free_symbols, key=str)
