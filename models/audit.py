@@ -611,13 +611,19 @@ def render(sections: list[tuple[str, list[Finding]]]) -> str:
     for title, findings in sections:
         lines += ["", f"## {title}", ""]
         for f in findings:
-            variant = f" ({f.variant})" if f.variant else ""
-            lines += [
-                f"### {f.id} {f.ref}{variant}: {f.status.value.upper()}",
-                "",
-                f"*{f.claim}.*",
-                "",
-                f.evidence.replace("|", "\\|"),
-                "",
-            ]
+            lines += finding_block(f, "###")
     return "\n".join(lines).rstrip() + "\n"
+
+
+def finding_block(f, heading: str) -> list[str]:
+    """The markdown lines of one finding: a ``heading`` line with id, reference, variant and
+    status, the claim in italics, the evidence (table pipes escaped)."""
+    variant = f" ({f.variant})" if f.variant else ""
+    return [
+        f"{heading} {f.id} {f.ref}{variant}: {f.status.value.upper()}",
+        "",
+        f"*{f.claim}.*",
+        "",
+        f.evidence.replace("|", "\\|"),
+        "",
+    ]

@@ -15,7 +15,7 @@ import sympy as sp
 
 import phsym as ph
 from models import audit, corrections, paper
-from models.audit import Finding
+from models.audit import Finding, finding_block
 from models.section_iv import table_values
 
 __all__ = ["SCENARIOS", "check_candidates", "render", "run_corrections", "write_figures"]
@@ -607,15 +607,7 @@ def render_checks(checks) -> str:
     for cand, findings in checks:
         lines += ["", f'### {cand.title} (`law = "{cand.law}"`)', ""]
         for f in findings:
-            variant = f" ({f.variant})" if f.variant else ""
-            lines += [
-                f"#### {f.id} {f.ref}{variant}: {f.status.value.upper()}",
-                "",
-                f"*{f.claim}.*",
-                "",
-                f.evidence.replace("|", "\\|"),
-                "",
-            ]
+            lines += finding_block(f, "####")
     return "\n".join(lines).rstrip() + "\n"
 
 
