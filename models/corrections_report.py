@@ -151,33 +151,38 @@ def _reduction_identity(truth, claim, B, law: str, graph: str) -> Finding:
     )
 
 
-def _linear_step(law: str) -> Finding:
-    """pbar' = 0 at a common heading: B a + s.u = 0, t 1 + B b = 0 (+ ring: sum a = sum b = 0);
-    the solutions must have a = b = 0 and t = 0 (t = k tanh theta / d)."""
-    facts, bad = [], []
+def _checked_graphs():
+    """(family, N, incidence) of the lines, stars and rings whose graph steps are checked
+    (``SIZES``; stars and rings from 3 nodes)."""
     for fam, make, least in (
         ("line", ph.line_incidence, 2),
         ("star", star_incidence, 3),
         ("ring", ph.ring_incidence, 3),
     ):
         for n in SIZES:
-            if n < least:
-                continue
-            B = sp.Matrix(make(n))
-            N, M = B.shape
-            s = corrections.spring_weights(law, N)
-            # unknowns (a, b, t, u); rows: B a + diag(s) u = 0, t 1 + B b = 0, ring sums
-            rows = [[*B.row(i), *([0] * M), 0, *[s[i] if k == i else 0 for k in range(N)]] for i in range(N)]
-            rows += [[*([0] * M), *B.row(i), 1, *([0] * N)] for i in range(N)]
-            if fam == "ring":
-                rows.append([*([1] * M), *([0] * M), 0, *([0] * N)])
-                rows.append([*([0] * M), *([1] * M), 0, *([0] * N)])
-            A = sp.Matrix(rows)
-            proj = [v[: 2 * M + 1, 0] for v in A.nullspace()]
-            dim = sp.Matrix.hstack(*proj).rank() if proj else 0
-            facts.append(f"{fam} N={n}: {dim}")
-            if dim:
-                bad.append(f"{fam} N={n}")
+            if n >= least:
+                yield fam, n, sp.Matrix(make(n))
+
+
+def _linear_step(law: str) -> Finding:
+    """pbar' = 0 at a common heading: B a + s.u = 0, t 1 + B b = 0 (+ ring: sum a = sum b = 0);
+    the solutions must have a = b = 0 and t = 0 (t = k tanh theta / d)."""
+    facts, bad = [], []
+    for fam, n, B in _checked_graphs():
+        N, M = B.shape
+        s = corrections.spring_weights(law, N)
+        # unknowns (a, b, t, u); rows: B a + diag(s) u = 0, t 1 + B b = 0, ring sums
+        rows = [[*B.row(i), *([0] * M), 0, *[s[i] if k == i else 0 for k in range(N)]] for i in range(N)]
+        rows += [[*([0] * M), *B.row(i), 1, *([0] * N)] for i in range(N)]
+        if fam == "ring":
+            rows.append([*([1] * M), *([0] * M), 0, *([0] * N)])
+            rows.append([*([0] * M), *([1] * M), 0, *([0] * N)])
+        A = sp.Matrix(rows)
+        proj = [v[: 2 * M + 1, 0] for v in A.nullspace()]
+        dim = sp.Matrix.hstack(*proj).rank() if proj else 0
+        facts.append(f"{fam} N={n}: {dim}")
+        if dim:
+            bad.append(f"{fam} N={n}")
     status = ph.Status.REFUTED if bad else ph.Status.PROVED
     ev = "dimension of the family of solutions with a formation error or a heading error: " + ", ".join(facts)
     if bad:
@@ -439,20 +444,12 @@ def _front_checks(graphs: tuple[str, ...] = ("line3", "ring3")) -> list[Finding]
     )
     # 3c: B y = 0 (ring: sum y = 0) only for y = 0
     facts, bad = [], []
-    for fam, make, least in (
-        ("line", ph.line_incidence, 2),
-        ("star", star_incidence, 3),
-        ("ring", ph.ring_incidence, 3),
-    ):
-        for n in SIZES:
-            if n < least:
-                continue
-            Bn = sp.Matrix(make(n))
-            A = Bn if fam != "ring" else Bn.col_join(sp.ones(1, Bn.cols))
-            dim = len(A.nullspace())
-            facts.append(f"{fam} N={n}: {dim}")
-            if dim:
-                bad.append(f"{fam} N={n}")
+    for fam, n, Bn in _checked_graphs():
+        A = Bn if fam != "ring" else Bn.col_join(sp.ones(1, Bn.cols))
+        dim = len(A.nullspace())
+        facts.append(f"{fam} N={n}: {dim}")
+        if dim:
+            bad.append(f"{fam} N={n}")
     out.append(
         Finding(
             "3c",
