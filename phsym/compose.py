@@ -15,10 +15,17 @@ import numpy as np
 import sympy as sp
 
 from . import _sym
+from ._deadline import Deadline, TimeLimitError
 from .errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWarning, PortError
 from .graphs import incidence_matrix, is_connected
 from .results import Certificate
 from .system import PHSystem, Port
+
+#: Seconds allowed to each symbolic zero test made while *building* a composite (the skew
+#: check of a :class:`Coupling`, the symmetry check of :func:`add_damper`'s ``D``). A coupling
+#: whose skew-symmetry is not proved in that time is rejected (fail closed); an undecided
+#: damper symmetry is left to :func:`phsym.verify`, which checks it under its own time limit.
+CONSTRUCTION_TIME_LIMIT = 10.0
 
 __all__ = [
     "CoordinateChange",
@@ -278,10 +285,17 @@ class Coupling:
                 s = e + G[j, i]
                 if s == 0:
                     continue
-                z = _sym.is_zero(s, rng)
+                try:
+                    z = _sym.is_zero(s, rng, deadline=Deadline.after(CONSTRUCTION_TIME_LIMIT))
+                except TimeLimitError as exc:
+                    problems.append(
+                        f"Gamma[{i},{j}] + Gamma[{j},{i}] = {s}: not proved 0 within "
+                        f"{CONSTRUCTION_TIME_LIMIT:g} s ({exc}); a coupling must be provably skew"
+                    )
+                    continue
                 if z is False:
                     problems.append(
-                        f"Gamma[{i},{j}] + Gamma[{j},{i}] = {sp.simplify(s)}, not 0: "
+                        f"Gamma[{i},{j}] + Gamma[{j},{i}] = {s}, not 0: "
                         "a power-conserving coupling must be skew-symmetric"
                     )
                 elif z is None:
@@ -541,10 +555,14 @@ def add_damper(
         raise ModelError(problems, context=f"add_damper on {system.name!r}")
     rng = np.random.default_rng(0)
     for i, j, e in _sym.nonzero_items(Dm):
-        if j > i and _sym.is_zero(e - Dm[j, i], rng) is False:
-            problems.append(
-                f"D[{i},{j}] - D[{j},{i}] = {sp.simplify(e - Dm[j, i])}, not 0: D must be symmetric"
-            )
+        if j <= i:
+            continue
+        try:
+            z = _sym.is_zero(e - Dm[j, i], rng, deadline=Deadline.after(CONSTRUCTION_TIME_LIMIT))
+        except TimeLimitError:
+            z = None  # undecided here: phsym.verify proves or refutes D = D^T with its own limit
+        if z is False:
+            problems.append(f"D[{i},{j}] - D[{j},{i}] = {e - Dm[j, i]}, not 0: D must be symmetric")
     if problems:
         raise ModelError(problems, context=f"add_damper on {system.name!r}")
     G = sp.Matrix.hstack(*[p.g for p in ports])

@@ -12,7 +12,12 @@ import numpy as np
 import sympy as sp
 
 from . import _sym
+from ._deadline import Deadline, TimeLimitError
 from .errors import ModelError, PHSymTypeError, PortError
+
+#: Seconds allowed to each pair test of the construction-time screen of J and R
+#: (:class:`PHSystem`); the proof is :func:`phsym.verify`'s.
+PAIR_CHECK_TIME_LIMIT = 10.0
 
 __all__ = ["PHSystem", "Port"]
 
@@ -406,20 +411,28 @@ def _check_pairs(
     rng: np.random.Generator,
     problems: list[str],
 ) -> None:
-    """Record every pair (i, j) where M[i,j] + sign*M[j,i] is nonzero at a point (50 digits)."""
+    """Record every pair (i, j) where M[i,j] + sign*M[j,i] is nonzero at a point (50 digits).
+
+    Only structurally nonzero pairs are visited (the cost follows the nonzeros), and each test
+    is bounded by :data:`PAIR_CHECK_TIME_LIMIT`: this is a construction-time screen for
+    typos, not a proof (an undecided pair is left to :func:`phsym.verify`)."""
     if M is None:
         return
     op = "+" if sign > 0 else "-"
-    n = M.rows
-    for i in range(n):
-        for j in range(i, n):
-            if sign < 0 and i == j:
-                continue
-            e = M[i, j] + sign * M[j, i]
-            if e == 0 or sp.expand(e) == 0:
-                continue
-            if _sym.nonzero_point(e, rng) is not None:
-                shown = sp.simplify(e)
-                problems.append(
-                    f"{label}[{i},{j}] {op} {label}[{j},{i}] = {shown}, not 0: {label} must be {what}"
-                )
+    pairs = sorted({(min(i, j), max(i, j)) for i, j, _ in _sym.nonzero_items(M)})
+    for i, j in pairs:
+        if sign < 0 and i == j:
+            continue
+        e = M[i, j] + sign * M[j, i]
+        if e == 0:
+            continue
+        deadline = Deadline.after(PAIR_CHECK_TIME_LIMIT)
+        try:
+            with deadline.bounded("expand"):
+                if sp.expand(e) == 0:
+                    continue
+            point = _sym.nonzero_point(e, rng, deadline=deadline)
+        except TimeLimitError:
+            continue
+        if point is not None:
+            problems.append(f"{label}[{i},{j}] {op} {label}[{j},{i}] = {e}, not 0: {label} must be {what}")

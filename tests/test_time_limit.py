@@ -252,3 +252,29 @@ def test_an_alarm_swallowed_by_a_finalizer_is_not_reported_and_the_limit_still_h
     finally:
         sys.unraisablehook = hook
     assert not [u for u in seen if type(u.exc_value).__name__ == "_Alarm"]
+
+
+def test_construction_zero_tests_are_bounded(monkeypatch):
+    """Building a Coupling or a damper runs symbolic zero tests; each is bounded by
+    ``compose.CONSTRUCTION_TIME_LIMIT``. At a zero limit, a Coupling whose skew-symmetry is not
+    syntactic is rejected (fail closed, the entry named), and add_damper leaves an undecided
+    D = D^T to verify, which refutes a D that is not symmetric."""
+    import phsym as ph
+    from phsym import compose
+
+    monkeypatch.setattr(compose, "CONSTRUCTION_TIME_LIMIT", 0.0)
+    x1, x2 = sp.symbols("x1 x2", real=True)
+    A = ph.PHSystem("A", (x1,), x1**2 / 2, [[0]], ports={"p": [[1]]})
+    B = ph.PHSystem("B", (x2,), x2**2 / 2, [[0]], ports={"p": [[1]]})
+    # skew only after expansion: (x1 + 1)**2 - (x1**2 + 2 x1 + 1) = 0
+    gamma = [[0, -((x1 + 1) ** 2)], [x1**2 + 2 * x1 + 1, 0]]
+    with pytest.raises(ph.ModelError, match=r"Gamma\[0,1\].*within 0 s"):
+        ph.Coupling((A.port("p"), B.port("p")), gamma)
+    monkeypatch.setattr(compose, "CONSTRUCTION_TIME_LIMIT", 10.0)
+    assert ph.Coupling((A.port("p"), B.port("p")), gamma).matrix.shape == (2, 2)
+
+    monkeypatch.setattr(compose, "CONSTRUCTION_TIME_LIMIT", 0.0)
+    two = ph.PHSystem("T", (x1, x2), (x1**2 + x2**2) / 2, [[0, 0], [0, 0]], ports={"u": [[1, 0], [0, 1]]})
+    c = sp.Symbol("c", positive=True)
+    damped = ph.add_damper(two, two.port("u"), [[c, 1], [0, c]], params=(c,))  # not symmetric
+    assert ph.verify(damped).status is ph.Status.REFUTED
