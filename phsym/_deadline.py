@@ -42,8 +42,10 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import TracebackType
+from typing import Any, Literal
 
 import sympy as sp
 from sympy.functions.elementary.hyperbolic import HyperbolicFunction
@@ -160,13 +162,13 @@ class _Guard:
         self.step = step
         self._armed = False
         self._active = False
-        self._prev_handler: object = None
+        self._prev_handler: Any = None
         self._prev_due: float | None = None
         self._prev_interval = 0.0
         self._prev_on_exit = False
-        self._prev_hook: object = None
+        self._prev_hook: Callable[[Any], object] = sys.unraisablehook
 
-    def _unraisable(self, unraisable: object) -> None:
+    def _unraisable(self, unraisable: Any) -> None:
         """An alarm that lands in a finalizer or a GC callback is swallowed there (and the
         timer repeats): keep it out of ``sys.unraisablehook``; pass everything else on."""
         if isinstance(getattr(unraisable, "exc_value", None), _Alarm):
@@ -191,6 +193,8 @@ class _Guard:
 
     def _arm(self, now: float) -> None:
         due = self.deadline.end
+        if due is None:  # armed only with a limit
+            return
         if self._prev_due is not None:
             due = min(due, self._prev_due)
         signal.setitimer(signal.ITIMER_REAL, max(due - now, 1e-4), _RETRY)
@@ -208,13 +212,14 @@ class _Guard:
             self._arm(now)
             if run_now:
                 self._prev_handler(signum, frame)
-        if now >= self.deadline.end:
+        end = self.deadline.end
+        if end is not None and now >= end:
             raise _Alarm
         self._arm(now)
 
     def __exit__(
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> bool:
+    ) -> Literal[False]:
         if self._armed:
             self._active = False
             self._armed = False

@@ -70,7 +70,8 @@ def nonnegative(expr: sp.Expr) -> bool:
 
 
 def _combine(sigs: Sequence[Signature | None]) -> Signature | None:
-    s, keys = 1, frozenset()
+    s: int = 1
+    keys: frozenset = frozenset()
     for sig in sigs:
         if sig is None:
             return None

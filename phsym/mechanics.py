@@ -120,7 +120,7 @@ def reduce_nonholonomic(
     A = _sym.as_matrix(constraint, "constraint A", problems)
     if A is not None and A.rows != k:
         problems.append(f"constraint A: expected {k} rows (one per coordinate), found {A.rows}")
-    if problems:
+    if problems or A is None:
         raise ModelError(problems, context=f"reduce_nonholonomic of {system.name!r}")
     H = system.hamiltonian
     Minv = sp.Matrix(k, k, lambda i, j: sp.diff(H, p[i], p[j]))

@@ -154,7 +154,7 @@ def _clean_stale(path: Path) -> list[Path]:
     (a process on this host) is gone."""
     parent = path.parent
     prefix = f".{path.name}{_TMP_TAG}"
-    removed = []
+    removed: list[Path] = []
     try:
         names = os.listdir(parent)
     except OSError:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import warnings
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -542,7 +542,7 @@ def refute_nonnegative(
     expr: sp.Expr,
     rng: np.random.Generator,
     samples: int = DEFAULT_SAMPLES,
-    candidates: Sequence[dict] = (),
+    candidates: Sequence[Mapping] = (),
     *,
     deadline: Deadline = NO_DEADLINE,
 ) -> _Witness | None:
@@ -577,8 +577,8 @@ def refute_nonnegative(
             for c in _search(objective, symbols, rng, samples, deadline=deadline)
             if _safe(objective, c) < -1e-12
         ]
-    for cand in cands:
-        point = sampler.point(cand)
+    for values in cands:
+        point = sampler.point(values)
         with deadline.bounded("counterexample re-check"):
             val = _sym.eval_hp(expr, point)
         if val is not None and val < -_sym.NONZERO_THRESHOLD:
@@ -633,7 +633,9 @@ def check_psd(
             claim,
             Status.REFUTED,
             counterexample=wit.point,
-            reason=f"v^T {label} v = {sp.N(wit.value, 6)} < 0 for v = {np.round(wit.vector, 6).tolist()}",
+            reason=(
+                f"v^T {label} v = {sp.N(wit.value, 6)} < 0 for v = {np.round(wit.vector or (), 6).tolist()}"
+            ),
             evidence={"vector": wit.vector, "value": wit.value},
         )
     return CheckResult(
@@ -649,7 +651,7 @@ def check_nonnegative(
     variables: Sequence[sp.Symbol] = (),
     rng: np.random.Generator | None = None,
     samples: int = DEFAULT_SAMPLES,
-    candidates: Sequence[dict] = (),
+    candidates: Sequence[Mapping] = (),
     deadline: Deadline = NO_DEADLINE,
 ) -> CheckResult:
     """Three-outcome check of ``expr >= 0`` (see :func:`prove_nonnegative`); ``candidates``

@@ -109,6 +109,28 @@ class CheckResult:
         if self.status is Status.INCONCLUSIVE and not self.reason:
             raise ValueError(f"check {self.claim!r}: INCONCLUSIVE needs a reason")
 
+    @property
+    def proof(self) -> Certificate:
+        """The certificate of a PROVED check, to cite in another proof.
+
+        Raises :class:`ValueError` for a check that is not PROVED (citing it would be unsound).
+
+        Examples
+        --------
+        >>> ok = CheckResult("x >= 0", Status.PROVED, certificate=Certificate("x >= 0", "direct", "x = y^2"))
+        >>> ok.proof.method
+        'direct'
+        >>> CheckResult("x >= 0", Status.INCONCLUSIVE, reason="no rule").proof
+        Traceback (most recent call last):
+        ...
+        ValueError: check 'x >= 0' is inconclusive, not proved: it has no certificate to cite
+        """
+        if self.status is not Status.PROVED or self.certificate is None:
+            raise ValueError(
+                f"check {self.claim!r} is {self.status.value}, not proved: it has no certificate to cite"
+            )
+        return self.certificate
+
     def summary(self) -> str:
         s = f"{self.status.value.upper():12s} {self.claim}"
         if self.status is Status.PROVED and self.certificate is not None:
@@ -155,6 +177,18 @@ class VerificationResult:
                 return c.certificate  # the overall claim's own proof cites the others
         parts = tuple(c.certificate for c in self.checks if c.certificate is not None)
         return Certificate(self.claim, "conjunction", f"{len(parts)} checks", parts=parts)
+
+    @property
+    def proof(self) -> Certificate:
+        """The certificate of a PROVED result, to cite in another proof (raises
+        :class:`ValueError` for any other status)."""
+        cert = self.certificate
+        if cert is None:
+            raise ValueError(
+                f"{self.subject!r}: {self.claim!r} is {self.status.value}, not proved: "
+                "it has no certificate to cite"
+            )
+        return cert
 
     @property
     def counterexample(self) -> Mapping[sp.Symbol, float] | None:

@@ -186,7 +186,7 @@ class PHSystem:
         ports = self._normalise_ports(n, problems)
 
         allowed = set(states) | set(params)
-        port_inputs = {u for p in ports.values() for u in p.inputs}
+        port_inputs = {u for p in ports.values() for u in p.inputs or ()}
         for label, obj in [("hamiltonian", H), ("J", J), ("R", R)] + [
             (f"port {p.name!r}: g", p.g) for p in ports.values()
         ]:
@@ -256,7 +256,7 @@ class PHSystem:
                 continue
             if p.g.rows != n:
                 problems.append(f"port {p.name!r}: g: expected ({n}, {p.g.cols}), found {p.g.shape}")
-            for u in p.inputs:
+            for u in p.inputs or ():
                 if u in seen_inputs:
                     problems.append(f"input symbol {u} is used by ports {seen_inputs[u]!r} and {p.name!r}")
                 seen_inputs[u] = p.name

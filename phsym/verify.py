@@ -14,8 +14,16 @@ import sympy as sp
 
 from . import _sym
 from ._deadline import DEFAULT_TIME_LIMIT, NO_DEADLINE, Deadline, TimeLimitError
-from .compose import CoordinateChange, Damping, Derivation, Interconnection, Renaming, Substitution
-from .errors import ModelError, PHSymTypeError
+from .compose import (
+    CoordinateChange,
+    Coupling,
+    Damping,
+    Derivation,
+    Interconnection,
+    Renaming,
+    Substitution,
+)
+from .errors import ModelError, PHSymError, PHSymTypeError
 from .prove import (
     DEFAULT_SAMPLES,
     check_nonnegative,
@@ -95,7 +103,7 @@ _STALE = "proved from the system's own matrices: its derivation does not reprodu
 def _note_stale(r: CheckResult) -> CheckResult:
     if r.status is not Status.PROVED:
         return r
-    cert = Certificate(r.claim, "direct", _STALE, parts=(r.certificate,))
+    cert = Certificate(r.claim, "direct", _STALE, parts=(r.proof,))
     return CheckResult(r.claim, r.status, certificate=cert)
 
 
@@ -173,10 +181,9 @@ def _content_key(s: PHSystem) -> tuple:
     return (s.states, s.params, s.hamiltonian, s.J, s.R, ports)
 
 
-def _cite(result: CheckResult, system: PHSystem, how: str) -> Certificate | None:
-    if result.certificate is None:
-        return None
-    return Certificate(result.claim, "cited", f"{how} {system.name!r}", parts=(result.certificate,))
+def _cite(result: CheckResult, system: PHSystem, how: str) -> Certificate:
+    """A citation of a PROVED ``result`` (``CheckResult.proof`` raises for any other)."""
+    return Certificate(result.claim, "cited", f"{how} {system.name!r}", parts=(result.proof,))
 
 
 def _type_root(system: PHSystem) -> PHSystem:
@@ -200,10 +207,15 @@ def _grouped_citations(
         key = _content_key(root)
         groups.setdefault(key, []).append(s)
         roots.setdefault(key, root)
-    certs = []
+    certs: list[Certificate] = []
     for key, members in groups.items():
         root = roots[key]
         r = root_result(root)
+        if r.status is not Status.PROVED:
+            # the type root is not proved on its own (e.g. its time limit): cite each member's proof
+            member_result = {id(s): res for s, res in parts}
+            certs.extend(_cite(member_result[id(s)], s, "proof of") for s in members)
+            continue
         if len(members) == 1 and members[0] is root:
             certs.append(_cite(r, root, "proof of"))
         else:
@@ -214,7 +226,7 @@ def _grouped_citations(
                     f"{len(members)} renamed copies of {root.name!r} (same matrices up to the renaming of "
                     "states and inputs, same assumptions); proof of "
                     f"{root.name!r}",
-                    parts=(r.certificate,),
+                    parts=(r.proof,),
                 )
             )
     return tuple(certs)
@@ -263,12 +275,18 @@ def _combine_parts(
     return CheckResult(claim, status, reason=f"part {s.name!r}: {r.reason}")
 
 
+def _coupling_certificate(c: Coupling) -> Certificate:
+    if c.certificate is None:  # a Coupling is built only with its skew proof
+        raise PHSymError(f"coupling of ports {[p.name for p in c.ports]} carries no skew certificate")
+    return c.certificate
+
+
 def _interconnect_structure(
     system: PHSystem, d: Interconnection, samples: int, time_limit: float | None
 ) -> _Structure:
     parts = [(p, structure(p, samples, time_limit)) for p in d.parts]
     couplings = d.couplings
-    gamma = tuple(c.certificate for c in couplings)
+    gamma = tuple(_coupling_certificate(c) for c in couplings)
     ntypes = len({_content_key(_type_root(p)) for p in d.parts})
 
     def root(attr: str) -> Callable[[PHSystem], CheckResult]:
@@ -314,7 +332,7 @@ def _damper_structure(system: PHSystem, d: Damping, samples: int, time_limit: fl
     sym = _combine_parts(SYM, [(base, st.sym), (base, dsym)], "sum", "R + G D G^T with R, D symmetric")
     if st.psd.status is Status.PROVED and dpsd.status is Status.PROVED:
         cong = Certificate(
-            "G D G^T >= 0", "congruence", "of D >= 0 by the ports' input maps G", parts=(dpsd.certificate,)
+            "G D G^T >= 0", "congruence", "of D >= 0 by the ports' input maps G", parts=(dpsd.proof,)
         )
         psd = CheckResult(
             PSD,
@@ -337,7 +355,7 @@ def _direct_psd(system: PHSystem, samples: int, why: str, time_limit: float | No
     deadline = Deadline.after(time_limit)
     r = check_psd(system.R, "R", rng=np.random.default_rng(4), samples=samples, deadline=deadline)
     if r.status is Status.PROVED:
-        return CheckResult(PSD, r.status, certificate=Certificate(PSD, "direct", why, parts=(r.certificate,)))
+        return CheckResult(PSD, r.status, certificate=Certificate(PSD, "direct", why, parts=(r.proof,)))
     if r.status is Status.REFUTED:
         return r
     return CheckResult(PSD, r.status, reason=f"{why}; direct attempt: {r.reason}")
@@ -440,7 +458,7 @@ def _coordinates_structure(
         leaf = _leaf_structure(system, samples, time_limit)
         return _Structure(*(_direct(r, why) for r in leaf.all()))
     st = structure(base, samples, time_limit)
-    out = []
+    out: list[CheckResult | None] = []
     for r, label in ((st.skew, "J"), (st.sym, "R"), (st.psd, "R")):
         if r.status is Status.PROVED:
             cert = Certificate(
@@ -463,9 +481,7 @@ def _coordinates_structure(
 def _direct(r: CheckResult, why: str) -> CheckResult:
     if r.status is not Status.PROVED:
         return r
-    return CheckResult(
-        r.claim, r.status, certificate=Certificate(r.claim, "direct", why, parts=(r.certificate,))
-    )
+    return CheckResult(r.claim, r.status, certificate=Certificate(r.claim, "direct", why, parts=(r.proof,)))
 
 
 def _substitute_structure(
@@ -627,7 +643,7 @@ def verify(
                 claim,
                 "pH structure",
                 "dH/dt - y^T u = grad H^T J grad H - grad H^T R grad H = -grad H^T R grad H <= 0",
-                parts=tuple(r.certificate for r in pieces),
+                parts=tuple(r.proof for r in pieces),
             ),
         )
     else:
@@ -647,7 +663,7 @@ def verify(
                     claim,
                     "dissipation",
                     "J skew and grad H^T R grad H >= 0",
-                    parts=(st.skew.certificate, r.certificate),
+                    parts=(st.skew.proof, r.proof),
                 ),
             )
         elif r.status is Status.REFUTED and st.skew.status is Status.PROVED:
@@ -769,7 +785,7 @@ def verify_dynamics(
                 claim,
                 "match to verified pH form",
                 f"f = (J - R) grad H of {form.name!r}, which is verified",
-                parts=(m.certificate, v.certificate),
+                parts=(m.proof, v.proof),
             )
             return VerificationResult(
                 "vector field",
@@ -798,12 +814,12 @@ def verify_dynamics(
 
         try:
             with deadline.bounded("function-atom quadratic form"):
-                cert = facts.prove_with_atoms(slack, (*states, *inputs))
+                atoms = facts.prove_with_atoms(slack, (*states, *inputs))
         except TimeLimitError as exc:
             r = time_limit_result(claim, exc)
         else:
-            if cert is not None:
-                cert = Certificate(claim, cert.method, cert.detail, cert.data, cert.parts)
+            if atoms is not None:
+                cert = Certificate(claim, atoms.method, atoms.detail, atoms.data, atoms.parts)
                 r = CheckResult(claim, Status.PROVED, certificate=cert)
     checks.append(r)
     return VerificationResult("vector field", claim, r.status, tuple(checks), dHdt)
