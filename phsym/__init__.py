@@ -37,6 +37,7 @@ from .controller import (
     generate_controller_c,
 )
 from .errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWarning, PortError
+from .fmu import FMUExport, export_fmu
 from .graphs import incidence_matrix, is_connected, line_incidence, ring_incidence
 from .information import check_information_pattern, information_violations
 from .network_proof import ph_template, verify_network
@@ -89,6 +90,7 @@ __all__ = [
     "EdgeKernel",
     "ExactLinear",
     "ExportError",
+    "FMUExport",
     "GeneratedC",
     "GeneratedController",
     "Graph",
@@ -120,6 +122,7 @@ __all__ = [
     "change_coordinates",
     "check_information_pattern",
     "compile_c",
+    "export_fmu",
     "generate_c",
     "generate_controller_c",
     "generate_network_c",
