@@ -454,6 +454,39 @@ def _generate_from_scenario(spec: str, out: Path, build: bool) -> Path:
     return d
 
 
+def generate_fmus(names: Sequence[str], out: Path, build: bool = True) -> list[Path]:
+    """Write each scenario's closed loop (its template on its graph, parameters, initial state and
+    step) as a co-simulation FMU ``out/<name>/<name>.fmu`` (FMI 2.0, phsym's SDIRK3, or RK4 for
+    ``integrator = "c_rk4"``, inside); with ``build`` False, the FMU holds only the sources."""
+    from models.scenario import initial_state, load_scenario
+
+    from .casadi_export import ExportError
+    from .fmu import export_fmu
+
+    written = []
+    for spec in names:
+        if spec == "network":
+            raise ExportError("network is a template without a graph: --fmu needs a scenario (line, ...)")
+        sc = load_scenario(spec)
+        net = sc.template().on(sc.graph_obj)
+        d = out / sc.name
+        d.mkdir(parents=True, exist_ok=True)
+        fmu = export_fmu(
+            net,
+            d / f"{sc.name}.fmu",
+            "cs",
+            params={s.name: sc.values[s.name] for s in net.params},
+            x0=initial_state(sc, net),
+            method="rk4" if sc.integrator == "c_rk4" else "implicit",
+            dt=sc.dt,
+            binary=build,
+        )
+        if sc.noise or sc.failure:
+            print(f"note: {sc.name}: the FMU holds the nominal loop (no noise, no failure)")
+        written.append(fmu.path)
+    return written
+
+
 def generate_controllers(names: Sequence[str], out: Path, build: bool = False) -> list[Path]:
     """Write each robot's controller of law (24) for the Section IV ``line`` or ``triangle`` into
     ``out/<name>/`` (byte-for-byte reproducible): ``<name>_controller.h/.c`` (the firmware part),
@@ -536,7 +569,9 @@ int controller_tick(const {p}_measurement *m, real dt, {p}_output *u)
 def _cmd_generate(args: argparse.Namespace) -> int:
     target = output_dir(args.out, "generate", force=args.force)
     dirs: list[Path] = []
-    make = generate_controllers if args.controller else generate_scenarios
+    if args.controller and args.fmu:
+        raise PHSymError("generate: --controller and --fmu exclude each other")
+    make = generate_controllers if args.controller else generate_fmus if args.fmu else generate_scenarios
 
     def write(d: Path) -> None:
         dirs.extend(p.relative_to(d) for p in make(args.scenarios, d, build=args.build))
@@ -746,6 +781,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="write each robot's controller (law (24), standalone C99 for firmware) instead of the closed "
         "loop: line, triangle",
+    )
+    g.add_argument(
+        "--fmu",
+        action="store_true",
+        help="write each scenario's closed loop as a co-simulation FMU (FMI 2.0) <name>/<name>.fmu instead",
     )
     g.set_defaults(func=_cmd_generate)
     s = sub.add_parser("simulate", help="simulate a scenario (TOML file or bundled name)")
