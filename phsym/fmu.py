@@ -131,8 +131,14 @@ def _check_path(path: str | Path) -> Path:
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
         raise ExportError(f"path {str(p)!r}: the directory {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK) or (p.exists() and not os.access(p, os.W_OK)):
-        raise ExportError(f"path {str(p)!r}: {str(parent) if not p.exists() else str(p)!r} is not writable")
+    try:  # the real test of writability (permission bits do not bind root; read-only file systems)
+        fd, probe = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".probe", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ExportError(f"path {str(p)!r}: cannot write in {str(parent)!r} ({exc.strerror})") from None
+    if p.exists() and not os.access(p, os.W_OK):
+        raise ExportError(f"path {str(p)!r}: the existing file is not writable")
     return p
 
 

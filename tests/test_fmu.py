@@ -1,0 +1,247 @@
+"""FMU export (issue 16, "FMI"): FMI 2.0 co-simulation and model-exchange FMUs checked by FMPy.
+
+References: ``ph.simulate`` on the same model (CVODES at tight tolerances, or the same
+generated C fixed-step integrator), the README's mass-spring-damper and the Section IV line
+loop (``formation_template()`` on a line of 3 robots, Table I values, the scenario's initial
+state). Tolerances:
+
+- the co-simulation FMU against ``ph.simulate`` with the same fixed-step integrator: 1e-12
+  (the same generated C takes the same steps; measured 0);
+- the co-simulation FMU with SDIRK3 at dt = 1e-3 against CVODES (rtol 1e-12): 1e-6, the
+  issue's bar; SDIRK3's global error is O(dt^3) (measured 7e-10 on the line loop);
+- the model-exchange FMU under FMPy's CVode (relative tolerance 1e-10) against CVODES: 1e-6;
+- the discrete gradient's energy balance H(t) - H(0) = E_supplied - E_dissipated: 1e-12
+  absolute on H ~ 0.5 (round-off over 10,000 steps; measured 3e-15).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import zipfile
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import phsym as ph
+from models import section_iv
+from models.components import mass_spring_damper
+from models.formation import formation_template
+
+fmpy = pytest.importorskip("fmpy")
+from fmpy.validation import validate_fmu  # noqa: E402
+
+pytestmark = pytest.mark.skipif(
+    shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler on this machine"
+)
+
+VALS = {"m": 1.0, "k": 1.0, "c": 0.1}
+TIGHT = ph.Cvodes(rtol=1e-12, atol=1e-14)
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("fmu-build-cache")
+
+
+@pytest.fixture(scope="module")
+def line():
+    """The Section IV line loop: the templated law (24) on a line of 3, Table I, x0 of the scenario."""
+    net = formation_template().on(ph.Graph.line(3))
+    sc = section_iv.scenario("line")
+    names = [s.name for s in sc.system.states]
+    x0 = np.array(sc.x0)[[names.index(n) for n in net.state_names]]
+    vals = {s.name: float(v) for s, v in section_iv.table_values().items()}
+    return net, x0, {k: v for k, v in vals.items() if k in {s.name for s in net.params}}
+
+
+def _states(res, names) -> np.ndarray:
+    return np.column_stack([res[n] for n in names])
+
+
+def test_cs_msd_valid_and_matches_simulate(tmp_path, cache):
+    msd = mass_spring_damper()
+    fmu = ph.export_fmu(msd, tmp_path / "msd.fmu", params=VALS, x0=[1, 0], cache_dir=cache)
+    assert validate_fmu(str(fmu.path)) == []
+    assert fmu.kind == "cs" and fmu.method == "implicit" and fmu.dt == 1e-3
+    t = np.linspace(0, 10, 101)
+    res = fmpy.simulate_fmu(str(fmu.path), stop_time=10, output_interval=0.1, output=["q", "p", "H", "y_force"])
+    assert np.abs(res["time"] - t).max() < 1e-12
+    same = ph.simulate(msd, [1, 0], t, params=VALS, integrator=ph.CFixedStep("implicit", 1e-3, cache_dir=cache))
+    assert np.abs(_states(res, ["q", "p"]) - same.x).max() < 1e-12
+    assert np.abs(res["H"] - same.H).max() < 1e-12
+    assert np.abs(res["y_force"] - same.outputs["force"][:, 0]).max() < 1e-12
+    ref = ph.simulate(msd, [1, 0], t, params=VALS, integrator=TIGHT)
+    assert np.abs(_states(res, ["q", "p"]) - ref.x).max() < 1e-6
+    assert np.abs(res["y_force"] - ref.outputs["force"][:, 0]).max() < 1e-6
+
+
+def test_cs_start_values_and_inputs(tmp_path, cache):
+    """States' and parameters' start values set by the importer, a constant port input."""
+    msd = mass_spring_damper()
+    fmu = ph.export_fmu(msd, tmp_path / "msd.fmu", params=VALS, inputs=[0.5], cache_dir=cache)
+    assert fmu.variable("u_force").start == 0.5 and fmu.variable("q").initial == "exact"
+    res = fmpy.simulate_fmu(
+        str(fmu.path), stop_time=2, output_interval=0.05, start_values={"q": 2.0, "k": 3.0}, output=["q", "p"]
+    )
+    t = np.linspace(0, 2, 41)
+    vals = {**VALS, "k": 3.0}
+    same = ph.simulate(
+        msd, [2, 0], t, params=vals, inputs=[0.5], integrator=ph.CFixedStep("implicit", 1e-3, cache_dir=cache)
+    )
+    assert np.abs(_states(res, ["q", "p"]) - same.x).max() < 1e-12
+
+
+def test_cs_discrete_gradient_energy_balance(tmp_path, cache):
+    """The discrete gradient inside the FMU: H(t) - H(0) = E_supplied - E_dissipated at
+    round-off, with a time-varying input from FMPy (held over each communication step)."""
+    msd = mass_spring_damper()
+    fmu = ph.export_fmu(
+        msd, tmp_path / "dg.fmu", params=VALS, x0=[1, 0], method="discrete_gradient", cache_dir=cache
+    )
+    assert validate_fmu(str(fmu.path)) == []
+    sig = np.array([(0.0, 0.0), (5.0, 1.0), (10.0, -1.0)], dtype=[("time", float), ("u_force", float)])
+    res = fmpy.simulate_fmu(
+        str(fmu.path), stop_time=10, output_interval=0.01, input=sig, output=["H", "E_dissipated", "E_supplied"]
+    )
+    balance = res["H"] - res["H"][0] + res["E_dissipated"] - res["E_supplied"]
+    assert np.abs(balance).max() < 1e-12
+    assert res["E_dissipated"][-1] > 0.01 and abs(res["E_supplied"][-1]) > 0.01  # both terms at work
+    # without input, the FMU is ph.simulate's discrete gradient step for step
+    free = fmpy.simulate_fmu(str(fmu.path), stop_time=10, output_interval=0.1, output=["q", "p"])
+    t = np.linspace(0, 10, 101)
+    dg = ph.simulate(
+        msd, [1, 0], t, params=VALS, integrator=ph.CFixedStep("discrete_gradient", 1e-3, cache_dir=cache)
+    )
+    assert np.abs(_states(free, ["q", "p"]) - dg.x).max() < 1e-12
+
+
+def test_me_msd_valid_and_matches_simulate(tmp_path, cache):
+    msd = mass_spring_damper()
+    fmu = ph.export_fmu(msd, tmp_path / "msd_me.fmu", "me", params=VALS, x0=[1, 0], cache_dir=cache)
+    assert validate_fmu(str(fmu.path)) == []
+    assert fmu.variable("der(q)").derivative == fmu.variable("q").value_reference + 1
+    res = fmpy.simulate_fmu(
+        str(fmu.path), stop_time=10, output_interval=0.1, relative_tolerance=1e-10, output=["q", "p", "y_force"]
+    )
+    t = np.linspace(0, 10, 101)
+    ref = ph.simulate(msd, [1, 0], t, params=VALS, integrator=TIGHT)
+    assert np.abs(_states(res, ["q", "p"]) - ref.x).max() < 1e-6
+    assert np.abs(res["y_force"] - ref.outputs["force"][:, 0]).max() < 1e-6
+
+
+def test_line_loop_cs_and_me(tmp_path, cache, line):
+    """Section IV line loop (templated network, 3 robots, 2 edges, 23 states)."""
+    net, x0, vals = line
+    names = list(net.state_names)
+    t = np.linspace(0, 10, 101)
+    ref = ph.simulate(net, x0, t, params=vals, integrator=TIGHT)
+    cs = ph.export_fmu(net, tmp_path / "line.fmu", params=vals, x0=x0, cache_dir=cache)
+    assert validate_fmu(str(cs.path)) == []
+    res = fmpy.simulate_fmu(str(cs.path), stop_time=10, output_interval=0.1, output=[*names, "H"])
+    same = ph.simulate(net, x0, t, params=vals, integrator=ph.CFixedStep("implicit", 1e-3, cache_dir=cache))
+    assert np.abs(_states(res, names) - same.x).max() < 1e-12
+    assert np.abs(_states(res, names) - ref.x).max() < 1e-6
+    assert np.abs(res["H"] - ref.H).max() < 1e-6
+    me = ph.export_fmu(net, tmp_path / "line_me.fmu", "me", params=vals, x0=x0, cache_dir=cache)
+    assert validate_fmu(str(me.path)) == []
+    res = fmpy.simulate_fmu(
+        str(me.path), stop_time=10, output_interval=0.1, relative_tolerance=1e-10, output=[*names, "H"]
+    )
+    assert np.abs(_states(res, names) - ref.x).max() < 1e-6
+
+
+def test_fmu_contents_sources_compile_and_reexport_is_identical(tmp_path, cache):
+    msd = mass_spring_damper()
+    a = ph.export_fmu(msd, tmp_path / "a.fmu", params=VALS, cache_dir=cache)
+    b = ph.export_fmu(msd, tmp_path / "b.fmu", params=VALS, cache_dir=cache)
+    assert a.path.read_bytes() == b.path.read_bytes() and a.guid == b.guid
+    c = ph.export_fmu(msd, tmp_path / "c.fmu", params={**VALS, "c": 0.2}, cache_dir=cache)
+    assert c.guid != a.guid  # another start value, another model description
+    with zipfile.ZipFile(a.path) as zf:
+        names = set(zf.namelist())
+        assert {"modelDescription.xml", "binaries/linux64/mass_spring_damper.so"} <= names
+        assert {"sources/fmi2Functions.h", "sources/LICENSE.txt", "sources/mass_spring_damper_fmu.c"} <= names
+        assert b"BSD" in zf.read("sources/fmi2Functions.h")
+        zf.extractall(tmp_path / "x")
+    srcs = sorted((tmp_path / "x" / "sources").glob("*.c"))
+    lib = ph.compile_c(srcs, "from_sources", cache_dir=cache)  # the sources alone build, -Werror
+    assert lib.is_file()
+    only = ph.export_fmu(msd, tmp_path / "src.fmu", params=VALS, binary=False)
+    assert not any(n.startswith("binaries/") for n in zipfile.ZipFile(only.path).namelist())
+
+
+def test_fmu_refuses_bad_parameters_at_initialisation(tmp_path, cache):
+    """A start value that violates a declared assumption (m positive) fails in the FMU, named."""
+    fmu = ph.export_fmu(mass_spring_damper(), tmp_path / "msd.fmu", params=VALS, cache_dir=cache)
+    msgs = []
+    with pytest.raises(Exception, match="fmi2ExitInitializationMode failed"):
+        fmpy.simulate_fmu(str(fmu.path), start_values={"m": -1.0}, logger=lambda *a: msgs.append(a[-1]))
+    assert b"parameter 'm' = -1: expected a positive value" in b"".join(msgs)
+    msgs.clear()
+    with pytest.raises(Exception, match="fmi2ExitInitializationMode failed"):
+        fmpy.simulate_fmu(str(fmu.path), start_values={"dt": 0.0}, logger=lambda *a: msgs.append(a[-1]))
+    assert b"parameter 'dt' = 0: expected a finite step size > 0" in b"".join(msgs)
+
+
+def test_export_fmu_errors_name_the_offender(tmp_path):
+    msd = mass_spring_damper()
+    with pytest.raises(ph.ExportError, match=r"kind 'fmi3': expected one of \['cs', 'me'\]"):
+        ph.export_fmu(msd, tmp_path / "a.fmu", "fmi3", params=VALS)
+    with pytest.raises(ph.ExportError, match=r"method 'euler': expected one of"):
+        ph.export_fmu(msd, tmp_path / "a.fmu", params=VALS, method="euler")
+    with pytest.raises(ph.ExportError, match=r"method 'rk4': a model-exchange FMU has no integrator"):
+        ph.export_fmu(msd, tmp_path / "a.fmu", "me", params=VALS, method="rk4")
+    with pytest.raises(ph.ExportError, match=r"dt = -1: expected a finite step size > 0"):
+        ph.export_fmu(msd, tmp_path / "a.fmu", params=VALS, dt=-1)
+    with pytest.raises(ph.ExportError, match=r"no value for \['c'\]"):
+        ph.export_fmu(msd, tmp_path / "a.fmu", params={"m": 1, "k": 1})
+    with pytest.raises(ph.ExportError, match=r"m = -1.0 violates its assumption positive"):
+        ph.export_fmu(msd, tmp_path / "a.fmu", params={**VALS, "m": -1})
+    with pytest.raises(ph.ExportError, match=r"x0: expected 2 values \(q, p\), found 3"):
+        ph.export_fmu(msd, tmp_path / "a.fmu", params=VALS, x0=[1, 2, 3])
+    with pytest.raises(ph.PHSymTypeError, match=r"model: expected a PHSystem, VectorField or templated Network"):
+        ph.export_fmu("msd", tmp_path / "a.fmu")
+    # names: not identifiers, or colliding with what the FMU adds
+    q, p = sp.Symbol("q'", real=True), sp.Symbol("p", real=True)
+    dt, m = sp.symbols("dt m", positive=True)
+    odd = ph.PHSystem("odd", (q, p), p**2 / (2 * m) + q**2 / 2, J=[[0, 1], [-1, 0]], params=(m,))
+    with pytest.raises(ph.ExportError, match=r"state names \[\"q'\"\] are not identifiers"):
+        ph.export_fmu(odd, tmp_path / "a.fmu", params=[1])
+    clash = ph.PHSystem("clash", (sp.Symbol("q", real=True), p), p**2 / (2 * dt), J=[[0, 1], [-1, 0]], params=(dt,))
+    with pytest.raises(ph.ExportError, match=r"names \['dt'\] are used twice"):
+        ph.export_fmu(clash, tmp_path / "a.fmu", params=[1])
+    vf = section_iv.scenario("line").system
+    with pytest.raises(ph.ExportError, match=r"method 'discrete_gradient' needs a pH system"):
+        ph.export_fmu(vf, tmp_path / "a.fmu", method="discrete_gradient")
+    with pytest.raises(ph.ExportError, match=r"prefix 'a b' is not a C identifier"):
+        ph.export_fmu(msd, tmp_path / "a.fmu", params=VALS, prefix="a b")
+
+
+def test_export_fmu_path_errors(tmp_path):
+    msd = mass_spring_damper()
+    with pytest.raises(ph.ExportError, match=r"an FMU file name ends in '.fmu'"):
+        ph.export_fmu(msd, tmp_path / "a.zip", params=VALS)
+    with pytest.raises(ph.ExportError, match=r"the directory '.*nowhere' does not exist"):
+        ph.export_fmu(msd, tmp_path / "nowhere" / "a.fmu", params=VALS)
+    (tmp_path / "d.fmu").mkdir()
+    with pytest.raises(ph.ExportError, match=r"is a directory"):
+        ph.export_fmu(msd, tmp_path / "d.fmu", params=VALS)
+    if os.geteuid() == 0:  # permission bits do not bind root: sysfs refuses new files
+        ro = "/sys"
+    else:
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o555)
+    with pytest.raises(ph.ExportError, match=r"cannot write in '.*' \(Permission denied\)"):
+        ph.export_fmu(msd, os.path.join(ro, "a.fmu"), params=VALS)
+    assert list(tmp_path.glob("*.tmp")) == []
+
+
+def test_export_fmu_compile_failure_raises_with_the_compiler_message(tmp_path):
+    with pytest.raises(ph.CompileError, match=r"C compilation failed"):
+        ph.export_fmu(
+            mass_spring_damper(), tmp_path / "a.fmu", params=VALS, compiler="false", cache_dir=tmp_path / "c"
+        )
+    assert not (tmp_path / "a.fmu").exists()  # nothing half-written is left
