@@ -66,9 +66,13 @@ def test_cs_msd_valid_and_matches_simulate(tmp_path, cache):
     assert validate_fmu(str(fmu.path)) == []
     assert fmu.kind == "cs" and fmu.method == "implicit" and fmu.dt == 1e-3
     t = np.linspace(0, 10, 101)
-    res = fmpy.simulate_fmu(str(fmu.path), stop_time=10, output_interval=0.1, output=["q", "p", "H", "y_force"])
+    res = fmpy.simulate_fmu(
+        str(fmu.path), stop_time=10, output_interval=0.1, output=["q", "p", "H", "y_force"]
+    )
     assert np.abs(res["time"] - t).max() < 1e-12
-    same = ph.simulate(msd, [1, 0], t, params=VALS, integrator=ph.CFixedStep("implicit", 1e-3, cache_dir=cache))
+    same = ph.simulate(
+        msd, [1, 0], t, params=VALS, integrator=ph.CFixedStep("implicit", 1e-3, cache_dir=cache)
+    )
     assert np.abs(_states(res, ["q", "p"]) - same.x).max() < 1e-12
     assert np.abs(res["H"] - same.H).max() < 1e-12
     assert np.abs(res["y_force"] - same.outputs["force"][:, 0]).max() < 1e-12
@@ -103,7 +107,11 @@ def test_cs_discrete_gradient_energy_balance(tmp_path, cache):
     assert validate_fmu(str(fmu.path)) == []
     sig = np.array([(0.0, 0.0), (5.0, 1.0), (10.0, -1.0)], dtype=[("time", float), ("u_force", float)])
     res = fmpy.simulate_fmu(
-        str(fmu.path), stop_time=10, output_interval=0.01, input=sig, output=["H", "E_dissipated", "E_supplied"]
+        str(fmu.path),
+        stop_time=10,
+        output_interval=0.01,
+        input=sig,
+        output=["H", "E_dissipated", "E_supplied"],
     )
     balance = res["H"] - res["H"][0] + res["E_dissipated"] - res["E_supplied"]
     assert np.abs(balance).max() < 1e-12
@@ -123,7 +131,11 @@ def test_me_msd_valid_and_matches_simulate(tmp_path, cache):
     assert validate_fmu(str(fmu.path)) == []
     assert fmu.variable("der(q)").derivative == fmu.variable("q").value_reference + 1
     res = fmpy.simulate_fmu(
-        str(fmu.path), stop_time=10, output_interval=0.1, relative_tolerance=1e-10, output=["q", "p", "y_force"]
+        str(fmu.path),
+        stop_time=10,
+        output_interval=0.1,
+        relative_tolerance=1e-10,
+        output=["q", "p", "y_force"],
     )
     t = np.linspace(0, 10, 101)
     ref = ph.simulate(msd, [1, 0], t, params=VALS, integrator=TIGHT)
@@ -201,7 +213,9 @@ def test_export_fmu_errors_name_the_offender(tmp_path):
         ph.export_fmu(msd, tmp_path / "a.fmu", params={**VALS, "m": -1})
     with pytest.raises(ph.ExportError, match=r"x0: expected 2 values \(q, p\), found 3"):
         ph.export_fmu(msd, tmp_path / "a.fmu", params=VALS, x0=[1, 2, 3])
-    with pytest.raises(ph.PHSymTypeError, match=r"model: expected a PHSystem, VectorField or templated Network"):
+    with pytest.raises(
+        ph.PHSymTypeError, match=r"model: expected a PHSystem, VectorField or templated Network"
+    ):
         ph.export_fmu("msd", tmp_path / "a.fmu")
     # names: not identifiers, or colliding with what the FMU adds
     q, p = sp.Symbol("q'", real=True), sp.Symbol("p", real=True)
@@ -209,7 +223,9 @@ def test_export_fmu_errors_name_the_offender(tmp_path):
     odd = ph.PHSystem("odd", (q, p), p**2 / (2 * m) + q**2 / 2, J=[[0, 1], [-1, 0]], params=(m,))
     with pytest.raises(ph.ExportError, match=r"state names \[\"q'\"\] are not identifiers"):
         ph.export_fmu(odd, tmp_path / "a.fmu", params=[1])
-    clash = ph.PHSystem("clash", (sp.Symbol("q", real=True), p), p**2 / (2 * dt), J=[[0, 1], [-1, 0]], params=(dt,))
+    clash = ph.PHSystem(
+        "clash", (sp.Symbol("q", real=True), p), p**2 / (2 * dt), J=[[0, 1], [-1, 0]], params=(dt,)
+    )
     with pytest.raises(ph.ExportError, match=r"names \['dt'\] are used twice"):
         ph.export_fmu(clash, tmp_path / "a.fmu", params=[1])
     vf = section_iv.scenario("line").system
