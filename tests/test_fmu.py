@@ -261,3 +261,25 @@ def test_export_fmu_compile_failure_raises_with_the_compiler_message(tmp_path):
             mass_spring_damper(), tmp_path / "a.fmu", params=VALS, compiler="false", cache_dir=tmp_path / "c"
         )
     assert not (tmp_path / "a.fmu").exists()  # nothing half-written is left
+
+
+def test_cli_generate_fmu(tmp_path, capsys, line):
+    """``phsym generate line --fmu`` writes the Section IV line loop's co-simulation FMU, whose
+    start values are the scenario's (Table I, its initial state, dt = 1 ms)."""
+    from phsym.cli import main
+
+    out = tmp_path / "out"
+    assert main(["generate", "line", "--fmu", "--out", str(out)]) == 0
+    path = out / "line" / "line.fmu"
+    assert f"wrote {path}" in capsys.readouterr().out
+    assert validate_fmu(str(path)) == []
+    net, x0, vals = line
+    md = fmpy.read_model_description(str(path))
+    start = {v.name: float(v.start) for v in md.modelVariables if v.start is not None}
+    assert [start[n] for n in net.state_names] == pytest.approx(list(x0), abs=0)
+    assert {k: start[k] for k in vals} == pytest.approx(vals, abs=0)
+    assert start["dt"] == 1e-3 and md.coSimulation.modelIdentifier.startswith("formation_24")
+    assert main(["generate", "network", "--fmu", "--out", str(tmp_path / "n")]) == 3
+    assert "network is a template without a graph" in capsys.readouterr().err
+    assert main(["generate", "line", "--fmu", "--controller", "--out", str(tmp_path / "c")]) == 3
+    assert "--controller and --fmu exclude each other" in capsys.readouterr().err
