@@ -283,3 +283,59 @@ def test_cli_generate_fmu(tmp_path, capsys, line):
     assert "network is a template without a graph" in capsys.readouterr().err
     assert main(["generate", "line", "--fmu", "--controller", "--out", str(tmp_path / "c")]) == 3
     assert "--controller and --fmu exclude each other" in capsys.readouterr().err
+
+
+def test_unrolled_vector_field_fmu_matches_network_fmu(tmp_path, cache, line):
+    """The same Section IV line loop exported twice: the unrolled ``VectorField`` (dense
+    Newton) and the templated network (block lower-triangular Newton), both SDIRK3 at 1 ms.
+    Both solve each stage to the Newton tolerance 1e-12, so they agree far below 1e-9
+    (measured 1.6e-13)."""
+    net, x0, vals = line
+    sc = section_iv.scenario("line")
+    vf = ph.export_fmu(sc.system, tmp_path / "vf.fmu", params=sc.params, x0=sc.x0, cache_dir=cache)
+    assert validate_fmu(str(vf.path)) == []
+    nw = ph.export_fmu(net, tmp_path / "net.fmu", params=vals, x0=x0, cache_dir=cache)
+    names = [*net.state_names, "H"]
+    a = fmpy.simulate_fmu(str(vf.path), stop_time=5, output_interval=0.1, output=names)
+    b = fmpy.simulate_fmu(str(nw.path), stop_time=5, output_interval=0.1, output=names)
+    assert np.abs(_states(a, names) - _states(b, names)).max() < 1e-9
+
+
+def test_cs_fmi_calls(tmp_path, cache):
+    """The FMI 2.0 calls one by one (FMPy's FMU2Slave): a communication step that is not a
+    multiple of dt is split into ceil(h / dt) equal steps; fixed parameters cannot be set once
+    initialised; fmi2Reset restores the start values; a wrong GUID is refused."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    msd = mass_spring_damper()
+    fmu = ph.export_fmu(msd, tmp_path / "msd.fmu", params=VALS, x0=[1, 0], cache_dir=cache)
+    md = read_model_description(str(fmu.path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzipped = extract(str(fmu.path))
+    slave = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=unzipped,
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="a",
+    )
+    slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.0015)  # 2 steps of 0.75 ms
+    got = slave.getReal([vr["q"], vr["p"]])
+    want = ph.simulate(
+        msd, [1, 0], [0, 0.0015], params=VALS, integrator=ph.CFixedStep("implicit", 7.5e-4, cache_dir=cache)
+    ).x[-1]
+    assert np.abs(np.array(got) - want).max() < 1e-15
+    with pytest.raises(Exception, match="fmi2SetReal failed"):
+        slave.setReal([vr["m"]], [2.0])
+    slave.reset()
+    assert slave.getReal([vr["q"], vr["p"], vr["m"]]) == [1.0, 0.0, 1.0]
+    slave.terminate()
+    slave.freeInstance()
+    wrong = FMU2Slave(guid="{0}", unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier)
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        wrong.instantiate()
+    shutil.rmtree(unzipped, ignore_errors=True)
