@@ -16,6 +16,7 @@ state). Tolerances:
 
 from __future__ import annotations
 
+import ctypes
 import os
 import shutil
 import zipfile
@@ -306,7 +307,24 @@ def test_cs_fmi_calls(tmp_path, cache):
     multiple of dt is split into ceil(h / dt) equal steps; fixed parameters cannot be set once
     initialised; fmi2Reset restores the start values; a wrong GUID is refused."""
     from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi2 import (
+        FMU2Slave,
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+    )
+    from fmpy.logging import addLoggerProxy
+    from fmpy.simulation import calloc, free
+
+    # own callbacks, alive for the whole test: FMPy's native logger proxy keeps one global
+    # logger, which a finished simulate_fmu(logger=...) leaves dangling for its defaults
+    msgs: list[bytes] = []
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: msgs.append(msg))
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    addLoggerProxy(ctypes.byref(callbacks))
 
     msd = mass_spring_damper()
     fmu = ph.export_fmu(msd, tmp_path / "msd.fmu", params=VALS, x0=[1, 0], cache_dir=cache)
@@ -319,7 +337,7 @@ def test_cs_fmi_calls(tmp_path, cache):
         modelIdentifier=md.coSimulation.modelIdentifier,
         instanceName="a",
     )
-    slave.instantiate()
+    slave.instantiate(callbacks=callbacks)
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.exitInitializationMode()
@@ -331,11 +349,59 @@ def test_cs_fmi_calls(tmp_path, cache):
     assert np.abs(np.array(got) - want).max() < 1e-15
     with pytest.raises(Exception, match="fmi2SetReal failed"):
         slave.setReal([vr["m"]], [2.0])
+    assert b"are set before initialisation ends: variable 'm' (valueReference 0)" in msgs[-1]
     slave.reset()
     assert slave.getReal([vr["q"], vr["p"], vr["m"]]) == [1.0, 0.0, 1.0]
     slave.terminate()
     slave.freeInstance()
     wrong = FMU2Slave(guid="{0}", unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier)
     with pytest.raises(Exception, match="Failed to instantiate"):
-        wrong.instantiate()
+        wrong.instantiate(callbacks=callbacks)
+    assert b"fmuGUID does not match" in msgs[-1]
     shutil.rmtree(unzipped, ignore_errors=True)
+
+
+def _two_ports() -> ph.PHSystem:
+    """Two masses (one with a quartic spring) and two ports, one of dimension 2."""
+    q1, q2, p1, p2 = sp.symbols("q1 q2 p1 p2", real=True)
+    m, k = sp.symbols("m k", positive=True)
+    H = (p1**2 + p2**2) / (2 * m) + k * (q1**2 + q2**2) / 2 + q1**4 / 4
+    J = [[0, 0, 1, 0], [0, 0, 0, 1], [-1, 0, 0, 0], [0, -1, 0, 0]]
+    ports = {"f": [[0, 0], [0, 0], [1, 0], [0, 1]], "g1": [[0], [0], [1], [1]]}
+    R = sp.diag(0, 0, 0, sp.Rational(1, 10))
+    return ph.PHSystem("two", (q1, q2, p1, p2), H, J=J, R=R, ports=ports, params=(m, k))
+
+
+def test_port_outputs_in_port_order_and_a_system_without_params_or_ports(tmp_path, cache):
+    """y_<port>_<k> for a port of dimension 2, port by port, equal ph.simulate's outputs; a
+    system with neither parameters nor ports (empty variable ranges) builds, CS and ME."""
+    s = _two_ports()
+    fmu = ph.export_fmu(s, tmp_path / "two.fmu", params=[1, 2], x0=[1, 0.5, 0, 0], inputs=[0.1, -0.2, 0.3])
+    assert [v.name for v in fmu.variables if v.causality in ("input", "output")] == [
+        *("u_f_0", "u_f_1", "u_g1", "H", "y_f_0", "y_f_1", "y_g1")
+    ]
+    assert validate_fmu(str(fmu.path)) == []
+    res = fmpy.simulate_fmu(
+        str(fmu.path), stop_time=3, output_interval=0.1, output=["y_f_0", "y_f_1", "y_g1"]
+    )
+    ref = ph.simulate(
+        s,
+        [1, 0.5, 0, 0],
+        np.linspace(0, 3, 31),
+        params=[1, 2],
+        inputs=[0.1, -0.2, 0.3],
+        integrator=ph.CFixedStep("implicit", 1e-3, cache_dir=cache),
+    )
+    assert np.abs(_states(res, ["y_f_0", "y_f_1"]) - ref.outputs["f"]).max() < 1e-12
+    assert np.abs(res["y_g1"] - ref.outputs["g1"][:, 0]).max() < 1e-12
+    q, p = sp.symbols("q p", real=True)
+    free = ph.PHSystem("free", (q, p), p**2 / 2 + q**2 / 2, J=[[0, 1], [-1, 0]])
+    for kind, method in (("cs", "discrete_gradient"), ("me", None)):
+        f = ph.export_fmu(
+            free, tmp_path / f"free_{kind}.fmu", kind, method=method, x0=[1, 0], cache_dir=cache
+        )
+        assert validate_fmu(str(f.path)) == []
+        res = fmpy.simulate_fmu(
+            str(f.path), stop_time=3, output_interval=0.1, relative_tolerance=1e-10, output=["H"]
+        )
+        assert np.abs(res["H"] - 0.5).max() < (1e-13 if kind == "cs" else 1e-6)  # H is conserved
