@@ -405,3 +405,106 @@ def test_port_outputs_in_port_order_and_a_system_without_params_or_ports(tmp_pat
             str(f.path), stop_time=3, output_interval=0.1, relative_tolerance=1e-10, output=["H"]
         )
         assert np.abs(res["H"] - 0.5).max() < (1e-13 if kind == "cs" else 1e-6)  # H is conserved
+
+
+# a C importer that calls every FMI function of the FMU sources (argv: GUID, number of value
+# references, 0 model exchange / 1 co-simulation)
+_DRIVER = r"""
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include "fmi2Functions.h"
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                   fmi2String message, ...) {
+    va_list ap;
+    (void)env;
+    va_start(ap, message);
+    fprintf(stdout, "log %s %d %s: ", name, (int)status, category);
+    vfprintf(stdout, message, ap);
+    fprintf(stdout, "\n");
+    va_end(ap);
+}
+int main(int argc, char **argv) {
+    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2ValueReference vr[4096];
+    fmi2Real v[4096], x[4096];
+    fmi2EventInfo info;
+    fmi2Boolean enter, term;
+    int i, n, cs, bad = 0;
+    fmi2Component c;
+    if (argc != 4) return 2;
+    n = atoi(argv[2]);
+    cs = atoi(argv[3]);
+    if (fmi2Instantiate("wrong", cs ? fmi2CoSimulation : fmi2ModelExchange, "{0}", "", &cb, 0, 0)) return 3;
+    if (fmi2Instantiate("kind", cs ? fmi2ModelExchange : fmi2CoSimulation, argv[1], "", &cb, 0, 0)) return 4;
+    c = fmi2Instantiate("a", cs ? fmi2CoSimulation : fmi2ModelExchange, argv[1], "", &cb, 0, 1);
+    if (!c) return 5;
+    for (i = 0; i < n; ++i) vr[i] = (fmi2ValueReference)i;
+    bad |= fmi2GetReal(c, vr, (size_t)n, v) != fmi2OK;
+    bad |= fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK;
+    bad |= fmi2EnterInitializationMode(c) != fmi2OK;
+    bad |= fmi2ExitInitializationMode(c) != fmi2OK;
+    if (cs) {
+        for (i = 0; i < 50; ++i) bad |= fmi2DoStep(c, 0.01 * i, 0.01, fmi2True) != fmi2OK;
+        bad |= fmi2DoStep(c, 0.5, 0.0015, fmi2True) != fmi2OK;
+        bad |= fmi2DoStep(c, 0.5, -1.0, fmi2True) != fmi2Error;
+    } else {
+        bad |= fmi2NewDiscreteStates(c, &info) != fmi2OK;
+        bad |= fmi2EnterContinuousTimeMode(c) != fmi2OK;
+        bad |= fmi2SetTime(c, 0.1) != fmi2OK;
+        bad |= fmi2GetEventIndicators(c, x, 0) != fmi2OK;
+        bad |= fmi2CompletedIntegratorStep(c, fmi2True, &enter, &term) != fmi2OK;
+    }
+    bad |= fmi2GetReal(c, vr, (size_t)n, v) != fmi2OK;
+    vr[0] = (fmi2ValueReference)n;
+    bad |= fmi2GetReal(c, vr, 1, v) != fmi2Error;
+    bad |= fmi2SetReal(c, vr, 1, v) != fmi2Error;
+    bad |= fmi2GetDirectionalDerivative(c, vr, 1, vr, 1, v, x) != fmi2Error;
+    bad |= fmi2GetFMUstate(c, NULL) != fmi2Error;
+    bad |= fmi2Reset(c) != fmi2OK;
+    bad |= fmi2GetContinuousStates(c, x, 1) != fmi2Error; /* nx does not match */
+    bad |= fmi2Terminate(c) != fmi2OK;
+    fmi2FreeInstance(c);
+    printf("done %d\n", bad);
+    return bad;
+}
+"""
+
+SAN = ("-std=c99", "-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined")
+SAN += ("-fno-sanitize-recover=all", "-Wall", "-Wextra", "-Werror", "-pedantic")
+
+
+@pytest.mark.slow  # two sanitizer builds per kind: about 13 s each on the loaded 2-core machine
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed for the sanitizers")
+@pytest.mark.parametrize("kind", ["cs", "me"])
+def test_fmu_sources_under_sanitizers(tmp_path, kind, line):
+    """Every FMI function of the shipped sources, called from C, clean under
+    -fsanitize=address,undefined (the msd with the discrete gradient, the line-loop network)."""
+    import subprocess
+
+    net, x0, vals = line
+    for name, model, opts in (
+        (
+            "msd",
+            mass_spring_damper(),
+            {"params": VALS, "method": "discrete_gradient" if kind == "cs" else None},
+        ),
+        ("line", net, {"params": vals, "x0": x0}),
+    ):
+        fmu = ph.export_fmu(model, tmp_path / f"{name}.fmu", kind, binary=False, **opts)
+        d = tmp_path / f"{name}_{kind}"
+        zipfile.ZipFile(fmu.path).extractall(d)
+        (d / "sources" / "driver.c").write_text(_DRIVER)
+        exe = ph.compile_c(
+            sorted((d / "sources").glob("*.c")), "driver", shared=False, flags=SAN, cache_dir=tmp_path / "c"
+        )
+        out = subprocess.run(
+            [str(exe), fmu.guid, str(len(fmu.variables)), str(int(kind == "cs"))],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert out.returncode == 0 and "done 0" in out.stdout, out.stdout + out.stderr
+        assert "runtime error" not in out.stderr and "AddressSanitizer" not in out.stderr, out.stderr
+        assert "fmuGUID does not match" in out.stdout and "nx = 1, expected" in out.stdout
+        assert ("communicationStepSize = -1" in out.stdout) == (kind == "cs")
