@@ -21,17 +21,16 @@ import os
 import shutil
 import zipfile
 
+import fmpy  # in the test extra: a missing FMPy fails these tests rather than skipping them
 import numpy as np
 import pytest
 import sympy as sp
+from fmpy.validation import validate_fmu
 
 import phsym as ph
 from models import section_iv
 from models.components import mass_spring_damper
 from models.formation import formation_template
-
-fmpy = pytest.importorskip("fmpy")
-from fmpy.validation import validate_fmu  # noqa: E402
 
 pytestmark = pytest.mark.skipif(
     shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler on this machine"
