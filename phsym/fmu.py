@@ -21,6 +21,12 @@ Variables (all ``Real``, value references in this order):
   ``H(t) - H(0) = E_supplied - E_dissipated`` holds to round-off;
 - model exchange: ``der(<state>)``.
 
+Co-simulation: ``fmi2DoStep`` divides a communication step ``h`` into ``ceil(h / dt)`` equal
+steps (``dt`` itself when ``h`` is a multiple of ``dt``), holding the inputs over ``h``; a
+failed step (Newton, a non-finite state) is an ``fmi2Error`` whose logged message names the
+time and the reason. Start values are checked when initialisation ends (finite, ``dt > 0``,
+and each parameter's declared assumption, e.g. a positive mass), naming the variable.
+
 The names must be identifiers (``[A-Za-z_][A-Za-z0-9_]*``), the same in every importing
 tool, and distinct from the names the export adds (``dt``, ``H``, ...).
 """
