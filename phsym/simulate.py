@@ -18,6 +18,7 @@ import numpy as np
 import sympy as sp
 
 from .casadi_export import CasadiModel, ExportError, param_vector, to_casadi
+from .cnames import c_identifier
 from .errors import PHSymError, PHSymWarning
 from .system import PHSystem
 from .vector_field import VectorField
@@ -88,7 +89,9 @@ class _Sundials:
             "disable_internal_warnings": True,
             "show_eval_warnings": False,
         }
-        return ca.integrator(f"{model.system.name}_{self.plugin}", self.plugin, dae, t0, list(grid), opts)
+        # CasADi names are identifiers: a composite's default name ("m1+s") is not one
+        name = f"{c_identifier(model.system.name)}_{self.plugin}"
+        return ca.integrator(name, self.plugin, dae, t0, list(grid), opts)
 
     def run(self, model, x0, t, u, p, progress):
         q = np.concatenate([u, p])
