@@ -39,6 +39,7 @@ from .controller import (
 from .errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWarning, PortError
 from .graphs import incidence_matrix, is_connected, line_incidence, ring_incidence
 from .information import check_information_pattern, information_violations
+from .inputs import InputError, Samples
 from .network_proof import ph_template, verify_network
 from .results import Certificate, CheckResult, Status, VerificationResult
 from .simulate import (
@@ -95,6 +96,7 @@ __all__ = [
     "GraphError",
     "Idas",
     "ImplicitEuler",
+    "InputError",
     "IntegratorError",
     "Interconnection",
     "ModelError",
@@ -109,6 +111,7 @@ __all__ = [
     "Port",
     "PortError",
     "Renaming",
+    "Samples",
     "SimulationResult",
     "Status",
     "Substitution",

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import logging
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -20,6 +20,7 @@ import sympy as sp
 from .casadi_export import CasadiModel, ExportError, param_vector, to_casadi
 from .cnames import c_identifier
 from .errors import PHSymError, PHSymWarning
+from .inputs import HeldInput, Samples, held_input
 from .system import PHSystem
 from .vector_field import VectorField
 
@@ -124,6 +125,53 @@ class _Sundials:
             if bar is not None:
                 bar.close()
         return np.vstack(xs), {"calls": len(t) - 1}
+
+    def _make_held(self, model: CasadiModel) -> ca.Function:
+        """One integrator for every segment of a held input, in the segment's own time
+        ``tau = (t - t_a) / h`` in [0, 1]: ``dx/dtau = h f(x, u_a + tau (u_b - u_a), p)`` with
+        ``(h, u_a, u_b - u_a, p)`` as its parameters; exact for both holds (``u_b = u_a`` for
+        the zero-order hold)."""
+        x = ca.SX.sym("x", model.nx)
+        tau = ca.SX.sym("tau")
+        q = ca.SX.sym("q", 1 + 2 * model.nu + model.np)
+        h, ua, du, p = q[0], q[1 : 1 + model.nu], q[1 + model.nu : 1 + 2 * model.nu], q[1 + 2 * model.nu :]
+        dae = {"x": x, "t": tau, "p": q, "ode": h * model.f(x, ua + tau * du, p)}
+        opts = {
+            "abstol": self.atol,
+            "reltol": self.rtol,
+            "max_num_steps": self.max_num_steps,
+            "disable_internal_warnings": True,
+            "show_eval_warnings": False,
+        }
+        name = f"{c_identifier(model.system.name)}_{self.plugin}_held"
+        return ca.integrator(name, self.plugin, dae, 0.0, [1.0], opts)
+
+    def run_held(self, model, x0, t, u: HeldInput, p, progress):
+        """Integrate segment by segment of the held input ``u`` (see :meth:`_make_held`)."""
+        F = self._make_held(model)
+        T = u.times
+        bar = _progress(u.segments, progress, self.plugin)
+        xs = [np.asarray(x0, dtype=float)]
+        try:
+            for k in range(u.segments):
+                q = np.concatenate([[T[k + 1] - T[k]], u.start[k], u.end[k] - u.start[k], p])
+                try:
+                    xk = np.array(F(x0=xs[-1], p=q)["xf"]).reshape(-1)
+                except RuntimeError as exc:
+                    msg = str(exc).strip().splitlines()[-1]
+                    raise IntegratorError(
+                        f"{self.plugin} failed between t = {T[k]:.6g} and {T[k + 1]:.6g} "
+                        f"(reached t = {T[k]:.6g}): {msg}"
+                    ) from None
+                if not np.all(np.isfinite(xk)):
+                    raise IntegratorError(f"{self.plugin}: state not finite at t = {T[k + 1]:.6g}")
+                xs.append(xk)
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
+        return np.vstack(xs)[u.out], {"calls": u.segments, "segments": u.segments}
 
 
 @dataclass(frozen=True)
@@ -242,6 +290,86 @@ class CFixedStep:
                 f"{self.dt:.3g}): {lib.status_message(st)}"
             )
         return traj, {"steps": nsteps, "energy_log": elog, "library": str(lib.library)}
+
+    def run_held(self, model, x0, t, u: HeldInput, p, progress):
+        """Integrate segment by segment of the held input ``u``; every breakpoint (output
+        time or sample time) must lie on the ``dt`` grid from ``t[0]``. Zero-order hold: the
+        segment's constant input (exact). Linear hold (``rk4``, ``implicit``): the system with a
+        clock state ``tau`` (``tau' = 1``, reset per segment) and ``u = u_a + tau s`` with
+        ``u_a``, ``s`` as parameters, so the methods keep their order; the discrete gradient
+        takes the zero-order hold only."""
+        from .codegen import check_steps, load
+
+        check_steps(self.dt, 0)
+        T = u.times
+        n = np.rint((T - T[0]) / self.dt).astype(np.int64)
+        off = np.abs(n * self.dt - (T - T[0])) > 1e-9 * np.maximum(self.dt, np.abs(T - T[0]))
+        off |= np.diff(n, prepend=-1) < 1
+        if off.any():
+            bad = T[off][:5].tolist()
+            raise IntegratorError(
+                f"{self.name}: the breakpoints {bad} (output or sample times) are not on the dt = "
+                f"{self.dt:.6g} grid from t = {T[0]:.6g}; choose dt dividing every sample and output spacing"
+            )
+        check_steps(self.dt, int(n[-1]))
+        linear = u.hold == "linear"
+        if linear and self.method == "discrete_gradient":
+            raise IntegratorError(
+                f"{self.name}: takes constant or zero-order-hold inputs only (Samples(..., hold='zoh')); "
+                "for a linear hold use c_implicit or c_rk4"
+            )
+        if self.method == "discrete_gradient" and not model.is_ph:
+            raise IntegratorError(f"{self.name}: the discrete gradient needs a pH system (J - R, g)")
+        if not isinstance(model.system, PHSystem):
+            raise IntegratorError(f"{self.name}: time-varying inputs need a PHSystem (ports with inputs)")
+        lib = load(_linear_hold_field(model.system) if linear else model.system, cache_dir=self.cache_dir)
+        bar = _progress(u.segments, progress, self.name)
+        xs = [np.asarray(x0, dtype=float)]
+        logs = []
+        try:
+            for k in range(u.segments):
+                steps = int(n[k + 1] - n[k])
+                if linear:
+                    slope = (u.end[k] - u.start[k]) / (T[k + 1] - T[k])
+                    xa, ua, pa = np.append(xs[-1], 0.0), np.zeros(0), np.concatenate([p, u.start[k], slope])
+                else:
+                    xa, ua, pa = xs[-1], u.start[k], p
+                traj, elog, st, done = lib.simulate(
+                    self.method, self.dt, steps, steps, xa, ua, pa, energy=True
+                )
+                if st != 0:
+                    raise IntegratorError(
+                        f"{self.name} failed at t = {T[k] + done * self.dt:.6g} (after "
+                        f"{n[k] + done} steps of dt = {self.dt:.3g}): {lib.status_message(st)}"
+                    )
+                xs.append(traj[-1, : model.nx].copy())
+                logs.append(elog)
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
+        stats = {"steps": int(n[-1]), "segments": u.segments, "library": str(lib.library)}
+        if not linear:
+            stats["energy_log"] = np.vstack(logs)
+        return np.vstack(xs)[u.out], stats
+
+
+def _linear_hold_field(system: PHSystem) -> VectorField:
+    """``system`` driven by ``u = u_a + tau s``: states ``(x, tau)``, ``tau' = 1``, parameters
+    ``(params, u_a, s)`` (one ``u_a`` and one ``s`` per input, in ``system.inputs`` order)."""
+    tau = sp.Dummy("tau", real=True)
+    ua = [sp.Dummy(f"{v.name}_a", real=True) for v in system.inputs]
+    sl = [sp.Dummy(f"{v.name}_slope", real=True) for v in system.inputs]
+    sub = {v: a + tau * s for v, a, s in zip(system.inputs, ua, sl, strict=True)}
+    f = [*system.dynamics.subs(sub), sp.Integer(1)]
+    return VectorField(
+        f"{system.name}_linear_hold",
+        (*system.states, tau),
+        f,
+        hamiltonian=system.hamiltonian,
+        params=(*system.params, *ua, *sl),
+    )
 
 
 DG_CHECK_MAX_STATES = 1000  # the discrete-gradient stiffness check: dense eigenvalues up to this size
@@ -398,11 +526,11 @@ def simulate(
     x0: Sequence[float] | Mapping[sp.Symbol, float],
     t: Sequence[float],
     params: Mapping | Sequence[float] | None = None,
-    inputs: Sequence[float] | None = None,
+    inputs: Sequence[float] | Samples | Callable[[float], Sequence[float]] | None = None,
     integrator: str | Integrator = "cvodes",
     progress: bool = False,
 ) -> SimulationResult:
-    """Simulate a pH system over the time grid ``t`` with constant port inputs.
+    """Simulate a pH system over the time grid ``t`` with constant or time-varying port inputs.
 
     Parameters
     ----------
@@ -410,7 +538,14 @@ def simulate(
     x0 : sequence or mapping state -> value
     t : increasing times; the result is sampled there
     params : mapping (symbol or name -> value) or sequence in ``system.params`` order
-    inputs : constant port inputs (``system.inputs`` order); zero by default
+    inputs : port inputs (``system.inputs`` order); zero by default. Constant numbers, a
+        :class:`~phsym.Samples` (zero-order or linear hold), or a callable ``u(t)`` evaluated at
+        the output times ``t`` only and held linearly between them (see :mod:`phsym.inputs`).
+        Time-varying inputs are integrated segment by segment between the breakpoints (output
+        and sample times): exact for the hold with ``cvodes``/``idas`` (to their tolerance) and
+        the C integrators (to their order; every breakpoint on their ``dt`` grid; the discrete
+        gradient takes the zero-order hold only). ``supply``, ``dHdt`` and ``outputs`` use the
+        input at each output time (right-continuous).
     integrator : name or strategy object (see :func:`integrator`)
     progress : show a progress bar (tqdm)
 
@@ -420,6 +555,19 @@ def simulate(
     >>> res = simulate(mass_spring_damper(), [1.0, 0.0], [0.0, 1.0, 2.0], params={"m": 1, "k": 1, "c": 0.5})
     >>> bool(res.H[-1] < res.H[0])
     True
+
+    A force ramp ``u(t) = t`` (linear hold: exact), and a force step at ``t = 0.5`` (zero-order hold):
+
+    >>> ramp = Samples([0.0, 2.0], [0.0, 2.0], hold="linear")
+    >>> res = simulate(mass_spring_damper(), [0.0, 0.0], [0.0, 1.0, 2.0], params={"m": 1, "k": 1, "c": 0.5},
+    ...                inputs=ramp)
+    >>> res.supply.shape
+    (3,)
+    >>> step = Samples([0.0, 0.5], [[0.0], [1.0]])  # u = 0 on [0, 0.5), 1 from 0.5 on
+    >>> res = simulate(mass_spring_damper(), [0.0, 0.0], [0.0, 0.5], params={"m": 1, "k": 1, "c": 0.5},
+    ...                inputs=step)
+    >>> float(res.x[-1, 0])  # nothing has moved yet
+    0.0
     """
     from .templated import Network, NetworkCasadi, network_casadi
 
@@ -448,21 +596,24 @@ def simulate(
     pv = np.asarray(
         sys_.param_vector(params) if isinstance(sys_, Network) else param_vector(sys_, params), dtype=float
     )
-    uv = np.zeros(model.nu) if inputs is None else np.asarray(inputs, dtype=float).reshape(-1)
-    if uv.size != model.nu:
-        raise ExportError(
-            f"inputs: expected {model.nu} values ({[u.name for u in sys_.inputs]}), found {uv.size}"
-        )
+    held = held_input(inputs, model.nu, [u.name for u in sys_.inputs], tt)
+    uv = held.at_outputs[0] if isinstance(held, HeldInput) else held
     _warn_if_stiff_for_dg(strategy, model, xv, uv, pv)
     _log.info(
         "simulate %s: %d states, %d output times, integrator %s", sys_.name, sys_.n, tt.size, strategy.name
     )
-    X, stats = strategy.run(model, xv, tt, uv, pv, progress)
+    if isinstance(held, HeldInput):
+        run_held = getattr(strategy, "run_held", None)
+        if run_held is None:
+            raise IntegratorError(f"{strategy.name}: takes constant inputs only (no run_held)")
+        X, stats = run_held(model, xv, tt, held, pv, progress)
+    else:
+        X, stats = strategy.run(model, xv, tt, uv, pv, progress)
     _log.debug("simulate %s: done (%s)", sys_.name, ", ".join(f"{k}={v}" for k, v in stats.items()))
     K = len(tt)
     Xt = X.T
     P = np.tile(pv.reshape(-1, 1), (1, K))
-    U = np.tile(uv.reshape(-1, 1), (1, K))
+    U = held.at_outputs.T if isinstance(held, HeldInput) else np.tile(uv.reshape(-1, 1), (1, K))
     H = np.array(model.H.map(K)(Xt, P)).reshape(-1)
     if model.is_ph:
         diss = np.array(model.dissipation.map(K)(Xt, P)).reshape(-1)
