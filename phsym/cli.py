@@ -378,9 +378,18 @@ def _cmd_corrections(args: argparse.Namespace) -> int:
     return 0
 
 
-def generate_scenarios(names: Sequence[str], out: Path, build: bool = False) -> list[Path]:
+BUILTIN_GENERATE = ("line", "triangle", "network")
+"""``phsym generate`` names that are not scenario files: the unrolled Section IV C of line and
+triangle, and the templated network C of law (24)."""
+
+
+def generate_scenarios(
+    names: Sequence[str], out: Path, build: bool = False, overrides: Sequence[str] = ()
+) -> list[Path]:
     """Write the C of each named Section IV closed loop into ``out/<name>/`` (byte-for-byte
-    reproducible); with ``build``, also compile its example ``main``."""
+    reproducible); with ``build``, also compile its example ``main``. ``overrides``
+    (``key=value``, as for ``phsym simulate --set``) apply to the scenarios, not to
+    :data:`BUILTIN_GENERATE`."""
     from models.section_iv import scenario
 
     from .build import compile_c
@@ -400,7 +409,7 @@ def generate_scenarios(names: Sequence[str], out: Path, build: bool = False) -> 
                 print(f"built {exe}")
             continue
         if name not in ("line", "triangle"):  # any scenario: the templated C + its input
-            written.append(_generate_from_scenario(name, out, build))
+            written.append(_generate_from_scenario(name, out, build, overrides))
             continue
         sc = scenario(name)
         gen = generate_c(
@@ -420,15 +429,16 @@ def generate_scenarios(names: Sequence[str], out: Path, build: bool = False) -> 
     return written
 
 
-def _generate_from_scenario(spec: str, out: Path, build: bool) -> Path:
-    """The graph-templated C of a scenario's closed loop, ``input.txt`` for its example main
-    (graph, parameters, initial state) and ``run.sh``; noise and failure are not in the C."""
+def _generate_from_scenario(spec: str, out: Path, build: bool, overrides: Sequence[str] = ()) -> Path:
+    """The graph-templated C of a scenario's closed loop (with ``key=value`` overrides),
+    ``input.txt`` for its example main (graph, parameters, initial state) and ``run.sh``; noise
+    and failure are not in the C."""
     from models.scenario import initial_state, load_scenario
 
     from .build import compile_c
     from .templated import generate_network_c
 
-    sc = load_scenario(spec)
+    sc = load_scenario(spec, overrides)
     tmpl = sc.template()
     d = out / sc.name
     gen = generate_network_c(tmpl, d)
@@ -441,15 +451,21 @@ def _generate_from_scenario(spec: str, out: Path, build: bool) -> Path:
     (d / "input.txt").write_text("\n".join(lines) + "\n")
     method = "rk4" if sc.integrator == "c_rk4" else "implicit"
     (d / "states.txt").write_text("\n".join(f"x{k} {n}" for k, n in enumerate(net.state_names)) + "\n")
+    # the main's static storage sized for this graph (its defaults hold 1024 nodes, 2048 edges)
+    sizes = (f"-DMAX_NODES={g.n_nodes}", f"-DMAX_EDGES={max(g.n_edges, 1)}")
     (d / "run.sh").write_text(
-        "#!/bin/sh\n# build: cc -std=c99 -O2 *.c -lm -o main\n"
+        f"#!/bin/sh\n# build: cc -std=c99 -O2 {' '.join(sizes)} *.c -lm -o main\n"
         f"./main {method} {sc.dt} "
         f"{sc.t_final:g} {round(sc.sample_dt / sc.dt)} < input.txt\n"
     )
     if sc.noise or sc.failure:
         print(f"note: {sc.name}: the generated main runs the nominal loop (no noise, no failure)")
     if build:
-        exe = compile_c([gen.main, *gen.sources], f"{gen.prefix}_main", shared=False)
+        from .build import STRICT_FLAGS
+
+        exe = compile_c(
+            [gen.main, *gen.sources], f"{gen.prefix}_main", shared=False, flags=(*STRICT_FLAGS, *sizes)
+        )
         print(f"built {exe}")
     return d
 
@@ -534,12 +550,30 @@ int controller_tick(const {p}_measurement *m, real dt, {p}_output *u)
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
+    overrides = args.set or []
+    if overrides:
+        fixed = [n for n in args.scenarios if n in BUILTIN_GENERATE]
+        if args.controller or fixed:
+            what = "--controller" if args.controller else f"{fixed} (fixed C; give a scenario file such as "
+            what += "" if args.controller else "models/scenarios/line.toml)"
+            print(
+                f"phsym generate: --set applies to scenarios (TOML path or bundled name), not to {what}",
+                file=sys.stderr,
+            )
+            return BAD_INPUT
+        from models.scenario import load_scenario
+
+        for name in args.scenarios:  # every key checked before anything is written
+            load_scenario(name, overrides)
     target = output_dir(args.out, "generate", force=args.force)
     dirs: list[Path] = []
-    make = generate_controllers if args.controller else generate_scenarios
 
     def write(d: Path) -> None:
-        dirs.extend(p.relative_to(d) for p in make(args.scenarios, d, build=args.build))
+        if args.controller:
+            made = generate_controllers(args.scenarios, d, build=args.build)
+        else:
+            made = generate_scenarios(args.scenarios, d, build=args.build, overrides=overrides)
+        dirs.extend(p.relative_to(d) for p in made)
 
     target.write(write, prune="touched")  # other scenarios' subdirectories stay
     for d in dirs:
@@ -741,6 +775,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", required=True, help=OUT_HELP + "; one subdirectory per scenario")
     g.add_argument("--force", action="store_true", help=FORCE_HELP)
     g.add_argument("--no-build", dest="build", action="store_false", help="skip compiling the example mains")
+    g.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a scenario entry (value read as TOML), as for simulate: e.g. robots=10000",
+    )
     g.add_argument(
         "--controller",
         action="store_true",
