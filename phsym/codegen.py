@@ -58,6 +58,24 @@ class GeneratedC:
         return (self.header, *self.sources, self.main, self.directory / f"{self.prefix}_kernels.h")
 
 
+_STATUS_NAMES = {1: "NEWTON_FAILED", 2: "NONFINITE", 3: "SINGULAR", 4: "BAD_ARGUMENT"}
+
+
+def _comment_rows(rows: Sequence[tuple[str, str]], indent: str = " *   ") -> str:
+    """Lines of a C block comment, ``<label>  <text>`` each (the text through c_comment), for
+    the headers' layout of states, inputs, parameters and status codes."""
+    if not rows:
+        return f"{indent}(none)"
+    width = max(len(label) for label, _ in rows)
+    return "\n".join(f"{indent}{label:<{width}}  {c_comment(text)}".rstrip() for label, text in rows)
+
+
+def _status_rows(pre: str, messages: Mapping[int, str]) -> str:
+    rows = [(f"{pre.upper()}_OK (0)", "success")]
+    rows += [(f"{pre.upper()}_{_STATUS_NAMES[k]} ({k})", messages[k]) for k in sorted(messages)]
+    return _comment_rows(rows)
+
+
 def _fmt(values: Sequence[float]) -> str:
     return ", ".join(repr(float(v)) for v in values) if len(values) else "0.0"
 
@@ -190,6 +208,15 @@ def generate_c(
         "t_final": repr(t_final),
         "max_steps": f"{MAX_STEPS}.0",
         "every": every,
+        "state_rows": _comment_rows([(f"x[{i}]", st.name) for i, st in enumerate(system.states)]),
+        "input_rows": _comment_rows(
+            [
+                (f"u[{i}]", f"{u.name} (port {pt})")
+                for i, (u, pt) in enumerate((u, pt.name) for pt in system.ports.values() for u in pt.inputs)
+            ]
+        ),
+        "param_rows": _comment_rows([(f"p[{i}]", q.name) for i, q in enumerate(system.params)]),
+        "status_rows": _status_rows(pre, _STATUS),
     }
     out = Path(directory)
     _write_sources(

@@ -582,6 +582,7 @@ def generate_network_c(
         "SZ_IW": max(1, *(f.sz_iw() for f in k.values())),
         "SZ_W": max(1, *(f.sz_w() for f in k.values())),
         **{f"NZ_{key.upper()}": int(v) for key, v in nz.items()},
+        **_layout_subs(template, pre),
     }
     out = Path(directory)
     templates = (
@@ -593,6 +594,39 @@ def generate_network_c(
     return GeneratedNetworkC(
         out, pre, out / f"{pre}.h", (out / f"{pre}.c", out / f"{pre}_kernels.c"), out / f"{pre}_main.c"
     )
+
+
+def _layout_subs(template: NetworkTemplate, pre: str) -> dict[str, str]:
+    """The header's state layout, parameter order and status codes, and the example main's
+    CSV header fields (``<state>_<i>``, 1-based as :attr:`Network.state_names`), split into a
+    head and a tail around the index so a name that CSV must quote stays one field."""
+    from .cnames import c_string
+    from .codegen import _comment_rows, _csv_field, _status_rows
+
+    def fields(states) -> tuple[str, str]:
+        if not states:
+            return '""', '""'  # C99 has no empty initialiser; NX = 0 never reads them
+        heads, tails = [], []
+        for st in states:
+            quoted = _csv_field(st.name + "_") != st.name + "_"
+            heads.append(c_string(_csv_field(st.name + "_")[:-1] if quoted else st.name + "_"))
+            tails.append(c_string('"' if quoted else ""))
+        return ", ".join(heads), ", ".join(tails)
+
+    node_heads, node_tails = fields(template.node.states)
+    edge_heads, edge_tails = fields(template.edge.states)
+    return {
+        "node_rows": _comment_rows([(f"k = {k}", st.name) for k, st in enumerate(template.node.states)]),
+        "edge_rows": _comment_rows([(f"k = {k}", st.name) for k, st in enumerate(template.edge.states)]),
+        "param_rows": _comment_rows([(f"p[{i}]", q.name) for i, q in enumerate(template.params)]),
+        "status_rows": _status_rows(pre, _NET_STATUS),
+        "NXN_or1": max(1, template.sizes["nx_node"]),
+        "NXE_or1": max(1, template.sizes["nx_edge"]),
+        "node_heads": node_heads,
+        "node_tails": node_tails,
+        "edge_heads": edge_heads,
+        "edge_tails": edge_tails,
+    }
 
 
 _NET_METHODS = {"rk4": 0, "implicit": 1, "rosenbrock": 2}

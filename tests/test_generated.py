@@ -101,7 +101,7 @@ def test_generated_network_main_runs_a_ring_without_python(tmp_path):
         [str(exe), "implicit", "0.001", "2", "500"], input=text, capture_output=True, text=True, check=True
     )
     rows = out.stdout.strip().splitlines()
-    assert len(rows) == 1 + 5 and rows[0].startswith("t,x0,x1")
+    assert len(rows) == 1 + 5 and rows[0] == ",".join(["t", *net.state_names])  # qbar_x_1, ...
     last = np.array([float(v) for v in rows[-1].split(",")])
     assert last[0] == 2.0
     lib = ph.load_network(net, cache_dir=tmp_path)

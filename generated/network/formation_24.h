@@ -4,9 +4,45 @@
  * does not depend on the number of nodes N or edges M. C99, no dynamic memory, no mutable
  * globals: the caller owns a workspace of formation_24_work_size(N, M) bytes (aligned for double).
  *
- * State layout: x = [node 0 (5 states), ..., node N-1, edge 0 (4 states), ..., edge M-1].
+ * State layout: x = [node 0 (5 states), ..., node N-1, edge 0 (4 states), ..., edge M-1]:
+ * state k of node i is x[i * 5 + k], state k of edge j is x[N * 5 + j * 4 + k] (0-based;
+ * Python's Network.state_names call them <name>_<i + 1>), with
+ * node states
+ *   k = 0  qbar_x
+ *   k = 1  qbar_y
+ *   k = 2  phibar
+ *   k = 3  pbar_f
+ *   k = 4  pbar_phi
+ * edge states
+ *   k = 0  zbar_x
+ *   k = 1  zbar_y
+ *   k = 2  zd_x
+ *   k = 3  zd_y
  * Graph: head[j], tail[j] are the 0-based end nodes of edge j (incidence +1 at the head).
- * p: 16 parameters, shared by every node and edge.
+ * p: 16 parameters, shared by every node and edge, in this order:
+ *   p[0]   I_cm
+ *   p[1]   d
+ *   p[2]   d_f
+ *   p[3]   d_phi
+ *   p[4]   df_x
+ *   p[5]   df_y
+ *   p[6]   k_phi
+ *   p[7]   kc_x
+ *   p[8]   kc_y
+ *   p[9]   kd_x
+ *   p[10]  kd_y
+ *   p[11]  kf_x
+ *   p[12]  kf_y
+ *   p[13]  m
+ *   p[14]  phi_star
+ *   p[15]  v_star
+ *
+ * The functions that return int return a status code:
+ *   FORMATION_24_OK (0)             success
+ *   FORMATION_24_NEWTON_FAILED (1)  Newton did not converge (reduce dt or raise newton_maxit)
+ *   FORMATION_24_NONFINITE (2)      a state became NaN or infinite (reduce dt or use the implicit method)
+ *   FORMATION_24_SINGULAR (3)       a Newton block is singular
+ *   FORMATION_24_BAD_ARGUMENT (4)   bad argument (dt <= 0, bad graph, non-finite state or unknown method)
  */
 #ifndef FORMATION_24_H
 #define FORMATION_24_H

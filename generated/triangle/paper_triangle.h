@@ -3,7 +3,60 @@
  * C99, no dynamic memory, no mutable globals: all state lives in a paper_triangle_work that the caller
  * owns (static or on the stack). Initialise it with paper_triangle_init() before use.
  *
- * x: NX states, u: NU port inputs (held constant over a step), p: NP parameters.
+ * x: NX states, u: NU port inputs (held constant over a step), p: NP parameters, in this order:
+ * states
+ *   x[0]   qbar_x_1
+ *   x[1]   qbar_y_1
+ *   x[2]   phibar_1
+ *   x[3]   pbar_f_1
+ *   x[4]   pbar_phi_1
+ *   x[5]   qbar_x_2
+ *   x[6]   qbar_y_2
+ *   x[7]   phibar_2
+ *   x[8]   pbar_f_2
+ *   x[9]   pbar_phi_2
+ *   x[10]  qbar_x_3
+ *   x[11]  qbar_y_3
+ *   x[12]  phibar_3
+ *   x[13]  pbar_f_3
+ *   x[14]  pbar_phi_3
+ *   x[15]  zbar_x_1
+ *   x[16]  zbar_y_1
+ *   x[17]  zd_x_1
+ *   x[18]  zd_y_1
+ *   x[19]  zbar_x_2
+ *   x[20]  zbar_y_2
+ *   x[21]  zd_x_2
+ *   x[22]  zd_y_2
+ *   x[23]  zbar_x_3
+ *   x[24]  zbar_y_3
+ *   x[25]  zd_x_3
+ *   x[26]  zd_y_3
+ * port inputs
+ *   (none)
+ * parameters
+ *   p[0]   I_cm
+ *   p[1]   d
+ *   p[2]   d_f
+ *   p[3]   d_phi
+ *   p[4]   df_x
+ *   p[5]   df_y
+ *   p[6]   k_phi
+ *   p[7]   kc_x
+ *   p[8]   kc_y
+ *   p[9]   kd_x
+ *   p[10]  kd_y
+ *   p[11]  kf_x
+ *   p[12]  kf_y
+ *   p[13]  m
+ *   p[14]  v_star
+ *
+ * The functions that return int return a status code:
+ *   PAPER_TRIANGLE_OK (0)             success
+ *   PAPER_TRIANGLE_NEWTON_FAILED (1)  Newton did not converge (increase newton_maxit or reduce dt)
+ *   PAPER_TRIANGLE_NONFINITE (2)      a state became NaN or infinite (reduce dt or use the implicit method)
+ *   PAPER_TRIANGLE_SINGULAR (3)       the Newton matrix is singular
+ *   PAPER_TRIANGLE_BAD_ARGUMENT (4)   bad argument (dt <= 0, non-finite state, or unknown method)
  */
 #ifndef PAPER_TRIANGLE_H
 #define PAPER_TRIANGLE_H
