@@ -183,7 +183,8 @@ def _constant(spec: Any, m: int, names: Sequence[str]) -> np.ndarray:
             f"found {type(spec).__name__} {spec!r}"
         ) from None
     if uv.size != m:
-        raise InputError(f"inputs: expected {m} values ({list(names)}), found {uv.size}")
+        hint = "; time-varying inputs are phsym.Samples(t, values) or a callable u(t)" if uv.size > m else ""
+        raise InputError(f"inputs: expected {m} values ({list(names)}), found {uv.size}{hint}")
     bad = [n for n, x in zip(names, uv, strict=True) if not np.isfinite(x)]
     if bad:
         raise InputError(f"inputs: values of {bad} are not finite")
