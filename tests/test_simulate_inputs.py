@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -103,7 +105,7 @@ def test_linear_hold_ramps_are_exact(cache):
     t = np.linspace(0.0, 2.0, 21)
     u = ph.Samples([0.0, 2.0], [[0.0, 0.0], [1.0, -4.0]], hold="linear")
     exact = np.stack([lag_ramp(t, 0.5), lag_ramp(t, -2.0)], 1)
-    for integ in (ph.Cvodes(rtol=1e-10, atol=1e-12), *c_integrators(cache)):
+    for integ in (ph.Cvodes(rtol=1e-10, atol=1e-12), ph.Idas(rtol=1e-10, atol=1e-12), *c_integrators(cache)):
         res = ph.simulate(lags(), [0.0, 0.0], t, params=LAG, inputs=u, integrator=integ)
         assert np.abs(res.x - exact).max() < 1e-8, integ
         # the supply y^T u uses the input at the output times: y = p / m
@@ -151,6 +153,24 @@ def test_callable_is_held_linearly_at_the_output_times(cache):
         assert calls == list(t)
         assert np.abs(res.x[:, 0] - lag_sine(t, 2.0)).max() < 5e-7 / ALPHA + 1e-9
         assert np.abs(res.x[:, 1]).max() == 0.0
+
+
+def test_zero_order_hold_is_the_constant_input_run_segment_by_segment(cache):
+    """Seeded random held values at random sample times on the 1 ms grid: the C integrators
+    give bit for bit the states of runs with constant inputs, one per segment, chained."""
+    rng = np.random.default_rng(7)
+    ts = np.concatenate([[0.0], np.sort(rng.choice(np.arange(1, 1000), 6, replace=False)) * 1e-3, [1.0]])
+    vals = rng.normal(size=(len(ts), 2))
+    t = np.linspace(0.0, 1.0, 5)
+    for integ in c_integrators(cache):
+        res = ph.simulate(lags(), [0.3, -0.2], t, params=LAG, inputs=ph.Samples(ts, vals), integrator=integ)
+        bounds = np.union1d(ts, t)
+        x, chained = np.array([0.3, -0.2]), [np.array([0.3, -0.2])]
+        for a, b in itertools.pairwise(bounds):
+            k = np.searchsorted(ts, a, side="right") - 1
+            x = ph.simulate(lags(), x, [a, b], params=LAG, inputs=vals[k], integrator=integ).x[-1]
+            chained.append(x)
+        assert np.array_equal(res.x, np.array(chained)[np.searchsorted(bounds, t)])
 
 
 def test_constant_input_path_is_unchanged():
