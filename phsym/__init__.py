@@ -40,6 +40,7 @@ from .errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWar
 from .fmu import FMUExport, export_fmu
 from .graphs import incidence_matrix, is_connected, line_incidence, ring_incidence
 from .information import check_information_pattern, information_violations
+from .inputs import InputError, Samples
 from .network_proof import ph_template, verify_network
 from .results import Certificate, CheckResult, Status, VerificationResult
 from .simulate import (
@@ -97,6 +98,7 @@ __all__ = [
     "GraphError",
     "Idas",
     "ImplicitEuler",
+    "InputError",
     "IntegratorError",
     "Interconnection",
     "ModelError",
@@ -111,6 +113,7 @@ __all__ = [
     "Port",
     "PortError",
     "Renaming",
+    "Samples",
     "SimulationResult",
     "Status",
     "Substitution",
