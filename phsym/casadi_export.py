@@ -8,6 +8,7 @@ for large ``|u|``.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -20,7 +21,7 @@ from .errors import PHSymError
 from .system import PHSystem
 from .vector_field import VectorField
 
-__all__ = ["CasadiModel", "ExportError", "sympy_to_casadi", "to_casadi"]
+__all__ = ["CasadiModel", "ExportError", "output_labels", "sympy_to_casadi", "to_casadi"]
 
 
 class ExportError(PHSymError, ValueError):
@@ -229,6 +230,8 @@ class CasadiModel:
         ``(x, u, p) -> xdot``.
     jac_f : casadi.Function
         ``(x, u, p) -> df/dx`` (sparse).
+    jac_u : casadi.Function
+        ``(x, u, p) -> df/du`` (sparse, n x m; n x 0 for a VectorField, which has no inputs).
     H, grad_H : casadi.Function
         ``(x, p) -> H``, ``(x, p) -> dH/dx``.
     dHdt : casadi.Function
@@ -240,6 +243,24 @@ class CasadiModel:
         VectorField).
     outputs : dict of casadi.Function
         Port name -> ``(x, p) -> y``.
+    y : casadi.Function
+        ``(x, u, p) -> y``: the outputs ``y = g^T grad H`` of all ports, stacked port by
+        port in ``system.ports`` order (no feed-through: ``u`` does not enter; it is an
+        input so that ``y`` has the signature of ``f``). Empty (0 x 1) for a VectorField.
+    output_labels : tuple of str
+        The name of each entry of ``y`` (see :func:`output_labels`), the python-control
+        output names of :func:`phsym.to_control`.
+
+    Examples
+    --------
+    >>> from models.components import mass_spring_damper
+    >>> model = to_casadi(mass_spring_damper())   # params (m, k, c)
+    >>> model.y.name_in(), model.y.name_out(), model.output_labels
+    (['x', 'u', 'p'], ['y'], ('y_force',))
+    >>> float(model.y([1.0, 2.0], [0.0], [2.0, 3.0, 0.5]))   # y = p/m
+    1.0
+    >>> model.jac_u([1.0, 2.0], [0.0], [2.0, 3.0, 0.5]).full().ravel().tolist()   # df/du = g
+    [0.0, 1.0]
     """
 
     system: PHSystem | VectorField
@@ -253,6 +274,9 @@ class CasadiModel:
     JR: ca.Function | None
     g: ca.Function | None
     outputs: Mapping[str, ca.Function]
+    jac_u: ca.Function
+    y: ca.Function
+    output_labels: tuple[str, ...]
 
     @property
     def is_ph(self) -> bool:
@@ -279,12 +303,38 @@ def c_prefix(name: str, prefix: str | None) -> str:
     return c_identifier(name) if prefix is None else check_c_identifier(prefix)
 
 
-def _core_functions(pre, x, u, p, xdot, H, grad, dHdt) -> dict[str, ca.Function]:
-    """The functions every exported model has: f, its Jacobian, H, grad H, dH/dt."""
+def output_labels(system: PHSystem | VectorField) -> tuple[str, ...]:
+    """The names of the stacked port outputs (:attr:`CasadiModel.y`), port by port:
+    ``y_<port>`` for a one-dimensional port, ``y_<port>_<k>`` (k = 0, 1, ...) otherwise;
+    characters other than letters, digits and ``_`` become ``_``. A VectorField has none.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from phsym import PHSystem
+    >>> q1, q2 = sp.symbols("q1 q2", real=True)
+    >>> s = PHSystem("two", (q1, q2), (q1**2 + q2**2) / 2, J=[[0, 1], [-1, 0]], R=[[0, 0], [0, 0]],
+    ...              ports={"a.b": [[1], [0]], "c": [[1, 0], [0, 1]]})
+    >>> output_labels(s)
+    ('y_a_b', 'y_c_0', 'y_c_1')
+    """
+    if isinstance(system, VectorField):
+        return ()
+    out: list[str] = []
+    for pt in system.ports.values():
+        base = "y_" + re.sub(r"[^0-9A-Za-z_]", "_", pt.name)
+        out.extend([base] if pt.dim == 1 else [f"{base}_{k}" for k in range(pt.dim)])
+    return tuple(out)
+
+
+def _core_functions(pre, x, u, p, xdot, H, grad, dHdt, y) -> dict[str, ca.Function]:
+    """The functions every exported model has: f, its Jacobians, H, grad H, dH/dt, y."""
     xup, xp = [x, u, p], [x, p]
     return {
         "f": ca.Function(f"{pre}_f", xup, [xdot], ["x", "u", "p"], ["xdot"]),
         "jac_f": ca.Function(f"{pre}_jac_f", xup, [ca.jacobian(xdot, x)], ["x", "u", "p"], ["jac"]),
+        "jac_u": ca.Function(f"{pre}_jac_u", xup, [ca.jacobian(xdot, u)], ["x", "u", "p"], ["jac"]),
+        "y": ca.Function(f"{pre}_y", xup, [y], ["x", "u", "p"], ["y"]),
         "H": ca.Function(f"{pre}_H", xp, [H], ["x", "p"], ["H"]),
         "grad_H": ca.Function(f"{pre}_grad_H", xp, [grad], ["x", "p"], ["grad_H"]),
         "dHdt": ca.Function(f"{pre}_dHdt", xup, [dHdt], ["x", "u", "p"], ["dHdt"]),
@@ -303,12 +353,13 @@ def _vector_field_model(vf: VectorField, pre: str) -> CasadiModel:
     grad = ca.vertcat(*[_tr(e, mp, memo) for e in vf.grad_H])
     return CasadiModel(
         system=vf,
-        **_core_functions(pre, x, u, p, xdot, H, grad, ca.mtimes(grad.T, xdot)),
+        **_core_functions(pre, x, u, p, xdot, H, grad, ca.mtimes(grad.T, xdot), ca.SX(0, 1)),
         dissipation=None,
         supply=None,
         JR=None,
         g=None,
         outputs={},
+        output_labels=(),
     )
 
 
@@ -365,12 +416,13 @@ def to_casadi(system: PHSystem | VectorField, prefix: str | None = None) -> Casa
     xup, xp = [x, u, p], [x, p]
     return CasadiModel(
         system=system,
-        **_core_functions(pre, x, u, p, xdot, H, grad, -dissip + supply),
+        **_core_functions(pre, x, u, p, xdot, H, grad, -dissip + supply, y),
         dissipation=ca.Function(f"{pre}_dissipation", xp, [dissip], ["x", "p"], ["dissipation"]),
         supply=ca.Function(f"{pre}_supply", xup, [supply], ["x", "u", "p"], ["supply"]),
         JR=ca.Function(f"{pre}_JR", xp, [JR], ["x", "p"], ["JR"]),
         g=ca.Function(f"{pre}_g", xp, [G], ["x", "p"], ["g"]),
         outputs=outs,
+        output_labels=output_labels(system),
     )
 
 

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import sympy as sp
 
-from .casadi_export import ExportError, param_vector, to_casadi
+from .casadi_export import ExportError, output_labels, param_vector, to_casadi
 from .errors import PHSymTypeError
 from .system import PHSystem
 
@@ -42,11 +42,7 @@ def output_names(system: PHSystem) -> list[str]:
     >>> output_names(mass_spring_damper())
     ['y_force']
     """
-    out: list[str] = []
-    for p in system.ports.values():
-        base = f"y_{_signal(p.name)}"
-        out.extend([base] if p.dim == 1 else [f"{base}_{k}" for k in range(p.dim)])
-    return out
+    return list(output_labels(system))
 
 
 def to_control(
@@ -110,7 +106,6 @@ def to_control(
     except ExportError as exc:
         raise ExportError(exc.problems, context=f"to_control({system.name!r})") from None
     model = to_casadi(system)
-    outs = [model.outputs[p] for p in system.ports]
     nu = len(system.inputs)
 
     def pvec(current: Mapping[str, Any]) -> np.ndarray:
@@ -121,9 +116,8 @@ def to_control(
         return np.asarray(model.f(x, uu, pvec(current)), dtype=float).reshape(-1)
 
     def outfcn(t: float, x: np.ndarray, u: np.ndarray, current: Mapping[str, Any]) -> np.ndarray:
-        p = pvec(current)
-        ys = [np.asarray(f(x, p), dtype=float).reshape(-1) for f in outs]
-        return np.concatenate(ys) if ys else np.zeros(0)
+        uu = np.asarray(u, dtype=float).reshape(-1) if nu else np.zeros(0)
+        return np.asarray(model.y(x, uu, pvec(current)), dtype=float).reshape(-1)
 
     sysname = name or _signal(system.name)
     _log.debug("to_control: %s with %d states, %d inputs", sysname, system.n, nu)
