@@ -1,5 +1,8 @@
 """Textbook pH components, as pure factory functions.
 
+On the components and their pH forms see [vdSJ14]_; on masses and springs as the nodes and
+edges of a graph, [vdSM13]_.
+
 References
 ----------
 .. [vdSJ14] A. van der Schaft, D. Jeltsema, "Port-Hamiltonian Systems Theory: An

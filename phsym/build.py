@@ -32,6 +32,7 @@ __all__ = [
     "is_verified",
 ]
 
+#: The default flags of :func:`compile_c`: C99, optimised, every warning an error, pedantic.
 STRICT_FLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic")
 MANIFEST = "manifest.json"
 _OUTPUT_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]*")

@@ -704,7 +704,7 @@ def verify_dynamics(
     candidates: Sequence[Mapping[sp.Symbol, float]] = (),
     time_limit: float | None = DEFAULT_TIME_LIMIT,
 ) -> VerificationResult:
-    r"""Verify ``dH/dt = grad H . f <= supply`` for an explicit vector field ``f``.
+    r"""Verify ``dH/dt = grad H^T f <= supply`` for an explicit vector field ``f``.
 
     ``candidates`` are points (symbol -> value) tried first in the search for a
     counterexample; like every other point they are re-checked at 50 digits.
