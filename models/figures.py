@@ -148,14 +148,16 @@ def _draw_errors(axes, run: Run) -> None:
         if n > MANY:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", RuntimeWarning)  # samples where every entry is NaN
-                ax.plot(t, np.nanmax(pos, 1), "k-", lw=1.0, label=f"max over {n} {part}s")
-                ax.plot(t, np.nanmedian(pos, 1), "-", c="0.5", lw=1.0, label=f"median over {n} {part}s")
+                shown = np.stack([np.nanmax(pos, 1), np.nanmedian(pos, 1)], 1)
+            ax.plot(t, shown[:, 0], "k-", lw=1.0, label=f"max over {n} {part}s")
+            ax.plot(t, shown[:, 1], "-", c="0.5", lw=1.0, label=f"median over {n} {part}s")
         else:
+            shown = pos
             for j in range(n):
                 lab = f"{part} {j + 1}" if n <= 6 else None
                 ax.plot(t, pos[:, j], lw=0.9, color=colors[j], label=lab)
         ax.set_yscale("log")
-        finite = pos[np.isfinite(pos)]
+        finite = shown[np.isfinite(shown)]  # the limits fit what is drawn
         lo = min(float(finite.min()) if finite.size else tl.min(), tl.min()) / 3
         hi = max(float(finite.max()) if finite.size else tl.max(), tl.max()) * 3
         ax.set_ylim(lo, hi)

@@ -149,3 +149,25 @@ def test_the_scenario_figures_of_a_short_run(tmp_path):
     assert len([ln for ln in fig2.axes[0].get_lines() if ln.get_label().startswith("robot")]) == 3
     for f in ("signals.png", "trajectories.png"):
         assert (tmp_path / f).stat().st_size > 20_000
+
+
+def test_many_robots_show_the_max_and_median(tmp_path):
+    """Above figures.MANY robots the error panels draw the max and median over them."""
+    n = figures.MANY + 10
+    run = _fake_run({})
+    t = run.t
+    amp = np.linspace(0.01, 0.5, n)
+    run.signals["phi"] = PHI_STAR + amp * np.exp(-t)[:, None]
+    run.signals["v_f"] = V_STAR + 0.1 * amp * np.exp(-t)[:, None]
+    run.signals["q_x"] = np.tile(np.arange(n, dtype=float), (len(t), 1))
+    run.signals["q_y"] = np.tile(t[:, None] * V_STAR, (1, n))
+    run.scenario.robots = n
+    fig = figures.plot_signals(run, tmp_path / "many.png")
+    lines = {ln.get_label(): ln for ln in fig.axes[0].get_lines()}
+    np.testing.assert_allclose(lines[f"max over {n} robots"].get_ydata(), 0.5 * np.exp(-t), rtol=1e-9)
+    np.testing.assert_allclose(
+        lines[f"median over {n} robots"].get_ydata(), np.median(amp) * np.exp(-t), rtol=1e-9
+    )
+    assert not any(lab.startswith("robot") for lab in lines)
+    lo, _ = fig.axes[0].get_ylim()
+    assert lo >= np.median(amp) * np.exp(-t[-1]) / 10  # the limits fit the curves drawn
