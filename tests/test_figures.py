@@ -171,3 +171,11 @@ def test_many_robots_show_the_max_and_median(tmp_path):
     assert not any(lab.startswith("robot") for lab in lines)
     lo, _ = fig.axes[0].get_ylim()
     assert lo >= np.median(amp) * np.exp(-t[-1]) / 10  # the limits fit the curves drawn
+
+
+def test_the_docstring_examples_run():
+    """``models`` is not in pytest's doctest paths (``testpaths``): run this module's here."""
+    import doctest
+
+    res = doctest.testmod(figures, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert res.attempted >= 3 and res.failed == 0
