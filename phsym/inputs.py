@@ -56,6 +56,8 @@ def _bad_entries(a: np.ndarray) -> list[str]:
 class Samples:
     """Input samples ``u(t[k]) = values[k]`` held between the sample times.
 
+    A simulation grid must lie within ``[t[0], t[-1]]``: nothing is extrapolated.
+
     Parameters
     ----------
     t : (K,) array_like
@@ -64,10 +66,9 @@ class Samples:
         Finite input values, one row per sample time, columns in ``system.inputs`` order;
         a 1-D array is one input.
     hold : {"zoh", "linear"}
-        ``"zoh"``: ``u(t) = values[k]`` for ``t[k] <= t < t[k+1]`` (and ``values[-1]`` at
-        ``t[-1]``); ``"linear"``: linear interpolation on ``[t[k], t[k+1]]`` (needs K >= 2).
-
-    A simulation grid must lie within ``[t[0], t[-1]]``: nothing is extrapolated.
+        Zero-order hold (``"zoh"``): ``u(t) = values[k]`` for ``t[k] <= t < t[k+1]``, and
+        ``values[-1]`` at ``t[-1]``. Linear hold (``"linear"``): linear interpolation on
+        each ``[t[k], t[k+1]]`` (needs K >= 2).
 
     Examples
     --------
