@@ -7,6 +7,9 @@ Every string that phsym writes into generated C goes through this module:
 - :func:`c_comment` -- text for the inside of a ``/* ... */`` comment: printable ASCII only,
   no ``*/``, ``/*``, ``??`` or line breaks (the rest is written as backslash escapes, so
   nothing is lost);
+- :func:`identifier_problem` -- what is wrong with a name as a C identifier (None if nothing):
+  the one rule every generator applies to the names it writes (prefixes, controller and output
+  names, C locals named after symbols);
 - :func:`check_c_identifier` -- a user-given prefix must already be a C identifier that is not
   a keyword or a reserved name; the error names the prefix;
 - :func:`c_identifier` -- a derived name (a system or port name) made an identifier;
@@ -25,6 +28,7 @@ __all__ = [
     "c_identifier",
     "c_string",
     "check_c_identifier",
+    "identifier_problem",
     "unique_identifiers",
 ]
 
@@ -109,7 +113,28 @@ def c_comment(text: str) -> str:
 _CASADI_NAME = re.compile(r"[A-Za-z][A-Za-z0-9]*(_[A-Za-z0-9]+)*")
 
 
-def _problem(name: str) -> str | None:
+def identifier_problem(
+    name: object, *, max_length: int | None = None, reserved: Iterable[str] = ()
+) -> str | None:
+    """What is wrong with ``name`` as a name phsym writes into C, or None if nothing.
+
+    A name must be a C identifier, not a keyword, not start with ``_`` (reserved at file
+    scope) and, as CasADi requires of function names, have no ``__`` and not end in ``_``.
+    ``max_length`` bounds its length (C99 guarantees 63 significant characters of an internal
+    identifier); ``reserved`` are further names the caller's generated code uses itself. The
+    text completes a sentence that starts with the name.
+
+    Examples
+    --------
+    >>> identifier_problem("robot_1") is None
+    True
+    >>> identifier_problem("int"), identifier_problem("a__b")
+    ('is a C keyword', "cannot prefix CasADi function names (no '__', and no '_' at the end)")
+    >>> identifier_problem("dt", reserved={"dt"})
+    'clashes with a name of the generated C (rename it)'
+    """
+    if not isinstance(name, str):
+        return f"is not a str but a {type(name).__name__}"
     if not _IDENT.fullmatch(name):
         return "is not a C identifier ([A-Za-z_][A-Za-z0-9_]*)"
     if name in C_KEYWORDS:
@@ -118,6 +143,10 @@ def _problem(name: str) -> str | None:
         return "is reserved in C (names of functions that start with _ belong to the implementation)"
     if not _CASADI_NAME.fullmatch(name):
         return "cannot prefix CasADi function names (no '__', and no '_' at the end)"
+    if max_length is not None and len(name) > max_length:
+        return f"is longer than {max_length} characters (C99 guarantees {max_length} significant ones)"
+    if name in set(reserved):
+        return "clashes with a name of the generated C (rename it)"
     return None
 
 
@@ -142,7 +171,7 @@ def check_c_identifier(name: str, what: str = "prefix") -> str:
     """
     if not isinstance(name, str):
         raise _error(f"{what} must be a str, found {name!r}")
-    problem = _problem(name)
+    problem = identifier_problem(name)
     if problem:
         raise _error(f"{what} {name!r} {problem}")
     return name

@@ -24,6 +24,7 @@ import sympy as sp
 from sympy.codegen.ast import float32, float64, real
 from sympy.printing.c import C99CodePrinter
 
+from .cnames import identifier_problem
 from .errors import ModelError, PHSymTypeError
 from .information import information_violations
 
@@ -39,7 +40,6 @@ __all__ = [
     "ExactLinear",
     "GeneratedController",
     "ImplicitEuler",
-    "c_identifier",
     "cross_compile",
     "discrete_update",
     "elf_info",
@@ -57,34 +57,21 @@ STATUS_CODES: dict[str, int] = {
 """The status codes ``step`` returns (``<PREFIX>_<NAME>``). On any code but ``OK`` the state is
 left unchanged; on ``NOT_FINITE`` the outputs are written but the state is not advanced."""
 
-_C_KEYWORDS = frozenset(
-    "auto break case char const continue default do double else enum extern float for goto if inline "
-    "int long register restrict return short signed sizeof static struct switch typedef union unsigned "
-    "void volatile while _Bool _Complex _Imaginary real".split()
-)
-_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,62}\Z")
+_OWN_NAMES = frozenset({"real"})  # the typedef every generated header declares
 
 
-def c_identifier(name: str, what: str = "name") -> str:
-    """``name`` if it is a valid C99 identifier that is not a keyword, else a :class:`ModelError`.
+def _name_problem(name: object, what: str, reserved: frozenset[str] = _OWN_NAMES) -> str | None:
+    """The problem with ``name`` as a name of the generated C (the rule of
+    :func:`phsym.cnames.identifier_problem`, at most 63 characters), as a sentence naming ``what``."""
+    problem = identifier_problem(name, max_length=63, reserved=reserved)
+    return None if problem is None else f"{what} {name!r} {problem}"
 
-    A local validator until the shared escaping helper of :mod:`phsym.codegen` can be used here.
 
-    Examples
-    --------
-    >>> c_identifier("robot_1")
-    'robot_1'
-    >>> c_identifier("robot 1", "controller name")  # doctest: +ELLIPSIS
-    Traceback (most recent call last):
-    ...
-    phsym.errors.ModelError: controller name 'robot 1' is not a C identifier (letters, digits, _; ...)
-    """
-    if not isinstance(name, str) or not _IDENT.match(name) or name in _C_KEYWORDS or name.startswith("__"):
-        raise ModelError(
-            f"{what} {name!r} is not a C identifier (letters, digits, _; not starting with a digit or __; "
-            "at most 63 characters; not a keyword)"
-        )
-    return name
+def _check_name(name: object, what: str) -> str:
+    problem = _name_problem(name, what)
+    if problem:
+        raise ModelError(problem)
+    return name  # type: ignore[return-value]
 
 
 def _comment(text: str) -> str:
@@ -175,13 +162,8 @@ class Controller:
 
     def _problems(self) -> list[str]:
         out: list[str] = []
-        try:
-            c_identifier(self.name, "controller name")
-        except ModelError as exc:
-            out.append(str(exc))
-        for k, o in enumerate(self.outputs):
-            if not (isinstance(o, str) and _IDENT.match(o)):
-                out.append(f"outputs[{k}] = {o!r} is not a C identifier")
+        out += filter(None, [_name_problem(self.name, "controller name")])
+        out += filter(None, [_name_problem(o, f"outputs[{k}] =") for k, o in enumerate(self.outputs)])
         if len(self.outputs) != self.law.rows:
             out.append(
                 f"outputs: expected {self.law.rows} names (one per law row), found {len(self.outputs)}"
@@ -501,7 +483,7 @@ def generate_controller_c(
     method = ImplicitEuler() if method is None else method
     if not isinstance(method, Discretisation):
         raise PHSymTypeError(f"method: expected a Discretisation strategy, found {type(method).__name__}")
-    c_identifier(prefix, "prefix")
+    _check_name(prefix, "prefix")
     names = [c.name for c in ctrls]
     dup = sorted({n for n in names if names.count(n) > 1})
     problems = [f"controller name {n!r} is used twice" for n in dup]
@@ -719,6 +701,7 @@ _MATH = frozenset(
     "sin cos tan sinh cosh tanh exp log sqrt pow fabs atan2 asin acos atan floor ceil fmod".split()
 )
 _RESERVED = frozenset("s m out dt x_next j k main isfinite NULL".split()) | _MATH
+_MATH_F = frozenset(f"{f}f" for f in _MATH)  # the float functions of <math.h>
 
 
 def _c_names(c: Controller) -> dict[sp.Symbol, sp.Symbol]:
@@ -726,14 +709,12 @@ def _c_names(c: Controller) -> dict[sp.Symbol, sp.Symbol]:
     function's own locals and of <math.h> are refused)."""
     out, problems = {}, []
     for s in (*c.all_measurements, *c.all_states):
-        what = f"symbol of controller {c.name!r}"
-        try:
-            name = c_identifier(s.name, what)
-        except ModelError as exc:
-            problems.append(str(exc))
+        name = s.name
+        own = _OWN_NAMES | _RESERVED | _MATH_F | ({name} if re.fullmatch(r"t_\d+", name) else set())
+        problem = _name_problem(name, f"symbol of controller {c.name!r}", own)
+        if problem:
+            problems.append(problem)
             continue
-        if name in _RESERVED or re.match(r"t_\d+\Z", name) or (name[-1] == "f" and name[:-1] in _MATH):
-            problems.append(f"{what} {name!r} clashes with a name of the generated C (rename it)")
         out[s] = sp.Symbol(name, real=True)
     if problems:
         raise ModelError(problems, context="generate_controller_c")

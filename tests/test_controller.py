@@ -4,6 +4,7 @@ errors, and every step output compared with the symbolic law (24) and the discre
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 
@@ -21,7 +22,6 @@ from phsym.controller import (
     DiscreteGradient,
     ExactLinear,
     ImplicitEuler,
-    c_identifier,
     cross_compile,
     discrete_update,
     elf_info,
@@ -61,14 +61,31 @@ def test_missing_rate_and_bad_names():
     q, x = sp.symbols("q x", real=True)
     with pytest.raises(ph.ModelError, match=r"no rate for the states \['x'\]") as err:
         Controller("my ctrl", (q,), states=(x,), law=sp.Matrix([x]), outputs=("u-1",))
-    assert any("'my ctrl' is not a C identifier" in p for p in err.value.problems)
-    assert any("'u-1' is not a C identifier" in p for p in err.value.problems)
+    assert any("controller name 'my ctrl' is not a C identifier" in p for p in err.value.problems)
+    assert any("outputs[0] = 'u-1' is not a C identifier" in p for p in err.value.problems)
 
 
-def test_c_identifier_refuses_keywords_and_comment_breakers():
-    for bad in ("int", "a*/b", "1x", "__x", "", "x y"):
-        with pytest.raises(ph.ModelError, match="is not a C identifier"):
-            c_identifier(bad)
+@pytest.mark.parametrize(
+    "bad,why",
+    [
+        ("int", "is a C keyword"),
+        ("real", "clashes with a name of the generated C"),
+        ("a*/b", "is not a C identifier"),
+        ("1x", "is not a C identifier"),
+        ("", "is not a C identifier"),
+        ("x y", "is not a C identifier"),
+        ("__x", "is reserved in C"),
+        ("a__b", r"cannot prefix CasADi function names \(no '__'"),
+        ("x" * 64, "is longer than 63 characters"),
+    ],
+)
+def test_names_checked_by_the_shared_validator(tmp_path, bad, why):
+    """The controller generator uses phsym.cnames.identifier_problem (one rule for every generator)."""
+    q = sp.Symbol("q", real=True)
+    with pytest.raises(ph.ModelError, match=f"controller name {re.escape(repr(bad))} {why}"):
+        Controller(bad, (q,), law=sp.Matrix([q]))
+    with pytest.raises(ph.ModelError, match=f"prefix {re.escape(repr(bad))} {why}"):
+        generate_controller_c(Controller("c", (q,), law=sp.Matrix([q])), tmp_path, {}, prefix=bad)
 
 
 def test_symbols_clashing_with_generated_names_refused(tmp_path):
