@@ -5,7 +5,9 @@ A scenario names a graph, the law and the conventions' options, Table I/II value
 z*, the horizon and the integrator; optional tables add measurement noise (sample and hold)
 and a robot failure (the robot stops, its edges drop). The closed loop is the *true* loop of
 the law (:func:`models.formation.formation_template`, graph-templated, equal to
-:func:`models.paper.formation_truth`), not the paper's claimed (26).
+:func:`models.paper.formation_truth`), not the paper's claimed (26). With ``controller = "sil"``
+the law runs instead as each robot's compiled controller at ``controller_rate`` Hz, in the loop
+with the simulated plant (:func:`models.sil.run_scenario_sil`).
 
 Every key is checked: unknown keys, wrong types and out-of-range values raise
 :class:`ScenarioError` naming the key.
@@ -50,6 +52,10 @@ GRID = 1e-3  # the objective grid (conventions: 1 ms or finer)
 INTEGRATORS = ("cvodes", "idas", "c_rk4", "c_implicit")
 PHYSICAL = ("m", "I_cm", "d_f", "d_phi", "d")
 GAINS = ("k_phi", "v_star", "kf_x", "kf_y", "df_x", "df_y", "kc_x", "kc_y", "kd_x", "kd_y")
+CONTROLLERS = ("continuous", "sil")  # the law in continuous time, or compiled per robot in the loop
+CONTROLLER_REALS = ("double", "float")
+CONTROLLER_METHODS = ("implicit_euler", "discrete_gradient", "exact")
+MAX_SIL_ROBOTS = 20  # SIL builds one symbolic controller per robot and calls each through ctypes
 
 
 class ScenarioError(ph.PHSymError, ValueError):
@@ -150,6 +156,10 @@ class Scenario:
     noise: Noise | None = None
     failure: Failure | None = None
     source: str = ""
+    controller: str = "continuous"
+    controller_rate: float = 100.0
+    controller_real: str = "double"
+    controller_method: str = "implicit_euler"
 
     @property
     def graph_obj(self) -> ph.Graph:
@@ -192,6 +202,10 @@ _TOP = {
     "initial",
     "noise",
     "failure",
+    "controller",
+    "controller_rate",
+    "controller_real",
+    "controller_method",
     *PHYSICAL,
     *GAINS,
 }
@@ -363,6 +377,7 @@ def _validate(raw: Mapping[str, Any], source: str) -> Scenario:
         if graph != "ring" or robots < 4:
             raise ScenarioError("failure: needs a ring of at least 4 robots (the rest must stay connected)")
         failure = Failure(ft, fr)
+    ctrl = _controller_keys(raw, law, robots, integ, failure)
     return Scenario(
         name=name,
         graph=graph,
@@ -386,7 +401,46 @@ def _validate(raw: Mapping[str, Any], source: str) -> Scenario:
         noise=noise,
         failure=failure,
         source=source,
+        **ctrl,
     )
+
+
+def _controller_keys(raw: Mapping[str, Any], law: str, robots: int, integ: str, failure) -> dict:
+    """``controller`` and, for ``controller = "sil"``, its ``controller_*`` keys, checked."""
+    ctrl = _str("controller", raw.get("controller", "continuous"), CONTROLLERS)
+    keys = ("controller_rate", "controller_real", "controller_method")
+    if ctrl != "sil":
+        given = [k for k in keys if k in raw]
+        if given:
+            raise ScenarioError(f"{given}: apply to controller = 'sil' only; controller is {ctrl!r}")
+        return {"controller": ctrl}
+    rate = _num("controller_rate", raw.get("controller_rate", 100.0), positive=True)
+    r = 1.0 / (rate * GRID)
+    if round(r) < 1 or abs(r - round(r)) > 1e-9 * max(1.0, r):
+        raise ScenarioError(
+            "controller_rate: the sampling period 1/rate must be a positive multiple of 1 ms "
+            f"(rate <= 1000 Hz, 1000/rate an integer), found {rate!r}"
+        )
+    real = _str("controller_real", raw.get("controller_real", "double"), CONTROLLER_REALS)
+    method = _str("controller_method", raw.get("controller_method", "implicit_euler"), CONTROLLER_METHODS)
+    if law != "24":
+        why = "uses the relative velocities, which no robot measures" if law == "20" else "is not law (24)"
+        raise ScenarioError(
+            f"controller: 'sil' runs each robot's controller of law (24); law = {law!r} {why}"
+        )
+    if failure is not None:
+        raise ScenarioError("failure: controller = 'sil' does not simulate a robot failure; remove [failure]")
+    if integ not in ("cvodes", "idas"):
+        raise ScenarioError(
+            f"integrator: controller = 'sil' integrates the plant with cvodes or idas, found {integ!r} "
+            "(set integrator = 'cvodes')"
+        )
+    if robots > MAX_SIL_ROBOTS:
+        raise ScenarioError(
+            f"robots: controller = 'sil' builds one controller per robot, at most {MAX_SIL_ROBOTS}; "
+            f"found {robots}"
+        )
+    return {"controller": ctrl, "controller_rate": rate, "controller_real": real, "controller_method": method}
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -673,7 +727,12 @@ def run_scenario(sc: Scenario, progress: bool = False) -> Run:
 
     "Met at" is the first grid time from which the error stays within 1 % of the target
     (conventions) to the end, for every robot (heading, velocity) or edge (formation) in
-    the network at that time; None if the final sample violates it."""
+    the network at that time; None if the final sample violates it. ``controller = "sil"``
+    runs :func:`models.sil.run_scenario_sil` instead."""
+    if sc.controller == "sil":
+        from models.sil import run_scenario_sil  # models.sil uses this module's Run
+
+        return run_scenario_sil(sc)
     need, avail = memory_estimate(sc), _available_memory()
     if avail is not None and need > avail:
         raise ph.IntegratorError(

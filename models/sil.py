@@ -8,19 +8,32 @@ position and heading, and per incident edge the neighbour's front end relative t
 from __future__ import annotations
 
 import tempfile
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
+import sympy as sp
 
 import phsym as ph
 from models import paper
-from models.controller import controller_values, paper_controllers
+from models.controller import controller_values, paper_controllers, zstar_symbols
 from models.section_iv import GRAPHS, TABLE_I, physical_signals
 from models.section_iv import simulate as continuous
 
-__all__ = ["SilRun", "compare", "met_at", "plot_sil", "run_sil"]
+__all__ = [
+    "SilRun",
+    "SilTrajectory",
+    "compare",
+    "compare_runs",
+    "met_at",
+    "plot_runs",
+    "plot_sil",
+    "run_scenario_sil",
+    "run_sil",
+    "simulate_sil",
+]
 
 
 @dataclass(frozen=True)
@@ -47,26 +60,314 @@ class SilRun:
     real: str
 
 
-def _plant(N: int, dt: float):
-    """One CVODES step of the N robots (6) over dt with held inputs, and the parameter vector."""
-    models = [ph.to_casadi(paper.wheeled_robot("physical", i).system) for i in range(1, N + 1)]
-    nx, nu, npar = models[0].nx, models[0].nu, models[0].np
+@dataclass(frozen=True)
+class SilTrajectory:
+    """A SIL run on the output grid (``grid`` seconds, a divisor of the sampling period).
+
+    Attributes
+    ----------
+    t : ndarray (n,)
+        The grid times, 0 to t_final.
+    plant : ndarray (n, N, 5)
+        Each robot's (q_x, q_y, phi, p_f, p_phi) of (6).
+    ref, zd : ndarray (n, N, 2), (n, M, 2)
+        The controller states q* (per robot) and z^d (per edge, the head robot's copy) that the
+        controllers hold over each sampling period (zero-order hold).
+    u : ndarray (n, N, 2)
+        The held inputs (u_f, u_phi); at the final time, the last held value.
+    noise : ndarray (n, N, 2)
+        The position-measurement errors in effect.
+    records : list of tuple
+        Per ``step`` call: (robot index from 0, dt, own measurements, neighbour measurements
+        padded to ``max_neighbours`` slots, status, outputs), in call order -- the input format
+        of the generated test driver (``<prefix>_main.c``) and its expected output.
+    """
+
+    t: np.ndarray
+    plant: np.ndarray
+    ref: np.ndarray
+    zd: np.ndarray
+    u: np.ndarray
+    noise: np.ndarray
+    records: list
+
+
+def _incidence(head: Sequence[int], tail: Sequence[int], n: int) -> sp.Matrix:
+    B = sp.zeros(n, len(head))
+    for j, (h, t) in enumerate(zip(head, tail, strict=True)):
+        B[h, j], B[t, j] = 1, -1
+    return B
+
+
+def simulate_sil(
+    B: sp.MatrixBase,
+    values: Mapping[str, float],
+    zstar: Sequence[Sequence[float]],
+    initial: Sequence[Sequence[float]],
+    *,
+    dt: float,
+    t_final: float,
+    options: Mapping[str, str] | None = None,
+    real: str = "double",
+    method: ph.controller.Discretisation | None = None,
+    noise: tuple[float, int, int] | None = None,
+    integrator: str = "cvodes",
+    rtol: float = 1e-10,
+    atol: float = 1e-11,
+    grid: float = 1e-3,
+    directory: str | Path | None = None,
+    prefix: str = "sil",
+) -> SilTrajectory:
+    """Robots (6) under their compiled controllers of law (24), sampled every ``dt`` seconds.
+
+    Parameters
+    ----------
+    B : Matrix
+        The formation graph's incidence matrix (N x M).
+    values : mapping name -> float
+        Table I, the gains and ``phi_star`` by name (the names of :func:`models.paper.params`).
+    zstar : M pairs
+        The desired relative front-end positions.
+    initial : N triples
+        (q_x, q_y, phi) per robot at t = 0; p(0) = 0.
+    dt, t_final : float
+        Sampling period and horizon, both multiples of ``grid``.
+    options : mapping
+        ``friction``, ``potential_kind``, ``feedforward`` for :func:`models.paper.formation_truth`
+        (the controllers) and ``friction`` for the plant.
+    real, method
+        The controllers' C real type and discretisation (:func:`phsym.generate_controller_c`).
+    noise : (std, hold, seed), optional
+        Gaussian errors on every measured position, drawn per robot every ``hold`` grid intervals
+        (from t = 0) in the order of the scenario driver, so that SIL and the continuous-time
+        loop see the same errors: robot i measures q_i + n_i and r_o - r_i + n_o - n_i.
+    integrator, rtol, atol
+        The SUNDIALS integrator of the plant between samples (inputs held).
+    """
+    options = dict(options or {})
+    N, M = B.shape
+    every = round(dt / grid)
+    n_grid = round(t_final / grid)
+    if every < 1 or abs(every * grid - dt) > 1e-12 or n_grid % every:
+        raise ph.ModelError(f"SIL: dt = {dt!r} and t_final = {t_final!r} must be multiples of {grid} s "
+                            "and t_final a multiple of dt")  # fmt: skip
+    ctrls = paper_controllers(B, **options)
+    P = paper.params()
+    cvals = {P[k]: float(v) for k, v in values.items() if k in P}
+    for (sx, sy), (vx, vy) in zip(zstar_symbols(M), zstar, strict=True):
+        cvals[sx], cvals[sy] = float(vx), float(vy)
+    d = Path(directory) if directory else Path(tempfile.mkdtemp(prefix="phsym-sil-"))
+    gen = ph.generate_controller_c(ctrls, d, cvals, prefix=prefix, method=method)
+    lib = ph.CompiledController(gen, real=real)
+    states = [lib.init(c.name) for c in ctrls]
+    robots = [paper.wheeled_robot(options.get("friction", "physical"), i).system for i in range(1, N + 1)]
+    models = [ph.to_casadi(r) for r in robots]
+    nx, nu = models[0].nx, models[0].nu
     x = ca.SX.sym("x", N * nx)
-    q = ca.SX.sym("q", N * nu + npar)
-    p = q[N * nu :]
+    q = ca.SX.sym("q", N * nu + models[0].np)
+    pp = q[N * nu :]
     ode = ca.vertcat(
-        *(m.f(x[k * nx : (k + 1) * nx], q[k * nu : (k + 1) * nu], p) for k, m in enumerate(models))
+        *(m.f(x[k * nx : (k + 1) * nx], q[k * nu : (k + 1) * nu], pp) for k, m in enumerate(models))
     )
-    opts = {"abstol": 1e-11, "reltol": 1e-10}
-    F = ca.integrator("sil_plant", "cvodes", {"x": x, "p": q, "ode": ode}, 0.0, dt, opts)
-    vals = controller_values_plant()
-    pvec = [vals[s.name] for s in models[0].system.params]
-    return F, nx, pvec
+    opts = {"abstol": atol, "reltol": rtol}
+    F = ca.integrator("sil_plant", integrator, {"x": x, "p": q, "ode": ode}, 0.0,
+                      [grid * (i + 1) for i in range(every)], opts)  # fmt: skip
+    pvec = [float(values[s.name]) for s in robots[0].params]
+    dd = float(values["d"])
+    Bn = np.array(B, dtype=float)
+    incident = [[j for j in range(M) if Bn[i, j] != 0] for i in range(N)]
+    heads = [int(np.argmax(Bn[:, j])) for j in range(M)]
+    tails = [int(np.argmin(Bn[:, j])) for j in range(M)]
+    rng = np.random.default_rng(noise[2]) if noise else None
+    n_noise = np.zeros((N, 2))
+    X = np.zeros((n_grid + 1, N, nx))
+    X[0, :, :3] = np.asarray(initial, dtype=float)
+    ref = np.zeros((n_grid + 1, N, 2))
+    zd = np.zeros((n_grid + 1, M, 2))
+    U = np.zeros((n_grid + 1, N, 2))
+    NZ = np.zeros((n_grid + 1, N, 2))
+    records = []
+    pad = gen.max_neighbours
+    xk = X[0].reshape(-1).copy()
+    for g in range(0, n_grid, every):
+        if rng is not None:  # new errors at every multiple of the hold (drawn as the driver does)
+            for h in range(g, g + every):
+                if h % noise[1] == 0:
+                    n_noise = np.array([rng.normal(0.0, noise[0], 2) for _ in range(N)])
+                NZ[h] = n_noise
+        Xk = xk.reshape(N, nx)
+        r = Xk[:, :2] + dd * np.stack([np.cos(Xk[:, 2]), np.sin(Xk[:, 2])], 1)
+        u = np.zeros(2 * N)
+        nz = NZ[g]
+        for i, c in enumerate(ctrls):
+            own = [Xk[i, 0] + nz[i, 0], Xk[i, 1] + nz[i, 1], Xk[i, 2]]
+            nb = []
+            for j in incident[i]:
+                o = tails[j] if heads[j] == i else heads[j]
+                nb.append(list(r[o] - r[i] + nz[o] - nz[i]))
+            if g == 0:  # the state the first step starts from: q* = measured q, z^d = 0
+                held = own[:2] + [0.0] * (len(c.all_states) - 2)
+            else:
+                held = lib.state_values(c.name, states[i])
+            status, ui = lib.step(c.name, states[i], own, nb, dt)
+            records.append((i, dt, own, nb + [[0.0, 0.0]] * (pad - len(nb)), status, ui))
+            if status != 0:
+                raise ph.ModelError(f"SIL: {c.name} step returned status {status} at t = {g * grid:g}")
+            u[2 * i : 2 * i + 2] = ui
+            ref[g : g + every, i] = held[:2]
+            for slot, j in enumerate(incident[i]):
+                if heads[j] == i:
+                    zd[g : g + every, j] = held[2 + 2 * slot : 4 + 2 * slot]
+        U[g : g + every] = u.reshape(N, 2)
+        out = np.array(F(x0=xk, p=np.concatenate([u, pvec]))["xf"]).T  # every x (N nx)
+        X[g + 1 : g + every + 1] = out.reshape(every, N, nx)
+        xk = out[-1].copy()
+    ref[-1], zd[-1], U[-1], NZ[-1] = ref[-2], zd[-2], U[-2], NZ[-2]
+    if not np.all(np.isfinite(X)):
+        raise ph.IntegratorError("SIL: the plant state is not finite")
+    return SilTrajectory(np.arange(n_grid + 1) * grid, X, ref, zd, U, NZ, records)
 
 
-def controller_values_plant() -> dict[str, float]:
-    """Table I by name (the plant's parameters)."""
-    return {k: float(v) for k, v in TABLE_I.items()}
+_METHODS = {
+    "implicit_euler": ph.controller.ImplicitEuler,
+    "discrete_gradient": ph.controller.DiscreteGradient,
+    "exact": ph.controller.ExactLinear,
+}
+
+
+def run_scenario_sil(sc, directory: str | Path | None = None):
+    """A scenario with ``controller = "sil"`` as a :class:`models.scenario.Run`: the plant (6)
+    under each robot's compiled controller at ``controller_rate`` Hz (:func:`simulate_sil`, with
+    the scenario's noise), sampled every ``sample_dt``; the objectives on the 1 ms grid as
+    :func:`models.scenario.run_scenario` evaluates them. ``H`` is the closed-loop storage of the
+    scenario's template at the SIL state (controller states held); ``dHdt`` is its difference
+    quotient over the 1 ms grid interval before each sample (the controller states jump at the
+    samples), not the continuous-time dH/dt -- a note in the run says so."""
+    import time
+
+    from models.scenario import GRID, Run
+
+    start = time.perf_counter()
+    g = sc.graph_obj
+    N, M = sc.robots, len(sc.zstar)
+    B = _incidence(g.head, g.tail, N)
+    v = dict(sc.values)
+    hold = round(1.0 / (sc.noise.rate * GRID)) if sc.noise else 0
+    traj = simulate_sil(
+        B, v, sc.zstar, list(zip(sc.q_x, sc.q_y, sc.phi, strict=True)),
+        dt=1.0 / sc.controller_rate, t_final=sc.t_final,
+        options={"friction": sc.friction, "potential_kind": sc.potential, "feedforward": sc.feedforward},
+        real=sc.controller_real, method=_METHODS[sc.controller_method](),
+        noise=(sc.noise.std, hold, sc.noise.seed) if sc.noise else None,
+        integrator=sc.integrator, rtol=sc.rtol, atol=sc.atol, grid=GRID, directory=directory,
+        prefix=f"sil_{sc.name.replace('-', '_')}",
+    )  # fmt: skip
+    X = traj.plant
+    r = X[:, :, :2] + v["d"] * np.stack([np.cos(X[:, :, 2]), np.sin(X[:, :, 2])], -1)
+    z = r[:, list(g.head)] - r[:, list(g.tail)]  # (n, M, 2)
+    zs = np.array(sc.zstar, dtype=float).reshape(M, 2)
+    phibar = X[:, :, 2] - v["phi_star"]
+    pbar_f = X[:, :, 3] - v["m"] * v["v_star"]
+    zbar = z - zs
+    # the objectives of (4) on the grid (conventions: within 1 % from some time on to the end)
+    bad = {
+        "heading": np.any(np.abs(phibar) > 0.01 * abs(v["phi_star"]), 1),
+        "velocity": np.any(np.abs(pbar_f / v["m"]) > 0.01 * abs(v["v_star"]), 1),
+        "formation": np.any(np.linalg.norm(zbar, axis=2) > 0.01 * np.linalg.norm(zs, axis=1), 1)
+        if M
+        else np.zeros(len(traj.t), dtype=bool),
+    }
+    met_at = {}
+    for key, b in bad.items():
+        idx = np.nonzero(b)[0]
+        met_at[key] = None if b[-1] else (0.0 if len(idx) == 0 else float(round((idx[-1] + 1) * GRID, 6)))
+    final_error = {
+        "heading": float(np.max(np.abs(phibar[-1]))),
+        "velocity": float(np.max(np.abs(pbar_f[-1] / v["m"]))),
+        "formation": float(np.max(np.linalg.norm(zbar[-1], axis=1))) if M else 0.0,
+    }
+    # the closed-loop storage of the scenario's template at the SIL states
+    net = sc.template().on(g)
+    cas = ph.network_casadi(net)
+    p = net.param_vector({s.name: v[s.name] for s in net.params})
+    cols = {
+        "qbar_x": X[:, :, 0] - traj.ref[:, :, 0], "qbar_y": X[:, :, 1] - traj.ref[:, :, 1],
+        "phibar": phibar, "pbar_f": pbar_f, "pbar_phi": X[:, :, 4],
+        "ref_x": traj.ref[:, :, 0], "ref_y": traj.ref[:, :, 1],
+        "noise_x": traj.noise[:, :, 0], "noise_y": traj.noise[:, :, 1],
+        "zbar_x": zbar[:, :, 0], "zbar_y": zbar[:, :, 1], "zd_x": traj.zd[:, :, 0], "zd_y": traj.zd[:, :, 1],
+    }  # fmt: skip
+    Xn = np.empty((len(traj.t), net.n))
+    for k, name in enumerate(net.state_names):
+        key, _, idx = name.rpartition("_")
+        Xn[:, k] = cols[key][:, int(idx) - 1]
+    n = len(traj.t)
+    H = np.array(cas.H.map(n)(Xn.T, np.tile(p.reshape(-1, 1), (1, n)))).ravel()
+    every = round(sc.sample_dt / GRID)
+    rows = np.arange(0, n, every)
+    dH = np.diff(H) / GRID
+    sig = {
+        "q_x": X[rows, :, 0], "q_y": X[rows, :, 1], "phi": X[rows, :, 2],
+        "v_f": X[rows, :, 3] / v["m"], "v_phi": X[rows, :, 4] / v["I_cm"],
+        "z_x": z[rows, :, 0], "z_y": z[rows, :, 1], "zd_x": traj.zd[rows, :, 0], "zd_y": traj.zd[rows, :, 1],
+        "H": H[rows], "dHdt": np.concatenate([dH[:1], dH])[rows],
+    }  # fmt: skip
+    if not np.all(np.isfinite(H)):
+        raise ph.IntegratorError(f"SIL {sc.name}: the closed-loop storage is not finite")
+    hz = f"{sc.controller_rate:g} Hz"
+    notes = [
+        f"controller = sil: each robot's compiled controller ({sc.controller_real}, "
+        f"{sc.controller_method}) at {hz}; dHdt is the difference quotient of H over 1 ms",
+    ]
+    return Run(sc, traj.t[rows], sig, met_at, final_error, float(np.max(dH)), time.perf_counter() - start,
+               notes=notes)  # fmt: skip
+
+
+def compare_runs(sil, continuous) -> dict:
+    """Largest |SIL - continuous time| over the samples of two :class:`models.scenario.Run` of
+    one scenario, per signal group (``q``, ``phi``, ``v_f``, ``z``), and both runs' met times."""
+    out = {}
+    for group, keys in (("q", ("q_x", "q_y")), ("phi", ("phi",)), ("v_f", ("v_f",)), ("z", ("z_x", "z_y"))):
+        diffs = [np.nanmax(np.abs(sil.signals[k] - continuous.signals[k])) for k in keys]
+        out[group] = float(max(diffs))
+    sc = sil.scenario
+    return {
+        "controller_rate_hz": sc.controller_rate,
+        "controller_real": sc.controller_real,
+        "controller_method": sc.controller_method,
+        "max_abs_difference": out,
+        "met_at": {"sil": dict(sil.met_at), "continuous": dict(continuous.met_at)},
+        "final_error": {"sil": dict(sil.final_error), "continuous": dict(continuous.final_error)},
+    }
+
+
+def plot_runs(sil, continuous, path: str | Path) -> None:
+    """phi, v_f and z_x of a SIL :class:`models.scenario.Run` against the continuous-time run,
+    and the largest difference over time."""
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend is left alone
+
+    fig = Figure(figsize=(7, 10))
+    axes = fig.subplots(4, 1, sharex=True)
+    for ax, key in zip(axes[:3], ("phi", "v_f", "z_x"), strict=True):
+        for i in range(continuous.signals[key].shape[1]):
+            (ln,) = ax.plot(continuous.t, continuous.signals[key][:, i], lw=2.5, alpha=0.35)
+            ax.plot(sil.t, sil.signals[key][:, i], "--", c=ln.get_color(), lw=1)
+        ax.set_ylabel(key)
+        ax.grid(alpha=0.3)
+    sc = sil.scenario
+    axes[0].plot([], [], lw=2.5, alpha=0.35, c="k", label="continuous time")
+    axes[0].plot([], [], "--", c="k", label=f"SIL {sc.controller_rate:g} Hz ({sc.controller_real})")
+    axes[0].legend(fontsize=7)
+    err = np.zeros(len(sil.t))
+    for key in ("phi", "v_f", "z_x", "z_y"):
+        err = np.maximum(err, np.max(np.abs(sil.signals[key] - continuous.signals[key]), axis=1))
+    axes[3].semilogy(sil.t, np.maximum(err, 1e-16), "k")
+    axes[3].set_ylabel("max |SIL - CT|")
+    axes[3].grid(alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(f"{sc.name}: compiled controllers (SIL) vs continuous time")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
 
 
 def run_sil(
@@ -80,58 +381,39 @@ def run_sil(
     directory: str | Path | None = None,
 ) -> SilRun:
     """Run the Section IV ``"line"`` or ``"triangle"`` with each robot's compiled controller at
-    period ``dt`` (Table II initial state, p(0) = 0). ``noise_std`` adds Gaussian noise (fixed
-    ``seed``) to every measured position and heading, as the scenario's noise variant does."""
-    B, _ = GRAPHS[name]
-    N, M = B.shape
-    ctrls = paper_controllers(B)
-    d = Path(directory) if directory else Path(tempfile.mkdtemp(prefix="phsym-sil-"))
-    gen = ph.generate_controller_c(ctrls, d, controller_values(name), prefix=f"sil_{name}", method=method)
-    lib = ph.CompiledController(gen, real=real)
-    states = [lib.init(c.name) for c in ctrls]
-    F, nx, pvec = _plant(N, dt)
+    period ``dt`` (Table II initial state, p(0) = 0). ``noise_std`` adds Gaussian errors (fixed
+    ``seed``) to every measured position, drawn at every sample, as the scenario's noise does."""
     from models.section_iv import TABLE_II
 
-    x = np.zeros(N * nx)
-    for i in range(N):
-        x[i * nx : i * nx + 3] = TABLE_II["q_x"][i], TABLE_II["q_y"][i], TABLE_II["phi"][i]
-    dd, m = float(TABLE_I["d"]), float(TABLE_I["m"])
+    B, zstar = GRAPHS[name]
+    N, M = B.shape
+    values = {k: float(v) for k, v in controller_values_plant().items()}
+    values |= {s.name: float(v) for s, v in controller_values(name).items()}
+    initial = list(zip(TABLE_II["q_x"], TABLE_II["q_y"], TABLE_II["phi"], strict=True))
+    every = round(dt / 1e-3) if dt >= 1e-3 else 1
+    grid = dt / every
+    traj = simulate_sil(
+        B, values, zstar, initial, dt=dt, t_final=t_final, real=real, method=method, grid=grid,
+        noise=(noise_std, every, seed) if noise_std else None, directory=directory, prefix=f"sil_{name}",
+    )  # fmt: skip
+    X = traj.plant[::every]
+    dd, m = values["d"], values["m"]
+    r = X[:, :, :2] + dd * np.stack([np.cos(X[:, :, 2]), np.sin(X[:, :, 2])], -1)
     Bn = np.array(B, dtype=float)
-    incident = [[j for j in range(M) if Bn[i, j] != 0] for i in range(N)]
-    heads = [int(np.argmax(Bn[:, j])) for j in range(M)]
-    tails = [int(np.argmin(Bn[:, j])) for j in range(M)]
-    rng = np.random.default_rng(seed)
-    K = round(t_final / dt)
-    rec = {f"phi_{i + 1}": np.empty(K + 1) for i in range(N)}
-    rec |= {f"v_f_{i + 1}": np.empty(K + 1) for i in range(N)}
-    rec |= {f"z_{a}_{j + 1}": np.empty(K + 1) for j in range(M) for a in "xy"}
-    rec |= {f"u_{a}_{i + 1}": np.zeros(K + 1) for i in range(N) for a in ("f", "phi")}
-    for k in range(K + 1):
-        X = x.reshape(N, nx)
-        r = X[:, :2] + dd * np.stack([np.cos(X[:, 2]), np.sin(X[:, 2])], 1)
-        for i in range(N):
-            rec[f"phi_{i + 1}"][k] = X[i, 2]
-            rec[f"v_f_{i + 1}"][k] = X[i, 3] / m
-        for j in range(M):
-            z = r[heads[j]] - r[tails[j]]
-            rec[f"z_x_{j + 1}"][k], rec[f"z_y_{j + 1}"][k] = z
-        if k == K:
-            break
-        u = np.zeros(2 * N)
-        for i, c in enumerate(ctrls):
-            own = X[i, :3] + (rng.normal(0.0, noise_std, 3) if noise_std else 0.0)
-            nb = []
-            for j in incident[i]:
-                other = tails[j] if heads[j] == i else heads[j]
-                rel = r[other] - r[i] + (rng.normal(0.0, noise_std, 2) if noise_std else 0.0)
-                nb.append(list(rel))
-            status, ui = lib.step(c.name, states[i], list(own), nb, dt)
-            if status != 0:
-                raise ph.ModelError(f"SIL {name}: {c.name} step returned status {status} at t = {k * dt:g}")
-            u[2 * i : 2 * i + 2] = ui
-            rec[f"u_f_{i + 1}"][k], rec[f"u_phi_{i + 1}"][k] = ui
-        x = np.array(F(x0=x, p=np.concatenate([u, pvec]))["xf"]).reshape(-1)
-    return SilRun(name, dt, np.arange(K + 1) * dt, rec, real)
+    rec = {}
+    for i in range(N):
+        rec[f"phi_{i + 1}"] = X[:, i, 2]
+        rec[f"v_f_{i + 1}"] = X[:, i, 3] / m
+        rec[f"u_f_{i + 1}"], rec[f"u_phi_{i + 1}"] = traj.u[::every, i, 0], traj.u[::every, i, 1]
+    for j in range(M):
+        z = r[:, int(np.argmax(Bn[:, j]))] - r[:, int(np.argmin(Bn[:, j]))]
+        rec[f"z_x_{j + 1}"], rec[f"z_y_{j + 1}"] = z[:, 0], z[:, 1]
+    return SilRun(name, dt, traj.t[::every], rec, real)
+
+
+def controller_values_plant() -> dict[str, float]:
+    """Table I by name (the plant's parameters)."""
+    return {k: float(v) for k, v in TABLE_I.items()}
 
 
 def compare(run: SilRun, reference: dict | None = None) -> dict[str, float]:

@@ -589,16 +589,42 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     except IntegratorError as exc:
         print(f"phsym simulate: {exc}", file=sys.stderr)
         return 1
-    target.write(lambda d: write_run(run, d, figures=not args.no_figures))
+    comparison = None
+    if sc.controller == "sil":  # and the same scenario in continuous time, to compare with
+        from dataclasses import replace
+
+        from models import sil
+
+        try:
+            reference = run_scenario(replace(sc, controller="continuous"))
+        except IntegratorError as exc:
+            print(f"phsym simulate: the continuous-time reference: {exc}", file=sys.stderr)
+            return 1
+        comparison = sil.compare_runs(run, reference)
+
+    def write(d: Path) -> None:
+        write_run(run, d, figures=not args.no_figures)
+        if comparison is not None:
+            (d / "sil_comparison.json").write_text(json.dumps(comparison, indent=2) + "\n")
+            if not args.no_figures:
+                sil.plot_runs(run, reference, d / "sil_vs_continuous.png")
+
+    target.write(write)
     print(
         f"{sc.name}: {sc.robots} robots, {len(sc.zstar)} edges, {sc.t_final:g} s "
         f"in {run.wall_time:.2f} s ({sc.integrator})"
     )
+    for note in run.notes:
+        print(f"  {note}")
+    if comparison is not None:
+        diff = ", ".join(f"{k} {v:.3g}" for k, v in comparison["max_abs_difference"].items())
+        print(f"  SIL vs continuous time, max |difference|: {diff}")
     for k, v in run.met_at.items():
         met = "never (not within 1 % at the end)" if v is None else f"from t = {v:.3f} s"
         print(f"  {k:9s} met {met}; final error {run.final_error[k]:.3g}")
     print(f"  max dH/dt = {run.max_dHdt:.3g}")
-    print(f"wrote {args.out}: summary.json, states.npz/.csv" + ("" if args.no_figures else ", *.png"))
+    extra = ", sil_comparison.json" if comparison is not None else ""
+    print(f"wrote {args.out}: summary.json, states.npz/.csv{extra}" + ("" if args.no_figures else ", *.png"))
     return 0
 
 
