@@ -30,6 +30,7 @@ __all__ = [
     "met_at",
     "plot_runs",
     "plot_sil",
+    "record_line",
     "run_scenario_sil",
     "run_sil",
     "simulate_sil",
@@ -502,7 +503,43 @@ def main(out: str | Path = "docs/figures/sil_line.png", name: str = "line", t_fi
     return errors
 
 
+RECORD_COMMAND = "python -m models.sil record tests/data/sil_line_records.txt"
+
+
+def record_line(path: str | Path, t_final: float = 1.0, noise_std: float = 1e-3, seed: int = 0) -> Path:
+    """Record a SIL run of the Section IV line (100 Hz, double, implicit Euler, 1 mm position
+    errors drawn at every sample) into ``path``: one line per ``step`` call, in call order,
+    ``<robot index> <dt> <own x3> <nb x4> <status> <u_f> <u_phi>`` (``repr`` of each float, so the
+    text gives back the exact doubles). The first nine columns are the input records of the
+    generated test driver, the last three what the ctypes build returned."""
+    B, zstar = GRAPHS["line"]
+    from models.section_iv import TABLE_II
+
+    values = controller_values_plant() | {s.name: float(v) for s, v in controller_values("line").items()}
+    initial = list(zip(TABLE_II["q_x"], TABLE_II["q_y"], TABLE_II["phi"], strict=True))
+    traj = simulate_sil(B, values, zstar, initial, dt=0.01, t_final=t_final, noise=(noise_std, 10, seed),
+                        prefix="sil_line")  # fmt: skip
+    lines = [
+        "# A software-in-the-loop run of the Section IV line (law (24), 100 Hz, double, implicit Euler,",
+        f"# position errors std {noise_std:g} m drawn at every sample, seed {seed}, t_final {t_final:g} s):",
+        "# per step call: robot index, dt, own (q_x, q_y, phi), nb[0], nb[1] (relative front ends,",
+        "# zero-padded), then the status and (u_f, u_phi) the ctypes build returned.",
+        f"# Regenerate: {RECORD_COMMAND}",
+    ]
+    for i, dt, own, nb, status, u in traj.records:
+        vals = [*own, *(x for slot in nb for x in slot)]
+        lines.append(f"{i} {dt!r} " + " ".join(repr(float(x)) for x in vals) + f" {status} "
+                     + " ".join(repr(float(x)) for x in u))  # fmt: skip
+    out = Path(path)
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
 if __name__ == "__main__":  # pragma: no cover
     import json
+    import sys
 
-    print(json.dumps(main(), indent=2))
+    if sys.argv[1:2] == ["record"]:
+        print(record_line(sys.argv[2]))
+    else:
+        print(json.dumps(main(), indent=2))

@@ -7,6 +7,7 @@ import os
 import re
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -261,16 +262,15 @@ def test_cross_compile_cortex_m4(line_c, tmp_path, real, target):
             assert "Tag_FP_arch" in out and "__aeabi_f" not in out
 
 
-def _record(cs, n=40, seed=7):
-    """A recorded measurement sequence: per sample, every controller once (index, dt, inputs)."""
-    rng = np.random.default_rng(seed)
-    rows = []
-    for _ in range(n):
-        for k, c in enumerate(cs):
-            own, nb = _random_inputs(c, rng)
-            nb = nb + [[0.0, 0.0]] * (2 - len(nb))
-            rows.append((k, 0.01, own + [v for slot in nb for v in slot]))
-    return rows
+RECORDS = Path(__file__).parent / "data" / "sil_line_records.txt"
+
+
+def _recorded():
+    """The measurement sequence of a SIL run of the line (tests/data/sil_line_records.txt, from
+    models.sil.record_line): the driver's input rows and the outputs the ctypes build gave."""
+    table = np.loadtxt(RECORDS, comments="#")
+    rows = [(int(r[0]), float(r[1]), [float(v) for v in r[2:9]]) for r in table]
+    return rows, table[:, 9:]
 
 
 def _run(cmd, rows):
@@ -284,23 +284,31 @@ QEMU = shutil.which("qemu-arm")
 
 @needs_zig
 @pytest.mark.skipif(QEMU is None and not os.environ.get("CI"), reason="qemu-arm not installed (not in CI)")
-@pytest.mark.parametrize("real,tol", [("double", 1e-12), ("float", 2e-4)])
-def test_arm_build_under_qemu_matches_native(line_c, tmp_path, real, tol):
+@pytest.mark.parametrize("real,tol,tol_recorded", [("double", 1e-12, 1e-12), ("float", 1e-6, 1e-5)])
+def test_arm_build_under_qemu_matches_native(line_c, tmp_path, real, tol, tol_recorded):
+    """On the recorded SIL measurements: ARM (qemu-arm) = native build (double to 1e-12; float to
+    1e-6, measured 3e-8: libm and contraction differ), and both = the recorded SIL outputs of the
+    double ctypes build (double to 1e-12, measured 6e-17; float to 1e-5, measured 2.6e-7 after
+    the 100 steps of each robot, outputs of order 0.1-1)."""
     assert QEMU is not None, "qemu-arm is required in CI (.ci/run installs qemu-user)"
-    cs, gen = line_c
+    _, gen = line_c
     flags = (*ph.STRICT_FLAGS, "-lm") + (("-DPHSYM_REAL_FLOAT",) if real == "float" else ())
     native = ph.compile_c([gen.main, gen.source, gen.header], f"line_main_{real}", shared=False, flags=flags)
     arm = cross_compile([gen.main, gen.source], tmp_path / "line_arm", target=ARM_LINUX_TARGET, real=real,
                         link=True)  # fmt: skip
     assert elf_info(arm).machine == 40
-    rows = _record(cs)
+    rows, recorded = _recorded()
+    assert len(rows) == 300 and len({r[0] for r in rows}) == 3  # 1 s at 100 Hz, three robots
     a, b = _run([str(native)], rows), _run([QEMU, str(arm)], rows)
     assert a.shape == (len(rows), 3) and np.all(a[:, 0] == 0) and np.all(b[:, 0] == 0)
-    np.testing.assert_allclose(b, a, rtol=tol, atol=tol)
-    if real == "float":  # and the float build is within the stated tolerance of double
-        ref = _run([str(ph.compile_c([gen.main, gen.source, gen.header], "line_main_double", shared=False,
-                                     flags=(*ph.STRICT_FLAGS, "-lm")))], rows)  # fmt: skip
-        np.testing.assert_allclose(b, ref, rtol=tol, atol=tol)
+    assert np.all(recorded[:, 0] == 0)
+    np.testing.assert_allclose(b, a, rtol=0, atol=tol)
+    np.testing.assert_allclose(b[:, 1:], recorded[:, 1:], rtol=0, atol=tol_recorded)
+    np.testing.assert_allclose(a[:, 1:], recorded[:, 1:], rtol=0, atol=tol_recorded)
+    if real == "double":  # the same IEEE doubles: the ARM build agrees far below the tolerance
+        assert np.max(np.abs(b[:, 1:] - recorded[:, 1:])) < 1e-12
+    else:  # and single precision really is in use (the float build is not the double one)
+        assert np.max(np.abs(b[:, 1:] - recorded[:, 1:])) > 1e-9
 
 
 def test_cli_generate_controller(tmp_path, capsys):
