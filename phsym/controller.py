@@ -24,6 +24,7 @@ import sympy as sp
 from sympy.codegen.ast import float32, float64, real
 from sympy.printing.c import C99CodePrinter
 
+from .cnames import c_comment as _comment
 from .cnames import identifier_problem
 from .errors import ModelError, PHSymTypeError
 from .information import information_violations
@@ -72,12 +73,6 @@ def _check_name(name: object, what: str) -> str:
     if problem:
         raise ModelError(problem)
     return name  # type: ignore[return-value]
-
-
-def _comment(text: str) -> str:
-    """``text`` safe inside a C block comment: printable ASCII, no comment delimiters."""
-    safe = "".join(ch if 32 <= ord(ch) < 127 else "?" for ch in str(text))
-    return safe.replace("*/", "* /").replace("/*", "/ *")
 
 
 def _tuple(xs) -> tuple:
