@@ -10,6 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from models import summary_schema
 from models.scenario import ScenarioError, load_scenario, run_scenario
 from models.section_iv import physical_signals
 from models.section_iv import simulate as continuous
@@ -83,6 +84,7 @@ def test_cli_simulate_sil_writes_the_run_and_the_comparison(tmp_path, capsys):
     } <= names
     assert {"signals.png", "trajectories.png", "energy.png"} <= names
     doc = json.loads((out / "summary.json").read_text())
+    summary_schema.validate(doc)  # the same document as a continuous-time run
     assert doc["samples"][0]["q_x"] == [0.83, 1.0, 1.15]  # Table II, the plant's own state
     cmp = json.loads((out / "sil_comparison.json").read_text())
     assert cmp["controller_rate_hz"] == 100.0 and cmp["controller_method"] == "implicit_euler"
