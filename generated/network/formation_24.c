@@ -13,7 +13,7 @@
 #define SZ_ARG 4
 #define SZ_RES 9
 #define SZ_IW 1
-#define SZ_W 13
+#define SZ_W 14
 /* structurally nonzero kernel Jacobian blocks (zero blocks are skipped) */
 #define NZ_FN_A 1
 #define NZ_FE_XE 1
