@@ -1,6 +1,8 @@
 """Graph-templated export (issue 4 item 2): one kernel per node and edge type, topology at
-run time. References: the unrolled true closed loop of models.paper.formation_truth, which is
-built independently (laws written in each robot's measurements)."""
+run time. References: the unrolled true closed loop of models.paper.formation_truth on graphs of
+several edges (laws written in each robot's measurements). The formation template takes its
+per-robot and per-edge formulas from formation_truth on two robots and one edge, so the equality
+checks the templating (graph, signs, sums over incident edges), not an independent law."""
 
 from __future__ import annotations
 
