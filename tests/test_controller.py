@@ -259,10 +259,11 @@ def test_cross_compile_cortex_m4(line_c, tmp_path, real, target):
         out = subprocess.run(["readelf", "-h", "-A", "-s", str(obj)], capture_output=True, text=True).stdout
         assert "ARM" in out and "Thumb-2" in out and "VFP registers" in out
         if target == ARM_TARGET and real == "float":  # single precision on the FPU, no soft-float calls
-            assert "Tag_FP_arch" in out and "__aeabi_f" not in out
+            assert "Tag_FP_arch" in out and "__aeabi_f" not in out and "__aeabi_d" not in out
 
 
-RECORDS = Path(__file__).parent / "data" / "sil_line_records.txt"
+ROOT = Path(__file__).resolve().parents[1]
+RECORDS = ROOT / "tests" / "data" / "sil_line_records.txt"
 
 
 def _recorded():
@@ -309,6 +310,29 @@ def test_arm_build_under_qemu_matches_native(line_c, tmp_path, real, tol, tol_re
         assert np.max(np.abs(b[:, 1:] - recorded[:, 1:])) < 1e-12
     else:  # and single precision really is in use (the float build is not the double one)
         assert np.max(np.abs(b[:, 1:] - recorded[:, 1:])) > 1e-9
+
+
+@needs_zig
+@pytest.mark.slow
+@pytest.mark.skipif(QEMU is None and not os.environ.get("CI"), reason="qemu-arm not installed (not in CI)")
+def test_m4_instruction_count_of_benchmarks(tmp_path):
+    """benchmarks/controller.py's count of the instructions one step executes on the Cortex-M4F
+    (qemu-arm -singlestep -d exec): the step's own instructions are of the order of its code size
+    (straight-line code: every instruction about once), and the float step executes fewer than
+    the double one, which runs the soft-float routines."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_controller", ROOT / "benchmarks" / "controller.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    f = bench.m4_instructions("robot_2", "float", tmp_path)
+    d = bench.m4_instructions("robot_2", "double", tmp_path)
+    text = elf_info(cross_compile([ROOT / "generated/controller/line/line_controller.c"], tmp_path / "f.o",
+                                  real="float")).size(".text")  # fmt: skip
+    assert 0.1 * text / 4 < f["in_step_itself"] < text / 2  # 2- and 4-byte Thumb-2 instructions
+    assert f["instructions_per_step"] > f["in_step_itself"] and "line_controller_robot_2_step" in f["largest"]
+    assert d["instructions_per_step"] > 2 * f["instructions_per_step"]
+    assert any("f64" in k or "__aeabi_d" in k for k in d["largest"])  # soft-float double
 
 
 def test_cli_generate_controller(tmp_path, capsys):
