@@ -419,7 +419,7 @@ def _controller_keys(raw: Mapping[str, Any], law: str, robots: int, integ: str, 
     if round(r) < 1 or abs(r - round(r)) > 1e-9 * max(1.0, r):
         raise ScenarioError(
             "controller_rate: the sampling period 1/rate must be a positive multiple of 1 ms "
-            f"(rate <= 1000 Hz, 1000/rate an integer), found {rate!r}"
+            f"(rate <= 1000 Hz, 1000/rate an integer), found {raw['controller_rate']!r}"
         )
     real = _str("controller_real", raw.get("controller_real", "double"), CONTROLLER_REALS)
     method = _str("controller_method", raw.get("controller_method", "implicit_euler"), CONTROLLER_METHODS)

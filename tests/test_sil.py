@@ -115,7 +115,7 @@ SIL = "controller=sil"
     "scenario,overrides,message",
     [
         ("line", ["controller=hil"], r"controller: expected one of \['continuous', 'sil'\], found 'hil'"),
-        ("line", [SIL, "controller_rate=300"], r"controller_rate: the sampling period 1/rate must be"),
+        ("line", [SIL, "controller_rate=300"], r"controller_rate: the sampling .*, found 300$"),
         ("line", [SIL, "controller_rate=0"], r"controller_rate: expected a positive number, found 0"),
         ("line", ["controller_rate=100"], r"\['controller_rate'\]: apply to controller = 'sil' only"),
         (
