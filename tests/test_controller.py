@@ -4,8 +4,10 @@ errors, and every step output compared with the symbolic law (24) and the discre
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,7 +23,6 @@ from phsym.controller import (
     DiscreteGradient,
     ExactLinear,
     ImplicitEuler,
-    c_identifier,
     cross_compile,
     discrete_update,
     elf_info,
@@ -61,14 +62,31 @@ def test_missing_rate_and_bad_names():
     q, x = sp.symbols("q x", real=True)
     with pytest.raises(ph.ModelError, match=r"no rate for the states \['x'\]") as err:
         Controller("my ctrl", (q,), states=(x,), law=sp.Matrix([x]), outputs=("u-1",))
-    assert any("'my ctrl' is not a C identifier" in p for p in err.value.problems)
-    assert any("'u-1' is not a C identifier" in p for p in err.value.problems)
+    assert any("controller name 'my ctrl' is not a C identifier" in p for p in err.value.problems)
+    assert any("outputs[0] = 'u-1' is not a C identifier" in p for p in err.value.problems)
 
 
-def test_c_identifier_refuses_keywords_and_comment_breakers():
-    for bad in ("int", "a*/b", "1x", "__x", "", "x y"):
-        with pytest.raises(ph.ModelError, match="is not a C identifier"):
-            c_identifier(bad)
+@pytest.mark.parametrize(
+    "bad,why",
+    [
+        ("int", "is a C keyword"),
+        ("real", "clashes with a name of the generated C"),
+        ("a*/b", "is not a C identifier"),
+        ("1x", "is not a C identifier"),
+        ("", "is not a C identifier"),
+        ("x y", "is not a C identifier"),
+        ("__x", "is reserved in C"),
+        ("a__b", r"cannot prefix CasADi function names \(no '__'"),
+        ("x" * 64, "is longer than 63 characters"),
+    ],
+)
+def test_names_checked_by_the_shared_validator(tmp_path, bad, why):
+    """The controller generator uses phsym.cnames.identifier_problem (one rule for every generator)."""
+    q = sp.Symbol("q", real=True)
+    with pytest.raises(ph.ModelError, match=f"controller name {re.escape(repr(bad))} {why}"):
+        Controller(bad, (q,), law=sp.Matrix([q]))
+    with pytest.raises(ph.ModelError, match=f"prefix {re.escape(repr(bad))} {why}"):
+        generate_controller_c(Controller("c", (q,), law=sp.Matrix([q])), tmp_path, {}, prefix=bad)
 
 
 def test_symbols_clashing_with_generated_names_refused(tmp_path):
@@ -241,19 +259,19 @@ def test_cross_compile_cortex_m4(line_c, tmp_path, real, target):
         out = subprocess.run(["readelf", "-h", "-A", "-s", str(obj)], capture_output=True, text=True).stdout
         assert "ARM" in out and "Thumb-2" in out and "VFP registers" in out
         if target == ARM_TARGET and real == "float":  # single precision on the FPU, no soft-float calls
-            assert "Tag_FP_arch" in out and "__aeabi_f" not in out
+            assert "Tag_FP_arch" in out and "__aeabi_f" not in out and "__aeabi_d" not in out
 
 
-def _record(cs, n=40, seed=7):
-    """A recorded measurement sequence: per sample, every controller once (index, dt, inputs)."""
-    rng = np.random.default_rng(seed)
-    rows = []
-    for _ in range(n):
-        for k, c in enumerate(cs):
-            own, nb = _random_inputs(c, rng)
-            nb = nb + [[0.0, 0.0]] * (2 - len(nb))
-            rows.append((k, 0.01, own + [v for slot in nb for v in slot]))
-    return rows
+ROOT = Path(__file__).resolve().parents[1]
+RECORDS = ROOT / "tests" / "data" / "sil_line_records.txt"
+
+
+def _recorded():
+    """The measurement sequence of a SIL run of the line (tests/data/sil_line_records.txt, from
+    models.sil.record_line): the driver's input rows and the outputs the ctypes build gave."""
+    table = np.loadtxt(RECORDS, comments="#")
+    rows = [(int(r[0]), float(r[1]), [float(v) for v in r[2:9]]) for r in table]
+    return rows, table[:, 9:]
 
 
 def _run(cmd, rows):
@@ -267,23 +285,54 @@ QEMU = shutil.which("qemu-arm")
 
 @needs_zig
 @pytest.mark.skipif(QEMU is None and not os.environ.get("CI"), reason="qemu-arm not installed (not in CI)")
-@pytest.mark.parametrize("real,tol", [("double", 1e-12), ("float", 2e-4)])
-def test_arm_build_under_qemu_matches_native(line_c, tmp_path, real, tol):
+@pytest.mark.parametrize("real,tol,tol_recorded", [("double", 1e-12, 1e-12), ("float", 1e-6, 1e-5)])
+def test_arm_build_under_qemu_matches_native(line_c, tmp_path, real, tol, tol_recorded):
+    """On the recorded SIL measurements: ARM (qemu-arm) = native build (double to 1e-12; float to
+    1e-6, measured 3e-8: libm and contraction differ), and both = the recorded SIL outputs of the
+    double ctypes build (double to 1e-12, measured 6e-17; float to 1e-5, measured 2.6e-7 after
+    the 100 steps of each robot, outputs of order 0.1-1)."""
     assert QEMU is not None, "qemu-arm is required in CI (.ci/run installs qemu-user)"
-    cs, gen = line_c
+    _, gen = line_c
     flags = (*ph.STRICT_FLAGS, "-lm") + (("-DPHSYM_REAL_FLOAT",) if real == "float" else ())
     native = ph.compile_c([gen.main, gen.source, gen.header], f"line_main_{real}", shared=False, flags=flags)
     arm = cross_compile([gen.main, gen.source], tmp_path / "line_arm", target=ARM_LINUX_TARGET, real=real,
                         link=True)  # fmt: skip
     assert elf_info(arm).machine == 40
-    rows = _record(cs)
+    rows, recorded = _recorded()
+    assert len(rows) == 300 and len({r[0] for r in rows}) == 3  # 1 s at 100 Hz, three robots
     a, b = _run([str(native)], rows), _run([QEMU, str(arm)], rows)
     assert a.shape == (len(rows), 3) and np.all(a[:, 0] == 0) and np.all(b[:, 0] == 0)
-    np.testing.assert_allclose(b, a, rtol=tol, atol=tol)
-    if real == "float":  # and the float build is within the stated tolerance of double
-        ref = _run([str(ph.compile_c([gen.main, gen.source, gen.header], "line_main_double", shared=False,
-                                     flags=(*ph.STRICT_FLAGS, "-lm")))], rows)  # fmt: skip
-        np.testing.assert_allclose(b, ref, rtol=tol, atol=tol)
+    assert np.all(recorded[:, 0] == 0)
+    np.testing.assert_allclose(b, a, rtol=0, atol=tol)
+    np.testing.assert_allclose(b[:, 1:], recorded[:, 1:], rtol=0, atol=tol_recorded)
+    np.testing.assert_allclose(a[:, 1:], recorded[:, 1:], rtol=0, atol=tol_recorded)
+    if real == "double":  # the same IEEE doubles: the ARM build agrees far below the tolerance
+        assert np.max(np.abs(b[:, 1:] - recorded[:, 1:])) < 1e-12
+    else:  # and single precision really is in use (the float build is not the double one)
+        assert np.max(np.abs(b[:, 1:] - recorded[:, 1:])) > 1e-9
+
+
+@needs_zig
+@pytest.mark.slow
+@pytest.mark.skipif(QEMU is None and not os.environ.get("CI"), reason="qemu-arm not installed (not in CI)")
+def test_m4_instruction_count_of_benchmarks(tmp_path):
+    """benchmarks/controller.py's count of the instructions one step executes on the Cortex-M4F
+    (qemu-arm -singlestep -d exec): the step's own instructions are of the order of its code size
+    (straight-line code: every instruction about once), and the float step executes fewer than
+    the double one, which runs the soft-float routines."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_controller", ROOT / "benchmarks" / "controller.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    f = bench.m4_instructions("robot_2", "float", tmp_path)
+    d = bench.m4_instructions("robot_2", "double", tmp_path)
+    text = elf_info(cross_compile([ROOT / "generated/controller/line/line_controller.c"], tmp_path / "f.o",
+                                  real="float")).size(".text")  # fmt: skip
+    assert 0.1 * text / 4 < f["in_step_itself"] < text / 2  # 2- and 4-byte Thumb-2 instructions
+    assert f["instructions_per_step"] > f["in_step_itself"] and "line_controller_robot_2_step" in f["largest"]
+    assert d["instructions_per_step"] > 2 * f["instructions_per_step"]
+    assert any("f64" in k or "__aeabi_d" in k for k in d["largest"])  # soft-float double
 
 
 def test_cli_generate_controller(tmp_path, capsys):
