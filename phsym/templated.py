@@ -34,6 +34,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import casadi as ca
@@ -76,6 +77,8 @@ def _column(values: Any, label: str, n: int | None, problems: list[str]) -> sp.I
     M = _sym.as_matrix(values, label, problems)
     if M is None:
         return None
+    if n == 0 and M.rows == 0:  # a stateless kernel
+        return sp.ImmutableMatrix(sp.zeros(0, 1))
     if M.cols != 1 or (n is not None and M.rows != n):
         problems.append(f"{label}: expected ({n if n is not None else 'k'}, 1), found {M.shape}")
         return None
@@ -114,9 +117,60 @@ class EdgeKernel:
     hamiltonian: Any = 0
 
 
+def _types(value: Any, cls: type, label: str) -> tuple[tuple[str, Any], ...]:
+    """``((type name, kernel), ...)`` from one kernel (the type is named ``label``) or a
+    mapping of type names to kernels."""
+    if isinstance(value, cls):
+        return ((label, value),)
+    if isinstance(value, Mapping) and value:
+        bad = [k for k, v in value.items() if not isinstance(k, str) or not k or not isinstance(v, cls)]
+        if bad:
+            raise PHSymTypeError(
+                f"NetworkTemplate {label}: types {bad!r} must map non-empty names to {cls.__name__}s"
+            )
+        return tuple(value.items())
+    raise PHSymTypeError(
+        f"NetworkTemplate: {label} must be a {cls.__name__} or a non-empty mapping of type names to "
+        f"{cls.__name__}s, found {type(value).__name__}"
+    )
+
+
+def _check_node(label: str, n: NodeKernel, P: set, problems: list[str]) -> NodeKernel:
+    xs = _syms(n.states, f"{label}.states", problems)
+    a = _syms(n.coupling, f"{label}.coupling", problems)
+    fn = _column(n.field, f"{label}.field", len(xs), problems)
+    hn = _column(n.output, f"{label}.output", None, problems)
+    Hn = _sym.as_expr(n.hamiltonian, f"{label}.hamiltonian", problems)
+    _check_free(fn, set(xs) | set(a) | P, f"{label}.field", problems)
+    _check_free(hn, set(xs) | P, f"{label}.output (no feed-through from {label}.coupling)", problems)
+    _check_free(Hn, set(xs) | P, f"{label}.hamiltonian", problems)
+    return NodeKernel(xs, a, fn, hn, Hn if Hn is not None else sp.Integer(0))
+
+
+def _check_edge(label: str, e: EdgeKernel, na: int | None, P: set, problems: list[str]) -> EdgeKernel:
+    xe = _syms(e.states, f"{label}.states", problems)
+    yh = _syms(e.head, f"{label}.head", problems)
+    yt = _syms(e.tail, f"{label}.tail", problems)
+    fe = _column(e.field, f"{label}.field", len(xe), problems)
+    wh = _column(e.to_head, f"{label}.to_head", na, problems)
+    wt = _column(e.to_tail, f"{label}.to_tail", na, problems)
+    He = _sym.as_expr(e.hamiltonian, f"{label}.hamiltonian", problems)
+    ein = set(xe) | set(yh) | set(yt) | P
+    for name, obj in (("field", fe), ("to_head", wh), ("to_tail", wt)):
+        _check_free(obj, ein, f"{label}.{name}", problems)
+    _check_free(He, set(xe) | P, f"{label}.hamiltonian", problems)
+    return EdgeKernel(xe, yh, yt, fe, wh, wt, He if He is not None else sp.Integer(0))
+
+
 @dataclass(frozen=True, eq=False)
 class NetworkTemplate:
-    """A node kernel, an edge kernel and the shared parameters (run-time inputs).
+    """Node kernels, edge kernels and the shared parameters (run-time inputs).
+
+    ``node`` and ``edge`` are one kernel each (every node, every edge the same type) or
+    mappings from type names to kernels (a heterogeneous network: :meth:`on` then takes the
+    type of every element). Node types may differ in their states and fields but share the
+    port: the same number of coupling inputs and outputs; every edge type reads outputs of
+    that size and returns actions of the coupling's size.
 
     Examples
     --------
@@ -130,70 +184,151 @@ class NetworkTemplate:
     >>> chain = NetworkTemplate("chain", node, edge, (m, k)).on(Graph.line(3))
     >>> chain.n
     8
+
+    Two node types (a mass and a massless damper-driven node with one state):
+
+    >>> c = sp.Symbol("c", positive=True)
+    >>> light = NodeKernel((q,), (a,), [a / c], [q / c], hamiltonian=q**2 / (2 * c))
+    >>> mixed = NetworkTemplate("mixed", {"heavy": node, "light": light}, edge, (m, k, c))
+    >>> mixed.on(Graph.line(3), node_type=["heavy", "light", "heavy"]).n
+    7
     """
 
     name: str
-    node: NodeKernel
-    edge: EdgeKernel
+    node: NodeKernel | Mapping[str, NodeKernel]
+    edge: EdgeKernel | Mapping[str, EdgeKernel]
     params: tuple[sp.Symbol, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise PHSymTypeError(f"NetworkTemplate name must be a non-empty string, found {self.name!r}")
-        if not isinstance(self.node, NodeKernel) or not isinstance(self.edge, EdgeKernel):
-            raise PHSymTypeError("NetworkTemplate: node must be a NodeKernel and edge an EdgeKernel")
+        ntypes = _types(self.node, NodeKernel, "node")
+        etypes = _types(self.edge, EdgeKernel, "edge")
         problems: list[str] = []
-        n, e = self.node, self.edge
         params = _syms(self.params, "params", problems)
-        xs = _syms(n.states, "node.states", problems)
-        a = _syms(n.coupling, "node.coupling", problems)
-        xe = _syms(e.states, "edge.states", problems)
-        yh = _syms(e.head, "edge.head", problems)
-        yt = _syms(e.tail, "edge.tail", problems)
-        fn = _column(n.field, "node.field", len(xs), problems)
-        hn = _column(n.output, "node.output", None, problems)
-        fe = _column(e.field, "edge.field", len(xe), problems)
-        wh = _column(e.to_head, "edge.to_head", len(a), problems)
-        wt = _column(e.to_tail, "edge.to_tail", len(a), problems)
-        Hn = _sym.as_expr(n.hamiltonian, "node.hamiltonian", problems)
-        He = _sym.as_expr(e.hamiltonian, "edge.hamiltonian", problems)
-        if hn is not None and (hn.rows != len(yh) or hn.rows != len(yt)):
-            problems.append(
-                f"node.output has {hn.rows} entries but edge.head has {len(yh)} and edge.tail {len(yt)}"
-            )
-        names = [s.name for s in (*params, *xs, *a, *xe, *yh, *yt)]
-        dup = sorted({x for x in names if names.count(x) > 1})
-        if dup:
-            problems.append(f"symbols {dup} are declared twice")
         P = set(params)
-        _check_free(fn, set(xs) | set(a) | P, "node.field", problems)
-        _check_free(hn, set(xs) | P, "node.output (no feed-through from node.coupling)", problems)
-        _check_free(Hn, set(xs) | P, "node.hamiltonian", problems)
-        ein = set(xe) | set(yh) | set(yt) | P
-        for label, obj in (("edge.field", fe), ("edge.to_head", wh), ("edge.to_tail", wt)):
-            _check_free(obj, ein, label, problems)
-        _check_free(He, set(xe) | P, "edge.hamiltonian", problems)
+        single_n, single_e = isinstance(self.node, NodeKernel), isinstance(self.edge, EdgeKernel)
+
+        def lab(kind: str, tname: str, single: bool) -> str:
+            return kind if single else f"{kind} type {tname!r}"
+
+        nodes = tuple((t, _check_node(lab("node", t, single_n), k, P, problems)) for t, k in ntypes)
+        na = {t: len(k.coupling) for t, k in nodes}
+        ny = {t: k.output.rows for t, k in nodes if k.output is not None}
+        if len(set(na.values())) > 1 or len(set(ny.values())) > 1:
+            problems.append(
+                "node types must share one port: coupling inputs "
+                + ", ".join(f"{t!r}: {v}" for t, v in na.items())
+                + "; outputs "
+                + ", ".join(f"{t!r}: {v}" for t, v in ny.items())
+            )
+        na0 = next(iter(na.values()))
+        edges = tuple((t, _check_edge(lab("edge", t, single_e), k, na0, P, problems)) for t, k in etypes)
+        ny0 = next(iter(ny.values()), None)
+        if ny0 is not None:
+            for t, k in edges:
+                if len(k.head) != ny0 or len(k.tail) != ny0:
+                    who = "node.output has" if single_n else "the node types' outputs have"
+                    problems.append(
+                        f"{who} {ny0} entries but {lab('edge', t, single_e)}.head has {len(k.head)} "
+                        f"and .tail {len(k.tail)}"
+                    )
+        for tn, kn in nodes:
+            for te, ke in edges:
+                names = [s.name for s in (*params, *kn.states, *kn.coupling, *ke.states, *ke.head, *ke.tail)]
+                dup = sorted({x for x in names if names.count(x) > 1})
+                if dup:
+                    both = "" if single_n and single_e else f" ({lab('node', tn, False)}, {lab('edge', te, False)})"
+                    msg = f"symbols {dup} are declared twice{both}"
+                    if msg not in problems:
+                        problems.append(msg)
         if problems:
             raise ModelError(problems, context=f"NetworkTemplate {self.name!r}")
         object.__setattr__(self, "params", params)
-        object.__setattr__(self, "node", NodeKernel(xs, a, fn, hn, Hn if Hn is not None else sp.Integer(0)))
-        object.__setattr__(
-            self, "edge", EdgeKernel(xe, yh, yt, fe, wh, wt, He if He is not None else sp.Integer(0))
-        )
+        object.__setattr__(self, "node", nodes[0][1] if single_n else MappingProxyType(dict(nodes)))
+        object.__setattr__(self, "edge", edges[0][1] if single_e else MappingProxyType(dict(edges)))
+
+    @property
+    def node_types(self) -> tuple[str, ...]:
+        """The node type names (``("node",)`` for one kernel)."""
+        return ("node",) if isinstance(self.node, NodeKernel) else tuple(self.node)
+
+    @property
+    def edge_types(self) -> tuple[str, ...]:
+        """The edge type names (``("edge",)`` for one kernel)."""
+        return ("edge",) if isinstance(self.edge, EdgeKernel) else tuple(self.edge)
+
+    @property
+    def node_kernels(self) -> tuple[NodeKernel, ...]:
+        """The node kernels, in :attr:`node_types` order."""
+        return (self.node,) if isinstance(self.node, NodeKernel) else tuple(self.node.values())
+
+    @property
+    def edge_kernels(self) -> tuple[EdgeKernel, ...]:
+        """The edge kernels, in :attr:`edge_types` order."""
+        return (self.edge,) if isinstance(self.edge, EdgeKernel) else tuple(self.edge.values())
+
+    @property
+    def heterogeneous(self) -> bool:
+        """More than one node type or more than one edge type."""
+        return len(self.node_kernels) > 1 or len(self.edge_kernels) > 1
 
     @property
     def sizes(self) -> dict[str, int]:
-        """Numbers of node states, coupling inputs, outputs and edge states."""
+        """Numbers of node states, coupling inputs, outputs and edge states (the largest over the
+        types for the state counts)."""
+        n0 = self.node_kernels[0]
         return {
-            "nx_node": len(self.node.states),
-            "n_coupling": len(self.node.coupling),
-            "n_output": self.node.output.rows,
-            "nx_edge": len(self.edge.states),
+            "nx_node": max(len(k.states) for k in self.node_kernels),
+            "n_coupling": len(n0.coupling),
+            "n_output": n0.output.rows,
+            "nx_edge": max(len(k.states) for k in self.edge_kernels),
         }
 
-    def on(self, graph: Graph | Any) -> Network:
-        """This template on ``graph`` (a :class:`Graph`, an incidence matrix or a networkx graph)."""
-        return Network(self, graph if isinstance(graph, Graph) else Graph.from_incidence(graph))
+    def on(self, graph: Graph | Any, node_type: Any = None, edge_type: Any = None) -> Network:
+        """This template on ``graph`` (a :class:`Graph`, an incidence matrix or a networkx graph).
+
+        ``node_type`` / ``edge_type`` give each element's type (needed when there are several):
+        a sequence (one entry per node / edge, in graph order), a mapping from the element's
+        0-based index, or a function of that index; each entry a type name or index."""
+        g = graph if isinstance(graph, Graph) else Graph.from_incidence(graph)
+        return Network(self, g, node_type, edge_type)
+
+
+def _type_index(spec: Any, names: tuple[str, ...], count: int, kind: str) -> tuple[int, ...]:
+    """The 0-based type index of each of ``count`` elements from ``spec`` (see
+    :meth:`NetworkTemplate.on`)."""
+    if spec is None:
+        if len(names) > 1:
+            raise GraphError(
+                f"{kind}_type: the template has {len(names)} {kind} types {list(names)}; give the type of "
+                f"every {kind}"
+            )
+        return (0,) * count
+    if callable(spec) and not isinstance(spec, (Mapping, Sequence, np.ndarray)):
+        vals = [spec(i) for i in range(count)]
+    elif isinstance(spec, Mapping):
+        missing = [i for i in range(count) if i not in spec]
+        if missing:
+            raise GraphError(f"{kind}_type: no type for {kind}s {missing[:10]} (0-based)")
+        vals = [spec[i] for i in range(count)]
+    else:
+        vals = list(spec)
+        if len(vals) != count:
+            raise GraphError(f"{kind}_type: expected {count} entries (one per {kind}), found {len(vals)}")
+    pos = {n: i for i, n in enumerate(names)}
+    out, bad = [], []
+    for i, v in enumerate(vals):
+        if isinstance(v, str) and v in pos:
+            out.append(pos[v])
+        elif isinstance(v, (int, np.integer)) and not isinstance(v, bool) and 0 <= v < len(names):
+            out.append(int(v))
+        else:
+            bad.append((i, v))
+    if bad:
+        shown = ", ".join(f"{kind} {i}: {v!r}" for i, v in bad[:5])
+        raise GraphError(f"{kind}_type: {shown} is not one of the types {list(names)} (or their index)")
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -296,19 +431,45 @@ class Graph:
 
 @dataclass(frozen=True, eq=False)
 class Network:
-    """A :class:`NetworkTemplate` on a :class:`Graph`."""
+    """A :class:`NetworkTemplate` on a :class:`Graph`, with the type of every node and edge
+    (``node_type`` / ``edge_type``: 0-based type indices after construction; see
+    :meth:`NetworkTemplate.on` for what they accept)."""
 
     template: NetworkTemplate
     graph: Graph
+    node_type: tuple[int, ...] | Any = None
+    edge_type: tuple[int, ...] | Any = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.template, NetworkTemplate):
+            raise PHSymTypeError(f"Network: template must be a NetworkTemplate, found {type(self.template).__name__}")
+        if not isinstance(self.graph, Graph):
+            raise PHSymTypeError(f"Network: graph must be a Graph, found {type(self.graph).__name__}")
+        t, g = self.template, self.graph
+        object.__setattr__(self, "node_type", _type_index(self.node_type, t.node_types, g.n_nodes, "node"))
+        object.__setattr__(self, "edge_type", _type_index(self.edge_type, t.edge_types, g.n_edges, "edge"))
 
     @property
     def name(self) -> str:
         return f"{self.template.name}_{self.graph.n_nodes}"
 
+    @cached_property
+    def offsets(self) -> tuple[np.ndarray, np.ndarray]:
+        """Start of every node's and every edge's states in the state vector (node states first,
+        then edge states)."""
+        t = self.template
+        nxn = np.array([len(k.states) for k in t.node_kernels], dtype=np.int64)[list(self.node_type)]
+        nxe = np.array([len(k.states) for k in t.edge_kernels], dtype=np.int64)[list(self.edge_type)]
+        on = np.concatenate(([0], np.cumsum(nxn)))
+        oe = on[-1] + np.concatenate(([0], np.cumsum(nxe)))
+        return on[:-1], oe[:-1]
+
     @property
     def n(self) -> int:
-        s = self.template.sizes
-        return self.graph.n_nodes * s["nx_node"] + self.graph.n_edges * s["nx_edge"]
+        t = self.template
+        sn = [len(k.states) for k in t.node_kernels]
+        se = [len(k.states) for k in t.edge_kernels]
+        return int(sum(sn[i] for i in self.node_type) + sum(se[j] for j in self.edge_type))
 
     @property
     def params(self) -> tuple[sp.Symbol, ...]:
@@ -318,12 +479,21 @@ class Network:
     def inputs(self) -> tuple[sp.Symbol, ...]:
         return ()
 
+    def node_kernel(self, i: int) -> NodeKernel:
+        """The kernel of node ``i`` (0-based)."""
+        return self.template.node_kernels[self.node_type[i]]
+
+    def edge_kernel(self, j: int) -> EdgeKernel:
+        """The kernel of edge ``j`` (0-based)."""
+        return self.template.edge_kernels[self.edge_type[j]]
+
     @cached_property
     def state_names(self) -> tuple[str, ...]:
         """``<node state>_<i>`` then ``<edge state>_<j>`` (1-based)."""
         t = self.template
-        out = [f"{s.name}_{i}" for i in range(1, self.graph.n_nodes + 1) for s in t.node.states]
-        out += [f"{s.name}_{j}" for j in range(1, self.graph.n_edges + 1) for s in t.edge.states]
+        nk, ek = t.node_kernels, t.edge_kernels
+        out = [f"{s.name}_{i + 1}" for i, ti in enumerate(self.node_type) for s in nk[ti].states]
+        out += [f"{s.name}_{j + 1}" for j, tj in enumerate(self.edge_type) for s in ek[tj].states]
         return tuple(out)
 
     @cached_property
@@ -336,29 +506,32 @@ class Network:
         It is built from the kernels by substitution, independently of the CasADi and C
         exports, so it serves as their reference."""
         t, g = self.template, self.graph
-        n, e = t.node, t.edge
         X = self.states
-        kn, ke = len(n.states), len(e.states)
-        xn = [X[i * kn : (i + 1) * kn] for i in range(g.n_nodes)]
-        off = g.n_nodes * kn
-        xe = [X[off + j * ke : off + (j + 1) * ke] for j in range(g.n_edges)]
-        ys = [n.output.xreplace(dict(zip(n.states, xn[i], strict=True))) for i in range(g.n_nodes)]
-        acts = [sp.zeros(len(n.coupling), 1) for _ in range(g.n_nodes)]
+        on, oe = self.offsets
+        nk = [self.node_kernel(i) for i in range(g.n_nodes)]
+        ek = [self.edge_kernel(j) for j in range(g.n_edges)]
+        xn = [X[on[i] : on[i] + len(nk[i].states)] for i in range(g.n_nodes)]
+        xe = [X[oe[j] : oe[j] + len(ek[j].states)] for j in range(g.n_edges)]
+        ys = [nk[i].output.xreplace(dict(zip(nk[i].states, xn[i], strict=True))) for i in range(g.n_nodes)]
+        na = t.sizes["n_coupling"]
+        acts = [sp.zeros(na, 1) for _ in range(g.n_nodes)]
         fields: list = [None] * (g.n_nodes + g.n_edges)
         for j, (h, tl) in enumerate(zip(g.head, g.tail, strict=True)):
+            e = ek[j]
             sub = dict(zip(e.states, xe[j], strict=True))
             sub |= dict(zip(e.head, ys[h], strict=True)) | dict(zip(e.tail, ys[tl], strict=True))
             fields[g.n_nodes + j] = e.field.xreplace(sub)
             acts[h] += e.to_head.xreplace(sub)
             acts[tl] += e.to_tail.xreplace(sub)
         for i in range(g.n_nodes):
+            n = nk[i]
             sub = dict(zip(n.states, xn[i], strict=True)) | dict(zip(n.coupling, acts[i], strict=True))
             fields[i] = n.field.xreplace(sub)
         H = sum(
-            (n.hamiltonian.xreplace(dict(zip(n.states, xn[i], strict=True))) for i in range(g.n_nodes)),
+            (nk[i].hamiltonian.xreplace(dict(zip(nk[i].states, xn[i], strict=True))) for i in range(g.n_nodes)),
             sp.Integer(0),
         ) + sum(
-            (e.hamiltonian.xreplace(dict(zip(e.states, xe[j], strict=True))) for j in range(g.n_edges)),
+            (ek[j].hamiltonian.xreplace(dict(zip(ek[j].states, xe[j], strict=True))) for j in range(g.n_edges)),
             sp.Integer(0),
         )
         return VectorField(self.name, X, sp.Matrix.vstack(*fields), hamiltonian=H, params=t.params)
@@ -392,31 +565,37 @@ class Network:
 # ---------------------------------------------------------------------------- CasADi kernels
 
 
-def _kernel_exprs(t: NetworkTemplate) -> dict[str, ca.SX]:
-    """The kernels' SX inputs and outputs: node (x, a, p -> f, y, H), edge (xe, yh, yt, p ->
-    f, w_head, w_tail, H)."""
-    n, e = t.node, t.edge
+def _bind(syms, vec) -> dict:
+    return dict(zip(syms, ca.vertsplit(vec), strict=True)) if len(syms) else {}
+
+
+def _node_exprs(t: NetworkTemplate, n: NodeKernel) -> dict[str, ca.SX]:
+    """A node kernel's SX inputs and outputs: x, a, p -> f, y, H."""
     s = t.sizes
     X = {
-        "x": ca.SX.sym("x", s["nx_node"]),
+        "x": ca.SX.sym("x", len(n.states)),
         "a": ca.SX.sym("a", s["n_coupling"]),
         "p": ca.SX.sym("p", len(t.params)),
-        "xe": ca.SX.sym("xe", s["nx_edge"]),
-        "yh": ca.SX.sym("yh", s["n_output"]),
-        "yt": ca.SX.sym("yt", s["n_output"]),
     }
-
-    def bind(syms, vec):
-        return dict(zip(syms, ca.vertsplit(vec), strict=True)) if len(syms) else {}
-
-    P = bind(t.params, X["p"])
-    mp = bind(n.states, X["x"]) | bind(n.coupling, X["a"]) | P
+    mp = _bind(n.states, X["x"]) | _bind(n.coupling, X["a"]) | _bind(t.params, X["p"])
     memo: dict = {}
     X["fn"] = ca.vertcat(*[_tr(v, mp, memo) for v in n.field])
     X["hn"] = ca.vertcat(*[_tr(v, mp, memo) for v in n.output])
     X["Hn"] = _tr(n.hamiltonian, mp, memo)
-    me = bind(e.states, X["xe"]) | bind(e.head, X["yh"]) | bind(e.tail, X["yt"]) | P
-    memo = {}
+    return X
+
+
+def _edge_exprs(t: NetworkTemplate, e: EdgeKernel) -> dict[str, ca.SX]:
+    """An edge kernel's SX inputs and outputs: xe, yh, yt, p -> f, w_head, w_tail, H."""
+    s = t.sizes
+    X = {
+        "xe": ca.SX.sym("xe", len(e.states)),
+        "yh": ca.SX.sym("yh", s["n_output"]),
+        "yt": ca.SX.sym("yt", s["n_output"]),
+        "p": ca.SX.sym("p", len(t.params)),
+    }
+    me = _bind(e.states, X["xe"]) | _bind(e.head, X["yh"]) | _bind(e.tail, X["yt"]) | _bind(t.params, X["p"])
+    memo: dict = {}
     X["fe"] = ca.vertcat(*[_tr(v, me, memo) for v in e.field])
     X["wh"] = ca.vertcat(*[_tr(v, me, memo) for v in e.to_head])
     X["wt"] = ca.vertcat(*[_tr(v, me, memo) for v in e.to_tail])
@@ -424,35 +603,52 @@ def _kernel_exprs(t: NetworkTemplate) -> dict[str, ca.SX]:
     return X
 
 
+def _kernel_name(kind: str, index: int, heterogeneous: bool) -> str:
+    """``node`` / ``edge`` for a template of one type each, else ``node<i>`` / ``edge<j>``."""
+    return f"{kind}{index}" if heterogeneous else kind
+
+
 def _kernel_functions(t: NetworkTemplate, pre: str) -> dict[str, ca.Function]:
-    """The per-node and per-edge CasADi kernels (and their dense Jacobian blocks)."""
-    X = _kernel_exprs(t)
-    xn, a, p, xe, yh, yt = (X[k] for k in ("x", "a", "p", "xe", "yh", "yt"))
-    fn, hn, fe, wh, wt = (X[k] for k in ("fn", "hn", "fe", "wh", "wt"))
+    """The per-node-type and per-edge-type CasADi kernels (and their dense Jacobian blocks),
+    keyed ``<kind>_<what>`` with ``kind`` from :func:`_kernel_name`."""
     d = ca.densify
     J = ca.jacobian
-    return {
-        "node_f": ca.Function(f"{pre}_node_f", [xn, a, p], [fn]),
-        "node_y": ca.Function(f"{pre}_node_y", [xn, p], [hn]),
-        "node_H": ca.Function(f"{pre}_node_H", [xn, p], [X["Hn"]]),
-        "node_jac": ca.Function(f"{pre}_node_jac", [xn, a, p], [d(J(fn, xn)), d(J(fn, a)), d(J(hn, xn))]),
-        "edge_f": ca.Function(f"{pre}_edge_f", [xe, yh, yt, p], [fe, wh, wt]),
-        "edge_H": ca.Function(f"{pre}_edge_H", [xe, p], [X["He"]]),
-        "edge_jac": ca.Function(
-            f"{pre}_edge_jac",
+    out: dict[str, ca.Function] = {}
+    het = t.heterogeneous
+    for i, n in enumerate(t.node_kernels):
+        X = _node_exprs(t, n)
+        xn, a, p, fn, hn = (X[k] for k in ("x", "a", "p", "fn", "hn"))
+        kn = _kernel_name("node", i, het)
+        out[f"{kn}_f"] = ca.Function(f"{pre}_{kn}_f", [xn, a, p], [fn])
+        out[f"{kn}_y"] = ca.Function(f"{pre}_{kn}_y", [xn, p], [hn])
+        out[f"{kn}_H"] = ca.Function(f"{pre}_{kn}_H", [xn, p], [X["Hn"]])
+        out[f"{kn}_jac"] = ca.Function(f"{pre}_{kn}_jac", [xn, a, p], [d(J(fn, xn)), d(J(fn, a)), d(J(hn, xn))])
+    for j, e in enumerate(t.edge_kernels):
+        X = _edge_exprs(t, e)
+        xe, yh, yt, p, fe, wh, wt = (X[k] for k in ("xe", "yh", "yt", "p", "fe", "wh", "wt"))
+        ke = _kernel_name("edge", j, het)
+        out[f"{ke}_f"] = ca.Function(f"{pre}_{ke}_f", [xe, yh, yt, p], [fe, wh, wt])
+        out[f"{ke}_H"] = ca.Function(f"{pre}_{ke}_H", [xe, p], [X["He"]])
+        out[f"{ke}_jac"] = ca.Function(
+            f"{pre}_{ke}_jac",
             [xe, yh, yt, p],
             [d(J(v, w)) for v in (fe, wh, wt) for w in (xe, yh, yt)],
-        ),
-    }
+        )
+    return out
 
 
 def _structurally_nonzero(t: NetworkTemplate) -> dict[str, bool]:
-    """Which Jacobian blocks of the kernels are structurally nonzero (zero blocks are skipped)."""
-    X = _kernel_exprs(t)
-    out = {"fn_a": ca.jacobian(X["fn"], X["a"]).nnz() > 0}
-    for vn in ("fe", "wh", "wt"):
-        for wn in ("xe", "yh", "yt"):
-            out[f"{vn}_{wn}"] = ca.jacobian(X[vn], X[wn]).nnz() > 0 if X[wn].numel() else False
+    """Which Jacobian blocks of the kernels are structurally nonzero in some type (zero blocks
+    are skipped; a block nonzero in one type is formed for every type)."""
+    out = {"fn_a": False} | {f"{v}_{w}": False for v in ("fe", "wh", "wt") for w in ("xe", "yh", "yt")}
+    for n in t.node_kernels:
+        X = _node_exprs(t, n)
+        out["fn_a"] |= ca.jacobian(X["fn"], X["a"]).nnz() > 0
+    for e in t.edge_kernels:
+        X = _edge_exprs(t, e)
+        for vn in ("fe", "wh", "wt"):
+            for wn in ("xe", "yh", "yt"):
+                out[f"{vn}_{wn}"] |= ca.jacobian(X[vn], X[wn]).nnz() > 0 if X[wn].numel() else False
     return out
 
 
@@ -508,22 +704,62 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
     t, g = net.template, net.graph
     pre = c_prefix(t.name, prefix)
     k = _kernel_functions(t, pre)
-    s = t.sizes
+    het = t.heterogeneous
     N, M = g.n_nodes, g.n_edges
     x = ca.MX.sym("x", net.n)
     u = ca.MX.sym("u", 0)
     p = ca.MX.sym("p", len(t.params))
-    Xn = ca.reshape(x[: N * s["nx_node"]], s["nx_node"], N)
-    Xe = ca.reshape(x[N * s["nx_node"] :], s["nx_edge"], M)
-    Pn, Pe = ca.repmat(p, 1, N), ca.repmat(p, 1, M)
-    Y = k["node_y"].map(N)(Xn, Pn)
-    Sh = ca.DM(ca.Sparsity.triplet(N, M, list(g.head), list(range(M))), 1.0)
-    St = ca.DM(ca.Sparsity.triplet(N, M, list(g.tail), list(range(M))), 1.0)
-    Fe, Wh, Wt = k["edge_f"].map(M)(Xe, ca.mtimes(Y, Sh), ca.mtimes(Y, St), Pe)
-    A = ca.mtimes(Wh, Sh.T) + ca.mtimes(Wt, St.T)
-    Fn = k["node_f"].map(N)(Xn, A, Pn)
-    xdot = ca.vertcat(ca.vec(Fn), ca.vec(Fe))
-    H = ca.sum2(k["node_H"].map(N)(Xn, Pn)) + ca.sum2(k["edge_H"].map(M)(Xe, Pe))
+    on, oe = net.offsets
+    ntype, etype = np.asarray(net.node_type), np.asarray(net.edge_type)
+
+    def members(types: np.ndarray, ti: int) -> np.ndarray:
+        return np.flatnonzero(types == ti)
+
+    def block(offs: np.ndarray, idx: np.ndarray, size: int) -> list[int]:
+        return (offs[idx][None, :] + np.arange(size)[:, None]).T.reshape(-1).tolist()
+
+    def select(rows: int, idx: np.ndarray) -> ca.DM:
+        """rows x len(idx): column c picks element idx[c]"""
+        return ca.DM(ca.Sparsity.triplet(rows, len(idx), idx.tolist(), list(range(len(idx)))), 1.0)
+
+    # node outputs of every type into one NY x N matrix
+    pieces, positions, H = [], [], ca.MX(0)
+    nodes = []
+    Y = ca.MX(t.sizes["n_output"], N)
+    for ti, kern in enumerate(t.node_kernels):
+        idx = members(ntype, ti)
+        if not idx.size:
+            continue
+        kn, nx = _kernel_name("node", ti, het), len(kern.states)
+        Xn = ca.reshape(x[block(on, idx, nx)], nx, idx.size) if nx else ca.MX(0, idx.size)
+        Pn = ca.repmat(p, 1, idx.size)
+        S = select(N, idx)
+        Y = Y + ca.mtimes(k[f"{kn}_y"].map(idx.size)(Xn, Pn), S.T)
+        H = H + ca.sum2(k[f"{kn}_H"].map(idx.size)(Xn, Pn))
+        nodes.append((kn, idx, nx, Xn, Pn, S))
+    A = ca.MX(t.sizes["n_coupling"], N)
+    for ti, kern in enumerate(t.edge_kernels):
+        idx = members(etype, ti)
+        if not idx.size:
+            continue
+        ke, nx = _kernel_name("edge", ti, het), len(kern.states)
+        Xe = ca.reshape(x[block(oe, idx, nx)], nx, idx.size) if nx else ca.MX(0, idx.size)
+        Pe = ca.repmat(p, 1, idx.size)
+        Sh = select(N, np.asarray(g.head)[idx])
+        St = select(N, np.asarray(g.tail)[idx])
+        Fe, Wh, Wt = k[f"{ke}_f"].map(idx.size)(Xe, ca.mtimes(Y, Sh), ca.mtimes(Y, St), Pe)
+        A = A + ca.mtimes(Wh, Sh.T) + ca.mtimes(Wt, St.T)
+        H = H + ca.sum2(k[f"{ke}_H"].map(idx.size)(Xe, Pe))
+        pieces.append(ca.vec(Fe))
+        positions += block(oe, idx, nx)
+    for kn, idx, nx, Xn, Pn, S in nodes:
+        pieces.insert(0, ca.vec(k[f"{kn}_f"].map(idx.size)(Xn, ca.mtimes(A, S), Pn)))
+        positions[:0] = block(on, idx, nx)
+    stacked = ca.vertcat(*pieces)
+    if positions == list(range(net.n)):
+        xdot = stacked
+    else:  # the types' blocks back into state order
+        xdot = ca.mtimes(ca.DM(ca.Sparsity.triplet(net.n, net.n, positions, list(range(net.n))), 1.0), stacked)
     dHdt = ca.jtimes(H, x, xdot)
     return NetworkCasadi(
         net,
@@ -567,11 +803,30 @@ def generate_network_c(
     k = _kernel_functions(template, pre)
     nz = _structurally_nonzero(template)
     s = template.sizes
+    het = template.heterogeneous
+    nks, eks = template.node_kernels, template.edge_kernels
+
+    def table(kind: str, what: str, count: int) -> str:
+        return ", ".join(f"{pre}_{_kernel_name(kind, i, het)}_{what}" for i in range(count))
+
+    types = "".join(
+        f" * {kind} type {i}: {c_comment(name)} ({len(k.states)} states: "
+        f"{c_comment(', '.join(x.name for x in k.states))})\n"
+        for kind, names, kernels in (("node", template.node_types, nks), ("edge", template.edge_types, eks))
+        for i, (name, k) in enumerate(zip(names, kernels, strict=True))
+    )
     subs = {
         "pre": pre,
         "PRE": pre.upper(),
         "name": c_comment(template.name),
         "max_steps": f"{MAX_STEPS}.0",
+        "TYPES": types,
+        "NTN": len(nks),
+        "NTE": len(eks),
+        "NX_NODE_T": ", ".join(str(len(k.states)) for k in nks),
+        "NX_EDGE_T": ", ".join(str(len(k.states)) for k in eks),
+        **{f"NODE_{w.upper()}": table("node", w, len(nks)) for w in ("f", "y", "H", "jac")},
+        **{f"EDGE_{w.upper()}": table("edge", w, len(eks)) for w in ("f", "H", "jac")},
         "NXN": s["nx_node"],
         "NA": s["n_coupling"],
         "NY": s["n_output"],
@@ -605,7 +860,8 @@ _NET_STATUS = {
 
 
 class CNetwork:
-    """The compiled C of a :class:`NetworkTemplate` bound to a :class:`Graph` (ctypes)."""
+    """The compiled C of a :class:`NetworkTemplate` bound to a :class:`Graph` and the element
+    types of a :class:`Network` (ctypes)."""
 
     def __init__(self, gen: GeneratedNetworkC, library: Path, net: Network) -> None:
         self.gen, self.library, self.network = gen, library, net
@@ -616,22 +872,20 @@ class CNetwork:
             ctypes.POINTER(ctypes.c_long),
             ctypes.POINTER(ctypes.c_int),
         )
-        self._graph_t = ctypes.c_long * 2
+        graph = [ctypes.c_long, ctypes.c_long, ip, ip, ip, ip]  # N, M, head, tail, node/edge types
         self._fn = {}
         for name, args, res in (
             ("work_size", [ctypes.c_long, ctypes.c_long], ctypes.c_ulong),
-            ("rhs", [ctypes.c_long, ctypes.c_long, ip, ip, dp, dp, dp, ctypes.c_void_p], ctypes.c_int),
-            ("hamiltonian", [ctypes.c_long, ctypes.c_long, ip, ip, dp, dp, ctypes.c_void_p], ctypes.c_double),
-            ("jac_nnz", [ctypes.c_long, ctypes.c_long, ip, ip], ctypes.c_long),
-            ("jac_pattern", [ctypes.c_long, ctypes.c_long, ip, ip, lp, lp], ctypes.c_int),
-            ("jac_values", [ctypes.c_long, ctypes.c_long, ip, ip, dp, dp, dp, ctypes.c_void_p], ctypes.c_int),
+            ("n_states", [ctypes.c_long, ctypes.c_long, ip, ip], ctypes.c_long),
+            ("rhs", [*graph, dp, dp, dp, ctypes.c_void_p], ctypes.c_int),
+            ("hamiltonian", [*graph, dp, dp, ctypes.c_void_p], ctypes.c_double),
+            ("jac_nnz", graph, ctypes.c_long),
+            ("jac_pattern", [*graph, lp, lp, ctypes.c_void_p], ctypes.c_int),
+            ("jac_values", [*graph, dp, dp, dp, ctypes.c_void_p], ctypes.c_int),
             (
                 "integrate_adaptive",
                 [
-                    ctypes.c_long,
-                    ctypes.c_long,
-                    ip,
-                    ip,
+                    *graph,
                     *[ctypes.c_double] * 4,
                     dp,
                     dp,
@@ -644,10 +898,7 @@ class CNetwork:
             (
                 "simulate",
                 [
-                    ctypes.c_long,
-                    ctypes.c_long,
-                    ip,
-                    ip,
+                    *graph,
                     ctypes.c_int,
                     ctypes.c_double,
                     ctypes.c_long,
@@ -668,13 +919,23 @@ class CNetwork:
         g = net.graph
         self._head = np.ascontiguousarray(g.head, dtype=np.intc)
         self._tail = np.ascontiguousarray(g.tail, dtype=np.intc)
+        self._ntype = np.ascontiguousarray(net.node_type, dtype=np.intc)
+        self._etype = np.ascontiguousarray(net.edge_type, dtype=np.intc)
+        if int(self._fn["n_states"](g.n_nodes, g.n_edges, *self._types())) != net.n:
+            raise ExportError(
+                f"{library}: its C has other element types than the network {net.name!r} (stale build?)"
+            )
         self._work = ctypes.create_string_buffer(int(self._fn["work_size"](g.n_nodes, g.n_edges)))
         self._lib = lib
+
+    def _types(self):
+        ip = ctypes.POINTER(ctypes.c_int)
+        return (self._ntype.ctypes.data_as(ip), self._etype.ctypes.data_as(ip))
 
     def _g(self):
         ip = ctypes.POINTER(ctypes.c_int)
         g = self.network.graph
-        return (g.n_nodes, g.n_edges, self._head.ctypes.data_as(ip), self._tail.ctypes.data_as(ip))
+        return (g.n_nodes, g.n_edges, self._head.ctypes.data_as(ip), self._tail.ctypes.data_as(ip), *self._types())
 
     @staticmethod
     def _p(a: np.ndarray):
@@ -709,7 +970,9 @@ class CNetwork:
         nnz = int(self._fn["jac_nnz"](*self._g()))
         r, c = np.zeros(nnz, dtype=np.int_), np.zeros(nnz, dtype=np.int_)
         lp = ctypes.POINTER(ctypes.c_long)
-        self._fn["jac_pattern"](*self._g(), r.ctypes.data_as(lp), c.ctypes.data_as(lp))
+        st = self._fn["jac_pattern"](*self._g(), r.ctypes.data_as(lp), c.ctypes.data_as(lp), self._work)
+        if st:
+            raise ExportError(f"jacobian pattern: {_NET_STATUS.get(st, st)}")
         return r, c
 
     def jacobian(self, x, p):

@@ -4,15 +4,21 @@
  * does not depend on the number of nodes N or edges M. C99, no dynamic memory, no mutable
  * globals: the caller owns a workspace of formation_24_work_size(N, M) bytes (aligned for double).
  *
- * State layout: x = [node 0 (5 states), ..., node N-1, edge 0 (4 states), ..., edge M-1].
- * Graph: head[j], tail[j] are the 0-based end nodes of edge j (incidence +1 at the head).
+ * State layout: x = [node 0, ..., node N-1, edge 0, ..., edge M-1], each element's states in
+ * its type's order. Graph: head[j], tail[j] are the 0-based end nodes of edge j (incidence +1
+ * at the head); node_type[i], edge_type[j] the 0-based type of every element (NULL: all of
+ * type 0; required when there are several types).
+ * node type 0: node (5 states: qbar_x, qbar_y, phibar, pbar_f, pbar_phi)
+ * edge type 0: edge (4 states: zbar_x, zbar_y, zd_x, zd_y)
  * p: 16 parameters, shared by every node and edge.
  */
 #ifndef FORMATION_24_H
 #define FORMATION_24_H
 
-#define FORMATION_24_NX_NODE 5
-#define FORMATION_24_NX_EDGE 4
+#define FORMATION_24_NODE_TYPES 1
+#define FORMATION_24_EDGE_TYPES 1
+#define FORMATION_24_NX_NODE 5 /* states of the largest node type */
+#define FORMATION_24_NX_EDGE 4 /* states of the largest edge type */
 #define FORMATION_24_NP 16
 
 #define FORMATION_24_RK4 0          /* classical explicit Runge-Kutta, order 4 */
@@ -25,32 +31,36 @@
 #define FORMATION_24_SINGULAR 3
 #define FORMATION_24_BAD_ARGUMENT 4
 
-/* bytes of workspace for a graph of n_nodes nodes and n_edges edges */
+/* bytes of workspace for a graph of n_nodes nodes and n_edges edges (any types) */
 unsigned long formation_24_work_size(long n_nodes, long n_edges);
+/* the length of x for these element types (-1 on a bad argument) */
+long formation_24_n_states(long n_nodes, long n_edges, const int *node_type, const int *edge_type);
 /* xdot = f(x, p) */
-int formation_24_rhs(long n_nodes, long n_edges, const int *head, const int *tail, const double *x,
-               const double *p, double *xdot, void *work);
+int formation_24_rhs(long n_nodes, long n_edges, const int *head, const int *tail, const int *node_type,
+               const int *edge_type, const double *x, const double *p, double *xdot, void *work);
 /* total energy: sum of node and edge energies */
 double formation_24_hamiltonian(long n_nodes, long n_edges, const int *head, const int *tail,
-                          const double *x, const double *p, void *work);
+                          const int *node_type, const int *edge_type, const double *x, const double *p,
+                          void *work);
 /* the sparse Jacobian df/dx as coordinate entries (duplicates are to be summed) */
-long formation_24_jac_nnz(long n_nodes, long n_edges, const int *head, const int *tail);
-int formation_24_jac_pattern(long n_nodes, long n_edges, const int *head, const int *tail, long *rows,
-                       long *cols);
-int formation_24_jac_values(long n_nodes, long n_edges, const int *head, const int *tail, const double *x,
-                      const double *p, double *values, void *work);
+long formation_24_jac_nnz(long n_nodes, long n_edges, const int *head, const int *tail, const int *node_type,
+                    const int *edge_type);
+int formation_24_jac_pattern(long n_nodes, long n_edges, const int *head, const int *tail, const int *node_type,
+                       const int *edge_type, long *rows, long *cols, void *work);
+int formation_24_jac_values(long n_nodes, long n_edges, const int *head, const int *tail, const int *node_type,
+                      const int *edge_type, const double *x, const double *p, double *values, void *work);
 /* nsteps fixed steps of size dt in place; traj (may be NULL) gets x every stride steps
  * (1 + nsteps / stride rows). *steps_done: steps that succeeded; *newton_iterations: total. */
-int formation_24_simulate(long n_nodes, long n_edges, const int *head, const int *tail, int method,
-                    double dt, long nsteps, long stride, double *x, const double *p, double *traj,
-                    void *work, long *steps_done, long *newton_iterations);
+int formation_24_simulate(long n_nodes, long n_edges, const int *head, const int *tail, const int *node_type,
+                    const int *edge_type, int method, double dt, long nsteps, long stride, double *x,
+                    const double *p, double *traj, void *work, long *steps_done, long *newton_iterations);
 
 /* adaptive ROS34PW2 (Rosenbrock-W, order 3(2), L-stable) from t0 to t1 in place; *h: initial
  * step in (<= 0: automatic), last accepted step out; stats (may be NULL), 4 counters increased:
  * accepted steps, rejected steps, RHS evaluations, Jacobian evaluations. Returns
  * FORMATION_24_NEWTON_FAILED when the step size collapses. */
-int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head, const int *tail, double t0,
-                              double t1, double rtol, double atol, double *x, const double *p,
-                              double *h, void *work, long *stats);
+int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head, const int *tail,
+                              const int *node_type, const int *edge_type, double t0, double t1, double rtol,
+                              double atol, double *x, const double *p, double *h, void *work, long *stats);
 
 #endif

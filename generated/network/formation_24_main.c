@@ -5,8 +5,9 @@
  *
  * usage: formation_24_main METHOD DT T_FINAL EVERY < input
  *   METHOD: rk4 | implicit;  EVERY: print every EVERY steps
- * input (whitespace separated): N M, then M pairs "head tail" (0-based), then 16 parameters,
- *   then N * 5 + M * 4 initial states.
+ * input (whitespace separated): N M, then M pairs "head tail" (0-based), then (only with more
+ *   than one node or edge type) N node types and M edge types (0-based), then 16 parameters,
+ *   then the initial states (formation_24_n_states of them).
  * DT must be finite and > 0, T_FINAL finite and >= 0, and T_FINAL / DT at most 1000000000000.0 steps.
  * Exit status: 0 on success, 1 on an integrator failure, 2 on bad arguments or input.
  */
@@ -44,7 +45,7 @@ static int parse_long(const char *s, long *out) {
 }
 
 int main(int argc, char **argv) {
-    static int head[MAX_EDGES], tail[MAX_EDGES];
+    static int head[MAX_EDGES], tail[MAX_EDGES], node_type[MAX_NODES], edge_type[MAX_EDGES];
     static double x[MAX_X], p[FORMATION_24_NP > 0 ? FORMATION_24_NP : 1], work[WORK_DOUBLES];
     long n_nodes, n_edges, nx, j, k, nsteps, every;
     double dt, t_final, steps;
@@ -79,13 +80,27 @@ int main(int argc, char **argv) {
             return 2;
         }
     }
+    for (k = 0; k < n_nodes + n_edges; ++k) { /* type 0 unless given */
+        int *slot = k < n_nodes ? &node_type[k] : &edge_type[k - n_nodes];
+        *slot = 0;
+        if ((FORMATION_24_NODE_TYPES > 1 || FORMATION_24_EDGE_TYPES > 1) && scanf("%d", slot) != 1) {
+            fprintf(stderr, "input: expected the type of %s %ld\n", k < n_nodes ? "node" : "edge",
+                    k < n_nodes ? k : k - n_nodes);
+            return 2;
+        }
+    }
     for (k = 0; k < FORMATION_24_NP; ++k) {
         if (scanf("%lf", &p[k]) != 1) {
             fprintf(stderr, "input: expected parameter %ld of %d\n", k, FORMATION_24_NP);
             return 2;
         }
     }
-    nx = n_nodes * FORMATION_24_NX_NODE + n_edges * FORMATION_24_NX_EDGE;
+    nx = formation_24_n_states(n_nodes, n_edges, node_type, edge_type);
+    if (nx < 0) {
+        fprintf(stderr, "input: a node type is not in 0..%d or an edge type not in 0..%d\n",
+                FORMATION_24_NODE_TYPES - 1, FORMATION_24_EDGE_TYPES - 1);
+        return 2;
+    }
     for (k = 0; k < nx; ++k) {
         if (scanf("%lf", &x[k]) != 1) {
             fprintf(stderr, "input: expected initial state %ld of %ld\n", k, nx);
@@ -106,8 +121,8 @@ int main(int argc, char **argv) {
         for (k = 0; k < nx; ++k) printf(",%.17g", x[k]);
         printf("\n");
         if (n <= 0) break;
-        st = formation_24_simulate(n_nodes, n_edges, head, tail, method, dt, n, n, x, p, NULL, work, &done,
-                             &iters);
+        st = formation_24_simulate(n_nodes, n_edges, head, tail, node_type, edge_type, method, dt, n, n, x, p,
+                             NULL, work, &done, &iters);
         if (st != FORMATION_24_OK) {
             fprintf(stderr, "integration failed at t = %.6g (status %d)\n", (j + done) * dt, st);
             return 1;
