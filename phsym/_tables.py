@@ -70,11 +70,12 @@ def state_labels(system: Any) -> dict[str, list[Any]]:
     from .templated import Network
 
     if isinstance(system, Network):
-        t, g = system.template, system.graph
-        part = [f"node_{i}" for i in range(1, g.n_nodes + 1) for _ in t.node.states]
-        part += [f"edge_{j}" for j in range(1, g.n_edges + 1) for _ in t.edge.states]
-        var = [s.name for _ in range(g.n_nodes) for s in t.node.states]
-        var += [s.name for _ in range(g.n_edges) for s in t.edge.states]
+        g = system.graph
+        nodes = [system.node_kernel(i).states for i in range(g.n_nodes)]
+        edges = [system.edge_kernel(j).states for j in range(g.n_edges)]
+        part = [f"node_{i + 1}" for i, xs in enumerate(nodes) for _ in xs]
+        part += [f"edge_{j + 1}" for j, xs in enumerate(edges) for _ in xs]
+        var = [s.name for xs in (*nodes, *edges) for s in xs]
         return {"part": part, "variable": var}
     n = getattr(system, "n", None)
     d = getattr(system, "derivation", None)

@@ -26,7 +26,7 @@ The template then exports to CasADi and C at any N with code whose size does not
 from __future__ import annotations
 
 import weakref
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import sympy as sp
@@ -44,8 +44,8 @@ __all__ = ["ph_template", "verify_network"]
 
 @dataclass(frozen=True, eq=False)
 class _Source:
-    node: PHSystem
-    edge: PHSystem
+    nodes: tuple[tuple[str, PHSystem], ...]
+    edges: tuple[tuple[str, PHSystem], ...]
     node_port: str
     edge_port: str
 
@@ -65,34 +65,54 @@ def _fresh(base: str, k: int, taken: set[str]) -> tuple[sp.Symbol, ...]:
     return tuple(out)
 
 
+def _pH_types(value: PHSystem | Mapping[str, PHSystem], kind: str) -> tuple[tuple[str, PHSystem], ...]:
+    if isinstance(value, PHSystem):
+        return ((value.name, value),)
+    if isinstance(value, Mapping) and value:
+        bad = [k for k, v in value.items() if not isinstance(k, str) or not k or not isinstance(v, PHSystem)]
+        if bad:
+            raise PHSymTypeError(f"ph_template: {kind} types {bad!r} must map non-empty names to PHSystems")
+        return tuple(value.items())
+    raise PHSymTypeError(
+        f"ph_template: {kind} must be a PHSystem or a non-empty mapping of type names to PHSystems, "
+        f"found {type(value).__name__}"
+    )
+
+
 def ph_template(
-    node: PHSystem, edge: PHSystem, node_port: str, edge_port: str, name: str | None = None
+    node: PHSystem | Mapping[str, PHSystem],
+    edge: PHSystem | Mapping[str, PHSystem],
+    node_port: str,
+    edge_port: str,
+    name: str | None = None,
 ) -> NetworkTemplate:
     """A :class:`~phsym.NetworkTemplate` of pH agents on the nodes and pH couplings on the edges.
 
     Parameters
     ----------
-    node, edge : PHSystem
-        The agent type and the coupling type. Each must have exactly the one port that
+    node, edge : PHSystem or mapping of type names to PHSystems
+        The agent type(s) and the coupling type(s). Each must have exactly the one port that
         connects it (damp or remove any other port first: a templated network has no external
-        inputs); the two ports have one dimension.
+        inputs); all these ports have one dimension. Several types make a heterogeneous
+        template (:meth:`~phsym.NetworkTemplate.on` then takes every element's type).
     node_port, edge_port : str
-        The connecting ports.
+        The connecting ports (the same name in every node type, in every edge type).
     name : str, optional
-        Template name (default ``"<node>_<edge>"``).
+        Template name (default ``"<node>_<edge>"``, the first types' names).
 
     Returns
     -------
     NetworkTemplate
-        With the node's states, the edge's states and the union of their parameters (shared by
+        With the nodes' states, the edges' states and the union of their parameters (shared by
         every copy, as in :func:`phsym.network`).
 
     Raises
     ------
     PortError
-        A missing port, a port other than the connecting one, different port dimensions.
+        A missing port, a port other than the connecting one, different port dimensions (the
+        types are named).
     ModelError
-        Node and edge share state symbols.
+        A node type and an edge type share state symbols.
 
     Examples
     --------
@@ -103,54 +123,72 @@ def ph_template(
     >>> net.n, ph.verify(net).status
     (5, <Status.PROVED: 'proved'>)
     """
-    for label, s in (("node", node), ("edge", edge)):
-        if not isinstance(s, PHSystem):
-            raise PHSymTypeError(f"ph_template: {label} must be a PHSystem, found {type(s).__name__}")
+    nodes, edges = _pH_types(node, "node"), _pH_types(edge, "edge")
     problems: list[str] = []
-    for label, s, pn in (("node", node, node_port), ("edge", edge, edge_port)):
-        if pn not in s.ports:
-            known = ", ".join(repr(k) for k in s.ports) or "none"
-            problems.append(f"{label} {s.name!r} has no port {pn!r}; its ports: {known}")
-        others = [k for k in s.ports if k != pn]
-        if others:
-            problems.append(
-                f"{label} {s.name!r}: ports {others} are not the connecting port {pn!r}; a templated "
-                "network has no external inputs (terminate them with phsym.add_damper)"
-            )
+    for label, types, pn in (("node", nodes, node_port), ("edge", edges, edge_port)):
+        for _, s in types:
+            if pn not in s.ports:
+                known = ", ".join(repr(k) for k in s.ports) or "none"
+                problems.append(f"{label} {s.name!r} has no port {pn!r}; its ports: {known}")
+            others = [k for k in s.ports if k != pn]
+            if others:
+                problems.append(
+                    f"{label} {s.name!r}: ports {others} are not the connecting port {pn!r}; a templated "
+                    "network has no external inputs (terminate them with phsym.add_damper)"
+                )
     if problems:
         raise PortError(problems, context="ph_template")
-    pn_, pe_ = node.port(node_port), edge.port(edge_port)
-    if pn_.dim != pe_.dim:
-        raise PortError(
-            f"ph_template: node port {node.name}.{node_port} has dimension {pn_.dim}, "
-            f"edge port {edge.name}.{edge_port} has {pe_.dim}"
-        )
-    shared = set(node.states) & set(edge.states)
-    if shared:
-        raise ModelError(
-            f"node {node.name!r} and edge {edge.name!r} share the state symbols {_sym.names(shared)} "
-            "(rename one with phsym.rename)",
-            context="ph_template",
-        )
-    k = pn_.dim
-    taken = {s.name for s in (*node.states, *edge.states, *node.params, *edge.params)}
+    dims = [
+        (label, s, pn, s.port(pn).dim)
+        for label, types, pn in (("node", nodes, node_port), ("edge", edges, edge_port))
+        for _, s in types
+    ]
+    if len({d for *_, d in dims}) > 1:
+        if len(dims) == 2:
+            (_, n0, _, d0), (_, e0, _, d1) = dims
+            msg = (
+                f"ph_template: node port {n0.name}.{node_port} has dimension {d0}, "
+                f"edge port {e0.name}.{edge_port} has {d1}"
+            )
+        else:
+            msg = "ph_template: the connecting ports must have one dimension; " + ", ".join(
+                f"{label} {s.name}.{pn} has {d}" for label, s, pn, d in dims
+            )
+        raise PortError(msg)
+    for _, ns in nodes:
+        for _, es in edges:
+            shared = set(ns.states) & set(es.states)
+            if shared:
+                problems.append(
+                    f"node {ns.name!r} and edge {es.name!r} share the state symbols {_sym.names(shared)} "
+                    "(rename one with phsym.rename)"
+                )
+    if problems:
+        raise ModelError(problems, context="ph_template")
+    k = dims[0][3]
+    taken = {x.name for _, s in (*nodes, *edges) for x in (*s.states, *s.params)}
     a = _fresh("a", k, taken)
     yh = _fresh("yh", k, taken)
     yt = _fresh("yt", k, taken)
-    fn = node.dynamics.xreplace(dict(zip(pn_.inputs, a, strict=True)))
-    hn = node.output(node_port)
     rel = [h - t for h, t in zip(yh, yt, strict=True)]
-    fe = edge.dynamics.xreplace(dict(zip(pe_.inputs, rel, strict=True)))
-    ye = edge.output(edge_port)
-    params: list[sp.Symbol] = list(node.params)
-    params += [p for p in edge.params if p not in params]
+    nk, ek = {}, {}
+    params: list[sp.Symbol] = []
+    for tname, s in nodes:
+        fn = s.dynamics.xreplace(dict(zip(s.port(node_port).inputs, a, strict=True)))
+        nk[tname] = NodeKernel(s.states, a, fn, s.output(node_port), s.hamiltonian)
+        params += [x for x in s.params if x not in params]
+    for tname, s in edges:
+        fe = s.dynamics.xreplace(dict(zip(s.port(edge_port).inputs, rel, strict=True)))
+        ye = s.output(edge_port)
+        ek[tname] = EdgeKernel(s.states, yh, yt, fe, -ye, ye, s.hamiltonian)
+        params += [x for x in s.params if x not in params]
     tpl = NetworkTemplate(
-        name or f"{node.name}_{edge.name}",
-        NodeKernel(node.states, a, fn, hn, node.hamiltonian),
-        EdgeKernel(edge.states, yh, yt, fe, -ye, ye, edge.hamiltonian),
+        name or f"{nodes[0][1].name}_{edges[0][1].name}",
+        nk[nodes[0][0]] if isinstance(node, PHSystem) else nk,
+        ek[edges[0][0]] if isinstance(edge, PHSystem) else ek,
         tuple(params),
     )
-    _SOURCES[tpl] = _Source(node, edge, node_port, edge_port)
+    _SOURCES[tpl] = _Source(nodes, edges, node_port, edge_port)
     return tpl
 
 
@@ -186,7 +224,7 @@ def verify_network(
 
 def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, require_lower_bound):
     t = net.template
-    kinds = (("node", src.node), ("edge", src.edge))
+    kinds = tuple(("node", x) for _, x in src.nodes) + tuple(("edge", x) for _, x in src.edges)
     checks: list[CheckResult] = []
     parts = []
     for label, s in kinds:
@@ -201,11 +239,21 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
         "for every incidence matrix B",
     )
     if status is Status.PROVED:
+
+        def copies(kind: str, types) -> str:
+            names = [x.name for _, x in types]
+            return (
+                f"every {kind} a copy of {names[0]!r}"
+                if len(names) == 1
+                else (f"every {kind} a copy of one of {names}")
+            )
+
         cert = Certificate(
             CLAIM,
             "pH types",
-            f"every node a copy of {src.node.name!r}, every edge a copy of {src.edge.name!r} "
-            f"({net.graph.n_nodes} and {net.graph.n_edges} here; the proof holds for any graph)",
+            f"{copies('node', src.nodes)}, {copies('edge', src.edges)} "
+            f"({net.graph.n_nodes} and {net.graph.n_edges} here; the proof holds for any graph and any "
+            "assignment of the types)",
             parts=(
                 *(
                     Certificate(r.claim, "cited", f"proof of {label} type {s.name!r}", parts=(r.certificate,))
@@ -277,9 +325,8 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
     from .verify import verify_dynamics
 
     t = net.template
-    n, e = t.node, t.edge
     checks: list[CheckResult] = []
-    if n.hamiltonian == 0 and e.hamiltonian == 0:
+    if all(k.hamiltonian == 0 for k in (*t.node_kernels, *t.edge_kernels)):
         checks.append(
             CheckResult(
                 CLAIM,
@@ -288,53 +335,71 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
             )
         )
         return VerificationResult(t.name, CLAIM, Status.INCONCLUSIVE, tuple(checks))
-    a = sp.Matrix(n.coupling)
-    G = n.field.jacobian(a)
+    het = t.heterogeneous
+
+    def who(kind: str, tname: str) -> str:
+        return f"{kind} kernel" + (f" (type {tname!r})" if het else "")
+
     facts: list[CheckResult] = []
-    try:
-        dl = Deadline.after(time_limit)
-        affine = all(_sym.provably_zero(sp.diff(gij, ai), dl) for gij in G for ai in n.coupling)
-        f0 = n.field.xreplace(dict.fromkeys(n.coupling, 0))
-        conj = affine and all(
-            _sym.provably_zero(v, dl) for v in (G.T * _grad(n.hamiltonian, n.states) - n.output)
-        )
-    except TimeLimitError as exc:
-        r = time_limit_result(CLAIM, exc)
-        return VerificationResult(t.name, CLAIM, r.status, (r,))
-    if not affine:
-        facts.append(
-            CheckResult("node field affine in its coupling input", Status.INCONCLUSIVE, reason="not shown")
-        )
-    elif not conj:
-        facts.append(
-            CheckResult(
-                "node output = G^T grad H_node",
-                Status.INCONCLUSIVE,
-                reason="not shown (not the conjugate output)",
+    # which types each fact is about, for the one-edge counterexample search
+    about: list[tuple[int, int]] = []
+    for ti, (tname, n) in enumerate(zip(t.node_types, t.node_kernels, strict=True)):
+        a = sp.Matrix(n.coupling)
+        G = n.field.jacobian(a)
+        try:
+            dl = Deadline.after(time_limit)
+            affine = all(_sym.provably_zero(sp.diff(gij, ai), dl) for gij in G for ai in n.coupling)
+            f0 = n.field.xreplace(dict.fromkeys(n.coupling, 0))
+            conj = affine and all(
+                _sym.provably_zero(v, dl) for v in (G.T * _grad(n.hamiltonian, n.states) - n.output)
             )
-        )
-    else:
-        drift = (_grad(n.hamiltonian, n.states).T * f0)[0, 0]
-        facts.append(
-            check_nonnegative(
-                sp.expand(-drift),
-                "node kernel: grad H_node . f0 <= 0",
-                variables=n.states,
-                samples=samples,
-                deadline=Deadline.after(time_limit),
+        except TimeLimitError as exc:
+            r = time_limit_result(CLAIM, exc)
+            return VerificationResult(t.name, CLAIM, r.status, (r,))
+        if not affine:
+            facts.append(
+                CheckResult(
+                    f"{who('node', tname)}: field affine in its coupling input",
+                    Status.INCONCLUSIVE,
+                    reason="not shown",
+                )
             )
-        )
-        yh, yt = sp.Matrix(e.head), sp.Matrix(e.tail)
-        bal = (yh.T * e.to_head + yt.T * e.to_tail + _grad(e.hamiltonian, e.states).T * e.field)[0, 0]
-        facts.append(
-            check_nonnegative(
-                sp.expand(-bal),
-                "edge kernel: y_h . w_h + y_t . w_t + grad H_edge . f_edge <= 0",
-                variables=(*e.states, *e.head, *e.tail),
-                samples=samples,
-                deadline=Deadline.after(time_limit),
+        elif not conj:
+            facts.append(
+                CheckResult(
+                    f"{who('node', tname)}: output = G^T grad H_node",
+                    Status.INCONCLUSIVE,
+                    reason="not shown (not the conjugate output)",
+                )
             )
-        )
+        else:
+            drift = (_grad(n.hamiltonian, n.states).T * f0)[0, 0]
+            facts.append(
+                check_nonnegative(
+                    sp.expand(-drift),
+                    f"{who('node', tname)}: grad H_node . f0 <= 0",
+                    variables=n.states,
+                    samples=samples,
+                    deadline=Deadline.after(time_limit),
+                )
+            )
+        about.append((ti, 0))
+    if all(f.status is Status.PROVED for f in facts):
+        for tj, (tname, e) in enumerate(zip(t.edge_types, t.edge_kernels, strict=True)):
+            yh, yt = sp.Matrix(e.head), sp.Matrix(e.tail)
+            bal = yh.T * e.to_head + yt.T * e.to_tail
+            if e.states:
+                bal += _grad(e.hamiltonian, e.states).T * e.field
+            facts.append(
+                check_nonnegative(
+                    sp.expand(-bal[0, 0]),
+                    f"{who('edge', tname)}: y_h . w_h + y_t . w_t + grad H_edge . f_edge <= 0",
+                    variables=(*e.states, *e.head, *e.tail),
+                    samples=samples,
+                    deadline=Deadline.after(time_limit),
+                )
+            )
+            about.append((0, tj))
     if all(f.status is Status.PROVED for f in facts):
         cert = Certificate(
             CLAIM,
@@ -345,8 +410,10 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
         )
         checks.append(CheckResult(CLAIM, Status.PROVED, certificate=cert))
     else:
-        failed = next(f for f in facts if f.status is not Status.PROVED)
-        one = t.on(Graph(2, (1,), (0,))).assemble()
+        fi = next(i for i, f in enumerate(facts) if f.status is not Status.PROVED)
+        failed = facts[fi]
+        ni, ej = about[fi]
+        one = t.on(Graph(2, (1,), (0,)), node_type=(ni, ni), edge_type=(ej,)).assemble()
         d = verify_dynamics(
             one.field, one.states, one.hamiltonian, t.params, samples=samples, time_limit=time_limit
         )
@@ -377,8 +444,13 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
     if require_lower_bound:
         from .prove import check_nonnegative as cn
 
-        for label, H, xs in (("node", n.hamiltonian, n.states), ("edge", e.hamiltonian, e.states)):
-            checks.append(cn(H, f"H_{label} >= 0", variables=xs, samples=samples))
+        for kind, names, kernels in (
+            ("node", t.node_types, t.node_kernels),
+            ("edge", t.edge_types, t.edge_kernels),
+        ):
+            for tname, k in zip(names, kernels, strict=True):
+                label = f"H_{kind}" + (f" (type {tname!r})" if het else "")
+                checks.append(cn(k.hamiltonian, f"{label} >= 0", variables=k.states, samples=samples))
     return VerificationResult(
         subject=t.name,
         claim=CLAIM + (" and H >= 0" if require_lower_bound else ""),

@@ -238,7 +238,11 @@ class NetworkTemplate:
                 names = [s.name for s in (*params, *kn.states, *kn.coupling, *ke.states, *ke.head, *ke.tail)]
                 dup = sorted({x for x in names if names.count(x) > 1})
                 if dup:
-                    both = "" if single_n and single_e else f" ({lab('node', tn, False)}, {lab('edge', te, False)})"
+                    both = (
+                        ""
+                        if single_n and single_e
+                        else f" ({lab('node', tn, False)}, {lab('edge', te, False)})"
+                    )
                     msg = f"symbols {dup} are declared twice{both}"
                     if msg not in problems:
                         problems.append(msg)
@@ -247,6 +251,13 @@ class NetworkTemplate:
         object.__setattr__(self, "params", params)
         object.__setattr__(self, "node", nodes[0][1] if single_n else MappingProxyType(dict(nodes)))
         object.__setattr__(self, "edge", edges[0][1] if single_e else MappingProxyType(dict(edges)))
+
+    def __reduce__(self):
+        # the type mappings are read-only views (not picklable): rebuild from plain dicts
+        def plain(v):
+            return v if isinstance(v, (NodeKernel, EdgeKernel)) else dict(v)
+
+        return (type(self), (self.name, plain(self.node), plain(self.edge), self.params))
 
     @property
     def node_types(self) -> tuple[str, ...]:
@@ -442,7 +453,9 @@ class Network:
 
     def __post_init__(self) -> None:
         if not isinstance(self.template, NetworkTemplate):
-            raise PHSymTypeError(f"Network: template must be a NetworkTemplate, found {type(self.template).__name__}")
+            raise PHSymTypeError(
+                f"Network: template must be a NetworkTemplate, found {type(self.template).__name__}"
+            )
         if not isinstance(self.graph, Graph):
             raise PHSymTypeError(f"Network: graph must be a Graph, found {type(self.graph).__name__}")
         t, g = self.template, self.graph
@@ -528,10 +541,16 @@ class Network:
             sub = dict(zip(n.states, xn[i], strict=True)) | dict(zip(n.coupling, acts[i], strict=True))
             fields[i] = n.field.xreplace(sub)
         H = sum(
-            (nk[i].hamiltonian.xreplace(dict(zip(nk[i].states, xn[i], strict=True))) for i in range(g.n_nodes)),
+            (
+                nk[i].hamiltonian.xreplace(dict(zip(nk[i].states, xn[i], strict=True)))
+                for i in range(g.n_nodes)
+            ),
             sp.Integer(0),
         ) + sum(
-            (ek[j].hamiltonian.xreplace(dict(zip(ek[j].states, xe[j], strict=True))) for j in range(g.n_edges)),
+            (
+                ek[j].hamiltonian.xreplace(dict(zip(ek[j].states, xe[j], strict=True)))
+                for j in range(g.n_edges)
+            ),
             sp.Integer(0),
         )
         return VectorField(self.name, X, sp.Matrix.vstack(*fields), hamiltonian=H, params=t.params)
@@ -622,7 +641,9 @@ def _kernel_functions(t: NetworkTemplate, pre: str) -> dict[str, ca.Function]:
         out[f"{kn}_f"] = ca.Function(f"{pre}_{kn}_f", [xn, a, p], [fn])
         out[f"{kn}_y"] = ca.Function(f"{pre}_{kn}_y", [xn, p], [hn])
         out[f"{kn}_H"] = ca.Function(f"{pre}_{kn}_H", [xn, p], [X["Hn"]])
-        out[f"{kn}_jac"] = ca.Function(f"{pre}_{kn}_jac", [xn, a, p], [d(J(fn, xn)), d(J(fn, a)), d(J(hn, xn))])
+        out[f"{kn}_jac"] = ca.Function(
+            f"{pre}_{kn}_jac", [xn, a, p], [d(J(fn, xn)), d(J(fn, a)), d(J(hn, xn))]
+        )
     for j, e in enumerate(t.edge_kernels):
         X = _edge_exprs(t, e)
         xe, yh, yt, p, fe, wh, wt = (X[k] for k in ("xe", "yh", "yt", "p", "fe", "wh", "wt"))
@@ -705,7 +726,7 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
     pre = c_prefix(t.name, prefix)
     k = _kernel_functions(t, pre)
     het = t.heterogeneous
-    N, M = g.n_nodes, g.n_edges
+    N = g.n_nodes
     x = ca.MX.sym("x", net.n)
     u = ca.MX.sym("u", 0)
     p = ca.MX.sym("p", len(t.params))
@@ -723,7 +744,9 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
         return ca.DM(ca.Sparsity.triplet(rows, len(idx), idx.tolist(), list(range(len(idx)))), 1.0)
 
     # node outputs of every type into one NY x N matrix
-    pieces, positions, H = [], [], ca.MX(0)
+    pieces: list = []
+    positions: list[int] = []
+    H = ca.MX(0)
     nodes = []
     Y = ca.MX(t.sizes["n_output"], N)
     for ti, kern in enumerate(t.node_kernels):
@@ -759,7 +782,9 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
     if positions == list(range(net.n)):
         xdot = stacked
     else:  # the types' blocks back into state order
-        xdot = ca.mtimes(ca.DM(ca.Sparsity.triplet(net.n, net.n, positions, list(range(net.n))), 1.0), stacked)
+        xdot = ca.mtimes(
+            ca.DM(ca.Sparsity.triplet(net.n, net.n, positions, list(range(net.n))), 1.0), stacked
+        )
     dHdt = ca.jtimes(H, x, xdot)
     return NetworkCasadi(
         net,
@@ -935,7 +960,13 @@ class CNetwork:
     def _g(self):
         ip = ctypes.POINTER(ctypes.c_int)
         g = self.network.graph
-        return (g.n_nodes, g.n_edges, self._head.ctypes.data_as(ip), self._tail.ctypes.data_as(ip), *self._types())
+        return (
+            g.n_nodes,
+            g.n_edges,
+            self._head.ctypes.data_as(ip),
+            self._tail.ctypes.data_as(ip),
+            *self._types(),
+        )
 
     @staticmethod
     def _p(a: np.ndarray):

@@ -1,0 +1,257 @@
+"""Heterogeneous templated networks (issue 13): several node types and several edge types on
+the fast path, with one kernel per element *type* in every export. References: the unrolled
+symbolic closed loop :meth:`phsym.Network.assemble` (built by substitution, independently of
+the CasADi and C exports) and CVODES on it; the per-type pH proofs of :func:`phsym.verify`."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import phsym as ph
+from models.components import mass, spring
+
+needs_cc = pytest.mark.skipif(
+    shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler on this machine"
+)
+P = ph.Status.PROVED
+
+# a 6-node tree: 0 -> 1, 0 -> 2, 1 -> 3, 1 -> 4, 2 -> 5
+TREE6 = ph.Graph(6, head=(1, 2, 3, 4, 5), tail=(0, 0, 1, 1, 2))
+
+
+def _tug() -> ph.PHSystem:
+    """A second kind of agent with two states: a mass p carrying a damped internal oscillator w
+    (J = [[0, -1], [1, 0]], R = diag(0, r)), driven on p."""
+    p, w = sp.symbols("p w", real=True)
+    M, L, r = sp.symbols("M L r", positive=True)
+    return ph.PHSystem(
+        "tug",
+        (p, w),
+        p**2 / (2 * M) + w**2 / (2 * L),
+        J=[[0, -1], [1, 0]],
+        R=[[0, 0], [0, r]],
+        ports={"force": [[1], [0]]},
+        params=(M, L, r),
+    )
+
+
+def _team() -> ph.NetworkTemplate:
+    """Robots of two masses (m_light, m_heavy), a two-state tug, two spring types (k, k2)."""
+    m_l, m_h = sp.symbols("m_light m_heavy", positive=True)
+    return ph.ph_template(
+        {"light": mass("light", m_l), "heavy": mass("heavy", m_h), "tug": _tug()},
+        {"soft": spring("soft"), "stiff": spring("stiff", sp.Symbol("k2", positive=True))},
+        "force",
+        "in",
+        name="team",
+    )
+
+
+NODE_TYPES = ("heavy", "light", "tug", "light", "heavy", "tug")
+EDGE_TYPES = ("soft", "stiff", "stiff", "soft", "stiff")
+VALUES = {"m_light": 0.6, "m_heavy": 2.5, "M": 1.5, "L": 0.8, "r": 0.4, "k": 1.2, "k2": 6.0}
+
+
+def _net() -> ph.Network:
+    return _team().on(TREE6, node_type=NODE_TYPES, edge_type=EDGE_TYPES)
+
+
+def _numeric(vf: ph.VectorField):
+    args = [list(vf.states), list(vf.params)]
+    return (
+        sp.lambdify(args, vf.field, "numpy"),
+        sp.lambdify(args, vf.field.jacobian(vf.states), "numpy"),
+        sp.lambdify(args, vf.hamiltonian, "numpy"),
+    )
+
+
+def test_types_give_each_element_its_states():
+    net = _net()
+    # heavy, light: 1 state; tug: 2 states; springs: 1 state each
+    assert net.n == 1 + 1 + 2 + 1 + 1 + 2 + 5
+    assert net.state_names[:4] == ("p_1", "p_2", "p_3", "w_3")
+    assert net.offsets[0].tolist() == [0, 1, 2, 4, 5, 6]
+    # types by index, by a mapping and by a function give the same network
+    by_index = _team().on(TREE6, node_type=[1, 0, 2, 0, 1, 2], edge_type=lambda j: (0, 1, 1, 0, 1)[j])
+    assert by_index.node_type == net.node_type and by_index.edge_type == net.edge_type
+    by_map = _team().on(TREE6, node_type=dict(enumerate(NODE_TYPES)), edge_type=EDGE_TYPES)
+    assert by_map.state_names == net.state_names
+
+
+def test_assembled_form_is_the_pH_wiring_written_out():
+    # reference: the (B kron I) wiring of phsym.network written by hand for a 3-node line
+    # light -(soft)- tug -(stiff)- heavy: u_edge = y_head - y_tail, a_tail = +y_edge, a_head = -y_edge,
+    # the tug's own J = [[0, -1], [1, 0]], R = diag(0, r)
+    vf = (
+        _team()
+        .on(ph.Graph.line(3), node_type=("light", "tug", "heavy"), edge_type=("soft", "stiff"))
+        .assemble()
+    )
+    p1, p2, w2, p3, z1, z2 = (sp.Symbol(n, real=True) for n in ("p_1", "p_2", "w_2", "p_3", "z_1", "z_2"))
+    m_l, m_h, M, L, r, k, k2 = (
+        sp.Symbol(n, positive=True) for n in ("m_light", "m_heavy", "M", "L", "r", "k", "k2")
+    )
+    expected = sp.Matrix(
+        [
+            k * z1,
+            -w2 / L - k * z1 + k2 * z2,
+            p2 / M - r * w2 / L,
+            -k2 * z2,
+            p2 / M - p1 / m_l,
+            p3 / m_h - p2 / M,
+        ]
+    )
+    assert vf.states == (p1, p2, w2, p3, z1, z2)
+    assert sp.simplify(vf.field - expected) == sp.zeros(6, 1)
+    H = p1**2 / (2 * m_l) + p2**2 / (2 * M) + w2**2 / (2 * L) + p3**2 / (2 * m_h)
+    assert sp.simplify(vf.hamiltonian - H - k * z1**2 / 2 - k2 * z2**2 / 2) == 0
+
+
+def test_casadi_export_equals_the_assembled_form():
+    net = _net()
+    f, _, H = _numeric(net.assemble())
+    cas = ph.network_casadi(net)
+    pv = net.param_vector(VALUES)
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        x = rng.normal(size=net.n)
+        ref = np.asarray(f(x, pv), dtype=float).ravel()
+        got = np.asarray(cas.f(x, [], pv)).ravel()
+        assert np.abs(got - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max())
+        assert abs(float(cas.H(x, pv)) - float(H(x, pv))) <= 1e-12 * max(1.0, abs(float(H(x, pv))))
+    # one mapped kernel per type, whatever N
+    assert sorted(cas.kernels) == sorted(
+        f"{kind}{i}_{w}"
+        for kind, count, whats in (("node", 3, ("f", "y", "H", "jac")), ("edge", 2, ("f", "H", "jac")))
+        for i in range(count)
+        for w in whats
+    )
+
+
+def test_proved_once_per_type_for_every_graph():
+    res = ph.verify(_net(), require_lower_bound=True)
+    assert res.status is P, str(res)
+    text = str(res.certificate)
+    for name in ("light", "heavy", "tug", "soft", "stiff"):
+        assert text.count(f"type {name!r}") == 1, name
+    assert "any assignment of the types" in text
+
+
+def test_a_non_passive_type_is_refuted_by_name():
+    p, w = sp.symbols("p w", real=True)
+    pump = ph.PHSystem(
+        "pump",
+        (p, w),
+        p**2 / 2 + w**2 / 2,
+        J=[[0, -1], [1, 0]],
+        R=[[0, 0], [0, -1]],
+        ports={"force": [[1], [0]]},
+    )
+    tpl = ph.ph_template({"light": mass("light"), "pump": pump}, spring("s"), "force", "in")
+    res = ph.verify(tpl.on(TREE6, node_type=[0, 0, 1, 0, 0, 0]))
+    assert res.status is ph.Status.REFUTED
+    assert "node type 'pump'" in res.checks[0].reason
+
+
+def test_hand_written_heterogeneous_kernels_are_proved_per_kernel():
+    q, p, a, yh, yt, z = sp.symbols("q p a yh yt z", real=True)
+    m, k, c, d = sp.symbols("m k c d", positive=True)
+    heavy = ph.NodeKernel((q, p), (a,), [p / m, a - d * p / m], [p / m], hamiltonian=p**2 / (2 * m))
+    light = ph.NodeKernel((q,), (a,), [a], [q / c], hamiltonian=q**2 / (2 * c))
+    spr = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-k * z], [k * z], hamiltonian=k * z**2 / 2)
+    damper = ph.EdgeKernel((), (yh,), (yt,), [], [-d * (yh - yt)], [d * (yh - yt)])
+    tpl = ph.NetworkTemplate(
+        "mixed", {"heavy": heavy, "light": light}, {"spring": spr, "damper": damper}, (m, k, c, d)
+    )
+    res = ph.verify(tpl.on(TREE6, node_type=lambda i: i % 2, edge_type=lambda j: j % 2))
+    assert res.status is P, str(res)
+    # a light node whose output is not the conjugate one (q instead of q / c) is not proved
+    bad = ph.NodeKernel((q,), (a,), [a], [q], hamiltonian=q**2 / (2 * c))
+    tpl = ph.NetworkTemplate(
+        "mixed", {"heavy": heavy, "light": bad}, {"spring": spr, "damper": damper}, (m, k, c, d)
+    )
+    res = ph.verify(tpl.on(TREE6, node_type=lambda i: i % 2, edge_type=lambda j: j % 2))
+    assert res.status is not P
+    assert "node kernel (type 'light')" in res.checks[0].reason
+
+
+def test_mismatched_port_dimensions_name_the_types():
+    px, py = sp.symbols("px py", real=True)
+    planar = ph.PHSystem("planar", (px, py), (px**2 + py**2) / 2, J=sp.zeros(2), ports={"force": sp.eye(2)})
+    with pytest.raises(
+        ph.PortError, match=r"node light\.force has 1, node planar\.force has 2, edge s\.in has 1"
+    ):
+        ph.ph_template({"light": mass("light"), "planar": planar}, spring("s"), "force", "in")
+    q, a, a2, yh, yt, z = sp.symbols("q a a2 yh yt z", real=True)
+    one = ph.NodeKernel((q,), (a,), [a], [q])
+    two = ph.NodeKernel((q,), (a, a2), [a + a2], [q])
+    edge = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-z], [z])
+    with pytest.raises(
+        ph.ModelError, match=r"node types must share one port: coupling inputs 'one': 1, 'two': 2"
+    ):
+        ph.NetworkTemplate("bad", {"one": one, "two": two}, edge)
+
+
+def test_element_types_are_checked():
+    team = _team()
+    with pytest.raises(ph.GraphError, match=r"the template has 3 node types \['light', 'heavy', 'tug'\]"):
+        team.on(TREE6, edge_type=EDGE_TYPES)
+    with pytest.raises(ph.GraphError, match="node_type: expected 6 entries"):
+        team.on(TREE6, node_type=NODE_TYPES[:5], edge_type=EDGE_TYPES)
+    with pytest.raises(ph.GraphError, match=r"edge 1: 'rigid' is not one of the types \['soft', 'stiff'\]"):
+        team.on(TREE6, node_type=NODE_TYPES, edge_type=("soft", "rigid", "soft", "soft", "soft"))
+    with pytest.raises(ph.GraphError, match=r"no type for nodes \[5\]"):
+        team.on(TREE6, node_type={i: "light" for i in range(5)}, edge_type=EDGE_TYPES)
+
+
+@needs_cc
+def test_team_in_c_against_cvodes_on_the_unrolled_loop(tmp_path):
+    """The 6-node team: C RHS, Jacobian and H equal the assembled form; the C SDIRK3 and the
+    adaptive Rosenbrock agree with CVODES on the unrolled system to 1e-6."""
+    net = _net()
+    vf = net.assemble()
+    f, J, H = _numeric(vf)
+    pv = net.param_vector(VALUES)
+    lib = ph.load_network(net, cache_dir=tmp_path)
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        x = rng.normal(size=net.n)
+        ref = np.asarray(f(x, pv), dtype=float).ravel()
+        assert np.abs(lib.rhs(x, pv) - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max())
+        Jref = np.asarray(J(x, pv), dtype=float)
+        assert np.abs(lib.jacobian(x, pv).toarray() - Jref).max() <= 1e-12 * max(1.0, np.abs(Jref).max())
+        assert abs(lib.hamiltonian(x, pv) - float(H(x, pv))) <= 1e-12 * max(1.0, abs(float(H(x, pv))))
+    x0 = rng.normal(size=net.n) * 0.5
+    t = np.linspace(0.0, 3.0, 7)
+    ref = ph.simulate(vf, x0, t, params=VALUES, integrator=ph.Cvodes(rtol=1e-11, atol=1e-13))
+    sdirk = ph.simulate(
+        net, x0, t, params=VALUES, integrator=ph.CFixedStep("implicit", 1e-3, cache_dir=tmp_path)
+    )
+    ros = ph.simulate(net, x0, t, params=VALUES, integrator=ph.CRosenbrock(1e-9, 1e-11, cache_dir=tmp_path))
+    assert np.abs(sdirk.x - ref.x).max() < 1e-6
+    assert np.abs(ros.x - ref.x).max() < 1e-6
+    # dissipative (the tug's r): the energy never increases along the CVODES run
+    assert np.all(np.diff(ref.H) <= 1e-9 * ref.H[0])
+
+
+@needs_cc
+def test_one_build_whatever_n(tmp_path):
+    # the generated C depends on the template only: N = 10 and N = 1000 share the build
+    team = _team()
+
+    def tree(n: int) -> ph.Network:
+        g = ph.Graph(n, head=tuple(range(1, n)), tail=tuple((i - 1) // 2 for i in range(1, n)))
+        return team.on(g, node_type=lambda i: NODE_TYPES[i % 6], edge_type=lambda j: EDGE_TYPES[j % 5])
+
+    small, big = (
+        ph.load_network(tree(10), cache_dir=tmp_path),
+        ph.load_network(tree(1000), cache_dir=tmp_path),
+    )
+    assert small.library == big.library
+    x = np.random.default_rng(0).normal(size=big.network.n)
+    pv = big.network.param_vector(VALUES)
+    assert np.all(np.isfinite(big.rhs(x, pv)))
