@@ -237,7 +237,9 @@ def corrected_claim(
             )
         nodes.append(node)
     edges = [paper.edge_coupling("24_corrected", j) for j in range(1, M + 1)]
-    return ph.network(B, nodes=nodes, edges=edges, node_port="front", edge_port="rel", name=f"claim_{law}")
+    return ph.network(
+        B, nodes=nodes, edges=edges, node_port="front", edge_port="rel", name=f"claim_{law}", unrolled=True
+    )
 
 
 # ---------------------------------------------------------------------------- simulation
@@ -494,7 +496,13 @@ def front_claim(incidence, margin: bool = False) -> ph.PHSystem:
     nodes = [front_node(i, margin) for i in range(1, N + 1)]
     edges = [paper.edge_coupling("24_corrected", j) for j in range(1, M + 1)]
     return ph.network(
-        B, nodes=nodes, edges=edges, node_port="front", edge_port="rel", name="claim_corrected_d"
+        B,
+        nodes=nodes,
+        edges=edges,
+        node_port="front",
+        edge_port="rel",
+        name="claim_corrected_d",
+        unrolled=True,
     )
 
 

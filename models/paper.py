@@ -550,7 +550,15 @@ def formation_claim(
         for i in range(1, N + 1)
     ]
     edges = [edge_coupling(law, j) for j in range(1, M + 1)]
-    net = ph.network(B, nodes=nodes, edges=edges, node_port="front", edge_port="rel", name=f"formation_{law}")
+    net = ph.network(
+        B,
+        nodes=nodes,
+        edges=edges,
+        node_port="front",
+        edge_port="rel",
+        name=f"formation_{law}",
+        unrolled=True,
+    )
     if law == "24_corrected":
         return net
     ports = [net.port(f"{n.name}.front_damper") for n in nodes]

@@ -684,7 +684,15 @@ def network(
     if dup or dup_states:
         raise ModelError(
             ([f"component names repeat: {dup}"] if dup else [])
-            + ([f"state symbols repeat across components: {dup_states}"] if dup_states else []),
+            + (
+                [
+                    f"state symbols repeat across components: {dup_states} (give each part its own "
+                    "symbols with phsym.rename(part, suffix), or pass one PHSystem per type to "
+                    "phsym.network without unrolled=True, which namespaces every element's states)"
+                ]
+                if dup_states
+                else []
+            ),
             context="network",
         )
     return _assemble(parts, [coupling], used, name, extra={"incidence": sp.ImmutableMatrix(B), "port_dim": k})

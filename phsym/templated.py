@@ -162,6 +162,14 @@ def _check_edge(label: str, e: EdgeKernel, na: int | None, P: set, problems: lis
     return EdgeKernel(xe, yh, yt, fe, wh, wt, He if He is not None else sp.Integer(0))
 
 
+def _kernel_symbols(k: NodeKernel | EdgeKernel) -> set:
+    out: set = set()
+    for v in (k.field, getattr(k, "output", None), getattr(k, "to_head", None), getattr(k, "to_tail", None)):
+        if v is not None:
+            out |= v.free_symbols
+    return out | sp.sympify(k.hamiltonian).free_symbols
+
+
 @dataclass(frozen=True, eq=False)
 class NetworkTemplate:
     """Node kernels, edge kernels and the shared parameters (run-time inputs).
@@ -171,6 +179,11 @@ class NetworkTemplate:
     type of every element). Node types may differ in their states and fields but share the
     port: the same number of coupling inputs and outputs; every edge type reads outputs of
     that size and returns actions of the coupling's size.
+
+    ``shared``: the parameters with one value for the whole network (default: all of them).
+    With ``shared`` given, every other parameter has one value per node (if node kernels use
+    it) or per edge (if edge kernels use it), given as arrays at run time
+    (:meth:`Network.param_vector`); nothing is regenerated or recompiled for new values.
 
     Examples
     --------
@@ -198,6 +211,7 @@ class NetworkTemplate:
     node: NodeKernel | Mapping[str, NodeKernel]
     edge: EdgeKernel | Mapping[str, EdgeKernel]
     params: tuple[sp.Symbol, ...] = ()
+    shared: tuple[sp.Symbol, ...] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -246,18 +260,53 @@ class NetworkTemplate:
                     msg = f"symbols {dup} are declared twice{both}"
                     if msg not in problems:
                         problems.append(msg)
+        shared = params if self.shared is None else self._shared(params, nodes, edges, problems)
         if problems:
             raise ModelError(problems, context=f"NetworkTemplate {self.name!r}")
         object.__setattr__(self, "params", params)
+        object.__setattr__(self, "shared", shared)
         object.__setattr__(self, "node", nodes[0][1] if single_n else MappingProxyType(dict(nodes)))
         object.__setattr__(self, "edge", edges[0][1] if single_e else MappingProxyType(dict(edges)))
+
+    def _shared(self, params, nodes, edges, problems: list[str]) -> tuple[sp.Symbol, ...]:
+        """The shared parameters (in ``params`` order); the others must be used by node kernels
+        only or by edge kernels only (they are then one value per node, or per edge)."""
+        byname = {p.name: p for p in params}
+        given = [byname.get(x, x) if isinstance(x, str) else x for x in self.shared]
+        unknown = [x for x in given if x not in params]
+        if unknown:
+            problems.append(
+                f"shared: {[getattr(x, 'name', x) for x in unknown]} are not parameters of the template "
+                f"({[p.name for p in params]})"
+            )
+        in_nodes = set().union(*(_kernel_symbols(k) for _, k in nodes))
+        in_edges = set().union(*(_kernel_symbols(k) for _, k in edges))
+        both = [p.name for p in params if p not in given and p in in_nodes and p in in_edges]
+        if both:
+            problems.append(
+                f"parameters {both} are used by node and by edge kernels: declare them shared "
+                "(shared=(...)) or give the edges their own symbols"
+            )
+        return tuple(p for p in params if p in given or (p not in in_nodes and p not in in_edges))
 
     def __reduce__(self):
         # the type mappings are read-only views (not picklable): rebuild from plain dicts
         def plain(v):
             return v if isinstance(v, (NodeKernel, EdgeKernel)) else dict(v)
 
-        return (type(self), (self.name, plain(self.node), plain(self.edge), self.params))
+        return (type(self), (self.name, plain(self.node), plain(self.edge), self.params, self.shared))
+
+    @property
+    def per_node(self) -> tuple[sp.Symbol, ...]:
+        """Parameters with one value per node (not shared, used by node kernels)."""
+        used = set().union(*(_kernel_symbols(k) for k in self.node_kernels))
+        return tuple(p for p in self.params if p not in self.shared and p in used)
+
+    @property
+    def per_edge(self) -> tuple[sp.Symbol, ...]:
+        """Parameters with one value per edge (not shared, used by edge kernels)."""
+        used = set().union(*(_kernel_symbols(k) for k in self.edge_kernels))
+        return tuple(p for p in self.params if p not in self.shared and p in used)
 
     @property
     def node_types(self) -> tuple[str, ...]:
@@ -486,7 +535,31 @@ class Network:
 
     @property
     def params(self) -> tuple[sp.Symbol, ...]:
+        """The template's parameters (each named once; see :attr:`run_params` for the values
+        the exports take)."""
         return self.template.params
+
+    @property
+    def n_p(self) -> int:
+        """Length of the run-time parameter vector: the shared values, then one value per node
+        for each per-node parameter, then one per edge for each per-edge parameter."""
+        t, g = self.template, self.graph
+        return len(t.shared) + g.n_nodes * len(t.per_node) + g.n_edges * len(t.per_edge)
+
+    @cached_property
+    def run_params(self) -> tuple[sp.Symbol, ...]:
+        """The symbols of the run-time parameter vector (its order): shared parameters as
+        declared, then ``<p>_<i>`` for node ``i`` and ``<p>_e<j>`` for edge ``j`` (1-based),
+        with the assumptions of ``p``."""
+        t, g = self.template, self.graph
+
+        def copy(s: sp.Symbol, name: str) -> sp.Symbol:
+            return sp.Symbol(name, **s.assumptions0)
+
+        out = list(t.shared)
+        out += [copy(s, f"{s.name}_{i}") for s in t.per_node for i in range(1, g.n_nodes + 1)]
+        out += [copy(s, f"{s.name}_e{j}") for s in t.per_edge for j in range(1, g.n_edges + 1)]
+        return tuple(out)
 
     @property
     def inputs(self) -> tuple[sp.Symbol, ...]:
@@ -513,8 +586,20 @@ class Network:
     def states(self) -> tuple[sp.Symbol, ...]:
         return tuple(sp.Symbol(n, real=True) for n in self.state_names)
 
-    def assemble(self) -> VectorField:
-        """The unrolled symbolic closed loop (every node and edge written out); for small N.
+    def assemble(self) -> Any:
+        """The unrolled form (every node and edge written out); for small N.
+
+        A network of pH types (:func:`phsym.network`, :func:`phsym.ph_template`) gives the
+        unrolled :class:`~phsym.PHSystem` (every element's states suffixed ``_<i>``, its own
+        parameters ``<p>_<i>`` / ``<p>_e<j>``, shared ones kept once; its proof cites the
+        types'), any other template the :meth:`vector_field`."""
+        from .network_proof import unrolled_ph
+
+        ph_form = unrolled_ph(self)
+        return self.vector_field() if ph_form is None else ph_form
+
+    def vector_field(self) -> VectorField:
+        """The unrolled symbolic closed loop as a :class:`~phsym.VectorField`; for small N.
 
         It is built from the kernels by substitution, independently of the CasADi and C
         exports, so it serves as their reference."""
@@ -525,13 +610,29 @@ class Network:
         ek = [self.edge_kernel(j) for j in range(g.n_edges)]
         xn = [X[on[i] : on[i] + len(nk[i].states)] for i in range(g.n_nodes)]
         xe = [X[oe[j] : oe[j] + len(ek[j].states)] for j in range(g.n_edges)]
-        ys = [nk[i].output.xreplace(dict(zip(nk[i].states, xn[i], strict=True))) for i in range(g.n_nodes)]
+        run = self.run_params
+        ns, pn, pe = len(t.shared), t.per_node, t.per_edge
+        N, M = g.n_nodes, g.n_edges
+
+        def node_p(i: int) -> dict:
+            return {s: run[ns + k * N + i] for k, s in enumerate(pn)}
+
+        def edge_p(j: int) -> dict:
+            return {s: run[ns + len(pn) * N + k * M + j] for k, s in enumerate(pe)}
+
+        clash = {s.name for s in run} & set(self.state_names)
+        if clash:
+            raise ModelError(f"per-element parameters {sorted(clash)} have the names of states: rename one")
+        ys = [
+            nk[i].output.xreplace(dict(zip(nk[i].states, xn[i], strict=True)) | node_p(i))
+            for i in range(g.n_nodes)
+        ]
         na = t.sizes["n_coupling"]
         acts = [sp.zeros(na, 1) for _ in range(g.n_nodes)]
         fields: list = [None] * (g.n_nodes + g.n_edges)
         for j, (h, tl) in enumerate(zip(g.head, g.tail, strict=True)):
             e = ek[j]
-            sub = dict(zip(e.states, xe[j], strict=True))
+            sub = dict(zip(e.states, xe[j], strict=True)) | edge_p(j)
             sub |= dict(zip(e.head, ys[h], strict=True)) | dict(zip(e.tail, ys[tl], strict=True))
             fields[g.n_nodes + j] = e.field.xreplace(sub)
             acts[h] += e.to_head.xreplace(sub)
@@ -539,45 +640,87 @@ class Network:
         for i in range(g.n_nodes):
             n = nk[i]
             sub = dict(zip(n.states, xn[i], strict=True)) | dict(zip(n.coupling, acts[i], strict=True))
-            fields[i] = n.field.xreplace(sub)
+            fields[i] = n.field.xreplace(sub | node_p(i))
         H = sum(
             (
-                nk[i].hamiltonian.xreplace(dict(zip(nk[i].states, xn[i], strict=True)))
+                nk[i].hamiltonian.xreplace(dict(zip(nk[i].states, xn[i], strict=True)) | node_p(i))
                 for i in range(g.n_nodes)
             ),
             sp.Integer(0),
         ) + sum(
             (
-                ek[j].hamiltonian.xreplace(dict(zip(ek[j].states, xe[j], strict=True)))
+                ek[j].hamiltonian.xreplace(dict(zip(ek[j].states, xe[j], strict=True)) | edge_p(j))
                 for j in range(g.n_edges)
             ),
             sp.Integer(0),
         )
-        return VectorField(self.name, X, sp.Matrix.vstack(*fields), hamiltonian=H, params=t.params)
+        return VectorField(self.name, X, sp.Matrix.vstack(*fields), hamiltonian=H, params=run)
 
     def param_vector(self, params: Mapping | Sequence[float] | None) -> np.ndarray:
-        """Parameter values in ``params`` order from a mapping (symbol or name) or a sequence."""
-        ps = self.params
+        """The run-time parameter vector (:attr:`run_params` order).
+
+        ``params``: a mapping from parameter (symbol or name) to a value -- for a per-node
+        parameter a scalar (every node) or an array of one value per node, for a per-edge one
+        a scalar or one value per edge -- or the whole vector as a sequence of :attr:`n_p`
+        values.
+
+        Examples
+        --------
+        >>> import sympy as sp
+        >>> q, p, a, yh, yt, z = sp.symbols("q p a yh yt z", real=True)
+        >>> m, k = sp.symbols("m k", positive=True)
+        >>> node = NodeKernel((q, p), (a,), [p / m, a], [p / m], hamiltonian=p**2 / (2 * m))
+        >>> edge = EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-k * z], [k * z], hamiltonian=k * z**2 / 2)
+        >>> net = NetworkTemplate("chain", node, edge, (m, k), shared=(k,)).on(Graph.line(3))
+        >>> net.param_vector({"m": [1.0, 2.0, 3.0], "k": 5.0}).tolist()
+        [5.0, 1.0, 2.0, 3.0]
+        """
+        t, g = self.template, self.graph
+        ps = t.params
         if params is None:
             if ps:
                 raise ExportError(f"params: no values given for {[s.name for s in ps]}")
             return np.zeros(0)
-        if isinstance(params, Mapping):
-            byname = {(k.name if isinstance(k, sp.Symbol) else str(k)): v for k, v in params.items()}
+        if not isinstance(params, Mapping):
+            v = np.asarray(params, dtype=float).reshape(-1) if len(params) else np.zeros(0)
+            if v.size != self.n_p:
+                raise ExportError(f"params: expected {self.n_p} values, found {v.size}")
+        else:
+            byname = {(k.name if isinstance(k, sp.Symbol) else str(k)): val for k, val in params.items()}
             unknown = sorted(set(byname) - {s.name for s in ps})
             missing = [s.name for s in ps if s.name not in byname]
             if unknown or missing:
                 raise ExportError(f"params: unknown {unknown}, missing {missing}")
-            vals = [float(byname[s.name]) for s in ps]
-        else:
-            vals = [float(v) for v in params]
-            if len(vals) != len(ps):
-                raise ExportError(f"params: expected {len(ps)} values, found {len(vals)}")
-        v = np.asarray(vals, dtype=float)
+            problems: list[str] = []
+            pieces = []
+            groups = ((t.shared, None, ""), (t.per_node, g.n_nodes, "node"), (t.per_edge, g.n_edges, "edge"))
+            for group, count, what in groups:
+                for s in group:
+                    val = np.asarray(byname[s.name], dtype=float)
+                    if count is None:
+                        if val.ndim != 0:
+                            problems.append(
+                                f"params: {s.name} is shared: expected one value, found shape {val.shape}"
+                            )
+                            continue
+                        pieces.append(val.reshape(1))
+                    elif val.ndim == 0:
+                        pieces.append(np.full(count, float(val)))
+                    elif val.shape != (count,):
+                        problems.append(
+                            f"params: {s.name} has one value per {what}: expected a scalar or {count} values "
+                            f"(one per {what}), found shape {val.shape}"
+                        )
+                    else:
+                        pieces.append(val)
+            if problems:
+                raise ExportError(problems)
+            v = np.concatenate(pieces) if pieces else np.zeros(0)
         if not np.all(np.isfinite(v)):
-            bad = [s.name for s, x in zip(ps, v, strict=True) if not np.isfinite(x)]
+            run = self.run_params
+            bad = [run[i].name for i in np.flatnonzero(~np.isfinite(v))[:10]]
             raise ExportError(f"params: values of {bad} are not finite")
-        check_assumptions(ps, list(v))
+        check_assumptions(self.run_params, list(v))
         return v
 
 
@@ -701,7 +844,7 @@ class NetworkCasadi:
 
     @property
     def np(self) -> int:
-        return len(self.network.params)
+        return self.network.n_p
 
     @property
     def is_ph(self) -> bool:
@@ -729,8 +872,28 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
     N = g.n_nodes
     x = ca.MX.sym("x", net.n)
     u = ca.MX.sym("u", 0)
-    p = ca.MX.sym("p", len(t.params))
+    p = ca.MX.sym("p", net.n_p)
     on, oe = net.offsets
+    ns, npn = len(t.shared), len(t.per_node)
+
+    def kernel_params(idx: np.ndarray, kind: str) -> ca.MX:
+        """len(t.params) x len(idx): each element's kernel parameters, shared ones repeated"""
+        if t.shared == t.params:
+            return ca.repmat(p, 1, idx.size)
+        if not (t.per_node if kind == "node" else t.per_edge):
+            rows = [ca.repmat(p[t.shared.index(s)], 1, idx.size) for s in t.params]
+            return ca.vertcat(*rows) if rows else ca.MX(0, idx.size)
+        group, base, count = (t.per_node, ns, N) if kind == "node" else (t.per_edge, ns + npn * N, g.n_edges)
+        rows = []
+        for s in t.params:
+            if s in t.shared:
+                rows.append(ca.repmat(p[t.shared.index(s)], 1, idx.size))
+            elif s in group:
+                rows.append(ca.transpose(p[(base + group.index(s) * count + idx).tolist()]))
+            else:  # a per-element parameter of the other kind: not used by these kernels
+                rows.append(ca.MX.zeros(1, idx.size))
+        return ca.vertcat(*rows)
+
     ntype, etype = np.asarray(net.node_type), np.asarray(net.edge_type)
 
     def members(types: np.ndarray, ti: int) -> np.ndarray:
@@ -755,7 +918,7 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
             continue
         kn, nx = _kernel_name("node", ti, het), len(kern.states)
         Xn = ca.reshape(x[block(on, idx, nx)], nx, idx.size) if nx else ca.MX(0, idx.size)
-        Pn = ca.repmat(p, 1, idx.size)
+        Pn = kernel_params(idx, "node")
         S = select(N, idx)
         Y = Y + ca.mtimes(k[f"{kn}_y"].map(idx.size)(Xn, Pn), S.T)
         H = H + ca.sum2(k[f"{kn}_H"].map(idx.size)(Xn, Pn))
@@ -767,7 +930,7 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
             continue
         ke, nx = _kernel_name("edge", ti, het), len(kern.states)
         Xe = ca.reshape(x[block(oe, idx, nx)], nx, idx.size) if nx else ca.MX(0, idx.size)
-        Pe = ca.repmat(p, 1, idx.size)
+        Pe = kernel_params(idx, "edge")
         Sh = select(N, np.asarray(g.head)[idx])
         St = select(N, np.asarray(g.tail)[idx])
         Fe, Wh, Wt = k[f"{ke}_f"].map(idx.size)(Xe, ca.mtimes(Y, Sh), ca.mtimes(Y, St), Pe)
@@ -840,6 +1003,10 @@ def generate_network_c(
         for kind, names, kernels in (("node", template.node_types, nks), ("edge", template.edge_types, eks))
         for i, (name, k) in enumerate(zip(names, kernels, strict=True))
     )
+
+    def idx(group: tuple[sp.Symbol, ...]) -> str:
+        return ", ".join(str(template.params.index(x)) for x in group)
+
     subs = {
         "pre": pre,
         "PRE": pre.upper(),
@@ -856,7 +1023,19 @@ def generate_network_c(
         "NA": s["n_coupling"],
         "NY": s["n_output"],
         "NXE": s["nx_edge"],
-        "NP": len(template.params),
+        "NP": len(template.shared),
+        "NP_K": len(template.params),
+        "NS": len(template.shared),
+        "NPN": len(template.per_node),
+        "NPE": len(template.per_edge),
+        "SHARED_IDX": idx(template.shared) or "0",
+        "PN_IDX": idx(template.per_node) or "0",
+        "PE_IDX": idx(template.per_edge) or "0",
+        "PARAMS": c_comment(
+            ", ".join(x.name for x in template.shared)
+            + "".join(f", {x.name}[N]" for x in template.per_node)
+            + "".join(f", {x.name}[M]" for x in template.per_edge)
+        ).lstrip(", "),
         "SZ_ARG": max(4, *(f.sz_arg() for f in k.values())),
         "SZ_RES": max(9, *(f.sz_res() for f in k.values())),
         "SZ_IW": max(1, *(f.sz_iw() for f in k.values())),

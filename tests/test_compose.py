@@ -68,7 +68,9 @@ def test_heterogeneous_network_from_networkx():
         ports={"force": [[1]]},
         params=(*nodes[1].params, cdamp),
     )
-    net = ph.network(G, nodes=nodes, edges=spring("s"), node_port="force", edge_port="in", name="star")
+    net = ph.network(
+        G, nodes=nodes, edges=spring("s"), node_port="force", edge_port="in", name="star", unrolled=True
+    )
     B = ph.incidence_matrix(G)
     assert B == sp.Matrix([[-1, -1, -1], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     assert net.n == 7
@@ -89,7 +91,12 @@ def test_network_with_external_ports_left_open():
     ]
     rest = [ph.rename(mass("n"), str(i)) for i in (2, 3)]
     net = ph.network(
-        ph.line_incidence(3), nodes=drive + rest, edges=spring("s"), node_port="force", edge_port="in"
+        ph.line_incidence(3),
+        nodes=drive + rest,
+        edges=spring("s"),
+        node_port="force",
+        edge_port="in",
+        unrolled=True,
     )
     assert list(net.ports) == ["n1.push"]
     res = ph.verify(net)
@@ -98,7 +105,12 @@ def test_network_with_external_ports_left_open():
 
 def test_ring_network_skew_by_construction():
     ring = ph.network(
-        ph.ring_incidence(4), nodes=mass("m"), edges=spring("s"), node_port="force", edge_port="in"
+        ph.ring_incidence(4),
+        nodes=mass("m"),
+        edges=spring("s"),
+        node_port="force",
+        edge_port="in",
+        unrolled=True,
     )
     assert ring.J + ring.J.T == sp.zeros(8)
     res = ph.verify(ring)
@@ -134,6 +146,8 @@ def test_composite_verification_reuses_part_proofs():
     tmpl = mass("m")
     ph.verify(tmpl)
     proofs_before = tmpl.__dict__["_phsym_structure"]
-    net = ph.network(ph.line_incidence(5), nodes=tmpl, edges=spring("s"), node_port="force", edge_port="in")
+    net = ph.network(
+        ph.line_incidence(5), nodes=tmpl, edges=spring("s"), node_port="force", edge_port="in", unrolled=True
+    )
     ph.verify(net)
     assert tmpl.__dict__["_phsym_structure"] is proofs_before

@@ -206,14 +206,21 @@ def test_negative_damper_refuted_not_rejected():
 def test_network_errors():
     B = ph.line_incidence(3)
     with pytest.raises(ph.GraphError, match=r"nodes: the incidence matrix has 3 nodes, found 2 systems"):
-        ph.network(B, nodes=[mass("a"), mass("b")], edges=spring("s"), node_port="force", edge_port="in")
+        ph.network(
+            B,
+            nodes=[mass("a"), mass("b")],
+            edges=spring("s"),
+            node_port="force",
+            edge_port="in",
+            unrolled=True,
+        )
     with pytest.raises(ph.GraphError, match=r"edges: expected a PHSystem or a sequence of them, found int"):
-        ph.network(B, nodes=mass("a"), edges=3, node_port="force", edge_port="in")
+        ph.network(B, nodes=mass("a"), edges=3, node_port="force", edge_port="in", unrolled=True)
     with pytest.raises(ph.PortError, match=r"node 1 \('a_1'\) has no port 'velocity'; its ports: 'force'"):
-        ph.network(B, nodes=mass("a"), edges=spring("s"), node_port="velocity", edge_port="in")
+        ph.network(B, nodes=mass("a"), edges=spring("s"), node_port="velocity", edge_port="in", unrolled=True)
     two = ph.PHSystem("two", (q, p), H, J, ports={"in": [[1, 0], [0, 1]]}, params=(m, k))
     with pytest.raises(ph.PortError, match=r"node and edge ports must share one dimension"):
-        ph.network(B, nodes=mass("a"), edges=two, node_port="force", edge_port="in")
+        ph.network(B, nodes=mass("a"), edges=two, node_port="force", edge_port="in", unrolled=True)
     with pytest.raises(ph.ModelError, match=r"state symbols repeat across components: \['p_1', 'p_2'\]"):
         ph.network(
             B,
@@ -221,17 +228,23 @@ def test_network_errors():
             edges=[ph.rename(mass("s"), "1"), ph.rename(mass("t"), "2")],
             node_port="force",
             edge_port="force",
+            unrolled=True,
         )
 
 
 def test_disconnected_graph_warns():
     B = [[-1, 0], [1, 0], [0, -1], [0, 1]]
     with pytest.warns(ph.PHSymWarning, match=r"the graph is not connected"):
-        ph.network(B, nodes=mass("a"), edges=spring("s"), node_port="force", edge_port="in")
+        ph.network(B, nodes=mass("a"), edges=spring("s"), node_port="force", edge_port="in", unrolled=True)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         ph.network(
-            ph.line_incidence(2), nodes=mass("a"), edges=spring("s"), node_port="force", edge_port="in"
+            ph.line_incidence(2),
+            nodes=mass("a"),
+            edges=spring("s"),
+            node_port="force",
+            edge_port="in",
+            unrolled=True,
         )
 
 
@@ -321,7 +334,12 @@ def test_remaining_messages():
         ph.GraphError, match=r"nodes: expected PHSystem objects, found \['int', 'int', 'int'\]"
     ):
         ph.network(
-            ph.line_incidence(3), nodes=[1, 2, 3], edges=spring("s"), node_port="force", edge_port="in"
+            ph.line_incidence(3),
+            nodes=[1, 2, 3],
+            edges=spring("s"),
+            node_port="force",
+            edge_port="in",
+            unrolled=True,
         )
     Q = sp.Symbol("Q", real=True)
     with pytest.raises(ph.ModelError, match=r"new states repeat"):

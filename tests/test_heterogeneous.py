@@ -89,7 +89,7 @@ def test_assembled_form_is_the_pH_wiring_written_out():
     vf = (
         _team()
         .on(ph.Graph.line(3), node_type=("light", "tug", "heavy"), edge_type=("soft", "stiff"))
-        .assemble()
+        .vector_field()
     )
     p1, p2, w2, p3, z1, z2 = (sp.Symbol(n, real=True) for n in ("p_1", "p_2", "w_2", "p_3", "z_1", "z_2"))
     m_l, m_h, M, L, r, k, k2 = (
@@ -113,7 +113,7 @@ def test_assembled_form_is_the_pH_wiring_written_out():
 
 def test_casadi_export_equals_the_assembled_form():
     net = _net()
-    f, _, H = _numeric(net.assemble())
+    f, _, H = _numeric(net.vector_field())
     cas = ph.network_casadi(net)
     pv = net.param_vector(VALUES)
     rng = np.random.default_rng(3)
@@ -213,7 +213,7 @@ def test_team_in_c_against_cvodes_on_the_unrolled_loop(tmp_path):
     """The 6-node team: C RHS, Jacobian and H equal the assembled form; the C SDIRK3 and the
     adaptive Rosenbrock agree with CVODES on the unrolled system to 1e-6."""
     net = _net()
-    vf = net.assemble()
+    vf = net.vector_field()
     f, J, H = _numeric(vf)
     pv = net.param_vector(VALUES)
     lib = ph.load_network(net, cache_dir=tmp_path)
@@ -255,3 +255,116 @@ def test_one_build_whatever_n(tmp_path):
     x = np.random.default_rng(0).normal(size=big.network.n)
     pv = big.network.param_vector(VALUES)
     assert np.all(np.isfinite(big.rhs(x, pv)))
+
+
+# ---------------------------------------------------------------------------- per-element parameters
+
+
+def _team_per_robot() -> ph.NetworkTemplate:
+    """The team with one mass per robot (m_light, m_heavy, M per node) and one stiffness per
+    spring (k, k2 per edge); L and r shared."""
+    m_l, m_h = sp.symbols("m_light m_heavy", positive=True)
+    return ph.ph_template(
+        {"light": mass("light", m_l), "heavy": mass("heavy", m_h), "tug": _tug()},
+        {"soft": spring("soft"), "stiff": spring("stiff", sp.Symbol("k2", positive=True))},
+        "force",
+        "in",
+        name="team_per_robot",
+        shared=("L", "r"),
+    )
+
+
+def _per_robot_values(net: ph.Network) -> dict:
+    n, m = net.graph.n_nodes, net.graph.n_edges
+    return {
+        "m_light": np.linspace(0.4, 0.9, n),
+        "m_heavy": np.linspace(2.0, 3.0, n),
+        "M": 1.5,  # a scalar broadcasts to every node
+        "L": 0.8,
+        "r": 0.4,
+        "k": np.linspace(1.0, 2.0, m),
+        "k2": np.linspace(5.0, 7.0, m),
+    }
+
+
+def test_per_element_parameters_layout_and_errors():
+    t = _team_per_robot()
+    assert [s.name for s in t.shared] == ["L", "r"]
+    assert [s.name for s in t.per_node] == ["m_light", "m_heavy", "M"]
+    assert [s.name for s in t.per_edge] == ["k", "k2"]
+    net = t.on(TREE6, node_type=NODE_TYPES, edge_type=EDGE_TYPES)
+    assert net.n_p == 2 + 3 * 6 + 2 * 5
+    names = [s.name for s in net.run_params]
+    assert names[:4] == ["L", "r", "m_light_1", "m_light_2"] and names[-1] == "k2_e5"
+    v = net.param_vector(_per_robot_values(net))
+    assert v.size == net.n_p and v[2 + 2 * 6] == 1.5 and v[-1] == 7.0
+    bad = _per_robot_values(net) | {"m_heavy": np.ones(5)}
+    with pytest.raises(
+        ph.ExportError, match=r"m_heavy has one value per node: expected a scalar or 6 values"
+    ):
+        net.param_vector(bad)
+    with pytest.raises(ph.ExportError, match=r"k has one value per edge: expected a scalar or 5 values"):
+        net.param_vector(_per_robot_values(net) | {"k": np.ones(6)})
+    with pytest.raises(ph.ExportError, match=r"L is shared: expected one value, found shape \(6,\)"):
+        net.param_vector(_per_robot_values(net) | {"L": np.ones(6)})
+    with pytest.raises(ph.ExportError, match=r"m_light_3 = -1.0 violates its assumption positive"):
+        net.param_vector(_per_robot_values(net) | {"m_light": [1, 1, -1, 1, 1, 1]})
+    with pytest.raises(ph.ModelError, match=r"shared: \['nope'\] are not parameters"):
+        ph.ph_template(mass("m"), spring("s"), "force", "in", shared=("nope",))
+
+
+def test_a_parameter_of_nodes_and_edges_must_be_shared():
+    q, p, a, yh, yt, z = sp.symbols("q p a yh yt z", real=True)
+    m = sp.Symbol("m", positive=True)
+    node = ph.NodeKernel((p,), (a,), [a], [p / m], hamiltonian=p**2 / (2 * m))
+    edge = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-m * z], [m * z], hamiltonian=m * z**2 / 2)
+    with pytest.raises(ph.ModelError, match=r"parameters \['m'\] are used by node and by edge kernels"):
+        ph.NetworkTemplate("t", node, edge, (m,), shared=())
+    assert ph.NetworkTemplate("t", node, edge, (m,), shared=(m,)).shared == (m,)
+
+
+def test_per_element_parameters_in_casadi_equal_the_assembled_form():
+    net = _team_per_robot().on(TREE6, node_type=NODE_TYPES, edge_type=EDGE_TYPES)
+    vf = net.vector_field()
+    assert tuple(vf.params) == net.run_params
+    f, _, H = _numeric(vf)
+    pv = net.param_vector(_per_robot_values(net))
+    cas = ph.network_casadi(net)
+    x = np.random.default_rng(5).normal(size=net.n)
+    ref = np.asarray(f(x, pv), dtype=float).ravel()
+    assert np.abs(np.asarray(cas.f(x, [], pv)).ravel() - ref).max() <= 1e-12 * np.abs(ref).max()
+    assert abs(float(cas.H(x, pv)) - float(H(x, pv))) <= 1e-12 * abs(float(H(x, pv)))
+    # proved once per type: the per-element values do not enter the proof
+    assert ph.verify(net).status is P
+
+
+@needs_cc
+def test_per_element_parameters_at_run_time_in_c_against_cvodes(tmp_path):
+    """Masses per robot given as arrays at run time: one build for every set of values and
+    every N; the C SDIRK3 agrees with CVODES on the unrolled loop to 1e-6."""
+    net = _team_per_robot().on(TREE6, node_type=NODE_TYPES, edge_type=EDGE_TYPES)
+    vf = net.vector_field()
+    f, J, _ = _numeric(vf)
+    lib = ph.load_network(net, cache_dir=tmp_path)
+    x0 = np.random.default_rng(2).normal(size=net.n) * 0.5
+    t = np.linspace(0.0, 2.0, 5)
+    for scale in (1.0, 3.0):  # new values: the same library, nothing rebuilt
+        vals = _per_robot_values(net)
+        vals["m_light"] = vals["m_light"] * scale
+        pv = net.param_vector(vals)
+        ref_f = np.asarray(f(x0, pv), dtype=float).ravel()
+        assert np.abs(lib.rhs(x0, pv) - ref_f).max() <= 1e-12 * np.abs(ref_f).max()
+        Jref = np.asarray(J(x0, pv), dtype=float)
+        assert np.abs(lib.jacobian(x0, pv).toarray() - Jref).max() <= 1e-12 * np.abs(Jref).max()
+        # the reference: CVODES on the unrolled pH composition (phsym.compose.network of
+        # per-element copies, built without the kernels)
+        loop = net.assemble()
+        assert isinstance(loop, ph.PHSystem) and [s.name for s in loop.states] == list(net.state_names)
+        byname = dict(zip((s.name for s in net.run_params), pv, strict=True))
+        unrolled = {s.name: byname[s.name] for s in loop.params}
+        ref = ph.simulate(loop, x0, t, params=unrolled, integrator=ph.Cvodes(rtol=1e-11, atol=1e-13))
+        run = ph.simulate(
+            net, x0, t, params=vals, integrator=ph.CFixedStep("implicit", 1e-3, cache_dir=tmp_path)
+        )
+        assert np.abs(run.x - ref.x).max() < 1e-6
+    assert ph.load_network(net, cache_dir=tmp_path).library == lib.library

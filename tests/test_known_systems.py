@@ -102,7 +102,12 @@ def test_two_masses_coupled_by_spring_and_damper():
 def test_chain_of_three_masses_matches_hand_written_matrices():
     # [vdSM13]: p' = -B dH/dz, z' = B^T dH/dp for the path 1 -> 2 -> 3
     chain = ph.network(
-        ph.line_incidence(3), nodes=mass("m"), edges=spring("s"), node_port="force", edge_port="in"
+        ph.line_incidence(3),
+        nodes=mass("m"),
+        edges=spring("s"),
+        node_port="force",
+        edge_port="in",
+        unrolled=True,
     )
     B = sp.Matrix([[-1, 0], [1, -1], [0, 1]])
     J = sp.BlockMatrix([[sp.zeros(3), -B], [B.T, sp.zeros(2)]]).as_explicit()

@@ -57,9 +57,14 @@ def _stiffening_spring():
 def test_kernels_wired_as_the_unrolled_network():
     # the template on a line equals ph.network's unrolled composition, entry by entry
     tpl = ph.ph_template(mass("m"), spring("s"), "force", "in")
-    vf = tpl.on(ph.Graph.line(4)).assemble()
+    vf = tpl.on(ph.Graph.line(4)).vector_field()
     ref = ph.network(
-        ph.line_incidence(4), nodes=mass("m"), edges=spring("s"), node_port="force", edge_port="in"
+        ph.line_incidence(4),
+        nodes=mass("m"),
+        edges=spring("s"),
+        node_port="force",
+        edge_port="in",
+        unrolled=True,
     )
     assert tuple(s.name for s in vf.states) == tuple(s.name for s in ref.states)
     sub = dict(zip(ref.states, vf.states, strict=True))

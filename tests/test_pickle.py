@@ -20,7 +20,9 @@ def _composed() -> ph.PHSystem:
     p_ = sp.Symbol("p", real=True)
     m = sp.Symbol("m", positive=True)
     node = ph.PHSystem("node", (p_,), p_**2 / (2 * m), [[0]], ports={"f": [[1]], "drag": [[1]]}, params=(m,))
-    net = ph.network(ph.ring_incidence(3), nodes=node, edges=spring("s"), node_port="f", edge_port="in")
+    net = ph.network(
+        ph.ring_incidence(3), nodes=node, edges=spring("s"), node_port="f", edge_port="in", unrolled=True
+    )
     ports = [net.port(f"node_{i}.drag") for i in (1, 2, 3)]
     return ph.add_damper(net, ports, sp.eye(3) * d, params=(d,))
 

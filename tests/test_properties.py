@@ -60,7 +60,7 @@ def composite(draw, bad_part: bool = False):
             )
             for j in range(B.cols)
         ]
-        return ph.network(B, nodes=parts, edges=edges, node_port="p", edge_port="p")
+        return ph.network(B, nodes=parts, edges=edges, node_port="p", edge_port="p", unrolled=True)
     conns = [(parts[i].port("p"), parts[i + 1].port("q")) for i in range(k - 1)]
     sys = ph.interconnect(*parts, connections=conns)
     if how == "damper":

@@ -35,6 +35,7 @@ def test_readme_python_blocks_run(capsys):
     assert "mass_spring_damper: dH/dt <= y^T u -- PROVED" in out
     assert "R: expected (2, 2), found (1, 2)" in out
     assert "0 0.336432 -0.023299" in out  # "Deploying the controller": robot_2's compiled step
+    assert "(0, 1, 1, 0) 30 (11, 29)" in out  # the templated team: types, run-time parameters, states
 
 
 def test_cli_verify_exit_codes(capsys, tmp_path):

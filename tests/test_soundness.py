@@ -112,7 +112,7 @@ def _derived_systems():
         "interconnect": _msd_with_mass(),
         "rename": ph.rename(msd, "r"),
         "network": ph.network(
-            ph.line_incidence(3), nodes=mass("m"), edges=s1, node_port="force", edge_port="in"
+            ph.line_incidence(3), nodes=mass("m"), edges=s1, node_port="force", edge_port="in", unrolled=True
         ),
         "damped network": _damped_network(),
     }
@@ -128,7 +128,9 @@ def _damped_network():
     p_ = sp.Symbol("p", real=True)
     m = sp.Symbol("m", positive=True)
     node = ph.PHSystem("node", (p_,), p_**2 / (2 * m), [[0]], ports={"f": [[1]], "drag": [[1]]}, params=(m,))
-    net = ph.network(ph.ring_incidence(3), nodes=node, edges=spring("s"), node_port="f", edge_port="in")
+    net = ph.network(
+        ph.ring_incidence(3), nodes=node, edges=spring("s"), node_port="f", edge_port="in", unrolled=True
+    )
     ports = [net.port(f"node_{i}.drag") for i in (1, 2, 3)]
     return ph.add_damper(net, ports, sp.eye(3) * d, params=(d,))
 
@@ -309,7 +311,7 @@ def _star(n_agents: int):
         ph.rename(_coupling("soft", "ka") if i % 2 else _coupling("stiff", "kb"), f"e{i}")
         for i in range(n_agents - 1)
     ]
-    return ph.network(G, nodes=_agent(), edges=edges, node_port="f", edge_port="in")
+    return ph.network(G, nodes=_agent(), edges=edges, node_port="f", edge_port="in", unrolled=True)
 
 
 def test_network_certificate_and_work_do_not_grow_with_n(monkeypatch):
@@ -362,7 +364,12 @@ def test_network_with_one_non_passive_type_is_refuted():
     nodes = [_agent() if i else bad for i in range(6)]
     nodes = [ph.rename(s, str(i)) for i, s in enumerate(nodes)]
     net = ph.network(
-        ph.line_incidence(6), nodes=nodes, edges=_coupling("soft", "ka"), node_port="f", edge_port="in"
+        ph.line_incidence(6),
+        nodes=nodes,
+        edges=_coupling("soft", "ka"),
+        node_port="f",
+        edge_port="in",
+        unrolled=True,
     )
     res = ph.verify(net)
     assert res.status is R_

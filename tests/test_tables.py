@@ -89,7 +89,9 @@ def test_composed_network_has_part_coordinates_through_damping():
     d, m = sp.symbols("d m", positive=True)
     p_ = sp.Symbol("p", real=True)
     node = ph.PHSystem("r", (p_,), p_**2 / (2 * m), [[0]], ports={"f": [[1]], "drag": [[1]]}, params=(m,))
-    net = ph.network(ph.line_incidence(3), nodes=node, edges=spring("s"), node_port="f", edge_port="in")
+    net = ph.network(
+        ph.line_incidence(3), nodes=node, edges=spring("s"), node_port="f", edge_port="in", unrolled=True
+    )
     damped = ph.add_damper(
         net, [net.port(f"r_{i}.drag") for i in (1, 2)], sp.eye(2) * d, params=(d,), name="damped"
     )

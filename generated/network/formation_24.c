@@ -36,6 +36,18 @@ static const double SDIRK_G = 0.43586652150845899942;
 
 typedef int (*kernel)(const double **, double **, long long int *, double *, int);
 
+/* parameters: the run-time vector p is [NS shared values, NPN arrays of N values (one per
+ * node), NPE arrays of M values (one per edge)]; a kernel takes the NP_K values of its
+ * template's parameter list, gathered for its element (p itself when every one is shared) */
+#define NP_K 16
+#define NS 16
+#define NPN 0
+#define NPE 0
+#define ALL_SHARED (NPN == 0 && NPE == 0)
+static const int SHARED_IDX[NS > 0 ? NS : 1] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15};
+static const int PN_IDX[NPN > 0 ? NPN : 1] = {0};
+static const int PE_IDX[NPE > 0 ? NPE : 1] = {0};
+
 /* per type: state count and kernels */
 static const int NX_NODE_T[NTN] = {5};
 static const int NX_EDGE_T[NTE] = {4};
@@ -54,6 +66,7 @@ typedef struct {
     long *xo;           /* state offset of every node, then of every edge */
     double *w, *y, *a, *k[4], *yv, *g0, *r, *mn, *me, *dydx, *fna, *blk, *wn, *we, *xn, *er, *wen;
     double hg; /* h * gamma of the factorised Newton / W matrix */
+    double *pk;  /* one element's kernel parameters (NP_K) */
     long long int *iw;
     int *piv;
 } layout;
@@ -101,6 +114,7 @@ static unsigned long carve(long N, long M, const int *nt, const int *et, void *b
     L->xn = d;              d += n;
     L->er = d;              d += n;
     L->wen = d;             d += M * 2 * NXE * NXN;
+    L->pk = d;              d += NP_K > 0 ? NP_K : 1;
     nd = (unsigned long)(d - (double *)buf);
     L->iw = (long long int *)d;
     L->xo = (long *)(L->iw + SZ_IW);
@@ -108,6 +122,19 @@ static unsigned long carve(long N, long M, const int *nt, const int *et, void *b
     L->n = buf ? count_states(N, M, nt, et, L->xo) : (long)n;
     return nd * sizeof(double) + SZ_IW * sizeof(long long int) + (unsigned long)(N + M) * sizeof(long) +
            n * sizeof(int);
+}
+
+/* the kernel parameters of node i (edge: is_edge = 1, i = edge index) */
+static const double *kparams(const double *p, layout *L, int is_edge, long i) {
+    int k;
+    if (ALL_SHARED) return p;
+    for (k = 0; k < NS; ++k) L->pk[SHARED_IDX[k]] = p[k];
+    if (!is_edge) {
+        for (k = 0; k < NPN; ++k) L->pk[PN_IDX[k]] = p[NS + k * L->nn + i];
+    } else {
+        for (k = 0; k < NPE; ++k) L->pk[PE_IDX[k]] = p[NS + NPN * L->nn + k * L->ne + i];
+    }
+    return L->pk;
 }
 
 #define TN(L, i) ((L)->nt ? (L)->nt[i] : 0)
@@ -133,6 +160,11 @@ static int check_graph(long N, long M, const int *head, const int *tail, const i
         if (nt[j] < 0 || nt[j] >= NTN) return 0;
     }
     return 1;
+}
+
+long formation_24_n_params(long n_nodes, long n_edges) {
+    if (n_nodes < 1 || n_edges < 0) return -1;
+    return NS + NPN * n_nodes + NPE * n_edges;
 }
 
 long formation_24_n_states(long n_nodes, long n_edges, const int *node_type, const int *edge_type) {
@@ -192,13 +224,14 @@ static int couple(const double *x, const double *p, double *fe, layout *L, const
     int c;
     double wh[NA > 0 ? NA : 1], wt[NA > 0 ? NA : 1], tmp[NXE > 0 ? NXE : 1];
     for (i = 0; i < L->nn; ++i) {
-        if (call(NODE_Y[TN(L, i)], x + L->xo[i], p, NULL, NULL, L->y + i * NY, NULL, NULL, L)) return 0;
+        if (call(NODE_Y[TN(L, i)], x + L->xo[i], kparams(p, L, 0, i), NULL, NULL, L->y + i * NY, NULL, NULL, L))
+            return 0;
     }
     for (i = 0; i < L->nn * NA; ++i) L->a[i] = 0.0;
     for (j = 0; j < L->ne; ++j) {
         const long o = L->xo[L->nn + j];
-        if (call(EDGE_F[TE(L, j)], x + o, L->y + (long)head[j] * NY, L->y + (long)tail[j] * NY, p,
-                 fe ? fe + o : tmp, wh, wt, L))
+        if (call(EDGE_F[TE(L, j)], x + o, L->y + (long)head[j] * NY, L->y + (long)tail[j] * NY,
+                 kparams(p, L, 1, j), fe ? fe + o : tmp, wh, wt, L))
             return 0;
         for (c = 0; c < NA; ++c) {
             L->a[(long)head[j] * NA + c] += wh[c];
@@ -213,7 +246,8 @@ static int rhs(const double *x, const double *p, double *xdot, layout *L, const 
     long i;
     if (!couple(x, p, xdot, L, head, tail)) return FORMATION_24_BAD_ARGUMENT;
     for (i = 0; i < L->nn; ++i) {
-        if (call(NODE_F[TN(L, i)], x + L->xo[i], L->a + i * NA, p, NULL, xdot + L->xo[i], NULL, NULL, L))
+        if (call(NODE_F[TN(L, i)], x + L->xo[i], L->a + i * NA, kparams(p, L, 0, i), NULL, xdot + L->xo[i],
+                 NULL, NULL, L))
             return FORMATION_24_BAD_ARGUMENT;
     }
     return finite_vec(xdot, L->n) ? FORMATION_24_OK : FORMATION_24_NONFINITE;
@@ -238,12 +272,12 @@ double formation_24_hamiltonian(long n_nodes, long n_edges, const int *head, con
     carve(n_nodes, n_edges, node_type, edge_type, work, &L);
     for (i = 0; i < n_nodes; ++i) {
         h = 0.0;
-        call(NODE_H[TN(&L, i)], x + L.xo[i], p, NULL, NULL, &h, NULL, NULL, &L);
+        call(NODE_H[TN(&L, i)], x + L.xo[i], kparams(p, &L, 0, i), NULL, NULL, &h, NULL, NULL, &L);
         s += h;
     }
     for (i = 0; i < n_edges; ++i) {
         h = 0.0;
-        call(EDGE_H[TE(&L, i)], x + L.xo[n_nodes + i], p, NULL, NULL, &h, NULL, NULL, &L);
+        call(EDGE_H[TE(&L, i)], x + L.xo[n_nodes + i], kparams(p, &L, 1, i), NULL, NULL, &h, NULL, NULL, &L);
         s += h;
     }
     return s;
@@ -331,8 +365,8 @@ static int jacobian(const double *x, const double *p, double *values, double new
     for (i = 0; i < L->nn; ++i) {
         const int ni = XN(L, i);
         double *fx = values ? values + k : t0;
-        if (call(NODE_JAC[TN(L, i)], x + L->xo[i], L->a + i * NA, p, NULL, fx, L->fna + i * NXN * NA,
-                 L->dydx + i * NY * NXN, L))
+        if (call(NODE_JAC[TN(L, i)], x + L->xo[i], L->a + i * NA, kparams(p, L, 0, i), NULL, fx,
+                 L->fna + i * NXN * NA, L->dydx + i * NY * NXN, L))
             return FORMATION_24_BAD_ARGUMENT;
         if (newton_c > 0.0) copy(fx, L->mn + i * NXN * NXN, ni * ni);
         if (values) k += ni * ni;
@@ -352,7 +386,7 @@ static int jacobian(const double *x, const double *p, double *values, double new
         argv[0] = xe;
         argv[1] = yh;
         argv[2] = yt;
-        argv[3] = p;
+        argv[3] = kparams(p, L, 1, j);
         for (q = 0; q < 9; ++q) resv[q] = B[q];
         if (EDGE_JAC[TE(L, j)](argv, resv, L->iw, L->w, 0)) return FORMATION_24_BAD_ARGUMENT;
 #define OUT(size) (values ? values + k : t1)

@@ -10,7 +10,8 @@
  * type 0; required when there are several types).
  * node type 0: node (5 states: qbar_x, qbar_y, phibar, pbar_f, pbar_phi)
  * edge type 0: edge (4 states: zbar_x, zbar_y, zd_x, zd_y)
- * p: 16 parameters, shared by every node and edge.
+ * p: formation_24_n_params(N, M) values: 16 shared, then 0 arrays of one value per node
+ *   and 0 of one value per edge, in this order: I_cm, d, d_f, d_phi, df_x, df_y, k_phi, kc_x, kc_y, kd_x, kd_y, kf_x, kf_y, m, phi_star, v_star.
  */
 #ifndef FORMATION_24_H
 #define FORMATION_24_H
@@ -19,7 +20,9 @@
 #define FORMATION_24_EDGE_TYPES 1
 #define FORMATION_24_NX_NODE 5 /* states of the largest node type */
 #define FORMATION_24_NX_EDGE 4 /* states of the largest edge type */
-#define FORMATION_24_NP 16
+#define FORMATION_24_NP 16           /* shared parameters */
+#define FORMATION_24_NP_NODE 0      /* parameters with one value per node */
+#define FORMATION_24_NP_EDGE 0      /* parameters with one value per edge */
 
 #define FORMATION_24_RK4 0          /* classical explicit Runge-Kutta, order 4 */
 #define FORMATION_24_IMPLICIT 1     /* SDIRK3 (Alexander), L-stable; Newton with the block-diagonal Jacobian */
@@ -35,6 +38,8 @@
 unsigned long formation_24_work_size(long n_nodes, long n_edges);
 /* the length of x for these element types (-1 on a bad argument) */
 long formation_24_n_states(long n_nodes, long n_edges, const int *node_type, const int *edge_type);
+/* the length of p: shared values, then one value per node / edge of the others */
+long formation_24_n_params(long n_nodes, long n_edges);
 /* xdot = f(x, p) */
 int formation_24_rhs(long n_nodes, long n_edges, const int *head, const int *tail, const int *node_type,
                const int *edge_type, const double *x, const double *p, double *xdot, void *work);

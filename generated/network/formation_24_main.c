@@ -6,7 +6,8 @@
  * usage: formation_24_main METHOD DT T_FINAL EVERY < input
  *   METHOD: rk4 | implicit;  EVERY: print every EVERY steps
  * input (whitespace separated): N M, then M pairs "head tail" (0-based), then (only with more
- *   than one node or edge type) N node types and M edge types (0-based), then 16 parameters,
+ *   than one node or edge type) N node types and M edge types (0-based), then the parameters
+ *   (formation_24_n_params of them: I_cm, d, d_f, d_phi, df_x, df_y, k_phi, kc_x, kc_y, kd_x, kd_y, kf_x, kf_y, m, phi_star, v_star),
  *   then the initial states (formation_24_n_states of them).
  * DT must be finite and > 0, T_FINAL finite and >= 0, and T_FINAL / DT at most 1000000000000.0 steps.
  * Exit status: 0 on success, 1 on an integrator failure, 2 on bad arguments or input.
@@ -26,6 +27,7 @@
 #define MAX_EDGES 2048
 #endif
 #define MAX_X (MAX_NODES * FORMATION_24_NX_NODE + MAX_EDGES * FORMATION_24_NX_EDGE)
+#define MAX_P (FORMATION_24_NP + MAX_NODES * FORMATION_24_NP_NODE + MAX_EDGES * FORMATION_24_NP_EDGE)
 #define WORK_DOUBLES (64 * (MAX_X + 64) + 4096)
 #define MAX_STEPS 1000000000000.0
 
@@ -46,8 +48,8 @@ static int parse_long(const char *s, long *out) {
 
 int main(int argc, char **argv) {
     static int head[MAX_EDGES], tail[MAX_EDGES], node_type[MAX_NODES], edge_type[MAX_EDGES];
-    static double x[MAX_X], p[FORMATION_24_NP > 0 ? FORMATION_24_NP : 1], work[WORK_DOUBLES];
-    long n_nodes, n_edges, nx, j, k, nsteps, every;
+    static double x[MAX_X], p[MAX_P > 0 ? MAX_P : 1], work[WORK_DOUBLES];
+    long n_nodes, n_edges, nx, np, j, k, nsteps, every;
     double dt, t_final, steps;
     int method;
     if (argc != 5) {
@@ -89,9 +91,10 @@ int main(int argc, char **argv) {
             return 2;
         }
     }
-    for (k = 0; k < FORMATION_24_NP; ++k) {
+    np = formation_24_n_params(n_nodes, n_edges);
+    for (k = 0; k < np; ++k) {
         if (scanf("%lf", &p[k]) != 1) {
-            fprintf(stderr, "input: expected parameter %ld of %d\n", k, FORMATION_24_NP);
+            fprintf(stderr, "input: expected parameter %ld of %ld\n", k, np);
             return 2;
         }
     }
