@@ -38,7 +38,7 @@ from .controller import (
 from .errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWarning, PortError
 from .graphs import incidence_matrix, is_connected, line_incidence, ring_incidence
 from .information import check_information_pattern, information_violations
-from .network_proof import network, ph_template, verify_network
+from .network_proof import network, ph_template, verify_network  # networks.from_ph, the proof
 from .results import Certificate, CheckResult, Status, VerificationResult
 from .simulate import (
     CFixedStep,

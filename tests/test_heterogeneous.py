@@ -368,3 +368,37 @@ def test_per_element_parameters_at_run_time_in_c_against_cvodes(tmp_path):
         )
         assert np.abs(run.x - ref.x).max() < 1e-6
     assert ph.load_network(net, cache_dir=tmp_path).library == lib.library
+
+
+@needs_cc
+def test_generated_main_reads_types_and_per_element_parameters(tmp_path):
+    """The example main of a heterogeneous template with per-element parameters (graph, element
+    types, parameters and x0 from stdin) against the same C through ctypes: to 1e-12."""
+    import subprocess
+
+    net = _team_per_robot().on(TREE6, node_type=NODE_TYPES, edge_type=EDGE_TYPES)
+    gen = ph.generate_network_c(net.template, tmp_path / "src")
+    header = gen.header.read_text()
+    assert "node type 2: tug (2 states: p, w)" in header
+    assert "L, r, m_light[N], m_heavy[N], M[N], k[M], k2[M]" in header
+    exe = ph.compile_c([gen.main, *gen.sources], f"{gen.prefix}_main", shared=False, cache_dir=tmp_path)
+    pv = net.param_vector(_per_robot_values(net))
+    x0 = np.random.default_rng(8).normal(size=net.n) * 0.3
+    g = net.graph
+    text = f"{g.n_nodes} {g.n_edges}\n" + "".join(f"{h} {t}\n" for h, t in zip(g.head, g.tail, strict=True))
+    text += " ".join(map(str, net.node_type)) + "\n" + " ".join(map(str, net.edge_type)) + "\n"
+    text += " ".join(repr(float(v)) for v in pv) + "\n" + " ".join(repr(float(v)) for v in x0) + "\n"
+    out = subprocess.run(
+        [str(exe), "implicit", "0.001", "1", "250"], input=text, capture_output=True, text=True, check=True
+    )
+    rows = out.stdout.strip().splitlines()
+    assert len(rows) == 1 + 5 and rows[0].startswith("t,x0,x1")
+    last = np.array([float(v) for v in rows[-1].split(",")])
+    lib = ph.load_network(net, cache_dir=tmp_path)
+    traj, st, done, _ = lib.simulate("implicit", 1e-3, 1000, 1000, x0, pv)
+    assert st == 0 and done == 1000
+    assert np.abs(last[1:] - traj[-1]).max() <= 1e-12 * max(1.0, np.abs(traj[-1]).max())
+    # a type out of range is refused with exit status 2
+    bad = text.replace("\n" + " ".join(map(str, net.node_type)) + "\n", "\n1 0 7 0 1 2\n", 1)
+    res = subprocess.run([str(exe), "implicit", "0.001", "1", "1"], input=bad, capture_output=True, text=True)
+    assert res.returncode == 2 and "a node type is not in 0..2" in res.stderr

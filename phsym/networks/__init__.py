@@ -1,0 +1,49 @@
+"""Graph-templated networks (the layers, each a module: :mod:`.graph`, :mod:`.elements`,
+:mod:`.network`, :mod:`.from_ph`, :mod:`.casadi_map`, :mod:`.c_code`, :mod:`.binding`; the proof
+is :mod:`phsym.network_proof`): one kernel per node type and one per edge type, the topology as
+run-time data.
+
+A :class:`NetworkTemplate` declares what one agent (node) and one coupling (edge) do:
+
+- node ``i``: ``x_i' = f_n(x_i, a_i, p)`` with the coupling input
+  ``a_i = sum over edges j with head i of w_head(j) + sum over edges with tail i of w_tail(j)``,
+  and the output ``y_i = h_n(x_i, p)`` that its edges see (no feed-through: ``h_n`` must not
+  depend on ``a_i``);
+- edge ``j`` from ``tail`` to ``head``: ``x_j' = f_e(x_j, y_head, y_tail, p)`` and the actions
+  ``w_head(x_j, y_head, y_tail, p)``, ``w_tail(...)`` on its two nodes.
+
+For a power-conserving ``(B kron I)`` interconnection ``w_tail = -w_head``. The total energy
+is ``sum H_n(x_i) + sum H_e(x_j)``.
+
+A :class:`Network` is a template on a :class:`Graph`. Its state is
+``[x_node_1, ..., x_node_N, x_edge_1, ..., x_edge_M]``. Exports:
+
+- :meth:`Network.assemble`: the unrolled symbolic :class:`~phsym.VectorField` (small N);
+- :func:`network_casadi`: CasADi functions built with ``map`` over the kernels;
+- :func:`generate_network_c` / :func:`load_network`: C99 whose size does not depend on N --
+  the kernels, loops over the run-time edge list, the sparse Jacobian assembled from
+  per-node / per-edge blocks, fixed-step RK4 / SDIRK3 / ROS34PW2 and an adaptive ROS34PW2,
+  whose linear solves use the block lower-triangular part of the Jacobian (node blocks, edge
+  blocks, edge <- node couplings): no N x N factorisation, no malloc.
+"""
+
+from .binding import CNetwork, load_network
+from .c_code import GeneratedNetworkC, generate_network_c
+from .casadi_map import NetworkCasadi, network_casadi
+from .elements import EdgeKernel, NetworkTemplate, NodeKernel
+from .graph import Graph
+from .network import Network
+
+__all__ = [
+    "CNetwork",
+    "EdgeKernel",
+    "GeneratedNetworkC",
+    "Graph",
+    "Network",
+    "NetworkCasadi",
+    "NetworkTemplate",
+    "NodeKernel",
+    "generate_network_c",
+    "load_network",
+    "network_casadi",
+]

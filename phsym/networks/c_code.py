@@ -1,0 +1,110 @@
+"""C99 of a templated network (:func:`generate_network_c`): the per-type CasADi kernels and
+``phsym/c/network*.in`` filled in; nothing depends on the graph or on N."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import sympy as sp
+
+from ..casadi_export import c_prefix
+from ..cnames import c_comment
+from ..codegen import MAX_STEPS, _write_sources
+from .casadi_map import _kernel_functions, _kernel_name, _structurally_nonzero
+from .elements import NetworkTemplate
+
+__all__ = ["GeneratedNetworkC", "generate_network_c"]
+
+
+@dataclass(frozen=True)
+class GeneratedNetworkC:
+    """Files written by :func:`generate_network_c` (independent of the graph)."""
+
+    directory: Path
+    prefix: str
+    header: Path
+    sources: tuple[Path, ...]
+    main: Path
+
+
+def generate_network_c(
+    template: NetworkTemplate, directory: str | Path, *, prefix: str | None = None
+) -> GeneratedNetworkC:
+    """Write C99 for ``template``: kernels, network RHS / Jacobian / H over a run-time graph,
+    and the fixed-step integrators. The files do not depend on the graph or on N.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from models.formation import formation_template
+    >>> gen = generate_network_c(formation_template(), tempfile.mkdtemp())
+    >>> sorted(p.name for p in gen.directory.iterdir())
+    ['formation_24.c', 'formation_24.h', 'formation_24_kernels.c', 'formation_24_kernels.h', \
+'formation_24_main.c']
+    """
+    pre = c_prefix(template.name, prefix)
+    k = _kernel_functions(template, pre)
+    nz = _structurally_nonzero(template)
+    s = template.sizes
+    het = template.heterogeneous
+    nks, eks = template.node_kernels, template.edge_kernels
+
+    def table(kind: str, what: str, count: int) -> str:
+        return ", ".join(f"{pre}_{_kernel_name(kind, i, het)}_{what}" for i in range(count))
+
+    types = "".join(
+        f" * {kind} type {i}: {c_comment(name)} ({len(k.states)} states: "
+        f"{c_comment(', '.join(x.name for x in k.states))})\n"
+        for kind, names, kernels in (("node", template.node_types, nks), ("edge", template.edge_types, eks))
+        for i, (name, k) in enumerate(zip(names, kernels, strict=True))
+    )
+
+    def idx(group: tuple[sp.Symbol, ...]) -> str:
+        return ", ".join(str(template.params.index(x)) for x in group)
+
+    subs = {
+        "pre": pre,
+        "PRE": pre.upper(),
+        "name": c_comment(template.name),
+        "max_steps": f"{MAX_STEPS}.0",
+        "TYPES": types,
+        "NTN": len(nks),
+        "NTE": len(eks),
+        "NX_NODE_T": ", ".join(str(len(k.states)) for k in nks),
+        "NX_EDGE_T": ", ".join(str(len(k.states)) for k in eks),
+        **{f"NODE_{w.upper()}": table("node", w, len(nks)) for w in ("f", "y", "H", "jac")},
+        **{f"EDGE_{w.upper()}": table("edge", w, len(eks)) for w in ("f", "H", "jac")},
+        "NXN": s["nx_node"],
+        "NA": s["n_coupling"],
+        "NY": s["n_output"],
+        "NXE": s["nx_edge"],
+        "NP": len(template.shared),
+        "NP_K": len(template.params),
+        "NS": len(template.shared),
+        "NPN": len(template.per_node),
+        "NPE": len(template.per_edge),
+        "SHARED_IDX": idx(template.shared) or "0",
+        "PN_IDX": idx(template.per_node) or "0",
+        "PE_IDX": idx(template.per_edge) or "0",
+        "PARAMS": c_comment(
+            ", ".join(x.name for x in template.shared)
+            + "".join(f", {x.name}[N]" for x in template.per_node)
+            + "".join(f", {x.name}[M]" for x in template.per_edge)
+        ).lstrip(", "),
+        "SZ_ARG": max(4, *(f.sz_arg() for f in k.values())),
+        "SZ_RES": max(9, *(f.sz_res() for f in k.values())),
+        "SZ_IW": max(1, *(f.sz_iw() for f in k.values())),
+        "SZ_W": max(1, *(f.sz_w() for f in k.values())),
+        **{f"NZ_{key.upper()}": int(v) for key, v in nz.items()},
+    }
+    out = Path(directory)
+    templates = (
+        ("network.h.in", f"{pre}.h"),
+        ("network.c.in", f"{pre}.c"),
+        ("network_main.c.in", f"{pre}_main.c"),
+    )
+    _write_sources(out, pre, k.values(), templates, subs, f"network template {template.name!r}")
+    return GeneratedNetworkC(
+        out, pre, out / f"{pre}.h", (out / f"{pre}.c", out / f"{pre}_kernels.c"), out / f"{pre}_main.c"
+    )

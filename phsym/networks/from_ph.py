@@ -1,0 +1,418 @@
+"""Templated networks from pH parts: :func:`ph_template` (node and edge types from
+:class:`~phsym.PHSystem` s), :func:`network` (the one entry point: a graph, its element types,
+shared and per-element parameters) and the unrolled pH composition of such a network."""
+
+from __future__ import annotations
+
+import warnings
+import weakref
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from .. import _sym
+from ..errors import GraphError, ModelError, PHSymTypeError, PHSymWarning, PortError
+from ..system import PHSystem
+from .elements import EdgeKernel, NetworkTemplate, NodeKernel
+from .graph import Graph
+from .network import Network
+
+__all__ = ["network", "ph_template", "unrolled_ph"]
+
+
+@dataclass(frozen=True, eq=False)
+class _Source:
+    nodes: tuple[tuple[str, PHSystem], ...]
+    edges: tuple[tuple[str, PHSystem], ...]
+    node_port: str
+    edge_port: str
+
+
+# template -> the pH types it was made from (held weakly, like compose's provenance)
+_SOURCES: weakref.WeakKeyDictionary[NetworkTemplate, _Source] = weakref.WeakKeyDictionary()
+
+
+def _fresh(base: str, k: int, taken: set[str]) -> tuple[sp.Symbol, ...]:
+    out = []
+    for r in range(k):
+        name = f"{base}_{r}" if k > 1 else base
+        while name in taken:
+            name += "_"
+        taken.add(name)
+        out.append(sp.Symbol(name, real=True))
+    return tuple(out)
+
+
+def _pH_types(value: PHSystem | Mapping[str, PHSystem], kind: str) -> tuple[tuple[str, PHSystem], ...]:
+    if isinstance(value, PHSystem):
+        return ((value.name, value),)
+    if isinstance(value, Mapping) and value:
+        bad = [k for k, v in value.items() if not isinstance(k, str) or not k or not isinstance(v, PHSystem)]
+        if bad:
+            raise PHSymTypeError(f"ph_template: {kind} types {bad!r} must map non-empty names to PHSystems")
+        return tuple(value.items())
+    raise PHSymTypeError(
+        f"ph_template: {kind} must be a PHSystem or a non-empty mapping of type names to PHSystems, "
+        f"found {type(value).__name__}"
+    )
+
+
+def ph_template(
+    node: PHSystem | Mapping[str, PHSystem],
+    edge: PHSystem | Mapping[str, PHSystem],
+    node_port: str,
+    edge_port: str,
+    name: str | None = None,
+    shared: Sequence[sp.Symbol | str] | None = None,
+) -> NetworkTemplate:
+    """A :class:`~phsym.NetworkTemplate` of pH agents on the nodes and pH couplings on the edges.
+
+    Parameters
+    ----------
+    node, edge : PHSystem or mapping of type names to PHSystems
+        The agent type(s) and the coupling type(s). Each must have exactly the one port that
+        connects it (damp or remove any other port first: a templated network has no external
+        inputs); all these ports have one dimension. Several types make a heterogeneous
+        template (:meth:`~phsym.NetworkTemplate.on` then takes every element's type).
+    node_port, edge_port : str
+        The connecting ports (the same name in every node type, in every edge type).
+    name : str, optional
+        Template name (default ``"<node>_<edge>"``, the first types' names).
+    shared : sequence of parameters (symbols or names), optional
+        The parameters with one value for the whole network; every other one then has one
+        value per node or per edge, given at run time (see :class:`~phsym.NetworkTemplate`).
+        Default: all shared, as in :func:`phsym.network`.
+
+    Returns
+    -------
+    NetworkTemplate
+        With the nodes' states, the edges' states and the union of their parameters.
+
+    Raises
+    ------
+    PortError
+        A missing port, a port other than the connecting one, different port dimensions (the
+        types are named).
+    ModelError
+        A node type and an edge type share state symbols.
+
+    Examples
+    --------
+    >>> import phsym as ph
+    >>> from models.components import mass, spring
+    >>> tpl = ph.ph_template(mass("m"), spring("s"), "force", "in")
+    >>> net = tpl.on(ph.Graph.line(3))
+    >>> net.n, ph.verify(net).status
+    (5, <Status.PROVED: 'proved'>)
+    """
+    nodes, edges = _pH_types(node, "node"), _pH_types(edge, "edge")
+    problems: list[str] = []
+    for label, types, pn in (("node", nodes, node_port), ("edge", edges, edge_port)):
+        for _, s in types:
+            if pn not in s.ports:
+                known = ", ".join(repr(k) for k in s.ports) or "none"
+                problems.append(f"{label} {s.name!r} has no port {pn!r}; its ports: {known}")
+            others = [k for k in s.ports if k != pn]
+            if others:
+                problems.append(
+                    f"{label} {s.name!r}: ports {others} are not the connecting port {pn!r}; a templated "
+                    "network has no external inputs (terminate them with phsym.add_damper)"
+                )
+    if problems:
+        raise PortError(problems, context="ph_template")
+    dims = [
+        (label, s, pn, s.port(pn).dim)
+        for label, types, pn in (("node", nodes, node_port), ("edge", edges, edge_port))
+        for _, s in types
+    ]
+    if len({d for *_, d in dims}) > 1:
+        if len(dims) == 2:
+            (_, n0, _, d0), (_, e0, _, d1) = dims
+            msg = (
+                f"ph_template: node port {n0.name}.{node_port} has dimension {d0}, "
+                f"edge port {e0.name}.{edge_port} has {d1}"
+            )
+        else:
+            msg = "ph_template: the connecting ports must have one dimension; " + ", ".join(
+                f"{label} {s.name}.{pn} has {d}" for label, s, pn, d in dims
+            )
+        raise PortError(msg)
+    for _, ns in nodes:
+        for _, es in edges:
+            common = set(ns.states) & set(es.states)
+            if common:
+                problems.append(
+                    f"node {ns.name!r} and edge {es.name!r} share the state symbols {_sym.names(common)} "
+                    "(rename one with phsym.rename)"
+                )
+    if problems:
+        raise ModelError(problems, context="ph_template")
+    k = dims[0][3]
+    taken = {x.name for _, s in (*nodes, *edges) for x in (*s.states, *s.params)}
+    a = _fresh("a", k, taken)
+    yh = _fresh("yh", k, taken)
+    yt = _fresh("yt", k, taken)
+    rel = [h - t for h, t in zip(yh, yt, strict=True)]
+    nk, ek = {}, {}
+    params: list[sp.Symbol] = []
+    for tname, s in nodes:
+        fn = s.dynamics.xreplace(dict(zip(s.port(node_port).inputs, a, strict=True)))
+        nk[tname] = NodeKernel(s.states, a, fn, s.output(node_port), s.hamiltonian)
+        params += [x for x in s.params if x not in params]
+    for tname, s in edges:
+        fe = s.dynamics.xreplace(dict(zip(s.port(edge_port).inputs, rel, strict=True)))
+        ye = s.output(edge_port)
+        ek[tname] = EdgeKernel(s.states, yh, yt, fe, -ye, ye, s.hamiltonian)
+        params += [x for x in s.params if x not in params]
+    tpl = NetworkTemplate(
+        name or f"{nodes[0][1].name}_{edges[0][1].name}",
+        nk[nodes[0][0]] if isinstance(node, PHSystem) else nk,
+        ek[edges[0][0]] if isinstance(edge, PHSystem) else ek,
+        tuple(params),
+        None if shared is None else tuple(shared),
+    )
+    _SOURCES[tpl] = _Source(nodes, edges, node_port, edge_port)
+    return tpl
+
+
+def unrolled_ph(net: Network) -> PHSystem | None:
+    """The unrolled pH composition of a network of pH types (None for hand-written kernels):
+    each element a copy of its type with states suffixed by its 1-based index and its own
+    parameters substituted (``m`` -> ``m_3``, ``k`` -> ``k_e7``), composed by
+    :func:`phsym.compose.network` on the graph's incidence matrix."""
+    from ..compose import network as compose_network
+    from ..compose import rename, substitute
+
+    src = _SOURCES.get(net.template)
+    if src is None:
+        return None
+    t, g = net.template, net.graph
+    run = net.run_params
+    ns, npn = len(t.shared), len(t.per_node)
+
+    def copy(s: PHSystem, suffix: str, values: dict) -> PHSystem:
+        own = {k: v for k, v in values.items() if k in s.params}
+        return rename(substitute(s, own) if own else s, suffix)
+
+    nodes = [
+        copy(
+            src.nodes[ti][1],
+            str(i + 1),
+            {x: run[ns + k * g.n_nodes + i] for k, x in enumerate(t.per_node)},
+        )
+        for i, ti in enumerate(net.node_type)
+    ]
+    edges = [
+        copy(
+            src.edges[tj][1],
+            str(j + 1),
+            {x: run[ns + npn * g.n_nodes + k * g.n_edges + j] for k, x in enumerate(t.per_edge)},
+        )
+        for j, tj in enumerate(net.edge_type)
+    ]
+    return compose_network(g.incidence(), nodes, edges, src.node_port, src.edge_port, name=net.name)
+
+
+# ---------------------------------------------------------------------------- the entry point
+
+
+def _graph_of(graph: Any) -> tuple[Graph, list, list]:
+    """(Graph, node keys, edge keys): a :class:`Graph` (keys: indices), a networkx graph (its
+    node labels and edge tuples), an edge list of ``(tail, head)`` pairs (labels in order of
+    first appearance, or ``0..N-1`` when they are all integers) or an incidence matrix (keys:
+    indices). Built in O(N + M) except for a dense incidence matrix, which is read once."""
+    if isinstance(graph, Graph):
+        return graph, list(range(graph.n_nodes)), list(range(graph.n_edges))
+    if hasattr(graph, "nodes") and hasattr(graph, "edges") and not isinstance(graph, sp.MatrixBase):
+        g = Graph.from_networkx(graph)
+        return g, list(graph.nodes), [(e[0], e[1]) for e in graph.edges]
+    if isinstance(graph, (sp.MatrixBase, np.ndarray)) or hasattr(graph, "tocoo"):
+        g = _from_incidence(graph)
+        return g, list(range(g.n_nodes)), list(range(g.n_edges))
+    if isinstance(graph, Sequence) and not isinstance(graph, str):
+        pairs = list(graph)
+        bad = [i for i, e in enumerate(pairs) if not (isinstance(e, Sequence) and len(e) == 2)]
+        if bad or not pairs:
+            raise GraphError(
+                "graph: an edge list must be a non-empty sequence of (tail, head) pairs"
+                + (f"; entries {bad[:5]} are not pairs" if bad else "")
+            )
+        ends = [v for e in pairs for v in e]
+        if all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in ends):
+            if min(ends) < 0:
+                raise GraphError(f"graph: node indices must be >= 0, found {min(ends)}")
+            labels = list(range(int(max(ends)) + 1))
+        else:
+            labels = list(dict.fromkeys(ends))
+        pos = {v: i for i, v in enumerate(labels)}
+        g = Graph(len(labels), tuple(pos[e[1]] for e in pairs), tuple(pos[e[0]] for e in pairs))
+        return g, labels, [(e[0], e[1]) for e in pairs]
+    raise PHSymTypeError(
+        "network: graph must be a phsym.Graph, a networkx graph, an edge list of (tail, head) pairs or an "
+        f"incidence matrix, found {type(graph).__name__}"
+    )
+
+
+def _from_incidence(B: Any) -> Graph:
+    """An N x M incidence matrix (sympy, numpy or scipy sparse) from its nonzeros: each column
+    one +1 (head) and one -1 (tail)."""
+    if hasattr(B, "tocoo"):
+        c = B.tocoo()
+        shape, rows, cols, vals = c.shape, c.row, c.col, c.data
+    elif isinstance(B, np.ndarray):
+        if B.ndim != 2:
+            raise GraphError(f"incidence matrix: expected 2 dimensions, found {B.ndim}")
+        rows, cols = np.nonzero(B)
+        shape, vals = B.shape, B[rows, cols]
+    else:
+        items = list(_sym.nonzero_items(B))
+        shape = B.shape
+        rows = np.array([i for i, _, _ in items], dtype=np.int64)
+        cols = np.array([j for _, j, _ in items], dtype=np.int64)
+        vals = [v for _, _, v in items]
+    N, M = int(shape[0]), int(shape[1])
+    head, tail = [-1] * M, [-1] * M
+    problems: list[str] = []
+    for i, j, v in zip(rows.tolist(), cols.tolist(), vals, strict=True):
+        if v == 1 and head[j] < 0:
+            head[j] = i
+        elif v == -1 and tail[j] < 0:
+            tail[j] = i
+        else:
+            problems.append(f"column {j + 1}: entry ({i + 1}, {j + 1}) = {v} (expected one +1 and one -1)")
+    problems += [
+        f"column {j + 1}: expected one +1 and one -1" for j in range(M) if head[j] < 0 or tail[j] < 0
+    ]
+    if problems:
+        raise GraphError(problems[:10], context="incidence matrix")
+    return Graph(N, tuple(head), tuple(tail))
+
+
+def _element_types(spec: Any, keys: list, kind: str) -> tuple[dict[str, PHSystem], list[int]]:
+    """({type name: PHSystem}, type index of each element) from one PHSystem, a mapping key ->
+    PHSystem, a sequence (one per element) or a function of the key. Types are the distinct
+    PHSystem objects (by identity)."""
+    if isinstance(spec, PHSystem):
+        systems = [spec] * len(keys)
+    elif isinstance(spec, Mapping):
+        missing = [k for k in keys if k not in spec]
+        if missing:
+            raise GraphError(f"{kind}s: no PHSystem for {kind}s {missing[:10]!r}")
+        systems = [spec[k] for k in keys]
+    elif isinstance(spec, Sequence) and not isinstance(spec, str):
+        systems = list(spec)
+        if len(systems) != len(keys):
+            raise GraphError(f"{kind}s: the graph has {len(keys)} {kind}s, found {len(systems)} systems")
+    elif callable(spec):
+        systems = [spec(k) for k in keys]
+    else:
+        raise PHSymTypeError(
+            f"{kind}s: expected a PHSystem, a mapping {kind} -> PHSystem, a sequence of them or a function "
+            f"of the {kind}, found {type(spec).__name__}"
+        )
+    bad = sorted({type(s).__name__ for s in systems if not isinstance(s, PHSystem)})
+    if bad:
+        raise PHSymTypeError(f"{kind}s: expected PHSystem objects, found {bad}")
+    index: dict[int, int] = {}
+    types: dict[str, PHSystem] = {}
+    out = []
+    for s in systems:
+        if id(s) not in index:
+            tname = s.name
+            while tname in types:
+                tname += "_"
+            index[id(s)] = len(types)
+            types[tname] = s
+        out.append(index[id(s)])
+    if len(types) > 16:
+        warnings.warn(
+            f"{kind}s: {len(types)} distinct PHSystem objects, each a type with its own kernel (the code "
+            "grows with them); return the same object for the elements of one type",
+            PHSymWarning,
+            stacklevel=3,
+        )
+    return types, out
+
+
+def network(
+    graph: Any,
+    nodes: Any,
+    edges: Any,
+    node_port: str,
+    edge_port: str,
+    name: str = "network",
+    *,
+    shared: Sequence[sp.Symbol | str] | bool = (),
+    unrolled: bool = False,
+) -> Network | PHSystem:
+    r"""pH agents on the nodes of a graph, pH couplings on its edges: one network, proved once
+    per element type, exported with one kernel per type whatever N.
+
+    Edge inputs are relative node outputs, ``u_E = (B^T \otimes I_k) y_N``, node inputs
+    ``u_N = -(B \otimes I_k) y_E`` (a skew coupling: power-conserving for every graph).
+
+    Parameters
+    ----------
+    graph : phsym.Graph, networkx graph, edge list or incidence matrix
+        A networkx ``DiGraph`` orients edges tail -> head (an undirected graph as listed); an
+        edge list is a sequence of ``(tail, head)`` pairs; an incidence matrix (sympy, numpy
+        or scipy sparse) has +1 at each edge's head and -1 at its tail.
+    nodes, edges : PHSystem, mapping, sequence or function
+        One system for every element; a mapping from element (networkx node label or edge
+        tuple, an edge list's node label or ``(tail, head)`` pair, else the 0-based index) to
+        its system; a sequence (one per element); or a function of the element. Each distinct
+        PHSystem object is one *type*.
+    node_port, edge_port : str
+        The connecting ports (each type has only that port).
+    name : str
+    shared : parameters (symbols or names), or True
+        Parameters with one value for the whole network; every other parameter has one value
+        per element (``m`` of node 3 is ``m_3`` in :meth:`~phsym.Network.assemble`, ``k`` of
+        edge 7 is ``k_e7``), given as arrays at run time. ``True``: all shared.
+    unrolled : bool
+        Return the unrolled composition (a :class:`~phsym.PHSystem` with every element written
+        out, :func:`phsym.compose.network`) instead: for small N, and for parts with ports
+        other than the connecting one (they become ports of the network). Every parameter is
+        then shared, as the parts declare it.
+
+    Returns
+    -------
+    Network
+        The templated network (``unrolled=False``).
+
+    Examples
+    --------
+    >>> import networkx as nx
+    >>> import phsym as ph
+    >>> from models.components import mass, spring
+    >>> team = ph.network(nx.star_graph(999), nodes=mass("m"), edges=spring("s"),
+    ...                   node_port="force", edge_port="in", shared=("k",))
+    >>> team.n, team.n_p, ph.verify(team).status
+    (1999, 1001, <Status.PROVED: 'proved'>)
+    >>> ph.network([(0, 1), (1, 2)], mass("m"), spring("s"), "force", "in").run_params
+    (m_1, m_2, m_3, k_e1, k_e2)
+    """
+    if unrolled:
+        if shared not in ((), True):
+            raise PHSymTypeError("network: unrolled=True shares every parameter; leave shared out")
+        from ..compose import network as unrolled_network
+
+        return unrolled_network(graph, nodes, edges, node_port, edge_port, name)
+    for label, port in (("node_port", node_port), ("edge_port", edge_port)):
+        if not isinstance(port, str):
+            raise PHSymTypeError(f"network: {label} must be a port name (str), found {type(port).__name__}")
+    g, nkeys, ekeys = _graph_of(graph)
+    ntypes, nidx = _element_types(nodes, nkeys, "node")
+    etypes, eidx = _element_types(edges, ekeys, "edge")
+    tpl = ph_template(
+        ntypes if len(ntypes) > 1 else next(iter(ntypes.values())),
+        etypes if len(etypes) > 1 else next(iter(etypes.values())),
+        node_port,
+        edge_port,
+        name=name,
+        shared=None if shared is True else tuple(shared),
+    )
+    return tpl.on(g, node_type=nidx, edge_type=eidx)

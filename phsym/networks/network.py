@@ -1,0 +1,255 @@
+"""A template on a graph (:class:`Network`): element types, state and parameter layout, the
+unrolled forms and the run-time parameter vector."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from ..casadi_export import ExportError, check_assumptions
+from ..errors import ModelError, PHSymTypeError
+from ..vector_field import VectorField
+from .elements import EdgeKernel, NetworkTemplate, NodeKernel, _type_index
+from .graph import Graph
+
+__all__ = ["Network"]
+
+
+@dataclass(frozen=True, eq=False)
+class Network:
+    """A :class:`NetworkTemplate` on a :class:`Graph`, with the type of every node and edge
+    (``node_type`` / ``edge_type``: 0-based type indices after construction; see
+    :meth:`NetworkTemplate.on` for what they accept)."""
+
+    template: NetworkTemplate
+    graph: Graph
+    node_type: tuple[int, ...] | Any = None
+    edge_type: tuple[int, ...] | Any = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.template, NetworkTemplate):
+            raise PHSymTypeError(
+                f"Network: template must be a NetworkTemplate, found {type(self.template).__name__}"
+            )
+        if not isinstance(self.graph, Graph):
+            raise PHSymTypeError(f"Network: graph must be a Graph, found {type(self.graph).__name__}")
+        t, g = self.template, self.graph
+        object.__setattr__(self, "node_type", _type_index(self.node_type, t.node_types, g.n_nodes, "node"))
+        object.__setattr__(self, "edge_type", _type_index(self.edge_type, t.edge_types, g.n_edges, "edge"))
+
+    @property
+    def name(self) -> str:
+        return f"{self.template.name}_{self.graph.n_nodes}"
+
+    @cached_property
+    def offsets(self) -> tuple[np.ndarray, np.ndarray]:
+        """Start of every node's and every edge's states in the state vector (node states first,
+        then edge states)."""
+        t = self.template
+        nxn = np.array([len(k.states) for k in t.node_kernels], dtype=np.int64)[list(self.node_type)]
+        nxe = np.array([len(k.states) for k in t.edge_kernels], dtype=np.int64)[list(self.edge_type)]
+        on = np.concatenate(([0], np.cumsum(nxn)))
+        oe = on[-1] + np.concatenate(([0], np.cumsum(nxe)))
+        return on[:-1], oe[:-1]
+
+    @property
+    def n(self) -> int:
+        t = self.template
+        sn = [len(k.states) for k in t.node_kernels]
+        se = [len(k.states) for k in t.edge_kernels]
+        return int(sum(sn[i] for i in self.node_type) + sum(se[j] for j in self.edge_type))
+
+    @property
+    def params(self) -> tuple[sp.Symbol, ...]:
+        """The template's parameters (each named once; see :attr:`run_params` for the values
+        the exports take)."""
+        return self.template.params
+
+    @property
+    def n_p(self) -> int:
+        """Length of the run-time parameter vector: the shared values, then one value per node
+        for each per-node parameter, then one per edge for each per-edge parameter."""
+        t, g = self.template, self.graph
+        return len(t.shared) + g.n_nodes * len(t.per_node) + g.n_edges * len(t.per_edge)
+
+    @cached_property
+    def run_params(self) -> tuple[sp.Symbol, ...]:
+        """The symbols of the run-time parameter vector (its order): shared parameters as
+        declared, then ``<p>_<i>`` for node ``i`` and ``<p>_e<j>`` for edge ``j`` (1-based),
+        with the assumptions of ``p``."""
+        t, g = self.template, self.graph
+
+        def copy(s: sp.Symbol, name: str) -> sp.Symbol:
+            return sp.Symbol(name, **s.assumptions0)
+
+        out = list(t.shared)
+        out += [copy(s, f"{s.name}_{i}") for s in t.per_node for i in range(1, g.n_nodes + 1)]
+        out += [copy(s, f"{s.name}_e{j}") for s in t.per_edge for j in range(1, g.n_edges + 1)]
+        return tuple(out)
+
+    @property
+    def inputs(self) -> tuple[sp.Symbol, ...]:
+        return ()
+
+    def node_kernel(self, i: int) -> NodeKernel:
+        """The kernel of node ``i`` (0-based)."""
+        return self.template.node_kernels[self.node_type[i]]
+
+    def edge_kernel(self, j: int) -> EdgeKernel:
+        """The kernel of edge ``j`` (0-based)."""
+        return self.template.edge_kernels[self.edge_type[j]]
+
+    @cached_property
+    def state_names(self) -> tuple[str, ...]:
+        """``<node state>_<i>`` then ``<edge state>_<j>`` (1-based)."""
+        t = self.template
+        nk, ek = t.node_kernels, t.edge_kernels
+        out = [f"{s.name}_{i + 1}" for i, ti in enumerate(self.node_type) for s in nk[ti].states]
+        out += [f"{s.name}_{j + 1}" for j, tj in enumerate(self.edge_type) for s in ek[tj].states]
+        return tuple(out)
+
+    @cached_property
+    def states(self) -> tuple[sp.Symbol, ...]:
+        return tuple(sp.Symbol(n, real=True) for n in self.state_names)
+
+    def assemble(self) -> Any:
+        """The unrolled form (every node and edge written out); for small N.
+
+        A network of pH types (:func:`phsym.network`, :func:`phsym.ph_template`) gives the
+        unrolled :class:`~phsym.PHSystem` (every element's states suffixed ``_<i>``, its own
+        parameters ``<p>_<i>`` / ``<p>_e<j>``, shared ones kept once; its proof cites the
+        types'), any other template the :meth:`vector_field`."""
+        from .from_ph import unrolled_ph
+
+        ph_form = unrolled_ph(self)
+        return self.vector_field() if ph_form is None else ph_form
+
+    def vector_field(self) -> VectorField:
+        """The unrolled symbolic closed loop as a :class:`~phsym.VectorField`; for small N.
+
+        It is built from the kernels by substitution, independently of the CasADi and C
+        exports, so it serves as their reference."""
+        t, g = self.template, self.graph
+        X = self.states
+        on, oe = self.offsets
+        nk = [self.node_kernel(i) for i in range(g.n_nodes)]
+        ek = [self.edge_kernel(j) for j in range(g.n_edges)]
+        xn = [X[on[i] : on[i] + len(nk[i].states)] for i in range(g.n_nodes)]
+        xe = [X[oe[j] : oe[j] + len(ek[j].states)] for j in range(g.n_edges)]
+        run = self.run_params
+        ns, pn, pe = len(t.shared), t.per_node, t.per_edge
+        N, M = g.n_nodes, g.n_edges
+
+        def node_p(i: int) -> dict:
+            return {s: run[ns + k * N + i] for k, s in enumerate(pn)}
+
+        def edge_p(j: int) -> dict:
+            return {s: run[ns + len(pn) * N + k * M + j] for k, s in enumerate(pe)}
+
+        clash = {s.name for s in run} & set(self.state_names)
+        if clash:
+            raise ModelError(f"per-element parameters {sorted(clash)} have the names of states: rename one")
+        ys = [
+            nk[i].output.xreplace(dict(zip(nk[i].states, xn[i], strict=True)) | node_p(i))
+            for i in range(g.n_nodes)
+        ]
+        na = t.sizes["n_coupling"]
+        acts = [sp.zeros(na, 1) for _ in range(g.n_nodes)]
+        fields: list = [None] * (g.n_nodes + g.n_edges)
+        for j, (h, tl) in enumerate(zip(g.head, g.tail, strict=True)):
+            e = ek[j]
+            sub = dict(zip(e.states, xe[j], strict=True)) | edge_p(j)
+            sub |= dict(zip(e.head, ys[h], strict=True)) | dict(zip(e.tail, ys[tl], strict=True))
+            fields[g.n_nodes + j] = e.field.xreplace(sub)
+            acts[h] += e.to_head.xreplace(sub)
+            acts[tl] += e.to_tail.xreplace(sub)
+        for i in range(g.n_nodes):
+            n = nk[i]
+            sub = dict(zip(n.states, xn[i], strict=True)) | dict(zip(n.coupling, acts[i], strict=True))
+            fields[i] = n.field.xreplace(sub | node_p(i))
+        H = sum(
+            (
+                nk[i].hamiltonian.xreplace(dict(zip(nk[i].states, xn[i], strict=True)) | node_p(i))
+                for i in range(g.n_nodes)
+            ),
+            sp.Integer(0),
+        ) + sum(
+            (
+                ek[j].hamiltonian.xreplace(dict(zip(ek[j].states, xe[j], strict=True)) | edge_p(j))
+                for j in range(g.n_edges)
+            ),
+            sp.Integer(0),
+        )
+        return VectorField(self.name, X, sp.Matrix.vstack(*fields), hamiltonian=H, params=run)
+
+    def param_vector(self, params: Mapping | Sequence[float] | None) -> np.ndarray:
+        """The run-time parameter vector (:attr:`run_params` order).
+
+        ``params``: a mapping from parameter (symbol or name) to a value -- for a per-node
+        parameter a scalar (every node) or an array of one value per node, for a per-edge one
+        a scalar or one value per edge -- or the whole vector as a sequence of :attr:`n_p`
+        values.
+
+        Examples
+        --------
+        >>> import sympy as sp
+        >>> q, p, a, yh, yt, z = sp.symbols("q p a yh yt z", real=True)
+        >>> m, k = sp.symbols("m k", positive=True)
+        >>> node = NodeKernel((q, p), (a,), [p / m, a], [p / m], hamiltonian=p**2 / (2 * m))
+        >>> edge = EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-k * z], [k * z], hamiltonian=k * z**2 / 2)
+        >>> net = NetworkTemplate("chain", node, edge, (m, k), shared=(k,)).on(Graph.line(3))
+        >>> net.param_vector({"m": [1.0, 2.0, 3.0], "k": 5.0}).tolist()
+        [5.0, 1.0, 2.0, 3.0]
+        """
+        t, g = self.template, self.graph
+        ps = t.params
+        if params is None:
+            if ps:
+                raise ExportError(f"params: no values given for {[s.name for s in ps]}")
+            return np.zeros(0)
+        if not isinstance(params, Mapping):
+            v = np.asarray(params, dtype=float).reshape(-1) if len(params) else np.zeros(0)
+            if v.size != self.n_p:
+                raise ExportError(f"params: expected {self.n_p} values, found {v.size}")
+        else:
+            byname = {(k.name if isinstance(k, sp.Symbol) else str(k)): val for k, val in params.items()}
+            unknown = sorted(set(byname) - {s.name for s in ps})
+            missing = [s.name for s in ps if s.name not in byname]
+            if unknown or missing:
+                raise ExportError(f"params: unknown {unknown}, missing {missing}")
+            problems: list[str] = []
+            pieces = []
+            groups = ((t.shared, None, ""), (t.per_node, g.n_nodes, "node"), (t.per_edge, g.n_edges, "edge"))
+            for group, count, what in groups:
+                for s in group:
+                    val = np.asarray(byname[s.name], dtype=float)
+                    if count is None:
+                        if val.ndim != 0:
+                            problems.append(
+                                f"params: {s.name} is shared: expected one value, found shape {val.shape}"
+                            )
+                            continue
+                        pieces.append(val.reshape(1))
+                    elif val.ndim == 0:
+                        pieces.append(np.full(count, float(val)))
+                    elif val.shape != (count,):
+                        problems.append(
+                            f"params: {s.name} has one value per {what}: expected a scalar or {count} values "
+                            f"(one per {what}), found shape {val.shape}"
+                        )
+                    else:
+                        pieces.append(val)
+            if problems:
+                raise ExportError(problems)
+            v = np.concatenate(pieces) if pieces else np.zeros(0)
+        if not np.all(np.isfinite(v)):
+            run = self.run_params
+            bad = [run[i].name for i in np.flatnonzero(~np.isfinite(v))[:10]]
+            raise ExportError(f"params: values of {bad} are not finite")
+        check_assumptions(self.run_params, list(v))
+        return v
