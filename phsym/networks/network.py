@@ -57,8 +57,9 @@ class Network:
         oe = on[-1] + np.concatenate(([0], np.cumsum(nxe)))
         return on[:-1], oe[:-1]
 
-    @property
+    @cached_property
     def n(self) -> int:
+        """The number of states."""
         t = self.template
         sn = [len(k.states) for k in t.node_kernels]
         se = [len(k.states) for k in t.edge_kernels]
@@ -247,9 +248,49 @@ class Network:
             if problems:
                 raise ExportError(problems)
             v = np.concatenate(pieces) if pieces else np.zeros(0)
-        if not np.all(np.isfinite(v)):
-            run = self.run_params
-            bad = [run[i].name for i in np.flatnonzero(~np.isfinite(v))[:10]]
-            raise ExportError(f"params: values of {bad} are not finite")
-        check_assumptions(self.run_params, list(v))
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise ExportError(f"params: values of {[self._run_name(i) for i in bad[:10]]} are not finite")
+        self._check_assumptions(v)
         return v
+
+    def _run_name(self, i: int) -> str:
+        """The name of entry ``i`` of the run-time parameter vector (see :attr:`run_params`)."""
+        t, g = self.template, self.graph
+        ns, N, M = len(t.shared), g.n_nodes, g.n_edges
+        if i < ns:
+            return t.shared[i].name
+        i -= ns
+        if i < len(t.per_node) * N:
+            return f"{t.per_node[i // N].name}_{i % N + 1}"
+        i -= len(t.per_node) * N
+        return f"{t.per_edge[i // M].name}_e{i % M + 1}"
+
+    def _check_assumptions(self, v: np.ndarray) -> None:
+        """Each value satisfies its parameter's assumptions (vectorised per parameter; the
+        first offending elements are named, as :func:`phsym.casadi_export.check_assumptions`)."""
+        t, g = self.template, self.graph
+        ns, N, M = len(t.shared), g.n_nodes, g.n_edges
+        check_assumptions(t.shared, list(v[:ns]))
+        problems = []
+        blocks = [(s, ns + k * N, N) for k, s in enumerate(t.per_node)]
+        blocks += [(s, ns + len(t.per_node) * N + k * M, M) for k, s in enumerate(t.per_edge)]
+        tests = (
+            ("positive", np.greater),
+            ("nonnegative", np.greater_equal),
+            ("negative", np.less),
+            ("nonpositive", np.less_equal),
+            ("nonzero", np.not_equal),
+        )
+        for s, start, count in blocks:
+            vals = v[start : start + count]
+            for flag, op in tests:
+                if getattr(s, f"is_{flag}") is True:
+                    for i in np.flatnonzero(~op(vals, 0.0))[:5]:
+                        problems.append(
+                            f"params: {self._run_name(start + int(i))} = {float(vals[i])!r} violates its "
+                            f"assumption {flag} (proofs use it)"
+                        )
+                    break
+        if problems:
+            raise ExportError(problems)
