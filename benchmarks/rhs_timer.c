@@ -28,11 +28,11 @@ int main(int argc, char **argv) {
     }
     for (i = 0; i < n; ++i) x[i] = 0.1 * ((double)((i * 7919) % 1000) / 1000.0 - 0.5);
     reps = 2e8 / (n + 1) + 3;
-    formation_24_rhs(N, M, head, tail, x, p, f1, work);
+    formation_24_rhs(N, M, head, tail, NULL, NULL, x, p, f1, work);
     hw_rhs(N, M, head, tail, x, p, f2, hw);
     for (i = 0; i < n; ++i) err = fabs(f1[i] - f2[i]) > err ? fabs(f1[i] - f2[i]) : err;
     t0 = now();
-    for (r = 0; r < reps; ++r) formation_24_rhs(N, M, head, tail, x, p, f1, work);
+    for (r = 0; r < reps; ++r) formation_24_rhs(N, M, head, tail, NULL, NULL, x, p, f1, work);
     tg = (now() - t0) / reps;
     t0 = now();
     for (r = 0; r < reps; ++r) hw_rhs(N, M, head, tail, x, p, f2, hw);
