@@ -371,7 +371,9 @@ def network(
     shared : parameters (symbols or names), or True
         Parameters with one value for the whole network; every other parameter has one value
         per element (``m`` of node 3 is ``m_3`` in :meth:`~phsym.Network.assemble`, ``k`` of
-        edge 7 is ``k_e7``), given as arrays at run time. ``True``: all shared.
+        edge 7 is ``k_e7``), given as arrays at run time. ``True``: all shared. A per-node
+        parameter has a value for every node (nodes of types that do not use it ignore
+        theirs), a per-edge one for every edge.
     unrolled : bool
         Return the unrolled composition (a :class:`~phsym.PHSystem` with every element written
         out, :func:`phsym.compose.network`) instead: for small N, and for parts with ports
