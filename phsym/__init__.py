@@ -22,7 +22,6 @@ from .compose import (
     add_damper,
     change_coordinates,
     interconnect,
-    network,
     rename,
     substitute,
 )
@@ -41,7 +40,7 @@ from .fmu import FMUExport, export_fmu
 from .graphs import incidence_matrix, is_connected, line_incidence, ring_incidence
 from .information import check_information_pattern, information_violations
 from .inputs import InputError, Samples
-from .network_proof import ph_template, verify_network
+from .network_proof import network, ph_template, verify_network  # networks.from_ph, the proof
 from .results import Certificate, CheckResult, Status, VerificationResult
 from .simulate import (
     CFixedStep,

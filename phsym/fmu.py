@@ -58,7 +58,8 @@ from .codegen import METHODS, generate_c
 from .control import output_names
 from .errors import PHSymTypeError
 from .system import PHSystem
-from .templated import _NET_METHODS, Network, generate_network_c
+from .networks.binding import _NET_METHODS
+from .templated import Network, generate_network_c
 from .vector_field import VectorField
 
 __all__ = ["FMU_KINDS", "FMUExport", "FMUVariable", "export_fmu"]
@@ -240,7 +241,7 @@ def export_fmu(
     ident = c_prefix(model.name, prefix)
 
     state_names = list(model.state_names) if is_net else [s.name for s in model.states]
-    param_syms = list(model.params)
+    param_syms = list(model.run_params) if is_net else list(model.params)
     param_names = [s.name for s in param_syms]
     input_names = [s.name for s in model.inputs]
     y_names = [] if is_net or not isinstance(model, PHSystem) else output_names(model)
@@ -337,6 +338,9 @@ def export_fmu(
             "ne_or1": max(1, g.n_edges) if g else 1,
             "head": ", ".join(map(str, g.head)) if g and g.n_edges else "0",
             "tail": ", ".join(map(str, g.tail)) if g and g.n_edges else "0",
+            "nn_or1": max(1, g.n_nodes) if g else 1,
+            "node_type": ", ".join(map(str, model.node_type)) if is_net and g.n_nodes else "0",
+            "edge_type": ", ".join(map(str, model.edge_type)) if is_net and g.n_edges else "0",
         }
         adapter = _template("fmu_network.c.in" if is_net else "fmu_system.c.in", adapter_subs)
 

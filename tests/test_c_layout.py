@@ -15,7 +15,7 @@ import sympy as sp
 import phsym as ph
 from models.components import mass_spring_damper
 from phsym.codegen import _STATUS
-from phsym.templated import _NET_STATUS
+from phsym.networks.c_code import _NET_STATUS
 
 needs_cc = pytest.mark.skipif(
     shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler on this machine"
@@ -54,13 +54,13 @@ def test_network_header_lists_layout_parameters_and_status_codes(tmp_path):
 
     t = formation_template("24")
     h = ph.generate_network_c(t, tmp_path).header.read_text()
-    assert _rows(h, "node states") == [(f"k = {k}", s.name) for k, s in enumerate(t.node.states)]
-    assert _rows(h, "edge states") == [(f"k = {k}", s.name) for k, s in enumerate(t.edge.states)]
-    params = _rows(h, "p: 16 parameters, shared by every node and edge, in this order:")
-    assert params == [(f"p[{i}]", s.name) for i, s in enumerate(t.params)]
+    n_names = ", ".join(s.name for s in t.node.states)
+    e_names = ", ".join(s.name for s in t.edge.states)
+    assert f" * node type 0: node ({len(t.node.states)} states: {n_names})" in h
+    assert f" * edge type 0: edge ({len(t.edge.states)} states: {e_names})" in h
+    assert "in this order: " + ", ".join(s.name for s in t.params) + "." in h
     status = _rows(h, "The functions that return int return a status code:")
     assert [text for _, text in status[1:]] == [_NET_STATUS[k] for k in sorted(_NET_STATUS)]
-    assert "state k of node i is x[i * 5 + k], state k of edge j is x[N * 5 + j * 4 + k]" in h
 
 
 @needs_cc

@@ -6,8 +6,10 @@
  *
  * usage: formation_24_main METHOD DT T_FINAL EVERY < input
  *   METHOD: rk4 | implicit;  EVERY: print every EVERY steps
- * input (whitespace separated): N M, then M pairs "head tail" (0-based), then 16 parameters,
- *   then N * 5 + M * 4 initial states.
+ * input (whitespace separated): N M, then M pairs "head tail" (0-based), then (only with more
+ *   than one node or edge type) N node types and M edge types (0-based), then the parameters
+ *   (formation_24_n_params of them: I_cm, d, d_f, d_phi, df_x, df_y, k_phi, kc_x, kc_y, kd_x, kd_y, kf_x, kf_y, m, phi_star, v_star),
+ *   then the initial states (formation_24_n_states of them).
  * DT must be finite and > 0, T_FINAL finite and >= 0, and T_FINAL / DT at most 1000000000000.0 steps.
  * Exit status: 0 on success, 1 on an integrator failure, 2 on bad arguments or input.
  */
@@ -26,14 +28,20 @@
 #define MAX_EDGES 2048
 #endif
 #define MAX_X (MAX_NODES * FORMATION_24_NX_NODE + MAX_EDGES * FORMATION_24_NX_EDGE)
+#define MAX_P (FORMATION_24_NP + MAX_NODES * FORMATION_24_NP_NODE + MAX_EDGES * FORMATION_24_NP_EDGE)
 #define WORK_DOUBLES (64 * (MAX_X + 64) + 4096)
 #define MAX_STEPS 1000000000000.0
 
-/* CSV header fields: NODE_HEAD[k], the 1-based index, NODE_TAIL[k] (a closing quote, if any) */
+/* CSV header fields of state k of a node of type t: NODE_HEAD[NODE_OFF[t] + k], the 1-based
+ * index, NODE_TAIL[NODE_OFF[t] + k] (a closing quote, if any); k < NODE_NX[t]. Same for edges. */
 static const char *const NODE_HEAD[5] = {"qbar_x_", "qbar_y_", "phibar_", "pbar_f_", "pbar_phi_"};
 static const char *const NODE_TAIL[5] = {"", "", "", "", ""};
+static const int NODE_OFF[FORMATION_24_NODE_TYPES] = {0};
+static const int NODE_NX[FORMATION_24_NODE_TYPES] = {5};
 static const char *const EDGE_HEAD[4] = {"zbar_x_", "zbar_y_", "zd_x_", "zd_y_"};
 static const char *const EDGE_TAIL[4] = {"", "", "", ""};
+static const int EDGE_OFF[FORMATION_24_EDGE_TYPES] = {0};
+static const int EDGE_NX[FORMATION_24_EDGE_TYPES] = {4};
 
 /* the whole of s as a number (no trailing characters, no overflow) */
 static int parse_double(const char *s, double *out) {
@@ -51,9 +59,9 @@ static int parse_long(const char *s, long *out) {
 }
 
 int main(int argc, char **argv) {
-    static int head[MAX_EDGES], tail[MAX_EDGES];
-    static double x[MAX_X], p[FORMATION_24_NP > 0 ? FORMATION_24_NP : 1], work[WORK_DOUBLES];
-    long n_nodes, n_edges, nx, j, k, nsteps, every;
+    static int head[MAX_EDGES], tail[MAX_EDGES], node_type[MAX_NODES], edge_type[MAX_EDGES];
+    static double x[MAX_X], p[MAX_P > 0 ? MAX_P : 1], work[WORK_DOUBLES];
+    long n_nodes, n_edges, nx, np, j, k, nsteps, every;
     double dt, t_final, steps;
     int method;
     if (argc != 5) {
@@ -86,13 +94,28 @@ int main(int argc, char **argv) {
             return 2;
         }
     }
-    for (k = 0; k < FORMATION_24_NP; ++k) {
-        if (scanf("%lf", &p[k]) != 1) {
-            fprintf(stderr, "input: expected parameter %ld of %d\n", k, FORMATION_24_NP);
+    for (k = 0; k < n_nodes + n_edges; ++k) { /* type 0 unless given */
+        int *slot = k < n_nodes ? &node_type[k] : &edge_type[k - n_nodes];
+        *slot = 0;
+        if ((FORMATION_24_NODE_TYPES > 1 || FORMATION_24_EDGE_TYPES > 1) && scanf("%d", slot) != 1) {
+            fprintf(stderr, "input: expected the type of %s %ld\n", k < n_nodes ? "node" : "edge",
+                    k < n_nodes ? k : k - n_nodes);
             return 2;
         }
     }
-    nx = n_nodes * FORMATION_24_NX_NODE + n_edges * FORMATION_24_NX_EDGE;
+    np = formation_24_n_params(n_nodes, n_edges);
+    for (k = 0; k < np; ++k) {
+        if (scanf("%lf", &p[k]) != 1) {
+            fprintf(stderr, "input: expected parameter %ld of %ld\n", k, np);
+            return 2;
+        }
+    }
+    nx = formation_24_n_states(n_nodes, n_edges, node_type, edge_type);
+    if (nx < 0) {
+        fprintf(stderr, "input: a node type is not in 0..%d or an edge type not in 0..%d\n",
+                FORMATION_24_NODE_TYPES - 1, FORMATION_24_EDGE_TYPES - 1);
+        return 2;
+    }
     for (k = 0; k < nx; ++k) {
         if (scanf("%lf", &x[k]) != 1) {
             fprintf(stderr, "input: expected initial state %ld of %ld\n", k, nx);
@@ -104,10 +127,14 @@ int main(int argc, char **argv) {
         return 2;
     }
     printf("t");
-    for (j = 0; j < n_nodes; ++j)
-        for (k = 0; k < FORMATION_24_NX_NODE; ++k) printf(",%s%ld%s", NODE_HEAD[k], j + 1, NODE_TAIL[k]);
-    for (j = 0; j < n_edges; ++j)
-        for (k = 0; k < FORMATION_24_NX_EDGE; ++k) printf(",%s%ld%s", EDGE_HEAD[k], j + 1, EDGE_TAIL[k]);
+    for (j = 0; j < n_nodes; ++j) {
+        int o = NODE_OFF[node_type[j]];
+        for (k = 0; k < NODE_NX[node_type[j]]; ++k) printf(",%s%ld%s", NODE_HEAD[o + k], j + 1, NODE_TAIL[o + k]);
+    }
+    for (j = 0; j < n_edges; ++j) {
+        int o = EDGE_OFF[edge_type[j]];
+        for (k = 0; k < EDGE_NX[edge_type[j]]; ++k) printf(",%s%ld%s", EDGE_HEAD[o + k], j + 1, EDGE_TAIL[o + k]);
+    }
     printf("\n");
     for (j = 0;;) { /* j: steps done */
         long done = 0, iters = 0, n = nsteps - j < every ? nsteps - j : every;
@@ -116,8 +143,8 @@ int main(int argc, char **argv) {
         for (k = 0; k < nx; ++k) printf(",%.17g", x[k]);
         printf("\n");
         if (n <= 0) break;
-        st = formation_24_simulate(n_nodes, n_edges, head, tail, method, dt, n, n, x, p, NULL, work, &done,
-                             &iters);
+        st = formation_24_simulate(n_nodes, n_edges, head, tail, node_type, edge_type, method, dt, n, n, x, p,
+                             NULL, work, &done, &iters);
         if (st != FORMATION_24_OK) {
             fprintf(stderr, "integration failed at t = %.6g (status %d)\n", (j + done) * dt, st);
             return 1;
