@@ -57,8 +57,8 @@ from .cnames import c_comment, c_string
 from .codegen import METHODS, generate_c
 from .control import output_names
 from .errors import PHSymTypeError
-from .system import PHSystem
 from .networks.binding import _NET_METHODS
+from .system import PHSystem
 from .templated import Network, generate_network_c
 from .vector_field import VectorField
 

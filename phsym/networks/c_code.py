@@ -10,7 +10,7 @@ import sympy as sp
 
 from ..casadi_export import c_prefix
 from ..cnames import c_comment, c_string
-from ..codegen import MAX_STEPS, _comment_rows, _csv_field, _status_rows, _write_sources
+from ..codegen import MAX_STEPS, _csv_field, _status_rows, _write_sources
 from .casadi_map import _kernel_functions, _kernel_name, _structurally_nonzero
 from .elements import NetworkTemplate
 
