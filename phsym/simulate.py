@@ -436,9 +436,12 @@ class SimulationResult:
 
     Attributes
     ----------
-    t : (K,) array
-    x : (K, n) array
-    H, dHdt : (K,) arrays
+    t : ndarray
+        The K output times.
+    x : ndarray
+        The states at the output times, shape ``(K, n)``.
+    H, dHdt : ndarray
+        Energy and its rate at the output times, shape ``(K,)``.
     dissipation, supply : (K,) arrays, or None for a VectorField
         ``dissipation = grad H^T R grad H`` and ``supply = y^T u`` are powers;
         ``dHdt = supply - dissipation``.
