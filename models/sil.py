@@ -325,7 +325,7 @@ def run_scenario_sil(sc, directory: str | Path | None = None):
 
 
 def compare_runs(sil, continuous) -> dict:
-    """Largest |SIL - continuous time| over the samples of two :class:`models.scenario.Run` of
+    """Largest ``|SIL - continuous time|`` over the samples of two :class:`models.scenario.Run` of
     one scenario, per signal group (``q``, ``phi``, ``v_f``, ``z``), and both runs' met times."""
     out = {}
     for group, keys in (("q", ("q_x", "q_y")), ("phi", ("phi",)), ("v_f", ("v_f",)), ("z", ("z_x", "z_y"))):

@@ -39,6 +39,9 @@ autodoc_typehints = "description"
 autodoc_typehints_format = "short"
 # type hints name third-party types that have no reference target here
 nitpicky = False
+# type fields such as "(K, n) array" make cross-references of their words; a word that names
+# several attributes (Network.n, PHSystem.n) is ambiguous there, not an error of the docs
+suppress_warnings = ["ref.python"]
 
 templates_path = ["_templates"]
 exclude_patterns = ["_build", "generated/*.md"]
