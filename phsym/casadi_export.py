@@ -427,7 +427,7 @@ def to_casadi(system: PHSystem | VectorField, prefix: str | None = None) -> Casa
 
 
 def param_vector(
-    system: PHSystem, params: Mapping[sp.Symbol | str, float] | Sequence[float] | None
+    system: PHSystem | VectorField, params: Mapping[sp.Symbol | str, float] | Sequence[float] | None
 ) -> list[float]:
     """Parameter values in ``system.params`` order, from a mapping (symbol or name -> value).
 

@@ -78,6 +78,8 @@ def load_factory(target: str) -> Callable[[], PHSystem]:
         if not path.is_file():
             raise TargetError(f"target {target!r}: no file {where}")
         spec = importlib.util.spec_from_file_location(path.stem, path)
+        if spec is None or spec.loader is None:
+            raise TargetError(f"target {target!r}: {where} cannot be loaded as a Python module")
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
     else:

@@ -160,7 +160,7 @@ def generate_c(
         ca.Function(f"{pre}_H", [x, p], [model.H(x, p)]),
         ca.Function(f"{pre}_grad_H", [x, p], [ca.densify(model.grad_H(x, p))]),
     ]
-    if model.is_ph:
+    if model.is_ph and model.JR is not None and model.g is not None:
         kernels += [
             ca.Function(f"{pre}_JR", [x, p], [ca.densify(model.JR(x, p))]),
             ca.Function(f"{pre}_g", [x, p], [ca.densify(model.g(x, p))]),
@@ -415,7 +415,7 @@ class CIntegrator:
             self._ptr(uv),
             self._ptr(pv),
             self._ptr(traj),
-            self._ptr(elog) if energy else None,
+            self._ptr(elog) if elog is not None else None,
             self._work(),
             ctypes.byref(done),
         )

@@ -54,12 +54,12 @@ import numpy as np
 from .build import STRICT_FLAGS, compile_c
 from .casadi_export import ExportError, c_prefix, check_assumptions, param_vector
 from .cnames import c_comment, c_string
-from .codegen import METHODS, generate_c
+from .codegen import METHODS, GeneratedC, generate_c
 from .control import output_names
 from .errors import PHSymTypeError
 from .networks.binding import _NET_METHODS
 from .system import PHSystem
-from .templated import Network, generate_network_c
+from .templated import GeneratedNetworkC, Network, generate_network_c
 from .vector_field import VectorField
 
 __all__ = ["FMU_KINDS", "FMUExport", "FMUVariable", "export_fmu"]
@@ -106,7 +106,9 @@ class FMUExport:
         raise ExportError(f"no variable {name!r} in {self.path.name}")
 
 
-def _values(label: str, vals: Sequence[float] | None, names: Sequence[str]) -> list[float]:
+def _values(
+    label: str, vals: Mapping | Sequence[float] | np.ndarray | None, names: Sequence[str]
+) -> list[float]:
     n = len(names)
     if vals is None:
         return [0.0] * n
@@ -164,7 +166,7 @@ def export_fmu(
     kind: str = "cs",
     *,
     params: Mapping | Sequence[float] | None = None,
-    x0: Mapping | Sequence[float] | None = None,
+    x0: Mapping | Sequence[float] | np.ndarray | None = None,
     inputs: Sequence[float] | None = None,
     method: str | None = None,
     dt: float = 1e-3,
@@ -223,7 +225,9 @@ def export_fmu(
         raise PHSymTypeError(
             f"model: expected a PHSystem, VectorField or templated Network, found {type(model).__name__}"
         )
-    is_net = isinstance(model, Network)
+    net = model if isinstance(model, Network) else None
+    sv = None if isinstance(model, Network) else model  # the PHSystem / VectorField case
+    is_net = net is not None
     methods = _NET_METHODS if is_net else METHODS
     if kind == "me":
         if method is not None:
@@ -240,12 +244,14 @@ def export_fmu(
     plat = _platform() if binary else None
     ident = c_prefix(model.name, prefix)
 
-    state_names = list(model.state_names) if is_net else [s.name for s in model.states]
-    param_syms = list(model.run_params) if is_net else list(model.params)
+    if net is not None:
+        state_names, param_syms = list(net.state_names), list(net.run_params)
+    elif sv is not None:
+        state_names, param_syms = [s.name for s in sv.states], list(sv.params)
     param_names = [s.name for s in param_syms]
     input_names = [s.name for s in model.inputs]
     y_names = [] if is_net or not isinstance(model, PHSystem) else output_names(model)
-    has_h = is_net or isinstance(model, PHSystem) or model.hamiltonian is not None
+    has_h = sv is None or isinstance(sv, PHSystem) or sv.hamiltonian is not None
     has_energy = method == "discrete_gradient"
     for label, names in (("parameter", param_names), ("state", state_names), ("input", input_names)):
         bad = [n for n in names if not _IDENT.fullmatch(n)]
@@ -265,10 +271,10 @@ def export_fmu(
     if problems:
         raise ExportError(problems, context=f"export_fmu of {model.name!r}")
 
-    if is_net:
-        pv = [float(v) for v in model.param_vector(params)]
-    else:
-        pv = param_vector(model, params)
+    if net is not None:
+        pv = [float(v) for v in net.param_vector(params)]
+    elif sv is not None:
+        pv = param_vector(sv, params)
     check_assumptions(param_syms, pv)
     xv = _values("x0", x0, state_names)
     uv = _values("inputs", inputs, input_names)
@@ -321,12 +327,13 @@ def export_fmu(
     with tempfile.TemporaryDirectory(prefix="phsym-fmu-") as tmpname:
         tmp = Path(tmpname)
         src = tmp / "sources"
-        if is_net:
-            gen = generate_network_c(model.template, src, prefix=ident)
-        else:
-            gen = generate_c(model, src, prefix=ident, params=pv, x0=xv, inputs=uv)
+        gen: GeneratedNetworkC | GeneratedC
+        if net is not None:
+            gen = generate_network_c(net.template, src, prefix=ident)
+        elif sv is not None:
+            gen = generate_c(sv, src, prefix=ident, params=pv, x0=xv, inputs=uv)
         gen.main.unlink()  # the example main is not part of the FMU
-        g = None if not is_net else model.graph
+        g = None if net is None else net.graph
         adapter_subs = {
             "ident": ident,
             "name": c_comment(model.name),
@@ -339,8 +346,8 @@ def export_fmu(
             "head": ", ".join(map(str, g.head)) if g and g.n_edges else "0",
             "tail": ", ".join(map(str, g.tail)) if g and g.n_edges else "0",
             "nn_or1": max(1, g.n_nodes) if g else 1,
-            "node_type": ", ".join(map(str, model.node_type)) if is_net and g.n_nodes else "0",
-            "edge_type": ", ".join(map(str, model.edge_type)) if is_net and g.n_edges else "0",
+            "node_type": ", ".join(map(str, net.node_type)) if net is not None and g else "0",
+            "edge_type": ", ".join(map(str, net.edge_type)) if net is not None and g and g.n_edges else "0",
         }
         adapter = _template("fmu_network.c.in" if is_net else "fmu_system.c.in", adapter_subs)
 
@@ -389,14 +396,14 @@ def export_fmu(
         glue = src / f"{ident}_fmu.c"
         sources = [glue, *gen.sources]
         for h in _HEADERS:
-            shutil.copyfile(resources.files("phsym").joinpath("c", "fmi2", h), src / h)
+            (src / h).write_bytes(resources.files("phsym").joinpath("c", "fmi2", h).read_bytes())
         # the GUID is a hash of everything the FMU describes and runs
-        h = hashlib.sha256()
+        digest = hashlib.sha256()
         for f in sorted(src.iterdir()):
-            h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
-        h.update(_template("fmu.c.in", {**subs, "guid": ""}).encode())
-        h.update(repr((kind, method, [v for v in variables])).encode())
-        guid = "{" + str(uuid.UUID(bytes=h.digest()[:16])) + "}"
+            digest.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+        digest.update(_template("fmu.c.in", {**subs, "guid": ""}).encode())
+        digest.update(repr((kind, method, [v for v in variables])).encode())
+        guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
         glue.write_text(_template("fmu.c.in", {**subs, "guid": guid}))
         xml = _model_description(model.name, ident, guid, kind, variables, [s.name for s in sources], method)
         files: dict[str, bytes] = {"modelDescription.xml": xml}
