@@ -37,7 +37,6 @@ import hashlib
 import math
 import os
 import re
-import shutil
 import sys
 import tempfile
 import uuid
