@@ -8,7 +8,8 @@ from __future__ import annotations
 import warnings
 import weakref
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from types import MappingProxyType
 from typing import Any, ClassVar
 
 import numpy as np
@@ -57,6 +58,10 @@ class Derivation:
     proved from its own matrices. A certificate therefore always belongs to the exact
     matrices it certifies.
 
+    A derivation is immutable: every field is frozen when it is made (mappings become
+    read-only views of a private copy, sequences tuples, matrices immutable), so a recipe
+    cannot be edited after the system it describes was sealed.
+
     Attributes
     ----------
     parts : tuple of PHSystem
@@ -66,6 +71,16 @@ class Derivation:
     parts: tuple[PHSystem, ...]
 
     kind: ClassVar[str] = ""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name, _frozen(getattr(self, f.name)))
+
+    def __reduce__(self) -> tuple[Any, tuple[type, dict[str, Any]]]:
+        """Pickled as its constructor arguments (read-only mappings as plain dicts); unpickling
+        freezes them again."""
+        state = {f.name: _thawed(getattr(self, f.name)) for f in fields(self)}
+        return (_derivation_from_fields, (type(self), state))
 
     def rebuild(self, name: str) -> PHSystem:
         """Run the operation again on :attr:`parts` (the result is named ``name``)."""
@@ -92,23 +107,80 @@ class Derivation:
         >>> tampered.derivation.reproduces(tampered)
         False
         """
-        if _PROVENANCE.get(system) is self:
+        seal = _PROVENANCE.get(system)
+        if seal is not None and seal[0] is self and _same_objects(seal[1], _references(system)):
             return True
         try:
             again = self.rebuild(system.name)
         except (PHSymError, TypeError, ValueError, KeyError, AttributeError):
             return False
-        return same_content(again, system)
+        return same_content(again, system) and _same_recipe(again.derivation, self)
 
 
-# system -> the derivation it was returned with, for the systems this module built
-_PROVENANCE: weakref.WeakKeyDictionary[PHSystem, Derivation] = weakref.WeakKeyDictionary()
+# system -> (the derivation it was returned with, the objects it was sealed with), for the
+# systems this module built. The objects (see _references) are all immutable, so holding the
+# same ones means holding the same content; a field swapped behind a frozen dataclass's back
+# (object.__setattr__) is a different object, and the system is then rebuilt and compared.
+_PROVENANCE: weakref.WeakKeyDictionary[PHSystem, tuple[Derivation, tuple[Any, ...]]] = (
+    weakref.WeakKeyDictionary()
+)
 
 
 def _sealed(system: PHSystem) -> PHSystem:
     """Record that ``system`` is exactly what its derivation's recipe produces."""
-    _PROVENANCE[system] = system.derivation
+    _PROVENANCE[system] = (system.derivation, _references(system))
     return system
+
+
+def _references(system: PHSystem) -> tuple[Any, ...]:
+    """The field values a citation of the parts' proofs rests on: the system's, its
+    derivation's and each part's (never the system itself: the registry holds them strongly)."""
+    d = system.derivation
+    refs = [getattr(system, f.name) for f in fields(system)]
+    refs += [getattr(d, f.name) for f in fields(d)]
+    for part in d.parts:
+        refs += [getattr(part, f.name) for f in fields(part)]
+    return tuple(refs)
+
+
+def _same_objects(a: Sequence[Any], b: Sequence[Any]) -> bool:
+    return len(a) == len(b) and all(x is y for x, y in zip(a, b, strict=True))
+
+
+def _same_recipe(a: Derivation, b: Derivation) -> bool:
+    """Do two derivations record the same operation with the same parts (by identity) and the
+    same arguments, including those the recipe derives itself (offsets, ``G``, ``Phi^-1``,
+    the renaming map), which :func:`phsym.verify` reads?"""
+    if type(a) is not type(b):
+        return False
+    for f in fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if f.name == "parts":
+            if not _same_objects(x, y):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+def _frozen(value: Any) -> Any:
+    """An immutable copy of a derivation field."""
+    if isinstance(value, Mapping):
+        return MappingProxyType(dict(value))
+    if isinstance(value, sp.MatrixBase):
+        return sp.ImmutableMatrix(value)
+    if isinstance(value, (list, tuple)):
+        return tuple(value)
+    return value
+
+
+def _thawed(value: Any) -> Any:
+    return dict(value) if isinstance(value, MappingProxyType) else value
+
+
+def _derivation_from_fields(cls: type[Derivation], state: Mapping[str, Any]) -> Derivation:
+    """Unpickling: rebuild through the constructor (fields frozen again)."""
+    return cls(**state)
 
 
 def same_content(a: PHSystem, b: PHSystem) -> bool:

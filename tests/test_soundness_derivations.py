@@ -1,0 +1,132 @@
+"""Soundness of trusted derivations and of declarations (review findings 05, 08 and 10).
+
+- Finding 05: a sealed composite was trusted by identity while its derivation's mappings were
+  plain dicts, so editing ``derivation.values`` (or ``phi``) after construction turned a
+  REFUTED system into a PROVED one. Derivations are now immutable, and a sealed system is
+  trusted only while it, its derivation and its parts hold the objects they were sealed with.
+  Every tampering route below must end in a verdict from the system's own matrices (or an
+  error), never in the parts' cited PROVED.
+"""
+
+from __future__ import annotations
+
+import pickle
+
+import pytest
+import sympy as sp
+
+import phsym as ph
+from models.components import mass, mass_spring_damper, spring
+
+P, R_ = ph.Status.PROVED, ph.Status.REFUTED
+
+
+# ---------------------------------------------------------------------------
+# finding 05: derivations cannot be edited after their system was sealed
+
+
+def _negative_damper() -> tuple[ph.PHSystem, sp.Symbol]:
+    """substitute(msd, {c: -1}): R = [[0, 0], [0, -1]], refuted from its own matrices."""
+    msd = mass_spring_damper()
+    c = msd.params[2]
+    return ph.substitute(msd, {c: -1}), c
+
+
+def _outside_coordinates() -> tuple[ph.PHSystem, sp.Symbol, sp.Symbol]:
+    """R = [[x]] on x > 0, changed to a real X with x = X: R' = [[X]], refuted at X < 0."""
+    x = sp.Symbol("x", positive=True)
+    X = sp.Symbol("X", real=True)
+    base = ph.PHSystem("b", (x,), x**2 / 2, J=[[0]], R=[[x]])
+    return ph.change_coordinates(base, (X,), {x: X}), x, X
+
+
+def test_substitution_values_are_read_only():
+    bad, c = _negative_damper()
+    with pytest.raises(TypeError):
+        bad.derivation.values[c] = 1
+    assert bad.derivation.values[c] == -1
+    assert ph.verify(bad).status is R_
+
+
+def test_coordinate_change_phi_is_read_only():
+    cb, x, X = _outside_coordinates()
+    with pytest.raises(TypeError):
+        cb.derivation.phi[x] = X**2 + 1
+    res = ph.verify(cb)
+    assert res.status is R_ and cb.R == sp.Matrix([[X]])
+
+
+def test_interconnection_offsets_and_renaming_mapping_are_read_only():
+    m1, s = mass("m1"), spring("s")
+    net = ph.interconnect(m1, s, connections=[(m1.port("force"), s.port("in"))])
+    with pytest.raises(TypeError):
+        net.derivation.offsets["s"] = 0
+    copy = ph.rename(m1, "2")
+    with pytest.raises(TypeError):
+        copy.derivation.mapping[copy.states[0]] = m1.states[0]
+
+
+def test_a_derivation_copies_the_mapping_it_is_given():
+    msd = mass_spring_damper()
+    c = msd.params[2]
+    given = {c: -1}
+    d = ph.Substitution((msd,), given)
+    given[c] = 1  # the caller's dict is not the derivation's
+    assert d.values == {c: -1}
+
+
+def test_swapped_derivation_field_is_not_trusted():
+    """object.__setattr__ gets past a frozen dataclass; the seal notices the new object."""
+    bad, c = _negative_damper()
+    object.__setattr__(bad.derivation, "values", {c: 1})
+    assert not bad.derivation.reproduces(bad)
+    assert ph.verify(bad).status is R_
+
+    cb, x, X = _outside_coordinates()
+    object.__setattr__(cb.derivation, "phi", {x: X**2 + 1})
+    assert ph.verify(cb).status is R_
+
+
+def test_swapped_matrix_of_a_sealed_system_is_not_trusted():
+    msd = mass_spring_damper()
+    c = msd.params[2]
+    good = ph.substitute(msd, {c: 1})
+    object.__setattr__(good, "R", sp.ImmutableMatrix([[0, 0], [0, -1]]))
+    assert not good.derivation.reproduces(good)
+    assert ph.verify(good).status is R_
+
+
+def test_swapped_matrix_of_a_part_is_not_trusted():
+    """The composite was built from a part with R = [[-1]]; making the part look passive
+    afterwards must not let the composite cite the part's new proof."""
+    x = sp.Symbol("x", real=True)
+    part = ph.PHSystem("a", (x,), x**2 / 2, J=[[0]], R=[[-1]])
+    copy = ph.rename(part, "2")
+    object.__setattr__(part, "R", sp.ImmutableMatrix([[1]]))
+    assert copy.R == sp.Matrix([[-1]])
+    assert not copy.derivation.reproduces(copy)
+    assert ph.verify(copy).status is R_
+
+
+def test_a_recipe_must_reproduce_the_fields_verify_reads():
+    """Fields the operation derives itself (offsets here) must match the rebuilt recipe's."""
+    m1, s = mass("m1"), spring("s")
+    net = ph.interconnect(m1, s, connections=[(m1.port("force"), s.port("in"))])
+    assert net.derivation.reproduces(net)
+    object.__setattr__(net.derivation, "offsets", {"m1": 1, "s": 0})
+    assert not net.derivation.reproduces(net)
+
+
+def test_unpickled_derivation_is_read_only_and_still_trusted():
+    msd = mass_spring_damper()
+    m, k, c = msd.params
+    heavy = ph.substitute(msd, {m: 2})
+    again = pickle.loads(pickle.dumps(heavy))
+    with pytest.raises(TypeError):
+        again.derivation.values[m] = -2
+    assert again.derivation.values == {m: 2}
+    assert again.derivation.reproduces(again)
+    assert ph.verify(again).status is P
+    bad = pickle.loads(pickle.dumps(_negative_damper()[0]))
+    assert ph.verify(bad).status is R_
+
