@@ -24,6 +24,7 @@ import sympy as sp
 from sympy.codegen.ast import float32, float64, real
 from sympy.printing.c import C99CodePrinter
 
+from . import _sym
 from .cnames import c_comment as _comment
 from .cnames import identifier_problem
 from .errors import ModelError, PHSymTypeError
@@ -185,6 +186,11 @@ class Controller:
                     out.append(f"{s.name} is declared twice (as a {seen[s]} and as a {role})")
                 else:
                     seen[s] = role
+        for s in _sym.sort_symbols(v for v in self.velocities if v in seen):
+            out.append(
+                f"{s.name} is declared a velocity and a {seen[s]}: a velocity is a signal the agent "
+                f"does not measure, so it cannot also be a {seen[s]}"
+            )
         states = set(self.all_states)
         missing = [s.name for s in self.all_states if s not in self.dynamics]
         if missing:

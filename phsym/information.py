@@ -20,7 +20,9 @@ def information_violations(
 ) -> list[str]:
     """One message per agent whose law uses a symbol outside its signals and the parameters.
 
-    Symbols in ``velocities`` are named as velocities (velocity-free laws must not use them).
+    Symbols in ``velocities`` are named as velocities (velocity-free laws must not use them):
+    they are never allowed, even when also listed among an agent's signals or the parameters
+    (a velocity is not measured, and it is a signal, not a constant).
 
     Examples
     --------
@@ -28,12 +30,14 @@ def information_violations(
     >>> x, v, k = sp.symbols("x v k", real=True)
     >>> information_violations({1: sp.Matrix([-k * x - v])}, {1: {x}}, {k}, velocities={v})
     ['law of agent 1 uses v (a velocity), which it does not measure']
+    >>> information_violations({1: sp.Matrix([-k * x - v])}, {1: {x}}, {k, v}, velocities={v})
+    ['law of agent 1 uses v (a velocity), which it does not measure']
     """
     pset = set(params)
     vel = set(velocities)
     out = []
     for agent, law in laws.items():
-        allowed = set(signals.get(agent, ())) | pset
+        allowed = (set(signals.get(agent, ())) | pset) - vel
         extra = sp.Matrix(law).free_symbols - allowed
         if extra:
             named = [f"{s.name} (a velocity)" if s in vel else s.name for s in _sym.sort_symbols(extra)]

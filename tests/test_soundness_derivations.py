@@ -130,3 +130,34 @@ def test_unpickled_derivation_is_read_only_and_still_trusted():
     bad = pickle.loads(pickle.dumps(_negative_damper()[0]))
     assert ph.verify(bad).status is R_
 
+
+# ---------------------------------------------------------------------------
+# finding 08: a velocity listed as a parameter (or measurement, or state) launders it past
+# the information-pattern check
+
+
+@pytest.mark.parametrize("role", ["parameter", "measurement", "state"])
+def test_velocity_declared_in_another_role_is_refused(role):
+    q, v, k = sp.symbols("q v k", real=True)
+    law = sp.Matrix([-k * q - v])
+    kwargs = {"params": (k,), "velocities": {v}, "law": law}
+    if role == "parameter":
+        kwargs["params"] = (k, v)
+    elif role == "measurement":
+        kwargs["measurements"] = (q, v)
+    else:
+        kwargs.update(states=(v,), dynamics={v: 0})
+    kwargs.setdefault("measurements", (q,))
+    with pytest.raises(ph.ModelError, match=rf"v is declared a velocity and a {role}") as err:
+        ph.Controller("pd", **kwargs)
+    assert any("cannot also be a" in p for p in err.value.problems)
+
+
+def test_information_pattern_never_allows_a_velocity():
+    q, v, k = sp.symbols("q v k", real=True)
+    law = {1: sp.Matrix([-k * q - v])}
+    for signals, params in (({1: {q}}, {k, v}), ({1: {q, v}}, {k})):
+        viol = ph.information_violations(law, signals, params, velocities={v})
+        assert viol == ["law of agent 1 uses v (a velocity), which it does not measure"]
+        with pytest.raises(ph.ModelError, match=r"uses v \(a velocity\)"):
+            ph.check_information_pattern(law, signals, params, velocities={v})
