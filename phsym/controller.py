@@ -17,8 +17,10 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
+from types import MappingProxyType
+from typing import Any
 
 import sympy as sp
 from sympy.codegen.ast import float32, float64, real
@@ -145,9 +147,10 @@ class Controller:
         set_(self, "states", _tuple(self.states))
         set_(self, "neighbour_states", tuple(_tuple(s) for s in self.neighbour_states))
         set_(self, "law", sp.ImmutableMatrix(self.law))
-        set_(self, "dynamics", {s: sp.sympify(e) for s, e in dict(self.dynamics).items()})
+        # read-only views of private copies: the information pattern checked here stays checked
+        set_(self, "dynamics", MappingProxyType({s: sp.sympify(e) for s, e in dict(self.dynamics).items()}))
         set_(self, "params", _tuple(self.params))
-        set_(self, "initial", {s: sp.sympify(e) for s, e in dict(self.initial).items()})
+        set_(self, "initial", MappingProxyType({s: sp.sympify(e) for s, e in dict(self.initial).items()}))
         set_(self, "velocities", frozenset(self.velocities))
         if not self.outputs:
             set_(self, "outputs", tuple(f"u{k}" for k in range(self.law.rows)))
@@ -155,6 +158,12 @@ class Controller:
         problems = self._problems()
         if problems:
             raise ModelError(problems, context=f"controller {self.name!r}")
+
+    def __reduce__(self) -> tuple[Any, tuple[dict[str, Any]]]:
+        """Pickled as its constructor arguments (read-only mappings as plain dicts)."""
+        state = {f.name: getattr(self, f.name) for f in fields(self)}
+        state.update(dynamics=dict(self.dynamics), initial=dict(self.initial))
+        return (_controller_from_fields, (state,))
 
     def _problems(self) -> list[str]:
         out: list[str] = []
@@ -247,6 +256,11 @@ class Controller:
         u = [float(sp.N(e.xreplace(sub), 20)) for e in self.law]
         f = [float(sp.N(e.xreplace(sub), 20)) for e in self.rate_matrix()]
         return u, f
+
+
+def _controller_from_fields(state: Mapping[str, Any]) -> Controller:
+    """Unpickling: rebuild through the constructor (checked again)."""
+    return Controller(**state)
 
 
 # ---------------------------------------------------------------------------- discretisation

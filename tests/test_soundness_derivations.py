@@ -161,3 +161,20 @@ def test_information_pattern_never_allows_a_velocity():
         assert viol == ["law of agent 1 uses v (a velocity), which it does not measure"]
         with pytest.raises(ph.ModelError, match=r"uses v \(a velocity\)"):
             ph.check_information_pattern(law, signals, params, velocities={v})
+
+
+def test_controller_rates_and_initial_values_are_read_only():
+    """The law and rates were checked at construction; a rate edited afterwards (to use a
+    velocity) would reach the generated C unchecked."""
+    q, xc, v, a, k = sp.symbols("q x_c v a k", real=True)
+    c = ph.Controller(
+        "pd", (q,), states=(xc,), law=sp.Matrix([-k * xc]), dynamics={xc: -a * (xc + q)}, params=(a, k),
+        initial={xc: q}, velocities={v},
+    )  # fmt: skip
+    with pytest.raises(TypeError):
+        c.dynamics[xc] = v
+    with pytest.raises(TypeError):
+        c.initial[xc] = v
+    back = pickle.loads(pickle.dumps(c))
+    assert back.dynamics == {xc: -a * (xc + q)} and back.initial == {xc: q}
+    assert back.rate_matrix() == c.rate_matrix()
