@@ -13,6 +13,7 @@ import sympy as sp
 
 from . import _sym
 from ._deadline import Deadline, TimeLimitError
+from ._states import continuity_problems
 from .errors import ModelError, PHSymTypeError, PortError
 
 #: Seconds allowed to each pair test of the construction-time screen of J and R
@@ -113,7 +114,8 @@ class PHSystem:
     name : str
         System name (used to name ports of composites).
     states : sequence of sympy.Symbol
-        State vector ``x`` (real symbols).
+        State vector ``x`` (real symbols; sign assumptions such as ``positive=True`` are
+        allowed, discrete ones such as ``integer=True`` are not: states move continuously).
     hamiltonian : sympy.Expr
         ``H(x)``; must depend on at least one state.
     J : matrix-like
@@ -175,6 +177,7 @@ class PHSystem:
                 f"symbols {_sym.names(notreal)} are not declared real "
                 "(use sympy.Symbol(..., real=True) or positive=True)"
             )
+        problems.extend(continuity_problems(states, "states"))
 
         H = _sym.as_expr(self.hamiltonian, "hamiltonian", problems)
         J = _sym.as_matrix(self.J, "J", problems)

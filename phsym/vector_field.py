@@ -10,6 +10,7 @@ from typing import Any
 import sympy as sp
 
 from . import _sym
+from ._states import continuity_problems
 from .errors import ModelError, PHSymTypeError
 
 __all__ = ["VectorField"]
@@ -47,6 +48,7 @@ class VectorField:
             bad = [s for s in syms if not isinstance(s, sp.Symbol) or s.is_real is not True]
             if bad:
                 problems.append(f"{label}: {bad} must be real sympy Symbols")
+        problems.extend(continuity_problems(states, "states"))
         f = self.field
         if isinstance(f, (list, tuple)) and f and not isinstance(f[0], (list, tuple)):
             f = [[e] for e in f]

@@ -6,6 +6,11 @@
   trusted only while it, its derivation and its parts hold the objects they were sealed with.
   Every tampering route below must end in a verdict from the system's own matrices (or an
   error), never in the parts' cited PROVED.
+- Finding 08: a Controller accepted a law using a velocity when the velocity was also listed as
+  a parameter; a velocity declared in any other role is now refused, by name.
+- Finding 10: a state declared ``integer=True`` got a PROVED that held only on the integer
+  lattice (``binomial(n, 2) >= 0``), though the flow leaves the integers at once. States with
+  discrete assumptions are refused wherever states are declared; parameters may be integer.
 """
 
 from __future__ import annotations
@@ -178,3 +183,64 @@ def test_controller_rates_and_initial_values_are_read_only():
     back = pickle.loads(pickle.dumps(c))
     assert back.dynamics == {xc: -a * (xc + q)} and back.initial == {xc: q}
     assert back.rate_matrix() == c.rate_matrix()
+
+
+# ---------------------------------------------------------------------------
+# finding 10: states move continuously; discrete assumptions on a state are refused
+
+
+def _discrete_states():
+    return [
+        (sp.Symbol("n", integer=True), "integer"),
+        (sp.Symbol("n", rational=True), "rational"),
+        (sp.Symbol("n", prime=True), "prime"),
+        (sp.Symbol("n", even=True), "even"),
+        (sp.Symbol("n", odd=True), "odd"),
+        (sp.Symbol("n", positive=True, integer=False), "integer=False"),
+        (sp.Symbol("n", nonnegative=True, nonpositive=True), "zero"),
+    ]
+
+
+@pytest.mark.parametrize("n,what", _discrete_states(), ids=[w for _, w in _discrete_states()])
+def test_phsystem_refuses_a_discrete_state(n, what):
+    p = sp.Symbol("p", real=True)
+    with pytest.raises(ph.ModelError, match=rf"states: n is declared {what}, but a state moves continuously"):
+        ph.PHSystem("s", (n, p), (n**2 + p**2) / 2, J=[[0, 1], [-1, 0]], R=[[sp.binomial(n, 2), 0], [0, 0]])
+
+
+def test_the_reproducer_of_finding_10_is_refused_and_its_real_version_refuted():
+    n = sp.Symbol("n", integer=True)
+    x, p = sp.symbols("x p", real=True)
+    R = [[sp.binomial(n, 2), 0], [0, 0]]
+    with pytest.raises(ph.ModelError, match=r"declare it real \(optionally positive"):
+        ph.PHSystem("s", (n, p), (n**2 + p**2) / 2, J=[[0, 1], [-1, 0]], R=R)
+    # on the real line the flow actually moves on, R[0,0] = binomial(1/2, 2) = -1/8 < 0
+    real = ph.PHSystem("s", (x, p), (x**2 + p**2) / 2, J=[[0, 1], [-1, 0]], R=sp.Matrix(R).xreplace({n: x}))
+    assert ph.verify(real, time_limit=30).status is R_
+
+
+def test_only_states_must_be_continuous():
+    """Sign assumptions on states and integer parameters stay allowed."""
+    x = sp.Symbol("x", positive=True)
+    y = sp.Symbol("y", nonnegative=True)
+    z = sp.Symbol("z", real=True, nonzero=True)
+    k = sp.Symbol("k", integer=True, positive=True)
+    n = sp.Symbol("n", integer=True)
+    s = ph.PHSystem("s", (x, y, z), k * (x**2 + y**2 + z**2) / 2, J=sp.zeros(3), params=(k,))
+    assert s.n == 3
+    with pytest.raises(ph.ModelError, match=r"states: n is declared integer") as err:
+        ph.PHSystem("s", (x, n), k * (x**2 + n**2) / 2, J=sp.zeros(2), params=(k,))
+    assert len(err.value.problems) == 1  # k is not named
+
+
+def test_vector_field_and_kernels_refuse_a_discrete_state():
+    n = sp.Symbol("n", integer=True)
+    q, p, a, yh, yt = sp.symbols("q p a yh yt", real=True)
+    with pytest.raises(ph.ModelError, match=r"states: n is declared integer"):
+        ph.VectorField("f", (n,), [-n])
+    node = ph.NodeKernel((q, p), (a,), [p, a], [p])
+    edge = ph.EdgeKernel((q,), (yh,), (yt,), [yh - yt], [-q], [q])
+    with pytest.raises(ph.ModelError, match=r"node.states: n is declared integer"):
+        ph.NetworkTemplate("t", ph.NodeKernel((n, p), (a,), [p, a], [p]), edge)
+    with pytest.raises(ph.ModelError, match=r"edge.states: n is declared integer"):
+        ph.NetworkTemplate("t", node, ph.EdgeKernel((n,), (yh,), (yt,), [yh - yt], [-n], [n]))

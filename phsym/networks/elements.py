@@ -13,6 +13,7 @@ import numpy as np
 import sympy as sp
 
 from .. import _sym
+from .._states import continuity_problems
 from ..errors import GraphError, ModelError, PHSymTypeError
 from .graph import Graph
 
@@ -96,6 +97,7 @@ def _types(value: Any, cls: type, label: str) -> tuple[tuple[str, Any], ...]:
 
 def _check_node(label: str, n: NodeKernel, P: set, problems: list[str]) -> NodeKernel:
     xs = _syms(n.states, f"{label}.states", problems)
+    problems.extend(continuity_problems(xs, f"{label}.states"))
     a = _syms(n.coupling, f"{label}.coupling", problems)
     fn = _column(n.field, f"{label}.field", len(xs), problems)
     hn = _column(n.output, f"{label}.output", None, problems)
@@ -108,6 +110,7 @@ def _check_node(label: str, n: NodeKernel, P: set, problems: list[str]) -> NodeK
 
 def _check_edge(label: str, e: EdgeKernel, na: int | None, P: set, problems: list[str]) -> EdgeKernel:
     xe = _syms(e.states, f"{label}.states", problems)
+    problems.extend(continuity_problems(xe, f"{label}.states"))
     yh = _syms(e.head, f"{label}.head", problems)
     yt = _syms(e.tail, f"{label}.tail", problems)
     fe = _column(e.field, f"{label}.field", len(xe), problems)
