@@ -90,9 +90,12 @@ class Derivation:
         """Does running the recipe again give exactly ``system`` (up to its name)?
 
         A system made by a composition function of this module is known to be its
-        recipe's result (a registry of the objects it returned, held weakly), so the
-        answer is immediate; any other system -- a copy, a hand-made ``derivation=``,
-        an unpickled object -- is rebuilt from the parts and compared structurally.
+        recipe's result (a registry of the objects it returned, held weakly, with the
+        field objects of the system, its derivation and its parts when it was sealed), so
+        the answer is immediate while those objects are unchanged; any other system -- a
+        copy, a hand-made ``derivation=``, an unpickled object, a sealed system whose
+        fields were swapped -- is rebuilt from the parts and compared structurally, its
+        derivation included.
 
         Examples
         --------
@@ -202,7 +205,7 @@ class Interconnection(Derivation):
     Attributes
     ----------
     couplings : tuple of Coupling
-    offsets : mapping
+    offsets : mapping (read-only)
         Part name -> index of its first state in the composite.
     incidence : sympy.ImmutableMatrix or None
         The graph's incidence matrix (networks only).
@@ -255,7 +258,7 @@ class Renaming(Derivation):
     Attributes
     ----------
     suffix : str
-    mapping : mapping
+    mapping : mapping (read-only)
         Old symbol -> new symbol (states and port inputs).
     """
 
@@ -274,7 +277,7 @@ class Substitution(Derivation):
 
     Attributes
     ----------
-    values : mapping
+    values : mapping (read-only)
         Parameter -> value.
     """
 
@@ -293,7 +296,7 @@ class CoordinateChange(Derivation):
     Attributes
     ----------
     new_states : tuple of sympy.Symbol
-    phi : mapping
+    phi : mapping (read-only)
         Old state -> its expression in the new states.
     Phi_inv : sympy.ImmutableMatrix
         ``(d phi / d xi)^{-1}``.
