@@ -21,6 +21,12 @@ The template then exports to CasADi and C at any N with code whose size does not
   When a fact fails, the one-edge network is searched for a counterexample (a genuine one:
   that graph is a network of the template); otherwise the verdict is INCONCLUSIVE and names
   the kernel and the fact.
+
+The edge fact is proved for all real ``y_h, y_t``: the port symbols carry no assumption
+beyond ``real`` (:class:`~phsym.NetworkTemplate` refuses one), since they stand for node
+outputs of any value. The facts about states are proved on the states' declared domain (their
+sympy assumptions), which every copy in the network keeps (:attr:`Network.states`); the
+certificate then names that domain and says that its invariance under the flow is not proved.
 """
 
 from __future__ import annotations
@@ -102,7 +108,7 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
             "pH types",
             f"{copies('node', src.nodes)}, {copies('edge', src.edges)} "
             f"({net.graph.n_nodes} and {net.graph.n_edges} here; the proof holds for any graph and any "
-            "assignment of the types)",
+            f"assignment of the types){_domain(net)}",
             parts=(
                 *(
                     Certificate(r.claim, "cited", f"proof of {label} type {s.name!r}", parts=(r.certificate,))
@@ -161,6 +167,31 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
         claim=CLAIM + (" and H >= 0" if require_lower_bound else ""),
         status=Status.combine([c.status for c in checks]),
         checks=tuple(checks),
+    )
+
+
+_REAL = sp.Symbol("real", real=True).assumptions0
+_SHOWN = ("zero", "positive", "negative", "integer", "rational", "nonnegative", "nonpositive", "nonzero")
+
+
+def _domain(net: Network) -> str:
+    """The certificate's note on the domain: empty when every type's states are plain reals;
+    else the states' assumptions, which every copy keeps (:attr:`Network.states`), and that
+    their invariance under the flow is not part of the proof."""
+    t = net.template
+    seen = dict.fromkeys(s for k in (*t.node_kernels, *t.edge_kernels) for s in k.states)
+    restricted = []
+    for s in seen:
+        extra = {k: v for k, v in s.assumptions0.items() if _REAL.get(k) != v}
+        if extra:
+            main = [k for k in _SHOWN if extra.get(k) is True][:1] or sorted(extra)
+            restricted.append(f"{s.name} {', '.join(k if extra[k] else f'not {k}' for k in main)}")
+    if not restricted:
+        return ""
+    first = restricted[0].split()[0]
+    return (
+        f"; on the states' declared domain ({'; '.join(restricted)}: every copy, e.g. {first}_1, carries "
+        "it); that the flow keeps the states in it is not proved"
     )
 
 
@@ -254,7 +285,7 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
             CLAIM,
             "kernel energy balance",
             "dH/dt = sum_i grad H_n . f0(x_i) + sum_j (y_h.w_h + y_t.w_t + grad H_e.f_e) <= 0 for any graph "
-            "(node field affine in a with the conjugate output)",
+            f"(node field affine in a with the conjugate output; y_h, y_t any reals){_domain(net)}",
             parts=tuple(f.certificate for f in facts),
         )
         checks.append(CheckResult(CLAIM, Status.PROVED, certificate=cert))
@@ -263,8 +294,10 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
         failed = facts[fi]
         ni, ej = about[fi]
         one = t.on(Graph(2, (1,), (0,)), node_type=(ni, ni), edge_type=(ej,)).vector_field()
+        # one.params: the run-time parameters (shared ones, <p>_1, <p>_2, <p>_e1), every one a
+        # distinct symbol from the states (NetworkTemplate refuses names that would merge them)
         d = verify_dynamics(
-            one.field, one.states, one.hamiltonian, t.params, samples=samples, time_limit=time_limit
+            one.field, one.states, one.hamiltonian, one.params, samples=samples, time_limit=time_limit
         )
         if d.status is Status.REFUTED:
             (c,) = d.checks

@@ -4,6 +4,7 @@ types, their shared and per-element parameters)."""
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
@@ -27,6 +28,30 @@ def _syms(values: Any, label: str, problems: list[str]) -> tuple[sp.Symbol, ...]
     bad = [s for s in out if not isinstance(s, sp.Symbol) or s.is_real is not True]
     if bad:
         problems.append(f"{label}: {bad} must be real sympy Symbols")
+    return out
+
+
+_REAL = sp.Symbol("real", real=True).assumptions0
+# the assumption named in an error (the first that holds; the others it implies are not listed)
+_SHOWN = ("zero", "positive", "negative", "integer", "rational", "nonnegative", "nonpositive", "nonzero")
+
+
+def _ports(values: Any, label: str, problems: list[str]) -> tuple[sp.Symbol, ...]:
+    """Port symbols (a node's coupling input, an edge's head and tail outputs): real, with no
+    other assumption. They stand for the values of the other side's output, which is any real
+    (a kernel fact proved for ``yh > 0`` says nothing about a node output of either sign)."""
+    out = _syms(values, label, problems)
+    for s in out:
+        if not isinstance(s, sp.Symbol) or s.is_real is not True:
+            continue
+        extra = {k: v for k, v in s.assumptions0.items() if _REAL.get(k) != v}
+        if extra:
+            main = [k for k in _SHOWN if extra.get(k) is True][:1] or sorted(extra)
+            flags = ", ".join(f"{k}={extra[k]}" for k in main)
+            problems.append(
+                f"{label}: {s.name} is declared {flags}; a port symbol stands for any value of the other "
+                f"side's output, so the proofs take it as any real: declare it Symbol({s.name!r}, real=True)"
+            )
     return out
 
 
@@ -96,7 +121,7 @@ def _types(value: Any, cls: type, label: str) -> tuple[tuple[str, Any], ...]:
 
 def _check_node(label: str, n: NodeKernel, P: set, problems: list[str]) -> NodeKernel:
     xs = _syms(n.states, f"{label}.states", problems)
-    a = _syms(n.coupling, f"{label}.coupling", problems)
+    a = _ports(n.coupling, f"{label}.coupling", problems)
     fn = _column(n.field, f"{label}.field", len(xs), problems)
     hn = _column(n.output, f"{label}.output", None, problems)
     Hn = _sym.as_expr(n.hamiltonian, f"{label}.hamiltonian", problems)
@@ -108,8 +133,8 @@ def _check_node(label: str, n: NodeKernel, P: set, problems: list[str]) -> NodeK
 
 def _check_edge(label: str, e: EdgeKernel, na: int | None, P: set, problems: list[str]) -> EdgeKernel:
     xe = _syms(e.states, f"{label}.states", problems)
-    yh = _syms(e.head, f"{label}.head", problems)
-    yt = _syms(e.tail, f"{label}.tail", problems)
+    yh = _ports(e.head, f"{label}.head", problems)
+    yt = _ports(e.tail, f"{label}.tail", problems)
     fe = _column(e.field, f"{label}.field", len(xe), problems)
     wh = _column(e.to_head, f"{label}.to_head", na, problems)
     wt = _column(e.to_tail, f"{label}.to_tail", na, problems)
@@ -119,6 +144,45 @@ def _check_edge(label: str, e: EdgeKernel, na: int | None, P: set, problems: lis
         _check_free(obj, ein, f"{label}.{name}", problems)
     _check_free(He, set(xe) | P, f"{label}.hamiltonian", problems)
     return EdgeKernel(xe, yh, yt, fe, wh, wt, He if He is not None else sp.Integer(0))
+
+
+def _name_clashes(params, shared, nodes, edges) -> list[str]:
+    """Shared parameters named like a per-element symbol of a network of this template
+    (``<state>_<i>``, ``<p>_<i>`` for a per-node parameter, ``<p>_e<j>`` for a per-edge one,
+    1-based): on a graph with that element the two would be one sympy symbol (and one name in
+    the exports). Checked once for every graph. Per-element names cannot collide with each
+    other: their bases are declared once (see the ``declared twice`` check) and the index is
+    the part after the last ``_``."""
+    if not shared:
+        return []
+    in_nodes = set().union(*(_kernel_symbols(k) for _, k in nodes))
+    in_edges = set().union(*(_kernel_symbols(k) for _, k in edges))
+    own = [p for p in params if p not in shared]
+    patterns = []  # (regex, what it names)
+    for kind, kernels in (("node", nodes), ("edge", edges)):
+        for _, k in kernels:
+            for x in k.states:
+                patterns.append(
+                    (re.escape(x.name) + r"_[1-9][0-9]*", f"{kind} state {x.name!r} of {kind} <i>")
+                )
+    for p in own:
+        if p in in_nodes:
+            patterns.append(
+                (re.escape(p.name) + r"_[1-9][0-9]*", f"per-node parameter {p.name!r} of node <i>")
+            )
+        if p in in_edges:
+            patterns.append(
+                (re.escape(p.name) + r"_e[1-9][0-9]*", f"per-edge parameter {p.name!r} of edge <j>")
+            )
+    out = []
+    for s in shared:
+        for rx, what in dict.fromkeys(patterns):
+            if re.fullmatch(rx, s.name):
+                out.append(
+                    f"shared parameter {s.name!r} has the name of the {what} in a network (the two would be "
+                    "one symbol): rename one"
+                )
+    return out
 
 
 def _kernel_symbols(k: NodeKernel | EdgeKernel) -> set:
@@ -139,10 +203,17 @@ class NetworkTemplate:
     port: the same number of coupling inputs and outputs; every edge type reads outputs of
     that size and returns actions of the coupling's size.
 
+    The port symbols (``NodeKernel.coupling``, ``EdgeKernel.head`` / ``tail``) stand for the
+    other side's values (the summed edge actions, the end nodes' outputs), which can be any
+    real: they must be declared with ``real=True`` and no other assumption. States may carry
+    assumptions (e.g. ``positive=True``): every copy keeps them, and the proofs hold there.
+
     ``shared``: the parameters with one value for the whole network (default: all of them).
     With ``shared`` given, every other parameter has one value per node (if node kernels use
     it) or per edge (if edge kernels use it), given as arrays at run time
     (:meth:`Network.param_vector`); nothing is regenerated or recompiled for new values.
+    A shared parameter may not have the name of a copy (``<state>_<i>``, ``<p>_<i>`` of a
+    per-node, ``<p>_e<j>`` of a per-edge parameter), which would make the two one symbol.
 
     Examples
     --------
@@ -220,6 +291,7 @@ class NetworkTemplate:
                     if msg not in problems:
                         problems.append(msg)
         shared = params if self.shared is None else self._shared(params, nodes, edges, problems)
+        problems += _name_clashes(params, shared, nodes, edges)
         if problems:
             raise ModelError(problems, context=f"NetworkTemplate {self.name!r}")
         object.__setattr__(self, "params", params)

@@ -116,7 +116,16 @@ class Network:
 
     @cached_property
     def states(self) -> tuple[sp.Symbol, ...]:
-        return tuple(sp.Symbol(n, real=True) for n in self.state_names)
+        """The state symbols (:attr:`state_names`), each with the assumptions of its kernel's
+        state: a type's state declared ``positive=True`` is positive in every copy, so the
+        unrolled forms (:meth:`assemble`, :meth:`vector_field`) live on the domain the proofs
+        (:func:`phsym.verify`) are about. That the flow keeps the states in that domain is not
+        proved."""
+        t = self.template
+        nk, ek = t.node_kernels, t.edge_kernels
+        kernel = [s for ti in self.node_type for s in nk[ti].states]
+        kernel += [s for tj in self.edge_type for s in ek[tj].states]
+        return tuple(sp.Symbol(n, **s.assumptions0) for n, s in zip(self.state_names, kernel, strict=True))
 
     def assemble(self) -> Any:
         """The unrolled form (every node and edge written out); for small N.
@@ -152,9 +161,11 @@ class Network:
         def edge_p(j: int) -> dict:
             return {s: run[ns + len(pn) * N + k * M + j] for k, s in enumerate(pe)}
 
-        clash = {s.name for s in run} & set(self.state_names)
-        if clash:
-            raise ModelError(f"per-element parameters {sorted(clash)} have the names of states: rename one")
+        names = [*self.state_names, *(s.name for s in run)]
+        if len(set(names)) != len(names):  # excluded by NetworkTemplate; one symbol must not mean two things
+            seen: set[str] = set()
+            clash = sorted({x for x in names if x in seen or seen.add(x)})
+            raise ModelError(f"states and parameters {clash} share names: rename one")
         ys = [
             nk[i].output.xreplace(dict(zip(nk[i].states, xn[i], strict=True)) | node_p(i))
             for i in range(g.n_nodes)
