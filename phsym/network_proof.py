@@ -236,7 +236,19 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
         except TimeLimitError as exc:
             r = time_limit_result(CLAIM, exc)
             return VerificationResult(t.name, CLAIM, r.status, (r,))
-        if not affine:
+        # the edge fact is proved for real y_h, y_t: it covers the network only where the node
+        # outputs, which take their places, are real (q log q is not, for q < 0)
+        unreal = [i for i, h in enumerate(n.output) if h.is_real is not True]
+        if unreal:
+            facts.append(
+                CheckResult(
+                    f"{who('node', tname)}: output real",
+                    Status.INCONCLUSIVE,
+                    reason=f"output entries {unreal} (0-based) are not shown real on the states' domain "
+                    "(the edge fact is proved for real y_h, y_t)",
+                )
+            )
+        elif not affine:
             facts.append(
                 CheckResult(
                     f"{who('node', tname)}: field affine in its coupling input",
@@ -285,7 +297,8 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
             CLAIM,
             "kernel energy balance",
             "dH/dt = sum_i grad H_n . f0(x_i) + sum_j (y_h.w_h + y_t.w_t + grad H_e.f_e) <= 0 for any graph "
-            f"(node field affine in a with the conjugate output; y_h, y_t any reals){_domain(net)}",
+            f"(node field affine in a with the conjugate output, which is real; y_h, y_t any reals)"
+            f"{_domain(net)}",
             parts=tuple(f.certificate for f in facts),
         )
         checks.append(CheckResult(CLAIM, Status.PROVED, certificate=cert))

@@ -219,3 +219,28 @@ def test_finding03_refutation_with_per_element_parameters_is_genuine():
     one = tpl.on(ONE_EDGE).vector_field()
     assert {"m_1", "m_2"} <= {str(s) for s in chk.counterexample}
     assert _at(_dHdt(one), chk.counterexample) > 0
+
+
+# ------------------------------------------- attacks beyond the findings
+
+
+def test_attack_node_output_not_real_is_not_proved():
+    """The edge fact holds for real y_h, y_t; an output q log q is not real for q < 0, and there
+    the unrolled loop (whose field is real: q' = -q - q log(q)^2) has dH/dt = pi^2 - 1 > 0 at
+    q_2 = -1. It was PROVED."""
+    a, yh, yt = sp.symbols("a yh yt", real=True)
+    edge = EdgeKernel((), (yh,), (yt,), sp.zeros(0, 1), [-yh], [0], hamiltonian=0)
+
+    def template(q):
+        node = NodeKernel((q,), (a,), [-q + sp.log(q) * a], [q * sp.log(q)], hamiltonian=q**2 / 2)
+        return NetworkTemplate("t", node, edge)
+
+    net = template(sp.Symbol("q", real=True)).on(Graph.line(2))
+    vf = net.vector_field()
+    at = {vf.states[0]: 0, vf.states[1]: -1}
+    assert all(v.is_real for v in vf.field.xreplace(at)) and _dHdt(vf).xreplace(at).evalf() > 0
+    res = ph.verify(net)
+    assert res.status is ph.Status.INCONCLUSIVE
+    assert "node kernel: output real: output entries [0] (0-based) are not shown real" in res.checks[0].reason
+    # on q > 0 the output is real and the proof stands
+    assert ph.verify(template(sp.Symbol("q", positive=True)).on(Graph.line(2))).status is ph.Status.PROVED
