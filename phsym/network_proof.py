@@ -38,6 +38,7 @@ import sympy as sp
 from . import _sym
 from ._deadline import DEFAULT_TIME_LIMIT
 from .errors import PHSymTypeError
+from .networks.elements import _restriction
 from .networks.from_ph import _SOURCES, network, ph_template
 from .networks.graph import Graph
 from .networks.network import Network
@@ -170,28 +171,19 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
     )
 
 
-_REAL = sp.Symbol("real", real=True).assumptions0
-_SHOWN = ("zero", "positive", "negative", "integer", "rational", "nonnegative", "nonpositive", "nonzero")
-
-
 def _domain(net: Network) -> str:
     """The certificate's note on the domain: empty when every type's states are plain reals;
     else the states' assumptions, which every copy keeps (:attr:`Network.states`), and that
     their invariance under the flow is not part of the proof."""
     t = net.template
     seen = dict.fromkeys(s for k in (*t.node_kernels, *t.edge_kernels) for s in k.states)
-    restricted = []
-    for s in seen:
-        extra = {k: v for k, v in s.assumptions0.items() if _REAL.get(k) != v}
-        if extra:
-            main = [k for k in _SHOWN if extra.get(k) is True][:1] or sorted(extra)
-            restricted.append(f"{s.name} {', '.join(k if extra[k] else f'not {k}' for k in main)}")
+    restricted = [(s, _restriction(s)) for s in seen if _restriction(s)]
     if not restricted:
         return ""
-    first = restricted[0].split()[0]
     return (
-        f"; on the states' declared domain ({'; '.join(restricted)}: every copy, e.g. {first}_1, carries "
-        "it); that the flow keeps the states in it is not proved"
+        f"; on the states' declared domain ({'; '.join(f'{s.name} {r}' for s, r in restricted)}: every "
+        f"copy, e.g. {restricted[0][0].name}_1, carries it); that the flow keeps the states in it is not "
+        "proved"
     )
 
 
@@ -345,7 +337,15 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
         ):
             for tname, k in zip(names, kernels, strict=True):
                 label = f"H_{kind}" + (f" (type {tname!r})" if het else "")
-                checks.append(cn(k.hamiltonian, f"{label} >= 0", variables=k.states, samples=samples))
+                checks.append(
+                    cn(
+                        k.hamiltonian,
+                        f"{label} >= 0",
+                        variables=k.states,
+                        samples=samples,
+                        deadline=Deadline.after(time_limit),
+                    )
+                )
     return VerificationResult(
         subject=t.name,
         claim=CLAIM + (" and H >= 0" if require_lower_bound else ""),

@@ -120,7 +120,7 @@ def test_finding02_certificate_names_the_domain_and_that_invariance_is_not_prove
     res = ph.verify(_cell_spring(x).on(Graph.line(2)))
     assert res.status is ph.Status.PROVED
     detail = res.checks[0].certificate.detail
-    assert "on the states' declared domain (x positive" in detail
+    assert "on the states' declared domain (x positive=True" in detail
     assert "that the flow keeps the states in it is not proved" in detail
     # no such note on R^n
     x = sp.Symbol("x", real=True)
@@ -140,7 +140,7 @@ def test_finding02_hand_written_kernel_on_a_restricted_domain():
     assert net.states[0].is_positive
     assert _agree(net) is ph.Status.PROVED
     detail = ph.verify(net).checks[0].certificate.detail
-    assert "x positive" in detail and "not proved" in detail
+    assert "x positive=True" in detail and "not proved" in detail
 
 
 # ------------------------------------------- finding 03: per-element names and shared parameters

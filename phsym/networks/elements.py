@@ -32,8 +32,15 @@ def _syms(values: Any, label: str, problems: list[str]) -> tuple[sp.Symbol, ...]
 
 
 _REAL = sp.Symbol("real", real=True).assumptions0
-# the assumption named in an error (the first that holds; the others it implies are not listed)
+# the assumption named (the first that holds; the others it implies are not listed)
 _SHOWN = ("zero", "positive", "negative", "integer", "rational", "nonnegative", "nonpositive", "nonzero")
+
+
+def _restriction(s: sp.Symbol) -> str:
+    """What ``s`` is declared beyond real (``"positive=True"``; ``""`` for a plain real)."""
+    extra = {k: v for k, v in s.assumptions0.items() if _REAL.get(k) != v}
+    main = [k for k in _SHOWN if extra.get(k) is True][:1] or sorted(extra)
+    return ", ".join(f"{k}={extra[k]}" for k in main)
 
 
 def _ports(values: Any, label: str, problems: list[str]) -> tuple[sp.Symbol, ...]:
@@ -44,10 +51,8 @@ def _ports(values: Any, label: str, problems: list[str]) -> tuple[sp.Symbol, ...
     for s in out:
         if not isinstance(s, sp.Symbol) or s.is_real is not True:
             continue
-        extra = {k: v for k, v in s.assumptions0.items() if _REAL.get(k) != v}
-        if extra:
-            main = [k for k in _SHOWN if extra.get(k) is True][:1] or sorted(extra)
-            flags = ", ".join(f"{k}={extra[k]}" for k in main)
+        flags = _restriction(s)
+        if flags:
             problems.append(
                 f"{label}: {s.name} is declared {flags}; a port symbol stands for any value of the other "
                 f"side's output, so the proofs take it as any real: declare it Symbol({s.name!r}, real=True)"
