@@ -481,6 +481,9 @@ def check_assumptions(symbols: Sequence[sp.Symbol], values: Sequence[float]) -> 
             ("negative", v < 0),
             ("nonpositive", v <= 0),
             ("nonzero", v != 0),
+            ("integer", float(v).is_integer()),
+            ("even", float(v) % 2 == 0),
+            ("odd", float(v) % 2 == 1),
         ):
             if getattr(s, f"is_{flag}") is True and not ok:
                 problems.append(

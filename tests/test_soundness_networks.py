@@ -244,3 +244,38 @@ def test_attack_node_output_not_real_is_not_proved():
     assert "node kernel: output real: output entries [0] (0-based) are not shown real" in res.checks[0].reason
     # on q > 0 the output is real and the proof stands
     assert ph.verify(template(sp.Symbol("q", positive=True)).on(Graph.line(2))).status is ph.Status.PROVED
+
+
+def test_attack_integer_state_is_refused():
+    """A state declared integer let the drift fact use binomial(n, 2) >= 0 (PROVED), though
+    the flow leaves the integers at once and at n = 1/2 the drift is +1/32."""
+    n = sp.Symbol("n", integer=True)
+    a, z, yh, yt = sp.symbols("a z yh yt", real=True)
+    node = NodeKernel((n,), (a,), [-sp.binomial(n, 2) * n + a], [n], hamiltonian=n**2 / 2)
+    edge = EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-z], [z], hamiltonian=z**2 / 2)
+    with pytest.raises(
+        ModelError, match=r"node\.states: n is declared integer=True; a state moves continuously"
+    ):
+        NetworkTemplate("t", node, edge)
+    w = sp.Symbol("w", even=True)
+    edge = EdgeKernel((w,), (yh,), (yt,), [yh - yt], [-w], [w], hamiltonian=w**2 / 2)
+    x = sp.Symbol("x", real=True)
+    node = NodeKernel((x,), (a,), [-x + a], [x], hamiltonian=x**2 / 2)
+    with pytest.raises(ModelError, match=r"edge\.states: w is declared"):
+        NetworkTemplate("t", node, edge)
+
+
+@pytest.mark.parametrize("shared", [None, ()])
+def test_attack_integer_parameter_values_are_checked(shared):
+    """A parameter declared integer is proved with integrality (binomial(n, 2) >= 0); the
+    run-time values 0.5 (where the drift is +q^2/8) were accepted."""
+    n = sp.Symbol("n", integer=True)
+    q, a, z, yh, yt = sp.symbols("q a z yh yt", real=True)
+    node = NodeKernel((q,), (a,), [-sp.binomial(n, 2) * q + a], [q], hamiltonian=q**2 / 2)
+    edge = EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-z], [z], hamiltonian=z**2 / 2)
+    net = NetworkTemplate("t", node, edge, (n,), shared=shared).on(Graph.line(2))
+    assert ph.verify(net).status is ph.Status.PROVED
+    who = "n" if shared is None else "n_1"
+    with pytest.raises(ph.ExportError, match=rf"params: {who} = 0.5 violates its assumption integer"):
+        net.param_vector({"n": 0.5})
+    assert net.param_vector({"n": 3.0}).tolist() == [3.0] * (1 if shared is None else 2)

@@ -43,6 +43,26 @@ def _restriction(s: sp.Symbol) -> str:
     return ", ".join(f"{k}={extra[k]}" for k in main)
 
 
+# the domains a state may be declared on: intervals (the flow moves it continuously; integer=True
+# would let a proof use integrality that the flow breaks at once)
+_INTERVALS = tuple(
+    sp.Symbol("s", **{k: True}).assumptions0
+    for k in ("real", "positive", "negative", "nonnegative", "nonpositive", "nonzero")
+)
+
+
+def _states(values: Any, label: str, problems: list[str]) -> tuple[sp.Symbol, ...]:
+    """State symbols: real, with at most a sign assumption (an interval, or the reals but 0)."""
+    out = _syms(values, label, problems)
+    for s in out:
+        if isinstance(s, sp.Symbol) and s.is_real is True and s.assumptions0 not in _INTERVALS:
+            problems.append(
+                f"{label}: {s.name} is declared {_restriction(s)}; a state moves continuously, so its domain "
+                "may only be declared by a sign (positive, negative, nonnegative, nonpositive, nonzero)"
+            )
+    return out
+
+
 def _ports(values: Any, label: str, problems: list[str]) -> tuple[sp.Symbol, ...]:
     """Port symbols (a node's coupling input, an edge's head and tail outputs): real, with no
     other assumption. They stand for the values of the other side's output, which is any real
@@ -125,7 +145,7 @@ def _types(value: Any, cls: type, label: str) -> tuple[tuple[str, Any], ...]:
 
 
 def _check_node(label: str, n: NodeKernel, P: set, problems: list[str]) -> NodeKernel:
-    xs = _syms(n.states, f"{label}.states", problems)
+    xs = _states(n.states, f"{label}.states", problems)
     a = _ports(n.coupling, f"{label}.coupling", problems)
     fn = _column(n.field, f"{label}.field", len(xs), problems)
     hn = _column(n.output, f"{label}.output", None, problems)
@@ -137,7 +157,7 @@ def _check_node(label: str, n: NodeKernel, P: set, problems: list[str]) -> NodeK
 
 
 def _check_edge(label: str, e: EdgeKernel, na: int | None, P: set, problems: list[str]) -> EdgeKernel:
-    xe = _syms(e.states, f"{label}.states", problems)
+    xe = _states(e.states, f"{label}.states", problems)
     yh = _ports(e.head, f"{label}.head", problems)
     yt = _ports(e.tail, f"{label}.tail", problems)
     fe = _column(e.field, f"{label}.field", len(xe), problems)

@@ -293,11 +293,24 @@ class Network:
             ("nonpositive", np.less_equal),
             ("nonzero", np.not_equal),
         )
+        whole = (  # the most specific first
+            ("even", lambda x: np.mod(x, 2.0) == 0),
+            ("odd", lambda x: np.mod(x, 2.0) == 1),
+            ("integer", lambda x: np.mod(x, 1.0) == 0),
+        )
         for s, start, count in blocks:
             vals = v[start : start + count]
             for flag, op in tests:
                 if getattr(s, f"is_{flag}") is True:
                     for i in np.flatnonzero(~op(vals, 0.0))[:5]:
+                        problems.append(
+                            f"params: {self._run_name(start + int(i))} = {float(vals[i])!r} violates its "
+                            f"assumption {flag} (proofs use it)"
+                        )
+                    break
+            for flag, ok in whole:  # a proof may use integrality (binomial(n, 2) >= 0 for integer n)
+                if getattr(s, f"is_{flag}") is True:
+                    for i in np.flatnonzero(~ok(vals))[:5]:
                         problems.append(
                             f"params: {self._run_name(start + int(i))} = {float(vals[i])!r} violates its "
                             f"assumption {flag} (proofs use it)"
