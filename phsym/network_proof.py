@@ -39,7 +39,7 @@ from . import _sym
 from ._deadline import DEFAULT_TIME_LIMIT
 from .errors import PHSymTypeError
 from .networks.elements import _restriction
-from .networks.from_ph import _SOURCES, network, ph_template
+from .networks.from_ph import _source_of, network, ph_template
 from .networks.graph import Graph
 from .networks.network import Network
 from .prove import DEFAULT_SAMPLES
@@ -70,7 +70,7 @@ def verify_network(
     if not isinstance(net, Network):
         raise PHSymTypeError(f"verify_network: expected a Network, found {type(net).__name__}")
     t = net.template
-    src = _SOURCES.get(t)
+    src = _source_of(t)  # the pH types, if t is still exactly what ph_template made of them
     if src is not None:
         res = _verify_from_types(net, src, samples, time_limit, verify, lower_bound, require_lower_bound)
     else:

@@ -279,3 +279,23 @@ def test_attack_integer_parameter_values_are_checked(shared):
     with pytest.raises(ph.ExportError, match=rf"params: {who} = 0.5 violates its assumption integer"):
         net.param_vector({"n": 0.5})
     assert net.param_vector({"n": 3.0}).tolist() == [3.0] * (1 if shared is None else 2)
+
+
+def test_attack_template_changed_after_ph_template_is_not_proved_from_the_types():
+    """verify cited the pH types' proofs for any template ph_template had registered, even one
+    whose kernel was swapped afterwards (the unrolled loop, x' = a + p, is refuted). The
+    template is now rebuilt from the types and compared, like a derivation; assemble() too
+    returns the types' composition only while it matches."""
+    import dataclasses
+
+    from models.components import mass, spring
+
+    tpl = ph.ph_template(mass("m"), spring("s"), "force", "in")
+    assert ph.verify(tpl.on(Graph.line(2))).status is ph.Status.PROVED
+    k = tpl.node
+    object.__setattr__(
+        tpl, "node", dataclasses.replace(k, field=sp.ImmutableMatrix([k.field[0] + k.states[0]]))
+    )
+    net = tpl.on(Graph.line(2))
+    assert _agree(net) is ph.Status.REFUTED
+    assert isinstance(net.assemble(), ph.VectorField)

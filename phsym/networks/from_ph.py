@@ -4,6 +4,7 @@ shared and per-element parameters) and the unrolled pH composition of such a net
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 import weakref
 from collections.abc import Mapping, Sequence
@@ -14,7 +15,7 @@ import numpy as np
 import sympy as sp
 
 from .. import _sym
-from ..errors import GraphError, ModelError, PHSymTypeError, PHSymWarning, PortError
+from ..errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWarning, PortError
 from ..system import PHSystem
 from .elements import EdgeKernel, NetworkTemplate, NodeKernel
 from .graph import Graph
@@ -150,7 +151,21 @@ def ph_template(
                 )
     if problems:
         raise ModelError(problems, context="ph_template")
-    k = dims[0][3]
+    nk, ek, params = _kernels(nodes, edges, node_port, edge_port, dims[0][3])
+    tpl = NetworkTemplate(
+        name or f"{nodes[0][1].name}_{edges[0][1].name}",
+        nk[nodes[0][0]] if isinstance(node, PHSystem) else nk,
+        ek[edges[0][0]] if isinstance(edge, PHSystem) else ek,
+        params,
+        None if shared is None else tuple(shared),
+    )
+    _SOURCES[tpl] = _Source(nodes, edges, node_port, edge_port)
+    return tpl
+
+
+def _kernels(nodes, edges, node_port: str, edge_port: str, k: int):
+    """The node and edge kernels (by type name) and the parameters of the pH types, wired as
+    :func:`phsym.network` wires them (see :func:`ph_template`)."""
     taken = {x.name for _, s in (*nodes, *edges) for x in (*s.states, *s.params)}
     a = _fresh("a", k, taken)
     yh = _fresh("yh", k, taken)
@@ -167,15 +182,41 @@ def ph_template(
         ye = s.output(edge_port)
         ek[tname] = EdgeKernel(s.states, yh, yt, fe, -ye, ye, s.hamiltonian)
         params += [x for x in s.params if x not in params]
-    tpl = NetworkTemplate(
-        name or f"{nodes[0][1].name}_{edges[0][1].name}",
-        nk[nodes[0][0]] if isinstance(node, PHSystem) else nk,
-        ek[edges[0][0]] if isinstance(edge, PHSystem) else ek,
-        tuple(params),
-        None if shared is None else tuple(shared),
+    return nk, ek, tuple(params)
+
+
+def _fields(k: NodeKernel | EdgeKernel) -> tuple:
+    return tuple(
+        sp.ImmutableMatrix(v) if isinstance(v, sp.MatrixBase) else (tuple(v) if isinstance(v, tuple) else v)
+        for v in (getattr(k, f.name) for f in dataclasses.fields(k))
     )
-    _SOURCES[tpl] = _Source(nodes, edges, node_port, edge_port)
-    return tpl
+
+
+def _source_of(t: NetworkTemplate) -> _Source | None:
+    """The pH types ``t`` was made from by :func:`ph_template`, if it is still exactly what
+    they make now (its kernels and parameters rebuilt from them and compared, like a
+    derivation); else None (then ``t`` is proved from its kernels)."""
+    src = _SOURCES.get(t)
+    if src is None:
+        return None
+    try:
+        k = src.nodes[0][1].port(src.node_port).dim
+        nk, ek, params = _kernels(src.nodes, src.edges, src.node_port, src.edge_port, k)
+    except (PHSymError, KeyError, ValueError, TypeError):  # a type changed: no longer makes kernels
+        return None
+
+    def names(made: dict, kernel: Any, types: tuple[str, ...]) -> bool:
+        one = isinstance(kernel, (NodeKernel, EdgeKernel))
+        return len(made) == 1 if one else tuple(made) == types
+
+    same = (
+        names(nk, t.node, t.node_types)
+        and names(ek, t.edge, t.edge_types)
+        and params == t.params
+        and all(_fields(x) == _fields(y) for x, y in zip(nk.values(), t.node_kernels, strict=True))
+        and all(_fields(x) == _fields(y) for x, y in zip(ek.values(), t.edge_kernels, strict=True))
+    )
+    return src if same else None
 
 
 def unrolled_ph(net: Network) -> PHSystem | None:
@@ -186,7 +227,7 @@ def unrolled_ph(net: Network) -> PHSystem | None:
     from ..compose import network as compose_network
     from ..compose import rename, substitute
 
-    src = _SOURCES.get(net.template)
+    src = _source_of(net.template)
     if src is None:
         return None
     t, g = net.template, net.graph
