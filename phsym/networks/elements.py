@@ -230,8 +230,9 @@ class NetworkTemplate:
 
     The port symbols (``NodeKernel.coupling``, ``EdgeKernel.head`` / ``tail``) stand for the
     other side's values (the summed edge actions, the end nodes' outputs), which can be any
-    real: they must be declared with ``real=True`` and no other assumption. States may carry
-    assumptions (e.g. ``positive=True``): every copy keeps them, and the proofs hold there.
+    real: they must be declared with ``real=True`` and no other assumption. States may carry a
+    sign assumption (e.g. ``positive=True``; not ``integer=True``): every copy keeps it, and the
+    proofs hold there.
 
     ``shared``: the parameters with one value for the whole network (default: all of them).
     With ``shared`` given, every other parameter has one value per node (if node kernels use
