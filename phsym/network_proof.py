@@ -220,8 +220,12 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
         G = n.field.jacobian(a)
         try:
             dl = Deadline.after(time_limit)
-            affine = all(_sym.provably_zero(sp.diff(gij, ai), dl) for gij in G for ai in n.coupling)
             f0 = n.field.xreplace(dict.fromkeys(n.coupling, 0))
+            # G constant in a, and the field exactly f0 + G a: a zero second derivative alone
+            # passes a jump (Piecewise((a + 1, a > 0), (a, True)) has G = 1, f0 = 0)
+            affine = all(_sym.provably_zero(sp.diff(gij, ai), dl) for gij in G for ai in n.coupling) and all(
+                _sym.provably_zero(v, dl) for v in (n.field - f0 - G * a)
+            )
             conj = affine and all(
                 _sym.provably_zero(v, dl) for v in (G.T * _grad(n.hamiltonian, n.states) - n.output)
             )

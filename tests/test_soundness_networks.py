@@ -299,3 +299,19 @@ def test_attack_template_changed_after_ph_template_is_not_proved_from_the_types(
     net = tpl.on(Graph.line(2))
     assert _agree(net) is ph.Status.REFUTED
     assert isinstance(net.assemble(), ph.VectorField)
+
+
+def test_attack_node_field_with_a_jump_in_the_coupling_is_not_affine():
+    """Piecewise((a + 1, a > 0), (a, True)) has df/da = 1 and d2f/da2 = 0, so it passed as
+    affine with G = 1, f0 = 0: PROVED, though at a > 0 the node gains q and the unrolled loop
+    is refuted. The field must now equal f0 + G a exactly."""
+    q, a, z, yh, yt = sp.symbols("q a z yh yt", real=True)
+    field = -q + sp.Piecewise((a + 1, a > 0), (a, True))
+    node = NodeKernel((q,), (a,), [field], [q], hamiltonian=q**2 / 2)
+    edge = EdgeKernel((z,), (yh,), (yt,), [-yh + yt - z], [z], [-z], hamiltonian=z**2 / 2)
+    tpl = NetworkTemplate("t", node, edge)
+    net = tpl.on(Graph.line(2))
+    assert _agree(net) is ph.Status.REFUTED
+    (chk,) = ph.verify(net).checks
+    assert "field affine in its coupling input" in chk.reason
+    assert _at(_dHdt(tpl.on(ONE_EDGE).vector_field()), chk.counterexample) > 0
