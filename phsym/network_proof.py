@@ -21,6 +21,12 @@ The template then exports to CasADi and C at any N with code whose size does not
   When a fact fails, the one-edge network is searched for a counterexample (a genuine one:
   that graph is a network of the template); otherwise the verdict is INCONCLUSIVE and names
   the kernel and the fact.
+
+The edge fact is proved for all real ``y_h, y_t``: the port symbols carry no assumption
+beyond ``real`` (:class:`~phsym.NetworkTemplate` refuses one), since they stand for node
+outputs of any value. The facts about states are proved on the states' declared domain (their
+sympy assumptions), which every copy in the network keeps (:attr:`Network.states`); the
+certificate then names that domain and says that its invariance under the flow is not proved.
 """
 
 from __future__ import annotations
@@ -32,7 +38,8 @@ import sympy as sp
 from . import _sym
 from ._deadline import DEFAULT_TIME_LIMIT
 from .errors import PHSymTypeError
-from .networks.from_ph import _SOURCES, network, ph_template
+from .networks.elements import _restriction
+from .networks.from_ph import _source_of, network, ph_template
 from .networks.graph import Graph
 from .networks.network import Network
 from .prove import DEFAULT_SAMPLES
@@ -63,7 +70,7 @@ def verify_network(
     if not isinstance(net, Network):
         raise PHSymTypeError(f"verify_network: expected a Network, found {type(net).__name__}")
     t = net.template
-    src = _SOURCES.get(t)
+    src = _source_of(t)  # the pH types, if t is still exactly what ph_template made of them
     if src is not None:
         res = _verify_from_types(net, src, samples, time_limit, verify, lower_bound, require_lower_bound)
     else:
@@ -102,7 +109,7 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
             "pH types",
             f"{copies('node', src.nodes)}, {copies('edge', src.edges)} "
             f"({net.graph.n_nodes} and {net.graph.n_edges} here; the proof holds for any graph and any "
-            "assignment of the types)",
+            f"assignment of the types){_domain(net)}",
             parts=(
                 *(
                     Certificate(r.claim, "cited", f"proof of {label} type {s.name!r}", parts=(r.certificate,))
@@ -164,6 +171,22 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
     )
 
 
+def _domain(net: Network) -> str:
+    """The certificate's note on the domain: empty when every type's states are plain reals;
+    else the states' assumptions, which every copy keeps (:attr:`Network.states`), and that
+    their invariance under the flow is not part of the proof."""
+    t = net.template
+    seen = dict.fromkeys(s for k in (*t.node_kernels, *t.edge_kernels) for s in k.states)
+    restricted = [(s, _restriction(s)) for s in seen if _restriction(s)]
+    if not restricted:
+        return ""
+    return (
+        f"; on the states' declared domain ({'; '.join(f'{s.name} {r}' for s, r in restricted)}: every "
+        f"copy, e.g. {restricted[0][0].name}_1, carries it); that the flow keeps the states in it is not "
+        "proved"
+    )
+
+
 def _grad(H: sp.Expr, xs: Sequence[sp.Symbol]) -> sp.Matrix:
     return sp.Matrix([sp.diff(H, s) for s in xs])
 
@@ -197,15 +220,31 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
         G = n.field.jacobian(a)
         try:
             dl = Deadline.after(time_limit)
-            affine = all(_sym.provably_zero(sp.diff(gij, ai), dl) for gij in G for ai in n.coupling)
             f0 = n.field.xreplace(dict.fromkeys(n.coupling, 0))
+            # G constant in a, and the field exactly f0 + G a: a zero second derivative alone
+            # passes a jump (Piecewise((a + 1, a > 0), (a, True)) has G = 1, f0 = 0)
+            affine = all(_sym.provably_zero(sp.diff(gij, ai), dl) for gij in G for ai in n.coupling) and all(
+                _sym.provably_zero(v, dl) for v in (n.field - f0 - G * a)
+            )
             conj = affine and all(
                 _sym.provably_zero(v, dl) for v in (G.T * _grad(n.hamiltonian, n.states) - n.output)
             )
         except TimeLimitError as exc:
             r = time_limit_result(CLAIM, exc)
             return VerificationResult(t.name, CLAIM, r.status, (r,))
-        if not affine:
+        # the edge fact is proved for real y_h, y_t: it covers the network only where the node
+        # outputs, which take their places, are real (q log q is not, for q < 0)
+        unreal = [i for i, h in enumerate(n.output) if h.is_real is not True]
+        if unreal:
+            facts.append(
+                CheckResult(
+                    f"{who('node', tname)}: output real",
+                    Status.INCONCLUSIVE,
+                    reason=f"output entries {unreal} (0-based) are not shown real on the states' domain "
+                    "(the edge fact is proved for real y_h, y_t)",
+                )
+            )
+        elif not affine:
             facts.append(
                 CheckResult(
                     f"{who('node', tname)}: field affine in its coupling input",
@@ -254,7 +293,8 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
             CLAIM,
             "kernel energy balance",
             "dH/dt = sum_i grad H_n . f0(x_i) + sum_j (y_h.w_h + y_t.w_t + grad H_e.f_e) <= 0 for any graph "
-            "(node field affine in a with the conjugate output)",
+            f"(node field affine in a with the conjugate output, which is real; y_h, y_t any reals)"
+            f"{_domain(net)}",
             parts=tuple(f.certificate for f in facts),
         )
         checks.append(CheckResult(CLAIM, Status.PROVED, certificate=cert))
@@ -263,8 +303,10 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
         failed = facts[fi]
         ni, ej = about[fi]
         one = t.on(Graph(2, (1,), (0,)), node_type=(ni, ni), edge_type=(ej,)).vector_field()
+        # one.params: the run-time parameters (shared ones, <p>_1, <p>_2, <p>_e1), every one a
+        # distinct symbol from the states (NetworkTemplate refuses names that would merge them)
         d = verify_dynamics(
-            one.field, one.states, one.hamiltonian, t.params, samples=samples, time_limit=time_limit
+            one.field, one.states, one.hamiltonian, one.params, samples=samples, time_limit=time_limit
         )
         if d.status is Status.REFUTED:
             (c,) = d.checks
@@ -299,7 +341,15 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
         ):
             for tname, k in zip(names, kernels, strict=True):
                 label = f"H_{kind}" + (f" (type {tname!r})" if het else "")
-                checks.append(cn(k.hamiltonian, f"{label} >= 0", variables=k.states, samples=samples))
+                checks.append(
+                    cn(
+                        k.hamiltonian,
+                        f"{label} >= 0",
+                        variables=k.states,
+                        samples=samples,
+                        deadline=Deadline.after(time_limit),
+                    )
+                )
     return VerificationResult(
         subject=t.name,
         claim=CLAIM + (" and H >= 0" if require_lower_bound else ""),
