@@ -173,7 +173,7 @@ def provably_zero(expr: sp.Expr, deadline: Deadline = NO_DEADLINE) -> bool:
     """True if a rewriting of ``expr`` is literally 0 (sound; may miss).
 
     Raises :class:`~phsym._deadline.TimeLimitError` at ``deadline``."""
-    expr = sp.sympify(expr)
+    expr = exact(expr)
     if expr == 0:
         return True
     with deadline.bounded("assumptions"):
@@ -188,7 +188,7 @@ def is_zero(
     """Three-valued zero test: True (proved), False (nonzero at a point, at 50 digits), None.
 
     Raises :class:`~phsym._deadline.TimeLimitError` at ``deadline``."""
-    expr = sp.sympify(expr)
+    expr = exact(expr)
     if expr == 0:
         return True
     with deadline.bounded("expand"):
@@ -208,6 +208,7 @@ def nonzero_point(
     """A point (symbol -> float) where ``expr`` is nonzero at 50 significant digits, if found.
 
     Raises :class:`~phsym._deadline.TimeLimitError` at ``deadline``."""
+    expr = exact(expr)
     syms = sort_symbols(expr.free_symbols)
     sampler = Sampler(syms)
     for _ in range(samples):
@@ -223,22 +224,97 @@ def nonzero_point(
 # numeric evaluation
 
 
-def eval_hp(expr: sp.Expr, point: Mapping[sp.Symbol, float]) -> sp.Float | None:
-    """Evaluate ``expr`` at the exact binary values of ``point`` with 50 significant digits.
+def exact(obj):
+    """``obj`` with every sympy ``Float`` replaced by the exact rational of its binary value.
 
-    Returns ``None`` if the value is not a finite real number there.
+    Every proof and every re-check works on exact numbers: a Python float such as ``1/3``
+    in a model is read as the binary number it stores (6004799503160661/2**54), not as the
+    decimal it prints as, and never rounded again. Unchanged (the same object) when there
+    are no Floats. Accepts expressions and matrices.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> exact(sp.Float(0.5) * sp.Symbol("x"))
+    x/2
+    >>> exact(sp.sympify(1 / 3)) == sp.Rational(1, 3)
+    False
     """
-    subs = {s: sp.Rational(float(v)) for s, v in point.items()}
+    if not isinstance(obj, sp.MatrixBase):
+        obj = sp.sympify(obj)
+    if not obj.has(sp.Float):
+        return obj
+    return obj.xreplace({f: sp.Rational(f) for f in obj.atoms(sp.Float)})
+
+
+def _exact_point(point: Mapping[sp.Symbol, float]) -> dict[sp.Symbol, sp.Rational]:
+    return {s: sp.Rational(float(v)) for s, v in point.items()}
+
+
+def eval_certified(expr: sp.Expr, point: Mapping[sp.Symbol, float], digits: int = HP_DIGITS):
+    """The value of ``expr`` at the exact binary values of ``point``, only when it is certain.
+
+    The point's values (and any Floats of ``expr``) are substituted as exact rationals;
+    an exactly rational result is returned as it is. Otherwise sympy's ``evalf`` is run
+    with ``strict=True``: it raises ``PrecisionExhausted`` unless every digit it returns
+    is correct (its error bounds track cancellation; working precision up to its default
+    ``maxn``), first at ``digits`` significant digits, then at 15 (enough for a sign).
+    Returns ``None`` ("no value": the point is skipped) when the value is not finite, not
+    a number, or cannot be certified -- e.g. ``cosh(200)**2 - sinh(200)**2 - 1``, whose
+    plain ``evalf`` is ``-0.e+14``, a number with no correct digit.
+    """
     try:
-        val = sp.sympify(expr).evalf(HP_DIGITS, subs=subs)
+        val = exact(expr).xreplace(_exact_point(point))
     except (TypeError, ValueError, ZeroDivisionError):
         return None
     if not val.is_number or val.has(sp.nan, sp.zoo, sp.oo, -sp.oo):
         return None
-    re, im = val.as_real_imag()
-    if abs(im) > NONZERO_THRESHOLD:
+    if val.is_Rational:
+        return val
+    for n in (digits, 15):
+        try:
+            out = val.evalf(n, strict=True)
+        except sp.core.evalf.PrecisionExhausted:
+            continue
+        except (TypeError, ValueError, ZeroDivisionError):
+            return None
+        if not out.is_number or out.has(sp.nan, sp.zoo, sp.oo, -sp.oo):
+            return None
+        return out
+    return None
+
+
+def eval_hp(expr: sp.Expr, point: Mapping[sp.Symbol, float]) -> sp.Float | None:
+    """Evaluate ``expr`` at the exact binary values of ``point`` with 50 significant digits.
+
+    Returns ``None`` if the value is not a finite real number there, or if its digits are
+    not certain (see :func:`eval_certified`): a value is used only when it is right.
+    """
+    val = eval_certified(expr, point)
+    if val is None:
         return None
-    return sp.Float(re, HP_DIGITS)
+    if val.is_Rational:
+        return sp.Float(val, HP_DIGITS)
+    if not isinstance(val, sp.Float):
+        return None  # complex, or real only up to an uncertified imaginary part
+    return sp.Float(val, HP_DIGITS)
+
+
+def nonreal_value(expr: sp.Expr, point: Mapping[sp.Symbol, float]) -> sp.Expr | None:
+    """The value of ``expr`` at ``point`` if it is certainly not real, else ``None``.
+
+    Certain: the certified value (see :func:`eval_certified`) has an imaginary part larger
+    than 1e-40 times its modulus, far above its relative error."""
+    val = eval_certified(expr, point)
+    if val is None or val.is_Rational or isinstance(val, sp.Float):
+        return None
+    re, im = val.as_real_imag()
+    if not (im.is_number and re.is_number):
+        return None
+    mod = sp.sqrt(re**2 + im**2).evalf(15)
+    if abs(im) > mod * sp.Float("1e-40") and abs(im) > NONZERO_THRESHOLD:
+        return val
+    return None
 
 
 class Sampler:
