@@ -11,6 +11,16 @@ rewriting, simplification and evaluation step is bounded by it; at the deadline
 ``prove_*``/``refute_*`` raise :class:`phsym._deadline.TimeLimitError` (a ``TimeoutError``)
 and ``check_*`` return INCONCLUSIVE with the reason "time limit reached in <step>" -- never
 PROVED or REFUTED because of the limit. A counterexample re-checked before the deadline stands.
+
+Exact numbers: every function reads a sympy ``Float`` (a Python float in a model) as the
+exact rational of its binary value (:func:`phsym._sym.exact`) before any proof step, so
+that no elimination or zero test rounds: ``1/3`` as a float is 6004799503160661/2**54, and
+``[[3, 1], [1, 1/3]]`` is refuted (its determinant is -2**-54). Certificates of claims
+about floats say so.
+
+Real values: a claim ``e >= 0`` or ``M >= 0`` is about real numbers. A proof is given only
+for expressions proved real wherever they are defined (:func:`prove_real`); one that is
+not real at a point (re-checked at 50 digits) is refuted there.
 """
 
 from __future__ import annotations
@@ -33,9 +43,11 @@ from .results import Certificate, CheckResult, Status
 __all__ = [
     "check_nonnegative",
     "check_psd",
+    "check_real",
     "prove_nonnegative",
     "prove_positive",
     "prove_psd",
+    "prove_real",
     "refute_nonnegative",
     "refute_psd",
 ]
@@ -170,7 +182,9 @@ def prove_nonnegative(
     >>> prove_nonnegative(p) is None
     True
     """
-    expr = sp.sympify(expr)
+    expr = _sym.exact(expr)
+    if _not_real_part(expr, deadline) is not None:
+        return None
     if _negative_somewhere(expr, strict=False, deadline=deadline):
         return None
     for form in _sign_rewrites(expr, deadline):
@@ -185,7 +199,9 @@ def prove_nonnegative(
 
 def prove_positive(expr: sp.Expr, *, deadline: Deadline = NO_DEADLINE) -> Certificate | None:
     """Prove ``expr > 0`` by sign rules on equal forms of it (see :func:`prove_nonnegative`)."""
-    expr = sp.sympify(expr)
+    expr = _sym.exact(expr)
+    if _not_real_part(expr, deadline) is not None:
+        return None
     with deadline.bounded("sign rules"):
         positive = expr.is_positive is True
     if positive:
@@ -262,6 +278,147 @@ def _prove_quadratic_form(
 
 
 # ---------------------------------------------------------------------------
+# real values
+
+# real at every real point of their (real) arguments where they are defined
+_REAL_FUNCTIONS = (
+    sp.exp, sp.sin, sp.cos, sp.tan, sp.cot, sp.sec, sp.csc, sp.sinh, sp.cosh, sp.tanh, sp.coth,
+    sp.sech, sp.csch, sp.atan, sp.acot, sp.asinh, sp.erf, sp.erfc, sp.Abs, sp.sign, sp.Heaviside,
+    sp.Max, sp.Min, sp.floor, sp.ceiling, sp.atan2,
+)  # fmt: skip
+
+
+def _not_real_part(expr: sp.Expr, deadline: Deadline = NO_DEADLINE) -> sp.Expr | None:
+    """``None`` if ``expr`` is proved real wherever it is defined, else a subexpression of it
+    that is not proved real (the one to fix, e.g. ``sqrt(q)`` for a real ``q``).
+
+    Rules: sympy's ``is_extended_real`` under the symbols' assumptions; sums and products
+    of reals; integer powers of reals; any real power of a base proved nonnegative
+    (:func:`prove_nonnegative`); ``log`` of a nonnegative argument; the real functions
+    above (``exp``, ``sin``, ``tanh``, ``atan``, ``Abs``, ...) of real arguments;
+    ``re``/``im``; ``Piecewise`` of real branches. "Where defined": poles (``1/q`` at
+    ``q = 0``, ``log 0``) are not values, so they do not count against realness."""
+    with deadline.bounded("assumptions"):
+        known = expr.is_extended_real
+    if known is True:
+        return None
+    if known is False or expr.is_Atom:
+        return expr
+    if isinstance(expr, (sp.re, sp.im)):
+        return None
+    if expr.is_Add or expr.is_Mul:
+        return next((b for b in (_not_real_part(a, deadline) for a in expr.args) if b is not None), None)
+    if isinstance(expr, sp.Piecewise):
+        return next((b for b in (_not_real_part(e, deadline) for e, _ in expr.args) if b is not None), None)
+    if expr.is_Pow:
+        base, ex = expr.args
+        bad = _not_real_part(base, deadline) or _not_real_part(ex, deadline)
+        if bad is not None:
+            return bad
+        if ex.is_integer is True or base.is_nonnegative is True:
+            return None
+        return None if prove_nonnegative(base, deadline=deadline) is not None else expr
+    if isinstance(expr, sp.log):
+        (a,) = expr.args
+        bad = _not_real_part(a, deadline)
+        if bad is not None:
+            return bad
+        return None if a.is_nonnegative is True or prove_nonnegative(a, deadline=deadline) else expr
+    if isinstance(expr, _REAL_FUNCTIONS):
+        return next((b for b in (_not_real_part(a, deadline) for a in expr.args) if b is not None), None)
+    return expr
+
+
+def prove_real(expr: sp.Expr, *, deadline: Deadline = NO_DEADLINE) -> Certificate | None:
+    """Prove ``expr`` real-valued wherever it is defined, for all values of its symbols
+    allowed by their assumptions (see :func:`_not_real_part` for the rules).
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> from phsym.prove import prove_real
+    >>> q = sp.Symbol("q", real=True); k = sp.Symbol("k", positive=True)
+    >>> prove_real(sp.sqrt(k) * sp.tanh(q) / (q - 1)).method
+    'real rules'
+    >>> prove_real(sp.sqrt(q)) is None, prove_real(sp.sqrt(k - 1)) is None
+    (True, True)
+    """
+    expr = _sym.exact(expr)
+    if _not_real_part(expr, deadline) is not None:
+        return None
+    return Certificate(f"{_short(expr)} real", "real rules", "real wherever defined")
+
+
+def refute_real(
+    expr: sp.Expr, rng: np.random.Generator, samples: int = 40, *, deadline: Deadline = NO_DEADLINE
+) -> tuple[dict, sp.Expr] | None:
+    """A point (in the symbols' domains) where ``expr`` is certainly not real, and the value
+    there (certified, see :func:`phsym._sym.nonreal_value`), if sampling finds one."""
+    expr = _sym.exact(expr)
+    sampler = _sym.Sampler(_sym.sort_symbols(expr.free_symbols))
+    for k in range(samples):
+        point = sampler.point(sampler.sample(rng)) if sampler.symbols or k == 0 else None
+        if point is None:
+            break
+        with deadline.bounded("evalf"):
+            val = _sym.nonreal_value(expr, point)
+        if val is not None:
+            return point, val
+    return None
+
+
+def check_real(
+    entries: Sequence[tuple[str, sp.Expr]],
+    claim: str,
+    rng: np.random.Generator | None = None,
+    deadline: Deadline = NO_DEADLINE,
+) -> CheckResult:
+    """Three-outcome check that every ``(label, expr)`` is real-valued wherever defined.
+
+    PROVED by :func:`prove_real`; REFUTED at a point where an entry is not real (certified
+    value), naming the entry; INCONCLUSIVE naming the first entry not proved real, its
+    subexpression that is not, and the symbols whose assumptions would decide it."""
+    rng = np.random.default_rng(7) if rng is None else rng
+    unknown: list[str] = []
+    try:
+        for label, e in entries:
+            e = _sym.exact(e)
+            bad = _not_real_part(e, deadline)
+            if bad is None:
+                continue
+            found = refute_real(e, rng, deadline=deadline)
+            if found is not None:
+                point, val = found
+                return CheckResult(
+                    claim,
+                    Status.REFUTED,
+                    counterexample=point,
+                    reason=f"{label} = {_short(e)} is not real there: {sp.N(val, 6)}",
+                    evidence={"entry": label, "value": val},
+                )
+            syms = _sym.names(bad.free_symbols) or "its symbols"
+            unknown.append(
+                f"{label} = {_short(e)}: {_short(bad)} not proved real (declare {syms} with "
+                "assumptions that make it real, e.g. positive=True or nonnegative=True)"
+            )
+    except TimeLimitError as exc:
+        return time_limit_result(claim, exc)
+    if unknown:
+        more = f" (and {len(unknown) - 1} more)" if len(unknown) > 1 else ""
+        return CheckResult(claim, Status.INCONCLUSIVE, reason=unknown[0] + more)
+    return CheckResult(
+        claim,
+        Status.PROVED,
+        certificate=Certificate(
+            claim,
+            "real rules",
+            f"{len(entries)} expressions real wherever defined (sympy's assumptions; sums, products, "
+            "integer powers of reals; powers and log of nonnegatives; real functions of reals)",
+        ),
+    )
+
+
+# ---------------------------------------------------------------------------
 # matrices
 
 
@@ -294,10 +451,12 @@ def prove_psd(M: sp.MatrixBase, label: str = "R", *, deadline: Deadline = NO_DEA
     >>> prove_psd(sp.Matrix([[a, b], [b, a]])) is None   # needs a >= b
     True
     """
-    M = sp.ImmutableMatrix(M)
+    M = _sym.exact(sp.ImmutableMatrix(M))
     n = M.rows
     if M.shape != (n, n):
         raise ValueError(f"{label}: expected a square matrix, found {M.shape}")
+    if any(_not_real_part(e, deadline) is not None for _, _, e in _sym.nonzero_items(M)):
+        return None  # LDL^T and the sign rules are about real numbers
     with deadline.bounded("expand"):
         zero = all(e == 0 or sp.expand(e) == 0 for e in M)
     if zero:
@@ -503,7 +662,7 @@ def refute_psd(
 
     Raises :class:`~phsym._deadline.TimeLimitError` if ``deadline`` passes before a
     counterexample is confirmed."""
-    M = sp.ImmutableMatrix(M)
+    M = _sym.exact(sp.ImmutableMatrix(M))
     symbols = _sym.sort_symbols(M.free_symbols)
     with deadline.bounded("lambdify"):
         f = _sym.lambdify(symbols, M)
@@ -552,7 +711,7 @@ def refute_nonnegative(
     user's guess is checked exactly like a sampled point. Raises
     :class:`~phsym._deadline.TimeLimitError` if ``deadline`` passes before a
     counterexample is confirmed."""
-    expr = sp.sympify(expr)
+    expr = _sym.exact(expr)
     for cand in candidates:
         point = {s: float(v) for s, v in cand.items() if s in expr.free_symbols}
         missing = expr.free_symbols - set(point)
@@ -597,6 +756,81 @@ def time_limit_result(claim: str, exc: TimeLimitError) -> CheckResult:
     return CheckResult(claim, Status.INCONCLUSIVE, reason=reason, evidence={"time_limit": exc.step})
 
 
+def _exact_psd_witness(M: sp.MatrixBase) -> _Witness | None:
+    """For a matrix of rational numbers that is not PSD: an integer vector ``v`` with
+    ``v^T M v < 0``, computed exactly (no rounding can hide it); else ``None``.
+
+    Schur complements ``S`` of a positive definite leading block ``P`` (exact rationals):
+    a negative diagonal entry ``S[i,i]`` gives ``v = (-P^-1 M[P,i], e_i)`` with
+    ``v^T M v = S[i,i]``; a zero diagonal with ``S[i,j] != 0`` gives ``w = e_j - e_i/(2 S[i,j])``
+    with ``w^T S w = -1``."""
+    n = M.rows
+    if n > 40 or not all(e.is_Rational for e in M):
+        return None
+    A = (sp.Matrix(M) + sp.Matrix(M).T) / 2  # v^T M v = v^T sym(M) v
+    P: list[int] = []
+    while True:
+        rest = [i for i in range(n) if i not in P]
+        if not rest:
+            return None
+        if P:
+            X = A.extract(P, P).LUsolve(A.extract(P, rest))
+            S = A.extract(rest, rest) - A.extract(P, rest).T * X
+        else:
+            X = sp.zeros(0, len(rest))
+            S = A.extract(rest, rest)
+        k = len(rest)
+        w = sp.zeros(k, 1)
+        neg = [a for a in range(k) if S[a, a] < 0]
+        pos = [a for a in range(k) if S[a, a] > 0]
+        if neg:
+            w[neg[0]] = 1
+        elif pos:
+            P.append(rest[pos[0]])
+            continue
+        else:
+            off = [(a, b) for a in range(k) for b in range(k) if a != b and S[a, b] != 0]
+            if not off:
+                return None  # S = 0: M is PSD
+            a, b = off[0]
+            w[b] = 1
+            w[a] = -1 / (2 * S[a, b])
+        v = sp.zeros(n, 1)
+        vP = -X * w
+        for t, i in enumerate(rest):
+            v[i] = w[t]
+        for t, i in enumerate(P):
+            v[i] = vP[t]
+        v = v * sp.ilcm(*[x.q for x in v])
+        v = v / sp.igcd(*[x.p for x in v if x != 0])
+        val = (v.T * A * v)[0, 0]
+        vec = tuple(float(x) for x in v)
+        if not val < 0 or any(sp.Rational(f) != x for f, x in zip(vec, v, strict=True)):
+            return None  # (entries beyond 2**53 are not floats exactly)
+        return _Witness({}, val, vec)
+
+
+_FLOATS = "floats read as their exact binary values"
+
+
+def _floats_noted(cert: Certificate, claim: str, floats: bool) -> Certificate:
+    detail = f"{cert.detail}; {_FLOATS}" if floats and cert.detail else (_FLOATS if floats else cert.detail)
+    return Certificate(claim, cert.method, detail, cert.data, cert.parts)
+
+
+def _not_real_result(claim: str, real: CheckResult) -> CheckResult:
+    """``claim`` (about real numbers) refuted or left open by the realness check ``real``."""
+    if real.status is Status.REFUTED:
+        return CheckResult(
+            claim,
+            Status.REFUTED,
+            counterexample=real.counterexample,
+            reason=f"{real.reason} (the claim is about real values)",
+            evidence=dict(real.evidence),
+        )
+    return CheckResult(claim, Status.INCONCLUSIVE, reason=f"needs real values: {real.reason}")
+
+
 def check_psd(
     M: sp.MatrixBase,
     label: str = "R",
@@ -606,6 +840,9 @@ def check_psd(
 ) -> CheckResult:
     """PROVED (certificate), REFUTED (point and vector, 50-digit re-check) or INCONCLUSIVE.
 
+    Floats are read as their exact binary values (see the module docstring); a matrix of
+    numbers that is not PSD is refuted by an exact vector even where rounding hides it.
+    An entry not real at a point refutes the claim; one not proved real leaves it open.
     At ``deadline`` the result is INCONCLUSIVE with "time limit reached in <step>" (unless a
     counterexample was confirmed before it).
 
@@ -616,16 +853,28 @@ def check_psd(
     >>> a, b = sp.symbols("a b", positive=True)
     >>> check_psd(sp.Matrix([[a, b], [b, a]])).status
     <Status.REFUTED: 'refuted'>
+    >>> r = check_psd(sp.Matrix([[3, 1], [1, 1 / 3]]))   # det = -2**-54 exactly
+    >>> r.status, r.evidence["vector"], r.evidence["value"]
+    (<Status.REFUTED: 'refuted'>, (-1.0, 3.0), -3/18014398509481984)
     """
     rng = np.random.default_rng(0) if rng is None else rng
     claim = f"{label} >= 0"
+    M = sp.ImmutableMatrix(M)
+    floats = M.has(sp.Float)
+    M = _sym.exact(M)
+    entries = [(f"{label}[{i},{j}]", e) for i, j, e in _sym.nonzero_items(M) if j >= i]
+    real = check_real(entries, f"{label} real", deadline=deadline)
+    if real.status is Status.REFUTED:
+        return _not_real_result(claim, real)
     # a counterexample first: it is certain (50 digits) and spares hopeless proof attempts
     try:
         wit = refute_psd(M, rng, samples, deadline=deadline)
-        if wit is None:
+        if wit is None and not M.free_symbols:
+            wit = _exact_psd_witness(M)
+        if wit is None and real.status is Status.PROVED:
             cert = prove_psd(M, label, deadline=deadline)
             if cert is not None:
-                return CheckResult(claim, Status.PROVED, certificate=cert)
+                return CheckResult(claim, Status.PROVED, certificate=_floats_noted(cert, claim, floats))
     except TimeLimitError as exc:
         return time_limit_result(claim, exc)
     if wit is not None:
@@ -638,6 +887,8 @@ def check_psd(
             ),
             evidence={"vector": wit.vector, "value": wit.value},
         )
+    if real.status is not Status.PROVED:
+        return _not_real_result(claim, real)
     return CheckResult(
         claim,
         Status.INCONCLUSIVE,
@@ -655,20 +906,24 @@ def check_nonnegative(
     deadline: Deadline = NO_DEADLINE,
 ) -> CheckResult:
     """Three-outcome check of ``expr >= 0`` (see :func:`prove_nonnegative`); ``candidates``
-    are points to try first in the search for a counterexample. At ``deadline`` the result
-    is INCONCLUSIVE with "time limit reached in <step>" (see :func:`check_psd`)."""
+    are points to try first in the search for a counterexample. Floats are read as their
+    exact binary values; a value not real at a point refutes the claim, one not proved
+    real leaves it open. At ``deadline`` the result is INCONCLUSIVE with "time limit
+    reached in <step>" (see :func:`check_psd`)."""
     rng = np.random.default_rng(0) if rng is None else rng
+    expr = sp.sympify(expr)
+    floats = expr.has(sp.Float)
+    expr = _sym.exact(expr)
+    real = check_real([("the expression", expr)], "real", deadline=deadline)
+    if real.status is Status.REFUTED:
+        return _not_real_result(claim, real)
     try:
         # first: certain, spares hopeless proofs
         wit = refute_nonnegative(expr, rng, samples, candidates, deadline=deadline)
-        if wit is None:
+        if wit is None and real.status is Status.PROVED:
             cert = prove_nonnegative(expr, variables, deadline=deadline)
             if cert is not None:
-                return CheckResult(
-                    claim,
-                    Status.PROVED,
-                    certificate=Certificate(claim, cert.method, cert.detail, cert.data, cert.parts),
-                )
+                return CheckResult(claim, Status.PROVED, certificate=_floats_noted(cert, claim, floats))
     except TimeLimitError as exc:
         return time_limit_result(claim, exc)
     if wit is not None:
@@ -679,6 +934,8 @@ def check_nonnegative(
             reason=f"value {sp.N(wit.value, 6)} at the counterexample",
             evidence={"value": wit.value},
         )
+    if real.status is not Status.PROVED:
+        return _not_real_result(claim, real)
     return CheckResult(
         claim,
         Status.INCONCLUSIVE,

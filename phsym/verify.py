@@ -28,6 +28,7 @@ from .prove import (
     DEFAULT_SAMPLES,
     check_nonnegative,
     check_psd,
+    check_real,
     prove_nonnegative,
     prove_positive,
     time_limit_result,
@@ -40,6 +41,7 @@ __all__ = ["match", "verify", "verify_dynamics", "verify_match"]
 SKEW = "J + J^T = 0"
 SYM = "R = R^T"
 PSD = "R >= 0"
+REAL = "H, J, R, g real"
 
 
 @dataclass(frozen=True)
@@ -118,6 +120,7 @@ def _entrywise(
 
 def _entrywise_until(M: sp.MatrixBase, label: str, sign: int, claim: str, deadline: Deadline) -> CheckResult:
     rng = np.random.default_rng(1)
+    M = _sym.exact(M)  # floats as their exact binary values
     op = "+" if sign > 0 else "-"
     unknown = []
     # only pairs with a structurally nonzero entry can fail
@@ -571,6 +574,59 @@ def _fill(point: Mapping[sp.Symbol, float] | None, symbols: Sequence[sp.Symbol])
     return out
 
 
+_REAL_ATTR = "_phsym_real"
+
+
+def _matrix_entries(label: str, M: sp.MatrixBase) -> list[tuple[str, sp.Expr]]:
+    return [(f"{label}[{i},{j}]", e) for i, j, e in _sym.nonzero_items(M)]
+
+
+def _real_values(system: PHSystem, time_limit: float | None = DEFAULT_TIME_LIMIT) -> CheckResult:
+    """``H``, ``J``, ``R`` and every port's ``g`` are real-valued wherever defined, on the
+    domain the symbols' assumptions declare (computed once per system object and time limit).
+
+    The pH argument (``grad H^T J grad H = 0``, ``-grad H^T R grad H <= 0``, ``y^T u`` the
+    power) is about real numbers: ``H = sqrt(q)`` with ``q`` real, or ``R`` with an entry
+    ``sqrt(k - 1)`` for ``k > 0``, is refuted at a point where it is not real."""
+    memo = system.__dict__.setdefault(_REAL_ATTR, {})
+    cached = memo.get(time_limit)
+    if cached is not None:
+        return cached
+    entries = [("H", system.hamiltonian), *_matrix_entries("J", system.J), *_matrix_entries("R", system.R)]
+    for p in system.ports.values():
+        entries += _matrix_entries(f"port {p.name!r}: g", p.g)
+    out = check_real(entries, REAL, deadline=Deadline.after(time_limit))
+    memo[time_limit] = out
+    return out
+
+
+def _needs_real(result: CheckResult, real: CheckResult) -> CheckResult:
+    """A PROVED ``result`` stands only on real values: with ``real`` not proved it is
+    INCONCLUSIVE (``real`` is reported as its own check, REFUTED or INCONCLUSIVE)."""
+    if result.status is not Status.PROVED:
+        return result
+    if real.status is Status.PROVED:
+        cert = result.proof
+        return CheckResult(
+            result.claim,
+            Status.PROVED,
+            certificate=Certificate(
+                cert.claim, cert.method, cert.detail, cert.data, (*cert.parts, real.proof)
+            ),
+        )
+    return CheckResult(
+        result.claim,
+        Status.INCONCLUSIVE,
+        reason=f"proved for real values only, and {real.claim} is {real.status.value}: {real.reason}",
+    )
+
+
+def _listed(real: CheckResult) -> tuple[CheckResult, ...]:
+    """The realness check as its own entry of a result's checks when it is not proved
+    (when proved, its certificate is a part of the inequality's, see :func:`_needs_real`)."""
+    return () if real.status is Status.PROVED else (real,)
+
+
 def verify(
     system: PHSystem,
     *,
@@ -581,9 +637,13 @@ def verify(
     r"""Verify the pH structure of a system and its passivity with respect to all its ports.
 
     Checks ``J + J^T = 0``, ``R = R^T``, ``R >= 0`` and the dissipation inequality
-    ``dH/dt <= sum_p y_p^T u_p`` (for a system without ports: ``dH/dt <= 0``). With
+    ``dH/dt <= sum_p y_p^T u_p`` (for a system without ports: ``dH/dt <= 0``), and that
+    ``H``, ``J``, ``R`` and the ports' ``g`` are real-valued wherever defined on the declared
+    domain (see :func:`_real_values`: a part of the dissipation inequality's certificate,
+    or, when not proved, its own check ``"H, J, R, g real"``). With
     ``require_lower_bound=True`` also ``H >= 0`` (passivity proper rather than
-    cyclo-passivity).
+    cyclo-passivity). Floats in the model are read as their
+    exact binary values (``0.1`` is 3602879701896397/2**55).
 
     Parameters
     ----------
@@ -677,7 +737,8 @@ def verify(
         else:
             reason = r.reason if r.status is Status.INCONCLUSIVE else f"J skew not proved: {st.skew.reason}"
             passivity = CheckResult(claim, Status.INCONCLUSIVE, reason=reason)
-    checks = [*pieces, passivity]
+    real = _real_values(system, time_limit)
+    checks = [*pieces, _needs_real(passivity, real), *_listed(real)]
     if require_lower_bound:
         checks.append(lower_bound(system, samples, time_limit))
     checks = [
@@ -732,7 +793,10 @@ def verify_dynamics(
     ``H`` (then ``dH/dt = -grad H^T R grad H``); or ``supply - dH/dt`` shown nonnegative
     (sign rules on equal forms, or a quadratic form ``w^T Q w`` in monomials of the
     states/inputs with ``Q`` proved PSD). Otherwise a 50-digit-checked counterexample, or
-    INCONCLUSIVE with the reason.
+    INCONCLUSIVE with the reason. Each needs ``f``, ``H`` and ``supply`` real-valued where
+    defined (a part of the certificate; when not proved, a second check ``"f, H, supply
+    real"``, refuted at a point where one is not real, else inconclusive). Floats are read as their exact
+    binary values.
 
     Examples
     --------
@@ -765,7 +829,13 @@ def verify_dynamics(
         problems.append(f"symbols {_sym.names(notreal)} are not declared real")
     if problems:
         raise ModelError(problems, context="verify_dynamics")
+    F, H, S = _sym.exact(F), _sym.exact(H), _sym.exact(S)
     claim = "dH/dt <= 0" if S == 0 else f"dH/dt <= {S}"
+    real = check_real(
+        [*_matrix_entries("f", F), ("hamiltonian", H), ("supply", S)],
+        "f, H, supply real",
+        deadline=Deadline.after(time_limit),
+    )
     deadline = Deadline.after(time_limit)  # of the inequality's check, from here
     gH = sp.Matrix([sp.diff(H, s) for s in states])
     dHdt = (gH.T * F)[0, 0]
@@ -780,12 +850,19 @@ def verify_dynamics(
         except TimeLimitError:
             same_H = False
         same_H = same_H and tuple(form.states) == states
-        if m.status is Status.PROVED and v.status is Status.PROVED and same_H and not form.ports and S == 0:
+        if (
+            m.status is Status.PROVED
+            and v.status is Status.PROVED
+            and real.status is Status.PROVED
+            and same_H
+            and not form.ports
+            and S == 0
+        ):
             cert = Certificate(
                 claim,
                 "match to verified pH form",
                 f"f = (J - R) grad H of {form.name!r}, which is verified",
-                parts=(m.proof, v.proof),
+                parts=(m.proof, v.proof, real.proof),
             )
             return VerificationResult(
                 "vector field",
@@ -821,8 +898,10 @@ def verify_dynamics(
             if atoms is not None:
                 cert = Certificate(claim, atoms.method, atoms.detail, atoms.data, atoms.parts)
                 r = CheckResult(claim, Status.PROVED, certificate=cert)
-    checks.append(r)
-    return VerificationResult("vector field", claim, r.status, tuple(checks), dHdt)
+    checks.extend((_needs_real(r, real), *_listed(real)))
+    return VerificationResult(
+        "vector field", claim, Status.combine([c.status for c in checks]), tuple(checks), dHdt
+    )
 
 
 def match(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol] = ()) -> sp.ImmutableMatrix:
@@ -861,7 +940,7 @@ def _residual(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol]) -> sp
             )
     if problems:
         raise ModelError(problems, context=f"match against {system.name!r}")
-    return sp.ImmutableMatrix(F - system.dynamics)
+    return _sym.exact(sp.ImmutableMatrix(F - system.dynamics))
 
 
 def _simplest(e: sp.Expr, deadline: Deadline = NO_DEADLINE) -> sp.Expr:
@@ -893,7 +972,11 @@ def verify_match(
     """Three-outcome check that ``f`` equals the pH dynamics of ``system`` exactly.
 
     PROVED when every residual entry simplifies to 0; REFUTED with a point where an entry
-    is nonzero at 50 digits; INCONCLUSIVE otherwise. ``time_limit`` is in seconds per
+    is nonzero at 50 digits; INCONCLUSIVE otherwise. Where the simplification cancels a
+    denominator that may vanish (``(q**2 - 1)/(q - 1) - (q + 1)``), the equality holds
+    where the law is defined: the entry's certificate says so (method "simplification
+    where defined") and lists the denominators. Denominators proved nonzero (``m`` with
+    ``m > 0``) are not listed. ``time_limit`` is in seconds per
     entry (``None``: unlimited); an entry that reaches it is INCONCLUSIVE with the reason
     "time limit reached in <step>".
 
@@ -915,12 +998,27 @@ def verify_match(
             checks.append(_match_entry(claim, raw, rng, samples, Deadline.after(time_limit)))
         except TimeLimitError as exc:
             checks.append(time_limit_result(claim, exc))
+    where = any(c.certificate is not None and c.certificate.data.get("denominators") for c in checks)
     return VerificationResult(
         subject=f"f vs {system.name}",
-        claim="f = (J - R) grad H + g u",
+        claim="f = (J - R) grad H + g u" + (" where f is defined" if where else ""),
         status=Status.combine([c.status for c in checks]),
         checks=tuple(checks),
     )
+
+
+def _vanishing_denominators(raw: sp.Expr, deadline: Deadline) -> tuple[sp.Expr, ...]:
+    """Denominators of ``raw`` (bases of negative powers) not proved nonzero: where they
+    vanish the law is undefined, so an equality found by cancelling them holds only off
+    that set (``(q**2 - 1)/(q - 1) - (q + 1)`` is 0 for ``q != 1``)."""
+    out: list[sp.Expr] = []
+    for a in sp.preorder_traversal(raw):
+        if a.is_Pow and a.exp.is_negative is True and a.base not in out:
+            b = a.base
+            if b.is_nonzero is True or _has(b, "nonzero", deadline):
+                continue
+            out.append(b)
+    return tuple(sorted(out, key=sp.default_sort_key))
 
 
 def _match_entry(
@@ -928,9 +1026,19 @@ def _match_entry(
 ) -> CheckResult:
     e = _simplest(raw, deadline)
     if e == 0:
-        return CheckResult(
-            claim, Status.PROVED, certificate=Certificate(claim, "simplification", "simplifies to 0")
-        )
+        dens = _vanishing_denominators(raw, deadline)
+        if not dens:
+            cert = Certificate(claim, "simplification", "simplifies to 0")
+        else:
+            where = ", ".join(f"{d} != 0" for d in dens)
+            cert = Certificate(
+                claim,
+                "simplification where defined",
+                f"simplifies to 0 where the law is defined (denominators {where}); "
+                "the simplification cancels them",
+                data={"denominators": dens},
+            )
+        return CheckResult(claim, Status.PROVED, certificate=cert)
     point = _sym.nonzero_point(e, rng, samples, deadline)
     if point is not None:
         with deadline.bounded("evalf"):
