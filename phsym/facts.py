@@ -19,6 +19,7 @@ Three kinds of rules, each ending in an exact check or a chain of standard facts
   and sums ``M = sum_k w_k M_k`` split by positive coefficients ``w_k``, each ``M_k``
   proved PSD. Both end with an exact check that the factorisation reproduces ``M``.
 
+Floats are read as the exact rationals of their binary values (:func:`phsym._sym.exact`).
 Nothing here is public API; :mod:`phsym.prove` and :mod:`phsym.verify` call it.
 """
 
@@ -62,7 +63,7 @@ def nonnegative(expr: sp.Expr) -> bool:
     >>> nonnegative(sp.exp(x) - 1 - x), nonnegative(sp.cosh(x) - 1), nonnegative(x * sp.sin(x))
     (True, True, False)
     """
-    return _signature(sp.sympify(expr), 0) == _NONNEG
+    return _signature(_sym.exact(expr), 0) == _NONNEG
 
 
 # ---------------------------------------------------------------------------
@@ -492,7 +493,7 @@ def prove_psd_forms(M: sp.MatrixBase, label: str = "R") -> Certificate | None:
     >>> prove_psd_forms(c * n * n.T).method
     'rank-one'
     """
-    M = sp.ImmutableMatrix(M)
+    M = _sym.exact(sp.ImmutableMatrix(M))
     peeled = _peel(M)
     if peeled is not None:
         terms, certs = peeled
@@ -566,7 +567,7 @@ def prove_with_atoms(expr: sp.Expr, variables: Sequence[sp.Symbol]) -> Certifica
     >>> prove_with_atoms(e, (q, p)).method
     'quadratic form'
     """
-    ex = sp.expand(expr)
+    ex = sp.expand(_sym.exact(expr))
     terms = sp.Add.make_args(ex)
     by_facts = tuple(t for t in terms if nonnegative(t))
     # squares stay in the form (they may carry its diagonal); then all sign-fact terms out
