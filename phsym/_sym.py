@@ -155,18 +155,19 @@ def simplify_candidates(expr: sp.Expr, deadline: Deadline = NO_DEADLINE) -> Iter
     yield ex
     if not deadline.affordable(expr):
         return
-    with deadline.bounded("cancel"):
-        c = sp.cancel(sp.together(expr))
-    yield c
-    with deadline.bounded("expand_trig"):
-        c = sp.expand(sp.expand_trig(expr))
-    yield c
-    with deadline.bounded("trigsimp"):
-        c = sp.trigsimp(ex)
-    yield c
-    with deadline.bounded("simplify"):
-        c = sp.simplify(expr)
-    yield c
+    rewrites = (
+        ("cancel", lambda: sp.cancel(sp.together(expr))),
+        ("expand_trig", lambda: sp.expand(sp.expand_trig(expr))),
+        ("trigsimp", lambda: sp.trigsimp(ex)),
+        ("simplify", lambda: sp.simplify(expr)),
+    )
+    for step, rewrite in rewrites:
+        try:
+            with deadline.bounded(step):
+                c = rewrite()
+        except RecursionError:
+            continue  # e.g. expand_trig(cosh(1000*q)) recurses 1000 deep: no such form
+        yield c
 
 
 def provably_zero(expr: sp.Expr, deadline: Deadline = NO_DEADLINE) -> bool:

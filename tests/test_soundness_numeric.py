@@ -152,6 +152,8 @@ def test_07_construction_does_not_refute_an_exactly_skew_J_or_symmetric_R():
     z = sp.cosh(1000 * q) ** 2 - sp.sinh(1000 * q) ** 2 - 1  # 0; e^2000 terms at sampled q
     assert ph.PHSystem("j", (q, p), H2, J=[[0, 1 + z], [-1, 0]]).n == 2
     assert ph.PHSystem("r", (q, p), H2, J=J2, R=[[1, z], [0, 1]]).n == 2
+    a, b = ph.Port("a", [[1]]), ph.Port("b", [[1]])
+    assert ph.Coupling((a, b), [[0, 1 + z.subs(q, p)], [-1, 0]]).certificate is not None
 
 
 # ---------------------------------------------------------------------------
