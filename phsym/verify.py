@@ -588,15 +588,18 @@ def _real_values(system: PHSystem, time_limit: float | None = DEFAULT_TIME_LIMIT
     The pH argument (``grad H^T J grad H = 0``, ``-grad H^T R grad H <= 0``, ``y^T u`` the
     power) is about real numbers: ``H = sqrt(q)`` with ``q`` real, or ``R`` with an entry
     ``sqrt(k - 1)`` for ``k > 0``, is refuted at a point where it is not real."""
+    ports = tuple((p.name, p.g) for p in system.ports.values())
+    # keyed by the very expressions it is about: a result is never reused for others
+    key = (time_limit, system.hamiltonian, system.J, system.R, ports)
     memo = system.__dict__.setdefault(_REAL_ATTR, {})
-    cached = memo.get(time_limit)
+    cached = memo.get(key)
     if cached is not None:
         return cached
     entries = [("H", system.hamiltonian), *_matrix_entries("J", system.J), *_matrix_entries("R", system.R)]
-    for p in system.ports.values():
-        entries += _matrix_entries(f"port {p.name!r}: g", p.g)
+    for name, g in ports:
+        entries += _matrix_entries(f"port {name!r}: g", g)
     out = check_real(entries, REAL, deadline=Deadline.after(time_limit))
-    memo[time_limit] = out
+    memo[key] = out
     return out
 
 
@@ -642,8 +645,8 @@ def verify(
     domain (see :func:`_real_values`: a part of the dissipation inequality's certificate,
     or, when not proved, its own check ``"H, J, R, g real"``). With
     ``require_lower_bound=True`` also ``H >= 0`` (passivity proper rather than
-    cyclo-passivity). Floats in the model are read as their
-    exact binary values (``0.1`` is 3602879701896397/2**55).
+    cyclo-passivity). Floats in the model are read as their exact binary values (``0.1`` is
+    3602879701896397/2**55).
 
     Parameters
     ----------
@@ -795,8 +798,8 @@ def verify_dynamics(
     states/inputs with ``Q`` proved PSD). Otherwise a 50-digit-checked counterexample, or
     INCONCLUSIVE with the reason. Each needs ``f``, ``H`` and ``supply`` real-valued where
     defined (a part of the certificate; when not proved, a second check ``"f, H, supply
-    real"``, refuted at a point where one is not real, else inconclusive). Floats are read as their exact
-    binary values.
+    real"``, refuted at a point where one is not real, else inconclusive). Floats are read
+    as their exact binary values.
 
     Examples
     --------
@@ -829,8 +832,8 @@ def verify_dynamics(
         problems.append(f"symbols {_sym.names(notreal)} are not declared real")
     if problems:
         raise ModelError(problems, context="verify_dynamics")
-    F, H, S = _sym.exact(F), _sym.exact(H), _sym.exact(S)
     claim = "dH/dt <= 0" if S == 0 else f"dH/dt <= {S}"
+    F, H, S = _sym.exact(F), _sym.exact(H), _sym.exact(S)
     real = check_real(
         [*_matrix_entries("f", F), ("hamiltonian", H), ("supply", S)],
         "f, H, supply real",
@@ -975,10 +978,10 @@ def verify_match(
     is nonzero at 50 digits; INCONCLUSIVE otherwise. Where the simplification cancels a
     denominator that may vanish (``(q**2 - 1)/(q - 1) - (q + 1)``), the equality holds
     where the law is defined: the entry's certificate says so (method "simplification
-    where defined") and lists the denominators. Denominators proved nonzero (``m`` with
-    ``m > 0``) are not listed. ``time_limit`` is in seconds per
-    entry (``None``: unlimited); an entry that reaches it is INCONCLUSIVE with the reason
-    "time limit reached in <step>".
+    where defined") and lists the denominators, and the claim ends "where f is defined".
+    Denominators proved nonzero (``m`` with ``m > 0``) are not listed. ``time_limit`` is in
+    seconds per entry (``None``: unlimited); an entry that reaches it is INCONCLUSIVE with
+    the reason "time limit reached in <step>".
 
     Examples
     --------
@@ -1034,8 +1037,7 @@ def _match_entry(
             cert = Certificate(
                 claim,
                 "simplification where defined",
-                f"simplifies to 0 where the law is defined (denominators {where}); "
-                "the simplification cancels them",
+                f"simplifies to 0 where the law is defined (denominators {where})",
                 data={"denominators": dens},
             )
         return CheckResult(claim, Status.PROVED, certificate=cert)
