@@ -26,6 +26,7 @@ not real at a point (re-checked at 50 digits) is refuted there.
 from __future__ import annotations
 
 import contextlib
+import functools
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -801,8 +802,8 @@ def _exact_psd_witness(M: sp.MatrixBase) -> _Witness | None:
             v[i] = w[t]
         for t, i in enumerate(P):
             v[i] = vP[t]
-        v = v * sp.ilcm(*[x.q for x in v])
-        v = v / sp.igcd(*[x.p for x in v if x != 0])
+        v = v * functools.reduce(sp.ilcm, [x.q for x in v], 1)
+        v = v / functools.reduce(sp.igcd, [x.p for x in v], 0)
         val = (v.T * A * v)[0, 0]
         vec = tuple(float(x) for x in v)
         if not val < 0 or any(sp.Rational(f) != x for f, x in zip(vec, v, strict=True)):
@@ -862,7 +863,7 @@ def check_psd(
     M = sp.ImmutableMatrix(M)
     floats = M.has(sp.Float)
     M = _sym.exact(M)
-    entries = [(f"{label}[{i},{j}]", e) for i, j, e in _sym.nonzero_items(M) if j >= i]
+    entries = [(f"{label}[{i},{j}]", e) for i, j, e in _sym.nonzero_items(M)]
     real = check_real(entries, f"{label} real", deadline=deadline)
     if real.status is Status.REFUTED:
         return _not_real_result(claim, real)

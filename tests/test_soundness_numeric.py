@@ -6,11 +6,12 @@ recomputed here with rationals (``fractions``-style: ``sp.Rational`` of a float 
 value), never with the verifier's own arithmetic.
 """
 
+import numpy as np
 import sympy as sp
 
 import phsym as ph
 from models.components import mass_spring_damper
-from phsym import _sym
+from phsym import _sym, prove
 
 P_, R_, I_ = ph.Status.PROVED, ph.Status.REFUTED, ph.Status.INCONCLUSIVE
 
@@ -52,6 +53,19 @@ def test_04_float_third_is_refuted():
     assert sp.Rational(3) * sp.Rational(1 / 3) - 1 == -sp.Rational(1, 2**54)  # the exact det
 
 
+def test_04_exact_witness_decides_numeric_matrices():
+    # seeded random symmetric integer matrices, many singular: a witness exactly when not PSD
+    rng = np.random.default_rng(4)
+    for _ in range(40):
+        B = sp.Matrix(3, 2, [int(x) for x in rng.integers(-3, 4, 6)])
+        M = B * B.T - sp.diag(*[int(x) for x in rng.integers(0, 2, 3)])
+        wit = prove._exact_psd_witness(sp.ImmutableMatrix(M))
+        assert (wit is None) is M.is_positive_semidefinite
+        if wit is not None:
+            v = sp.Matrix([sp.Rational(x) for x in wit.vector])
+            assert (v.T * M * v)[0, 0] == wit.value < 0
+
+
 def test_04_certificates_say_floats_are_exact_binary_values():
     s = ph.PHSystem("h", (q, p), H2, J=J2, R=[[0.5, 0.25], [0.25, 0.5]])
     res = ph.verify(s, time_limit=20)
@@ -88,7 +102,7 @@ def test_06_R_with_an_imaginary_unit_is_refuted():
     s = ph.PHSystem("c", (q, p), H2, J=J2, R=[[1, sp.I], [sp.I, 1]])
     res = ph.verify(s, time_limit=20)
     assert res.status is R_ and res.check("R >= 0").status is R_
-    assert ph.prove.prove_psd(s.R) is None
+    assert prove.prove_psd(s.R) is None
 
 
 def test_06_not_proved_real_is_inconclusive_naming_the_entry():
