@@ -257,9 +257,10 @@ def eval_certified(expr: sp.Expr, point: Mapping[sp.Symbol, float], digits: int 
 
     The point's values (and any Floats of ``expr``) are substituted as exact rationals;
     an exactly rational result is returned as it is. Otherwise sympy's ``evalf`` is run
-    with ``strict=True``: it raises ``PrecisionExhausted`` unless every digit it returns
-    is correct (its error bounds track cancellation; working precision up to its default
-    ``maxn``), first at ``digits`` significant digits, then at 15 (enough for a sign).
+    with ``strict=True``: it raises ``PrecisionExhausted`` unless its error estimate (which
+    tracks cancellation, raising the working precision up to its default ``maxn``) shows
+    every returned digit correct; first at ``digits`` significant digits, then at 15
+    (enough for a sign).
     Returns ``None`` ("no value": the point is skipped) when the value is not finite, not
     a number, or cannot be certified -- e.g. ``cosh(200)**2 - sinh(200)**2 - 1``, whose
     plain ``evalf`` is ``-0.e+14``, a number with no correct digit.
