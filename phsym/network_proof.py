@@ -309,14 +309,14 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
             one.field, one.states, one.hamiltonian, one.params, samples=samples, time_limit=time_limit
         )
         if d.status is Status.REFUTED:
-            (c,) = d.checks
+            c = next(r for r in d.checks if r.status is Status.REFUTED)  # dH/dt or realness
             checks.append(
                 CheckResult(
                     CLAIM,
                     Status.REFUTED,
                     counterexample=c.counterexample,
                     reason=(
-                        "dH/dt > 0 on the one-edge network "
+                        f"{c.claim} fails on the one-edge network "
                         f"(states {', '.join(s.name for s in one.states)}); "
                         f"kernel fact not holding: {failed.claim} ({failed.status.value})"
                     ),

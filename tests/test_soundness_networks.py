@@ -240,8 +240,20 @@ def test_attack_node_output_not_real_is_not_proved():
     at = {vf.states[0]: 0, vf.states[1]: -1}
     assert all(v.is_real for v in vf.field.xreplace(at)) and _dHdt(vf).xreplace(at).evalf() > 0
     res = ph.verify(net)
-    assert res.status is ph.Status.INCONCLUSIVE
-    assert "node kernel: output real: output entries [0] (0-based) are not shown real" in res.checks[0].reason
+    assert res.status is not ph.Status.PROVED
+    if res.status is ph.Status.INCONCLUSIVE:
+        assert (
+            "node kernel: output real: output entries [0] (0-based) are not shown real"
+            in res.checks[0].reason
+        )
+    else:
+        # refuted on the one-edge network (the verifier's realness check of the field): the
+        # witness is genuine: there the field is not real, or dH/dt > 0
+        point = {s: sp.Float(v, 30) for s, v in res.counterexample.items() if s in set(vf.states)}
+        assert set(point) == set(vf.states)
+        field = [sp.N(e.xreplace(point), 30) for e in vf.field]
+        assert any(abs(sp.im(e)) > 1e-20 for e in field) or sp.N(_dHdt(vf).xreplace(point)) > 0
+        assert "one-edge network" in res.checks[0].reason
     # on q > 0 the output is real and the proof stands
     assert ph.verify(template(sp.Symbol("q", positive=True)).on(Graph.line(2))).status is ph.Status.PROVED
 
