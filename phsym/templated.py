@@ -28,11 +28,12 @@ A :class:`Network` is a template on a :class:`Graph`. Its state is
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import shutil
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from functools import cached_property, lru_cache
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +42,7 @@ import numpy as np
 import sympy as sp
 
 from . import _sym
+from ._memo import ContentLRU
 from .build import STRICT_FLAGS, compile_c, is_verified
 from .casadi_export import ExportError, _tr, c_prefix, check_assumptions
 from .cnames import c_comment
@@ -190,6 +192,30 @@ class NetworkTemplate:
             "n_output": self.node.output.rows,
             "nx_edge": len(self.edge.states),
         }
+
+    @cached_property
+    def content_key(self) -> str:
+        """A sha256 digest of everything the exports depend on (name, kernels, parameters with
+        their assumptions): equal templates built twice share it, any change gives another.
+        The build caches are keyed on it, never on the object's identity."""
+        n, e = self.node, self.edge
+        parts = (
+            self.name,
+            n.states,
+            n.coupling,
+            n.field,
+            n.output,
+            n.hamiltonian,
+            e.states,
+            e.head,
+            e.tail,
+            e.field,
+            e.to_head,
+            e.to_tail,
+            e.hamiltonian,
+            self.params,
+        )
+        return hashlib.sha256(sp.srepr(parts).encode()).hexdigest()
 
     def on(self, graph: Graph | Any) -> Network:
         """This template on ``graph`` (a :class:`Graph`, an incidence matrix or a networkx graph)."""
@@ -507,7 +533,19 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
     """
     t, g = net.template, net.graph
     pre = c_prefix(t.name, prefix)
-    k = _kernel_functions(t, pre)
+    f, H, dHdt, k = _CASADI_EXPORTS.get_or_make((t.content_key, g, pre), lambda: _network_casadi(net, pre))
+    return NetworkCasadi(net, f, H, dHdt, k)
+
+
+_CASADI_EXPORTS = ContentLRU(8)
+_KERNELS = ContentLRU(32)
+"""The CasADi exports of :func:`network_casadi` by (template content, graph, prefix): a second
+export of an equal network (a parameter sweep, a second ``simulate``) builds nothing."""
+
+
+def _network_casadi(net: Network, pre: str) -> tuple[ca.Function, ca.Function, ca.Function, dict]:
+    t, g = net.template, net.graph
+    k = _KERNELS.get_or_make((t.content_key, pre), lambda: _kernel_functions(t, pre))
     s = t.sizes
     N, M = g.n_nodes, g.n_edges
     x = ca.MX.sym("x", net.n)
@@ -525,8 +563,7 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
     xdot = ca.vertcat(ca.vec(Fn), ca.vec(Fe))
     H = ca.sum2(k["node_H"].map(N)(Xn, Pn)) + ca.sum2(k["edge_H"].map(M)(Xe, Pe))
     dHdt = ca.jtimes(H, x, xdot)
-    return NetworkCasadi(
-        net,
+    return (
         ca.Function(f"{pre}_f", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"]),
         ca.Function(f"{pre}_H", [x, p], [H], ["x", "p"], ["H"]),
         ca.Function(f"{pre}_dHdt", [x, u, p], [dHdt], ["x", "u", "p"], ["dHdt"]),
@@ -792,10 +829,13 @@ class CNetwork:
         return _NET_STATUS.get(code, f"status {code}")
 
 
-@lru_cache(maxsize=32)
-def _built(template: NetworkTemplate, cache_dir, flags, compiler) -> tuple[GeneratedNetworkC, Path]:
-    """Generate (into a temporary directory) and compile once per template and options; the
-    library itself lives in the content-addressed build cache."""
+_BUILDS = ContentLRU(32)
+"""Generated and compiled network C by (template content, cache directory, flags, compiler);
+the library itself lives in the content-addressed build cache (:mod:`phsym.build`)."""
+
+
+def _build(template: NetworkTemplate, cache_dir, flags, compiler) -> tuple[GeneratedNetworkC, Path]:
+    """Generate (into a temporary directory) and compile ``template``."""
     tmp = tempfile.mkdtemp(prefix="phsym-net-")
     try:
         gen = generate_network_c(template, tmp)
@@ -823,11 +863,12 @@ def load_network(
     to ``net.graph``. The build depends on the template only: every N shares it, and within a
     process a template is generated once (sweeps reuse it for every case)."""
     if directory is None:
-        key = (net.template, cache_dir, None if flags is None else tuple(flags), compiler)
-        gen, lib = _built(*key)
+        opts = (cache_dir, None if flags is None else tuple(flags), compiler)
+        key = (net.template.content_key, *opts)
+        gen, lib = _BUILDS.get_or_make(key, lambda: _build(net.template, *opts))
         if not is_verified(lib):  # the build cache was cleared or damaged meanwhile: build again
-            _built.cache_clear()
-            gen, lib = _built(*key)
+            _BUILDS.discard(key)
+            gen, lib = _BUILDS.get_or_make(key, lambda: _build(net.template, *opts))
         return CNetwork(gen, lib, net)
     gen = generate_network_c(net.template, directory)
     lib = compile_c(

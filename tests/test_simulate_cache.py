@@ -1,0 +1,116 @@
+"""Issue 14 item 3: a second ``ph.simulate`` call with the same network and options does no
+code generation, compilation or CasADi construction, and the content-keyed caches never hand
+back a build made for another model, parameter layout, option or output grid."""
+
+from __future__ import annotations
+
+import shutil
+from collections import Counter
+
+import casadi as ca
+import numpy as np
+import pytest
+import sympy as sp
+
+import phsym as ph
+import phsym.templated as tm
+
+needs_cc = pytest.mark.skipif(
+    shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler on this machine"
+)
+
+
+def _chain(name: str, swap: bool = False, c: float = 1.0) -> ph.NetworkTemplate:
+    """Masses on the nodes, damped springs on the edges; ``swap`` reverses the parameter
+    layout, ``c`` scales the edge force (another model)."""
+    q, p, a, yh, yt, z = sp.symbols("q p a yh yt z", real=True)
+    m, k = sp.symbols("m k", positive=True)
+    node = ph.NodeKernel((q, p), (a,), [p / m, a - p / m], [p / m], hamiltonian=p**2 / (2 * m))
+    edge = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-c * k * z], [c * k * z], hamiltonian=k * z**2 / 2)
+    return ph.NetworkTemplate(name, node, edge, (k, m) if swap else (m, k))
+
+
+@pytest.fixture
+def counts(monkeypatch):
+    """Calls of the build functions: C generation, compilation, the kernels' CasADi
+    construction and ``casadi.integrator``."""
+    n: Counter = Counter()
+
+    def counting(module, name):
+        fn = getattr(module, name)
+
+        def wrapper(*args, **kwargs):
+            n[name] += 1
+            return fn(*args, **kwargs)
+
+        monkeypatch.setattr(module, name, wrapper)
+
+    counting(tm, "generate_network_c")
+    counting(tm, "compile_c")
+    counting(tm, "_kernel_functions")
+    counting(ca, "integrator")
+    return n
+
+
+X0 = [0.3, 0.0, -0.2, 0.1, 0.0, 0.4, 0.05, -0.1]
+PARAMS = {"m": 1.5, "k": 2.0}
+T = [0.0, 0.5, 1.0]
+
+
+def test_second_cvodes_call_builds_nothing_and_changes_rebuild(counts):
+    tag = "cache_cvodes"
+    first = ph.simulate(_chain(tag).on(ph.Graph.line(3)), X0, T, params=PARAMS)
+    assert counts["integrator"] == 1 and counts["_kernel_functions"] == 1
+    # a new, equal template on an equal graph: the same content, nothing is built
+    again = ph.simulate(_chain(tag).on(ph.Graph.line(3)), X0, T, params=PARAMS)
+    assert counts["integrator"] == 1 and counts["_kernel_functions"] == 1
+    assert np.array_equal(again.x, first.x)
+    # options, grid, graph, parameter layout and model each give a new build
+    ph.simulate(_chain(tag).on(ph.Graph.line(3)), X0, T, params=PARAMS, integrator=ph.Cvodes(rtol=1e-9))
+    assert counts["integrator"] == 2
+    longer = ph.simulate(_chain(tag).on(ph.Graph.line(3)), X0, [0.0, 0.5, 2.0], params=PARAMS)
+    assert counts["integrator"] == 3 and not np.array_equal(longer.x[-1], first.x[-1])
+    ring = ph.simulate(_chain(tag).on(ph.Graph.ring(3)), [*X0, 0.0], T, params=PARAMS)
+    assert counts["integrator"] == 4 and counts["_kernel_functions"] == 1  # same template, new graph
+    assert ring.x.shape == (3, 9)
+    swapped = ph.simulate(_chain(tag, swap=True).on(ph.Graph.line(3)), X0, T, params=PARAMS)
+    assert counts["integrator"] == 5 and counts["_kernel_functions"] == 2
+    assert np.allclose(swapped.x, first.x, rtol=1e-6, atol=1e-9)  # params by name: the same motion
+    stiffer = ph.simulate(_chain(tag, c=3.0).on(ph.Graph.line(3)), X0, T, params=PARAMS)
+    assert counts["integrator"] == 6 and not np.allclose(stiffer.x[-1], first.x[-1])
+
+
+def test_a_plain_system_reuses_its_integrator(counts):
+    from models.components import mass_spring_damper
+
+    msd = {"m": 1, "k": 1, "c": 0.5}
+    a = ph.simulate(mass_spring_damper(), [1.0, 0.0], [0.0, 1.0, 2.0], params=msd)
+    built = counts["integrator"]
+    b = ph.simulate(mass_spring_damper(), [1.0, 0.0], [0.0, 1.0, 2.0], params=msd)
+    assert counts["integrator"] == built and np.array_equal(a.x, b.x)
+    c = ph.simulate(mass_spring_damper(), [1.0, 0.0], [0.0, 1.0, 3.0], params=msd)
+    assert counts["integrator"] == built + 1 and c.x[-1, 0] != a.x[-1, 0]
+
+
+@needs_cc
+def test_second_c_call_generates_and_compiles_nothing(counts, tmp_path):
+    tag = "cache_c"
+    integ = ph.CRosenbrock(1e-8, 1e-10, cache_dir=tmp_path)
+    first = ph.simulate(_chain(tag).on(ph.Graph.line(3)), X0, T, params=PARAMS, integrator=integ)
+    assert counts["generate_network_c"] == 1 and counts["compile_c"] == 1
+    again = ph.simulate(_chain(tag).on(ph.Graph.line(3)), X0, T, params=PARAMS, integrator=integ)
+    assert counts["generate_network_c"] == 1 and counts["compile_c"] == 1
+    assert np.array_equal(again.x, first.x)
+    ph.simulate(_chain(tag, c=3.0).on(ph.Graph.line(3)), X0, T, params=PARAMS, integrator=integ)
+    assert counts["generate_network_c"] == 2 and counts["compile_c"] == 2
+    tight = ph.Cvodes(1e-11, 1e-13)
+    ref = ph.simulate(_chain(tag).on(ph.Graph.line(3)), X0, T, params=PARAMS, integrator=tight)
+    assert np.abs(first.x - ref.x).max() < 1e-6
+
+
+def test_content_key_follows_the_content():
+    a, b = _chain("k"), _chain("k")
+    assert a is not b and a.content_key == b.content_key
+    assert _chain("k", swap=True).content_key != a.content_key
+    assert _chain("k", c=2.0).content_key != a.content_key
+    assert _chain("other").content_key != a.content_key
