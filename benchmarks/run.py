@@ -9,6 +9,9 @@ by each approach side by side in one run:
 (e) phsym -> CasADi (map over the kernels) + cvodes
 (f) phsym's generated C: RK4 (dt = 1e-3), SDIRK3 (dt = 0.01) and the adaptive ROS34PW2
     (rtol 1e-6 / atol 1e-9), the implicit ones with the block lower-triangular Jacobian
+(g) the public path ``ph.simulate(net, x0, [0, 20], params=..., integrator=...)`` with cvodes,
+    c_rosenbrock and c_rosenbrock_exact (ROS34PW2 with the exact Jacobian and the structured
+    block LU); sim_s is the second call (the cached build), first_call_s the first
 
 Each (approach, N) runs in its own process (peak memory = that process's max RSS, Python and
 the libraries included) with a 5 minute limit; an approach whose build alone is known to take
@@ -52,6 +55,9 @@ APPROACHES = (
     "f_phsym_c_rk4",
     "f_phsym_c_implicit",
     "f_phsym_c_rosenbrock",
+    "g_simulate_cvodes",
+    "g_simulate_c_rosenbrock",
+    "g_simulate_c_rosenbrock_exact",
 )
 SKIP = {
     ("b_sympy_lambdify", n): "build > 5 min (sympy ~31 ms/robot + lambdify; perf-baselines.md)"
@@ -390,6 +396,27 @@ def one(approach: str, N: int, out: Path) -> dict:
             )
         res["rhs_ns_per_robot"] = c_rhs_timing(N)["phsym_ns_per_robot"]
         xf = traj[-1]
+    elif approach.startswith("g_simulate_"):  # the public path: ph.simulate, called twice
+        import phsym as ph
+
+        net, _, _, b = phsym_build(N, None, False)
+        cache = Path(tempfile.mkdtemp())
+        integ = {
+            "g_simulate_cvodes": ph.Cvodes(RTOL, ATOL),
+            "g_simulate_c_rosenbrock": ph.CRosenbrock(RTOL, ATOL, cache),
+            "g_simulate_c_rosenbrock_exact": ph.CRosenbrock(RTOL, ATOL, cache, "exact"),
+        }[approach]
+        params = {k: p[k] for k in PNAMES}
+        t0 = time.perf_counter()
+        ph.simulate(net, x0, [0.0, T_FINAL], params=params, integrator=integ)
+        res["first_call_s"] = time.perf_counter() - t0  # builds (CasADi / C) and integrates
+        res["build_s"] = b
+        t0 = time.perf_counter()
+        r = ph.simulate(net, x0, [0.0, T_FINAL], params=params, integrator=integ)
+        res["sim_s"] = time.perf_counter() - t0  # the second call: the cached build, integration only
+        res["steps"] = int(r.stats.get("steps", 0))
+        res["rhs_calls"] = int(r.stats.get("rhs", 0))
+        xf = r.x[-1]
     else:
         raise SystemExit(f"unknown approach {approach}")
     res["peak_mb"] = peak_mb()
@@ -518,6 +545,13 @@ def write_report(doc: dict, out: Path) -> None:
         ("peak RSS [MB]", "peak_mb", ".0f"),
     ]
     text = markdown(doc) + "".join(f"\n### {t}\n\n" + pivot(doc, f, fm) for t, f, fm in tables)
+    for r in doc["rows"]:  # speed-up over the expert baseline (c) of the same N, same run
+        base = next((b for b in doc["rows"] if b["approach"] == "c_casadi_sx" and b["N"] == r["N"]), None)
+        if base and "sim_s" in base and "sim_s" in r:
+            r["speedup_vs_c"] = base["sim_s"] / r["sim_s"]
+    text += "\n### speed-up over c_casadi_sx (its simulation time / this one's)\n\n"
+    text += pivot(doc, "speedup_vs_c", ".2f")
+    text += "\n### first ph.simulate call (build + integration) [s]\n\n" + pivot(doc, "first_call_s", ".3g")
     (out / "results.md").write_text(text)
     plot(doc, out / "time_vs_N.png")
 

@@ -42,6 +42,7 @@ from .information import check_information_pattern, information_violations
 from .network_proof import ph_template, verify_network
 from .results import Certificate, CheckResult, Status, VerificationResult
 from .simulate import (
+    CBDF,
     CFixedStep,
     CRosenbrock,
     Cvodes,
@@ -69,6 +70,7 @@ from .vector_field import VectorField
 from .verify import match, verify, verify_dynamics, verify_match
 
 __all__ = [
+    "CBDF",
     "STRICT_FLAGS",
     "CFixedStep",
     "CIntegrator",

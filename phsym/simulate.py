@@ -25,6 +25,7 @@ from .system import PHSystem
 from .vector_field import VectorField
 
 __all__ = [
+    "CBDF",
     "CFixedStep",
     "CRosenbrock",
     "Cvodes",
@@ -168,7 +169,76 @@ class CRosenbrock:
     the generated C of a graph-templated :class:`~phsym.Network`; W is the block
     lower-triangular part of the Jacobian (node blocks, edge blocks, edge <- node couplings),
     so each step costs four RHS evaluations and small block LUs, never an N x N
-    factorisation. Networks only."""
+    factorisation. Networks only.
+
+    ``jacobian="exact"`` (the name ``c_rosenbrock_exact``) uses the exact Jacobian instead,
+    factorised by the structured block LU of the network's graph (minimum-degree order and
+    fill pattern computed once per graph), kept for ``jac_reuse`` accepted steps and the
+    factors while the step size is unchanged (ROS34PW2 is a W-method: order 3 for any
+    matrix)."""
+
+    rtol: float = 1e-6
+    atol: float = 1e-9
+    cache_dir: Path | None = None
+    jacobian: str = "block_triangular"
+    jac_reuse: int = 10
+
+    def __post_init__(self) -> None:
+        if self.jacobian not in ("block_triangular", "exact"):
+            raise IntegratorError(
+                f"c_rosenbrock: jacobian={self.jacobian!r}, expected 'block_triangular' or 'exact'"
+            )
+        if not isinstance(self.jac_reuse, int) or isinstance(self.jac_reuse, bool) or self.jac_reuse < 1:
+            raise IntegratorError(f"c_rosenbrock: jac_reuse={self.jac_reuse!r}, expected a positive integer")
+
+    @property
+    def name(self) -> str:
+        return "c_rosenbrock" if self.jacobian == "block_triangular" else "c_rosenbrock_exact"
+
+    def run(self, model, x0, t, u, p, progress):
+        from .templated import NetworkCasadi, load_network
+
+        if not isinstance(model, NetworkCasadi):
+            raise IntegratorError(f"{self.name}: available for graph-templated networks (phsym.Network) only")
+        net = load_network(model.network, cache_dir=self.cache_dir)
+        if self.jacobian == "exact":
+            traj, st, stats = net.integrate_exact(t, x0, p, self.rtol, self.atol, self.jac_reuse)
+        else:
+            traj, st, stats = net.integrate_adaptive(t, x0, p, self.rtol, self.atol)
+        if st:
+            raise IntegratorError(
+                f"{self.name} failed after t = {t[len(traj) - 1]:.6g} (rtol {self.rtol:g}): "
+                f"{net.status_message(st)}"
+            )
+        return traj, {**stats, "library": str(net.library)}
+
+
+@dataclass(frozen=True)
+class CBDF:
+    """Variable-order (1-5), variable-step BDF in the generated C of a graph-templated
+    :class:`~phsym.Network` (the quasi-constant step formulation of Shampine & Reichelt, as
+    in ``scipy.integrate.BDF``), with the exact Jacobian and the structured block LU of the
+    network's graph: minimum-degree elimination order and fill pattern computed once per
+    graph, a numeric block LU per Newton matrix (no fill on trees and stars; a ring gets one
+    row of fill blocks). The Jacobian is re-evaluated only when Newton fails with an old one,
+    the factors are kept while h / alpha changes by less than 30 %. Networks only.
+
+    Examples
+    --------
+    A damped chain of three masses (the example of :class:`~phsym.NetworkTemplate`):
+
+    >>> import sympy as sp
+    >>> from phsym.templated import EdgeKernel, Graph, NetworkTemplate, NodeKernel
+    >>> q, p, a, yh, yt, z = sp.symbols("q p a yh yt z", real=True)
+    >>> m, k = sp.symbols("m k", positive=True)
+    >>> node = NodeKernel((q, p), (a,), [p / m, a - p / m], [p / m], hamiltonian=p**2 / (2 * m))
+    >>> edge = EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-k * z], [k * z], hamiltonian=k * z**2 / 2)
+    >>> net = NetworkTemplate("chain", node, edge, (m, k)).on(Graph.line(3))
+    >>> x0 = [0.0, 1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0]
+    >>> res = simulate(net, x0, [0.0, 1.0, 2.0], params={"m": 1.0, "k": 4.0}, integrator="c_bdf")
+    >>> res.integrator, res.stats["jacobians"] >= 1, bool(res.H[-1] < res.H[0])
+    ('c_bdf', True, True)
+    """
 
     rtol: float = 1e-6
     atol: float = 1e-9
@@ -176,18 +246,22 @@ class CRosenbrock:
 
     @property
     def name(self) -> str:
-        return "c_rosenbrock"
+        return "c_bdf"
 
     def run(self, model, x0, t, u, p, progress):
         from .templated import NetworkCasadi, load_network
 
         if not isinstance(model, NetworkCasadi):
-            raise IntegratorError("c_rosenbrock: available for graph-templated networks (phsym.Network) only")
+            raise IntegratorError("c_bdf: available for graph-templated networks (phsym.Network) only")
+        if not (self.rtol > 0 and self.atol > 0):
+            raise IntegratorError(
+                f"c_bdf: rtol and atol must be positive, found rtol={self.rtol!r}, atol={self.atol!r}"
+            )
         net = load_network(model.network, cache_dir=self.cache_dir)
-        traj, st, stats = net.integrate_adaptive(t, x0, p, self.rtol, self.atol)
+        traj, st, stats = net.integrate_bdf(t, x0, p, self.rtol, self.atol)
         if st:
             raise IntegratorError(
-                f"c_rosenbrock failed after t = {t[len(traj) - 1]:.6g} (rtol {self.rtol:g}): "
+                f"c_bdf failed after t = {t[len(traj) - 1]:.6g} (rtol {self.rtol:g}): "
                 f"{net.status_message(st)}"
             )
         return traj, {**stats, "library": str(net.library)}
@@ -303,12 +377,15 @@ _NAMED = {
     "c_implicit": lambda **kw: CFixedStep("implicit", **kw),
     "c_discrete_gradient": lambda **kw: CFixedStep("discrete_gradient", **kw),
     "c_rosenbrock": lambda **kw: CRosenbrock(**kw),
+    "c_rosenbrock_exact": lambda **kw: CRosenbrock(**kw, jacobian="exact"),
+    "c_bdf": lambda **kw: CBDF(**kw),
 }
 
 
 def integrator(name: str, **options: Any) -> Integrator:
     """The integrator strategy called ``name`` (``"cvodes"``, ``"idas"``, ``"c_rk4"``,
-    ``"c_implicit"``, ``"c_discrete_gradient"``; for networks also ``"c_rosenbrock"``), with
+    ``"c_implicit"``, ``"c_discrete_gradient"``; for networks also ``"c_rosenbrock"``,
+    ``"c_rosenbrock_exact"`` and ``"c_bdf"``), with
     options (``rtol``, ``atol`` or ``dt``).
 
     Examples

@@ -42,6 +42,7 @@ import numpy as np
 import sympy as sp
 
 from . import _sym
+from ._blockplan import CLONG, BlockPlan, block_plan
 from ._memo import ContentLRU
 from .build import STRICT_FLAGS, compile_c, is_verified
 from .casadi_export import ExportError, _tr, c_prefix, check_assumptions
@@ -641,6 +642,26 @@ _NET_STATUS = {
 }
 
 
+_PLAN_FIELDS = ("dim", "soff", "doff", "nptr", "npos", "loff", "uoff", "uptr", "ua", "ub", "ut")
+
+
+class _CPlan(ctypes.Structure):
+    """The C ``<pre>_block_plan`` (field order as in ``network.h.in``)."""
+
+    _fields_ = [
+        ("nv", ctypes.c_long),
+        *[(f, ctypes.POINTER(ctypes.c_long)) for f in _PLAN_FIELDS],
+        ("nvals", ctypes.c_long),
+        ("nnz", ctypes.c_long),
+        ("dest", ctypes.POINTER(ctypes.c_long)),
+    ]
+
+
+_PLANS = ContentLRU(8)
+"""Elimination plans by (template digest, graph): the symbolic factorisation is done once per
+graph (its arrays are read-only, shared by every binding)."""
+
+
 class CNetwork:
     """The compiled C of a :class:`NetworkTemplate` bound to a :class:`Graph` (ctypes)."""
 
@@ -662,6 +683,53 @@ class CNetwork:
             ("jac_nnz", [ctypes.c_long, ctypes.c_long, ip, ip], ctypes.c_long),
             ("jac_pattern", [ctypes.c_long, ctypes.c_long, ip, ip, lp, lp], ctypes.c_int),
             ("jac_values", [ctypes.c_long, ctypes.c_long, ip, ip, dp, dp, dp, ctypes.c_void_p], ctypes.c_int),
+            ("block_factor", [ctypes.c_void_p, dp, ctypes.c_double, dp, ip], ctypes.c_int),
+            ("block_solve", [ctypes.c_void_p, dp, ip, dp], None),
+            (
+                "integrate_exact",
+                [
+                    ctypes.c_long,
+                    ctypes.c_long,
+                    ip,
+                    ip,
+                    ctypes.c_void_p,
+                    *[ctypes.c_double] * 4,
+                    ctypes.c_long,
+                    dp,
+                    dp,
+                    dp,
+                    ctypes.c_void_p,
+                    dp,
+                    dp,
+                    ip,
+                    lp,
+                ],
+                ctypes.c_int,
+            ),
+            (
+                "integrate_bdf",
+                [
+                    ctypes.c_long,
+                    ctypes.c_long,
+                    ip,
+                    ip,
+                    ctypes.c_void_p,
+                    dp,
+                    ctypes.c_long,
+                    ctypes.c_double,
+                    ctypes.c_double,
+                    dp,
+                    dp,
+                    dp,
+                    ctypes.c_void_p,
+                    dp,
+                    dp,
+                    dp,
+                    ip,
+                    lp,
+                ],
+                ctypes.c_int,
+            ),
             (
                 "integrate_adaptive",
                 [
@@ -822,6 +890,144 @@ class CNetwork:
                 break
             traj[k] = x
         names = ("steps", "rejected", "rhs", "jacobians")
+        return traj, int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
+
+    def vertex_layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Block size, state offset and kind (0 edge, 1 node) of every vertex of the block
+        graph: the nodes ``0 .. N-1``, then the edges."""
+        g, s = self.network.graph, self.network.template.sizes
+        N, M = g.n_nodes, g.n_edges
+        dims = np.concatenate([np.full(N, s["nx_node"]), np.full(M, s["nx_edge"])])
+        offs = np.concatenate([np.arange(N) * s["nx_node"], N * s["nx_node"] + np.arange(M) * s["nx_edge"]])
+        kinds = np.concatenate([np.ones(N, dtype=int), np.zeros(M, dtype=int)])
+        return dims, offs, kinds
+
+    @cached_property
+    def block_plan(self) -> BlockPlan:
+        """The elimination order and fill pattern of the exact Newton solve (once per graph)."""
+        key = (self.network.template.content_key, self.network.graph)
+        return _PLANS.get_or_make(key, lambda: block_plan(*self.vertex_layout(), *self.jacobian_pattern))
+
+    @cached_property
+    def _cplan(self) -> _CPlan:
+        P = self.block_plan
+        ptr = ctypes.POINTER(ctypes.c_long)
+        return _CPlan(
+            P.dim.size,
+            *[getattr(P, f).ctypes.data_as(ptr) for f in _PLAN_FIELDS],
+            P.nvals,
+            P.dest.size,
+            P.dest.ctypes.data_as(ptr),
+        )
+
+    def newton_solve(self, x, p, c: float, b) -> np.ndarray:
+        """``(I - c df/dx(x)) v = b`` by the exact structured block LU (for tests and checks)."""
+        r, _ = self.jacobian_pattern
+        jac, xv, pv = np.zeros(r.size), self._x(x), self._pv(p)
+        st = self._fn["jac_values"](*self._g(), self._p(xv), self._p(pv), self._p(jac), self._work)
+        if st:
+            raise ExportError(f"jacobian: {_NET_STATUS.get(st, st)}")
+        lu, piv = np.zeros(max(1, self.block_plan.nvals)), np.zeros(self.network.n, dtype=np.intc)
+        ip = ctypes.POINTER(ctypes.c_int)
+        st = self._fn["block_factor"](
+            ctypes.byref(self._cplan), self._p(jac), float(c), self._p(lu), piv.ctypes.data_as(ip)
+        )
+        if st:
+            raise ExportError(f"block_factor: {_NET_STATUS.get(st, st)}")
+        v = self._x(b).copy()
+        self._fn["block_solve"](ctypes.byref(self._cplan), self._p(lu), piv.ctypes.data_as(ip), self._p(v))
+        return v
+
+    def integrate_exact(
+        self, t, x0, p, rtol: float = 1e-6, atol: float = 1e-9, jac_reuse: int = 1, fixed: bool = False
+    ):
+        """Adaptive ROS34PW2 with the exact Jacobian and the structured block LU through the
+        times ``t``; the Jacobian is kept for ``jac_reuse`` accepted steps and the factors
+        while the step is unchanged. ``fixed=True``: no error control, one step per interval
+        of the uniform grid ``t`` (for order tests). Returns (states at ``t``, status, stats
+        dict: steps, rejected, rhs, jacobians, factorisations)."""
+        tt = np.asarray(t, dtype=float).reshape(-1)
+        if tt.size < 1 or np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(tt)):
+            raise ExportError("t: expected finite, strictly increasing times")
+        h0 = 0.0
+        if fixed:
+            if tt.size > 1 and not np.allclose(np.diff(tt), tt[1] - tt[0], rtol=1e-12, atol=0.0):
+                raise ExportError("t: fixed=True needs a uniform grid")
+            rtol = atol = 1e300  # every step is accepted, and its size is the grid's
+            h0 = float(tt[1] - tt[0]) if tt.size > 1 else 0.0
+        if not isinstance(jac_reuse, (int, np.integer)) or isinstance(jac_reuse, bool) or jac_reuse < 1:
+            raise ExportError(f"jac_reuse: expected a positive integer, found {jac_reuse!r}")
+        x, pv = self._x(x0).copy(), self._pv(p)
+        P = self.block_plan
+        jac, lu = np.zeros(max(1, P.dest.size)), np.zeros(max(1, P.nvals))
+        piv = np.zeros(self.network.n, dtype=np.intc)
+        traj = np.zeros((tt.size, self.network.n))
+        traj[0] = x
+        h = ctypes.c_double(h0)
+        stats = np.zeros(5, dtype=CLONG)
+        lp, ip = ctypes.POINTER(ctypes.c_long), ctypes.POINTER(ctypes.c_int)
+        st = 0
+        for k in range(1, tt.size):
+            st = self._fn["integrate_exact"](
+                *self._g(),
+                ctypes.byref(self._cplan),
+                tt[k - 1],
+                tt[k],
+                float(rtol),
+                float(atol),
+                int(jac_reuse),
+                self._p(x),
+                self._p(pv),
+                ctypes.byref(h),
+                self._work,
+                self._p(jac),
+                self._p(lu),
+                piv.ctypes.data_as(ip),
+                stats.ctypes.data_as(lp),
+            )
+            if st:
+                traj = traj[:k]
+                break
+            traj[k] = x
+        names = ("steps", "rejected", "rhs", "jacobians", "factorisations")
+        return traj, int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
+
+    def integrate_bdf(self, t, x0, p, rtol: float = 1e-6, atol: float = 1e-9):
+        """Variable-order (1-5), variable-step BDF with the exact Jacobian and the structured
+        block LU, through the times ``t``. Returns (states at ``t``, status, stats dict:
+        steps, rejected, rhs, jacobians, factorisations, newton_failures); on failure the
+        states up to the last output time reached."""
+        tt = np.ascontiguousarray(np.asarray(t, dtype=float).reshape(-1))
+        if tt.size < 1 or np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(tt)):
+            raise ExportError("t: expected finite, strictly increasing times")
+        x, pv = self._x(x0).copy(), self._pv(p)
+        P, n = self.block_plan, self.network.n
+        jac, lu = np.zeros(max(1, P.dest.size)), np.zeros(max(1, P.nvals))
+        piv, bdf = np.zeros(n, dtype=np.intc), np.zeros(15 * n)
+        traj = np.full((tt.size, n), np.nan)
+        stats = np.zeros(6, dtype=CLONG)
+        lp, ip = ctypes.POINTER(ctypes.c_long), ctypes.POINTER(ctypes.c_int)
+        st = self._fn["integrate_bdf"](
+            *self._g(),
+            ctypes.byref(self._cplan),
+            self._p(tt),
+            tt.size,
+            float(rtol),
+            float(atol),
+            self._p(x),
+            self._p(pv),
+            self._p(traj),
+            self._work,
+            self._p(bdf),
+            self._p(jac),
+            self._p(lu),
+            piv.ctypes.data_as(ip),
+            stats.ctypes.data_as(lp),
+        )
+        if st:
+            reached = np.flatnonzero(np.all(np.isfinite(traj), axis=1))
+            traj = traj[: (reached[-1] + 1 if reached.size else 1)]
+        names = ("steps", "rejected", "rhs", "jacobians", "factorisations", "newton_failures")
         return traj, int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
 
     @staticmethod

@@ -711,3 +711,503 @@ int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head,
     }
     return FORMATION_24_OK;
 }
+
+/* ---- exact structured Newton solves (see formation_24_block_plan in formation_24.h) ---- */
+
+/* T (m x n) -= A (m x k) * B (k x n), column-major */
+static void mat_sub_mul(double *T, const double *A, const double *B, long m, long k, long n) {
+    long i, j, l;
+    for (j = 0; j < n; ++j) {
+        for (l = 0; l < k; ++l) {
+            const double b = B[l + j * k];
+            if (b != 0.0)
+                for (i = 0; i < m; ++i) T[i + j * m] -= A[i + l * m] * b;
+        }
+    }
+}
+
+int formation_24_block_factor(const formation_24_block_plan *P, const double *jac, double c, double *lu, int *piv) {
+    long e, k, q, u, j;
+    if (P == NULL || jac == NULL || lu == NULL || piv == NULL) return FORMATION_24_BAD_ARGUMENT;
+    for (e = 0; e < P->nvals; ++e) lu[e] = 0.0;
+    for (e = 0; e < P->nnz; ++e) lu[P->dest[e]] -= c * jac[e];
+    for (k = 0; k < P->nv; ++k) {
+        double *D = lu + P->doff[k];
+        const long d = P->dim[k];
+        for (j = 0; j < d; ++j) D[j + j * d] += 1.0;
+    }
+    for (k = 0; k < P->nv; ++k) {
+        const double *D = lu + P->doff[k];
+        const long d = P->dim[k];
+        int *pk = piv + P->soff[k];
+        if (lu_factor(lu + P->doff[k], pk, (int)d)) return FORMATION_24_SINGULAR;
+        for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q) { /* X(k, j) = inv(D_k) A(k, j) in place */
+            const long dj = P->dim[P->npos[q]];
+            double *X = lu + P->uoff[q];
+            for (j = 0; j < dj; ++j) lu_solve(D, pk, X + j * d, (int)d);
+        }
+        for (u = P->uptr[k]; u < P->uptr[k + 1]; ++u) { /* A(a, b) -= A(a, k) X(k, b) */
+            const long a = P->ua[u], b = P->ub[u];
+            mat_sub_mul(lu + P->ut[u], lu + P->loff[a], lu + P->uoff[b], P->dim[P->npos[a]], d,
+                        P->dim[P->npos[b]]);
+        }
+    }
+    return FORMATION_24_OK;
+}
+
+void formation_24_block_solve(const formation_24_block_plan *P, const double *lu, const int *piv, double *b) {
+    long k, q, i, j;
+    for (k = 0; k < P->nv; ++k) { /* forward: z_k = inv(D_k) b_k, later b_i -= A(i, k) z_k */
+        const long d = P->dim[k];
+        double *z = b + P->soff[k];
+        lu_solve(lu + P->doff[k], piv + P->soff[k], z, (int)d);
+        for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q) {
+            const long di = P->dim[P->npos[q]];
+            const double *A = lu + P->loff[q];
+            double *bi = b + P->soff[P->npos[q]];
+            for (j = 0; j < d; ++j) {
+                const double zj = z[j];
+                for (i = 0; i < di; ++i) bi[i] -= A[i + j * di] * zj;
+            }
+        }
+    }
+    for (k = P->nv - 1; k >= 0; --k) { /* backward: x_k = z_k - sum X(k, j) x_j */
+        const long d = P->dim[k];
+        double *z = b + P->soff[k];
+        for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q) {
+            const long dj = P->dim[P->npos[q]];
+            const double *X = lu + P->uoff[q];
+            const double *xj = b + P->soff[P->npos[q]];
+            for (j = 0; j < dj; ++j) {
+                const double v = xj[j];
+                for (i = 0; i < d; ++i) z[i] -= X[i + j * d] * v;
+            }
+        }
+    }
+}
+
+/* ROS34PW2 in the Hairer-Wanner form: u_i = sum_j Gamma_ij k_j, so that
+ * (I - h g J) u_i = h g (f(x + sum_j a_ij u_j) + sum_j c_ij / h u_j), x1 = x + sum m_j u_j */
+typedef struct {
+    double a[4][4], c[4][4], m[4], e[4], g;
+} ros_coeffs;
+
+static void ros_transform(ros_coeffs *R) {
+    static const double g = 0.435866521508459;
+    static const double A[4][4] = {{0.0, 0.0, 0.0, 0.0},
+                                   {0.87173304301691801, 0.0, 0.0, 0.0},
+                                   {0.84457060015369423, -0.11299064236484185, 0.0, 0.0},
+                                   {0.0, 0.0, 1.0, 0.0}};
+    static const double G[4][4] = {{0.0, 0.0, 0.0, 0.0},
+                                   {-0.87173304301691801, 0.0, 0.0, 0.0},
+                                   {-0.90338057013044082, 0.054180672388095326, 0.0, 0.0},
+                                   {0.24212380706095346, -1.2232505839045147, 0.54526025533510214, 0.0}};
+    static const double b[4] = {0.24212380706095346, -1.2232505839045147, 1.5452602553351020,
+                                0.435866521508459};
+    static const double bh[4] = {0.37810903145819369, -0.096042292212423178, 0.5, 0.2179332607542295};
+    double Gi[4][4]; /* inverse of the lower triangular Gamma = G + g I */
+    int i, j, l;
+    for (i = 0; i < 4; ++i)
+        for (j = 0; j < 4; ++j) Gi[i][j] = 0.0;
+    for (i = 0; i < 4; ++i) {
+        Gi[i][i] = 1.0 / g;
+        for (j = i - 1; j >= 0; --j) {
+            double s = 0.0;
+            for (l = j; l < i; ++l) s += G[i][l] * Gi[l][j];
+            Gi[i][j] = -s / g;
+        }
+    }
+    R->g = g;
+    for (i = 0; i < 4; ++i) {
+        R->m[i] = 0.0;
+        R->e[i] = 0.0;
+        for (l = 0; l < 4; ++l) {
+            R->m[i] += b[l] * Gi[l][i];
+            R->e[i] += (b[l] - bh[l]) * Gi[l][i];
+        }
+        for (j = 0; j < 4; ++j) {
+            double s = 0.0;
+            for (l = 0; l < 4; ++l) s += A[i][l] * Gi[l][j];
+            R->a[i][j] = j < i ? s : 0.0;
+            R->c[i][j] = j < i ? -Gi[i][j] : 0.0;
+        }
+    }
+}
+
+static int ros_exact_step(const ros_coeffs *R, double h, const double *x, const double *p, layout *L,
+                          const int *head, const int *tail, const formation_24_block_plan *P,
+                          const double *lu, const int *piv) {
+    long i;
+    int s, j, st;
+    const double hg = h * R->g;
+    for (s = 0; s < 4; ++s) {
+        for (i = 0; i < L->n; ++i) {
+            double y = x[i];
+            for (j = 0; j < s; ++j) y += R->a[s][j] * L->k[j][i];
+            L->yv[i] = y;
+        }
+        if ((st = rhs(L->yv, p, L->r, L, head, tail))) return st;
+        for (i = 0; i < L->n; ++i) {
+            double v = L->r[i];
+            for (j = 0; j < s; ++j) v += R->c[s][j] / h * L->k[j][i];
+            L->k[s][i] = hg * v;
+        }
+        formation_24_block_solve(P, lu, piv, L->k[s]);
+    }
+    for (i = 0; i < L->n; ++i) {
+        L->xn[i] = x[i] + R->m[0] * L->k[0][i] + R->m[1] * L->k[1][i] + R->m[2] * L->k[2][i] +
+                   R->m[3] * L->k[3][i];
+        L->er[i] = R->e[0] * L->k[0][i] + R->e[1] * L->k[1][i] + R->e[2] * L->k[2][i] + R->e[3] * L->k[3][i];
+    }
+    return finite_vec(L->xn, L->n) ? FORMATION_24_OK : FORMATION_24_NONFINITE;
+}
+
+int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, const int *tail,
+                           const formation_24_block_plan *plan, double t0, double t1, double rtol,
+                           double atol, long jac_reuse, double *x, const double *p, double *h,
+                           void *work, double *jac, double *lu, int *piv, long *stats) {
+    layout L;
+    ros_coeffs R;
+    double t = t0, hh, h_factored = -1.0;
+    long i, since_j = jac_reuse, rejects_in_row = 0;
+    int st;
+    if (!check_graph(n_nodes, n_edges, head, tail) || work == NULL || x == NULL || h == NULL ||
+        plan == NULL || jac == NULL || lu == NULL || piv == NULL || jac_reuse < 1)
+        return FORMATION_24_BAD_ARGUMENT;
+    if (!(t1 >= t0) || !(rtol > 0.0) || !(atol > 0.0)) return FORMATION_24_BAD_ARGUMENT;
+    carve(n_nodes, n_edges, work, &L);
+    if (plan->nnz != formation_24_jac_nnz(n_nodes, n_edges, head, tail) || !finite_vec(x, L.n))
+        return FORMATION_24_BAD_ARGUMENT;
+    ros_transform(&R);
+    hh = *h > 0.0 ? *h : 1e-4 * (1.0 + (t1 - t0));
+    while (t < t1) {
+        double err = 0.0, fac, hprop = hh;
+        int last = 0;
+        if (t + 1.0001 * hh >= t1) {
+            hh = t1 - t;
+            last = 1;
+        }
+        if (since_j >= jac_reuse) {
+            if ((st = jacobian(x, p, jac, 0.0, &L, head, tail))) return st;
+            if (stats) stats[3]++;
+            since_j = 0;
+            h_factored = -1.0;
+        }
+        if (h_factored != hh) {
+            if ((st = formation_24_block_factor(plan, jac, hh * R.g, lu, piv))) return st;
+            if (stats) stats[4]++;
+            h_factored = hh;
+        }
+        st = ros_exact_step(&R, hh, x, p, &L, head, tail, plan, lu, piv);
+        if (stats) stats[2] += 4;
+        if (st == FORMATION_24_OK) {
+            for (i = 0; i < L.n; ++i) {
+                double sc = atol + rtol * (fabs(x[i]) > fabs(L.xn[i]) ? fabs(x[i]) : fabs(L.xn[i]));
+                double e = L.er[i] / sc;
+                err += e * e;
+            }
+            err = sqrt(err / (double)L.n);
+        } else if (st == FORMATION_24_NONFINITE) {
+            err = 1e10;
+        } else {
+            return st;
+        }
+        if (err <= 1.0) {
+            for (i = 0; i < L.n; ++i) x[i] = L.xn[i];
+            t = last ? t1 : t + hh;
+            if (stats) stats[0]++;
+            since_j++;
+            rejects_in_row = 0;
+            fac = err > 0.0 ? 0.9 * pow(err, -1.0 / 3.0) : 5.0;
+            fac = fac > 5.0 ? 5.0 : (fac < 0.2 ? 0.2 : fac);
+            if (last) {
+                *h = hprop < hh * fac ? hprop : hh * fac;
+            } else if (fac < 1.0 || fac > 1.2) { /* keep h (and the factors) for small changes */
+                hh *= fac;
+                *h = hh;
+            } else {
+                *h = hh;
+            }
+        } else {
+            if (stats) stats[1]++;
+            since_j = jac_reuse; /* re-evaluate the Jacobian at x */
+            fac = 0.9 * pow(err, -1.0 / 3.0);
+            hh *= fac < 0.1 ? 0.1 : (fac > 0.5 ? 0.5 : fac);
+            if (++rejects_in_row > 50 || hh < 1e-14 * (1.0 + fabs(t))) return FORMATION_24_NEWTON_FAILED;
+        }
+    }
+    return FORMATION_24_OK;
+}
+
+/* ---- variable-order, variable-step BDF (orders 1-5) with the exact Jacobian and the
+ * structured solve: the quasi-constant step size formulation of Shampine & Reichelt (1997),
+ * as in scipy.integrate.BDF (backward differences D, step changes by the R U transform,
+ * simplified Newton with a rate test). The Jacobian is re-evaluated only when Newton fails
+ * with an old one; the factors are kept while h / alpha_k changes by less than 30 % (the
+ * corrections then scaled by 2 / (1 + ratio), as CVODE does). */
+
+#define BDF_MAX_ORDER 5
+#define BDF_NEWTON_MAXITER 4
+
+static double rms(const double *v, const double *sc, long n) {
+    double s = 0.0;
+    long i;
+    for (i = 0; i < n; ++i) {
+        const double e = v[i] / sc[i];
+        s += e * e;
+    }
+    return sqrt(s / (double)n);
+}
+
+/* the differences D[0..order] re-expressed for the step h * factor */
+static void bdf_change_D(double *D, long n, int order, double factor) {
+    double R[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1], U[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1];
+    double RU[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1], v[BDF_MAX_ORDER + 1];
+    int i, j, l;
+    long q;
+    for (j = 0; j <= order; ++j) {
+        R[0][j] = 1.0;
+        U[0][j] = 1.0;
+    }
+    for (i = 1; i <= order; ++i) {
+        R[i][0] = 0.0;
+        U[i][0] = 0.0;
+        for (j = 1; j <= order; ++j) {
+            R[i][j] = R[i - 1][j] * ((double)(i - 1) - factor * (double)j) / (double)i;
+            U[i][j] = U[i - 1][j] * ((double)(i - 1) - (double)j) / (double)i;
+        }
+    }
+    for (i = 0; i <= order; ++i)
+        for (j = 0; j <= order; ++j) {
+            double s = 0.0;
+            for (l = 0; l <= order; ++l) s += R[i][l] * U[l][j];
+            RU[i][j] = s;
+        }
+    for (q = 0; q < n; ++q) { /* D[:order+1] = RU^T D[:order+1] */
+        for (i = 0; i <= order; ++i) v[i] = D[i * n + q];
+        for (j = 0; j <= order; ++j) {
+            double s = 0.0;
+            for (i = 0; i <= order; ++i) s += RU[i][j] * v[i];
+            D[j * n + q] = s;
+        }
+    }
+}
+
+int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, const int *tail,
+                         const formation_24_block_plan *plan, const double *tout, long nt, double rtol,
+                         double atol, double *x, const double *p, double *traj, void *work, double *bdf,
+                         double *jac, double *lu, int *piv, long *stats) {
+    static const double kappa[BDF_MAX_ORDER + 1] = {0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0};
+    double gamma[BDF_MAX_ORDER + 2], alpha[BDF_MAX_ORDER + 1], econst[BDF_MAX_ORDER + 2];
+    layout L;
+    long n, i, k;
+    int order = 1, n_equal = 0, lu_ok = 0, jac_current = 0, st, j;
+    double t, h_abs, lu_c = 0.0, newton_tol, crate = 1.0, *D, *yp, *psi, *yn, *d, *sc, *f, *dy;
+    if (!check_graph(n_nodes, n_edges, head, tail) || work == NULL || x == NULL || plan == NULL ||
+        tout == NULL || nt < 1 || bdf == NULL || jac == NULL || lu == NULL || piv == NULL)
+        return FORMATION_24_BAD_ARGUMENT;
+    if (!(rtol > 0.0) || !(atol > 0.0)) return FORMATION_24_BAD_ARGUMENT;
+    for (k = 1; k < nt; ++k)
+        if (!(tout[k] > tout[k - 1])) return FORMATION_24_BAD_ARGUMENT;
+    carve(n_nodes, n_edges, work, &L);
+    n = L.n;
+    if (plan->nnz != formation_24_jac_nnz(n_nodes, n_edges, head, tail) || !finite_vec(x, n)) return FORMATION_24_BAD_ARGUMENT;
+    gamma[0] = 0.0;
+    for (j = 1; j <= BDF_MAX_ORDER + 1; ++j) gamma[j] = gamma[j - 1] + 1.0 / (double)j;
+    for (j = 0; j <= BDF_MAX_ORDER; ++j) alpha[j] = (1.0 - kappa[j]) * gamma[j];
+    for (j = 0; j <= BDF_MAX_ORDER; ++j) econst[j] = kappa[j] * gamma[j] + 1.0 / (double)(j + 1);
+    econst[BDF_MAX_ORDER + 1] = 1.0 / (double)(BDF_MAX_ORDER + 2); /* kappa = 0 beyond the last order */
+    newton_tol = 0.03; /* of the error test's unit (CVODE: 0.1 of its) */
+    D = bdf;
+    yp = D + (BDF_MAX_ORDER + 3) * n;
+    psi = yp + n;
+    yn = psi + n;
+    d = yn + n;
+    sc = d + n;
+    f = sc + n;
+    dy = f + n;
+    t = tout[0];
+    if (traj)
+        for (i = 0; i < n; ++i) traj[i] = x[i];
+    if (nt == 1) return FORMATION_24_OK;
+    /* initial step (Hairer, Norsett & Wanner, II.4, as scipy's select_initial_step, order 1) */
+    if ((st = rhs(x, p, f, &L, head, tail))) return st;
+    if (stats) stats[2]++;
+    {
+        double d0, d1, d2, h0, h1, span = tout[nt - 1] - t;
+        for (i = 0; i < n; ++i) sc[i] = atol + rtol * fabs(x[i]);
+        d0 = rms(x, sc, n);
+        d1 = rms(f, sc, n);
+        h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
+        if (h0 > span) h0 = span;
+        for (i = 0; i < n; ++i) yn[i] = x[i] + h0 * f[i];
+        if ((st = rhs(yn, p, dy, &L, head, tail))) return st;
+        if (stats) stats[2]++;
+        for (i = 0; i < n; ++i) dy[i] -= f[i];
+        d2 = rms(dy, sc, n) / h0;
+        h1 = (d1 <= 1e-15 && d2 <= 1e-15) ? (h0 * 1e-3 > 1e-6 ? h0 * 1e-3 : 1e-6)
+                                          : sqrt(0.01 / (d1 > d2 ? d1 : d2));
+        h_abs = 100.0 * h0 < h1 ? 100.0 * h0 : h1;
+        if (h_abs > span) h_abs = span;
+    }
+    for (i = 0; i < n; ++i) {
+        D[i] = x[i];
+        D[n + i] = f[i] * h_abs;
+    }
+    if ((st = jacobian(x, p, jac, 0.0, &L, head, tail))) return st;
+    if (stats) stats[3]++;
+    jac_current = 1;
+    for (k = 1; k < nt; ++k) {
+        const double tb = tout[k];
+        while (t < tb) {
+            double t_new = t, h, c = 0.0, err = 0.0, safety = 0.9;
+            double min_step = 10.0 * (nextafter(t, INFINITY) - t);
+            int accepted = 0, converged = 0, n_iter = 0, rejects = 0;
+            if (h_abs < min_step) {
+                bdf_change_D(D, n, order, min_step / h_abs);
+                h_abs = min_step;
+                n_equal = 0;
+            }
+            while (!accepted) {
+                if (h_abs < min_step || ++rejects > 100) return FORMATION_24_NEWTON_FAILED;
+                t_new = t + h_abs;
+                if (t_new > tb) {
+                    t_new = tb;
+                    bdf_change_D(D, n, order, (tb - t) / h_abs);
+                    n_equal = 0;
+                }
+                h = t_new - t;
+                h_abs = h;
+                for (i = 0; i < n; ++i) {
+                    double s = 0.0, ps = 0.0;
+                    for (j = 0; j <= order; ++j) s += D[j * n + i];
+                    for (j = 1; j <= order; ++j) ps += gamma[j] * D[j * n + i];
+                    yp[i] = s;
+                    psi[i] = ps / alpha[order];
+                    sc[i] = atol + rtol * fabs(s);
+                }
+                c = h / alpha[order];
+                for (;;) {
+                    double dy_old = -1.0, rate = -1.0, scale_dy;
+                    if (!lu_ok || fabs(c / lu_c - 1.0) > 0.3) {
+                        if ((st = formation_24_block_factor(plan, jac, c, lu, piv))) return st;
+                        if (stats) stats[4]++;
+                        lu_c = c;
+                        lu_ok = 1;
+                        crate = 1.0;
+                    }
+                    scale_dy = 2.0 / (1.0 + c / lu_c);
+                    converged = 0;
+                    for (i = 0; i < n; ++i) {
+                        yn[i] = yp[i];
+                        d[i] = 0.0;
+                    }
+                    for (n_iter = 1; n_iter <= BDF_NEWTON_MAXITER; ++n_iter) {
+                        double dn;
+                        st = rhs(yn, p, f, &L, head, tail);
+                        if (stats) stats[2]++;
+                        if (st == FORMATION_24_NONFINITE) break;
+                        if (st) return st;
+                        for (i = 0; i < n; ++i) dy[i] = c * f[i] - psi[i] - d[i];
+                        formation_24_block_solve(plan, lu, piv, dy);
+                        if (scale_dy != 1.0)
+                            for (i = 0; i < n; ++i) dy[i] *= scale_dy;
+                        dn = rms(dy, sc, n);
+                        rate = dy_old < 0.0 ? -1.0 : dn / dy_old;
+                        if (rate >= 0.0) crate = rate;
+                        if (rate >= 0.0 &&
+                            (rate >= 1.0 || pow(rate, BDF_NEWTON_MAXITER - n_iter + 1) / (1.0 - rate) * dn > newton_tol))
+                            break;
+                        for (i = 0; i < n; ++i) {
+                            yn[i] += dy[i];
+                            d[i] += dy[i];
+                        }
+                        /* the first correction is accepted with the rate of the last iterations (CVODE) */
+                        if (dn == 0.0 || (rate >= 0.0 && rate / (1.0 - rate) * dn < newton_tol) ||
+                            (rate < 0.0 && (crate < 1.0 ? crate : 1.0) * dn < newton_tol)) {
+                            converged = 1;
+                            break;
+                        }
+                        dy_old = dn;
+                    }
+                    if (n_iter > BDF_NEWTON_MAXITER) n_iter = BDF_NEWTON_MAXITER;
+                    if (converged || jac_current) break;
+                    if ((st = jacobian(yp, p, jac, 0.0, &L, head, tail))) return st;
+                    if (stats) stats[3]++;
+                    jac_current = 1;
+                    lu_ok = 0;
+                }
+                if (!converged) {
+                    if (stats) stats[5]++;
+                    h_abs *= 0.5;
+                    bdf_change_D(D, n, order, 0.5);
+                    n_equal = 0;
+                    lu_ok = 0;
+                    continue;
+                }
+                safety = 0.9 * (2.0 * BDF_NEWTON_MAXITER + 1.0) / (2.0 * BDF_NEWTON_MAXITER + n_iter);
+                for (i = 0; i < n; ++i) {
+                    sc[i] = atol + rtol * fabs(yn[i]);
+                    dy[i] = econst[order] * d[i];
+                }
+                err = rms(dy, sc, n);
+                if (err > 1.0) {
+                    double fac = safety * pow(err, -1.0 / (order + 1));
+                    fac = fac < 0.2 ? 0.2 : fac;
+                    if (stats) stats[1]++;
+                    h_abs *= fac;
+                    bdf_change_D(D, n, order, fac);
+                    n_equal = 0;
+                } else {
+                    accepted = 1;
+                }
+            }
+            ++n_equal;
+            t = t_new;
+            jac_current = 0;
+            if (stats) stats[0]++;
+            /* D^{j+1} y_n = D^j y_n - D^j y_{n-1}; d = D^{k+1} y_n */
+            for (i = 0; i < n; ++i) {
+                D[(order + 2) * n + i] = d[i] - D[(order + 1) * n + i];
+                D[(order + 1) * n + i] = d[i];
+            }
+            for (j = order; j >= 0; --j)
+                for (i = 0; i < n; ++i) D[j * n + i] += D[(j + 1) * n + i];
+            if (n_equal >= order + 1) {
+                double em = INFINITY, ep = INFINITY, fm, fe, fp, best, fac;
+                int delta = 0;
+                if (order > 1) {
+                    for (i = 0; i < n; ++i) dy[i] = econst[order - 1] * D[order * n + i];
+                    em = rms(dy, sc, n);
+                }
+                if (order < BDF_MAX_ORDER) {
+                    for (i = 0; i < n; ++i) dy[i] = econst[order + 1] * D[(order + 2) * n + i];
+                    ep = rms(dy, sc, n);
+                }
+                fm = em == INFINITY ? 0.0 : (em > 0.0 ? pow(em, -1.0 / order) : INFINITY);
+                fe = err > 0.0 ? pow(err, -1.0 / (order + 1)) : INFINITY;
+                fp = ep == INFINITY ? 0.0 : (ep > 0.0 ? pow(ep, -1.0 / (order + 2)) : INFINITY);
+                best = fe;
+                if (fm > best) {
+                    best = fm;
+                    delta = -1;
+                }
+                if (fp > best) {
+                    best = fp;
+                    delta = 1;
+                }
+                order += delta;
+                fac = safety * best;
+                fac = fac > 10.0 ? 10.0 : fac;
+                h_abs *= fac;
+                bdf_change_D(D, n, order, fac);
+                n_equal = 0;
+            }
+        }
+        for (i = 0; i < n; ++i) x[i] = D[i];
+        if (traj)
+            for (i = 0; i < n; ++i) traj[k * n + i] = x[i];
+        if (!finite_vec(x, n)) return FORMATION_24_NONFINITE;
+    }
+    return FORMATION_24_OK;
+}

@@ -53,4 +53,54 @@ int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head,
                               double t1, double rtol, double atol, double *x, const double *p,
                               double *h, void *work, long *stats);
 
+/* ---- exact structured Newton solves: (I - c df/dx) v = b by a block LU on a fixed pattern ----
+ * Nodes and edges are the vertices of one block graph. The elimination order (minimum degree)
+ * and the symbolic fill pattern are computed once per graph by the caller (phsym), then each
+ * Newton matrix is factorised numerically here: dense LU with partial pivoting inside the
+ * diagonal blocks, Schur-complement updates of the later blocks. Every array is indexed by the
+ * elimination position k of a vertex, so vertices may have different block sizes. */
+typedef struct {
+    long nv;          /* vertices with states, in elimination order */
+    const long *dim;  /* [nv] block size */
+    const long *soff; /* [nv] offset of the vertex's states in x (and of its pivots) */
+    const long *doff; /* [nv] offset of its diagonal block in the factor values */
+    const long *nptr; /* [nv + 1] later neighbours of k: entries nptr[k] .. nptr[k + 1] - 1 of */
+    const long *npos; /*   the neighbour's position, */
+    const long *loff; /*   the offset of block (neighbour, k) and */
+    const long *uoff; /*   the offset of block (k, neighbour) */
+    const long *uptr; /* [nv + 1] Schur updates of pivot k: block ut -= (ua, k) * inv(k, k) * (k, ub), */
+    const long *ua;   /*   ua, ub index the entries of npos above, ut is the target block's offset */
+    const long *ub;
+    const long *ut;
+    long nvals;       /* doubles of the factor values */
+    long nnz;         /* Jacobian entries (formation_24_jac_nnz) */
+    const long *dest; /* [nnz] where Jacobian entry e goes in the factor values */
+} formation_24_block_plan;
+
+/* factorise I - c J into lu (plan->nvals doubles) and piv (n ints); jac: the formation_24_jac_values */
+int formation_24_block_factor(const formation_24_block_plan *plan, const double *jac, double c, double *lu, int *piv);
+/* solve (I - c J) v = b in place with the factors of formation_24_block_factor */
+void formation_24_block_solve(const formation_24_block_plan *plan, const double *lu, const int *piv, double *b);
+
+/* adaptive ROS34PW2 (order 3(2), L-stable) with the exact Jacobian and the structured solve
+ * above, in the Hairer-Wanner form (no Jacobian products). The Jacobian is kept for up to
+ * jac_reuse accepted steps and the factors while the step size is unchanged (a W-method:
+ * the order holds for any matrix); a rejected step re-evaluates the Jacobian. jac (plan->nnz
+ * doubles), lu (plan->nvals) and piv (n ints) are the caller's. Arguments otherwise as for
+ * formation_24_integrate_adaptive; stats gain factorisations in stats[4]. */
+int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, const int *tail,
+                           const formation_24_block_plan *plan, double t0, double t1, double rtol,
+                           double atol, long jac_reuse, double *x, const double *p, double *h,
+                           void *work, double *jac, double *lu, int *piv, long *stats);
+
+/* variable-order (1-5), variable-step BDF (the quasi-constant step formulation of
+ * scipy.integrate.BDF) with the exact Jacobian and the structured solve, through the nt
+ * times tout (x: the state at tout[0] in, at tout[nt - 1] out; traj (may be NULL): nt rows).
+ * bdf: 15 n doubles of the caller's; stats (may be NULL), 6 counters increased: steps,
+ * error-test failures, RHS evaluations, Jacobians, factorisations, Newton failures. */
+int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, const int *tail,
+                         const formation_24_block_plan *plan, const double *tout, long nt, double rtol,
+                         double atol, double *x, const double *p, double *traj, void *work, double *bdf,
+                         double *jac, double *lu, int *piv, long *stats);
+
 #endif

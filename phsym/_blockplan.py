@@ -1,0 +1,194 @@
+"""The symbolic half of the exact structured Newton solve of a network: an elimination order
+and the fill pattern of a block LU, computed once per graph (the numeric half is
+``<pre>_block_factor`` / ``<pre>_block_solve`` in the generated C).
+
+The vertices of the block graph are the nodes and edges with states; vertex ``v`` owns the
+states ``offsets[v] .. offsets[v] + dims[v] - 1``, so block sizes may differ per vertex. Two
+vertices are adjacent when the Jacobian couples them either way. The order is minimum degree
+(ties: the lower ``kind`` first, edges before nodes, then the lower index): on a network this
+eliminates the edges first (the Schur complement onto the nodes) and leaves before hubs, so a
+tree or a star gets no fill at all and a ring gets one row of fill blocks.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import heapq
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["BlockPlan", "block_plan"]
+
+CLONG = np.dtype(f"i{ctypes.sizeof(ctypes.c_long)}")  # the C long of the generated code
+
+
+@dataclass(frozen=True, eq=False)
+class BlockPlan:
+    """Elimination order and fill pattern (arrays as the C ``<pre>_block_plan`` reads them,
+    indexed by elimination position ``k``).
+
+    Attributes
+    ----------
+    order : vertex at each position
+    dim, soff, doff : block size, state offset and diagonal-block offset per position
+    nptr, npos, loff, uoff : later neighbours of each position (CSR), with the offsets of the
+        blocks (neighbour, k) and (k, neighbour)
+    uptr, ua, ub, ut : the Schur updates of each pivot (CSR): block ``ut -= (ua, k) inv(k, k)
+        (k, ub)``, ``ua`` and ``ub`` indexing ``npos``
+    nvals : doubles of the factor values
+    dest : where each Jacobian entry goes in the factor values
+    blocks, fill : off-diagonal block pairs of the Jacobian's pattern, and pairs added by fill
+    """
+
+    order: np.ndarray
+    dim: np.ndarray
+    soff: np.ndarray
+    doff: np.ndarray
+    nptr: np.ndarray
+    npos: np.ndarray
+    loff: np.ndarray
+    uoff: np.ndarray
+    uptr: np.ndarray
+    ua: np.ndarray
+    ub: np.ndarray
+    ut: np.ndarray
+    nvals: int
+    dest: np.ndarray
+    blocks: int
+    fill: int
+
+
+def block_plan(
+    dims: np.ndarray, offsets: np.ndarray, kinds: np.ndarray, rows: np.ndarray, cols: np.ndarray
+) -> BlockPlan:
+    """The plan for a matrix whose entries ``(rows[e], cols[e])`` (state indices; duplicates
+    allowed) lie in the blocks of vertices with ``dims`` states from ``offsets``.
+
+    Examples
+    --------
+    A path of three scalar vertices, 0 - 1 - 2, eliminated from its ends (no fill):
+
+    >>> import numpy as np
+    >>> r, c = np.array([0, 1, 1, 2, 0, 1, 2]), np.array([1, 0, 2, 1, 0, 1, 2])
+    >>> plan = block_plan(np.ones(3, int), np.arange(3), np.zeros(3, int), r, c)
+    >>> plan.order.tolist(), plan.fill, plan.blocks
+    ([0, 1, 2], 0, 2)
+    """
+    dims = np.asarray(dims, dtype=np.int64)
+    offsets = np.asarray(offsets, dtype=np.int64)
+    kinds = np.asarray(kinds, dtype=np.int64)
+    rows = np.asarray(rows, dtype=np.int64)
+    cols = np.asarray(cols, dtype=np.int64)
+    has = np.flatnonzero(dims > 0)  # vertices without states take no part
+    nv = has.size
+    n = int(dims.sum())
+    vertex_of = np.full(n, -1, dtype=np.int64)
+    for i, v in enumerate(has):
+        vertex_of[offsets[v] : offsets[v] + dims[v]] = i
+    d = dims[has]
+    so = offsets[has]
+    kd = kinds[has]
+    if rows.size and (rows.min() < 0 or cols.min() < 0 or rows.max() >= n or cols.max() >= n):
+        raise ValueError(f"block_plan: pattern entries outside the {n} states")
+    rv, cv = vertex_of[rows], vertex_of[cols]
+    if np.any(rv < 0) or np.any(cv < 0):
+        raise ValueError("block_plan: pattern entries in states that no vertex owns")
+    keys = np.unique(rv * nv + cv)
+    off_keys = keys[keys // nv != keys % nv]
+    adj: list[set[int]] = [set() for _ in range(nv)]
+    for a, b in zip((off_keys // nv).tolist(), (off_keys % nv).tolist(), strict=True):
+        adj[a].add(b)
+        adj[b].add(a)
+    blocks = sum(len(s) for s in adj) // 2
+    # minimum degree with lazy heap entries
+    heap = [(len(adj[v]), int(kd[v]), v) for v in range(nv)]
+    heapq.heapify(heap)
+    done = np.zeros(nv, dtype=bool)
+    order: list[int] = []
+    later: list[list[int]] = []
+    fill = 0
+    while heap:
+        deg, _, v = heapq.heappop(heap)
+        if done[v] or deg != len(adj[v]):
+            continue
+        done[v] = True
+        nb = adj[v]
+        order.append(v)
+        later.append(list(nb))
+        for u in nb:
+            au = adj[u]
+            au.discard(v)
+            before = len(au)
+            au.update(w for w in nb if w != u)
+            fill += len(au) - before
+            heapq.heappush(heap, (len(au), int(kd[u]), u))
+        adj[v] = set()
+    fill //= 2
+    pos = np.empty(nv, dtype=np.int64)
+    pos[np.asarray(order, dtype=np.int64)] = np.arange(nv)
+    # storage: per pivot its diagonal block, then (j, k) and (k, j) for every later neighbour j
+    boff: dict[tuple[int, int], int] = {}
+    doff = np.zeros(nv, dtype=np.int64)
+    nptr = np.zeros(nv + 1, dtype=np.int64)
+    npos_l: list[int] = []
+    loff_l: list[int] = []
+    uoff_l: list[int] = []
+    off = 0
+    for k, v in enumerate(order):
+        dk = int(d[v])
+        doff[k] = off
+        boff[(v, v)] = off
+        off += dk * dk
+        nbs = sorted(later[k], key=lambda w: pos[w])
+        later[k] = nbs
+        for w in nbs:
+            dw = int(d[w])
+            npos_l.append(int(pos[w]))
+            loff_l.append(off)
+            boff[(w, v)] = off
+            off += dw * dk
+            uoff_l.append(off)
+            boff[(v, w)] = off
+            off += dk * dw
+        nptr[k + 1] = len(npos_l)
+    uptr = np.zeros(nv + 1, dtype=np.int64)
+    ua_l: list[int] = []
+    ub_l: list[int] = []
+    ut_l: list[int] = []
+    for k in range(nv):
+        base, nbs = int(nptr[k]), later[k]
+        for ia, wa in enumerate(nbs):
+            for ib, wb in enumerate(nbs):
+                ua_l.append(base + ia)
+                ub_l.append(base + ib)
+                ut_l.append(boff[(wa, wb)])
+        uptr[k + 1] = len(ut_l)
+    # every Jacobian entry's place: block offset + local row + local column * block rows
+    ukeys, inv = np.unique(rv * nv + cv, return_inverse=True)
+    pairs = zip((ukeys // nv).tolist(), (ukeys % nv).tolist(), strict=True)
+    bo = np.array([boff[ab] for ab in pairs], dtype=np.int64)
+    dest = bo[inv.reshape(-1)] + (rows - so[rv]) + (cols - so[cv]) * d[rv]
+    ordv = np.asarray(order, dtype=np.int64)
+
+    def c(a) -> np.ndarray:
+        return np.ascontiguousarray(np.asarray(a, dtype=np.int64), dtype=CLONG)
+
+    return BlockPlan(
+        order=has[ordv],
+        dim=c(d[ordv]),
+        soff=c(so[ordv]),
+        doff=c(doff),
+        nptr=c(nptr),
+        npos=c(npos_l),
+        loff=c(loff_l),
+        uoff=c(uoff_l),
+        uptr=c(uptr),
+        ua=c(ua_l),
+        ub=c(ub_l),
+        ut=c(ut_l),
+        nvals=off,
+        dest=c(dest),
+        blocks=blocks,
+        fill=fill,
+    )

@@ -1,0 +1,157 @@
+"""Issue 14: the exact structured Newton solve of a network (minimum-degree block LU on the
+graph's pattern) against a dense solve, and the integrators built on it: ROS34PW2 with the
+exact Jacobian (order 3 under step halving) and the variable-order BDF (``c_bdf``), both on a
+linear chain whose solution is ``expm(A t) x0``."""
+
+from __future__ import annotations
+
+import shutil
+
+import networkx as nx
+import numpy as np
+import pytest
+import scipy.linalg
+import scipy.sparse.linalg
+import sympy as sp
+
+import phsym as ph
+from models import section_iv
+from models.formation import formation_template
+
+pytestmark = pytest.mark.skipif(
+    shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler on this machine"
+)
+
+GRAPHS = {
+    "line": ph.Graph.line(8),
+    "ring": ph.Graph.ring(9),
+    "tree": ph.Graph.from_networkx(nx.random_labeled_tree(15, seed=4)),
+    "star": ph.Graph.from_networkx(nx.star_graph(12)),
+    "random": ph.Graph.from_networkx(nx.connected_watts_strogatz_graph(14, 4, 0.4, seed=5)),
+}
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("phsym-structured")
+
+
+def _params(net) -> dict[str, float]:
+    names = {s.name for s in net.params}
+    return {s.name: float(v) for s, v in section_iv.table_values().items() if s.name in names}
+
+
+@pytest.mark.parametrize("law", ["24", "20"])  # (20) adds node-node blocks (w depends on y)
+@pytest.mark.parametrize("graph", list(GRAPHS), ids=list(GRAPHS))
+def test_block_lu_solve_equals_dense_solve(law, graph, cache):
+    """(I - c J(x)) v = b at random states x and right-hand sides b, c from 1e-3 to 10:
+    the structured block LU against numpy's dense solve, to 1e-10 relative."""
+    net = formation_template(law).on(GRAPHS[graph])
+    lib = ph.load_network(net, cache_dir=cache)
+    p = _params(net)
+    rng = np.random.default_rng(11)
+    for c in (1e-3, 0.1, 10.0):
+        x, b = rng.normal(size=net.n) * 0.5, rng.normal(size=net.n)
+        J = lib.jacobian(x, p).toarray()
+        want = np.linalg.solve(np.eye(net.n) - c * J, b)
+        got = lib.newton_solve(x, p, c, b)
+        assert np.abs(got - want).max() <= 1e-10 * np.abs(want).max(), (graph, c)
+    if graph in ("line", "tree", "star"):
+        assert lib.block_plan.fill == 0  # leaves first: no fill on trees
+
+
+def test_a_1000_leaf_star_has_no_fill_and_solves_exactly(cache):
+    """The hub of a star is eliminated last: no fill, and the solve agrees with scipy's sparse
+    LU at 1e-10 relative (CVODES' linear solver took ~500 s on a 1,000-star)."""
+    net = formation_template().on(ph.Graph.from_networkx(nx.star_graph(1000)))
+    lib = ph.load_network(net, cache_dir=cache)
+    plan = lib.block_plan
+    assert plan.fill == 0 and 0 in plan.order[-3:]  # the hub, node 0, among the last (ties at the end)
+    p = _params(net)
+    rng = np.random.default_rng(2)
+    x, b = rng.normal(size=net.n) * 0.5, rng.normal(size=net.n)
+    A = (scipy.sparse.identity(net.n) - 0.05 * lib.jacobian(x, p)).tocsc()
+    want = scipy.sparse.linalg.spsolve(A, b)
+    got = lib.newton_solve(x, p, 0.05, b)
+    assert np.abs(got - want).max() <= 1e-10 * np.abs(want).max()
+
+
+def test_ring_fill_is_linear_in_n(cache):
+    for n in (10, 100, 1000):
+        lib = ph.load_network(formation_template().on(ph.Graph.ring(n)), cache_dir=cache)
+        assert lib.block_plan.fill <= 2 * n
+
+
+def _chain():
+    """Masses, springs and dampers on a line of 5 (linear: x' = A x, A constant); one stiff
+    damper rate (c / m = 200)."""
+    q, p, a, yh, yt, z = sp.symbols("q p a yh yt z", real=True)
+    m, k, c = sp.symbols("m k c", positive=True)
+    node = ph.NodeKernel((q, p), (a,), [p / m, a - c * p / m], [p / m], hamiltonian=p**2 / (2 * m))
+    edge = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-k * z], [k * z], hamiltonian=k * z**2 / 2)
+    net = ph.NetworkTemplate("lin_chain", node, edge, (m, k, c)).on(ph.Graph.line(5))
+    x0 = np.array([0.3, 1.0, -0.2, 0.0, 0.1, -0.5, 0.0, 0.4, 0.2, 0.0, 0.1, -0.1, 0.05, 0.2])
+    return net, x0, {"m": 0.5, "k": 3.0, "c": 100.0}
+
+
+def _exact(lib, x0, p, t):
+    A = lib.jacobian(x0, p).toarray()  # constant: the system is linear
+    return scipy.linalg.expm(A * t) @ x0
+
+
+def test_exact_rosenbrock_is_third_order(cache):
+    """Fixed steps of ROS34PW2 with the exact Jacobian: log2(e(h) / e(h/2)) = 3 (+- 0.3)
+    against the closed form expm(A t) x0 at t = 1 (the stiff damper rate 200 is resolved
+    by L-stability, not by the step)."""
+    net, x0, p = _chain()
+    lib = ph.load_network(net, cache_dir=cache)
+    want = _exact(lib, x0, p, 1.0)
+    errs = []
+    for n in (20, 40, 80):
+        tr, st, stats = lib.integrate_exact(np.linspace(0.0, 1.0, n + 1), x0, p, fixed=True)
+        assert st == 0 and stats["steps"] == n and stats["rejected"] == 0
+        errs.append(np.abs(tr[-1] - want).max())
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(np.abs(orders - 3.0) < 0.3), (errs, orders)
+
+
+@pytest.mark.parametrize("integ", ["c_bdf", "c_rosenbrock_exact"])
+def test_adaptive_exact_solvers_meet_their_tolerance(integ, cache):
+    """Against expm(A t) x0 on the output grid: the error falls with rtol and stays below
+    100 rtol (global error of a locally controlled method)."""
+    net, x0, p = _chain()
+    lib = ph.load_network(net, cache_dir=cache)
+    t = np.linspace(0.0, 2.0, 5)
+    want = np.array([_exact(lib, x0, p, tk) for tk in t])
+    errs = []
+    for rtol in (1e-5, 1e-8):
+        res = ph.simulate(net, x0, t, params=p, integrator=ph.integrator(integ, rtol=rtol, atol=rtol * 1e-3))
+        errs.append(np.abs(res.x - want).max())
+        assert errs[-1] < 100 * rtol, errs
+    assert errs[1] < errs[0] / 30, errs
+
+
+def test_c_bdf_on_the_triangle_matches_cvodes(cache):
+    """Section IV triangle, 20 s (law (24)): c_bdf against CVODES at rtol 1e-12."""
+    sc = section_iv.scenario("triangle")
+    net = formation_template().on(ph.Graph.ring(3))
+    names = [s.name for s in sc.system.states]
+    x0 = np.array(sc.x0)[[names.index(n) for n in net.state_names]]
+    p = _params(net)
+    ref = ph.simulate(net, x0, [0.0, 20.0], params=p, integrator=ph.Cvodes(rtol=1e-12, atol=1e-14)).x[-1]
+    res = ph.simulate(net, x0, [0.0, 10.0, 20.0], params=p, integrator=ph.CBDF(1e-7, 1e-10, cache))
+    assert np.abs(res.x[-1] - ref).max() < 50 * 1e-7
+    assert res.stats["jacobians"] >= 1 and res.stats["factorisations"] < res.stats["steps"]
+
+
+def test_strategy_errors_name_the_offender():
+    with pytest.raises(ph.IntegratorError, match="c_bdf: available for graph-templated networks"):
+        sc = section_iv.scenario("line")
+        ph.simulate(sc.system, sc.x0, [0, 1], params=sc.params, integrator="c_bdf")
+    with pytest.raises(ph.IntegratorError, match=r"c_rosenbrock: jacobian='dense', expected"):
+        ph.CRosenbrock(jacobian="dense")
+    with pytest.raises(ph.IntegratorError, match=r"c_rosenbrock: jac_reuse=0, expected a positive integer"):
+        ph.CRosenbrock(jac_reuse=0)
+    net, x0, p = _chain()
+    with pytest.raises(ph.IntegratorError, match=r"c_bdf: rtol and atol must be positive"):
+        ph.simulate(net, x0, [0, 1], params=p, integrator=ph.CBDF(rtol=0.0))
