@@ -10,8 +10,9 @@ by each approach side by side in one run:
 (f) phsym's generated C: RK4 (dt = 1e-3), SDIRK3 (dt = 0.01) and the adaptive ROS34PW2
     (rtol 1e-6 / atol 1e-9), the implicit ones with the block lower-triangular Jacobian
 (g) the public path ``ph.simulate(net, x0, [0, 20], params=..., integrator=...)`` with cvodes,
-    c_rosenbrock and c_rosenbrock_exact (ROS34PW2 with the exact Jacobian and the structured
-    block LU); sim_s is the second call (the cached build), first_call_s the first
+    c_rosenbrock, c_rosenbrock_exact (ROS34PW2 with the exact Jacobian and the structured
+    block LU) and c_bdf (variable-order BDF on the same solve); sim_s is the second call (the
+    cached build), first_call_s the first
 
 Each (approach, N) runs in its own process (peak memory = that process's max RSS, Python and
 the libraries included) with a 5 minute limit; an approach whose build alone is known to take
@@ -58,6 +59,7 @@ APPROACHES = (
     "g_simulate_cvodes",
     "g_simulate_c_rosenbrock",
     "g_simulate_c_rosenbrock_exact",
+    "g_simulate_c_bdf",
 )
 SKIP = {
     ("b_sympy_lambdify", n): "build > 5 min (sympy ~31 ms/robot + lambdify; perf-baselines.md)"
@@ -405,6 +407,7 @@ def one(approach: str, N: int, out: Path) -> dict:
             "g_simulate_cvodes": ph.Cvodes(RTOL, ATOL),
             "g_simulate_c_rosenbrock": ph.CRosenbrock(RTOL, ATOL, cache),
             "g_simulate_c_rosenbrock_exact": ph.CRosenbrock(RTOL, ATOL, cache, "exact"),
+            "g_simulate_c_bdf": ph.CBDF(RTOL, ATOL, cache),
         }[approach]
         params = {k: p[k] for k in PNAMES}
         t0 = time.perf_counter()

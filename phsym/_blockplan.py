@@ -5,9 +5,9 @@ and the fill pattern of a block LU, computed once per graph (the numeric half is
 The vertices of the block graph are the nodes and edges with states; vertex ``v`` owns the
 states ``offsets[v] .. offsets[v] + dims[v] - 1``, so block sizes may differ per vertex. Two
 vertices are adjacent when the Jacobian couples them either way. The order is minimum degree
-(ties: the lower ``kind`` first, edges before nodes, then the lower index): on a network this
-eliminates the edges first (the Schur complement onto the nodes) and leaves before hubs, so a
-tree or a star gets no fill at all and a ring gets one row of fill blocks.
+(counted in blocks; ties: the lower ``kind`` first, edges before nodes, then the lower index):
+on a network this eliminates the edges first (the Schur complement onto the nodes) and leaves
+before hubs, so a tree or a star gets no fill at all and a ring gets one row of fill blocks.
 """
 
 from __future__ import annotations
@@ -101,8 +101,12 @@ def block_plan(
         adj[a].add(b)
         adj[b].add(a)
     blocks = sum(len(s) for s in adj) // 2
-    # minimum degree with lazy heap entries
-    heap = [(len(adj[v]), int(kd[v]), v) for v in range(nv)]
+    # minimum degree counted in blocks, with lazy heap entries. (Counted in states, a ring's
+    # 5-state nodes would go before its 4-state edges: 16 % fewer factor values, but without
+    # pivoting across blocks the solve lost 3 digits at c = 10 on the formation ring.)
+    dl = [1] * nv
+    sdeg = [sum(dl[w] for w in adj[v]) for v in range(nv)]
+    heap = [(sdeg[v], int(kd[v]), v) for v in range(nv)]
     heapq.heapify(heap)
     done = np.zeros(nv, dtype=bool)
     order: list[int] = []
@@ -110,7 +114,7 @@ def block_plan(
     fill = 0
     while heap:
         deg, _, v = heapq.heappop(heap)
-        if done[v] or deg != len(adj[v]):
+        if done[v] or deg != sdeg[v]:
             continue
         done[v] = True
         nb = adj[v]
@@ -119,10 +123,12 @@ def block_plan(
         for u in nb:
             au = adj[u]
             au.discard(v)
-            before = len(au)
-            au.update(w for w in nb if w != u)
-            fill += len(au) - before
-            heapq.heappush(heap, (len(au), int(kd[u]), u))
+            sdeg[u] -= dl[v]
+            new = [w for w in nb if w != u and w not in au]
+            au.update(new)
+            sdeg[u] += sum(dl[w] for w in new)
+            fill += len(new)
+            heapq.heappush(heap, (sdeg[u], int(kd[u]), u))
         adj[v] = set()
     fill //= 2
     pos = np.empty(nv, dtype=np.int64)

@@ -714,6 +714,10 @@ int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head,
 
 /* ---- exact structured Newton solves (see formation_24_block_plan in formation_24.h) ---- */
 
+static void gemv_sub_blk(double *y, const double *A, const double *x, long m, long n);
+
+#define BLOCK_MAX 64 /* the largest vertex block (node or edge states) of the structured solve */
+
 /* T (m x n) -= A (m x k) * B (k x n), column-major */
 static void mat_sub_mul(double *T, const double *A, const double *B, long m, long k, long n) {
     long i, j, l;
@@ -740,11 +744,21 @@ int formation_24_block_factor(const formation_24_block_plan *P, const double *ja
         const double *D = lu + P->doff[k];
         const long d = P->dim[k];
         int *pk = piv + P->soff[k];
+        if (d > BLOCK_MAX) return FORMATION_24_BAD_ARGUMENT;
         if (lu_factor(lu + P->doff[k], pk, (int)d)) return FORMATION_24_SINGULAR;
         for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q) { /* X(k, j) = inv(D_k) A(k, j) in place */
             const long dj = P->dim[P->npos[q]];
             double *X = lu + P->uoff[q];
             for (j = 0; j < dj; ++j) lu_solve(D, pk, X + j * d, (int)d);
+        }
+        { /* D_k is replaced by its inverse: the solves are then products with constant sizes */
+            double inv[BLOCK_MAX * BLOCK_MAX];
+            long i;
+            for (j = 0; j < d; ++j) {
+                for (i = 0; i < d; ++i) inv[i + j * d] = i == j ? 1.0 : 0.0;
+                lu_solve(D, pk, inv + j * d, (int)d);
+            }
+            for (i = 0; i < d * d; ++i) lu[P->doff[k] + i] = inv[i];
         }
         for (u = P->uptr[k]; u < P->uptr[k + 1]; ++u) { /* A(a, b) -= A(a, k) X(k, b) */
             const long a = P->ua[u], b = P->ub[u];
@@ -755,34 +769,53 @@ int formation_24_block_factor(const formation_24_block_plan *P, const double *ja
     return FORMATION_24_OK;
 }
 
+/* y (m) -= A (m x n, column-major) x (n); inlined with constant sizes below */
+static inline void gemv_sub(double *y, const double *A, const double *x, long m, long n) {
+    long i, j;
+#pragma GCC unroll 8
+    for (j = 0; j < n; ++j) {
+        const double v = x[j];
+#pragma GCC unroll 8
+        for (i = 0; i < m; ++i) y[i] -= A[i + j * m] * v;
+    }
+}
+
+/* the node and edge block sizes as compile-time constants (the loops unroll), any other size
+ * through the general loop */
+static void gemv_sub_blk(double *y, const double *A, const double *x, long m, long n) {
+    if (m == NXN && n == NXN)
+        gemv_sub(y, A, x, NXN, NXN);
+    else if (m == NXN && n == NXE)
+        gemv_sub(y, A, x, NXN, NXE);
+    else if (m == NXE && n == NXN)
+        gemv_sub(y, A, x, NXE, NXN);
+    else if (m == NXE && n == NXE)
+        gemv_sub(y, A, x, NXE, NXE);
+    else
+        gemv_sub(y, A, x, m, n);
+}
+
 void formation_24_block_solve(const formation_24_block_plan *P, const double *lu, const int *piv, double *b) {
-    long k, q, i, j;
+    long k, q;
+    (void)piv;
     for (k = 0; k < P->nv; ++k) { /* forward: z_k = inv(D_k) b_k, later b_i -= A(i, k) z_k */
         const long d = P->dim[k];
-        double *z = b + P->soff[k];
-        lu_solve(lu + P->doff[k], piv + P->soff[k], z, (int)d);
-        for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q) {
-            const long di = P->dim[P->npos[q]];
-            const double *A = lu + P->loff[q];
-            double *bi = b + P->soff[P->npos[q]];
-            for (j = 0; j < d; ++j) {
-                const double zj = z[j];
-                for (i = 0; i < di; ++i) bi[i] -= A[i + j * di] * zj;
-            }
+        double *z = b + P->soff[k], tmp[BLOCK_MAX];
+        long i;
+        for (i = 0; i < d; ++i) {
+            tmp[i] = z[i];
+            z[i] = 0.0;
         }
+        gemv_sub_blk(z, lu + P->doff[k], tmp, d, d);
+        for (i = 0; i < d; ++i) z[i] = -z[i];
+        for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q)
+            gemv_sub_blk(b + P->soff[P->npos[q]], lu + P->loff[q], z, P->dim[P->npos[q]], d);
     }
     for (k = P->nv - 1; k >= 0; --k) { /* backward: x_k = z_k - sum X(k, j) x_j */
         const long d = P->dim[k];
         double *z = b + P->soff[k];
-        for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q) {
-            const long dj = P->dim[P->npos[q]];
-            const double *X = lu + P->uoff[q];
-            const double *xj = b + P->soff[P->npos[q]];
-            for (j = 0; j < dj; ++j) {
-                const double v = xj[j];
-                for (i = 0; i < d; ++i) z[i] -= X[i + j * d] * v;
-            }
-        }
+        for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q)
+            gemv_sub_blk(z, lu + P->uoff[q], b + P->soff[P->npos[q]], d, P->dim[P->npos[q]]);
     }
 }
 
@@ -1017,7 +1050,7 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
     for (j = 0; j <= BDF_MAX_ORDER; ++j) alpha[j] = (1.0 - kappa[j]) * gamma[j];
     for (j = 0; j <= BDF_MAX_ORDER; ++j) econst[j] = kappa[j] * gamma[j] + 1.0 / (double)(j + 1);
     econst[BDF_MAX_ORDER + 1] = 1.0 / (double)(BDF_MAX_ORDER + 2); /* kappa = 0 beyond the last order */
-    newton_tol = 0.03; /* of the error test's unit (CVODE: 0.1 of its) */
+    newton_tol = 0.03; /* of the error test's unit (0.1 as CVODE's coefficient: 3x the error here) */
     D = bdf;
     yp = D + (BDF_MAX_ORDER + 3) * n;
     psi = yp + n;

@@ -77,7 +77,8 @@ typedef struct {
     const long *dest; /* [nnz] where Jacobian entry e goes in the factor values */
 } formation_24_block_plan;
 
-/* factorise I - c J into lu (plan->nvals doubles) and piv (n ints); jac: the formation_24_jac_values */
+/* factorise I - c J into lu (plan->nvals doubles) and piv (n ints); jac: the formation_24_jac_values.
+ * Blocks of up to 64 states (else FORMATION_24_BAD_ARGUMENT); the diagonal blocks are stored inverted. */
 int formation_24_block_factor(const formation_24_block_plan *plan, const double *jac, double c, double *lu, int *piv);
 /* solve (I - c J) v = b in place with the factors of formation_24_block_factor */
 void formation_24_block_solve(const formation_24_block_plan *plan, const double *lu, const int *piv, double *b);
