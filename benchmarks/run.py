@@ -11,8 +11,9 @@ by each approach side by side in one run:
     (rtol 1e-6 / atol 1e-9), the implicit ones with the block lower-triangular Jacobian
 (g) the public path ``ph.simulate(net, x0, [0, 20], params=..., integrator=...)`` with cvodes,
     c_rosenbrock, c_rosenbrock_exact (ROS34PW2 with the exact Jacobian and the structured
-    block LU) and c_bdf (variable-order BDF on the same solve); sim_s is the second call (the
-    cached build), first_call_s the first
+    block LU) and c_bdf (variable-order BDF on the same solve; also at rtol 3e-7 / atol 1e-10,
+    where its error matches that of cvodes at the common tolerances); sim_s is the second call
+    (the cached build), first_call_s the first
 
 Each (approach, N) runs in its own process (peak memory = that process's max RSS, Python and
 the libraries included) with a 5 minute limit; an approach whose build alone is known to take
@@ -46,6 +47,7 @@ sys.path.insert(0, str(ROOT))
 
 T_FINAL = 20.0
 RTOL, ATOL = 1e-6, 1e-9
+RTOL_TIGHT, ATOL_TIGHT = 3e-7, 1e-10  # c_bdf at about the accuracy of cvodes at RTOL, ATOL
 LIMIT_S = 300
 APPROACHES = (
     "a_numpy_bdf",
@@ -60,6 +62,7 @@ APPROACHES = (
     "g_simulate_c_rosenbrock",
     "g_simulate_c_rosenbrock_exact",
     "g_simulate_c_bdf",
+    "g_simulate_c_bdf_tight",
 )
 SKIP = {
     ("b_sympy_lambdify", n): "build > 5 min (sympy ~31 ms/robot + lambdify; perf-baselines.md)"
@@ -408,6 +411,8 @@ def one(approach: str, N: int, out: Path) -> dict:
             "g_simulate_c_rosenbrock": ph.CRosenbrock(RTOL, ATOL, cache),
             "g_simulate_c_rosenbrock_exact": ph.CRosenbrock(RTOL, ATOL, cache, "exact"),
             "g_simulate_c_bdf": ph.CBDF(RTOL, ATOL, cache),
+            # at RTOL / ATOL c_bdf's error is ~3x cvodes'; these give about cvodes' error (N = 300)
+            "g_simulate_c_bdf_tight": ph.CBDF(RTOL_TIGHT, ATOL_TIGHT, cache),
         }[approach]
         params = {k: p[k] for k in PNAMES}
         t0 = time.perf_counter()

@@ -175,7 +175,10 @@ class CRosenbrock:
     factorised by the structured block LU of the network's graph (minimum-degree order and
     fill pattern computed once per graph), kept for ``jac_reuse`` accepted steps and the
     factors while the step size is unchanged (ROS34PW2 is a W-method: order 3 for any
-    matrix)."""
+    matrix). On the formation ring it takes as many steps as the W of the block lower
+    triangle (~650 at rtol 1e-6: the step is set by accuracy, not stability) and pays a
+    factorisation at most step-size changes, so it is slower; :class:`CBDF` uses the same
+    solve with far fewer factorisations."""
 
     rtol: float = 1e-6
     atol: float = 1e-9

@@ -22,7 +22,15 @@ A :class:`Network` is a template on a :class:`Graph`. Its state is
   the kernels, loops over the run-time edge list, the sparse Jacobian assembled from
   per-node / per-edge blocks, fixed-step RK4 / SDIRK3 / ROS34PW2 and an adaptive ROS34PW2,
   whose linear solves use the block lower-triangular part of the Jacobian (node blocks, edge
-  blocks, edge <- node couplings): no N x N factorisation, no malloc.
+  blocks, edge <- node couplings): no N x N factorisation, no malloc;
+- the exact structured Newton solve: a block LU of ``I - c J`` on the graph's pattern, its
+  minimum-degree order and fill computed once per graph (:mod:`phsym._blockplan`), with an
+  adaptive ROS34PW2 and a variable-order BDF on it (:meth:`CNetwork.integrate_exact`,
+  :meth:`CNetwork.integrate_bdf`).
+
+The builds are cached in bounded LRU maps keyed on content (:attr:`NetworkTemplate.content_key`
+and the graph), never on object identity: the generated library per template, the CasADi
+export per template and graph, the elimination plan per graph.
 """
 
 from __future__ import annotations
