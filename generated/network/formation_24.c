@@ -769,8 +769,9 @@ int formation_24_block_factor(const formation_24_block_plan *P, const double *ja
     return FORMATION_24_OK;
 }
 
-/* y (m) -= A (m x n, column-major) x (n); inlined with constant sizes below */
-static inline void gemv_sub(double *y, const double *A, const double *x, long m, long n) {
+/* y (m) -= A (m x n, column-major) x (n), y, A and x disjoint; inlined with constant sizes below */
+static inline void gemv_sub(double *restrict y, const double *restrict A, const double *restrict x, long m,
+                            long n) {
     long i, j;
 #pragma GCC unroll 8
     for (j = 0; j < n; ++j) {
