@@ -21,6 +21,7 @@ import numpy as np
 __all__ = ["BlockPlan", "block_plan"]
 
 CLONG = np.dtype(f"i{ctypes.sizeof(ctypes.c_long)}")  # the C long of the generated code
+BLOCK_MAX = 64  # the largest vertex block of the generated C (BLOCK_MAX in network.c.in)
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,9 +81,15 @@ def block_plan(
     kinds = np.asarray(kinds, dtype=np.int64)
     rows = np.asarray(rows, dtype=np.int64)
     cols = np.asarray(cols, dtype=np.int64)
+    big = np.flatnonzero(dims > BLOCK_MAX)
+    if big.size:
+        raise ValueError(
+            f"block_plan: vertices {big[:5].tolist()} have {dims[big[:5]].tolist()} states; the "
+            f"structured solve takes blocks of at most {BLOCK_MAX} (network.c.in BLOCK_MAX)"
+        )
     has = np.flatnonzero(dims > 0)  # vertices without states take no part
     nv = has.size
-    n = int(dims.sum())
+    n = int((offsets + dims).max()) if dims.size else 0
     vertex_of = np.full(n, -1, dtype=np.int64)
     for i, v in enumerate(has):
         vertex_of[offsets[v] : offsets[v] + dims[v]] = i

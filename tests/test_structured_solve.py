@@ -155,3 +155,15 @@ def test_strategy_errors_name_the_offender():
     net, x0, p = _chain()
     with pytest.raises(ph.IntegratorError, match=r"c_bdf: rtol and atol must be positive"):
         ph.simulate(net, x0, [0, 1], params=p, integrator=ph.CBDF(rtol=0.0))
+
+
+def test_block_plan_errors_name_the_offender():
+    from phsym._blockplan import block_plan
+
+    one = np.array([0])
+    with pytest.raises(ValueError, match=r"vertices \[1\] have \[65\] states; .* at most 64"):
+        block_plan(np.array([2, 65]), np.array([0, 2]), np.array([1, 0]), one, one)
+    with pytest.raises(ValueError, match=r"block_plan: pattern entries outside the 3 states"):
+        block_plan(np.array([1, 2]), np.array([0, 1]), np.array([1, 0]), np.array([3]), np.array([0]))
+    with pytest.raises(ValueError, match=r"block_plan: pattern entries in states that no vertex owns"):
+        block_plan(np.array([1, 1]), np.array([0, 2]), np.array([1, 0]), np.array([1]), np.array([0]))
