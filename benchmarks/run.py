@@ -23,7 +23,10 @@ Tolerances of the adaptive runs: rtol 1e-6, atol 1e-9.
 
     python benchmarks/run.py [--sizes 3,30,300,3000,10000] [--out benchmarks/results]
 
-writes results.json, results.md and time_vs_N.png.
+writes results.json, results.md and time_vs_N.png. Under a shared machine's changing load the
+ratio of two approaches run minutes apart is noisy; ``--interleaved REPS`` instead calls (c)
+and the public ph.simulate paths alternately in one process per N (best of REPS rounds, wall
+and CPU time) and writes interleaved.json and interleaved.md.
 """
 
 from __future__ import annotations
@@ -455,6 +458,56 @@ def c_rhs_timing(N: int) -> dict:
     }
 
 
+def interleaved(N: int, reps: int) -> list[dict]:
+    """The expert baseline (c) and the public ph.simulate paths called alternately in one
+    process, ``reps`` rounds after a warm-up call each (so all see the same machine load);
+    best wall and CPU time per approach, and the speed-up over (c) of each."""
+    import casadi as ca
+
+    import phsym as ph
+
+    p = values()
+    x0 = initial(N)
+    x, xdot = casadi_sx(N, p)
+    F = ca.integrator("F", "cvodes", {"x": x, "ode": xdot}, 0.0, T_FINAL, {"abstol": ATOL, "reltol": RTOL})
+    net, _, _, _ = phsym_build(N, None, False)
+    params = {k: p[k] for k in PNAMES}
+    cache = Path(tempfile.mkdtemp())
+
+    def public(integ):
+        return lambda: ph.simulate(net, x0, [0.0, T_FINAL], params=params, integrator=integ).x[-1]
+
+    runs = {
+        "c_casadi_sx": lambda: np.array(F(x0=x0)["xf"]).ravel(),
+        "g_simulate_cvodes": public(ph.Cvodes(RTOL, ATOL)),
+        "g_simulate_c_bdf": public(ph.CBDF(RTOL, ATOL, cache)),
+        "g_simulate_c_bdf_tight": public(ph.CBDF(RTOL_TIGHT, ATOL_TIGHT, cache)),
+    }
+    finals = {k: f() for k, f in runs.items()}  # warm-up: builds
+    wall: dict[str, list[float]] = {k: [] for k in runs}
+    cpu: dict[str, list[float]] = {k: [] for k in runs}
+    for _ in range(reps):
+        for k, f in runs.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            finals[k] = f()
+            cpu[k].append(time.process_time() - c0)
+            wall[k].append(time.perf_counter() - t0)
+    rows = []
+    for k in runs:
+        rows.append(
+            {
+                "approach": k,
+                "N": N,
+                "wall_s": min(wall[k]),
+                "cpu_s": min(cpu[k]),
+                "speedup_wall": min(wall["c_casadi_sx"]) / min(wall[k]),
+                "speedup_cpu": min(cpu["c_casadi_sx"]) / min(cpu[k]),
+                "final": finals[k].tolist(),
+            }
+        )
+    return rows
+
+
 def spawn(approach: str, N: int, work: Path) -> dict:
     if (approach, N) in SKIP:
         return {"approach": approach, "N": N, "skipped": SKIP[(approach, N)]}
@@ -501,9 +554,24 @@ def main() -> None:
     ap.add_argument("--out", default=str(HERE / "results"))
     ap.add_argument("--one", nargs=3, metavar=("APPROACH", "N", "OUT"), help=argparse.SUPPRESS)
     ap.add_argument("--report-only", action="store_true", help="redo the table and plot from results.json")
+    ap.add_argument(
+        "--interleaved",
+        type=int,
+        default=0,
+        metavar="REPS",
+        help="instead: (c) and the public ph.simulate paths alternately in one process per N, "
+        "best of REPS rounds (writes interleaved.json, interleaved.md)",
+    )
+    ap.add_argument("--interleaved-one", nargs=2, metavar=("N", "REPS"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
         print(json.dumps(one(args.one[0], int(args.one[1]), Path(args.one[2]))))
+        return
+    if args.interleaved_one:
+        print(json.dumps(interleaved(int(args.interleaved_one[0]), int(args.interleaved_one[1]))))
+        return
+    if args.interleaved:
+        write_interleaved([int(s) for s in args.sizes.split(",")], args.interleaved, Path(args.out))
         return
     out = Path(args.out)
     if args.report_only:
@@ -541,6 +609,48 @@ def main() -> None:
     (out / "results.json").write_text(json.dumps(doc, indent=2) + "\n")
     write_report(doc, out)
     print(f"wrote {out}/results.json, results.md, time_vs_N.png")
+
+
+def write_interleaved(sizes: list[int], reps: int, out: Path) -> None:
+    """One process per N (its own reference first), the rows of :func:`interleaved`."""
+    out.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix="phsym-bench-"))
+    rows = []
+    for N in sizes:
+        ref = spawn("reference", N, work)
+        xr = np.load(ref["final_state"])
+        proc = subprocess.run(
+            [sys.executable, __file__, "--interleaved-one", str(N), str(reps)],
+            capture_output=True,
+            text=True,
+            timeout=LIMIT_S * 4,
+        )
+        if proc.returncode != 0:
+            raise SystemExit(proc.stderr)
+        for r in json.loads(proc.stdout.strip().splitlines()[-1]):
+            r["max_abs_error"] = float(np.abs(np.array(r.pop("final")) - xr).max())
+            rows.append(r)
+            print(
+                f"N = {N}: {r['approach']:24s} wall {r['wall_s']:.3f} s, cpu {r['cpu_s']:.3f} s, "
+                f"speed-up {r['speedup_wall']:.2f} (cpu {r['speedup_cpu']:.2f}), "
+                f"err {r['max_abs_error']:.1e}",
+                flush=True,
+            )
+    doc = {"date": time.strftime("%Y-%m-%d"), "machine": machine(), "reps": reps, "rows": rows}
+    (out / "interleaved.json").write_text(json.dumps(doc, indent=2) + "\n")
+    lines = [
+        f"(c) and the public ph.simulate paths alternately in one process, best of {reps} rounds; "
+        f"{doc['machine']}; {doc['date']}.",
+        "",
+        "| approach | N | wall [s] | CPU [s] | speed-up over (c), wall | CPU | max abs error |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['approach']} | {r['N']} | {r['wall_s']:.3f} | {r['cpu_s']:.3f} | "
+            f"{r['speedup_wall']:.2f} | {r['speedup_cpu']:.2f} | {r['max_abs_error']:.1e} |"
+        )
+    (out / "interleaved.md").write_text("\n".join(lines) + "\n")
 
 
 def write_report(doc: dict, out: Path) -> None:
