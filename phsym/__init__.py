@@ -43,6 +43,7 @@ from .inputs import InputError, Samples
 from .network_proof import network, ph_template, verify_network  # networks.from_ph, the proof
 from .results import Certificate, CheckResult, Status, VerificationResult
 from .simulate import (
+    CBDF,
     CFixedStep,
     CRosenbrock,
     Cvodes,
@@ -70,6 +71,7 @@ from .vector_field import VectorField
 from .verify import match, verify, verify_dynamics, verify_match
 
 __all__ = [
+    "CBDF",
     "STRICT_FLAGS",
     "CFixedStep",
     "CIntegrator",

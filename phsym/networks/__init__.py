@@ -24,7 +24,17 @@ A :class:`Network` is a template on a :class:`Graph`. Its state is
   the kernels, loops over the run-time edge list, the sparse Jacobian assembled from
   per-node / per-edge blocks, fixed-step RK4 / SDIRK3 / ROS34PW2 and an adaptive ROS34PW2,
   whose linear solves use the block lower-triangular part of the Jacobian (node blocks, edge
-  blocks, edge <- node couplings): no N x N factorisation, no malloc.
+  blocks, edge <- node couplings): no N x N factorisation, no malloc;
+- the exact structured Newton solve: a block LU of ``I - c J`` on the graph's pattern (each
+  node and edge a block of its element type's state count), its minimum-degree order and fill
+  computed once per graph and element types (:mod:`phsym._blockplan`), with an adaptive
+  ROS34PW2 and a variable-order BDF on it (:meth:`CNetwork.integrate_exact`,
+  :meth:`CNetwork.integrate_bdf`).
+
+The builds are cached in bounded LRU maps keyed on content (:attr:`NetworkTemplate.content_key`,
+the graph and the element types), never on object identity: the generated library per
+template, the CasADi export per template, graph and element types, the elimination plan per
+graph and element types.
 """
 
 from .binding import CNetwork, load_network
