@@ -402,3 +402,23 @@ def test_generated_main_reads_types_and_per_element_parameters(tmp_path):
     bad = text.replace("\n" + " ".join(map(str, net.node_type)) + "\n", "\n1 0 7 0 1 2\n", 1)
     res = subprocess.run([str(exe), "implicit", "0.001", "1", "1"], input=bad, capture_output=True, text=True)
     assert res.returncode == 2 and "a node type is not in 0..2" in res.stderr
+
+
+def test_per_node_parameters_only_in_casadi_equal_the_assembled_form():
+    """Per-node masses with only shared edge parameters (no per-edge group): the edge kernels
+    get the shared values and zeros for the node parameters they do not use."""
+    q, p, r, a, yh, yt, z = sp.symbols("q p r a yh yt z", real=True)
+    m, c, k = sp.symbols("m c k", positive=True)
+    heavy = ph.NodeKernel((q, p), (a,), [p / m, a - p / m], [p / m], hamiltonian=p**2 / (2 * m))
+    light = ph.NodeKernel((r,), (a,), [a - r / c], [r / c], hamiltonian=r**2 / (2 * c))
+    edge = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-k * z], [k * z], hamiltonian=k * z**2 / 2)
+    t = ph.NetworkTemplate("per_node_only", {"heavy": heavy, "light": light}, edge, (m, c, k), shared=(c, k))
+    assert [s.name for s in t.per_node] == ["m"] and t.per_edge == ()
+    net = t.on(TREE6, node_type=lambda i: i % 2)
+    f, _, H = _numeric(net.vector_field())
+    pv = net.param_vector({"m": np.linspace(1.0, 2.0, 6), "c": 0.8, "k": 3.0})
+    x = np.random.default_rng(9).normal(size=net.n)
+    cas = ph.network_casadi(net)
+    ref = np.asarray(f(x, pv), dtype=float).ravel()
+    assert np.abs(np.asarray(cas.f(x, [], pv)).ravel() - ref).max() <= 1e-12 * np.abs(ref).max()
+    assert abs(float(cas.H(x, pv)) - float(H(x, pv))) <= 1e-12 * abs(float(H(x, pv)))

@@ -189,9 +189,6 @@ def _network_casadi(net: Network, pre: str) -> tuple[ca.Function, ca.Function, c
         """len(t.params) x len(idx): each element's kernel parameters, shared ones repeated"""
         if t.shared == t.params:
             return ca.repmat(p, 1, idx.size)
-        if not (t.per_node if kind == "node" else t.per_edge):
-            rows = [ca.repmat(p[t.shared.index(s)], 1, idx.size) for s in t.params]
-            return ca.vertcat(*rows) if rows else ca.MX(0, idx.size)
         group, base, count = (t.per_node, ns, N) if kind == "node" else (t.per_edge, ns + npn * N, g.n_edges)
         rows = []
         for s in t.params:
