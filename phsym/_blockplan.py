@@ -188,7 +188,7 @@ def block_plan(
         return np.ascontiguousarray(np.asarray(a, dtype=np.int64), dtype=CLONG)
 
     return BlockPlan(
-        order=has[ordv],
+        order=c(has[ordv]),
         dim=c(d[ordv]),
         soff=c(so[ordv]),
         doff=c(doff),

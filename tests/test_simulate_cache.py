@@ -115,3 +115,60 @@ def test_content_key_follows_the_content():
     assert _chain("k", swap=True).content_key != a.content_key
     assert _chain("k", c=2.0).content_key != a.content_key
     assert _chain("other").content_key != a.content_key
+
+
+def _two_types(name: str) -> ph.NetworkTemplate:
+    """Heavy nodes of two states and light nodes of one; a mass per node."""
+    q, p, r, a, yh, yt, z = sp.symbols("q p r a yh yt z", real=True)
+    m, c, k = sp.symbols("m c k", positive=True)
+    heavy = ph.NodeKernel((q, p), (a,), [p / m, a - p / m], [p / m], hamiltonian=p**2 / (2 * m))
+    light = ph.NodeKernel((r,), (a,), [a - r / c], [r / c], hamiltonian=r**2 / (2 * c))
+    edge = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-k * z], [k * z], hamiltonian=k * z**2 / 2)
+    return ph.NetworkTemplate(name, {"heavy": heavy, "light": light}, edge, (m, c, k), shared=(c, k))
+
+
+@needs_cc
+def test_heterogeneous_network_second_call_builds_nothing(counts, tmp_path):
+    """c_bdf on two node types: a second call on an equal network builds nothing (no C, no
+    kernels, no new elimination plan); another typing of the same graph reuses the library
+    and the kernels but gets its own plan and export; the content key follows the types."""
+    from phsym.networks import binding
+
+    tag = "cache_mixed"
+    types = ["heavy", "light", "heavy", "light"]
+    vals = {"m": [1.0, 1.5, 2.0, 2.5], "c": 0.8, "k": 3.0}
+    integ = ph.CBDF(1e-8, 1e-10, cache_dir=tmp_path)
+    x0 = [0.2, 0.1, -0.3, 0.4, 0.0, 0.1, 0.2, -0.1, 0.05]
+    first = ph.simulate(
+        _two_types(tag).on(ph.Graph.line(4), node_type=types), x0, T, params=vals, integrator=integ
+    )
+    plans = binding._PLANS.builds
+    built = dict(counts)
+    again = ph.simulate(
+        _two_types(tag).on(ph.Graph.line(4), node_type=types), x0, T, params=vals, integrator=integ
+    )
+    assert dict(counts) == built and binding._PLANS.builds == plans
+    assert np.array_equal(again.x, first.x)
+    other = _two_types(tag).on(ph.Graph.line(4), node_type=types[::-1])
+    ph.simulate(other, x0, T, params=vals, integrator=integ)
+    assert (
+        counts["generate_network_c"] == built["generate_network_c"]
+        and counts["compile_c"] == built["compile_c"]
+    )
+    assert binding._PLANS.builds == plans + 1
+    ref = ph.simulate(
+        _two_types(tag).on(ph.Graph.line(4), node_type=types).vector_field(),
+        x0,
+        T,
+        params={"c": 0.8, "k": 3.0, **{f"m_{i + 1}": v for i, v in enumerate(vals["m"])}},
+        integrator=ph.Cvodes(1e-12, 1e-14),
+    )
+    assert np.abs(first.x - ref.x).max() < 1e-6
+    # the types are part of the content
+    q, a, yh, yt, z = sp.symbols("q a yh yt z", real=True)
+    one = ph.NodeKernel((q,), (a,), [a], [q])
+    edge = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-z], [z])
+    key = ph.NetworkTemplate("k", {"x": one, "y": one}, edge).content_key
+    assert ph.NetworkTemplate("k", {"x": one, "z": one}, edge).content_key != key
+    assert ph.NetworkTemplate("k", {"x": one, "y": one}, edge).content_key == key
+    assert ph.NetworkTemplate("k", one, edge).content_key != key

@@ -1,7 +1,9 @@
 """Issue 14: the exact structured Newton solve of a network (minimum-degree block LU on the
 graph's pattern) against a dense solve, and the integrators built on it: ROS34PW2 with the
 exact Jacobian (order 3 under step halving) and the variable-order BDF (``c_bdf``), both on a
-linear chain whose solution is ``expm(A t) x0``."""
+linear chain whose solution is ``expm(A t) x0``; and the same on heterogeneous networks (node
+types of 3 and 1 states, edge types of 0, 1 and 2, per-element parameters) against dense
+solves with the Jacobian of the unrolled symbolic loop and against CVODES on that loop."""
 
 from __future__ import annotations
 
@@ -167,3 +169,155 @@ def test_block_plan_errors_name_the_offender():
         block_plan(np.array([1, 2]), np.array([0, 1]), np.array([1, 0]), np.array([3]), np.array([0]))
     with pytest.raises(ValueError, match=r"block_plan: pattern entries in states that no vertex owns"):
         block_plan(np.array([1, 1]), np.array([0, 2]), np.array([1, 0]), np.array([1]), np.array([0]))
+
+
+# ---------------------------------------------------------------------- heterogeneous networks
+
+
+def _mixed_template() -> ph.NetworkTemplate:
+    """Two node types with different state counts -- a three-state cart (position, momentum, a
+    lagging internal state; nonlinear restoring force) and a one-state light node -- and three
+    edge types: a stateless damper (node-node Jacobian blocks), a one-state hardening spring
+    and a two-state spring-damper link. Masses per node, stiffnesses per edge."""
+    q, p, s, r, a, yh, yt, z, v = sp.symbols("q p s r a yh yt z v", real=True)
+    m, c, k = sp.symbols("m c k", positive=True)
+    d, k3, b = sp.symbols("d k3 b", positive=True)
+    cart = ph.NodeKernel(
+        (q, p, s),
+        (a,),
+        [p / m, a - sp.sin(q) - d * p / m + s, p / m - s - s**3],
+        [p / m],
+        hamiltonian=p**2 / (2 * m) + 1 - sp.cos(q) + s**2 / 2,
+    )
+    light = ph.NodeKernel((r,), (a,), [a - d * r / c], [r / c], hamiltonian=r**2 / (2 * c))
+    damper = ph.EdgeKernel((), (yh,), (yt,), [], [-b * (yh - yt)], [b * (yh - yt)])
+    spring = ph.EdgeKernel(
+        (z,),
+        (yh,),
+        (yt,),
+        [yh - yt],
+        [-k * z - k3 * z**3],
+        [k * z + k3 * z**3],
+        hamiltonian=k * z**2 / 2 + k3 * z**4 / 4,
+    )
+    link = ph.EdgeKernel(
+        (z, v),
+        (yh,),
+        (yt,),
+        [yh - yt - v, k * z - b * v],
+        [-k * z],
+        [k * z],
+        hamiltonian=k * z**2 / 2 + v**2 / 2,
+    )
+    return ph.NetworkTemplate(
+        "mixed_solve",
+        {"cart": cart, "light": light},
+        {"damper": damper, "spring": spring, "link": link},
+        (m, c, k, d, k3, b),
+        shared=(d, k3, b),
+    )
+
+
+def _mixed(graph: ph.Graph) -> tuple[ph.Network, dict]:
+    """The mixed template on ``graph``: carts except on nodes 1, 4, 7, ... (light), edges
+    damper, spring, link in turn; one mass per node, one stiffness per edge."""
+    net = _mixed_template().on(
+        graph, node_type=lambda i: "light" if i % 3 == 1 else "cart", edge_type=lambda j: j % 3
+    )
+    N, M = graph.n_nodes, graph.n_edges
+    vals = {
+        "m": np.linspace(0.5, 2.0, N),
+        "c": np.linspace(0.3, 1.2, N),
+        "k": np.linspace(1.0, 6.0, M),
+        "d": 0.7,
+        "k3": 0.4,
+        "b": 2.5,
+    }
+    return net, vals
+
+
+MIXED_GRAPHS = {
+    "line": ph.Graph.line(7),
+    "ring": ph.Graph.ring(8),
+    "tree": ph.Graph.from_networkx(nx.random_labeled_tree(11, seed=3)),
+    "star": ph.Graph.from_networkx(nx.star_graph(9)),
+    "random": ph.Graph.from_networkx(nx.connected_watts_strogatz_graph(10, 4, 0.4, seed=7)),
+}
+
+
+def test_heterogeneous_vertex_layout_follows_the_element_types(cache):
+    """Each node and edge is one block of its type's state count at its offset in x; the
+    stateless dampers take no part in the plan."""
+    net, _ = _mixed(ph.Graph.line(4))
+    lib = ph.load_network(net, cache_dir=cache)
+    dims, offs, kinds = lib.vertex_layout()
+    sizes_n = [(3, 1)[t] for t in net.node_type]
+    sizes_e = [(0, 1, 2)[t] for t in net.edge_type]
+    assert dims.tolist() == sizes_n + sizes_e
+    on, oe = net.offsets
+    assert offs.tolist() == [*on.tolist(), *oe.tolist()]
+    assert kinds.tolist() == [1] * 4 + [0] * 3
+    plan = lib.block_plan
+    assert sorted(plan.order.tolist()) == [v for v in range(7) if dims[v] > 0]
+    assert int(plan.dim.sum()) == net.n and sorted(set(plan.dim.tolist())) == [1, 2, 3]
+
+
+@pytest.mark.parametrize("graph", list(MIXED_GRAPHS), ids=list(MIXED_GRAPHS))
+def test_heterogeneous_block_lu_solve_equals_dense_solve(graph, cache):
+    """Two node types (3 and 1 states), three edge types (0, 1 and 2 states), parameters per
+    node and per edge: (I - c J(x)) v = b by the structured block LU against numpy's dense
+    solve with J from the unrolled symbolic loop (built by substitution, independently of
+    the C), to 1e-10 relative, for c from 1e-3 to 10."""
+    net, vals = _mixed(MIXED_GRAPHS[graph])
+    assert len(set(net.node_type)) == 2 and len(set(net.edge_type)) == 3
+    lib = ph.load_network(net, cache_dir=cache)
+    vf = net.vector_field()
+    jac = sp.lambdify([list(vf.states), list(vf.params)], vf.field.jacobian(vf.states), "numpy")
+    pv = net.param_vector(vals)
+    rng = np.random.default_rng(17)
+    for c in (1e-3, 0.1, 10.0):
+        x, b = rng.normal(size=net.n) * 0.5, rng.normal(size=net.n)
+        J = np.asarray(jac(x, pv), dtype=float)
+        assert np.abs(lib.jacobian(x, pv).toarray() - J).max() <= 1e-12 * np.abs(J).max()
+        want = np.linalg.solve(np.eye(net.n) - c * J, b)
+        got = lib.newton_solve(x, pv, c, b)
+        assert np.abs(got - want).max() <= 1e-10 * np.abs(want).max(), (graph, c)
+    if graph in ("line", "tree", "star"):
+        assert lib.block_plan.fill == 0
+
+
+def test_a_plan_of_other_element_types_is_refused(cache):
+    """The C checks that the plan fits the network's element types (its Jacobian entries and
+    blocks): a plan made for another typing of the same graph gives a bad-argument status,
+    not a wrong solve."""
+    g = ph.Graph.ring(6)
+    t = _mixed_template()
+    a = ph.load_network(t.on(g, node_type=[0, 1, 0, 1, 0, 1], edge_type=[1] * 6), cache_dir=cache)
+    b = ph.load_network(t.on(g, node_type=[1, 0, 1, 0, 1, 0], edge_type=[1] * 6), cache_dir=cache)
+    assert a.library == b.library and a.block_plan.dest.size == b.block_plan.dest.size
+    assert a.block_plan.soff.tolist() != b.block_plan.soff.tolist() or a.block_plan.dim.tolist() != (
+        b.block_plan.dim.tolist()
+    )
+    _, vals = _mixed(g)
+    x0 = np.full(b.network.n, 0.1)
+    assert b.integrate_bdf([0.0, 0.1], x0, vals)[1] == 0
+    b.__dict__["block_plan"], b.__dict__["_cplan"] = a.block_plan, a._cplan  # a's plan on b
+    traj, st, _ = b.integrate_bdf([0.0, 0.1], x0, vals)
+    assert st == 4 and "bad argument" in b.status_message(st)
+    assert b.integrate_exact([0.0, 0.1], x0, vals)[1] == 4
+
+
+@pytest.mark.parametrize("integ", ["c_bdf", "c_rosenbrock_exact"])
+def test_heterogeneous_exact_solvers_match_cvodes(integ, cache):
+    """The mixed network on a ring with chords (per-element masses and stiffnesses): c_bdf
+    and c_rosenbrock_exact against CVODES at rtol 1e-12 on the unrolled symbolic loop."""
+    g = ph.Graph.from_networkx(nx.connected_watts_strogatz_graph(12, 4, 0.3, seed=2))
+    net, vals = _mixed(g)
+    x0 = np.random.default_rng(4).normal(size=net.n) * 0.4
+    t = np.linspace(0.0, 4.0, 5)
+    vf = net.vector_field()
+    pv = net.param_vector(vals)
+    ref = ph.simulate(vf, x0, t, params=list(pv), integrator=ph.Cvodes(rtol=1e-12, atol=1e-14))
+    run = ph.simulate(net, x0, t, params=vals, integrator=ph.integrator(integ, rtol=1e-8, atol=1e-10))
+    assert np.abs(run.x - ref.x).max() < 100 * 1e-8, np.abs(run.x - ref.x).max()
+    assert run.stats["jacobians"] >= 1 and run.stats["factorisations"] < run.stats["rhs"]

@@ -918,16 +918,23 @@ static void gemv_sub_blk(double *y, const double *A, const double *x, long m, lo
         gemv_sub(y, A, x, m, n);
 }
 
-/* a plan for these element types: nnz Jacobian entries, and blocks of 1..BLOCK_MAX states that
- * lie in x (n states) and together cover it (vertices without states are not in a plan) */
-static int plan_fits(const formation_24_block_plan *P, long n, long nnz) {
-    long k, total = 0;
-    if (P->nnz != nnz || P->nv < 0) return 0;
+/* the plan is this network's: nnz Jacobian entries, and at each position k the block of the
+ * vertex order[k] (node i, or edge j as N + j) with its element type's state count and state
+ * offset, every vertex with states exactly once (mark: n ints of scratch) */
+static int plan_fits(const formation_24_block_plan *P, const layout *L, long nnz, int *mark) {
+    long i, k, total = 0;
+    if (P->nnz != nnz || P->nv < 0 || P->nv > L->nn + L->ne) return 0;
+    for (i = 0; i < L->n; ++i) mark[i] = 0;
     for (k = 0; k < P->nv; ++k) {
-        if (P->dim[k] < 1 || P->dim[k] > BLOCK_MAX || P->soff[k] < 0 || P->soff[k] + P->dim[k] > n) return 0;
-        total += P->dim[k];
+        const long v = P->order[k];
+        long d;
+        if (v < 0 || v >= L->nn + L->ne) return 0;
+        d = v < L->nn ? XN(L, v) : XE(L, v - L->nn);
+        if (d < 1 || d > BLOCK_MAX || P->dim[k] != d || P->soff[k] != L->xo[v] || mark[L->xo[v]]) return 0;
+        mark[L->xo[v]] = 1;
+        total += d;
     }
-    return total == n;
+    return total == L->n;
 }
 
 void formation_24_block_solve(const formation_24_block_plan *P, const double *lu, const int *piv, double *b) {
@@ -1045,7 +1052,7 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
         return FORMATION_24_BAD_ARGUMENT;
     if (!(t1 >= t0) || !(rtol > 0.0) || !(atol > 0.0)) return FORMATION_24_BAD_ARGUMENT;
     carve(n_nodes, n_edges, node_type, edge_type, work, &L);
-    if (!plan_fits(plan, L.n, formation_24_jac_nnz(n_nodes, n_edges, head, tail, node_type, edge_type)) ||
+    if (!plan_fits(plan, &L, formation_24_jac_nnz(n_nodes, n_edges, head, tail, node_type, edge_type), piv) ||
         !finite_vec(x, L.n))
         return FORMATION_24_BAD_ARGUMENT;
     ros_transform(&R);
@@ -1182,7 +1189,7 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
         if (!(tout[k] > tout[k - 1])) return FORMATION_24_BAD_ARGUMENT;
     carve(n_nodes, n_edges, node_type, edge_type, work, &L);
     n = L.n;
-    if (!plan_fits(plan, n, formation_24_jac_nnz(n_nodes, n_edges, head, tail, node_type, edge_type)) ||
+    if (!plan_fits(plan, &L, formation_24_jac_nnz(n_nodes, n_edges, head, tail, node_type, edge_type), piv) ||
         !finite_vec(x, n))
         return FORMATION_24_BAD_ARGUMENT;
     gamma[0] = 0.0;

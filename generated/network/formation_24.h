@@ -84,21 +84,22 @@ int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head,
  * one node or edge with states, of its element type's state count (stateless elements are left
  * out), at that element's state offset. */
 typedef struct {
-    long nv;          /* vertices with states, in elimination order */
-    const long *dim;  /* [nv] block size */
-    const long *soff; /* [nv] offset of the vertex's states in x (and of its pivots) */
-    const long *doff; /* [nv] offset of its diagonal block in the factor values */
-    const long *nptr; /* [nv + 1] later neighbours of k: entries nptr[k] .. nptr[k + 1] - 1 of */
-    const long *npos; /*   the neighbour's position, */
-    const long *loff; /*   the offset of block (neighbour, k) and */
-    const long *uoff; /*   the offset of block (k, neighbour) */
-    const long *uptr; /* [nv + 1] Schur updates of pivot k: block ut -= (ua, k) * inv(k, k) * (k, ub), */
-    const long *ua;   /*   ua, ub index the entries of npos above, ut is the target block's offset */
+    long nv;           /* vertices with states, in elimination order */
+    const long *order; /* [nv] the vertex at position k: node i, or edge j as n_nodes + j */
+    const long *dim;   /* [nv] block size */
+    const long *soff;  /* [nv] offset of the vertex's states in x (and of its pivots) */
+    const long *doff;  /* [nv] offset of its diagonal block in the factor values */
+    const long *nptr;  /* [nv + 1] later neighbours of k: entries nptr[k] .. nptr[k + 1] - 1 of */
+    const long *npos;  /*   the neighbour's position, */
+    const long *loff;  /*   the offset of block (neighbour, k) and */
+    const long *uoff;  /*   the offset of block (k, neighbour) */
+    const long *uptr;  /* [nv + 1] Schur updates of pivot k: block ut -= (ua, k) * inv(k, k) * (k, ub), */
+    const long *ua;    /*   ua, ub index the entries of npos above, ut is the target block's offset */
     const long *ub;
     const long *ut;
-    long nvals;       /* doubles of the factor values */
-    long nnz;         /* Jacobian entries (formation_24_jac_nnz) */
-    const long *dest; /* [nnz] where Jacobian entry e goes in the factor values */
+    long nvals;        /* doubles of the factor values */
+    long nnz;          /* Jacobian entries (formation_24_jac_nnz) */
+    const long *dest;  /* [nnz] where Jacobian entry e goes in the factor values */
 } formation_24_block_plan;
 
 /* factorise I - c J into lu (plan->nvals doubles) and piv (n ints); jac: the formation_24_jac_values.
@@ -112,8 +113,8 @@ void formation_24_block_solve(const formation_24_block_plan *plan, const double 
  * jac_reuse accepted steps and the factors while the step size is unchanged (a W-method:
  * the order holds for any matrix); a rejected step re-evaluates the Jacobian. jac (plan->nnz
  * doubles), lu (plan->nvals) and piv (n ints) are the caller's; the plan must be this graph's
- * with these element types (its Jacobian entries and blocks are checked, else
- * FORMATION_24_BAD_ARGUMENT). Arguments otherwise as for formation_24_integrate_adaptive; stats gain
+ * with these element types (its number of Jacobian entries and every block's vertex, size and
+ * offset are checked, else FORMATION_24_BAD_ARGUMENT). Arguments otherwise as for formation_24_integrate_adaptive; stats gain
  * factorisations in stats[4]. */
 int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, const int *tail,
                            const int *node_type, const int *edge_type, const formation_24_block_plan *plan,

@@ -38,7 +38,7 @@ __all__ = ["CNetwork", "load_network"]
 
 _NET_METHODS = {"rk4": 0, "implicit": 1, "rosenbrock": 2}
 
-_PLAN_FIELDS = ("dim", "soff", "doff", "nptr", "npos", "loff", "uoff", "uptr", "ua", "ub", "ut")
+_PLAN_FIELDS = ("order", "dim", "soff", "doff", "nptr", "npos", "loff", "uoff", "uptr", "ua", "ub", "ut")
 
 
 class _CPlan(ctypes.Structure):
