@@ -321,3 +321,45 @@ def test_heterogeneous_exact_solvers_match_cvodes(integ, cache):
     run = ph.simulate(net, x0, t, params=vals, integrator=ph.integrator(integ, rtol=1e-8, atol=1e-10))
     assert np.abs(run.x - ref.x).max() < 100 * 1e-8, np.abs(run.x - ref.x).max()
     assert run.stats["jacobians"] >= 1 and run.stats["factorisations"] < run.stats["rhs"]
+
+
+def test_structured_solve_is_clean_under_ubsan(tmp_path):
+    """The block factor/solve, c_bdf and c_rosenbrock_exact of the heterogeneous network built
+    with -fsanitize=undefined (no recovery: a finding aborts), in a subprocess, agree with the
+    unsanitised build to 1e-12. (AddressSanitizer cannot be preloaded under CasADi's
+    RTLD_DEEPBIND.)"""
+    import subprocess
+    import sys
+    import textwrap
+    from pathlib import Path
+
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is needed for the sanitizer")
+    script = textwrap.dedent(
+        f"""
+        import sys
+        sys.path.insert(0, {str(Path(__file__).parent)!r})
+        import networkx as nx
+        import numpy as np
+        import phsym as ph
+        from phsym.build import STRICT_FLAGS
+        from test_structured_solve import _mixed
+
+        net, vals = _mixed(ph.Graph.from_networkx(nx.connected_watts_strogatz_graph(12, 4, 0.3, seed=2)))
+        san = (*STRICT_FLAGS, "-O1", "-g", "-fsanitize=undefined", "-fno-sanitize-recover=all")
+        x = np.random.default_rng(1).normal(size=net.n) * 0.4
+        out = []
+        for flags in (san, None):
+            lib = ph.load_network(net, flags=flags, cache_dir={str(tmp_path)!r})
+            v = lib.newton_solve(x, vals, 0.1, np.ones(net.n))
+            bdf, st1, _ = lib.integrate_bdf([0.0, 1.0, 2.0], x, vals, 1e-8, 1e-10)
+            ros, st2, _ = lib.integrate_exact([0.0, 1.0], x, vals, 1e-8, 1e-10, 3)
+            assert st1 == 0 and st2 == 0, (st1, st2)
+            out.append(np.concatenate([v, bdf[-1], ros[-1]]))
+        assert np.abs(out[0] - out[1]).max() <= 1e-12 * np.abs(out[1]).max()
+        print("clean")
+        """
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0 and "runtime error" not in proc.stderr, proc.stderr[-3000:]
+    assert proc.stdout.strip().endswith("clean")
