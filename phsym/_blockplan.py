@@ -27,11 +27,12 @@ BLOCK_MAX = 64  # the largest vertex block of the generated C (BLOCK_MAX in netw
 @dataclass(frozen=True, eq=False)
 class BlockPlan:
     """Elimination order and fill pattern (arrays as the C ``<pre>_block_plan`` reads them,
-    indexed by elimination position ``k``).
+    indexed by elimination position ``k``; read-only, since one plan is shared by every binding
+    of its graph and element types).
 
     Attributes
     ----------
-    order : vertex at each position
+    order : vertex at each position (node ``i``, or edge ``j`` as ``N + j``)
     dim, soff, doff : block size, state offset and diagonal-block offset per position
     nptr, npos, loff, uoff : later neighbours of each position (CSR), with the offsets of the
         blocks (neighbour, k) and (k, neighbour)
@@ -185,7 +186,9 @@ def block_plan(
     ordv = np.asarray(order, dtype=np.int64)
 
     def c(a) -> np.ndarray:
-        return np.ascontiguousarray(np.asarray(a, dtype=np.int64), dtype=CLONG)
+        out = np.array(np.asarray(a, dtype=np.int64), dtype=CLONG, order="C")  # a copy of its own
+        out.flags.writeable = False  # shared by every binding of the graph (the plan cache)
+        return out
 
     return BlockPlan(
         order=c(has[ordv]),

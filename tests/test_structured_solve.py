@@ -363,3 +363,13 @@ def test_structured_solve_is_clean_under_ubsan(tmp_path):
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0 and "runtime error" not in proc.stderr, proc.stderr[-3000:]
     assert proc.stdout.strip().endswith("clean")
+
+
+def test_a_plan_is_shared_read_only(cache):
+    """Equal networks share one plan (the cache); its arrays cannot be written."""
+    net, _ = _mixed(ph.Graph.ring(5))
+    a = ph.load_network(net, cache_dir=cache).block_plan
+    b = ph.load_network(_mixed(ph.Graph.ring(5))[0], cache_dir=cache).block_plan
+    assert a is b
+    with pytest.raises(ValueError, match="read-only"):
+        a.dest[0] = 0
