@@ -1,5 +1,17 @@
 """The compiled C of a templated network bound to its graph and element types (ctypes):
-:class:`CNetwork`, :func:`load_network`."""
+:class:`CNetwork`, :func:`load_network`.
+
+Besides the fixed-step and block-triangular Rosenbrock integrators, :class:`CNetwork` binds the
+exact structured Newton solve: a block LU of ``I - c J`` on the graph's pattern, whose vertices
+are the nodes and edges with their element types' state counts and offsets
+(:meth:`CNetwork.vertex_layout`), its minimum-degree order and fill computed once per graph and
+element types (:mod:`phsym._blockplan`), with an adaptive ROS34PW2 and a variable-order BDF on
+it (:meth:`CNetwork.integrate_exact`, :meth:`CNetwork.integrate_bdf`).
+
+The builds are kept in bounded LRU maps keyed on content (:attr:`NetworkTemplate.content_key`,
+the graph and the element types), never on object identity: the generated library per
+template, the elimination plan per graph and element types.
+"""
 
 from __future__ import annotations
 
@@ -7,11 +19,13 @@ import ctypes
 import shutil
 import tempfile
 from collections.abc import Sequence
-from functools import cached_property, lru_cache
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
+from .._blockplan import CLONG, BlockPlan, block_plan
+from .._memo import ContentLRU
 from ..build import STRICT_FLAGS, compile_c, is_verified
 from ..casadi_export import ExportError
 from ..codegen import check_steps
@@ -23,6 +37,25 @@ __all__ = ["CNetwork", "load_network"]
 
 
 _NET_METHODS = {"rk4": 0, "implicit": 1, "rosenbrock": 2}
+
+_PLAN_FIELDS = ("order", "dim", "soff", "doff", "nptr", "npos", "loff", "uoff", "uptr", "ua", "ub", "ut")
+
+
+class _CPlan(ctypes.Structure):
+    """The C ``<pre>_block_plan`` (field order as in ``network.h.in``)."""
+
+    _fields_ = [
+        ("nv", ctypes.c_long),
+        *[(f, ctypes.POINTER(ctypes.c_long)) for f in _PLAN_FIELDS],
+        ("nvals", ctypes.c_long),
+        ("nnz", ctypes.c_long),
+        ("dest", ctypes.POINTER(ctypes.c_long)),
+    ]
+
+
+_PLANS = ContentLRU(8)
+"""Elimination plans by (template digest, graph, element types): the symbolic factorisation is
+done once per graph and types (its arrays are read-only, shared by every binding)."""
 
 
 class CNetwork:
@@ -48,6 +81,47 @@ class CNetwork:
             ("jac_nnz", graph, ctypes.c_long),
             ("jac_pattern", [*graph, lp, lp, ctypes.c_void_p], ctypes.c_int),
             ("jac_values", [*graph, dp, dp, dp, ctypes.c_void_p], ctypes.c_int),
+            ("block_factor", [ctypes.c_void_p, dp, ctypes.c_double, dp, ip], ctypes.c_int),
+            ("block_solve", [ctypes.c_void_p, dp, ip, dp], None),
+            (
+                "integrate_exact",
+                [
+                    *graph,
+                    ctypes.c_void_p,
+                    *[ctypes.c_double] * 4,
+                    ctypes.c_long,
+                    dp,
+                    dp,
+                    dp,
+                    ctypes.c_void_p,
+                    dp,
+                    dp,
+                    ip,
+                    lp,
+                ],
+                ctypes.c_int,
+            ),
+            (
+                "integrate_bdf",
+                [
+                    *graph,
+                    ctypes.c_void_p,
+                    dp,
+                    ctypes.c_long,
+                    ctypes.c_double,
+                    ctypes.c_double,
+                    dp,
+                    dp,
+                    dp,
+                    ctypes.c_void_p,
+                    dp,
+                    dp,
+                    dp,
+                    ip,
+                    lp,
+                ],
+                ctypes.c_int,
+            ),
             (
                 "integrate_adaptive",
                 [
@@ -222,15 +296,185 @@ class CNetwork:
         names = ("steps", "rejected", "rhs", "jacobians")
         return traj, int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
 
+    def vertex_layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Block size, state offset and kind (0 edge, 1 node) of every vertex of the block
+        graph: the nodes ``0 .. N-1``, then the edges, each of its element type's state count
+        at its offset in ``x`` (:attr:`Network.offsets`; a stateless element has size 0 and
+        takes no part in the solve).
+
+        Examples
+        --------
+        Two node types of 2 and 1 states on a line of three, one-state edges:
+
+        >>> import sympy as sp
+        >>> from phsym.networks import EdgeKernel, Graph, NetworkTemplate, NodeKernel
+        >>> q, p, a, yh, yt, z = sp.symbols("q p a yh yt z", real=True)
+        >>> m, k, c = sp.symbols("m k c", positive=True)
+        >>> heavy = NodeKernel((q, p), (a,), [p / m, a], [p / m], hamiltonian=p**2 / (2 * m))
+        >>> light = NodeKernel((q,), (a,), [a / c], [q / c], hamiltonian=q**2 / (2 * c))
+        >>> edge = EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-k * z], [k * z], hamiltonian=k * z**2 / 2)
+        >>> t = NetworkTemplate("mixed_doc", {"heavy": heavy, "light": light}, edge, (m, k, c))
+        >>> net = t.on(Graph.line(3), node_type=["heavy", "light", "heavy"])
+        >>> dims, offs, kinds = CNetwork.layout_of(net)
+        >>> dims.tolist(), offs.tolist(), kinds.tolist()
+        ([2, 1, 2, 1, 1], [0, 2, 3, 5, 6], [1, 1, 1, 0, 0])
+        """
+        return self.layout_of(self.network)
+
+    @staticmethod
+    def layout_of(net: Network) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`vertex_layout` of ``net`` (without a compiled library)."""
+        t, g = net.template, net.graph
+        sn = np.array([len(k.states) for k in t.node_kernels], dtype=np.int64)
+        se = np.array([len(k.states) for k in t.edge_kernels], dtype=np.int64)
+        dims = np.concatenate([sn[list(net.node_type)], se[list(net.edge_type)]]).astype(np.int64)
+        on, oe = net.offsets
+        offs = np.concatenate([on, oe]).astype(np.int64)
+        kinds = np.concatenate([np.ones(g.n_nodes, dtype=np.int64), np.zeros(g.n_edges, dtype=np.int64)])
+        return dims, offs, kinds
+
+    @cached_property
+    def block_plan(self) -> BlockPlan:
+        """The elimination order and fill pattern of the exact Newton solve (once per graph and
+        element types)."""
+        net = self.network
+        key = (net.template.content_key, net.graph, net.node_type, net.edge_type)
+        return _PLANS.get_or_make(key, lambda: block_plan(*self.vertex_layout(), *self.jacobian_pattern))
+
+    @cached_property
+    def _cplan(self) -> _CPlan:
+        P = self.block_plan
+        ptr = ctypes.POINTER(ctypes.c_long)
+        return _CPlan(
+            P.dim.size,
+            *[getattr(P, f).ctypes.data_as(ptr) for f in _PLAN_FIELDS],
+            P.nvals,
+            P.dest.size,
+            P.dest.ctypes.data_as(ptr),
+        )
+
+    def newton_solve(self, x, p, c: float, b) -> np.ndarray:
+        """``(I - c df/dx(x)) v = b`` by the exact structured block LU (for tests and checks)."""
+        r, _ = self.jacobian_pattern
+        jac, xv, pv = np.zeros(r.size), self._x(x), self._pv(p)
+        st = self._fn["jac_values"](*self._g(), self._p(xv), self._p(pv), self._p(jac), self._work)
+        if st:
+            raise ExportError(f"jacobian: {_NET_STATUS.get(st, st)}")
+        lu, piv = np.zeros(max(1, self.block_plan.nvals)), np.zeros(max(1, self.network.n), dtype=np.intc)
+        ip = ctypes.POINTER(ctypes.c_int)
+        st = self._fn["block_factor"](
+            ctypes.byref(self._cplan), self._p(jac), float(c), self._p(lu), piv.ctypes.data_as(ip)
+        )
+        if st:
+            raise ExportError(f"block_factor: {_NET_STATUS.get(st, st)}")
+        v = self._x(b).copy()
+        self._fn["block_solve"](ctypes.byref(self._cplan), self._p(lu), piv.ctypes.data_as(ip), self._p(v))
+        return v
+
+    def integrate_exact(
+        self, t, x0, p, rtol: float = 1e-6, atol: float = 1e-9, jac_reuse: int = 1, fixed: bool = False
+    ):
+        """Adaptive ROS34PW2 with the exact Jacobian and the structured block LU through the
+        times ``t``; the Jacobian is kept for ``jac_reuse`` accepted steps and the factors
+        while the step is unchanged. ``fixed=True``: no error control, one step per interval
+        of the uniform grid ``t`` (for order tests). Returns (states at ``t``, status, stats
+        dict: steps, rejected, rhs, jacobians, factorisations)."""
+        tt = np.asarray(t, dtype=float).reshape(-1)
+        if tt.size < 1 or np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(tt)):
+            raise ExportError("t: expected finite, strictly increasing times")
+        h0 = 0.0
+        if fixed:
+            if tt.size > 1 and not np.allclose(np.diff(tt), tt[1] - tt[0], rtol=1e-12, atol=0.0):
+                raise ExportError("t: fixed=True needs a uniform grid")
+            rtol = atol = 1e300  # every step is accepted, and its size is the grid's
+            h0 = float(tt[1] - tt[0]) if tt.size > 1 else 0.0
+        if not isinstance(jac_reuse, (int, np.integer)) or isinstance(jac_reuse, bool) or jac_reuse < 1:
+            raise ExportError(f"jac_reuse: expected a positive integer, found {jac_reuse!r}")
+        x, pv = self._x(x0).copy(), self._pv(p)
+        P = self.block_plan
+        jac, lu = np.zeros(max(1, P.dest.size)), np.zeros(max(1, P.nvals))
+        piv = np.zeros(max(1, self.network.n), dtype=np.intc)
+        traj = np.zeros((tt.size, self.network.n))
+        traj[0] = x
+        h = ctypes.c_double(h0)
+        stats = np.zeros(5, dtype=CLONG)
+        lp, ip = ctypes.POINTER(ctypes.c_long), ctypes.POINTER(ctypes.c_int)
+        st = 0
+        for k in range(1, tt.size):
+            st = self._fn["integrate_exact"](
+                *self._g(),
+                ctypes.byref(self._cplan),
+                tt[k - 1],
+                tt[k],
+                float(rtol),
+                float(atol),
+                int(jac_reuse),
+                self._p(x),
+                self._p(pv),
+                ctypes.byref(h),
+                self._work,
+                self._p(jac),
+                self._p(lu),
+                piv.ctypes.data_as(ip),
+                stats.ctypes.data_as(lp),
+            )
+            if st:
+                traj = traj[:k]
+                break
+            traj[k] = x
+        names = ("steps", "rejected", "rhs", "jacobians", "factorisations")
+        return traj, int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
+
+    def integrate_bdf(self, t, x0, p, rtol: float = 1e-6, atol: float = 1e-9):
+        """Variable-order (1-5), variable-step BDF with the exact Jacobian and the structured
+        block LU, through the times ``t``. Returns (states at ``t``, status, stats dict:
+        steps, rejected, rhs, jacobians, factorisations, newton_failures); on failure the
+        states up to the last output time reached."""
+        tt = np.ascontiguousarray(np.asarray(t, dtype=float).reshape(-1))
+        if tt.size < 1 or np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(tt)):
+            raise ExportError("t: expected finite, strictly increasing times")
+        x, pv = self._x(x0).copy(), self._pv(p)
+        P, n = self.block_plan, self.network.n
+        jac, lu = np.zeros(max(1, P.dest.size)), np.zeros(max(1, P.nvals))
+        piv, bdf = np.zeros(max(1, n), dtype=np.intc), np.zeros(max(1, 15 * n))
+        traj = np.full((tt.size, n), np.nan)
+        stats = np.zeros(6, dtype=CLONG)
+        lp, ip = ctypes.POINTER(ctypes.c_long), ctypes.POINTER(ctypes.c_int)
+        st = self._fn["integrate_bdf"](
+            *self._g(),
+            ctypes.byref(self._cplan),
+            self._p(tt),
+            tt.size,
+            float(rtol),
+            float(atol),
+            self._p(x),
+            self._p(pv),
+            self._p(traj),
+            self._work,
+            self._p(bdf),
+            self._p(jac),
+            self._p(lu),
+            piv.ctypes.data_as(ip),
+            stats.ctypes.data_as(lp),
+        )
+        if st:
+            reached = np.flatnonzero(np.all(np.isfinite(traj), axis=1))
+            traj = traj[: (reached[-1] + 1 if reached.size else 1)]
+        names = ("steps", "rejected", "rhs", "jacobians", "factorisations", "newton_failures")
+        return traj, int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
+
     @staticmethod
     def status_message(code: int) -> str:
         return _NET_STATUS.get(code, f"status {code}")
 
 
-@lru_cache(maxsize=32)
-def _built(template: NetworkTemplate, cache_dir, flags, compiler) -> tuple[GeneratedNetworkC, Path]:
-    """Generate (into a temporary directory) and compile once per template and options; the
-    library itself lives in the content-addressed build cache."""
+_BUILDS = ContentLRU(32)
+"""Generated and compiled network C by (template content, cache directory, flags, compiler);
+the library itself lives in the content-addressed build cache (:mod:`phsym.build`)."""
+
+
+def _build(template: NetworkTemplate, cache_dir, flags, compiler) -> tuple[GeneratedNetworkC, Path]:
+    """Generate (into a temporary directory) and compile ``template``."""
     tmp = tempfile.mkdtemp(prefix="phsym-net-")
     try:
         gen = generate_network_c(template, tmp)
@@ -258,11 +502,12 @@ def load_network(
     to ``net.graph``. The build depends on the template only: every N shares it, and within a
     process a template is generated once (sweeps reuse it for every case)."""
     if directory is None:
-        key = (net.template, cache_dir, None if flags is None else tuple(flags), compiler)
-        gen, lib = _built(*key)
+        opts = (cache_dir, None if flags is None else tuple(flags), compiler)
+        key = (net.template.content_key, *opts)
+        gen, lib = _BUILDS.get_or_make(key, lambda: _build(net.template, *opts))
         if not is_verified(lib):  # the build cache was cleared or damaged meanwhile: build again
-            _built.cache_clear()
-            gen, lib = _built(*key)
+            _BUILDS.discard(key)
+            gen, lib = _BUILDS.get_or_make(key, lambda: _build(net.template, *opts))
         return CNetwork(gen, lib, net)
     gen = generate_network_c(net.template, directory)
     lib = compile_c(

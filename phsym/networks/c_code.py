@@ -22,7 +22,7 @@ _NET_STATUS = {
     1: "Newton did not converge (reduce dt or raise newton_maxit)",
     2: "a state became NaN or infinite (reduce dt or use the implicit method)",
     3: "a Newton block is singular",
-    4: "bad argument (dt <= 0, bad graph, non-finite state or unknown method)",
+    4: "bad argument (dt <= 0, bad graph, non-finite state, unknown method or another graph's plan)",
 }
 
 

@@ -1,14 +1,18 @@
 """CasADi export of a templated network: one kernel per element type, ``map`` over the
-elements of each type (:func:`network_casadi`)."""
+elements of each type (:func:`network_casadi`). The kernels (per template) and the export (per
+template, graph and element types) are kept in bounded LRU maps keyed on content
+(:attr:`NetworkTemplate.content_key`), never on object identity."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import casadi as ca
 import numpy as np
 
+from .._memo import ContentLRU
 from ..casadi_export import _tr, c_prefix
 from .elements import EdgeKernel, NetworkTemplate, NodeKernel
 from .network import Network
@@ -157,7 +161,22 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
     """
     t, g = net.template, net.graph
     pre = c_prefix(t.name, prefix)
-    k = _kernel_functions(t, pre)
+    key = (t.content_key, g, net.node_type, net.edge_type, pre)
+    f, H, dHdt, k = _CASADI_EXPORTS.get_or_make(key, lambda: _network_casadi(net, pre))
+    return NetworkCasadi(net, f, H, dHdt, MappingProxyType(k))  # the cached kernels: read-only
+
+
+_CASADI_EXPORTS = ContentLRU(8)
+"""The CasADi exports of :func:`network_casadi` by (template content, graph, element types,
+prefix): a second export of an equal network (a parameter sweep, a second ``simulate``) builds
+nothing."""
+_KERNELS = ContentLRU(32)
+"""The kernels of :func:`_kernel_functions` by (template content, prefix): shared by every graph."""
+
+
+def _network_casadi(net: Network, pre: str) -> tuple[ca.Function, ca.Function, ca.Function, dict]:
+    t, g = net.template, net.graph
+    k = _KERNELS.get_or_make((t.content_key, pre), lambda: _kernel_functions(t, pre))
     het = t.heterogeneous
     N = g.n_nodes
     x = ca.MX.sym("x", net.n)
@@ -170,9 +189,6 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
         """len(t.params) x len(idx): each element's kernel parameters, shared ones repeated"""
         if t.shared == t.params:
             return ca.repmat(p, 1, idx.size)
-        if not (t.per_node if kind == "node" else t.per_edge):
-            rows = [ca.repmat(p[t.shared.index(s)], 1, idx.size) for s in t.params]
-            return ca.vertcat(*rows) if rows else ca.MX(0, idx.size)
         group, base, count = (t.per_node, ns, N) if kind == "node" else (t.per_edge, ns + npn * N, g.n_edges)
         rows = []
         for s in t.params:
@@ -239,8 +255,7 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
             ca.DM(ca.Sparsity.triplet(net.n, net.n, positions, list(range(net.n))), 1.0), stacked
         )
     dHdt = ca.jtimes(H, x, xdot)
-    return NetworkCasadi(
-        net,
+    return (
         ca.Function(f"{pre}_f", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"]),
         ca.Function(f"{pre}_H", [x, p], [H], ["x", "p"], ["H"]),
         ca.Function(f"{pre}_dHdt", [x, u, p], [dHdt], ["x", "u", "p"], ["dHdt"]),

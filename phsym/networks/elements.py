@@ -4,9 +4,11 @@ types, their shared and per-element parameters)."""
 
 from __future__ import annotations
 
+import hashlib
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
@@ -389,6 +391,23 @@ class NetworkTemplate:
             "n_output": n0.output.rows,
             "nx_edge": max(len(k.states) for k in self.edge_kernels),
         }
+
+    @cached_property
+    def content_key(self) -> str:
+        """A sha256 digest of everything the exports depend on (name; every node and edge type's
+        name and kernel; the parameters with their assumptions, and which are shared): equal
+        templates built twice share it, any change gives another. The build caches are keyed
+        on it, never on the object's identity."""
+        nodes = tuple(
+            (t, k.states, k.coupling, k.field, k.output, k.hamiltonian)
+            for t, k in zip(self.node_types, self.node_kernels, strict=True)
+        )
+        edges = tuple(
+            (t, k.states, k.head, k.tail, k.field, k.to_head, k.to_tail, k.hamiltonian)
+            for t, k in zip(self.edge_types, self.edge_kernels, strict=True)
+        )
+        parts = (self.name, nodes, edges, self.params, self.shared)
+        return hashlib.sha256(sp.srepr(parts).encode()).hexdigest()
 
     def on(self, graph: Graph | Any, node_type: Any = None, edge_type: Any = None) -> Network:
         """This template on ``graph`` (a :class:`Graph`, an incidence matrix or a networkx graph).
