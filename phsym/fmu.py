@@ -65,7 +65,18 @@ __all__ = ["FMU_KINDS", "FMUExport", "FMUVariable", "export_fmu"]
 
 FMU_KINDS = ("cs", "me")
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
-_ASSUME = (("positive", 1), ("nonnegative", 2), ("negative", 3), ("nonpositive", 4), ("nonzero", 5))
+#: a parameter's declared assumptions as bits of p_assume[] (fmu.c.in checks every set bit), the
+#: same facts as :func:`phsym.casadi_export.check_assumptions`
+_ASSUME = (
+    ("positive", 1),
+    ("nonnegative", 2),
+    ("negative", 4),
+    ("nonpositive", 8),
+    ("nonzero", 16),
+    ("integer", 32),
+    ("even", 64),
+    ("odd", 128),
+)
 # a fixed time stamp: the archive is a function of its contents
 _ZIP_TIME = (2020, 1, 1, 0, 0, 0)
 _HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h", "LICENSE.txt")
@@ -355,7 +366,7 @@ def export_fmu(
 
         assume = []
         for s in param_syms:
-            code = next((c for flag, c in _ASSUME if getattr(s, f"is_{flag}") is True), 0)
+            code = sum(bit for flag, bit in _ASSUME if getattr(s, f"is_{flag}") is True)
             assume.append(str(code))
         kinds = "model exchange" if kind == "me" else "co-simulation"
         subs = {

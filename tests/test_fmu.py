@@ -197,6 +197,26 @@ def test_fmu_refuses_bad_parameters_at_initialisation(tmp_path, cache):
     assert b"parameter 'dt' = 0: expected a finite step size > 0" in b"".join(msgs)
 
 
+def test_fmu_refuses_a_non_integer_value_of_an_integer_parameter(tmp_path, cache):
+    """A parameter declared integer (here the number of turns of a coil, scaling its energy)
+    cannot be set to 0.5 through the FMU: the proofs were made for integer values."""
+    q = sp.Symbol("q", real=True)
+    n = sp.Symbol("n", integer=True, positive=True)
+    coil = ph.PHSystem("coil", (q,), n * q**2 / 2, [[0]], R=[[1]], params=(n,), ports={"u": [[1]]})
+    fmu = ph.export_fmu(coil, tmp_path / "coil.fmu", params={"n": 3}, cache_dir=cache)
+    assert fmpy.simulate_fmu(str(fmu.path), stop_time=0.01, start_values={"n": 2.0}) is not None
+    for value, what in ((0.5, "integer"), (-2.0, "positive")):
+        msgs = []
+        with pytest.raises(Exception, match="fmi2ExitInitializationMode failed"):
+            fmpy.simulate_fmu(
+                str(fmu.path),
+                stop_time=0.01,
+                start_values={"n": value},
+                logger=lambda *a, msgs=msgs: msgs.append(a[-1]),
+            )
+        assert f"parameter 'n' = {value:g}: expected a {what} value".encode() in b"".join(msgs)
+
+
 def test_export_fmu_errors_name_the_offender(tmp_path):
     msd = mass_spring_damper()
     with pytest.raises(ph.ExportError, match=r"kind 'fmi3': expected one of \['cs', 'me'\]"):
