@@ -92,8 +92,8 @@ def block_plan(
     nv = has.size
     n = int((offsets + dims).max()) if dims.size else 0
     vertex_of = np.full(n, -1, dtype=np.int64)
-    for i, v in enumerate(has):
-        vertex_of[offsets[v] : offsets[v] + dims[v]] = i
+    for i, hv in enumerate(has):
+        vertex_of[offsets[hv] : offsets[hv] + dims[hv]] = i
     d = dims[has]
     so = offsets[has]
     kd = kinds[has]

@@ -352,7 +352,7 @@ class Coupling:
             problems.append(
                 f"Gamma: expected ({m}, {m}) for ports {[_pname(p) for p in ports]}, found {G.shape}"
             )
-        if not problems:
+        if not problems and G is not None:  # as_matrix records a problem whenever it returns None
             rng = np.random.default_rng(0)
             for i, j, e in _sym.nonzero_items(G):
                 if j < i:
@@ -628,6 +628,8 @@ def add_damper(
             )
     if problems:
         raise ModelError(problems, context=f"add_damper on {system.name!r}")
+    if Dm is None:  # as_matrix records a problem whenever it returns None
+        raise ModelError(["D: cannot be read as a matrix"], context=f"add_damper on {system.name!r}")
     rng = np.random.default_rng(0)
     for i, j, e in _sym.nonzero_items(Dm):
         if j <= i:
@@ -740,7 +742,8 @@ def network(
     edge_sys = _instances(edge_list)
     npn = node_port if isinstance(node_port, str) else node_port.name
     epn = edge_port if isinstance(edge_port, str) else edge_port.name
-    nports, eports = [], []
+    nports: list[Port] = []
+    eports: list[Port] = []
     for kind, group, pn, out in (("node", node_sys, npn, nports), ("edge", edge_sys, epn, eports)):
         for idx, s in enumerate(group):
             if pn not in s.ports:

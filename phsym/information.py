@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Hashable, Iterable, Mapping
+from typing import TypeVar
 
 import sympy as sp
 
@@ -11,10 +12,12 @@ from .errors import ModelError
 
 __all__ = ["check_information_pattern", "information_violations"]
 
+_Agent = TypeVar("_Agent", bound=Hashable)  # agent keys: the same type in laws and signals
+
 
 def information_violations(
-    laws: Mapping[object, sp.MatrixBase],
-    signals: Mapping[object, Iterable[sp.Symbol]],
+    laws: Mapping[_Agent, sp.MatrixBase],
+    signals: Mapping[_Agent, Iterable[sp.Symbol]],
     params: Iterable[sp.Symbol],
     velocities: Iterable[sp.Symbol] = (),
 ) -> list[str]:

@@ -38,7 +38,7 @@ import sympy as sp
 from . import _sym
 from ._deadline import DEFAULT_TIME_LIMIT
 from .errors import PHSymTypeError
-from .networks.elements import _restriction
+from .networks.elements import EdgeKernel, NodeKernel, _restriction
 from .networks.from_ph import _source_of, network, ph_template
 from .networks.graph import Graph
 from .networks.network import Network
@@ -176,7 +176,8 @@ def _domain(net: Network) -> str:
     else the states' assumptions, which every copy keeps (:attr:`Network.states`), and that
     their invariance under the flow is not part of the proof."""
     t = net.template
-    seen = dict.fromkeys(s for k in (*t.node_kernels, *t.edge_kernels) for s in k.states)
+    kernels: tuple[NodeKernel | EdgeKernel, ...] = (*t.node_kernels, *t.edge_kernels)
+    seen = dict.fromkeys(s for k in kernels for s in k.states)
     restricted = [(s, _restriction(s)) for s in seen if _restriction(s)]
     if not restricted:
         return ""
@@ -198,7 +199,8 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
 
     t = net.template
     checks: list[CheckResult] = []
-    if all(k.hamiltonian == 0 for k in (*t.node_kernels, *t.edge_kernels)):
+    kernels: tuple[NodeKernel | EdgeKernel, ...] = (*t.node_kernels, *t.edge_kernels)
+    if all(k.hamiltonian == 0 for k in kernels):
         checks.append(
             CheckResult(
                 CLAIM,
@@ -295,7 +297,7 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
             "dH/dt = sum_i grad H_n . f0(x_i) + sum_j (y_h.w_h + y_t.w_t + grad H_e.f_e) <= 0 for any graph "
             f"(node field affine in a with the conjugate output, which is real; y_h, y_t any reals)"
             f"{_domain(net)}",
-            parts=tuple(f.certificate for f in facts),
+            parts=tuple(f.proof for f in facts),  # all PROVED: each has its certificate
         )
         checks.append(CheckResult(CLAIM, Status.PROVED, certificate=cert))
     else:
@@ -335,11 +337,12 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
     if require_lower_bound:
         from .prove import check_nonnegative as cn
 
-        for kind, names, kernels in (
+        groups: tuple[tuple[str, tuple[str, ...], tuple[NodeKernel | EdgeKernel, ...]], ...] = (
             ("node", t.node_types, t.node_kernels),
             ("edge", t.edge_types, t.edge_kernels),
-        ):
-            for tname, k in zip(names, kernels, strict=True):
+        )
+        for kind, names, kind_kernels in groups:
+            for tname, k in zip(names, kind_kernels, strict=True):
                 label = f"H_{kind}" + (f" (type {tname!r})" if het else "")
                 checks.append(
                     cn(

@@ -12,7 +12,7 @@ import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import casadi as ca
 import numpy as np
@@ -25,6 +25,9 @@ from .errors import PHSymError, PHSymWarning
 from .inputs import HeldInput, Samples, held_input
 from .system import PHSystem
 from .vector_field import VectorField
+
+if TYPE_CHECKING:
+    from .templated import Network, NetworkCasadi
 
 __all__ = [
     "CBDF",
@@ -50,10 +53,17 @@ class IntegratorError(PHSymError, RuntimeError):
 class Integrator(Protocol):
     """Strategy: integrate ``model`` from ``x0`` over the grid ``t``; return the states on it."""
 
-    name: str
+    @property
+    def name(self) -> str: ...
 
     def run(
-        self, model: CasadiModel, x0: np.ndarray, t: np.ndarray, u: np.ndarray, p: np.ndarray, progress: bool
+        self,
+        model: CasadiModel | NetworkCasadi,
+        x0: np.ndarray,
+        t: np.ndarray,
+        u: np.ndarray,
+        p: np.ndarray,
+        progress: bool,
     ) -> tuple[np.ndarray, dict]: ...
 
 
@@ -493,8 +503,13 @@ def _decay_rate(model: CasadiModel, x0: np.ndarray, u: np.ndarray, p: np.ndarray
     return float(max(0.0, np.max(-np.linalg.eigvals(A).real)))
 
 
-def _warn_if_stiff_for_dg(strategy: Any, model: CasadiModel, x0, u, p) -> None:
-    if not (isinstance(strategy, CFixedStep) and strategy.method == "discrete_gradient" and model.is_ph):
+def _warn_if_stiff_for_dg(strategy: Any, model: CasadiModel | NetworkCasadi, x0, u, p) -> None:
+    if not (
+        isinstance(strategy, CFixedStep)
+        and strategy.method == "discrete_gradient"
+        and isinstance(model, CasadiModel)  # a NetworkCasadi is never is_ph
+        and model.is_ph
+    ):
         return
     rate = _decay_rate(model, x0, u, p)
     if rate is not None and rate * strategy.dt > DG_DAMPING_LIMIT:
@@ -508,7 +523,7 @@ def _warn_if_stiff_for_dg(strategy: Any, model: CasadiModel, x0, u, p) -> None:
         )
 
 
-_NAMED = {
+_NAMED: dict[str, Callable[..., Integrator]] = {
     "cvodes": lambda **kw: Cvodes(**kw),
     "idas": lambda **kw: Idas(**kw),
     "c_rk4": lambda **kw: CFixedStep("rk4", **kw),
@@ -561,7 +576,7 @@ class SimulationResult:
         Discrete gradient only: ``H_k, H_k+1, dt * dissipation, dt * supply`` per step.
     """
 
-    system: PHSystem | VectorField
+    system: PHSystem | VectorField | Network
     t: np.ndarray
     x: np.ndarray
     H: np.ndarray
@@ -683,6 +698,7 @@ def simulate(
     """
     from .templated import Network, NetworkCasadi, network_casadi
 
+    model: CasadiModel | NetworkCasadi
     if isinstance(system, (CasadiModel, NetworkCasadi)):
         model = system
     elif isinstance(system, Network):
@@ -727,7 +743,11 @@ def simulate(
     P = np.tile(pv.reshape(-1, 1), (1, K))
     U = held.at_outputs.T if isinstance(held, HeldInput) else np.tile(uv.reshape(-1, 1), (1, K))
     H = np.array(model.H.map(K)(Xt, P)).reshape(-1)
-    if model.is_ph:
+    diss: np.ndarray | None
+    supp: np.ndarray | None
+    if isinstance(model, CasadiModel) and model.is_ph:  # a NetworkCasadi is never is_ph
+        if model.dissipation is None or model.supply is None:
+            raise ExportError(f"{sys_.name}: a pH model without dissipation and supply functions")
         diss = np.array(model.dissipation.map(K)(Xt, P)).reshape(-1)
         supp = np.array(model.supply.map(K)(Xt, U, P)).reshape(-1)
         dHdt = supp - diss

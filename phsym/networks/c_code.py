@@ -12,7 +12,7 @@ from ..casadi_export import c_prefix
 from ..cnames import c_comment, c_string
 from ..codegen import MAX_STEPS, _csv_field, _status_rows, _write_sources
 from .casadi_map import _kernel_functions, _kernel_name, _structurally_nonzero
-from .elements import NetworkTemplate
+from .elements import EdgeKernel, NetworkTemplate, NodeKernel
 
 __all__ = ["GeneratedNetworkC", "generate_network_c"]
 
@@ -62,10 +62,14 @@ def generate_network_c(
     def table(kind: str, what: str, count: int) -> str:
         return ", ".join(f"{pre}_{_kernel_name(kind, i, het)}_{what}" for i in range(count))
 
+    groups: tuple[tuple[str, tuple[str, ...], tuple[NodeKernel | EdgeKernel, ...]], ...] = (
+        ("node", template.node_types, nks),
+        ("edge", template.edge_types, eks),
+    )
     types = "".join(
         f" * {kind} type {i}: {c_comment(name)} ({len(k.states)} states: "
         f"{c_comment(', '.join(x.name for x in k.states))})\n"
-        for kind, names, kernels in (("node", template.node_types, nks), ("edge", template.edge_types, eks))
+        for kind, names, kernels in groups
         for i, (name, k) in enumerate(zip(names, kernels, strict=True))
     )
 
@@ -88,16 +92,16 @@ def generate_network_c(
         "NA": s["n_coupling"],
         "NY": s["n_output"],
         "NXE": s["nx_edge"],
-        "NP": len(template.shared),
+        "NP": len(template.shared_params),
         "NP_K": len(template.params),
-        "NS": len(template.shared),
+        "NS": len(template.shared_params),
         "NPN": len(template.per_node),
         "NPE": len(template.per_edge),
-        "SHARED_IDX": idx(template.shared) or "0",
+        "SHARED_IDX": idx(template.shared_params) or "0",
         "PN_IDX": idx(template.per_node) or "0",
         "PE_IDX": idx(template.per_edge) or "0",
         "PARAMS": c_comment(
-            ", ".join(x.name for x in template.shared)
+            ", ".join(x.name for x in template.shared_params)
             + "".join(f", {x.name}[N]" for x in template.per_node)
             + "".join(f", {x.name}[M]" for x in template.per_edge)
         ).lstrip(", "),
@@ -127,7 +131,10 @@ def _layout_subs(template: NetworkTemplate, pre: str) -> dict[str, str]:
     index so that a name CSV must quote stays one field."""
 
     def fields(kernels) -> dict[str, str]:
-        heads, tails, offsets, counts = [], [], [], []
+        heads: list[str] = []
+        tails: list[str] = []
+        offsets: list[str] = []
+        counts: list[str] = []
         for k in kernels:
             offsets.append(str(len(heads)))
             counts.append(str(len(k.states)))

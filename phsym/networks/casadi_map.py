@@ -183,17 +183,17 @@ def _network_casadi(net: Network, pre: str) -> tuple[ca.Function, ca.Function, c
     u = ca.MX.sym("u", 0)
     p = ca.MX.sym("p", net.n_p)
     on, oe = net.offsets
-    ns, npn = len(t.shared), len(t.per_node)
+    ns, npn = len(t.shared_params), len(t.per_node)
 
     def kernel_params(idx: np.ndarray, kind: str) -> ca.MX:
         """len(t.params) x len(idx): each element's kernel parameters, shared ones repeated"""
-        if t.shared == t.params:
+        if t.shared_params == t.params:
             return ca.repmat(p, 1, idx.size)
         group, base, count = (t.per_node, ns, N) if kind == "node" else (t.per_edge, ns + npn * N, g.n_edges)
         rows = []
         for s in t.params:
-            if s in t.shared:
-                rows.append(ca.repmat(p[t.shared.index(s)], 1, idx.size))
+            if s in t.shared_params:
+                rows.append(ca.repmat(p[t.shared_params.index(s)], 1, idx.size))
             elif s in group:
                 rows.append(ca.transpose(p[(base + group.index(s) * count + idx).tolist()]))
             else:  # a per-element parameter of the other kind: not used by these kernels
@@ -230,11 +230,11 @@ def _network_casadi(net: Network, pre: str) -> tuple[ca.Function, ca.Function, c
         H = H + ca.sum2(k[f"{kn}_H"].map(idx.size)(Xn, Pn))
         nodes.append((kn, idx, nx, Xn, Pn, S))
     A = ca.MX(t.sizes["n_coupling"], N)
-    for ti, kern in enumerate(t.edge_kernels):
+    for ti, ekern in enumerate(t.edge_kernels):
         idx = members(etype, ti)
         if not idx.size:
             continue
-        ke, nx = _kernel_name("edge", ti, het), len(kern.states)
+        ke, nx = _kernel_name("edge", ti, het), len(ekern.states)
         Xe = ca.reshape(x[block(oe, idx, nx)], nx, idx.size) if nx else ca.MX(0, idx.size)
         Pe = kernel_params(idx, "edge")
         Sh = select(N, np.asarray(g.head)[idx])

@@ -319,7 +319,7 @@ class NetworkTemplate:
         """The shared parameters (in ``params`` order); the others must be used by node kernels
         only or by edge kernels only (they are then one value per node, or per edge)."""
         byname = {p.name: p for p in params}
-        given = [byname.get(x, x) if isinstance(x, str) else x for x in self.shared]
+        given = [byname.get(x, x) if isinstance(x, str) else x for x in self.shared_params]
         unknown = [x for x in given if x not in params]
         if unknown:
             problems.append(
@@ -344,16 +344,23 @@ class NetworkTemplate:
         return (type(self), (self.name, plain(self.node), plain(self.edge), self.params, self.shared))
 
     @property
+    def shared_params(self) -> tuple[sp.Symbol, ...]:
+        """The shared parameters as resolved by construction (``shared=None`` means all of ``params``)."""
+        if self.shared is None:
+            raise PHSymTypeError(f"NetworkTemplate {self.name!r}: shared parameters were not resolved")
+        return self.shared
+
+    @property
     def per_node(self) -> tuple[sp.Symbol, ...]:
         """Parameters with one value per node (not shared, used by node kernels)."""
         used = set().union(*(_kernel_symbols(k) for k in self.node_kernels))
-        return tuple(p for p in self.params if p not in self.shared and p in used)
+        return tuple(p for p in self.params if p not in self.shared_params and p in used)
 
     @property
     def per_edge(self) -> tuple[sp.Symbol, ...]:
         """Parameters with one value per edge (not shared, used by edge kernels)."""
         used = set().union(*(_kernel_symbols(k) for k in self.edge_kernels))
-        return tuple(p for p in self.params if p not in self.shared and p in used)
+        return tuple(p for p in self.params if p not in self.shared_params and p in used)
 
     @property
     def node_types(self) -> tuple[str, ...]:

@@ -9,7 +9,7 @@ import warnings
 import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import sympy as sp
@@ -232,7 +232,7 @@ def unrolled_ph(net: Network) -> PHSystem | None:
         return None
     t, g = net.template, net.graph
     run = net.run_params
-    ns, npn = len(t.shared), len(t.per_node)
+    ns, npn = len(t.shared_params), len(t.per_node)
 
     def copy(s: PHSystem, suffix: str, values: dict) -> PHSystem:
         own = {k: v for k, v in values.items() if k in s.params}
@@ -386,7 +386,7 @@ def network(
     edge_port: str,
     name: str = "network",
     *,
-    shared: Sequence[sp.Symbol | str] | bool = (),
+    shared: Sequence[sp.Symbol | str] | Literal[True] = (),
     unrolled: bool = False,
 ) -> Network | PHSystem:
     r"""pH agents on the nodes of a graph, pH couplings on its edges: one network, proved once

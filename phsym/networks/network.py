@@ -76,7 +76,7 @@ class Network:
         """Length of the run-time parameter vector: the shared values, then one value per node
         for each per-node parameter, then one per edge for each per-edge parameter."""
         t, g = self.template, self.graph
-        return len(t.shared) + g.n_nodes * len(t.per_node) + g.n_edges * len(t.per_edge)
+        return len(t.shared_params) + g.n_nodes * len(t.per_node) + g.n_edges * len(t.per_edge)
 
     @cached_property
     def run_params(self) -> tuple[sp.Symbol, ...]:
@@ -88,7 +88,7 @@ class Network:
         def copy(s: sp.Symbol, name: str) -> sp.Symbol:
             return sp.Symbol(name, **s.assumptions0)
 
-        out = list(t.shared)
+        out = list(t.shared_params)
         out += [copy(s, f"{s.name}_{i}") for s in t.per_node for i in range(1, g.n_nodes + 1)]
         out += [copy(s, f"{s.name}_e{j}") for s in t.per_edge for j in range(1, g.n_edges + 1)]
         return tuple(out)
@@ -152,7 +152,7 @@ class Network:
         xn = [X[on[i] : on[i] + len(nk[i].states)] for i in range(g.n_nodes)]
         xe = [X[oe[j] : oe[j] + len(ek[j].states)] for j in range(g.n_edges)]
         run = self.run_params
-        ns, pn, pe = len(t.shared), t.per_node, t.per_edge
+        ns, pn, pe = len(t.shared_params), t.per_node, t.per_edge
         N, M = g.n_nodes, g.n_edges
 
         def node_p(i: int) -> dict:
@@ -163,8 +163,7 @@ class Network:
 
         names = [*self.state_names, *(s.name for s in run)]
         if len(set(names)) != len(names):  # excluded by NetworkTemplate; one symbol must not mean two things
-            seen: set[str] = set()
-            clash = sorted({x for x in names if x in seen or seen.add(x)})
+            clash = sorted({x for x in names if names.count(x) > 1})
             raise ModelError(f"states and parameters {clash} share names: rename one")
         ys = [
             nk[i].output.xreplace(dict(zip(nk[i].states, xn[i], strict=True)) | node_p(i))
@@ -236,7 +235,11 @@ class Network:
                 raise ExportError(f"params: unknown {unknown}, missing {missing}")
             problems: list[str] = []
             pieces = []
-            groups = ((t.shared, None, ""), (t.per_node, g.n_nodes, "node"), (t.per_edge, g.n_edges, "edge"))
+            groups = (
+                (t.shared_params, None, ""),
+                (t.per_node, g.n_nodes, "node"),
+                (t.per_edge, g.n_edges, "edge"),
+            )
             for group, count, what in groups:
                 for s in group:
                     val = np.asarray(byname[s.name], dtype=float)
@@ -268,9 +271,9 @@ class Network:
     def _run_name(self, i: int) -> str:
         """The name of entry ``i`` of the run-time parameter vector (see :attr:`run_params`)."""
         t, g = self.template, self.graph
-        ns, N, M = len(t.shared), g.n_nodes, g.n_edges
+        ns, N, M = len(t.shared_params), g.n_nodes, g.n_edges
         if i < ns:
-            return t.shared[i].name
+            return t.shared_params[i].name
         i -= ns
         if i < len(t.per_node) * N:
             return f"{t.per_node[i // N].name}_{i % N + 1}"
@@ -281,8 +284,8 @@ class Network:
         """Each value satisfies its parameter's assumptions (vectorised per parameter; the
         first offending elements are named, as :func:`phsym.casadi_export.check_assumptions`)."""
         t, g = self.template, self.graph
-        ns, N, M = len(t.shared), g.n_nodes, g.n_edges
-        check_assumptions(t.shared, list(v[:ns]))
+        ns, N, M = len(t.shared_params), g.n_nodes, g.n_edges
+        check_assumptions(t.shared_params, list(v[:ns]))
         problems = []
         blocks = [(s, ns + k * N, N) for k, s in enumerate(t.per_node)]
         blocks += [(s, ns + len(t.per_node) * N + k * M, M) for k, s in enumerate(t.per_edge)]
