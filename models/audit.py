@@ -153,10 +153,12 @@ def _proposition1() -> list[Finding]:
             )
             d = ph.verify_dynamics(truth.field, truth.states, claim.hamiltonian, truth.params)
             if d.status is ph.Status.PROVED:
-                ev = f"dH/dt = `{_fmt(d.dHdt)}`; proof: {d.certificate.method}"
+                ev = f"dH/dt = `{_fmt(d.dHdt)}`; proof: {d.proof.method}"
             elif d.status is ph.Status.REFUTED:
                 ev = f"dH/dt > 0 at {_point(d.counterexample)}"
             else:
+                if d.reason is None:
+                    raise ValueError(f"verify_dynamics: {d.status.value} without a reason")
                 ev = d.reason
             out.append(
                 Finding(

@@ -271,6 +271,8 @@ def corrected_template(
     base = formation_template("24", friction, potential_kind, feedforward, references, noise)
     P = paper.params()
     node = base.node
+    if not isinstance(node, ph.NodeKernel):
+        raise TypeError(f"formation_template: expected one node kernel, found {type(node).__name__}")
     names = {s.name: s for s in node.states}
     qx, qy, phib = names["qbar_x"], names["qbar_y"], names["phibar"]
     phi = phib + P["phi_star"]
@@ -513,13 +515,16 @@ def front_template(friction: str = "physical", noise: bool = False) -> ph.Networ
     the edges are those of law (24) (measured zbar with noise, extension (23))."""
     base = formation_template("24", friction, "logcosh", "compensate", True, noise)
     P = paper.params()
-    names = {s.name: s for s in base.node.states}
+    bnode = base.node
+    if not isinstance(bnode, ph.NodeKernel):
+        raise TypeError(f"formation_template: expected one node kernel, found {type(bnode).__name__}")
+    names = {s.name: s for s in bnode.states}
     phib, pbf, pbp = names["phibar"], names["pbar_f"], names["pbar_phi"]
     phi = phib + P["phi_star"]
     red = paper.wheeled_robot(friction).system
     qx, qy, phis, pf, pphi = red.states
     (port,) = red.ports.values()
-    u = front_law(phi, sp.Matrix(base.node.coupling), friction)
+    u = front_law(phi, sp.Matrix(bnode.coupling), friction)
     to_cl = {phis: phi, pf: pbf + P["m"] * P["v_star"], pphi: pbp}
     f = red.dynamics.xreplace(dict(zip(port.inputs, u, strict=True))).xreplace(to_cl)
     ref = P["v_star"] * sp.Matrix([sp.cos(phi), sp.sin(phi)])
@@ -530,10 +535,10 @@ def front_template(friction: str = "physical", noise: bool = False) -> ph.Networ
     pfront = sp.Matrix([pbf, pbp]) + M * sp.Matrix([P["v_star"], 0]) - M * front_velocity(phib, P["v_star"])
     H = P["k_phi"] * (1 - sp.cos(phib)) + (pfront.T * M.inv() * pfront)[0, 0] / 2
     node = ph.NodeKernel(
-        states=base.node.states,
-        coupling=base.node.coupling,
+        states=bnode.states,
+        coupling=bnode.coupling,
         field=sp.ImmutableMatrix([sp.expand(r) for r in rows]),
-        output=base.node.output,
+        output=bnode.output,
         hamiltonian=H,
     )
     return ph.NetworkTemplate(base.name.replace("formation_24", FRONT.law), node, base.edge, base.params)

@@ -535,7 +535,7 @@ def simulate_all(laws=("24", *corrections.LAWS)) -> dict[tuple[str, str], object
     ``("corrected_d", "line, kf_x=10")``)."""
     from models.scenario import load_scenario, run_scenario
 
-    runs = {
+    runs: dict[tuple[str, str], object] = {
         (law, name): run_scenario(load_scenario(name, [f'law="{law}"'])) for law in laws for name in SCENARIOS
     }
     for name in ("line", "triangle", "ring_failure"):

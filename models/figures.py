@@ -176,7 +176,7 @@ def _draw_errors(axes, run: Run) -> None:
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3, which="both")
         ax.legend(loc="upper right", fontsize=7)
-        if run.failed_robot is not None:
+        if run.failed_robot is not None and run.scenario.failure is not None:
             ax.axvline(run.scenario.failure.time, c="r", lw=0.8, ls="--")
     axes[0].set_title("errors (log scale), 1 % band shaded", fontsize=9)
     axes[-1].set_xlabel("t [s]")
@@ -204,7 +204,7 @@ def _draw_signals(axes, run: Run) -> None:
         if not many:
             ax.legend(loc="right", fontsize=7)
         ax.grid(alpha=0.3)
-        if run.failed_robot is not None:
+        if run.failed_robot is not None and sc.failure is not None:
             ax.axvline(sc.failure.time, c="r", lw=0.8, ls="--")
     axes[0].set_title("signals, desired values dotted", fontsize=9)
     axes[-1].set_xlabel("t [s]")
@@ -293,7 +293,11 @@ def plot_trajectories(runs: Sequence[Run], path: str | Path, times: Sequence[flo
             _draw_formation(ax, run, k, shade, None)
             r = _front(run, k)
             alive = ~np.isnan(r[:, 0])
-            if run.failed_robot is not None and run.t[k] > run.scenario.failure.time:
+            if (
+                run.failed_robot is not None
+                and run.scenario.failure is not None
+                and run.t[k] > run.scenario.failure.time
+            ):
                 alive[run.failed_robot - 1] = False
             if alive.any():
                 cen = r[alive].mean(0)
@@ -403,7 +407,7 @@ def plot_energy(run: Run, path: str | Path):
     b.set_xlabel("t [s]")
     b.grid(alpha=0.3)
     b.legend(fontsize=8)
-    if run.failed_robot is not None:
+    if run.failed_robot is not None and run.scenario.failure is not None:
         for ax in (a, b):
             ax.axvline(run.scenario.failure.time, c="r", lw=0.8, ls="--")
     fig.suptitle(

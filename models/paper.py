@@ -471,7 +471,7 @@ def edge_coupling(law: str, index: int | None = None) -> ph.PHSystem:
     zd = sp.symbols(f"zd_x{s} zd_y{s}", real=True)
     w = z - sp.diag(P["kd_x"], P["kd_y"]) * sp.Matrix(zd)
     Kc = sp.diag(P["kc_x"], P["kc_y"])
-    gains = (P["kf_x"], P["kf_y"], P["kc_x"], P["kc_y"], P["kd_x"], P["kd_y"])
+    gains: tuple[sp.Symbol, ...] = (P["kf_x"], P["kf_y"], P["kc_x"], P["kc_y"], P["kd_x"], P["kd_y"])
     if law == "24":
         H = (z.T * Kf * z)[0, 0] / 2 + (w.T * Kc * w)[0, 0] / 2
         R = sp.diag(0, 0, 1 / P["kd_x"], 1 / P["kd_y"])

@@ -300,11 +300,15 @@ def _validate(raw: Mapping[str, Any], source: str) -> Scenario:
             zstar = tuple((spacing, 0.0) for _ in range(M))
         else:
             P = _polygon(robots, spacing)
-            zstar = tuple(tuple(map(float, P[h] - P[t])) for h, t in zip(g.head, g.tail, strict=True))
+            zstar = tuple(
+                (float(P[h][0] - P[t][0]), float(P[h][1] - P[t][1]))
+                for h, t in zip(g.head, g.tail, strict=True)
+            )
     elif isinstance(zs, list):
         if len(zs) != M:
             raise ScenarioError(f"zstar: expected {M} pairs (one per edge of the {graph}), found {len(zs)}")
-        zstar = tuple(tuple(_list(f"zstar[{j}]", z, 2)) for j, z in enumerate(zs))
+        pairs = [_list(f"zstar[{j}]", z, 2) for j, z in enumerate(zs)]  # each of length 2
+        zstar = tuple((a, b) for a, b in pairs)
     else:
         raise ScenarioError(f"zstar: expected a list of [x, y] pairs or 'polygon', found {zs!r}")
     init = raw.get("initial", {"layout": "formation"})
@@ -517,7 +521,7 @@ def initial_state(sc: Scenario, net: ph.Network) -> np.ndarray:
     qx, qy, phi = (np.array(a) for a in (sc.q_x, sc.q_y, sc.phi))
     r = np.stack([qx + v["d"] * np.cos(phi), qy + v["d"] * np.sin(phi)], 1)
     g = net.graph
-    x = {}
+    x: dict[str, Any] = {}
     for i in range(sc.robots):
         k = i + 1
         x |= {f"qbar_x_{k}": 0.0, f"qbar_y_{k}": 0.0, f"phibar_{k}": phi[i] - v["phi_star"]}
@@ -593,9 +597,9 @@ class _Stepper:
         p = np.ascontiguousarray(self.p, dtype=float)
         out = np.empty((k, x0.size))  # row-major k x n is CasADi's column-major n x k
         buf, evaluate = self._sundials(k).buffer()
-        buf.set_arg(0, memoryview(x0))  # x0; z0, u and the adjoint seeds stay empty
-        buf.set_arg(2, memoryview(p))
-        buf.set_res(0, memoryview(out))  # xf; the other outputs are not computed
+        buf.set_arg(0, memoryview(x0))  # type: ignore[arg-type]  # numpy stubs give ndarray __buffer__ only for Python >= 3.12
+        buf.set_arg(2, memoryview(p))  # type: ignore[arg-type]  # numpy stubs give ndarray __buffer__ only for Python >= 3.12
+        buf.set_res(0, memoryview(out))  # type: ignore[arg-type]  # numpy stubs give ndarray __buffer__ only for Python >= 3.12
         evaluate()  # raises RuntimeError on failure
         return out
 
@@ -749,7 +753,7 @@ def run_scenario(sc: Scenario, progress: bool = False) -> Run:
     every = round(sc.sample_dt / GRID)
     K = n_grid // every + 1
     names = ("q_x", "q_y", "phi", "v_f", "v_phi")
-    sig = {k: np.full((K, N), np.nan) for k in names}
+    sig: dict[str, np.ndarray] = {k: np.full((K, N), np.nan) for k in names}
     sig |= {k: np.full((K, M), np.nan) for k in ("z_x", "z_y", "zd_x", "zd_y")}
     sig["H"] = np.full(K, np.nan)
     sig["dHdt"] = np.full(K, np.nan)
@@ -759,8 +763,8 @@ def run_scenario(sc: Scenario, progress: bool = False) -> Run:
     znorm = np.linalg.norm(zs, axis=1)
     rng = np.random.default_rng(sc.noise.seed) if sc.noise else None
     hold = round(1.0 / (sc.noise.rate * GRID)) if sc.noise else None
-    x = None
-    stopped: dict[str, np.ndarray] = {}
+    x: np.ndarray | None = None
+    stopped: dict[str, Any] = {}
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -778,11 +782,14 @@ def run_scenario(sc: Scenario, progress: bool = False) -> Run:
                 prev = segs[s_i - 1]
                 old_idx = {n: i for i, n in enumerate(prev.net.state_names)}
                 xn = np.zeros(net.n)
+                nkern, ekern = net.template.node, net.template.edge
+                if not isinstance(nkern, ph.NodeKernel) or not isinstance(ekern, ph.EdgeKernel):
+                    raise ScenarioError(f"{sc.name}: a failure needs one node and one edge kernel")
                 for new_i, r in enumerate(seg.robots):
-                    for s in net.template.node.states:
+                    for s in nkern.states:
                         xn[idx[f"{s.name}_{new_i + 1}"]] = x[old_idx[f"{s.name}_{prev.robots.index(r) + 1}"]]
                 for new_j, e in enumerate(seg.edges):
-                    for s in net.template.edge.states:
+                    for s in ekern.states:
                         xn[idx[f"{s.name}_{new_j + 1}"]] = x[old_idx[f"{s.name}_{prev.edges.index(e) + 1}"]]
                 x = xn
             cols = _columns(net, idx)
@@ -797,7 +804,7 @@ def run_scenario(sc: Scenario, progress: bool = False) -> Run:
             piece = _piece(chunk, net.n)  # grid states held at once: memory bounded in N
             gi = g0
             while gi < g1:
-                if rng is not None and (gi - g0) % chunk == 0:  # new measurement errors, held
+                if rng is not None and sc.noise is not None and (gi - g0) % chunk == 0:  # new errors, held
                     for i in range(len(seg.robots)):
                         x[idx[f"noise_x_{i + 1}"]], x[idx[f"noise_y_{i + 1}"]] = rng.normal(
                             0, sc.noise.std, 2
@@ -816,6 +823,8 @@ def run_scenario(sc: Scenario, progress: bool = False) -> Run:
                 if bar is not None:
                     bar.update(k)
             if s_i + 1 < len(segs):  # the failed robot stops where it is
+                if sc.failure is None:
+                    raise ScenarioError(f"{sc.name}: {len(segs)} segments without a failure")
                 k = sc.failure.robot - 1
                 i = seg.robots.index(k)
                 stopped = {
@@ -827,6 +836,8 @@ def run_scenario(sc: Scenario, progress: bool = False) -> Run:
     finally:
         if bar is not None:
             bar.close()
+    if x is None:
+        raise ScenarioError(f"{sc.name}: no time segments to integrate")
     # met from the grid point after the last violation; None if violated at the end
     met_at = {k: (None if ever_bad[k] else float(round(last_bad[k] + GRID, 6))) for k in last_bad}
     # final errors over the robots and edges of the final network (a failed robot is out)

@@ -91,7 +91,7 @@ def _initial_state(states, B, zstar) -> tuple[float, ...]:
     qx, qy, phi = (np.array(TABLE_II[k]) for k in ("q_x", "q_y", "phi"))
     r = np.stack([qx + d * np.cos(phi), qy + d * np.sin(phi)], 1)
     z = np.array(B, dtype=float).T @ r
-    x0 = {}
+    x0: dict[str, float] = {}
     for i in range(3):
         x0 |= {f"qbar_x_{i + 1}": 0.0, f"qbar_y_{i + 1}": 0.0, f"phibar_{i + 1}": phi[i] - np.pi / 2}
         x0 |= {f"pbar_f_{i + 1}": -m * v, f"pbar_phi_{i + 1}": 0.0}

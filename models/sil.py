@@ -191,7 +191,7 @@ def simulate_sil(
     pad = gen.max_neighbours
     xk = X[0].reshape(-1).copy()
     for g in range(0, n_grid, every):
-        if rng is not None:  # new errors at every multiple of the hold (drawn as the driver does)
+        if rng is not None and noise is not None:  # new errors at every multiple of the hold (as the driver)
             for h in range(g, g + every):
                 if h % noise[1] == 0:
                     n_noise = np.array([rng.normal(0.0, noise[0], 2) for _ in range(N)])
@@ -434,7 +434,7 @@ def met_at(run: SilRun, tol: float = 0.01) -> dict[str, float | None]:
     """The conventions' "objective met" time for heading and forward velocity (every robot within
     1% of its target from then on to the end), or None if never."""
     phi_star, v_star = np.pi / 2, 0.2
-    out = {}
+    out: dict[str, float | None] = {}
     for group, target in (("phi", phi_star), ("v_f", v_star)):
         ok = np.ones_like(run.t, dtype=bool)
         for k, v in run.signals.items():

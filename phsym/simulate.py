@@ -651,7 +651,7 @@ class SimulationResult:
 def simulate(
     system: PHSystem | VectorField | CasadiModel,
     x0: Sequence[float] | Mapping[sp.Symbol, float],
-    t: Sequence[float],
+    t: Sequence[float] | np.ndarray,
     params: Mapping | Sequence[float] | None = None,
     inputs: Sequence[float] | Samples | Callable[[float], Sequence[float]] | None = None,
     integrator: str | Integrator = "cvodes",

@@ -9,7 +9,7 @@ import warnings
 import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, overload
 
 import numpy as np
 import sympy as sp
@@ -376,6 +376,48 @@ def _element_types(spec: Any, keys: list, kind: str) -> tuple[dict[str, PHSystem
             stacklevel=3,
         )
     return types, out
+
+
+@overload
+def network(
+    graph: Any,
+    nodes: Any,
+    edges: Any,
+    node_port: str,
+    edge_port: str,
+    name: str = ...,
+    *,
+    shared: Sequence[sp.Symbol | str] | Literal[True] = ...,
+    unrolled: Literal[False] = ...,
+) -> Network: ...
+
+
+@overload
+def network(
+    graph: Any,
+    nodes: Any,
+    edges: Any,
+    node_port: str,
+    edge_port: str,
+    name: str = ...,
+    *,
+    shared: Sequence[sp.Symbol | str] | Literal[True] = ...,
+    unrolled: Literal[True],
+) -> PHSystem: ...
+
+
+@overload
+def network(
+    graph: Any,
+    nodes: Any,
+    edges: Any,
+    node_port: str,
+    edge_port: str,
+    name: str = ...,
+    *,
+    shared: Sequence[sp.Symbol | str] | Literal[True] = ...,
+    unrolled: bool = ...,
+) -> Network | PHSystem: ...
 
 
 def network(
