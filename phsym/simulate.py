@@ -122,28 +122,39 @@ class _Sundials:
                 return np.vstack([x0, xf.T]), {"calls": 1}
             except RuntimeError:
                 pass  # retry interval by interval to report where it fails
-        bar = _progress(len(t) - 1, progress, self.plugin)
+
+        def step(k: int, x: np.ndarray) -> Any:
+            return self._make(model, t[k], [t[k + 1]])(x0=x, p=q)["xf"]
+
+        xs = self._segments(x0, t, step, progress)
+        return np.vstack(xs), {"calls": len(t) - 1}
+
+    def _segments(
+        self, x0: np.ndarray, T: np.ndarray, step: Callable[[int, np.ndarray], Any], progress: bool
+    ) -> list[np.ndarray]:
+        """The states at ``T`` from ``x0``, one ``step(k, x)`` per interval ``[T[k], T[k+1]]``;
+        a solver failure or a non-finite state is an :class:`IntegratorError` naming the interval."""
+        bar = _progress(len(T) - 1, progress, self.plugin)
         xs = [np.asarray(x0, dtype=float)]
         try:
-            for k in range(len(t) - 1):
-                F = self._make(model, t[k], [t[k + 1]])
+            for k in range(len(T) - 1):
                 try:
-                    xk = np.array(F(x0=xs[-1], p=q)["xf"]).reshape(-1)
+                    xk = np.array(step(k, xs[-1])).reshape(-1)
                 except RuntimeError as exc:
                     msg = str(exc).strip().splitlines()[-1]
                     raise IntegratorError(
-                        f"{self.plugin} failed between t = {t[k]:.6g} and {t[k + 1]:.6g} "
-                        f"(reached t = {t[k]:.6g}): {msg}"
+                        f"{self.plugin} failed between t = {T[k]:.6g} and {T[k + 1]:.6g} "
+                        f"(reached t = {T[k]:.6g}): {msg}"
                     ) from None
                 if not np.all(np.isfinite(xk)):
-                    raise IntegratorError(f"{self.plugin}: state not finite at t = {t[k + 1]:.6g}")
+                    raise IntegratorError(f"{self.plugin}: state not finite at t = {T[k + 1]:.6g}")
                 xs.append(xk)
                 if bar is not None:
                     bar.update(1)
         finally:
             if bar is not None:
                 bar.close()
-        return np.vstack(xs), {"calls": len(t) - 1}
+        return xs
 
     def _make_held(self, model: CasadiModel) -> ca.Function:
         """One integrator for every segment of a held input, in the segment's own time
@@ -169,27 +180,12 @@ class _Sundials:
         """Integrate segment by segment of the held input ``u`` (see :meth:`_make_held`)."""
         F = _INTEGRATORS.get_or_make((_model_key(model), self, "held"), lambda: self._make_held(model))
         T = u.times
-        bar = _progress(u.segments, progress, self.plugin)
-        xs = [np.asarray(x0, dtype=float)]
-        try:
-            for k in range(u.segments):
-                q = np.concatenate([[T[k + 1] - T[k]], u.start[k], u.end[k] - u.start[k], p])
-                try:
-                    xk = np.array(F(x0=xs[-1], p=q)["xf"]).reshape(-1)
-                except RuntimeError as exc:
-                    msg = str(exc).strip().splitlines()[-1]
-                    raise IntegratorError(
-                        f"{self.plugin} failed between t = {T[k]:.6g} and {T[k + 1]:.6g} "
-                        f"(reached t = {T[k]:.6g}): {msg}"
-                    ) from None
-                if not np.all(np.isfinite(xk)):
-                    raise IntegratorError(f"{self.plugin}: state not finite at t = {T[k + 1]:.6g}")
-                xs.append(xk)
-                if bar is not None:
-                    bar.update(1)
-        finally:
-            if bar is not None:
-                bar.close()
+
+        def step(k: int, x: np.ndarray) -> Any:
+            q = np.concatenate([[T[k + 1] - T[k]], u.start[k], u.end[k] - u.start[k], p])
+            return F(x0=x, p=q)["xf"]
+
+        xs = self._segments(x0, T[: u.segments + 1], step, progress)
         return np.vstack(xs)[u.out], {"calls": u.segments, "segments": u.segments}
 
 
