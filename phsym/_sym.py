@@ -7,9 +7,11 @@ Nothing here is public API. The rule everywhere: a helper may answer "unknown"
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import sympy as sp
+from sympy.core.function import AppliedUndef
 
 from ._deadline import NO_DEADLINE, Deadline
 from .errors import PHSymTypeError
@@ -397,6 +399,28 @@ def _kind(s: sp.Symbol) -> str:
     return "real"
 
 
+def _no_value(*_values: object) -> float:
+    raise ValueError("no numeric form")
+
+
 def lambdify(symbols: Sequence[sp.Symbol], expr: sp.Basic):
-    """numpy function of the symbols' values (positional), warnings silenced by the caller."""
-    return sp.lambdify(list(symbols), expr, modules="numpy", cse=True)
+    """numpy function of the symbols' values (positional), warnings silenced by the caller.
+
+    An expression with no numpy form -- an undefined function ``F(q)`` (it has no value), an
+    unevaluated ``Integral``, a function numpy's printer does not know -- gives a function that
+    raises ``ValueError`` (the callers' "no value at this point"): a numeric search then finds
+    nothing, and the check stays with the symbolic proof or INCONCLUSIVE, never an exception."""
+    if expr.atoms(AppliedUndef):
+        return _no_value
+    try:
+        f = sp.lambdify(list(symbols), expr, modules="numpy", cse=True)
+    except (NotImplementedError, TypeError, ValueError, SyntaxError, NameError, KeyError):
+        return _no_value
+
+    def values(*args: object) -> Any:
+        try:
+            return f(*args)
+        except (NameError, AttributeError) as exc:  # a name the printer left to a namespace without it
+            raise ValueError(f"no numeric form ({exc})") from None
+
+    return values
