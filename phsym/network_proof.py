@@ -188,6 +188,30 @@ def _domain(net: Network) -> str:
     )
 
 
+KERNELS_REAL = "kernel fields, outputs, actions and energies real"
+
+
+def _kernels_real(t, who, time_limit) -> CheckResult:
+    """Every kernel's field, output, node actions and energy are real-valued wherever defined,
+    on the states' declared domain and for real port values (as :func:`phsym.verify` checks
+    ``H``, ``J``, ``R`` and ``g`` of a pH system)."""
+    from ._deadline import Deadline
+    from .prove import check_real
+
+    entries: list[tuple[str, sp.Expr]] = []
+    groups: tuple[tuple[str, tuple[str, ...], tuple[NodeKernel | EdgeKernel, ...], tuple[str, ...]], ...] = (
+        ("node", t.node_types, t.node_kernels, ("field", "output")),
+        ("edge", t.edge_types, t.edge_kernels, ("field", "to_head", "to_tail")),
+    )
+    for kind, names, kernels, fields in groups:
+        for tname, k in zip(names, kernels, strict=True):
+            label = who(kind, tname)
+            for f in fields:
+                entries += [(f"{label}.{f}[{i}]", e) for i, e in enumerate(getattr(k, f)) if e != 0]
+            entries.append((f"{label}.hamiltonian", k.hamiltonian))
+    return check_real(entries, KERNELS_REAL, deadline=Deadline.after(time_limit))
+
+
 def _grad(H: sp.Expr, xs: Sequence[sp.Symbol]) -> sp.Matrix:
     return sp.Matrix([sp.diff(H, s) for s in xs])
 
@@ -218,8 +242,20 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
     # which types each fact is about, for the one-edge counterexample search
     about: list[tuple[int, int]] = []
     for ti, (tname, n) in enumerate(zip(t.node_types, t.node_kernels, strict=True)):
-        a = sp.Matrix(n.coupling)
-        G = n.field.jacobian(a)
+        if len(n.coupling) != n.output.rows:
+            # the balance pairs the node's output with its coupling input, entry by entry
+            facts.append(
+                CheckResult(
+                    f"{who('node', tname)}: a power port",
+                    Status.INCONCLUSIVE,
+                    reason=f"{len(n.coupling)} coupling inputs but {n.output.rows} outputs: the energy "
+                    "balance needs an output conjugate to the coupling input (as many entries)",
+                )
+            )
+            about.append((ti, 0))
+            continue
+        a = sp.Matrix(len(n.coupling), 1, list(n.coupling))
+        G = n.field.jacobian(a) if n.coupling else sp.zeros(len(n.states), 0)
         try:
             dl = Deadline.after(time_limit)
             f0 = n.field.xreplace(dict.fromkeys(n.coupling, 0))
@@ -276,7 +312,7 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
         about.append((ti, 0))
     if all(f.status is Status.PROVED for f in facts):
         for tj, (tname, e) in enumerate(zip(t.edge_types, t.edge_kernels, strict=True)):
-            yh, yt = sp.Matrix(e.head), sp.Matrix(e.tail)
+            yh, yt = (sp.Matrix(len(v), 1, list(v)) for v in (e.head, e.tail))  # (k, 1), k = 0 too
             bal = yh.T * e.to_head + yt.T * e.to_tail
             if e.states:
                 bal += _grad(e.hamiltonian, e.states).T * e.field
@@ -290,14 +326,25 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
                 )
             )
             about.append((0, tj))
-    if all(f.status is Status.PROVED for f in facts):
+    real = _kernels_real(t, who, time_limit) if all(f.status is Status.PROVED for f in facts) else None
+    if real is not None and real.status is not Status.PROVED:
+        # the balance is an argument about real numbers (a complex field has no real flow)
+        checks.append(
+            CheckResult(
+                CLAIM,
+                Status.INCONCLUSIVE,
+                reason=f"proved for real values only, and {real.claim} is {real.status.value}: {real.reason}",
+            )
+        )
+        checks.append(real)
+    elif real is not None:
         cert = Certificate(
             CLAIM,
             "kernel energy balance",
             "dH/dt = sum_i grad H_n . f0(x_i) + sum_j (y_h.w_h + y_t.w_t + grad H_e.f_e) <= 0 for any graph "
             f"(node field affine in a with the conjugate output, which is real; y_h, y_t any reals)"
             f"{_domain(net)}",
-            parts=tuple(f.proof for f in facts),  # all PROVED: each has its certificate
+            parts=(*(f.proof for f in facts), real.proof),  # all PROVED: each has its certificate
         )
         checks.append(CheckResult(CLAIM, Status.PROVED, certificate=cert))
     else:
