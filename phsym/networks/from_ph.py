@@ -357,6 +357,13 @@ def _element_types(spec: Any, keys: list, kind: str) -> tuple[dict[str, PHSystem
     bad = sorted({type(s).__name__ for s in systems if not isinstance(s, PHSystem)})
     if bad:
         raise PHSymTypeError(f"{kind}s: expected PHSystem objects, found {bad}")
+    if not systems:  # a graph without edges: the template still needs an edge type
+        if not isinstance(spec, PHSystem):
+            raise GraphError(
+                f"{kind}s: the graph has no {kind}s, so a mapping, sequence or function gives no {kind} "
+                "type; give one PHSystem"
+            )
+        return {spec.name: spec}, []
     index: dict[int, int] = {}
     types: dict[str, PHSystem] = {}
     out = []
@@ -485,6 +492,8 @@ def network(
             raise PHSymTypeError("network: unrolled=True shares every parameter; leave shared out")
         from ..compose import network as unrolled_network
 
+        if isinstance(graph, Graph):  # as documented above; the composition takes its incidence matrix
+            graph = graph.incidence()
         return unrolled_network(graph, nodes, edges, node_port, edge_port, name)
     for label, port in (("node_port", node_port), ("edge_port", edge_port)):
         if not isinstance(port, str):
