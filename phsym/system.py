@@ -5,7 +5,6 @@ from __future__ import annotations
 import types
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -297,13 +296,28 @@ class PHSystem:
         """Number of states."""
         return len(self.states)
 
-    @cached_property
+    def _cached(self, name: str, deps: tuple, make: Any) -> Any:
+        """``make()``, kept in ``__dict__`` for the very objects ``deps`` it was computed from
+        (compared by identity): a field replaced behind the frozen dataclass's back (a private
+        ``object.__setattr__``) recomputes it instead of serving the old field's value."""
+        hit = self.__dict__.get(name)
+        if hit is not None and len(hit[0]) == len(deps):
+            if all(a is b for a, b in zip(hit[0], deps, strict=True)):
+                return hit[1]
+        value = make()
+        self.__dict__[name] = (deps, value)
+        return value
+
+    @property
     def grad_H(self) -> sp.ImmutableMatrix:
         """Gradient of H with respect to the states (n x 1).
 
         Each state differentiates only the terms of ``H`` that contain it, so a sum of
         many parts' Hamiltonians costs its size, not its size times the number of states.
         """
+        return self._cached("_grad_H", (self.hamiltonian, self.states), self._grad_H_now)
+
+    def _grad_H_now(self) -> sp.ImmutableMatrix:
         H = self.hamiltonian
         terms = H.args if H.is_Add else (H,)
         by_state: dict[sp.Symbol, list[sp.Expr]] = {s: [] for s in self.states}
@@ -318,10 +332,15 @@ class PHSystem:
         """All port input symbols, port by port."""
         return tuple(u for p in self.ports.values() for u in p.inputs)
 
-    @cached_property
+    @property
     def dynamics(self) -> sp.ImmutableMatrix:
         """The vector field ``(J - R) grad H + sum_p g_p u_p`` (n x 1)."""
-        f = (self.J - self.R) * self.grad_H
+        gH = self.grad_H
+        deps = (self.J, self.R, gH, self.ports, *(x for p in self.ports.values() for x in (p.g, p.inputs)))
+        return self._cached("_dynamics", deps, lambda: self._dynamics_now(gH))
+
+    def _dynamics_now(self, gH: sp.ImmutableMatrix) -> sp.ImmutableMatrix:
+        f = (self.J - self.R) * gH
         for p in self.ports.values():
             f = f + p.g * sp.Matrix(p.inputs)
         return sp.ImmutableMatrix(f)

@@ -56,6 +56,26 @@ class _Structure:
 
 _CACHE_ATTR = "_phsym_structure"
 _BOUND_ATTR = "_phsym_lower_bound"
+_SEEN_ATTR = "_phsym_cached_for"
+
+
+def _memo(system: PHSystem, attr: str) -> dict:
+    """The proof memo ``attr`` of ``system`` (in its ``__dict__``), valid only for the fields it
+    was computed from: when any field a proof reads (states, parameters, ``H``, ``J``, ``R``,
+    the ports, the derivation) is no longer the one the memos were made for -- a private
+    ``object.__setattr__`` on the frozen object -- the memos
+    are dropped first (``grad_H`` and ``dynamics`` check their own inputs). The fields are
+    compared by identity: a few comparisons."""
+    d = system.__dict__
+    s = system
+    key = (s.states, s.params, s.hamiltonian, s.J, s.R, s.derivation, s.ports)
+    key += tuple(x for p in s.ports.values() for x in (p, p.g, p.inputs))
+    seen = d.get(_SEEN_ATTR)
+    if seen is None or len(seen) != len(key) or any(a is not b for a, b in zip(seen, key, strict=True)):
+        for name in (_CACHE_ATTR, _BOUND_ATTR, _REAL_ATTR):
+            d.pop(name, None)
+        d[_SEEN_ATTR] = key
+    return d.setdefault(attr, {})
 
 
 def _derivation(system: PHSystem) -> Derivation | None:
@@ -84,7 +104,7 @@ def structure(
     fails and a direct attempt is the only way left (the certificate then says so).
     ``time_limit``: seconds per check.
     """
-    memo = system.__dict__.setdefault(_CACHE_ATTR, {})  # (samples, time limit) -> structure
+    memo = _memo(system, _CACHE_ATTR)  # (samples, time limit) -> structure
     cached = memo.get((samples, time_limit))
     if cached is not None:
         return cached
@@ -522,7 +542,7 @@ def lower_bound(
     derivation) from its parts: a sum of parts' Hamiltonians (interconnections, networks:
     one proof per type of part), the base's ``H`` (dampers), a renamed copy, an admissible
     instance or coordinate change. Otherwise, or when a part's proof fails, directly."""
-    memo = system.__dict__.setdefault(_BOUND_ATTR, {})  # (samples, time limit) -> result
+    memo = _memo(system, _BOUND_ATTR)  # (samples, time limit) -> result
     cached = memo.get((samples, time_limit))
     if cached is not None:
         return cached
@@ -591,7 +611,7 @@ def _real_values(system: PHSystem, time_limit: float | None = DEFAULT_TIME_LIMIT
     ports = tuple((p.name, p.g) for p in system.ports.values())
     # keyed by the very expressions it is about: a result is never reused for others
     key = (time_limit, system.hamiltonian, system.J, system.R, ports)
-    memo = system.__dict__.setdefault(_REAL_ATTR, {})
+    memo = _memo(system, _REAL_ATTR)
     cached = memo.get(key)
     if cached is not None:
         return cached
