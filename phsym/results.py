@@ -5,6 +5,7 @@ from __future__ import annotations
 import enum
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 import sympy as sp
@@ -69,6 +70,16 @@ class Certificate:
     data: Mapping[str, Any] = field(default_factory=dict, compare=False, hash=False)
     parts: tuple[Certificate, ...] = ()
 
+    def __post_init__(self) -> None:
+        # a read-only copy: the evidence of a proof cannot be edited after the fact (nor through
+        # the mapping it was made from)
+        object.__setattr__(self, "data", MappingProxyType(dict(self.data)))
+        object.__setattr__(self, "parts", tuple(self.parts))
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        # a mapping proxy does not pickle: rebuild from a plain dict (read-only again)
+        return (type(self), (self.claim, self.method, self.detail, dict(self.data), self.parts))
+
     def lines(self, indent: int = 0) -> list[str]:
         pad = "  " * indent
         head = f"{pad}{self.claim}: {self.method}"
@@ -102,12 +113,18 @@ class CheckResult:
     evidence: Mapping[str, Any] = field(default_factory=dict, compare=False, hash=False)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "evidence", MappingProxyType(dict(self.evidence)))  # read-only copy
         if self.status is Status.PROVED and self.certificate is None:
             raise ValueError(f"check {self.claim!r}: PROVED needs a certificate")
         if self.status is Status.REFUTED and self.counterexample is None:
             raise ValueError(f"check {self.claim!r}: REFUTED needs a counterexample")
         if self.status is Status.INCONCLUSIVE and not self.reason:
             raise ValueError(f"check {self.claim!r}: INCONCLUSIVE needs a reason")
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        # a mapping proxy does not pickle: rebuild from a plain dict (read-only again)
+        fields = (self.claim, self.status, self.certificate, self.counterexample, self.reason)
+        return (type(self), (*fields, dict(self.evidence)))
 
     @property
     def proof(self) -> Certificate:
