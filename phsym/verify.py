@@ -68,8 +68,8 @@ def _memo(system: PHSystem, attr: str) -> dict:
     compared by identity: a few comparisons."""
     d = system.__dict__
     s = system
-    key = (s.states, s.params, s.hamiltonian, s.J, s.R, s.derivation, s.ports)
-    key += tuple(x for p in s.ports.values() for x in (p, p.g, p.inputs))
+    ports = tuple(x for p in s.ports.values() for x in (p, p.g, p.inputs))
+    key: tuple[Any, ...] = (s.states, s.params, s.hamiltonian, s.J, s.R, s.derivation, s.ports, *ports)
     seen = d.get(_SEEN_ATTR)
     if seen is None or len(seen) != len(key) or any(a is not b for a, b in zip(seen, key, strict=True)):
         for name in (_CACHE_ATTR, _BOUND_ATTR, _REAL_ATTR):
