@@ -440,6 +440,21 @@ def _template(name: str, subs: Mapping) -> str:
     return Template(resources.files("phsym").joinpath("c", name).read_text()).substitute(subs)
 
 
+def _xml_text(text: str) -> str:
+    """``text`` with the characters XML 1.0 cannot hold (control characters, lone surrogates,
+    U+FFFE/U+FFFF) as Python-style escapes (``\\x01``, ``\\ud800``): ElementTree escapes markup
+    but writes these as they are, which makes the model description not well-formed (or not
+    encodable)."""
+
+    def ok(c: int) -> bool:
+        return c in (0x9, 0xA, 0xD) or 0x20 <= c <= 0xD7FF or 0xE000 <= c <= 0xFFFD or c >= 0x10000
+
+    return "".join(
+        ch if ok(ord(ch)) else (f"\\x{ord(ch):02x}" if ord(ch) < 0x100 else f"\\u{ord(ch):04x}")
+        for ch in text
+    )
+
+
 def _model_description(
     name: str,
     ident: str,
@@ -453,9 +468,9 @@ def _model_description(
         "fmiModelDescription",
         {
             "fmiVersion": "2.0",
-            "modelName": name,
+            "modelName": _xml_text(name),
             "guid": guid,
-            "description": f"phsym export of {name!r}"
+            "description": _xml_text(f"phsym export of {name!r}")
             + (f" (co-simulation, fixed-step {method})" if kind == "cs" else " (model exchange)"),
             "generationTool": f"phsym {_version()}",
             "variableNamingConvention": "flat",

@@ -196,3 +196,19 @@ def test_certificate_data_and_evidence_are_read_only_and_pickle():
     assert again.status is ph.Status.PROVED and str(again.certificate) == str(res.certificate)
     with pytest.raises(TypeError):
         next(x for c in again.checks if c.certificate for x in walk(c.certificate) if x.data).data["x"] = 1
+
+
+# ------------------------------------------------------------------ FMU model description
+
+
+@pytest.mark.parametrize("name", ["a\x01b", "a\x00b", "a\ud800b", "a\ufffeb"])
+def test_fmu_model_description_is_well_formed_for_any_model_name(name, tmp_path):
+    # ElementTree escapes markup but wrote control characters as they are (not well-formed XML,
+    # an FMU no importer reads) and raised UnicodeEncodeError on a lone surrogate
+    import zipfile
+    from xml.etree import ElementTree as ET
+
+    s = ph.PHSystem(name, (q, p), (q**2 + p**2) / 2, J=[[0, 1], [-1, 0]], R=[[0, 0], [0, 1]])
+    fmu = ph.export_fmu(s, tmp_path / "m.fmu", binary=False)
+    root = ET.fromstring(zipfile.ZipFile(fmu.path).read("modelDescription.xml"))
+    assert root.get("modelName") == name.encode("unicode_escape").decode()  # the character, escaped
