@@ -332,6 +332,22 @@ class Sampler:
     def __init__(self, symbols: Sequence[sp.Symbol]) -> None:
         self.symbols = tuple(symbols)
         self.kinds = tuple(_kind(s) for s in self.symbols)
+        # integers: (lowest, highest, parity) of the declared domain (None: unbounded, any parity)
+        self.ints = tuple(
+            _integer_domain(s) if k in ("pos_integer", "integer") else None
+            for s, k in zip(self.symbols, self.kinds, strict=True)
+        )
+
+    def _fit(self, k: int, v: float) -> float:
+        """The integer nearest ``v`` in the declared domain of integer symbol ``k`` (its sign and
+        parity): a point outside it is no counterexample."""
+        lo, hi, parity = self.ints[k]  # type: ignore[misc]
+        v = float(np.round(v))
+        v = v if lo is None else max(v, lo)
+        v = v if hi is None else min(v, hi)
+        if parity is not None and v % 2 != parity:
+            v = v + 1 if hi is None or v + 1 <= hi else v - 1
+        return v
 
     def sample(self, rng: np.random.Generator) -> np.ndarray:
         out = np.empty(len(self.symbols))
@@ -345,10 +361,15 @@ class Sampler:
                 out[k] = -mag
             elif kind == "nonpositive":
                 out[k] = 0.0 if rng.random() < 0.1 else -mag
+            elif kind == "zero":
+                out[k] = 0.0
             elif kind == "pos_integer":
-                out[k] = float(rng.integers(1, 11))
+                out[k] = self._fit(k, float(rng.integers(1, 11)))
             elif kind == "integer":
-                out[k] = float(rng.integers(-10, 11))
+                lo, hi, _ = self.ints[k]  # type: ignore[misc]
+                out[k] = self._fit(
+                    k, float(rng.integers(-10 if lo is None else lo, 11 if hi is None else hi + 1))
+                )
             else:
                 out[k] = rng.normal() * 10.0 ** rng.uniform(-1.0, 1.0)
         return out
@@ -376,16 +397,26 @@ class Sampler:
             elif kind == "nonpositive":
                 v[k] = -(t[k] ** 2)
             elif kind in ("pos_integer", "integer"):
-                v[k] = float(np.round(t[k]))
-                if kind == "pos_integer":
-                    v[k] = max(v[k], 1.0)
+                v[k] = self._fit(k, float(t[k]))
+            elif kind == "zero":
+                v[k] = 0.0
         return v
 
     def point(self, values: np.ndarray) -> dict[sp.Symbol, float]:
         return {s: float(v) for s, v in zip(self.symbols, values, strict=True)}
 
 
+def _integer_domain(s: sp.Symbol) -> tuple[int | None, int | None, int | None]:
+    """(lowest, highest, parity: 0 even, 1 odd, None) of an integer symbol's declared values."""
+    lo = 1 if s.is_positive else 0 if s.is_nonnegative else None
+    hi = -1 if s.is_negative else 0 if s.is_nonpositive else None
+    parity = 0 if s.is_even else 1 if s.is_odd else None
+    return lo, hi, parity
+
+
 def _kind(s: sp.Symbol) -> str:
+    if s.is_zero:
+        return "zero"  # declared 0 (sampling it elsewhere "refutes" at points outside the domain)
     if s.is_integer:
         return "pos_integer" if s.is_positive else "integer"
     if s.is_positive:

@@ -212,3 +212,36 @@ def test_fmu_model_description_is_well_formed_for_any_model_name(name, tmp_path)
     fmu = ph.export_fmu(s, tmp_path / "m.fmu", binary=False)
     root = ET.fromstring(zipfile.ZipFile(fmu.path).read("modelDescription.xml"))
     assert root.get("modelName") == name.encode("unicode_escape").decode()  # the character, escaped
+
+
+# ------------------------------------------------------------------ counterexamples in the declared domain
+
+
+@pytest.mark.parametrize(
+    ("n", "entry"),
+    [
+        (sp.Symbol("n", odd=True), lambda n: -sp.Mod(n**2 - 1, 8)),  # n^2 - 1 = 0 mod 8 for odd n
+        (sp.Symbol("n", integer=True, negative=True), lambda n: -n - 1),  # >= 0 for n <= -1
+        (sp.Symbol("n", zero=True), lambda n: -n),  # n = 0
+    ],
+    ids=["odd", "negative integer", "zero"],
+)
+def test_parameter_is_sampled_in_its_declared_domain(n, entry):
+    # R = diag(0, entry(n)) is 0 or PSD for every admissible n; the sampler drew integers in
+    # -10..10 whatever their sign or parity (and 0 for a declared-zero n as an integer there),
+    # and "refuted" R >= 0 at n = 0 (odd), n = 3 (negative), n = 3 (zero)
+    admissible = [v for v in range(-41, 42) if _admits(n, v)]
+    assert admissible and all(entry(n).subs(n, v) >= 0 for v in admissible)
+    s = ph.PHSystem(
+        "o", (q, p), (p**2 + q**2) / 2, J=[[0, 1], [-1, 0]], R=[[0, 0], [0, entry(n)]], params=(n,)
+    )
+    res = ph.verify(s)
+    assert res.status is not ph.Status.REFUTED
+    assert all(c.counterexample is None for c in res.checks)
+
+
+def _admits(s: sp.Symbol, v: int) -> bool:
+    """v satisfies the assumptions of s (sign, parity, zero), read from sympy's own facts."""
+    t = sp.Integer(v)
+    facts = ("positive", "negative", "nonnegative", "nonpositive", "zero", "even", "odd", "integer")
+    return all(getattr(t, f"is_{f}") for f in facts if getattr(s, f"is_{f}") is True)
