@@ -376,16 +376,15 @@ class CFixedStep:
             stride = 1
         nsteps = stride * (len(t) - 1)
         check_steps(self.dt, nsteps, stride)  # before compiling; a ctypes long would wrap silently
-        if self.method == "discrete_gradient" and not model.is_ph:
-            raise IntegratorError(
-                f"{self.name}: the discrete gradient needs a pH system (J - R, g); "
-                f"{model.system.name!r} is an explicit vector field (use c_implicit or c_rk4)"
-            )
         from .templated import NetworkCasadi, load_network
 
         if isinstance(model, NetworkCasadi):
+            if self.method == "discrete_gradient":
+                return self._run_network_dg(model, x0, t, p, nsteps, stride)
             if self.method not in ("rk4", "implicit", "rosenbrock"):
-                raise IntegratorError(f"{self.name}: networks support c_rk4, c_implicit and c_rosenbrock")
+                raise IntegratorError(
+                    f"{self.name}: networks support c_rk4, c_implicit, c_rosenbrock and c_discrete_gradient"
+                )
             net = load_network(model.network, cache_dir=self.cache_dir)
             traj, st, done, iters = net.simulate(self.method, self.dt, nsteps, stride, x0, p)
             if st != 0:
@@ -394,6 +393,11 @@ class CFixedStep:
                     f"dt = {self.dt:.3g}): {net.status_message(st)}"
                 )
             return traj, {"steps": nsteps, "newton_iterations": iters, "library": str(net.library)}
+        if self.method == "discrete_gradient" and not model.is_ph:
+            raise IntegratorError(
+                f"{self.name}: the discrete gradient needs a pH system (J - R, g); "
+                f"{model.system.name!r} is an explicit vector field (use c_implicit or c_rk4)"
+            )
         lib = load(model.system, cache_dir=self.cache_dir)
         traj, elog, st, done = lib.simulate(self.method, self.dt, nsteps, stride, x0, u, p, energy=True)
         if st != 0:
@@ -402,6 +406,30 @@ class CFixedStep:
                 f"{self.dt:.3g}): {lib.status_message(st)}"
             )
         return traj, {"steps": nsteps, "energy_log": elog, "library": str(lib.library)}
+
+    def _run_network_dg(self, model: NetworkCasadi, x0, t, p, nsteps: int, stride: int):
+        """The discrete gradient on a graph-templated network of pH element types (see
+        :meth:`phsym.networks.CNetwork.simulate_dg`); a network with vector-field kernels is
+        refused."""
+        from .networks.discrete_gradient import is_ph_template
+        from .templated import load_network
+
+        network = model.network
+        if not is_ph_template(network.template):
+            raise IntegratorError(
+                f"{self.name}: the discrete gradient needs a network of pH element types (J - R, g and H "
+                f"of every node and edge type, as phsym.network or phsym.ph_template make them); network "
+                f"{network.name!r} has vector-field kernels (use c_implicit, c_rosenbrock or c_bdf)"
+            )
+        _warn_if_stiff_network_dg(self, network, x0, p)
+        net = load_network(network, cache_dir=self.cache_dir)
+        traj, elog, st, done, info = net.simulate_dg(self.dt, nsteps, stride, x0, p)
+        if st != 0:
+            raise IntegratorError(
+                f"{self.name} failed on network {network.name!r} at t = {t[0] + done * self.dt:.6g} (after "
+                f"{done} steps of dt = {self.dt:.3g}): {net.status_message(st)}"
+            )
+        return traj, {"steps": nsteps, **info, "energy_log": elog, "library": str(net.library)}
 
     def run_held(self, model, x0, t, u: HeldInput, p, progress):
         """Integrate segment by segment of the held input ``u``; every breakpoint (output
@@ -516,6 +544,27 @@ def _warn_if_stiff_for_dg(strategy: Any, model: CasadiModel | NetworkCasadi, x0,
             f"still holds); use dt < {DG_DAMPING_LIMIT / rate:.3g} s or c_implicit (L-stable)",
             PHSymWarning,
             stacklevel=3,
+        )
+
+
+def _warn_if_stiff_network_dg(strategy: CFixedStep, network: Network, x0: np.ndarray, p: np.ndarray) -> None:
+    """:func:`_warn_if_stiff_for_dg` for a network of pH element types, at any N: the rate is
+    the largest of the elements' own dissipation rates, the eigenvalues of ``R_e Hess H_e`` at
+    x0 (:func:`phsym.networks.discrete_gradient.element_decay_rate`; an upper bound of the
+    network's decay rates when the Hessians are positive definite, the interconnection being
+    lossless), O(N) small eigenproblems instead of a dense one."""
+    from .networks.discrete_gradient import element_decay_rate
+
+    rate = element_decay_rate(network, x0, p)
+    if rate is not None and rate * strategy.dt > DG_DAMPING_LIMIT:
+        warnings.warn(
+            f"{strategy.name}: dt = {strategy.dt:g} s times the largest dissipation rate {rate:.3g} 1/s "
+            f"of an element of network {network.name!r} (R_e Hess H_e at x0) is {rate * strategy.dt:.3g} "
+            f"> {DG_DAMPING_LIMIT:g}: the discrete gradient is not L-stable, so such a mode flips sign "
+            "every step instead of decaying (the energy balance still holds); use "
+            f"dt < {DG_DAMPING_LIMIT / rate:.3g} s or c_implicit (L-stable)",
+            PHSymWarning,
+            stacklevel=5,
         )
 
 

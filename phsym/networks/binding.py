@@ -463,6 +463,113 @@ class CNetwork:
         names = ("steps", "rejected", "rhs", "jacobians", "factorisations", "newton_failures")
         return traj, int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
 
+    @property
+    def has_discrete_gradient(self) -> bool:
+        """Whether the library has the discrete gradient (a template of pH element types)."""
+        return hasattr(self._lib, f"{self.gen.prefix}_simulate_dg")
+
+    def simulate_dg(
+        self, dt: float, nsteps: int, stride: int, x0, p, newton_tol: float = 1e-12, newton_maxit: int = 20
+    ):
+        """``nsteps`` fixed Gonzalez discrete-gradient steps (order 2; the network vector field
+        in effort form with every element's discrete gradient, so that ``H(x') - H(x) =
+        -dt sum e^T R e`` to round-off and the Newton residual; see ``network_dg.c.in``),
+        simplified Newton by the structured block LU on ``I - dt/2 df/dx``. A step is accepted
+        only when the Newton correction ``|dx|_inf <= newton_tol (1 + |x'|_inf)`` within
+        ``newton_maxit`` iterations (the matrix refreshed once at the midpoint).
+
+        Returns (states every ``stride`` steps, energy log (steps done x 4: H before, H after,
+        dt * dissipation, dt * supply = 0), status, steps done, stats dict: newton_iterations,
+        jacobians, factorisations).
+
+        Raises
+        ------
+        ExportError
+            The template is not one of pH element types (its C has no discrete gradient).
+        """
+        pre = self.gen.prefix
+        if not self.has_discrete_gradient:
+            raise ExportError(
+                f"network {self.network.name!r}: its template {self.network.template.name!r} has no "
+                "discrete gradient (its kernels are not pH element types of phsym.network or "
+                "phsym.ph_template)"
+            )
+        check_steps(dt, nsteps, stride)
+        if not (newton_tol > 0 and np.isfinite(newton_tol)):
+            raise ExportError(f"newton_tol: expected a finite positive number, found {newton_tol!r}")
+        if (
+            not isinstance(newton_maxit, (int, np.integer))
+            or isinstance(newton_maxit, bool)
+            or newton_maxit < 1
+        ):
+            raise ExportError(f"newton_maxit: expected a positive integer, found {newton_maxit!r}")
+        fn = self._fn.get("simulate_dg")
+        if fn is None:
+            dp, lp, ip = (
+                ctypes.POINTER(ctypes.c_double),
+                ctypes.POINTER(ctypes.c_long),
+                ctypes.POINTER(ctypes.c_int),
+            )
+            fn = getattr(self._lib, f"{pre}_simulate_dg")
+            fn.argtypes = [
+                ctypes.c_long,
+                ctypes.c_long,
+                ip,
+                ip,
+                ip,
+                ip,
+                ctypes.c_void_p,
+                ctypes.c_double,
+                ctypes.c_long,
+                ctypes.c_long,
+                ctypes.c_double,
+                ctypes.c_long,
+                dp,
+                dp,
+                dp,
+                dp,
+                ctypes.c_void_p,
+                dp,
+                dp,
+                ip,
+                lp,
+                lp,
+            ]
+            fn.restype = ctypes.c_int
+            self._fn["simulate_dg"] = fn
+        n = self.network.n
+        x, pv = self._x(x0).copy(), self._pv(p)
+        P = self.block_plan
+        jac, lu = np.zeros(max(1, P.dest.size)), np.zeros(max(1, P.nvals))
+        piv = np.zeros(max(1, n), dtype=np.intc)
+        traj = np.zeros((nsteps // stride + 1, n))
+        energy = np.zeros((max(1, nsteps), 4))
+        done = ctypes.c_long(0)
+        stats = np.zeros(3, dtype=CLONG)
+        lp, ip = ctypes.POINTER(ctypes.c_long), ctypes.POINTER(ctypes.c_int)
+        st = fn(
+            *self._g(),
+            ctypes.byref(self._cplan),
+            float(dt),
+            int(nsteps),
+            int(stride),
+            float(newton_tol),
+            int(newton_maxit),
+            self._p(x),
+            self._p(pv),
+            self._p(traj),
+            self._p(energy),
+            self._work,
+            self._p(jac),
+            self._p(lu),
+            piv.ctypes.data_as(ip),
+            ctypes.byref(done),
+            stats.ctypes.data_as(lp),
+        )
+        names = ("newton_iterations", "jacobians", "factorisations")
+        info = {k: int(v) for k, v in zip(names, stats, strict=True)}
+        return traj, energy[: done.value], int(st), int(done.value), info
+
     @staticmethod
     def status_message(code: int) -> str:
         return _NET_STATUS.get(code, f"status {code}")

@@ -4,7 +4,9 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
+from string import Template
 
 import sympy as sp
 
@@ -12,6 +14,7 @@ from ..casadi_export import c_prefix
 from ..cnames import c_comment, c_string
 from ..codegen import MAX_STEPS, _csv_field, _status_rows, _write_sources
 from .casadi_map import _kernel_functions, _kernel_name, _structurally_nonzero
+from .discrete_gradient import dg_kernel_functions
 from .elements import EdgeKernel, NetworkTemplate, NodeKernel
 
 __all__ = ["GeneratedNetworkC", "generate_network_c"]
@@ -54,6 +57,9 @@ def generate_network_c(
     """
     pre = c_prefix(template.name, prefix)
     k = _kernel_functions(template, pre)
+    dg = dg_kernel_functions(template, pre)  # a template of pH types: also the discrete gradient
+    if dg is not None:
+        k = k | dg
     nz = _structurally_nonzero(template)
     s = template.sizes
     het = template.heterogeneous
@@ -112,6 +118,7 @@ def generate_network_c(
         **{f"NZ_{key.upper()}": int(v) for key, v in nz.items()},
         **_layout_subs(template, pre),
     }
+    subs |= _dg_subs(subs, dg is not None, len(nks), len(eks), table)
     out = Path(directory)
     templates = (
         ("network.h.in", f"{pre}.h"),
@@ -122,6 +129,27 @@ def generate_network_c(
     return GeneratedNetworkC(
         out, pre, out / f"{pre}.h", (out / f"{pre}.c", out / f"{pre}_kernels.c"), out / f"{pre}_main.c"
     )
+
+
+def _dg_subs(subs: dict, ph_types: bool, ntn: int, nte: int, table) -> dict[str, str]:
+    """The discrete gradient's C (``network_dg.c.in``, appended to ``<pre>.c``) and its
+    declaration (``network_dg.h.in``, in ``<pre>.h``) for a template of pH types; empty
+    otherwise, so the C of other templates is unchanged."""
+    if not ph_types:
+        return {"dg_code": "", "dg_decl": ""}
+    own = {
+        "NODE_GH": table("node", "grad_H", ntn),
+        "NODE_EY": table("node", "dg_y", ntn),
+        "NODE_EF": table("node", "dg_f", ntn),
+        "EDGE_GH": table("edge", "grad_H", nte),
+        "EDGE_EF": table("edge", "dg_f", nte),
+    }
+
+    def fill(name: str) -> str:
+        text = resources.files("phsym").joinpath("c", name).read_text()
+        return Template(text).substitute(subs | own)
+
+    return {"dg_code": fill("network_dg.c.in"), "dg_decl": fill("network_dg.h.in")}
 
 
 def _layout_subs(template: NetworkTemplate, pre: str) -> dict[str, str]:
