@@ -348,6 +348,41 @@ class CFixedStep:
     (:class:`~phsym.PHSymWarning`) when ``dt`` times the largest decay rate of the
     linearisation at x0 (the eigenvalues of df/dx = (J - R) Q + ..., systems of up to
     :data:`DG_CHECK_MAX_STATES` states) exceeds 2; use ``c_implicit`` there.
+
+    On a graph-templated :class:`~phsym.Network` the methods are ``"rk4"``, ``"implicit"``
+    (Newton with the block lower-triangular Jacobian), ``"rosenbrock"`` (ROS34PW2 with that W)
+    and, for a network of pH element types (:func:`phsym.network`, :func:`phsym.ph_template`),
+    ``"discrete_gradient"``: every element's Gonzalez discrete gradient (``H`` is separable
+    over the elements' state blocks) in the network's effort form, the interconnection built
+    from the same efforts, so that ``H_k+1 - H_k = -dt sum e^T R e`` to round-off, logged per
+    step in ``energy_log`` as for systems (the supply column 0: networks have no external
+    ports). Its Newton iteration uses the structured block LU of ``I - dt/2 df/dx`` (at x,
+    refreshed once at the midpoint) and accepts a step only when the correction is below
+    ``1e-12 (1 + |x'|)``; otherwise the run fails with an :class:`IntegratorError` naming the
+    network, the time and the reason. A network with vector-field kernels is refused. The
+    stiffness warning uses the elements' own dissipation rates (the eigenvalues of
+    ``R_e Hess H_e`` at x0, which bound the network's decay rates), at any N.
+
+    Examples
+    --------
+    Pucks with drag on a star, coupled by springs of rest length 1:
+
+    >>> import networkx as nx
+    >>> import sympy as sp
+    >>> import phsym as ph
+    >>> px, py, zx, zy = sp.symbols("px py zx zy", real=True)
+    >>> m, c, k, L = sp.symbols("m c k L", positive=True)
+    >>> puck = ph.PHSystem("puck", (px, py), (px**2 + py**2) / (2 * m), J=sp.zeros(2),
+    ...                    R=sp.diag(c, c), ports={"f": sp.eye(2)}, params=(m, c))
+    >>> rope = ph.PHSystem("rope", (zx, zy), k * (sp.sqrt(zx**2 + zy**2) - L) ** 2 / 2,
+    ...                    J=sp.zeros(2), ports={"in": sp.eye(2)}, params=(k, L))
+    >>> star = ph.network(nx.star_graph(4), puck, rope, "f", "in", shared=True)
+    >>> x0 = np.r_[np.zeros(10), np.tile([1.5, 0.0], 4)]  # at rest, every spring stretched
+    >>> res = simulate(star, x0, [0.0, 0.5, 1.0], params={"m": 1, "c": 0.3, "k": 2, "L": 1},
+    ...                integrator=CFixedStep("discrete_gradient", 0.01))
+    >>> log = res.energy_log  # per step: H_k, H_k+1, dt * dissipation, dt * supply
+    >>> log.shape, bool(np.abs(log[:, 1] - log[:, 0] + log[:, 2]).max() < 1e-14)
+    ((100, 4), True)
     """
 
     method: str = "implicit"
@@ -582,8 +617,8 @@ _NAMED: dict[str, Callable[..., Integrator]] = {
 
 def integrator(name: str, **options: Any) -> Integrator:
     """The integrator strategy called ``name`` (``"cvodes"``, ``"idas"``, ``"c_rk4"``,
-    ``"c_implicit"``, ``"c_discrete_gradient"``; for networks also ``"c_rosenbrock"``,
-    ``"c_rosenbrock_exact"`` and ``"c_bdf"``), with
+    ``"c_implicit"``, ``"c_discrete_gradient"`` (networks: of pH element types); for networks
+    also ``"c_rosenbrock"``, ``"c_rosenbrock_exact"`` and ``"c_bdf"``), with
     options (``rtol``, ``atol`` or ``dt``).
 
     Examples
@@ -618,7 +653,8 @@ class SimulationResult:
     integrator : str
     stats : dict
     energy_log : (steps, 4) array or None
-        Discrete gradient only: ``H_k, H_k+1, dt * dissipation, dt * supply`` per step.
+        Discrete gradient only (systems and networks of pH types): ``H_k, H_k+1,
+        dt * dissipation, dt * supply`` per step (a network's supply is 0).
     """
 
     system: PHSystem | VectorField | Network
@@ -718,7 +754,11 @@ def simulate(
         the C integrators (to their order; every breakpoint on their ``dt`` grid; the discrete
         gradient takes the zero-order hold only). ``supply``, ``dHdt`` and ``outputs`` use the
         input at each output time (right-continuous).
-    integrator : name or strategy object (see :func:`integrator`)
+    integrator : name or strategy object (see :func:`integrator`). A graph-templated
+        :class:`~phsym.Network` takes ``cvodes``, ``idas``, ``c_rk4``, ``c_implicit``,
+        ``c_rosenbrock``, ``c_rosenbrock_exact``, ``c_bdf`` and, for a network of pH element
+        types, ``c_discrete_gradient`` (with its per-step ``energy_log``; see
+        :class:`CFixedStep`).
     progress : show a progress bar (tqdm)
 
     Examples

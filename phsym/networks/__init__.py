@@ -29,7 +29,10 @@ A :class:`Network` is a template on a :class:`Graph`. Its state is
   node and edge a block of its element type's state count), its minimum-degree order and fill
   computed once per graph and element types (:mod:`phsym._blockplan`), with an adaptive
   ROS34PW2 and a variable-order BDF on it (:meth:`CNetwork.integrate_exact`,
-  :meth:`CNetwork.integrate_bdf`).
+  :meth:`CNetwork.integrate_bdf`);
+- for a network of pH element types, the Gonzalez discrete gradient
+  (:meth:`CNetwork.simulate_dg`, :mod:`.discrete_gradient`): every element's discrete
+  gradient in the network's effort form, the discrete energy balance to round-off.
 
 The builds are cached in bounded LRU maps keyed on content (:attr:`NetworkTemplate.content_key`,
 the graph and the element types), never on object identity: the generated library per
