@@ -258,3 +258,24 @@ def test_stiff_drag_warns_with_the_element_rate_at_any_n(tmp_path):
         ph.simulate(
             net, x0, [0.0, 0.1], params=VALUES, integrator=ph.CFixedStep("discrete_gradient", 0.1, tmp_path)
         )
+
+
+@needs_cc
+def test_types_with_the_same_kernels_but_other_structure_get_their_own_build(tmp_path):
+    # H = |x|^4 / 4 and J = [x]_x (a cross product) make the same vector field as J = 0
+    # (x cross grad H = |x|^2 x cross x = 0), so the two templates' kernels and content keys are
+    # equal; the discrete gradient's J e with e = dgH != grad H(xm) is not: each its own build
+    x1, x2, x3 = sp.symbols("x1 x2 x3", real=True)
+    H = (x1**2 + x2**2 + x3**2) ** 2 / 4
+    cross = sp.Matrix([[0, -x3, x2], [x3, 0, -x1], [-x2, x1, 0]])
+    g = {"force": sp.Matrix([1, 0, 0])}
+    plain = ph.PHSystem("top", (x1, x2, x3), H, J=sp.zeros(3), ports=g)
+    gyro = ph.PHSystem("top", (x1, x2, x3), H, J=cross, ports=g)
+    nets = [ph.network(ph.Graph.line(2), s, spring("s"), "force", "in", shared=True) for s in (plain, gyro)]
+    assert nets[0].template.content_key == nets[1].template.content_key
+    libs = [load_network(n, cache_dir=tmp_path) for n in nets]
+    assert libs[0].library != libs[1].library
+    x0 = np.array([0.3, 0.5, -0.4, 0.2, 0.6, 0.1, 0.5])  # two tops, one spring
+    (a, *_), (b, *_) = (lib.simulate_dg(0.1, 1, 1, x0, {"k": 2.0})[:1] for lib in libs)
+    assert np.array_equal(a[1, [1, 2, 4, 5]], x0[[1, 2, 4, 5]])  # J = 0: only x1 moves
+    assert np.abs(b[1, [1, 2, 4, 5]] - x0[[1, 2, 4, 5]]).min() > 1e-8  # J = [x]_x turns x

@@ -30,6 +30,7 @@ from ..build import STRICT_FLAGS, compile_c, is_verified
 from ..casadi_export import ExportError
 from ..codegen import check_steps
 from .c_code import _NET_STATUS, GeneratedNetworkC, generate_network_c
+from .discrete_gradient import ph_structure_key
 from .elements import NetworkTemplate
 from .network import Network
 
@@ -576,7 +577,8 @@ class CNetwork:
 
 
 _BUILDS = ContentLRU(32)
-"""Generated and compiled network C by (template content, cache directory, flags, compiler);
+"""Generated and compiled network C by (template content, the pH structure of its types for the
+discrete gradient, cache directory, flags, compiler);
 the library itself lives in the content-addressed build cache (:mod:`phsym.build`)."""
 
 
@@ -610,7 +612,7 @@ def load_network(
     process a template is generated once (sweeps reuse it for every case)."""
     if directory is None:
         opts = (cache_dir, None if flags is None else tuple(flags), compiler)
-        key = (net.template.content_key, *opts)
+        key = (net.template.content_key, ph_structure_key(net.template), *opts)
         gen, lib = _BUILDS.get_or_make(key, lambda: _build(net.template, *opts))
         if not is_verified(lib):  # the build cache was cleared or damaged meanwhile: build again
             _BUILDS.discard(key)

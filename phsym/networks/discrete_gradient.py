@@ -23,6 +23,7 @@ g(xm) (yh - yt), w_head = -g^T e, w_tail = g^T e, e^T R(xm) e)``, wired as
 
 from __future__ import annotations
 
+import hashlib
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -38,13 +39,29 @@ from .from_ph import _source_of
 if TYPE_CHECKING:
     from .network import Network
 
-__all__ = ["dg_kernel_functions", "element_decay_rate", "is_ph_template"]
+__all__ = ["dg_kernel_functions", "element_decay_rate", "is_ph_template", "ph_structure_key"]
 
 
 def is_ph_template(template: NetworkTemplate) -> bool:
     """Whether ``template`` is exactly what :func:`phsym.ph_template` makes of its pH types (so
     its elements' ``J``, ``R``, ``g`` and ``H`` are known); hand-written kernels are not."""
     return _source_of(template) is not None
+
+
+def ph_structure_key(template: NetworkTemplate) -> str | None:
+    """A sha256 digest of what the discrete gradient's kernels depend on beyond
+    :attr:`NetworkTemplate.content_key` (every type's ``J``, ``R`` and port ``g``: two pH types
+    can make the same kernels ``f``, ``y``, ``H`` with other matrices), or None for a template
+    that is not of pH types. The build cache is keyed on both."""
+    src = _source_of(template)
+    if src is None:
+        return None
+    parts = tuple(
+        (s.J, s.R, s.port(port).g)
+        for types, port in ((src.nodes, src.node_port), (src.edges, src.edge_port))
+        for _, s in types
+    )
+    return hashlib.sha256(sp.srepr(parts).encode()).hexdigest()
 
 
 def _effort_exprs(t: NetworkTemplate, s: PHSystem, port: str) -> dict[str, ca.SX]:
