@@ -348,6 +348,41 @@ class CFixedStep:
     (:class:`~phsym.PHSymWarning`) when ``dt`` times the largest decay rate of the
     linearisation at x0 (the eigenvalues of df/dx = (J - R) Q + ..., systems of up to
     :data:`DG_CHECK_MAX_STATES` states) exceeds 2; use ``c_implicit`` there.
+
+    On a graph-templated :class:`~phsym.Network` the methods are ``"rk4"``, ``"implicit"``
+    (Newton with the block lower-triangular Jacobian), ``"rosenbrock"`` (ROS34PW2 with that W)
+    and, for a network of pH element types (:func:`phsym.network`, :func:`phsym.ph_template`),
+    ``"discrete_gradient"``: every element's Gonzalez discrete gradient (``H`` is separable
+    over the elements' state blocks) in the network's effort form, the interconnection built
+    from the same efforts, so that ``H_k+1 - H_k = -dt sum e^T R e`` to round-off, logged per
+    step in ``energy_log`` as for systems (the supply column 0: networks have no external
+    ports). Its Newton iteration uses the structured block LU of ``I - dt/2 df/dx`` (at x,
+    refreshed once at the midpoint) and accepts a step only when the correction is below
+    ``1e-12 (1 + |x'|)``; otherwise the run fails with an :class:`IntegratorError` naming the
+    network, the time and the reason. A network with vector-field kernels is refused. The
+    stiffness warning uses the elements' own dissipation rates (the eigenvalues of
+    ``R_e Hess H_e`` at x0, which bound the network's decay rates), at any N.
+
+    Examples
+    --------
+    Pucks with drag on a star, coupled by springs of rest length 1:
+
+    >>> import networkx as nx
+    >>> import sympy as sp
+    >>> import phsym as ph
+    >>> px, py, zx, zy = sp.symbols("px py zx zy", real=True)
+    >>> m, c, k, L = sp.symbols("m c k L", positive=True)
+    >>> puck = ph.PHSystem("puck", (px, py), (px**2 + py**2) / (2 * m), J=sp.zeros(2),
+    ...                    R=sp.diag(c, c), ports={"f": sp.eye(2)}, params=(m, c))
+    >>> rope = ph.PHSystem("rope", (zx, zy), k * (sp.sqrt(zx**2 + zy**2) - L) ** 2 / 2,
+    ...                    J=sp.zeros(2), ports={"in": sp.eye(2)}, params=(k, L))
+    >>> star = ph.network(nx.star_graph(4), puck, rope, "f", "in", shared=True)
+    >>> x0 = np.r_[np.zeros(10), np.tile([1.5, 0.0], 4)]  # at rest, every spring stretched
+    >>> res = simulate(star, x0, [0.0, 0.5, 1.0], params={"m": 1, "c": 0.3, "k": 2, "L": 1},
+    ...                integrator=CFixedStep("discrete_gradient", 0.01))
+    >>> log = res.energy_log  # per step: H_k, H_k+1, dt * dissipation, dt * supply
+    >>> log.shape, bool(np.abs(log[:, 1] - log[:, 0] + log[:, 2]).max() < 1e-14)
+    ((100, 4), True)
     """
 
     method: str = "implicit"
@@ -376,16 +411,15 @@ class CFixedStep:
             stride = 1
         nsteps = stride * (len(t) - 1)
         check_steps(self.dt, nsteps, stride)  # before compiling; a ctypes long would wrap silently
-        if self.method == "discrete_gradient" and not model.is_ph:
-            raise IntegratorError(
-                f"{self.name}: the discrete gradient needs a pH system (J - R, g); "
-                f"{model.system.name!r} is an explicit vector field (use c_implicit or c_rk4)"
-            )
         from .templated import NetworkCasadi, load_network
 
         if isinstance(model, NetworkCasadi):
+            if self.method == "discrete_gradient":
+                return self._run_network_dg(model, x0, t, p, nsteps, stride)
             if self.method not in ("rk4", "implicit", "rosenbrock"):
-                raise IntegratorError(f"{self.name}: networks support c_rk4, c_implicit and c_rosenbrock")
+                raise IntegratorError(
+                    f"{self.name}: networks support c_rk4, c_implicit, c_rosenbrock and c_discrete_gradient"
+                )
             net = load_network(model.network, cache_dir=self.cache_dir)
             traj, st, done, iters = net.simulate(self.method, self.dt, nsteps, stride, x0, p)
             if st != 0:
@@ -394,6 +428,11 @@ class CFixedStep:
                     f"dt = {self.dt:.3g}): {net.status_message(st)}"
                 )
             return traj, {"steps": nsteps, "newton_iterations": iters, "library": str(net.library)}
+        if self.method == "discrete_gradient" and not model.is_ph:
+            raise IntegratorError(
+                f"{self.name}: the discrete gradient needs a pH system (J - R, g); "
+                f"{model.system.name!r} is an explicit vector field (use c_implicit or c_rk4)"
+            )
         lib = load(model.system, cache_dir=self.cache_dir)
         traj, elog, st, done = lib.simulate(self.method, self.dt, nsteps, stride, x0, u, p, energy=True)
         if st != 0:
@@ -402,6 +441,30 @@ class CFixedStep:
                 f"{self.dt:.3g}): {lib.status_message(st)}"
             )
         return traj, {"steps": nsteps, "energy_log": elog, "library": str(lib.library)}
+
+    def _run_network_dg(self, model: NetworkCasadi, x0, t, p, nsteps: int, stride: int):
+        """The discrete gradient on a graph-templated network of pH element types (see
+        :meth:`phsym.networks.CNetwork.simulate_dg`); a network with vector-field kernels is
+        refused."""
+        from .networks.discrete_gradient import is_ph_template
+        from .templated import load_network
+
+        network = model.network
+        if not is_ph_template(network.template):
+            raise IntegratorError(
+                f"{self.name}: the discrete gradient needs a network of pH element types (J - R, g and H "
+                f"of every node and edge type, as phsym.network or phsym.ph_template make them); network "
+                f"{network.name!r} has vector-field kernels (use c_implicit, c_rosenbrock or c_bdf)"
+            )
+        _warn_if_stiff_network_dg(self, network, x0, p)
+        net = load_network(network, cache_dir=self.cache_dir)
+        traj, elog, st, done, info = net.simulate_dg(self.dt, nsteps, stride, x0, p)
+        if st != 0:
+            raise IntegratorError(
+                f"{self.name} failed on network {network.name!r} at t = {t[0] + done * self.dt:.6g} (after "
+                f"{done} steps of dt = {self.dt:.3g}): {net.status_message(st)}"
+            )
+        return traj, {"steps": nsteps, **info, "energy_log": elog, "library": str(net.library)}
 
     def run_held(self, model, x0, t, u: HeldInput, p, progress):
         """Integrate segment by segment of the held input ``u``; every breakpoint (output
@@ -519,6 +582,27 @@ def _warn_if_stiff_for_dg(strategy: Any, model: CasadiModel | NetworkCasadi, x0,
         )
 
 
+def _warn_if_stiff_network_dg(strategy: CFixedStep, network: Network, x0: np.ndarray, p: np.ndarray) -> None:
+    """:func:`_warn_if_stiff_for_dg` for a network of pH element types, at any N: the rate is
+    the largest of the elements' own dissipation rates, the eigenvalues of ``R_e Hess H_e`` at
+    x0 (:func:`phsym.networks.discrete_gradient.element_decay_rate`; an upper bound of the
+    network's decay rates when the Hessians are positive definite, the interconnection being
+    lossless), O(N) small eigenproblems instead of a dense one."""
+    from .networks.discrete_gradient import element_decay_rate
+
+    rate = element_decay_rate(network, x0, p)
+    if rate is not None and rate * strategy.dt > DG_DAMPING_LIMIT:
+        warnings.warn(
+            f"{strategy.name}: dt = {strategy.dt:g} s times the largest dissipation rate {rate:.3g} 1/s "
+            f"of an element of network {network.name!r} (R_e Hess H_e at x0) is {rate * strategy.dt:.3g} "
+            f"> {DG_DAMPING_LIMIT:g}: the discrete gradient is not L-stable, so such a mode flips sign "
+            "every step instead of decaying (the energy balance still holds); use "
+            f"dt < {DG_DAMPING_LIMIT / rate:.3g} s or c_implicit (L-stable)",
+            PHSymWarning,
+            stacklevel=5,
+        )
+
+
 _NAMED: dict[str, Callable[..., Integrator]] = {
     "cvodes": lambda **kw: Cvodes(**kw),
     "idas": lambda **kw: Idas(**kw),
@@ -533,8 +617,8 @@ _NAMED: dict[str, Callable[..., Integrator]] = {
 
 def integrator(name: str, **options: Any) -> Integrator:
     """The integrator strategy called ``name`` (``"cvodes"``, ``"idas"``, ``"c_rk4"``,
-    ``"c_implicit"``, ``"c_discrete_gradient"``; for networks also ``"c_rosenbrock"``,
-    ``"c_rosenbrock_exact"`` and ``"c_bdf"``), with
+    ``"c_implicit"``, ``"c_discrete_gradient"`` (networks: of pH element types); for networks
+    also ``"c_rosenbrock"``, ``"c_rosenbrock_exact"`` and ``"c_bdf"``), with
     options (``rtol``, ``atol`` or ``dt``).
 
     Examples
@@ -569,7 +653,8 @@ class SimulationResult:
     integrator : str
     stats : dict
     energy_log : (steps, 4) array or None
-        Discrete gradient only: ``H_k, H_k+1, dt * dissipation, dt * supply`` per step.
+        Discrete gradient only (systems and networks of pH types): ``H_k, H_k+1,
+        dt * dissipation, dt * supply`` per step (a network's supply is 0).
     """
 
     system: PHSystem | VectorField | Network
@@ -669,7 +754,11 @@ def simulate(
         the C integrators (to their order; every breakpoint on their ``dt`` grid; the discrete
         gradient takes the zero-order hold only). ``supply``, ``dHdt`` and ``outputs`` use the
         input at each output time (right-continuous).
-    integrator : name or strategy object (see :func:`integrator`)
+    integrator : name or strategy object (see :func:`integrator`). A graph-templated
+        :class:`~phsym.Network` takes ``cvodes``, ``idas``, ``c_rk4``, ``c_implicit``,
+        ``c_rosenbrock``, ``c_rosenbrock_exact``, ``c_bdf`` and, for a network of pH element
+        types, ``c_discrete_gradient`` (with its per-step ``energy_log``; see
+        :class:`CFixedStep`).
     progress : show a progress bar (tqdm)
 
     Examples
