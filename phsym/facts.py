@@ -25,8 +25,10 @@ Nothing here is public API; :mod:`phsym.prove` and :mod:`phsym.verify` call it.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 
+import numpy as np
 import sympy as sp
 
 from . import _sym
@@ -49,6 +51,15 @@ _NONPOS: Signature = (-1, frozenset())
 
 # increasing on the reals, sign(f(u)) = sign(u)
 _ODD_INCREASING = (sp.tanh, sp.atan, sp.asinh, sp.sinh, sp.erf, sp.sign)
+
+
+@functools.lru_cache(maxsize=4096)
+def _zero(e: sp.Expr) -> bool:
+    """``e`` is provably 0. A nonzero value at a sampled point (50 digits) answers False first:
+    certain, and it spares the simplification battery, which is what made the rules slow on
+    the many candidates that are not 0. Memoised (a pure function of ``e``): the rules ask
+    the same question many times (``asinh(sinh(q)) - q`` 43 times in one proof)."""
+    return _sym.is_zero(e, np.random.default_rng(0)) is True
 
 
 def nonnegative(expr: sp.Expr) -> bool:
@@ -249,7 +260,7 @@ def _difference(g: sp.Expr, depth: int) -> Signature | None:
                     z is not None
                     and not z.has(sp.nan, sp.zoo, sp.oo, -sp.oo)
                     and _in_domain(z, m.domain)
-                    and _sym.provably_zero(m.rebuild(z) - val)
+                    and _zero(m.rebuild(z) - val)
                 ):
                     v = z
             if v is None:
@@ -335,7 +346,7 @@ def _bregman(g: sp.Expr, depth: int) -> bool:
                 if fv.has(sp.nan, sp.zoo, sp.oo, -sp.oo) or dfv.has(sp.nan, sp.zoo, sp.oo, -sp.oo):
                     continue
                 remainder = sp.expand(g - c * (m.rebuild(u) - fv - dfv * (u - v)), log=False)
-                if remainder == 0 or _sym.provably_zero(remainder):
+                if remainder == 0 or _zero(remainder):
                     return True
                 if not remainder.has(*[a for a in sp.Mul.make_args(t) if _mono(a) is not None]) and (
                     _signature(remainder, depth + 1) == _NONNEG
@@ -436,13 +447,13 @@ def _peel(A0: sp.MatrixBase) -> tuple[list[tuple[sp.Expr, list[sp.Expr]]], list[
     terms: list[tuple[sp.Expr, list[sp.Expr]]] = []
     certs: list[Certificate] = []
     while rem:
-        zero = next((r for r in rem if all(_sym.provably_zero(A[r, j]) for j in rem)), None)
+        zero = next((r for r in rem if all(_zero(A[r, j]) for j in rem)), None)
         if zero is not None:
             rem.remove(zero)
             continue
         step = None
         for r in rem:
-            if _sym.provably_zero(A[r, r]):
+            if _zero(A[r, r]):
                 continue
             for c, n in _rank_one_candidates(A, r, rem):
                 if not all(_defined_everywhere(e) for e in (c, *n)):
@@ -452,7 +463,7 @@ def _peel(A0: sp.MatrixBase) -> tuple[list[tuple[sp.Expr, list[sp.Expr]]], list[
                     for a, i in enumerate(rem)
                     for b, j in enumerate(rem)
                 }
-                if not all(_sym.provably_zero(S[r, j]) for j in rem):
+                if not all(_zero(S[r, j]) for j in rem):
                     continue
                 cert = _prove.prove_nonnegative(c)
                 if cert is None:
@@ -479,7 +490,7 @@ def _reproduces(M: sp.MatrixBase, parts: Sequence[sp.MatrixBase]) -> bool:
     total = sp.zeros(M.rows, M.cols)
     for P in parts:
         total += P
-    return all(_sym.provably_zero(e) for e in (sp.Matrix(M) - total))
+    return all(_zero(e) for e in (sp.Matrix(M) - total))
 
 
 def prove_psd_forms(M: sp.MatrixBase, label: str = "R") -> Certificate | None:
@@ -597,7 +608,7 @@ def _atoms_quadratic(ex: sp.Expr, signed: tuple, variables: Sequence[sp.Symbol])
     Q = cert.data["Q"].xreplace(back)
     # exact check: the identity holds with the atoms put back
     w = sp.Matrix(basis)
-    if not _sym.provably_zero(ex - sp.Add(*signed) - (w.T * Q * w)[0, 0]):
+    if not _zero(ex - sp.Add(*signed) - (w.T * Q * w)[0, 0]):
         return None
     return Certificate(
         cert.claim,
