@@ -187,7 +187,9 @@ def _connect(client: Any, timeout: float) -> tuple[Any, bool]:
 
     def connect() -> None:
         try:
-            box["client"] = Client(client, timeout=timeout)
+            box["client"] = Client(
+                client, timeout=timeout, set_as_default=False
+            )  # never the process-wide default
         except BaseException as exc:  # reported below
             box["error"] = exc
 

@@ -183,6 +183,11 @@ def test_a_silent_listener_is_not_a_scheduler(silent_listener):
     ):
         ph.sweep(_square, [{"x": 1}], client=silent_listener, connect_timeout=2)
     assert time.monotonic() - t0 < 10
+    # the abandoned connection attempt must not make Dask's distributed scheduler the
+    # process-wide default (it did: later dask/xarray computations then failed, "no Client")
+    import dask
+
+    assert dask.config.get("scheduler", None) != "dask.distributed"
 
 
 def test_a_closed_port_fails_fast_with_a_clear_message():
