@@ -187,9 +187,8 @@ def _connect(client: Any, timeout: float) -> tuple[Any, bool]:
 
     def connect() -> None:
         try:
-            box["client"] = Client(
-                client, timeout=timeout, set_as_default=False
-            )  # never the process-wide default
+            # never the process-wide default: an abandoned attempt would leave it set
+            box["client"] = Client(client, timeout=timeout, set_as_default=False)
         except BaseException as exc:  # reported below
             box["error"] = exc
 
