@@ -51,6 +51,15 @@ __all__ = ["network", "ph_template", "verify_network"]
 # ---------------------------------------------------------------------------- proofs
 
 CLAIM = "dH/dt <= 0 on every graph"
+CLAIM_INPUTS = "dH/dt <= y^T u (the external inputs) on every graph"
+
+
+def _claim(net: Network) -> str:
+    """The network's claim: ``dH/dt <= 0`` without external inputs, else passivity with respect
+    to them (``y`` the inputs' conjugate outputs). A template whose node types declare inputs
+    claims passivity even on a network that takes none (they are then zero, and the claim
+    holds with ``y^T u = 0``): the proof is about the template."""
+    return CLAIM_INPUTS if net.template.input_symbols else CLAIM
 
 
 def verify_network(
@@ -80,6 +89,7 @@ def verify_network(
 
 def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, require_lower_bound):
     t = net.template
+    claim = _claim(net)
     kinds = tuple(("node", x) for _, x in src.nodes) + tuple(("edge", x) for _, x in src.edges)
     checks: list[CheckResult] = []
     parts = []
@@ -92,7 +102,13 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
         "(B kron I) coupling is power-conserving",
         "skew by construction",
         "u_edge = (B^T kron I) y_node, u_node = -(B kron I) y_edge: [[0, -B], [B^T, 0]] kron I is skew "
-        "for every incidence matrix B",
+        "for every incidence matrix B"
+        + (
+            "; so the coupling ports' supplies cancel and dH/dt <= the sum of the node types' other ports' "
+            "supplies y^T u (zero where a node does not take an input)"
+            if t.input_symbols
+            else ""
+        ),
     )
     if status is Status.PROVED:
 
@@ -105,7 +121,7 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
             )
 
         cert = Certificate(
-            CLAIM,
+            claim,
             "pH types",
             f"{copies('node', src.nodes)}, {copies('edge', src.edges)} "
             f"({net.graph.n_nodes} and {net.graph.n_edges} here; the proof holds for any graph and any "
@@ -118,7 +134,7 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
                 coupling,
             ),
         )
-        checks.append(CheckResult(CLAIM, Status.PROVED, certificate=cert))
+        checks.append(CheckResult(claim, Status.PROVED, certificate=cert))
     else:
         label, s, r = next(p for p in parts if p[2].status is status)
         bad = next(c for c in r.checks if c.status is status)
@@ -133,7 +149,7 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
                 )
             )
         else:
-            checks.append(CheckResult(CLAIM, status, reason=f"{label} type {s.name!r}: {bad.reason}"))
+            checks.append(CheckResult(claim, status, reason=f"{label} type {s.name!r}: {bad.reason}"))
     if require_lower_bound:
         bounds = [(label, s, lower_bound(s, samples, time_limit)) for label, s in kinds]
         st = Status.combine([b.status for _, _, b in bounds])
@@ -165,7 +181,7 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
             )
     return VerificationResult(
         subject=t.name,
-        claim=CLAIM + (" and H >= 0" if require_lower_bound else ""),
+        claim=claim + (" and H >= 0" if require_lower_bound else ""),
         status=Status.combine([c.status for c in checks]),
         checks=tuple(checks),
     )
@@ -198,17 +214,18 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
     from .verify import verify_dynamics
 
     t = net.template
+    claim = _claim(net)
     checks: list[CheckResult] = []
     kernels: tuple[NodeKernel | EdgeKernel, ...] = (*t.node_kernels, *t.edge_kernels)
     if all(k.hamiltonian == 0 for k in kernels):
         checks.append(
             CheckResult(
-                CLAIM,
+                claim,
                 Status.INCONCLUSIVE,
                 reason="the template declares no energy (node and edge hamiltonian are 0)",
             )
         )
-        return VerificationResult(t.name, CLAIM, Status.INCONCLUSIVE, tuple(checks))
+        return VerificationResult(t.name, claim, Status.INCONCLUSIVE, tuple(checks))
     het = t.heterogeneous
 
     def who(kind: str, tname: str) -> str:
@@ -218,22 +235,26 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
     # which types each fact is about, for the one-edge counterexample search
     about: list[tuple[int, int]] = []
     for ti, (tname, n) in enumerate(zip(t.node_types, t.node_kernels, strict=True)):
+        # affine in the coupling and the external inputs together: f = f0 + G a + G_u u, so
+        # dH/dt = sum grad H . f0 + (edge balances) + sum (G_u^T grad H)^T u
         a = sp.Matrix(n.coupling)
+        w = (*n.coupling, *n.inputs)
+        Gw = n.field.jacobian(sp.Matrix(w))
         G = n.field.jacobian(a)
         try:
             dl = Deadline.after(time_limit)
-            f0 = n.field.xreplace(dict.fromkeys(n.coupling, 0))
+            f0 = n.field.xreplace(dict.fromkeys(w, 0))
             # G constant in a, and the field exactly f0 + G a: a zero second derivative alone
             # passes a jump (Piecewise((a + 1, a > 0), (a, True)) has G = 1, f0 = 0)
-            affine = all(_sym.provably_zero(sp.diff(gij, ai), dl) for gij in G for ai in n.coupling) and all(
-                _sym.provably_zero(v, dl) for v in (n.field - f0 - G * a)
+            affine = all(_sym.provably_zero(sp.diff(gij, ai), dl) for gij in Gw for ai in w) and all(
+                _sym.provably_zero(v, dl) for v in (n.field - f0 - Gw * sp.Matrix(w))
             )
             conj = affine and all(
                 _sym.provably_zero(v, dl) for v in (G.T * _grad(n.hamiltonian, n.states) - n.output)
             )
         except TimeLimitError as exc:
-            r = time_limit_result(CLAIM, exc)
-            return VerificationResult(t.name, CLAIM, r.status, (r,))
+            r = time_limit_result(claim, exc)
+            return VerificationResult(t.name, claim, r.status, (r,))
         # the edge fact is proved for real y_h, y_t: it covers the network only where the node
         # outputs, which take their places, are real (q log q is not, for q < 0)
         unreal = [i for i, h in enumerate(n.output) if h.is_real is not True]
@@ -249,7 +270,8 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
         elif not affine:
             facts.append(
                 CheckResult(
-                    f"{who('node', tname)}: field affine in its coupling input",
+                    f"{who('node', tname)}: field affine in its coupling input"
+                    + (" and its external inputs" if n.inputs else ""),
                     Status.INCONCLUSIVE,
                     reason="not shown",
                 )
@@ -292,19 +314,27 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
             about.append((0, tj))
     if all(f.status is Status.PROVED for f in facts):
         cert = Certificate(
-            CLAIM,
+            claim,
             "kernel energy balance",
             "dH/dt = sum_i grad H_n . f0(x_i) + sum_j (y_h.w_h + y_t.w_t + grad H_e.f_e) <= 0 for any graph "
-            f"(node field affine in a with the conjugate output, which is real; y_h, y_t any reals)"
-            f"{_domain(net)}",
+            "(node field affine in a with the conjugate output, which is real; y_h, y_t any reals)"
+            + (
+                " + sum_i (G_u^T grad H_n)^T u_i: the node field is affine in the external inputs u too "
+                "(f = f0 + G a + G_u u), whose conjugate outputs are y_u = G_u^T grad H_n"
+                if t.input_symbols
+                else ""
+            )
+            + _domain(net),
             parts=tuple(f.proof for f in facts),  # all PROVED: each has its certificate
         )
-        checks.append(CheckResult(CLAIM, Status.PROVED, certificate=cert))
+        checks.append(CheckResult(claim, Status.PROVED, certificate=cert))
     else:
         fi = next(i for i, f in enumerate(facts) if f.status is not Status.PROVED)
         failed = facts[fi]
         ni, ej = about[fi]
-        one = t.on(Graph(2, (1,), (0,)), node_type=(ni, ni), edge_type=(ej,)).vector_field()
+        # the external inputs held at zero (inputs={}): a counterexample there is one to the
+        # passivity claim too (its supply y^T u is zero)
+        one = t.on(Graph(2, (1,), (0,)), node_type=(ni, ni), edge_type=(ej,), inputs={}).vector_field()
         # one.params: the run-time parameters (shared ones, <p>_1, <p>_2, <p>_e1), every one a
         # distinct symbol from the states (NetworkTemplate refuses names that would merge them)
         d = verify_dynamics(
@@ -314,7 +344,7 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
             c = next(r for r in d.checks if r.status is Status.REFUTED)  # dH/dt or realness
             checks.append(
                 CheckResult(
-                    CLAIM,
+                    claim,
                     Status.REFUTED,
                     counterexample=c.counterexample,
                     reason=(
@@ -328,7 +358,7 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
         else:
             checks.append(
                 CheckResult(
-                    CLAIM,
+                    claim,
                     Status.INCONCLUSIVE,
                     reason=f"{failed.claim}: {failed.reason or failed.status.value}; "
                     "no counterexample on the one-edge network",
@@ -355,7 +385,7 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
                 )
     return VerificationResult(
         subject=t.name,
-        claim=CLAIM + (" and H >= 0" if require_lower_bound else ""),
+        claim=claim + (" and H >= 0" if require_lower_bound else ""),
         status=Status.combine([c.status for c in checks]),
         checks=tuple(checks),
     )

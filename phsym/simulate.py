@@ -203,7 +203,15 @@ def _model_key(model: Any) -> tuple:
 
     if isinstance(model, NetworkCasadi):
         net = model.network
-        return ("network", net.template.content_key, net.graph, net.node_type, net.edge_type, model.f.name())
+        return (
+            "network",
+            net.template.content_key,
+            net.graph,
+            net.node_type,
+            net.edge_type,
+            net.input_nodes,
+            model.f.name(),
+        )
     digest = hashlib.sha256(model.f.serialize().encode()).hexdigest()
     return ("casadi", model.system.name, model.nx, model.nu, model.np, digest)
 
@@ -263,17 +271,23 @@ class CRosenbrock:
 
         if not isinstance(model, NetworkCasadi):
             raise IntegratorError(f"{self.name}: available for graph-templated networks (phsym.Network) only")
-        net = load_network(model.network, cache_dir=self.cache_dir)
+        net = load_network(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
+        pu = model.network.run_vector(p, u)
         if self.jacobian == "exact":
-            traj, st, stats = net.integrate_exact(t, x0, p, self.rtol, self.atol, self.jac_reuse)
+            traj, st, stats = net.integrate_exact(t, x0, pu, self.rtol, self.atol, self.jac_reuse)
         else:
-            traj, st, stats = net.integrate_adaptive(t, x0, p, self.rtol, self.atol)
+            traj, st, stats = net.integrate_adaptive(t, x0, pu, self.rtol, self.atol)
         if st:
             raise IntegratorError(
                 f"{self.name} failed after t = {t[len(traj) - 1]:.6g} (rtol {self.rtol:g}): "
                 f"{net.status_message(st)}"
             )
         return traj, {**stats, "library": str(net.library)}
+
+    def run_held(self, model, x0, t, u: HeldInput, p, progress):
+        """Zero-order-hold inputs of a network: one adaptive run per hold segment (see
+        :func:`_network_held`)."""
+        return _network_held(self, model, x0, t, u, p, progress)
 
 
 @dataclass(frozen=True)
@@ -321,14 +335,19 @@ class CBDF:
             raise IntegratorError(
                 f"c_bdf: rtol and atol must be positive, found rtol={self.rtol!r}, atol={self.atol!r}"
             )
-        net = load_network(model.network, cache_dir=self.cache_dir)
-        traj, st, stats = net.integrate_bdf(t, x0, p, self.rtol, self.atol)
+        net = load_network(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
+        traj, st, stats = net.integrate_bdf(t, x0, model.network.run_vector(p, u), self.rtol, self.atol)
         if st:
             raise IntegratorError(
                 f"c_bdf failed after t = {t[len(traj) - 1]:.6g} (rtol {self.rtol:g}): "
                 f"{net.status_message(st)}"
             )
         return traj, {**stats, "library": str(net.library)}
+
+    def run_held(self, model, x0, t, u: HeldInput, p, progress):
+        """Zero-order-hold inputs of a network: one BDF run per hold segment (see
+        :func:`_network_held`)."""
+        return _network_held(self, model, x0, t, u, p, progress)
 
 
 @dataclass(frozen=True)
@@ -386,8 +405,9 @@ class CFixedStep:
         if isinstance(model, NetworkCasadi):
             if self.method not in ("rk4", "implicit", "rosenbrock"):
                 raise IntegratorError(f"{self.name}: networks support c_rk4, c_implicit and c_rosenbrock")
-            net = load_network(model.network, cache_dir=self.cache_dir)
-            traj, st, done, iters = net.simulate(self.method, self.dt, nsteps, stride, x0, p)
+            net = load_network(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
+            pu = model.network.run_vector(p, u)
+            traj, st, done, iters = net.simulate(self.method, self.dt, nsteps, stride, x0, pu)
             if st != 0:
                 raise IntegratorError(
                     f"{self.name} failed at t = {t[0] + done * self.dt:.6g} (after {done} steps of "
@@ -430,6 +450,10 @@ class CFixedStep:
                 f"{self.name}: takes constant or zero-order-hold inputs only (Samples(..., hold='zoh')); "
                 "for a linear hold use c_implicit or c_rk4"
             )
+        from .templated import NetworkCasadi
+
+        if isinstance(model, NetworkCasadi):
+            return _network_held(self, model, x0, t, u, p, progress, steps=n)
         if self.method == "discrete_gradient" and not model.is_ph:
             raise IntegratorError(f"{self.name}: the discrete gradient needs a pH system (J - R, g)")
         if not isinstance(model.system, PHSystem):
@@ -465,6 +489,66 @@ class CFixedStep:
         if not linear:
             stats["energy_log"] = np.vstack(logs)
         return np.vstack(xs)[u.out], stats
+
+
+def _network_held(
+    strategy: Any, model: NetworkCasadi, x0, t, u: HeldInput, p, progress, steps: np.ndarray | None = None
+) -> tuple[np.ndarray, dict]:
+    """A generated-C network integrator under a zero-order-hold input: one run per hold
+    segment with the segment's input in the parameter vector (:meth:`Network.run_vector`;
+    the C takes a node's inputs as per-node parameters), exact for the hold. ``steps``: the
+    fixed-step methods' step count at each breakpoint (on their ``dt`` grid), else the
+    adaptive methods run from breakpoint to breakpoint (restarting their step size)."""
+    from .templated import load_network
+
+    name = strategy.name
+    if u.hold != "zoh":
+        raise IntegratorError(
+            f"{name}: a network's time-varying inputs take the zero-order hold only (Samples(..., "
+            "hold='zoh'); a callable u(t) is held linearly): use cvodes or idas for a linear hold"
+        )
+    netw = model.network
+    lib = load_network(netw.with_inputs_as_params, cache_dir=strategy.cache_dir)
+    T = u.times
+    bar = _progress(u.segments, progress, name)
+    xs = [np.asarray(x0, dtype=float)]
+    totals: dict[str, int] = {}
+    try:
+        for k in range(u.segments):
+            pk = netw.run_vector(p, u.start[k])
+            if steps is not None:
+                count = int(steps[k + 1] - steps[k])
+                traj, st, done, iters = lib.simulate(strategy.method, strategy.dt, count, count, xs[-1], pk)
+                if st:
+                    raise IntegratorError(
+                        f"{name} failed at t = {T[k] + done * strategy.dt:.6g} (after {steps[k] + done} "
+                        f"steps of dt = {strategy.dt:.3g}): {lib.status_message(st)}"
+                    )
+                stats = {"steps": count, "newton_iterations": iters}
+            else:
+                seg = [T[k], T[k + 1]]
+                if isinstance(strategy, CBDF):
+                    traj, st, stats = lib.integrate_bdf(seg, xs[-1], pk, strategy.rtol, strategy.atol)
+                elif strategy.jacobian == "exact":
+                    traj, st, stats = lib.integrate_exact(
+                        seg, xs[-1], pk, strategy.rtol, strategy.atol, strategy.jac_reuse
+                    )
+                else:
+                    traj, st, stats = lib.integrate_adaptive(seg, xs[-1], pk, strategy.rtol, strategy.atol)
+                if st:
+                    raise IntegratorError(
+                        f"{name} failed between t = {T[k]:.6g} and {T[k + 1]:.6g} (rtol {strategy.rtol:g}): "
+                        f"{lib.status_message(st)}"
+                    )
+            xs.append(np.array(traj[-1], dtype=float))
+            for key, v in stats.items():
+                totals[key] = totals.get(key, 0) + int(v)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return np.vstack(xs)[u.out], {**totals, "segments": u.segments, "library": str(lib.library)}
 
 
 def _linear_hold_field(system: PHSystem) -> VectorField:

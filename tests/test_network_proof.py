@@ -152,8 +152,10 @@ def test_template_errors_name_ports_and_states():
         [[0]],
         ports={"a": [[1]], "b": [[1]]},
     )
-    with pytest.raises(ph.PortError, match=r"ports \['b'\] are not the connecting port 'a'"):
-        ph.ph_template(two, spring("s"), "a", "in")
+    # a node type's other port is an external input; an edge type's is refused, by name
+    assert ph.ph_template(two, spring("s"), "a", "in").input_symbols == (sp.Symbol("u_b", real=True),)
+    with pytest.raises(ph.PortError, match=r"edge 'two_e': ports \['b'\] are not the connecting port 'a'"):
+        ph.ph_template(mass("m"), ph.rename(two, "e"), "force", "a")
     with pytest.raises(ph.PortError, match="has dimension 2"):
         ph.ph_template(_drag_agent(), spring("s"), "f", "in")
     with pytest.raises(ph.ModelError, match="share the state symbols p"):

@@ -13,7 +13,7 @@ import casadi as ca
 import numpy as np
 
 from .._memo import ContentLRU
-from ..casadi_export import _tr, c_prefix
+from ..casadi_export import ExportError, _tr, c_prefix
 from .elements import EdgeKernel, NetworkTemplate, NodeKernel
 from .network import Network
 
@@ -65,7 +65,14 @@ def _kernel_name(kind: str, index: int, heterogeneous: bool) -> str:
 
 def _kernel_functions(t: NetworkTemplate, pre: str) -> dict[str, ca.Function]:
     """The per-node-type and per-edge-type CasADi kernels (and their dense Jacobian blocks),
-    keyed ``<kind>_<what>`` with ``kind`` from :func:`_kernel_name`."""
+    keyed ``<kind>_<what>`` with ``kind`` from :func:`_kernel_name`. A template with external
+    inputs is exported as :attr:`NetworkTemplate.inputs_as_params` (the kernels take the inputs
+    as per-node parameters)."""
+    if t.input_symbols:
+        raise ExportError(
+            f"network template {t.name!r}: node inputs {[u.name for u in t.input_symbols]} are exported as "
+            "per-node parameters: export template.inputs_as_params (network_casadi and phsym.simulate do)"
+        )
     d = ca.densify
     J = ca.jacobian
     out: dict[str, ca.Function] = {}
@@ -112,7 +119,8 @@ def _structurally_nonzero(t: NetworkTemplate) -> dict[str, bool]:
 @dataclass(frozen=True, eq=False)
 class NetworkCasadi:
     """CasADi functions of a :class:`Network` built with ``map`` over its kernels, with the
-    signatures of :class:`phsym.CasadiModel` (``u`` is empty): ``f(x, u, p) -> xdot``,
+    signatures of :class:`phsym.CasadiModel` (``u``: the network's external inputs,
+    :attr:`Network.inputs`, empty without them): ``f(x, u, p) -> xdot``,
     ``H(x, p)``, ``dHdt(x, u, p)``. The node and edge kernels are the same functions for every
     N; only the ``map`` size and the gather/scatter matrices depend on the graph.
     """
@@ -133,7 +141,7 @@ class NetworkCasadi:
 
     @property
     def nu(self) -> int:
-        return 0
+        return self.network.n_u
 
     @property
     def np(self) -> int:
@@ -161,9 +169,38 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
     """
     t, g = net.template, net.graph
     pre = c_prefix(t.name, prefix)
-    key = (t.content_key, g, net.node_type, net.edge_type, pre)
-    f, H, dHdt, k = _CASADI_EXPORTS.get_or_make(key, lambda: _network_casadi(net, pre))
+    key = (t.content_key, g, net.node_type, net.edge_type, net.input_nodes, pre)
+
+    def make() -> tuple[ca.Function, ca.Function, ca.Function, dict]:
+        if t.input_symbols:
+            return _with_inputs(net, network_casadi(net.with_inputs_as_params, prefix), pre)
+        return _network_casadi(net, pre)
+
+    f, H, dHdt, k = _CASADI_EXPORTS.get_or_make(key, make)
     return NetworkCasadi(net, f, H, dHdt, MappingProxyType(k))  # the cached kernels: read-only
+
+
+def _with_inputs(
+    net: Network, aug: NetworkCasadi, pre: str
+) -> tuple[ca.Function, ca.Function, ca.Function, dict]:
+    """``f(x, u, p)`` and ``dHdt(x, u, p)`` of a network with external inputs from the export of
+    :attr:`Network.with_inputs_as_params` (whose parameter vector is :meth:`Network.run_vector`
+    of ``p`` and ``u``: a constant selection matrix here)."""
+    src, used = net._run_map
+    S = ca.DM(ca.Sparsity.triplet(src.size, net.n_p + net.n_u, used.tolist(), src[used].tolist()), 1.0)
+    x = ca.MX.sym("x", net.n)
+    u = ca.MX.sym("u", net.n_u)
+    p = ca.MX.sym("p", net.n_p)
+    q = ca.mtimes(S, ca.vertcat(p, u))
+    none = ca.MX(0, 1)
+    xdot = aug.f(x, none, q)
+    H = aug.H(x, ca.mtimes(S, ca.vertcat(p, ca.MX.zeros(net.n_u))))  # no input in H (NodeKernel refuses one)
+    return (
+        ca.Function(f"{pre}_f", [x, u, p], [xdot], ["x", "u", "p"], ["xdot"]),
+        ca.Function(f"{pre}_H", [x, p], [H], ["x", "p"], ["H"]),
+        ca.Function(f"{pre}_dHdt", [x, u, p], [ca.jtimes(H, x, xdot)], ["x", "u", "p"], ["dHdt"]),
+        dict(aug.kernels),
+    )
 
 
 _CASADI_EXPORTS = ContentLRU(8)

@@ -93,13 +93,20 @@ def _check_free(obj: Any, allowed: set, label: str, problems: list[str]) -> None
 
 @dataclass(frozen=True, eq=False)
 class NodeKernel:
-    """What one node does: ``x' = field(x, coupling, p)``, ``y = output(x, p)``, energy ``H(x, p)``."""
+    """What one node does: ``x' = field(x, coupling, u, p)``, ``y = output(x, p)``, energy ``H(x, p)``.
+
+    ``inputs``: the node's external inputs ``u`` (a leader's reference, a disturbance), real
+    symbols with no other assumption, none by default. The field may depend on them, the
+    output and the energy may not. A network of the template takes them per node
+    (``<u>_<i>``, 1-based, for the nodes chosen by ``inputs=`` of :meth:`NetworkTemplate.on`;
+    the other nodes' are held at zero)."""
 
     states: tuple[sp.Symbol, ...]
     coupling: tuple[sp.Symbol, ...]
     field: Any
     output: Any
     hamiltonian: Any = 0
+    inputs: tuple[sp.Symbol, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,13 +144,15 @@ def _types(value: Any, cls: type, label: str) -> tuple[tuple[str, Any], ...]:
 def _check_node(label: str, n: NodeKernel, P: set, problems: list[str]) -> NodeKernel:
     xs = _states(n.states, f"{label}.states", problems)
     a = _ports(n.coupling, f"{label}.coupling", problems)
+    u = _ports(n.inputs, f"{label}.inputs", problems)
     fn = _column(n.field, f"{label}.field", len(xs), problems)
     hn = _column(n.output, f"{label}.output", None, problems)
     Hn = _sym.as_expr(n.hamiltonian, f"{label}.hamiltonian", problems)
-    _check_free(fn, set(xs) | set(a) | P, f"{label}.field", problems)
-    _check_free(hn, set(xs) | P, f"{label}.output (no feed-through from {label}.coupling)", problems)
+    _check_free(fn, set(xs) | set(a) | set(u) | P, f"{label}.field", problems)
+    no_through = f"{label}.output (no feed-through from {label}.coupling{' or .inputs' if u else ''})"
+    _check_free(hn, set(xs) | P, no_through, problems)
     _check_free(Hn, set(xs) | P, f"{label}.hamiltonian", problems)
-    return NodeKernel(xs, a, fn, hn, Hn if Hn is not None else sp.Integer(0))
+    return NodeKernel(xs, a, fn, hn, Hn if Hn is not None else sp.Integer(0), u)
 
 
 def _check_edge(label: str, e: EdgeKernel, na: int | None, P: set, problems: list[str]) -> EdgeKernel:
@@ -295,7 +304,10 @@ class NetworkTemplate:
                     )
         for tn, kn in nodes:
             for te, ke in edges:
-                names = [s.name for s in (*params, *kn.states, *kn.coupling, *ke.states, *ke.head, *ke.tail)]
+                names = [
+                    s.name
+                    for s in (*params, *kn.states, *kn.coupling, *kn.inputs, *ke.states, *ke.head, *ke.tail)
+                ]
                 dup = sorted({x for x in names if names.count(x) > 1})
                 if dup:
                     both = (
@@ -406,7 +418,7 @@ class NetworkTemplate:
         templates built twice share it, any change gives another. The build caches are keyed
         on it, never on the object's identity."""
         nodes = tuple(
-            (t, k.states, k.coupling, k.field, k.output, k.hamiltonian)
+            (t, k.states, k.coupling, k.field, k.output, k.hamiltonian, *((k.inputs,) if k.inputs else ()))
             for t, k in zip(self.node_types, self.node_kernels, strict=True)
         )
         edges = tuple(
@@ -416,16 +428,50 @@ class NetworkTemplate:
         parts = (self.name, nodes, edges, self.params, self.shared)
         return hashlib.sha256(sp.srepr(parts).encode()).hexdigest()
 
-    def on(self, graph: Graph | Any, node_type: Any = None, edge_type: Any = None) -> Network:
+    @property
+    def input_symbols(self) -> tuple[sp.Symbol, ...]:
+        """The node types' external inputs (:attr:`NodeKernel.inputs`), each once, in the
+        order of the types and of their declaration."""
+        return tuple(dict.fromkeys(u for k in self.node_kernels for u in k.inputs))
+
+    @cached_property
+    def inputs_as_params(self) -> NetworkTemplate:
+        """This template with the node types' external inputs as per-node parameters (after
+        :attr:`params`; the kernels take them like any other per-node value): what the C
+        and CasADi exports of a network with inputs are built from, so the generated C has
+        no input argument and a zero-order-hold input is a parameter vector per segment.
+        ``self`` when there are no inputs."""
+        if not self.input_symbols:
+            return self
+
+        def plain(k: NodeKernel) -> NodeKernel:
+            return NodeKernel(k.states, k.coupling, k.field, k.output, k.hamiltonian)
+
+        node: Any = (
+            plain(self.node)
+            if isinstance(self.node, NodeKernel)
+            else {t: plain(k) for t, k in zip(self.node_types, self.node_kernels, strict=True)}
+        )
+        edge: Any = self.edge if isinstance(self.edge, EdgeKernel) else dict(self.edge)
+        return NetworkTemplate(
+            f"{self.name}_u", node, edge, (*self.params, *self.input_symbols), self.shared_params
+        )
+
+    def on(
+        self, graph: Graph | Any, node_type: Any = None, edge_type: Any = None, inputs: Any = None
+    ) -> Network:
         """This template on ``graph`` (a :class:`Graph`, an incidence matrix or a networkx graph).
 
         ``node_type`` / ``edge_type`` give each element's type (needed when there are several):
         a sequence (one entry per node / edge, in graph order), a mapping from the element's
-        0-based index, or a function of that index; each entry a type name or index."""
+        0-based index, or a function of that index; each entry a type name or index.
+
+        ``inputs``: which nodes take the node types' external inputs (:attr:`NodeKernel.inputs`)
+        as network inputs; see :class:`Network`."""
         from .network import Network  # at run time: network.py imports this module
 
         g = graph if isinstance(graph, Graph) else Graph.from_incidence(graph)
-        return Network(self, g, node_type, edge_type)
+        return Network(self, g, node_type, edge_type, inputs)
 
 
 def _type_index(spec: Any, names: tuple[str, ...], count: int, kind: str) -> tuple[int, ...]:

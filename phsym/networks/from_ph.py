@@ -74,10 +74,12 @@ def ph_template(
     Parameters
     ----------
     node, edge : PHSystem or mapping of type names to PHSystems
-        The agent type(s) and the coupling type(s). Each must have exactly the one port that
-        connects it (damp or remove any other port first: a templated network has no external
-        inputs); all these ports have one dimension. Several types make a heterogeneous
-        template (:meth:`~phsym.NetworkTemplate.on` then takes every element's type).
+        The agent type(s) and the coupling type(s). Each has the port that connects it; all
+        these ports have one dimension. A node type's other ports are its external inputs
+        (:attr:`~phsym.NodeKernel.inputs`: the port's input symbols, in port order; the
+        network takes them per node, see :func:`phsym.network`); an edge type may have no
+        other port (damp or remove it first). Several types make a heterogeneous template
+        (:meth:`~phsym.NetworkTemplate.on` then takes every element's type).
     node_port, edge_port : str
         The connecting ports (the same name in every node type, in every edge type).
     name : str, optional
@@ -95,8 +97,8 @@ def ph_template(
     Raises
     ------
     PortError
-        A missing port, a port other than the connecting one, different port dimensions (the
-        types are named).
+        A missing port, an edge port other than the connecting one, different port dimensions
+        (the types are named).
     ModelError
         A node type and an edge type share state symbols.
 
@@ -117,10 +119,11 @@ def ph_template(
                 known = ", ".join(repr(k) for k in s.ports) or "none"
                 problems.append(f"{label} {s.name!r} has no port {pn!r}; its ports: {known}")
             others = [k for k in s.ports if k != pn]
-            if others:
+            if others and label == "edge":
                 problems.append(
-                    f"{label} {s.name!r}: ports {others} are not the connecting port {pn!r}; a templated "
-                    "network has no external inputs (terminate them with phsym.add_damper)"
+                    f"edge {s.name!r}: ports {others} are not the connecting port {pn!r}; external inputs "
+                    "are taken on node types only (terminate them with phsym.add_damper, or put the input "
+                    "on a node)"
                 )
     if problems:
         raise PortError(problems, context="ph_template")
@@ -166,7 +169,7 @@ def ph_template(
 def _kernels(nodes, edges, node_port: str, edge_port: str, k: int):
     """The node and edge kernels (by type name) and the parameters of the pH types, wired as
     :func:`phsym.network` wires them (see :func:`ph_template`)."""
-    taken = {x.name for _, s in (*nodes, *edges) for x in (*s.states, *s.params)}
+    taken = {x.name for _, s in (*nodes, *edges) for x in (*s.states, *s.params, *s.inputs)}
     a = _fresh("a", k, taken)
     yh = _fresh("yh", k, taken)
     yt = _fresh("yt", k, taken)
@@ -175,7 +178,8 @@ def _kernels(nodes, edges, node_port: str, edge_port: str, k: int):
     params: list[sp.Symbol] = []
     for tname, s in nodes:
         fn = s.dynamics.xreplace(dict(zip(s.port(node_port).inputs, a, strict=True)))
-        nk[tname] = NodeKernel(s.states, a, fn, s.output(node_port), s.hamiltonian)
+        ext = tuple(u for name, port in s.ports.items() if name != node_port for u in port.inputs)
+        nk[tname] = NodeKernel(s.states, a, fn, s.output(node_port), s.hamiltonian, ext)
         params += [x for x in s.params if x not in params]
     for tname, s in edges:
         fe = s.dynamics.xreplace(dict(zip(s.port(edge_port).inputs, rel, strict=True)))
@@ -388,6 +392,7 @@ def network(
     name: str = ...,
     *,
     shared: Sequence[sp.Symbol | str] | Literal[True] = ...,
+    inputs: Mapping[Any, Any] | None = ...,
     unrolled: Literal[False] = ...,
 ) -> Network: ...
 
@@ -402,6 +407,7 @@ def network(
     name: str = ...,
     *,
     shared: Sequence[sp.Symbol | str] | Literal[True] = ...,
+    inputs: Mapping[Any, Any] | None = ...,
     unrolled: Literal[True],
 ) -> PHSystem: ...
 
@@ -416,6 +422,7 @@ def network(
     name: str = ...,
     *,
     shared: Sequence[sp.Symbol | str] | Literal[True] = ...,
+    inputs: Mapping[Any, Any] | None = ...,
     unrolled: bool = ...,
 ) -> Network | PHSystem: ...
 
@@ -429,6 +436,7 @@ def network(
     name: str = "network",
     *,
     shared: Sequence[sp.Symbol | str] | Literal[True] = (),
+    inputs: Mapping[Any, Any] | None = None,
     unrolled: bool = False,
 ) -> Network | PHSystem:
     r"""pH agents on the nodes of a graph, pH couplings on its edges: one network, proved once
@@ -449,7 +457,8 @@ def network(
         its system; a sequence (one per element); or a function of the element. Each distinct
         PHSystem object is one *type*.
     node_port, edge_port : str
-        The connecting ports (each type has only that port).
+        The connecting ports. An edge type has only that port; a node type's other ports are
+        external inputs of the network (a leader's reference, a disturbance), see ``inputs``.
     name : str
     shared : parameters (symbols or names), or True
         Parameters with one value for the whole network; every other parameter has one value
@@ -457,6 +466,17 @@ def network(
         edge 7 is ``k_e7``), given as arrays at run time. ``True``: all shared. A per-node
         parameter has a value for every node (nodes of types that do not use it ignore
         theirs), a per-edge one for every edge.
+    inputs : mapping, optional
+        Which nodes take the node types' other ports as network inputs: a mapping from a port
+        name (or one of its input symbols, or its name) to the nodes that take it (node keys
+        as for ``nodes``, or ``"all"``). Ports not named are held at zero on every node; a
+        node not listed for a port has that input held at zero. Default: every node takes
+        every port of its type. The network's inputs (:attr:`~phsym.Network.inputs`) are the
+        port's input symbols suffixed with the 1-based node index (``u_d_3``, as in the
+        unrolled composition), ordered by input, then node; :func:`phsym.simulate` takes them
+        as ``inputs=`` (constant, :class:`~phsym.Samples` or a callable), and
+        :func:`phsym.verify` proves ``dH/dt <= y^T u`` for them (``y`` the ports' conjugate
+        outputs), from each node type's own passivity proof.
     unrolled : bool
         Return the unrolled composition (a :class:`~phsym.PHSystem` with every element written
         out, :func:`phsym.compose.network`) instead: for small N, and for parts with ports
@@ -477,12 +497,24 @@ def network(
     ...                   node_port="force", edge_port="in", shared=("k",))
     >>> team.n, team.n_p, ph.verify(team).status
     (1999, 1001, <Status.PROVED: 'proved'>)
+
+    A second port ``push`` on the masses, an external force on the first mass only:
+
+    >>> pushed = ph.PHSystem("pushed", mass().states, mass().hamiltonian, [[0]],
+    ...                      ports={"force": [[1]], "push": [[1]]}, params=mass().params)
+    >>> line = ph.network([(0, 1), (1, 2)], pushed, spring("s"), "force", "in", inputs={"push": [0]})
+    >>> line.inputs, ph.verify(line).claim
+    ((u_push_1,), 'dH/dt <= y^T u (the external inputs) on every graph')
     >>> ph.network([(0, 1), (1, 2)], mass("m"), spring("s"), "force", "in").run_params
     (m_1, m_2, m_3, k_e1, k_e2)
     """
     if unrolled:
         if shared not in ((), True):
             raise PHSymTypeError("network: unrolled=True shares every parameter; leave shared out")
+        if inputs is not None:
+            raise PHSymTypeError(
+                "network: unrolled=True keeps every other port of every part as a port; leave inputs out"
+            )
         from ..compose import network as unrolled_network
 
         return unrolled_network(graph, nodes, edges, node_port, edge_port, name)
@@ -500,4 +532,55 @@ def network(
         name=name,
         shared=None if shared is True else tuple(shared),
     )
-    return tpl.on(g, node_type=nidx, edge_type=eidx)
+    return tpl.on(g, node_type=nidx, edge_type=eidx, inputs=_input_nodes(inputs, ntypes, node_port, nkeys))
+
+
+def _input_nodes(spec: Any, ntypes: dict[str, PHSystem], node_port: str, nkeys: list) -> Any:
+    """``inputs=`` of :func:`network` as :attr:`Network.input_nodes` takes it: ports (or input
+    symbols) to their input symbols' names, node keys to 0-based indices."""
+    if spec is None:
+        return None
+    if not isinstance(spec, Mapping):
+        raise PHSymTypeError(
+            f"network: inputs must be a mapping from a port name to its nodes, found {type(spec).__name__}"
+        )
+    ports: dict[str, list[str]] = {}
+    for s in ntypes.values():
+        for pname, port in s.ports.items():
+            if pname != node_port:
+                for u in port.inputs:
+                    ports.setdefault(pname, [])
+                    if u.name not in ports[pname]:
+                        ports[pname].append(u.name)
+    inputs = {u for names in ports.values() for u in names}
+    pos = {k: i for i, k in enumerate(nkeys)}
+    out: dict[str, Any] = {}
+    problems: list[str] = []
+    for key, nodes in spec.items():
+        name = key.name if isinstance(key, sp.Symbol) else key
+        if name in ports:
+            names = ports[name]
+        elif name in inputs:
+            names = [name]
+        else:
+            known = ", ".join(repr(p) for p in ports) or "none"
+            problems.append(
+                f"inputs: {key!r} is not a port of the node types other than {node_port!r} ({known})"
+            )
+            continue
+        if isinstance(nodes, str) and nodes == "all":
+            idx: Any = "all"
+        else:
+            many = isinstance(nodes, (Sequence, np.ndarray, range, set, frozenset))
+            many = many and not isinstance(nodes, str)
+            keys = list(nodes) if many else [nodes]
+            missing = [k for k in keys if k not in pos]
+            if missing:
+                problems.append(f"inputs: {name}: {missing[:10]!r} are not nodes of the graph")
+                continue
+            idx = [pos[k] for k in keys]
+        for u in names:
+            out[u] = idx
+    if problems:
+        raise GraphError(problems, context="network")
+    return out

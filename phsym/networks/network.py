@@ -24,12 +24,37 @@ __all__ = ["Network"]
 class Network:
     """A :class:`NetworkTemplate` on a :class:`Graph`, with the type of every node and edge
     (``node_type`` / ``edge_type``: 0-based type indices after construction; see
-    :meth:`NetworkTemplate.on` for what they accept)."""
+    :meth:`NetworkTemplate.on` for what they accept).
+
+    ``input_nodes``: the nodes that take the node types' external inputs
+    (:attr:`NodeKernel.inputs`) as network inputs. ``None`` (the default): every node whose
+    type declares an input takes it. A mapping from input (symbol or name) to the 0-based
+    nodes that take it (a sequence, or ``"all"``: every node whose type declares it):
+    inputs not named are network inputs nowhere, and every input a node does not take is held
+    at zero there (so a leader's reference on node 0 is ``{"r": [0]}``, with no zero columns
+    for the others). After construction a tuple, per :attr:`NetworkTemplate.input_symbols`,
+    of the sorted node indices. The network's inputs (:attr:`inputs`) are ``<u>_<i>``
+    (1-based, like the per-node parameters), ordered by input, then by node.
+
+    Examples
+    --------
+    A chain of masses whose first mass is pushed by an external force ``d``:
+
+    >>> import sympy as sp
+    >>> p, a, d, yh, yt, z = sp.symbols("p a d yh yt z", real=True)
+    >>> m, k = sp.symbols("m k", positive=True)
+    >>> node = NodeKernel((p,), (a,), [a + d], [p / m], hamiltonian=p**2 / (2 * m), inputs=(d,))
+    >>> edge = EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-k * z], [k * z], hamiltonian=k * z**2 / 2)
+    >>> chain = NetworkTemplate("chain", node, edge, (m, k)).on(Graph.line(3), inputs={"d": [0]})
+    >>> chain.inputs, chain.n_u
+    ((d_1,), 1)
+    """
 
     template: NetworkTemplate
     graph: Graph
     node_type: tuple[int, ...] | Any = None
     edge_type: tuple[int, ...] | Any = None
+    input_nodes: tuple[tuple[int, ...], ...] | Any = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.template, NetworkTemplate):
@@ -41,6 +66,58 @@ class Network:
         t, g = self.template, self.graph
         object.__setattr__(self, "node_type", _type_index(self.node_type, t.node_types, g.n_nodes, "node"))
         object.__setattr__(self, "edge_type", _type_index(self.edge_type, t.edge_types, g.n_edges, "edge"))
+        object.__setattr__(self, "input_nodes", self._input_nodes(self.input_nodes))
+
+    def _input_nodes(self, spec: Any) -> tuple[tuple[int, ...], ...]:
+        """The resolved :attr:`input_nodes` (see the class docstring); every problem named at once."""
+        t, g = self.template, self.graph
+        syms = t.input_symbols
+        kernels = t.node_kernels
+        has = [[i for i in range(g.n_nodes) if u in kernels[self.node_type[i]].inputs] for u in syms]
+        if spec is None:
+            return tuple(tuple(h) for h in has)
+        if isinstance(spec, tuple) and len(spec) == len(syms) and all(isinstance(v, tuple) for v in spec):
+            spec = dict(zip(syms, spec, strict=True))  # the resolved form (a copy, a pickle)
+        if not isinstance(spec, Mapping):
+            raise PHSymTypeError(
+                "inputs: expected a mapping from an input (symbol or name) to its nodes (0-based, or 'all'), "
+                f"found {type(spec).__name__}"
+            )
+        byname = {u.name: k for k, u in enumerate(syms)}
+        chosen: list[list[int]] = [[] for _ in syms]
+        problems: list[str] = []
+        for key, nodes in spec.items():
+            name = key.name if isinstance(key, sp.Symbol) else key
+            if not isinstance(name, str) or name not in byname:
+                problems.append(
+                    f"inputs: {key!r} is not an input of the node types (they have "
+                    f"{[u.name for u in syms] or 'none'})"
+                )
+                continue
+            k = byname[name]
+            if isinstance(nodes, str) and nodes == "all":
+                chosen[k] = has[k]
+                continue
+            try:
+                many = isinstance(nodes, (Sequence, np.ndarray, range)) and not isinstance(nodes, str)
+                idx = [int(i) for i in (nodes if many else [nodes])]
+            except (TypeError, ValueError):
+                problems.append(f"inputs: {name}: expected node indices (0-based) or 'all', found {nodes!r}")
+                continue
+            bad = [i for i in idx if not 0 <= i < g.n_nodes]
+            if bad:
+                problems.append(f"inputs: {name}: nodes {bad[:10]} are not in the graph (0..{g.n_nodes - 1})")
+                continue
+            lacking = [i for i in idx if i not in has[k]]
+            if lacking:
+                problems.append(
+                    f"inputs: {name}: nodes {lacking[:10]} (0-based) are of types without the input {name!r}"
+                )
+                continue
+            chosen[k] = sorted(set(idx))
+        if problems:
+            raise ModelError(problems, context=f"network {self.name!r}")
+        return tuple(tuple(c) for c in chosen)
 
     @property
     def name(self) -> str:
@@ -93,9 +170,57 @@ class Network:
         out += [copy(s, f"{s.name}_e{j}") for s in t.per_edge for j in range(1, g.n_edges + 1)]
         return tuple(out)
 
-    @property
+    @cached_property
     def inputs(self) -> tuple[sp.Symbol, ...]:
-        return ()
+        """The network's external inputs: ``<u>_<i>`` for every input ``u`` of the node types
+        (:attr:`NetworkTemplate.input_symbols` order) and every node ``i`` (1-based) that takes
+        it (:attr:`input_nodes`); real, like the kernels' inputs."""
+        syms = self.template.input_symbols
+        return tuple(
+            sp.Symbol(f"{u.name}_{i + 1}", **u.assumptions0)
+            for u, nodes in zip(syms, self.input_nodes, strict=True)
+            for i in nodes
+        )
+
+    @property
+    def n_u(self) -> int:
+        """The number of external inputs (:attr:`inputs`)."""
+        return len(self.inputs)
+
+    @cached_property
+    def with_inputs_as_params(self) -> Network:
+        """This network on :attr:`NetworkTemplate.inputs_as_params`: the external inputs of every
+        node as per-node parameters (zero where a node does not take one); its parameter
+        vector is :meth:`run_vector`. ``self`` when the template has no inputs."""
+        t = self.template
+        if not t.input_symbols:
+            return self
+        return Network(t.inputs_as_params, self.graph, self.node_type, self.edge_type)
+
+    @cached_property
+    def _run_map(self) -> tuple[np.ndarray, np.ndarray]:
+        """For each entry of :meth:`with_inputs_as_params`' parameter vector: its index in this
+        network's parameter vector, else (offset by ``n_p``) in the input vector, else -1 (an
+        input a node does not take: zero)."""
+        aug = self.with_inputs_as_params
+        own = {s.name: k for k, s in enumerate(self.run_params)}
+        own |= {u.name: self.n_p + k for k, u in enumerate(self.inputs)}
+        src = np.array([own.get(s.name, -1) for s in aug.run_params], dtype=np.int64)
+        return src, np.flatnonzero(src >= 0)
+
+    def run_vector(self, p: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The parameter vector of :attr:`with_inputs_as_params` from this network's parameter
+        vector ``p`` (:meth:`param_vector`) and input vector ``u`` (:attr:`inputs` order)."""
+        pu = np.concatenate([np.asarray(p, dtype=float).reshape(-1), np.asarray(u, dtype=float).reshape(-1)])
+        if pu.size != self.n_p + self.n_u:
+            raise ExportError(
+                f"network {self.name!r}: expected {self.n_p} parameters and {self.n_u} inputs, "
+                f"found {pu.size} values"
+            )
+        src, used = self._run_map
+        out = np.zeros(src.size)
+        out[used] = pu[src[used]]
+        return out
 
     def node_kernel(self, i: int) -> NodeKernel:
         """The kernel of node ``i`` (0-based)."""
@@ -141,6 +266,8 @@ class Network:
 
     def vector_field(self) -> VectorField:
         """The unrolled symbolic closed loop as a :class:`~phsym.VectorField`; for small N.
+        Its parameters are :attr:`run_params`, then the external :attr:`inputs` (a
+        :class:`~phsym.VectorField` has no inputs; the inputs a node does not take are zero).
 
         It is built from the kernels by substitution, independently of the CasADi and C
         exports, so it serves as their reference."""
@@ -161,7 +288,7 @@ class Network:
         def edge_p(j: int) -> dict:
             return {s: run[ns + len(pn) * N + k * M + j] for k, s in enumerate(pe)}
 
-        names = [*self.state_names, *(s.name for s in run)]
+        names = [*self.state_names, *(s.name for s in run), *(u.name for u in self.inputs)]
         if len(set(names)) != len(names):  # excluded by NetworkTemplate; one symbol must not mean two things
             clash = sorted({x for x in names if names.count(x) > 1})
             raise ModelError(f"states and parameters {clash} share names: rename one")
@@ -179,9 +306,14 @@ class Network:
             fields[g.n_nodes + j] = e.field.xreplace(sub)
             acts[h] += e.to_head.xreplace(sub)
             acts[tl] += e.to_tail.xreplace(sub)
+        taken = {(u, i) for u, nodes in zip(t.input_symbols, self.input_nodes, strict=True) for i in nodes}
         for i in range(g.n_nodes):
             n = nk[i]
             sub = dict(zip(n.states, xn[i], strict=True)) | dict(zip(n.coupling, acts[i], strict=True))
+            sub |= {
+                u: sp.Symbol(f"{u.name}_{i + 1}", **u.assumptions0) if (u, i) in taken else sp.Integer(0)
+                for u in n.inputs
+            }
             fields[i] = n.field.xreplace(sub | node_p(i))
         H = sum(
             (
@@ -196,7 +328,8 @@ class Network:
             ),
             sp.Integer(0),
         )
-        return VectorField(self.name, X, sp.Matrix.vstack(*fields), hamiltonian=H, params=run)
+        F = sp.Matrix.vstack(*fields)
+        return VectorField(self.name, X, F, hamiltonian=H, params=(*run, *self.inputs))
 
     def param_vector(self, params: Mapping | Sequence[float] | None) -> np.ndarray:
         """The run-time parameter vector (:attr:`run_params` order).
