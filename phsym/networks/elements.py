@@ -96,8 +96,10 @@ class NodeKernel:
     """What one node does: ``x' = field(x, coupling, u, p)``, ``y = output(x, p)``, energy ``H(x, p)``.
 
     ``inputs``: the node's external inputs ``u`` (a leader's reference, a disturbance), real
-    symbols with no other assumption, none by default. The field may depend on them, the
-    output and the energy may not. A network of the template takes them per node
+    symbols with no other assumption, none by default. The field and the output may depend
+    on them (an output measured with an error: what the edges see), the energy may not; the
+    proofs then need the output to be the conjugate one of the coupling, which depends on no
+    input (else the verdict is inconclusive). A network of the template takes them per node
     (``<u>_<i>``, 1-based, for the nodes chosen by ``inputs=`` of :meth:`NetworkTemplate.on`;
     the other nodes' are held at zero)."""
 
@@ -149,8 +151,8 @@ def _check_node(label: str, n: NodeKernel, P: set, problems: list[str]) -> NodeK
     hn = _column(n.output, f"{label}.output", None, problems)
     Hn = _sym.as_expr(n.hamiltonian, f"{label}.hamiltonian", problems)
     _check_free(fn, set(xs) | set(a) | set(u) | P, f"{label}.field", problems)
-    no_through = f"{label}.output (no feed-through from {label}.coupling{' or .inputs' if u else ''})"
-    _check_free(hn, set(xs) | P, no_through, problems)
+    # an external input may reach the output (a measured output), the coupling may not (a loop)
+    _check_free(hn, set(xs) | set(u) | P, f"{label}.output (no feed-through from {label}.coupling)", problems)
     _check_free(Hn, set(xs) | P, f"{label}.hamiltonian", problems)
     return NodeKernel(xs, a, fn, hn, Hn if Hn is not None else sp.Integer(0), u)
 

@@ -292,8 +292,17 @@ class Network:
         if len(set(names)) != len(names):  # excluded by NetworkTemplate; one symbol must not mean two things
             clash = sorted({x for x in names if names.count(x) > 1})
             raise ModelError(f"states and parameters {clash} share names: rename one")
+        taken = {(u, i) for u, nodes in zip(t.input_symbols, self.input_nodes, strict=True) for i in nodes}
+
+        def node_u(i: int) -> dict:
+            """node i's external inputs: its network inputs, or zero where it takes none"""
+            return {
+                u: sp.Symbol(f"{u.name}_{i + 1}", **u.assumptions0) if (u, i) in taken else sp.Integer(0)
+                for u in nk[i].inputs
+            }
+
         ys = [
-            nk[i].output.xreplace(dict(zip(nk[i].states, xn[i], strict=True)) | node_p(i))
+            nk[i].output.xreplace(dict(zip(nk[i].states, xn[i], strict=True)) | node_p(i) | node_u(i))
             for i in range(g.n_nodes)
         ]
         na = t.sizes["n_coupling"]
@@ -306,14 +315,10 @@ class Network:
             fields[g.n_nodes + j] = e.field.xreplace(sub)
             acts[h] += e.to_head.xreplace(sub)
             acts[tl] += e.to_tail.xreplace(sub)
-        taken = {(u, i) for u, nodes in zip(t.input_symbols, self.input_nodes, strict=True) for i in nodes}
         for i in range(g.n_nodes):
             n = nk[i]
             sub = dict(zip(n.states, xn[i], strict=True)) | dict(zip(n.coupling, acts[i], strict=True))
-            sub |= {
-                u: sp.Symbol(f"{u.name}_{i + 1}", **u.assumptions0) if (u, i) in taken else sp.Integer(0)
-                for u in n.inputs
-            }
+            sub |= node_u(i)
             fields[i] = n.field.xreplace(sub | node_p(i))
         H = sum(
             (
