@@ -276,7 +276,7 @@ def corrected_template(
     names = {s.name: s for s in node.states}
     qx, qy, phib = names["qbar_x"], names["qbar_y"], names["phibar"]
     phi = phib + P["phi_star"]
-    nx, ny = (names["noise_x"], names["noise_y"]) if noise else (0, 0)
+    nx, ny = node.inputs if noise else (0, 0)  # the measurement errors (noise_x, noise_y)
     spring = sp.Symbol("spring", real=True)
     red = paper.wheeled_robot(friction).system
     (port,) = red.ports.values()
@@ -292,6 +292,7 @@ def corrected_template(
         field=sp.ImmutableMatrix(field),
         output=node.output,
         hamiltonian=H,
+        inputs=node.inputs,
     )
     return ph.NetworkTemplate(base.name.replace("formation_24", law), new, base.edge, base.params)
 
@@ -529,8 +530,6 @@ def front_template(friction: str = "physical", noise: bool = False) -> ph.Networ
     f = red.dynamics.xreplace(dict(zip(port.inputs, u, strict=True))).xreplace(to_cl)
     ref = P["v_star"] * sp.Matrix([sp.cos(phi), sp.sin(phi)])
     rows = [f[0] - ref[0], f[1] - ref[1], f[2], f[3], f[4], ref[0], ref[1]]
-    if noise:
-        rows += [0, 0]
     M = sp.diag(P["m"], P["I_cm"])
     pfront = sp.Matrix([pbf, pbp]) + M * sp.Matrix([P["v_star"], 0]) - M * front_velocity(phib, P["v_star"])
     H = P["k_phi"] * (1 - sp.cos(phib)) + (pfront.T * M.inv() * pfront)[0, 0] / 2
@@ -540,5 +539,6 @@ def front_template(friction: str = "physical", noise: bool = False) -> ph.Networ
         field=sp.ImmutableMatrix([sp.expand(r) for r in rows]),
         output=bnode.output,
         hamiltonian=H,
+        inputs=bnode.inputs,  # the measurement errors: they reach the edges through the output
     )
     return ph.NetworkTemplate(base.name.replace("formation_24", FRONT.law), node, base.edge, base.params)

@@ -80,11 +80,12 @@ def formation_template(
     q*' = v_f* (cos phi, sin phi)) as monitored node states, so that absolute positions
     q = q* + qbar can be reported; nothing depends on them.
 
-    ``noise=True`` adds position-measurement errors (``noise_x, noise_y``) as node states
-    with zero dynamics -- a sample-and-hold input that the simulation driver resets every
-    sampling period. The laws then see the measured own position qbar + n_i and the measured
-    relative front-end position zbar_j + n_head - n_tail (the plant stays exact); z^d
-    integrates the measured zbar (23).
+    ``noise=True`` adds position-measurement errors (``noise_x, noise_y``) as external node
+    inputs (:attr:`phsym.NodeKernel.inputs`; a network takes them as ``noise_x_<i>``,
+    ``noise_y_<i>``, and the scenario driver gives them as a zero-order-hold
+    :class:`phsym.Samples`). The laws then see the measured own position qbar + n_i and the
+    measured relative front-end position zbar_j + n_head - n_tail (the node's output carries
+    n_i to its edges; the plant stays exact); z^d integrates the measured zbar (23).
 
     Examples
     --------
@@ -109,6 +110,7 @@ def formation_template(
     node_field = robot.field + g * (-paper.front_map(phi) * sp.Matrix(a))
     node_states = list(robot.states)
     extra_out: list = []
+    inputs: tuple[sp.Symbol, ...] = ()
     if references:
         ref = sp.symbols("ref_x ref_y", real=True)
         node_states += ref
@@ -116,13 +118,12 @@ def formation_template(
         node_field = node_field.col_join(rate)
     if noise:
         nz = sp.symbols("noise_x noise_y", real=True)
-        node_states += nz
+        inputs = tuple(nz)
         # law (12) at the measured position q + n, less law (12) at q: what the errors add to u
         law12 = robot.laws[1]
         u_noise = (law12.xreplace({mqx: mqx + nz[0], mqy: mqy + nz[1]}) - law12).xreplace(meas)
         u_noise = u_noise.applyfunc(sp.expand)
         node_field = (node_field[:5, 0] + g * u_noise).col_join(node_field[5:, 0])
-        node_field = node_field.col_join(sp.zeros(2, 1))
         extra_out = list(nz)
     # the front-end velocity of a robot: its part of the edge's relative velocity (19)
     zdot = [sp.Symbol(f"meas_zdot_{ax}_1", real=True) for ax in "xy"]
@@ -134,6 +135,7 @@ def formation_template(
         field=sp.ImmutableMatrix(node_field),
         output=sp.ImmutableMatrix(sp.Matrix([*front, *extra_out])),
         hamiltonian=claim.hamiltonian,
+        inputs=inputs,
     )
     ny = 4 if noise else 2
     yh = sp.symbols(" ".join(f"yh_{k}" for k in range(ny)), real=True)

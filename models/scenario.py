@@ -516,7 +516,7 @@ def load_scenario(spec: str | Path, overrides: Sequence[str] = ()) -> Scenario:
 
 def initial_state(sc: Scenario, net: ph.Network) -> np.ndarray:
     """Table II (or the generated layout) in the closed-loop coordinates: qbar(0) = 0,
-    pbar(0) = -M v* (p(0) = 0), zbar(0) = z(0) - z*, z^d(0) = 0, q*(0) = q(0), noise 0."""
+    pbar(0) = -M v* (p(0) = 0), zbar(0) = z(0) - z*, z^d(0) = 0, q*(0) = q(0)."""
     v = sc.values
     qx, qy, phi = (np.array(a) for a in (sc.q_x, sc.q_y, sc.phi))
     r = np.stack([qx + v["d"] * np.cos(phi), qy + v["d"] * np.sin(phi)], 1)
@@ -526,7 +526,7 @@ def initial_state(sc: Scenario, net: ph.Network) -> np.ndarray:
         k = i + 1
         x |= {f"qbar_x_{k}": 0.0, f"qbar_y_{k}": 0.0, f"phibar_{k}": phi[i] - v["phi_star"]}
         x |= {f"pbar_f_{k}": -v["m"] * v["v_star"], f"pbar_phi_{k}": 0.0}
-        x |= {f"ref_x_{k}": qx[i], f"ref_y_{k}": qy[i], f"noise_x_{k}": 0.0, f"noise_y_{k}": 0.0}
+        x |= {f"ref_x_{k}": qx[i], f"ref_y_{k}": qy[i]}
     for j, (h, t) in enumerate(zip(g.head, g.tail, strict=True)):
         z = r[h] - r[t]
         x |= {f"zbar_x_{j + 1}": z[0] - sc.zstar[j][0], f"zbar_y_{j + 1}": z[1] - sc.zstar[j][1]}
@@ -653,6 +653,59 @@ class _Stepper:
         return X
 
 
+class _NoisyRun:
+    """Advances a network whose robots measure their positions with errors: the errors are
+    the template's node inputs ``noise_x_<i>, noise_y_<i>`` (:func:`models.formation.formation_template`),
+    drawn for every robot at every hold boundary from ``g0`` (the same stream as before: per
+    hold, per robot, x then y) and given to :func:`phsym.simulate` as a zero-order-hold
+    :class:`phsym.Samples`, one call per piece of whole holds. The interface of
+    :class:`_Stepper` (``advance``, ``cas``, ``sc``), and :meth:`inputs`: the held errors at
+    grid points, as the samples' ``H`` and ``dH/dt`` see them (the hold ending there; zero at
+    t = 0)."""
+
+    def __init__(self, sc: Scenario, net: ph.Network, p: np.ndarray, rng: Any, hold: int, g0: int) -> None:
+        if sc.noise is None:
+            raise ScenarioError(f"{sc.name}: no noise to draw")
+        self.sc, self.net, self.p, self.rng, self.hold, self.g0 = sc, net, p, rng, hold, g0
+        self.cas = ph.network_casadi(net)
+        self.std = sc.noise.std
+        names = [u.name for u in net.inputs]
+        N = net.graph.n_nodes
+        # column of each (robot, axis) draw in the network's input vector
+        self._cols = np.array([[names.index(f"noise_{ax}_{i + 1}") for ax in "xy"] for i in range(N)])
+        self.draws = np.zeros((0, net.n_u))  # one row per hold from g0
+        if sc.integrator in ("cvodes", "idas"):
+            make = ph.Cvodes if sc.integrator == "cvodes" else ph.Idas
+            self.strategy: Any = make(rtol=sc.rtol, atol=sc.atol, max_num_steps=1_000_000)
+        else:
+            self.strategy = ph.CFixedStep("implicit" if sc.integrator == "c_implicit" else "rk4", dt=sc.dt)
+        self.steps = 0
+
+    def advance(self, x: np.ndarray, k: int, t0: float = 0.0) -> np.ndarray:
+        """States at the k grid points after x (k x n); ``t0``, the time of ``x``, is on a hold boundary."""
+        gi = round(t0 / GRID)
+        n_c = -(-k // self.hold)
+        new = self.rng.normal(0.0, self.std, (n_c, self.net.graph.n_nodes, 2))
+        vals = np.zeros((n_c, self.net.n_u))
+        vals[:, self._cols.reshape(-1)] = new.reshape(n_c, -1)
+        self.draws = np.vstack([self.draws, vals])
+        times = np.append((gi + self.hold * np.arange(n_c)) * GRID, (gi + k) * GRID)
+        held = ph.Samples(times, np.vstack([vals, vals[-1:]]), hold="zoh")
+        grid = (gi + np.arange(k + 1)) * GRID
+        res = ph.simulate(self.net, x, grid, params=self.p.tolist(), inputs=held, integrator=self.strategy)
+        self.steps += k
+        return res.x[1:]
+
+    def inputs(self, grid_idx: np.ndarray) -> np.ndarray:
+        """The held errors at the grid points ``grid_idx`` (n_u x K): those of the hold that ends
+        there (the integrated value: left-continuous), zero at the scenario's start."""
+        c = (np.asarray(grid_idx) - 1 - self.g0) // self.hold
+        out = np.zeros((self.net.n_u, len(c)))
+        ok = c >= 0
+        out[:, ok] = self.draws[c[ok]].T
+        return out
+
+
 PIECE_VALUES = 2**21  # at most this many grid-state values (16 MB) from one integrator call
 
 
@@ -775,7 +828,11 @@ def run_scenario(sc: Scenario, progress: bool = False) -> Run:
             net = seg.net
             idx = {n: i for i, n in enumerate(net.state_names)}
             p = net.param_vector({s.name: v[s.name] for s in net.params})
-            stepper = _Stepper(sc, net, p)
+            stepper: _Stepper | _NoisyRun
+            if rng is not None and hold is not None:  # the errors as a held input of ph.simulate
+                stepper = _NoisyRun(sc, net, p, rng, hold, round(seg.t0 / GRID))
+            else:
+                stepper = _Stepper(sc, net, p)
             if x is None:
                 x = initial_state(sc, net)
             else:  # carry the surviving robots' and edges' states over
@@ -801,14 +858,12 @@ def run_scenario(sc: Scenario, progress: bool = False) -> Run:
                     ever_bad[key] = bool(bad[0])
                 _record(sig, cols, seg, x[None, :], np.array([0]), every, v, zs, stopped, stepper, p)
             chunk = hold if hold else 1000
-            piece = _piece(chunk, net.n)  # grid states held at once: memory bounded in N
+            if isinstance(stepper, _NoisyRun):  # whole holds per call, as many as the memory bound allows
+                piece = chunk * max(1, PIECE_VALUES // max(net.n, 1) // chunk)
+            else:
+                piece = _piece(chunk, net.n)  # grid states held at once: memory bounded in N
             gi = g0
             while gi < g1:
-                if rng is not None and sc.noise is not None and (gi - g0) % chunk == 0:  # new errors, held
-                    for i in range(len(seg.robots)):
-                        x[idx[f"noise_x_{i + 1}"]], x[idx[f"noise_y_{i + 1}"]] = rng.normal(
-                            0, sc.noise.std, 2
-                        )
                 k = min(piece, g1 - gi)
                 X = stepper.advance(x, k, gi * GRID)
                 grid_idx = np.arange(gi + 1, gi + k + 1)
@@ -910,7 +965,8 @@ def _record(sig, cols, seg, X, grid_idx, every, v, zs, stopped, stepper, p) -> N
     K = Xs.shape[0]
     P = np.tile(p.reshape(-1, 1), (1, K))
     H = np.array(cas.H.map(K)(Xs.T, P)).ravel()
-    dH = np.array(cas.dHdt.map(K)(Xs.T, np.zeros((0, K)), P)).ravel()
+    U = stepper.inputs(grid_idx[keep]) if isinstance(stepper, _NoisyRun) else np.zeros((0, K))
+    dH = np.array(cas.dHdt.map(K)(Xs.T, U, P)).ravel()
     sig["H"][rows] = H
     sig["dHdt"][rows] = dH
     bad = ~(np.isfinite(H) & np.isfinite(dH))

@@ -156,11 +156,12 @@ class _Sundials:
                 bar.close()
         return xs
 
-    def _make_held(self, model: CasadiModel) -> ca.Function:
+    def _make_held(self, model: CasadiModel, n: int = 1) -> ca.Function:
         """One integrator for every segment of a held input, in the segment's own time
         ``tau = (t - t_a) / h`` in [0, 1]: ``dx/dtau = h f(x, u_a + tau (u_b - u_a), p)`` with
         ``(h, u_a, u_b - u_a, p)`` as its parameters; exact for both holds (``u_b = u_a`` for
-        the zero-order hold)."""
+        the zero-order hold). ``n > 1``: the states at ``tau = 1/n, 2/n, ..., 1`` (``n`` equal
+        zero-order-hold segments of one value, integrated without a restart between them)."""
         x = ca.SX.sym("x", model.nx)
         tau = ca.SX.sym("tau")
         q = ca.SX.sym("q", 1 + 2 * model.nu + model.np)
@@ -174,19 +175,78 @@ class _Sundials:
             "show_eval_warnings": False,
         }
         name = f"{c_identifier(model.system.name)}_{self.plugin}_held"
-        return ca.integrator(name, self.plugin, dae, 0.0, [1.0], opts)
+        grid = [1.0] if n == 1 else [(i + 1) / n for i in range(n)]
+        return ca.integrator(name, self.plugin, dae, 0.0, grid, opts)
 
     def run_held(self, model, x0, t, u: HeldInput, p, progress):
-        """Integrate segment by segment of the held input ``u`` (see :meth:`_make_held`)."""
-        F = _INTEGRATORS.get_or_make((_model_key(model), self, "held"), lambda: self._make_held(model))
+        """Integrate segment by segment of the held input ``u`` (see :meth:`_make_held`); a run
+        of zero-order-hold segments of one value and one length (a sample held over several
+        output times) is one call, with no restart at the output times inside it."""
         T = u.times
+        runs = _held_runs(u)
+        n_max = max(r - k for k, r in runs)
+        if n_max == 1 or progress:
+            F = _INTEGRATORS.get_or_make((_model_key(model), self, "held"), lambda: self._make_held(model))
 
-        def step(k: int, x: np.ndarray) -> Any:
-            q = np.concatenate([[T[k + 1] - T[k]], u.start[k], u.end[k] - u.start[k], p])
-            return F(x0=x, p=q)["xf"]
+            def step(k: int, x: np.ndarray) -> Any:
+                q = np.concatenate([[T[k + 1] - T[k]], u.start[k], u.end[k] - u.start[k], p])
+                return F(x0=x, p=q)["xf"]
 
-        xs = self._segments(x0, T[: u.segments + 1], step, progress)
-        return np.vstack(xs)[u.out], {"calls": u.segments, "segments": u.segments}
+            xs = self._segments(x0, T[: u.segments + 1], step, progress)
+            return np.vstack(xs)[u.out], {"calls": u.segments, "segments": u.segments}
+        key = _model_key(model)
+        F1 = _INTEGRATORS.get_or_make((key, self, "held"), lambda: self._make_held(model))
+
+        def from_segment(k0: int) -> Callable[[int, np.ndarray], Any]:
+            def step(i: int, x: np.ndarray) -> Any:  # segment k0 + i alone
+                k = k0 + i
+                q = np.concatenate([[T[k + 1] - T[k]], u.start[k], u.end[k] - u.start[k], p])
+                return F1(x0=x, p=q)["xf"]
+
+            return step
+
+        xs = [np.asarray(x0, dtype=float)]
+        for k, r in runs:
+            n = r - k
+            if n == 1:
+                xs += self._segments(xs[-1], T[k : k + 2], from_segment(k), False)[1:]
+                continue
+
+            def make(n: int = n) -> ca.Function:
+                return self._make_held(model, n)
+
+            F = _INTEGRATORS.get_or_make((key, self, "held", n), make)
+            q = np.concatenate([[T[r] - T[k]], u.start[k], np.zeros(model.nu), p])
+            try:
+                X = np.array(F(x0=xs[-1], p=q)["xf"]).reshape(model.nx, n).T
+                ok = bool(np.all(np.isfinite(X)))
+            except RuntimeError:
+                ok = False
+            if not ok:  # re-run segment by segment: the error names the interval
+                X = np.vstack(self._segments(xs[-1], T[k : r + 1], from_segment(k), False)[1:])
+            xs.extend(X)
+        return np.vstack(xs)[u.out], {"calls": len(runs), "segments": u.segments}
+
+
+def _held_runs(u: HeldInput) -> list[tuple[int, int]]:
+    """The segments of ``u`` as runs ``(k, r)`` (segments ``k .. r-1``): a run of more than one
+    is zero-order hold of one value over segments of one length (to 1e-12 relative)."""
+    T = u.times
+    runs = []
+    k = 0
+    while k < u.segments:
+        r = k + 1
+        if u.hold == "zoh":
+            h = T[k + 1] - T[k]
+            while (
+                r < u.segments
+                and abs((T[r + 1] - T[r]) - h) <= 1e-12 * max(h, abs(T[r]))
+                and np.array_equal(u.start[r], u.start[k])
+            ):
+                r += 1
+        runs.append((k, r))
+        k = r
+    return runs
 
 
 _INTEGRATORS = ContentLRU(8)
@@ -514,37 +574,55 @@ def _network_held(
     xs = [np.asarray(x0, dtype=float)]
     totals: dict[str, int] = {}
     try:
-        for k in range(u.segments):
+        k = 0
+        while k < u.segments:
             pk = netw.run_vector(p, u.start[k])
             if steps is not None:
+                # consecutive segments of one held value and one length: one call, a state per
+                # segment (a one-step method restarts nothing at a breakpoint: the same steps)
                 count = int(steps[k + 1] - steps[k])
-                traj, st, done, iters = lib.simulate(strategy.method, strategy.dt, count, count, xs[-1], pk)
+                r = k + 1
+                while (
+                    r < u.segments
+                    and int(steps[r + 1] - steps[r]) == count
+                    and np.array_equal(u.start[r], u.start[k])
+                ):
+                    r += 1
+                traj, st, done, iters = lib.simulate(
+                    strategy.method, strategy.dt, count * (r - k), count, xs[-1], pk
+                )
                 if st:
                     raise IntegratorError(
                         f"{name} failed at t = {T[k] + done * strategy.dt:.6g} (after {steps[k] + done} "
                         f"steps of dt = {strategy.dt:.3g}): {lib.status_message(st)}"
                     )
-                stats = {"steps": count, "newton_iterations": iters}
+                xs.extend(np.array(row, dtype=float) for row in traj[1:])
+                for key, v in {"steps": count * (r - k), "newton_iterations": iters}.items():
+                    totals[key] = totals.get(key, 0) + int(v)
+                if bar is not None:
+                    bar.update(r - k)
+                k = r
+                continue
+            seg = [T[k], T[k + 1]]
+            if isinstance(strategy, CBDF):
+                traj, st, stats = lib.integrate_bdf(seg, xs[-1], pk, strategy.rtol, strategy.atol)
+            elif strategy.jacobian == "exact":
+                traj, st, stats = lib.integrate_exact(
+                    seg, xs[-1], pk, strategy.rtol, strategy.atol, strategy.jac_reuse
+                )
             else:
-                seg = [T[k], T[k + 1]]
-                if isinstance(strategy, CBDF):
-                    traj, st, stats = lib.integrate_bdf(seg, xs[-1], pk, strategy.rtol, strategy.atol)
-                elif strategy.jacobian == "exact":
-                    traj, st, stats = lib.integrate_exact(
-                        seg, xs[-1], pk, strategy.rtol, strategy.atol, strategy.jac_reuse
-                    )
-                else:
-                    traj, st, stats = lib.integrate_adaptive(seg, xs[-1], pk, strategy.rtol, strategy.atol)
-                if st:
-                    raise IntegratorError(
-                        f"{name} failed between t = {T[k]:.6g} and {T[k + 1]:.6g} (rtol {strategy.rtol:g}): "
-                        f"{lib.status_message(st)}"
-                    )
+                traj, st, stats = lib.integrate_adaptive(seg, xs[-1], pk, strategy.rtol, strategy.atol)
+            if st:
+                raise IntegratorError(
+                    f"{name} failed between t = {T[k]:.6g} and {T[k + 1]:.6g} (rtol {strategy.rtol:g}): "
+                    f"{lib.status_message(st)}"
+                )
             xs.append(np.array(traj[-1], dtype=float))
             for key, v in stats.items():
                 totals[key] = totals.get(key, 0) + int(v)
             if bar is not None:
                 bar.update(1)
+            k += 1
     finally:
         if bar is not None:
             bar.close()
@@ -729,8 +807,8 @@ class SimulationResult:
 
 
 def simulate(
-    system: PHSystem | VectorField | CasadiModel,
-    x0: Sequence[float] | Mapping[sp.Symbol, float],
+    system: PHSystem | VectorField | CasadiModel | Network | NetworkCasadi,
+    x0: Sequence[float] | np.ndarray | Mapping[sp.Symbol, float],
     t: Sequence[float] | np.ndarray,
     params: Mapping | Sequence[float] | None = None,
     inputs: Sequence[float] | Samples | Callable[[float], Sequence[float]] | None = None,
