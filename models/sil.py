@@ -295,7 +295,6 @@ def run_scenario_sil(sc, directory: str | Path | None = None):
         "qbar_x": X[:, :, 0] - traj.ref[:, :, 0], "qbar_y": X[:, :, 1] - traj.ref[:, :, 1],
         "phibar": phibar, "pbar_f": pbar_f, "pbar_phi": X[:, :, 4],
         "ref_x": traj.ref[:, :, 0], "ref_y": traj.ref[:, :, 1],
-        "noise_x": traj.noise[:, :, 0], "noise_y": traj.noise[:, :, 1],
         "zbar_x": zbar[:, :, 0], "zbar_y": zbar[:, :, 1], "zd_x": traj.zd[:, :, 0], "zd_y": traj.zd[:, :, 1],
     }  # fmt: skip
     Xn = np.empty((len(traj.t), net.n))

@@ -236,6 +236,12 @@ def export_fmu(
             f"model: expected a PHSystem, VectorField or templated Network, found {type(model).__name__}"
         )
     net = model if isinstance(model, Network) else None
+    if net is not None and net.template.input_symbols:
+        names = [u.name for u in net.template.input_symbols]
+        raise ExportError(
+            f"model: network {net.name!r} has external node inputs {names}; "
+            "an FMU of a network takes none yet (terminate the ports, or simulate with phsym.simulate)"
+        )
     sv = None if isinstance(model, Network) else model  # the PHSystem / VectorField case
     is_net = net is not None
     methods = _NET_METHODS if is_net else METHODS

@@ -170,6 +170,10 @@ def test_input_errors_name_the_input_and_the_shape():
         ph.simulate(net, [0.0] * 5, T, params=VALUES, inputs=ph.Samples([0.0, 3.0], [[1.0, 2.0], [0.0, 0.0]]))
     with pytest.raises(ph.ExportError, match="exported as per-node parameters"):
         ph.generate_network_c(net.template, "unused")
+    with pytest.raises(
+        ph.ExportError, match=r"has external node inputs \['u_push'\]; an FMU of a network takes none"
+    ):
+        ph.export_fmu(net, "unused.fmu", params=VALUES)
 
 
 @needs_cc
