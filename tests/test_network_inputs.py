@@ -252,3 +252,16 @@ def test_scaled_coupling_input_really_injects_energy():
     )
     y_u = -2.0 * (res.x[:, 0] + res.x[:, 1])  # y^T u with y = p/m
     assert np.any(res.dHdt - y_u > 1e-3)  # dH/dt <= y^T u fails: no proof may claim it
+
+
+@needs_cc
+def test_heterogeneous_inputs_in_c_match_cvodes():
+    """Only the leader's type has the input: in the C (inputs as per-node parameters) the
+    followers' entries are zero; c_implicit (dt = 1 ms) and c_bdf (rtol 1e-6) against CVODES."""
+    leader, follower = pushed_mass("leader", ("ref",)), pushed_mass("follower", ())
+    net = ph.network([(0, 1), (1, 2)], [leader, follower, follower], spring("s"), "force", "in", shared=True)
+    S = ph.Samples([0.0, 1.0, 2.0, 3.0], [1.0, -1.0, 0.5, 0.0])
+    ref = ph.simulate(net, [0.0] * 5, T, params=VALUES, inputs=S)
+    for integ, tol in (("c_implicit", 1e-6), ("c_bdf", 1e-4)):
+        res = ph.simulate(net, [0.0] * 5, T, params=VALUES, inputs=S, integrator=integ)
+        assert np.abs(res.x - ref.x).max() < tol, integ
