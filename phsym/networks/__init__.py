@@ -5,10 +5,12 @@ run-time data.
 
 A :class:`NetworkTemplate` declares what one agent (node) and one coupling (edge) do:
 
-- node ``i``: ``x_i' = f_n(x_i, a_i, p)`` with the coupling input
+- node ``i``: ``x_i' = f_n(x_i, a_i, u_i, p)`` with the coupling input
   ``a_i = sum over edges j with head i of w_head(j) + sum over edges with tail i of w_tail(j)``,
-  and the output ``y_i = h_n(x_i, p)`` that its edges see (no feed-through: ``h_n`` must not
-  depend on ``a_i``);
+  and the output ``y_i = h_n(x_i, u_i, p)`` that its edges see (no feed-through: ``h_n`` must
+  not depend on ``a_i``); ``u_i`` are node ``i``'s external inputs (:attr:`NodeKernel.inputs`,
+  none by default; a pH node type's ports other than the connecting one), network inputs
+  ``<u>_<i>`` on the nodes chosen by ``inputs=`` and zero elsewhere;
 - edge ``j`` from ``tail`` to ``head``: ``x_j' = f_e(x_j, y_head, y_tail, p)`` and the actions
   ``w_head(x_j, y_head, y_tail, p)``, ``w_tail(...)`` on its two nodes.
 
@@ -30,6 +32,11 @@ A :class:`Network` is a template on a :class:`Graph`. Its state is
   computed once per graph and element types (:mod:`phsym._blockplan`), with an adaptive
   ROS34PW2 and a variable-order BDF on it (:meth:`CNetwork.integrate_exact`,
   :meth:`CNetwork.integrate_bdf`).
+
+With external inputs the exports are built from :attr:`NetworkTemplate.inputs_as_params`
+(the inputs as per-node parameters): the CasADi ``f(x, u, p)`` maps ``u`` into them, and the C
+integrators take a constant or zero-order-hold input as one parameter vector per hold segment
+(:meth:`Network.run_vector`), so the generated C has no input argument.
 
 The builds are cached in bounded LRU maps keyed on content (:attr:`NetworkTemplate.content_key`,
 the graph and the element types), never on object identity: the generated library per
