@@ -156,11 +156,12 @@ class _Sundials:
                 bar.close()
         return xs
 
-    def _make_held(self, model: CasadiModel) -> ca.Function:
+    def _make_held(self, model: CasadiModel, n: int = 1) -> ca.Function:
         """One integrator for every segment of a held input, in the segment's own time
         ``tau = (t - t_a) / h`` in [0, 1]: ``dx/dtau = h f(x, u_a + tau (u_b - u_a), p)`` with
         ``(h, u_a, u_b - u_a, p)`` as its parameters; exact for both holds (``u_b = u_a`` for
-        the zero-order hold)."""
+        the zero-order hold). ``n > 1``: the states at ``tau = 1/n, 2/n, ..., 1`` (``n`` equal
+        zero-order-hold segments of one value, integrated without a restart between them)."""
         x = ca.SX.sym("x", model.nx)
         tau = ca.SX.sym("tau")
         q = ca.SX.sym("q", 1 + 2 * model.nu + model.np)
@@ -174,19 +175,78 @@ class _Sundials:
             "show_eval_warnings": False,
         }
         name = f"{c_identifier(model.system.name)}_{self.plugin}_held"
-        return ca.integrator(name, self.plugin, dae, 0.0, [1.0], opts)
+        grid = [1.0] if n == 1 else [(i + 1) / n for i in range(n)]
+        return ca.integrator(name, self.plugin, dae, 0.0, grid, opts)
 
     def run_held(self, model, x0, t, u: HeldInput, p, progress):
-        """Integrate segment by segment of the held input ``u`` (see :meth:`_make_held`)."""
-        F = _INTEGRATORS.get_or_make((_model_key(model), self, "held"), lambda: self._make_held(model))
+        """Integrate segment by segment of the held input ``u`` (see :meth:`_make_held`); a run
+        of zero-order-hold segments of one value and one length (a sample held over several
+        output times) is one call, with no restart at the output times inside it."""
         T = u.times
+        runs = _held_runs(u)
+        n_max = max(r - k for k, r in runs)
+        if n_max == 1 or progress:
+            F = _INTEGRATORS.get_or_make((_model_key(model), self, "held"), lambda: self._make_held(model))
 
-        def step(k: int, x: np.ndarray) -> Any:
-            q = np.concatenate([[T[k + 1] - T[k]], u.start[k], u.end[k] - u.start[k], p])
-            return F(x0=x, p=q)["xf"]
+            def step(k: int, x: np.ndarray) -> Any:
+                q = np.concatenate([[T[k + 1] - T[k]], u.start[k], u.end[k] - u.start[k], p])
+                return F(x0=x, p=q)["xf"]
 
-        xs = self._segments(x0, T[: u.segments + 1], step, progress)
-        return np.vstack(xs)[u.out], {"calls": u.segments, "segments": u.segments}
+            xs = self._segments(x0, T[: u.segments + 1], step, progress)
+            return np.vstack(xs)[u.out], {"calls": u.segments, "segments": u.segments}
+        key = _model_key(model)
+        F1 = _INTEGRATORS.get_or_make((key, self, "held"), lambda: self._make_held(model))
+
+        def from_segment(k0: int) -> Callable[[int, np.ndarray], Any]:
+            def step(i: int, x: np.ndarray) -> Any:  # segment k0 + i alone
+                k = k0 + i
+                q = np.concatenate([[T[k + 1] - T[k]], u.start[k], u.end[k] - u.start[k], p])
+                return F1(x0=x, p=q)["xf"]
+
+            return step
+
+        xs = [np.asarray(x0, dtype=float)]
+        for k, r in runs:
+            n = r - k
+            if n == 1:
+                xs += self._segments(xs[-1], T[k : k + 2], from_segment(k), False)[1:]
+                continue
+
+            def make(n: int = n) -> ca.Function:
+                return self._make_held(model, n)
+
+            F = _INTEGRATORS.get_or_make((key, self, "held", n), make)
+            q = np.concatenate([[T[r] - T[k]], u.start[k], np.zeros(model.nu), p])
+            try:
+                X = np.array(F(x0=xs[-1], p=q)["xf"]).reshape(model.nx, n).T
+                ok = bool(np.all(np.isfinite(X)))
+            except RuntimeError:
+                ok = False
+            if not ok:  # re-run segment by segment: the error names the interval
+                X = np.vstack(self._segments(xs[-1], T[k : r + 1], from_segment(k), False)[1:])
+            xs.extend(X)
+        return np.vstack(xs)[u.out], {"calls": len(runs), "segments": u.segments}
+
+
+def _held_runs(u: HeldInput) -> list[tuple[int, int]]:
+    """The segments of ``u`` as runs ``(k, r)`` (segments ``k .. r-1``): a run of more than one
+    is zero-order hold of one value over segments of one length (to 1e-12 relative)."""
+    T = u.times
+    runs = []
+    k = 0
+    while k < u.segments:
+        r = k + 1
+        if u.hold == "zoh":
+            h = T[k + 1] - T[k]
+            while (
+                r < u.segments
+                and abs((T[r + 1] - T[r]) - h) <= 1e-12 * max(h, abs(T[r]))
+                and np.array_equal(u.start[r], u.start[k])
+            ):
+                r += 1
+        runs.append((k, r))
+        k = r
+    return runs
 
 
 _INTEGRATORS = ContentLRU(8)
@@ -203,7 +263,15 @@ def _model_key(model: Any) -> tuple:
 
     if isinstance(model, NetworkCasadi):
         net = model.network
-        return ("network", net.template.content_key, net.graph, net.node_type, net.edge_type, model.f.name())
+        return (
+            "network",
+            net.template.content_key,
+            net.graph,
+            net.node_type,
+            net.edge_type,
+            net.input_nodes,
+            model.f.name(),
+        )
     digest = hashlib.sha256(model.f.serialize().encode()).hexdigest()
     return ("casadi", model.system.name, model.nx, model.nu, model.np, digest)
 
@@ -263,17 +331,23 @@ class CRosenbrock:
 
         if not isinstance(model, NetworkCasadi):
             raise IntegratorError(f"{self.name}: available for graph-templated networks (phsym.Network) only")
-        net = load_network(model.network, cache_dir=self.cache_dir)
+        net = load_network(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
+        pu = model.network.run_vector(p, u)
         if self.jacobian == "exact":
-            traj, st, stats = net.integrate_exact(t, x0, p, self.rtol, self.atol, self.jac_reuse)
+            traj, st, stats = net.integrate_exact(t, x0, pu, self.rtol, self.atol, self.jac_reuse)
         else:
-            traj, st, stats = net.integrate_adaptive(t, x0, p, self.rtol, self.atol)
+            traj, st, stats = net.integrate_adaptive(t, x0, pu, self.rtol, self.atol)
         if st:
             raise IntegratorError(
                 f"{self.name} failed after t = {t[len(traj) - 1]:.6g} (rtol {self.rtol:g}): "
                 f"{net.status_message(st)}"
             )
         return traj, {**stats, "library": str(net.library)}
+
+    def run_held(self, model, x0, t, u: HeldInput, p, progress):
+        """Zero-order-hold inputs of a network: one adaptive run per hold segment (see
+        :func:`_network_held`)."""
+        return _network_held(self, model, x0, t, u, p, progress)
 
 
 @dataclass(frozen=True)
@@ -321,14 +395,19 @@ class CBDF:
             raise IntegratorError(
                 f"c_bdf: rtol and atol must be positive, found rtol={self.rtol!r}, atol={self.atol!r}"
             )
-        net = load_network(model.network, cache_dir=self.cache_dir)
-        traj, st, stats = net.integrate_bdf(t, x0, p, self.rtol, self.atol)
+        net = load_network(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
+        traj, st, stats = net.integrate_bdf(t, x0, model.network.run_vector(p, u), self.rtol, self.atol)
         if st:
             raise IntegratorError(
                 f"c_bdf failed after t = {t[len(traj) - 1]:.6g} (rtol {self.rtol:g}): "
                 f"{net.status_message(st)}"
             )
         return traj, {**stats, "library": str(net.library)}
+
+    def run_held(self, model, x0, t, u: HeldInput, p, progress):
+        """Zero-order-hold inputs of a network: one BDF run per hold segment (see
+        :func:`_network_held`)."""
+        return _network_held(self, model, x0, t, u, p, progress)
 
 
 @dataclass(frozen=True)
@@ -420,8 +499,9 @@ class CFixedStep:
                 raise IntegratorError(
                     f"{self.name}: networks support c_rk4, c_implicit, c_rosenbrock and c_discrete_gradient"
                 )
-            net = load_network(model.network, cache_dir=self.cache_dir)
-            traj, st, done, iters = net.simulate(self.method, self.dt, nsteps, stride, x0, p)
+            net = load_network(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
+            pu = model.network.run_vector(p, u)
+            traj, st, done, iters = net.simulate(self.method, self.dt, nsteps, stride, x0, pu)
             if st != 0:
                 raise IntegratorError(
                     f"{self.name} failed at t = {t[0] + done * self.dt:.6g} (after {done} steps of "
@@ -450,6 +530,13 @@ class CFixedStep:
         from .templated import load_network
 
         network = model.network
+        if network.template.input_symbols:
+            raise IntegratorError(
+                f"{self.name}: network {network.name!r} has node types with external inputs "
+                f"({', '.join(map(str, network.template.input_symbols))}); the network discrete gradient "
+                "takes networks without them (use c_implicit, c_rosenbrock or c_bdf, or node types "
+                "without the extra ports)"
+            )
         if not is_ph_template(network.template):
             raise IntegratorError(
                 f"{self.name}: the discrete gradient needs a network of pH element types (J - R, g and H "
@@ -493,6 +580,10 @@ class CFixedStep:
                 f"{self.name}: takes constant or zero-order-hold inputs only (Samples(..., hold='zoh')); "
                 "for a linear hold use c_implicit or c_rk4"
             )
+        from .templated import NetworkCasadi
+
+        if isinstance(model, NetworkCasadi):
+            return _network_held(self, model, x0, t, u, p, progress, steps=n)
         if self.method == "discrete_gradient" and not model.is_ph:
             raise IntegratorError(f"{self.name}: the discrete gradient needs a pH system (J - R, g)")
         if not isinstance(model.system, PHSystem):
@@ -528,6 +619,89 @@ class CFixedStep:
         if not linear:
             stats["energy_log"] = np.vstack(logs)
         return np.vstack(xs)[u.out], stats
+
+
+def _network_held(
+    strategy: Any, model: NetworkCasadi, x0, t, u: HeldInput, p, progress, steps: np.ndarray | None = None
+) -> tuple[np.ndarray, dict]:
+    """A generated-C network integrator under a zero-order-hold input: one run per hold
+    segment with the segment's input in the parameter vector (:meth:`Network.run_vector`;
+    the C takes a node's inputs as per-node parameters), exact for the hold. ``steps``: the
+    fixed-step methods' step count at each breakpoint (on their ``dt`` grid), else the
+    adaptive methods run from breakpoint to breakpoint (restarting their step size)."""
+    from .templated import load_network
+
+    name = strategy.name
+    if u.hold != "zoh":
+        raise IntegratorError(
+            f"{name}: a network's time-varying inputs take the zero-order hold only (Samples(..., "
+            "hold='zoh'); a callable u(t) is held linearly): use cvodes or idas for a linear hold"
+        )
+    netw = model.network
+    if getattr(strategy, "method", None) == "discrete_gradient":
+        raise IntegratorError(
+            f"{name}: the network discrete gradient takes networks without external inputs, held "
+            f"constant (network {netw.name!r}); use c_implicit, c_rosenbrock or c_bdf"
+        )
+    lib = load_network(netw.with_inputs_as_params, cache_dir=strategy.cache_dir)
+    T = u.times
+    bar = _progress(u.segments, progress, name)
+    xs = [np.asarray(x0, dtype=float)]
+    totals: dict[str, int] = {}
+    try:
+        k = 0
+        while k < u.segments:
+            pk = netw.run_vector(p, u.start[k])
+            if steps is not None:
+                # consecutive segments of one held value and one length: one call, a state per
+                # segment (a one-step method restarts nothing at a breakpoint: the same steps)
+                count = int(steps[k + 1] - steps[k])
+                r = k + 1
+                while (
+                    r < u.segments
+                    and int(steps[r + 1] - steps[r]) == count
+                    and np.array_equal(u.start[r], u.start[k])
+                ):
+                    r += 1
+                traj, st, done, iters = lib.simulate(
+                    strategy.method, strategy.dt, count * (r - k), count, xs[-1], pk
+                )
+                if st:
+                    raise IntegratorError(
+                        f"{name} failed at t = {T[k] + done * strategy.dt:.6g} (after {steps[k] + done} "
+                        f"steps of dt = {strategy.dt:.3g}): {lib.status_message(st)}"
+                    )
+                xs.extend(np.array(row, dtype=float) for row in traj[1:])
+                for key, v in {"steps": count * (r - k), "newton_iterations": iters}.items():
+                    totals[key] = totals.get(key, 0) + int(v)
+                if bar is not None:
+                    bar.update(r - k)
+                k = r
+                continue
+            seg = [T[k], T[k + 1]]
+            if isinstance(strategy, CBDF):
+                traj, st, stats = lib.integrate_bdf(seg, xs[-1], pk, strategy.rtol, strategy.atol)
+            elif strategy.jacobian == "exact":
+                traj, st, stats = lib.integrate_exact(
+                    seg, xs[-1], pk, strategy.rtol, strategy.atol, strategy.jac_reuse
+                )
+            else:
+                traj, st, stats = lib.integrate_adaptive(seg, xs[-1], pk, strategy.rtol, strategy.atol)
+            if st:
+                raise IntegratorError(
+                    f"{name} failed between t = {T[k]:.6g} and {T[k + 1]:.6g} (rtol {strategy.rtol:g}): "
+                    f"{lib.status_message(st)}"
+                )
+            xs.append(np.array(traj[-1], dtype=float))
+            for key, v in stats.items():
+                totals[key] = totals.get(key, 0) + int(v)
+            if bar is not None:
+                bar.update(1)
+            k += 1
+    finally:
+        if bar is not None:
+            bar.close()
+    return np.vstack(xs)[u.out], {**totals, "segments": u.segments, "library": str(lib.library)}
 
 
 def _linear_hold_field(system: PHSystem) -> VectorField:
@@ -730,8 +904,8 @@ class SimulationResult:
 
 
 def simulate(
-    system: PHSystem | VectorField | CasadiModel,
-    x0: Sequence[float] | Mapping[sp.Symbol, float],
+    system: PHSystem | VectorField | CasadiModel | Network | NetworkCasadi,
+    x0: Sequence[float] | np.ndarray | Mapping[sp.Symbol, float],
     t: Sequence[float] | np.ndarray,
     params: Mapping | Sequence[float] | None = None,
     inputs: Sequence[float] | Samples | Callable[[float], Sequence[float]] | None = None,
