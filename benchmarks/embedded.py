@@ -21,8 +21,8 @@ sys.path.insert(0, str(HERE.parent))
 
 def main() -> None:
     import phsym as ph
-    from models.formation import formation_template
-    from models.scenario import initial_state, load_scenario
+    from phsym.models.formation import formation_template
+    from phsym.models.scenario import initial_state, load_scenario
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(HERE / "results"))

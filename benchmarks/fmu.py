@@ -16,9 +16,9 @@ import fmpy
 import numpy as np
 
 import phsym as ph
-from models import section_iv
-from models.components import mass_spring_damper
-from models.formation import formation_template
+from phsym.models import section_iv
+from phsym.models.components import mass_spring_damper
+from phsym.models.formation import formation_template
 
 
 def main() -> dict:

@@ -36,7 +36,7 @@ INTEGRATORS = ("cvodes", "c_rk4", "c_implicit")
 
 def held_runs() -> list[dict]:
     import phsym as ph
-    from models.components import mass_spring_damper
+    from phsym.models.components import mass_spring_damper
 
     msd = mass_spring_damper()
     vals = {"m": 1.0, "k": 4.0, "c": 0.4}

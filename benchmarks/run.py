@@ -74,7 +74,7 @@ SKIP = {
 
 
 def values() -> dict[str, float]:
-    from models.section_iv import table_values
+    from phsym.models.section_iv import table_values
 
     return {s.name: float(v) for s, v in table_values().items()}
 
@@ -101,8 +101,8 @@ PNAMES = (
 
 def initial(N: int) -> np.ndarray:
     import phsym as ph
-    from models.formation import formation_template
-    from models.scenario import initial_state, load_scenario
+    from phsym.models.formation import formation_template
+    from phsym.models.scenario import initial_state, load_scenario
 
     sc = load_scenario("ring_N", [f"robots={N}"])
     return initial_state(sc, formation_template().on(ph.Graph.ring(N)))
@@ -265,8 +265,8 @@ def time_calls(fn, min_time: float = 0.3) -> float:
 def phsym_build(N: int, cache: Path | None, compile_c: bool):
     """declare + compose + verify + export (+ generate + compile)."""
     import phsym as ph
-    from models import paper
-    from models.formation import formation_template
+    from phsym.models import paper
+    from phsym.models.formation import formation_template
 
     t0 = time.perf_counter()
     tmpl = formation_template()  # declare: robot + edge kernels from the computed model
@@ -438,7 +438,7 @@ def one(approach: str, N: int, out: Path) -> dict:
 def c_rhs_timing(N: int) -> dict:
     """ns per robot of one RHS evaluation in C (no Python in the loop), phsym vs hand-written."""
     import phsym as ph
-    from models.formation import formation_template
+    from phsym.models.formation import formation_template
 
     d = Path(tempfile.mkdtemp())
     gen = ph.generate_network_c(formation_template(), d)

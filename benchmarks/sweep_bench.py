@@ -18,7 +18,7 @@ sys.path.insert(0, str(HERE.parent))
 
 def main() -> None:
     import phsym as ph
-    from models.sweep import run_sweep
+    from phsym.models.sweep import run_sweep
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=16)

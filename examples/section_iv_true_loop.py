@@ -1,6 +1,6 @@
 """Section IV of the paper with the *true* closed loop of law (24) (exploratory).
 
-Simulates ``models.section_iv.scenario("line")`` and ``("triangle")`` -- plant (6) + law (24)
+Simulates ``phsym.models.section_iv.scenario("line")`` and ``("triangle")`` -- plant (6) + law (24)
 + extension (23), Table I/II, conventions' defaults -- with CVODES via ``phsym.simulate`` and
 prints the errors at t = 20, 40, 60 s. Run: ``python examples/section_iv_true_loop.py``.
 The full scenario machinery (TOML files, figures, summary.json) is issue 5.
@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 import phsym as ph
-from models.section_iv import GRAPHS, scenario
+from phsym.models.section_iv import GRAPHS, scenario
 
 TIMES = [0.0, 20.0, 40.0, 60.0]
 

@@ -1,4 +1,4 @@
-"""Model factories: textbook components (:mod:`models.components`) and, later, the paper's robots.
+"""Model factories: textbook components (:mod:`phsym.models.components`) and, later, the paper's robots.
 
 Every factory is a pure function returning a fresh :class:`phsym.PHSystem`.
 """

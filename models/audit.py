@@ -15,8 +15,8 @@ import numpy as np
 import sympy as sp
 
 import phsym as ph
-from models import paper
-from models.section_iv import table_values
+from phsym.models import paper
+from phsym.models.section_iv import table_values
 
 __all__ = ["Finding", "render", "run_audit"]
 

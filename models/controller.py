@@ -1,6 +1,6 @@
 """Each robot's controller of the paper as a :class:`phsym.controller.Controller`: law (24) with the
 reference integrator q* (7) and the dynamic extension z^d (23) of every incident edge, taken from
-the laws, signals and controller dynamics of :func:`models.paper.formation_truth` (the objects the
+the laws, signals and controller dynamics of :func:`phsym.models.paper.formation_truth` (the objects the
 audit checks; no second copy of the formulas).
 
 What robot i measures: its own position and heading (q_x, q_y, phi), and per incident edge j
@@ -16,8 +16,8 @@ from __future__ import annotations
 import sympy as sp
 
 import phsym as ph
-from models import paper
 from phsym.controller import Controller
+from phsym.models import paper
 
 __all__ = ["controller_values", "paper_controllers", "zstar_symbols"]
 
@@ -30,7 +30,7 @@ def zstar_symbols(M: int) -> list[tuple[sp.Symbol, sp.Symbol]]:
 def paper_controllers(incidence, law: str = "24", **options) -> tuple[Controller, ...]:
     """One :class:`Controller` per robot (``robot_1`` ... ``robot_N``) for the formation graph.
 
-    ``options`` go to :func:`models.paper.formation_truth` (friction, potential_kind,
+    ``options`` go to :func:`phsym.models.paper.formation_truth` (friction, potential_kind,
     feedforward). ``law="20"`` needs the relative velocities and is refused.
 
     Examples
@@ -100,7 +100,7 @@ def paper_controllers(incidence, law: str = "24", **options) -> tuple[Controller
 def controller_values(name: str) -> dict:
     """Numbers for every parameter of the Section IV ``"line"`` or ``"triangle"`` controllers:
     Table I, the Section IV gains, phi* = pi/2 and the scenario's z*."""
-    from models.section_iv import GRAPHS, table_values
+    from phsym.models.section_iv import GRAPHS, table_values
 
     if name not in GRAPHS:
         raise ph.ModelError(f"scenario {name!r}: expected one of {sorted(GRAPHS)}")

@@ -2,7 +2,7 @@
 
 The audit (``docs/audit.md``, T5) shows that the set where dH/dt = 0 of law (24) contains
 equilibria with an along-track formation error balanced by the qbar spring of (9). Three
-candidates, built from the objects of :mod:`models.paper` and within the paper's information
+candidates, built from the objects of :mod:`phsym.models.paper` and within the paper's information
 pattern (no velocities; own position and heading; neighbours' relative front-end positions; the
 controller's own states):
 
@@ -15,7 +15,7 @@ controller's own states):
   the others only the heading, the feed-forward and the formation terms.
 
 Each law is written in the robot's measurements (:func:`corrected_truth`, derived from
-:func:`models.paper.formation_truth` by removing the qbar-spring force where the candidate has
+:func:`phsym.models.paper.formation_truth` by removing the qbar-spring force where the candidate has
 none), its claimed pH form is built by phsym composition (:func:`corrected_claim`), and
 :func:`corrected_template` gives the graph-templated closed loop that the scenarios simulate.
 """
@@ -28,8 +28,8 @@ import numpy as np
 import sympy as sp
 
 import phsym as ph
-from models import paper
-from models.formation import formation_template
+from phsym.models import paper
+from phsym.models.formation import formation_template
 
 __all__ = [
     "CANDIDATES",
@@ -167,7 +167,7 @@ def corrected_truth(
 ) -> paper.Loop:
     """The true closed loop of candidate ``law``: plant (6, computed), reference integrators,
     extension (23) and the candidate law in each robot's measurements, in the coordinates
-    (qbar, pbar, zbar, z^d) of :func:`models.paper.formation_truth`.
+    (qbar, pbar, zbar, z^d) of :func:`phsym.models.paper.formation_truth`.
 
     Derived from the loop of law (24): robots without the qbar spring get the spring's force
     (at their measured position error) removed from their law; the field changes by the
@@ -255,7 +255,7 @@ def corrected_template(
 ) -> ph.NetworkTemplate:
     """The graph-templated true closed loop of candidate ``law``.
 
-    The kernels of law (24) (:func:`models.formation.formation_template`) with one more node
+    The kernels of law (24) (:func:`phsym.models.formation.formation_template`) with one more node
     state, ``spring`` (constant: 1 where the robot keeps the qbar spring of (9), 0 where it
     does not; set by :func:`initial_overrides`): the node's law gets ``(1 - spring)`` times
     minus the spring force at its measured position error (qbar + noise) added, which removes

@@ -2,8 +2,8 @@
 --corrections`` writes the report (``docs/corrections.md``) and its figures.
 
 Every status is computed here (nothing typed in): the checks reuse the audit's helpers
-(:mod:`models.audit`) on the candidates' true loops and pH forms (:mod:`models.corrections`),
-the objectives come from :func:`models.scenario.run_scenario`.
+(:mod:`phsym.models.audit`) on the candidates' true loops and pH forms (:mod:`phsym.models.corrections`),
+the objectives come from :func:`phsym.models.scenario.run_scenario`.
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ from pathlib import Path
 import sympy as sp
 
 import phsym as ph
-from models import audit, corrections, paper
-from models.audit import Finding, finding_block
-from models.section_iv import table_values
+from phsym.models import audit, corrections, paper
+from phsym.models.audit import Finding, finding_block
+from phsym.models.section_iv import table_values
 
 __all__ = ["SCENARIOS", "check_candidates", "render", "run_corrections", "write_figures"]
 
@@ -533,7 +533,7 @@ def simulate_all(laws=("24", *corrections.LAWS)) -> dict[tuple[str, str], object
     """Every scenario of :data:`SCENARIOS` under every law (the runs, keyed (law, scenario)),
     and candidate (d) on the line and the triangle with :data:`TUNED` (keyed
     ``("corrected_d", "line, kf_x=10")``)."""
-    from models.scenario import load_scenario, run_scenario
+    from phsym.models.scenario import load_scenario, run_scenario
 
     runs: dict[tuple[str, str], object] = {
         (law, name): run_scenario(load_scenario(name, [f'law="{law}"'])) for law in laws for name in SCENARIOS
@@ -556,7 +556,7 @@ def run_corrections(simulate: bool = True) -> dict:
 
 def write_figures(runs: dict, directory: Path) -> list[Path]:
     """Per candidate: the line and triangle signals and the ring-failure trajectories."""
-    from models import figures
+    from phsym.models import figures
 
     directory.mkdir(parents=True, exist_ok=True)
     written = []

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.scenario import Run
+from phsym.models.scenario import Run
 
 __all__ = [
     "BAND",
@@ -75,7 +75,7 @@ def _desired(run: Run) -> np.ndarray:
 
 
 #: The objectives' tolerance: an error within 1 % of its target (as in
-#: :func:`models.scenario.run_scenario`, which computes the met-at times on the 1 ms grid).
+#: :func:`phsym.models.scenario.run_scenario`, which computes the met-at times on the 1 ms grid).
 BAND = 0.01
 #: Above this many robots or edges the error plots show the max and median over them.
 MANY = 50

@@ -3,10 +3,10 @@ law (12) and the front-end coupling input) and one edge kernel (the spring of (2
 dynamic extension (23) of law (24)), for any graph and any N without symbolic work per robot.
 
 The node kernel is derived from the computed single-robot closed loop
-(:func:`models.paper.heading_velocity_truth`), the edge kernel from the laws, controller
-dynamics and measurements of :func:`models.paper.formation_truth` on two robots and one edge:
+(:func:`phsym.models.paper.heading_velocity_truth`), the edge kernel from the laws, controller
+dynamics and measurements of :func:`phsym.models.paper.formation_truth` on two robots and one edge:
 no formula of the paper is written a second time here. The unrolled
-:meth:`phsym.Network.assemble` of this template equals :func:`models.paper.formation_truth` on
+:meth:`phsym.Network.assemble` of this template equals :func:`phsym.models.paper.formation_truth` on
 every graph (tested).
 """
 
@@ -18,7 +18,7 @@ from functools import cache
 import sympy as sp
 
 import phsym as ph
-from models import paper
+from phsym.models import paper
 
 __all__ = ["LAWS", "formation_network", "formation_template"]
 
@@ -68,13 +68,13 @@ def formation_template(
     z^d_j' = K^c (zbar_j - K^d z^d_j) (23); w_j = K^f zbar_j + D^f K^c (zbar_j - K^d z^d_j) (24)
     or K^f zbar_j + D^f zbar_j' (20). Energy: H of (15) per robot plus (25) per edge.
 
-    Every formula is taken from the objects of :mod:`models.paper`, none is written here: the
-    robot's field from :func:`models.paper.heading_velocity_truth` (plant (6) with law (12)), its
-    input map from :func:`models.paper.wheeled_robot`, the edge force w, the edge's controller
+    Every formula is taken from the objects of :mod:`phsym.models.paper`, none is written here: the
+    robot's field from :func:`phsym.models.paper.heading_velocity_truth` (plant (6) with law (12)), its
+    input map from :func:`phsym.models.paper.wheeled_robot`, the edge force w, the edge's controller
     dynamics (23), the reference integrator q*' and the front-end velocity from the laws,
-    controller dynamics and measurement map of :func:`models.paper.formation_truth` on two
-    robots and one edge, the energies from :func:`models.paper.heading_velocity_claim` and
-    :func:`models.paper.edge_coupling`.
+    controller dynamics and measurement map of :func:`phsym.models.paper.formation_truth` on two
+    robots and one edge, the energies from :func:`phsym.models.paper.heading_velocity_claim` and
+    :func:`phsym.models.paper.edge_coupling`.
 
     ``references=True`` adds each robot's reference point q* (``ref_x, ref_y``,
     q*' = v_f* (cos phi, sin phi)) as monitored node states, so that absolute positions
@@ -171,7 +171,7 @@ def formation_template(
 def formation_network(graph, **options) -> ph.Network:
     """``formation_template(**options)`` on ``graph`` (a :class:`phsym.Graph`, an incidence
     matrix or a networkx graph), with the paper's graph checks
-    (:func:`models.paper.check_formation_graph`: warns for a disconnected graph and for a cyclic
+    (:func:`phsym.models.paper.check_formation_graph`: warns for a disconnected graph and for a cyclic
     graph that is not a ring)."""
     g = graph if isinstance(graph, ph.Graph) else ph.Graph.from_incidence(graph)
     paper.check_formation_graph(g)

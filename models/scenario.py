@@ -4,10 +4,10 @@ driver behind ``phsym simulate`` / ``phsym reproduce``.
 A scenario names a graph, the law and the conventions' options, Table I/II values, gains,
 z*, the horizon and the integrator; optional tables add measurement noise (sample and hold)
 and a robot failure (the robot stops, its edges drop). The closed loop is the *true* loop of
-the law (:func:`models.formation.formation_template`, graph-templated, equal to
-:func:`models.paper.formation_truth`), not the paper's claimed (26). With ``controller = "sil"``
+the law (:func:`phsym.models.formation.formation_template`, graph-templated, equal to
+:func:`phsym.models.paper.formation_truth`), not the paper's claimed (26). With ``controller = "sil"``
 the law runs instead as each robot's compiled controller at ``controller_rate`` Hz, in the loop
-with the simulated plant (:func:`models.sil.run_scenario_sil`).
+with the simulated plant (:func:`phsym.models.sil.run_scenario_sil`).
 
 Every key is checked: unknown keys, wrong types and out-of-range values raise
 :class:`ScenarioError` naming the key.
@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 
 import phsym as ph
-from models import corrections, paper
-from models.formation import LAWS, formation_template
+from phsym.models import corrections, paper
+from phsym.models.formation import LAWS, formation_template
 
 __all__ = [
     "SCENARIO_DIR",
@@ -732,9 +732,9 @@ def run_scenario(sc: Scenario, progress: bool = False) -> Run:
     "Met at" is the first grid time from which the error stays within 1 % of the target
     (conventions) to the end, for every robot (heading, velocity) or edge (formation) in
     the network at that time; None if the final sample violates it. ``controller = "sil"``
-    runs :func:`models.sil.run_scenario_sil` instead."""
+    runs :func:`phsym.models.sil.run_scenario_sil` instead."""
     if sc.controller == "sil":
-        from models.sil import run_scenario_sil  # models.sil uses this module's Run
+        from phsym.models.sil import run_scenario_sil  # phsym.models.sil uses this module's Run
 
         return run_scenario_sil(sc)
     need, avail = memory_estimate(sc), _available_memory()
@@ -954,7 +954,7 @@ def summary(run: Run) -> dict:
             ]
         row["H"] = _finite(run.signals["H"][k], f"samples[{j}].H", flagged)
         samples.append(row)
-    from models.summary_schema import header  # schema version and units (models/schemas/)
+    from phsym.models.summary_schema import header  # schema version and units (models/schemas/)
 
     doc: dict[str, Any] = {
         **header(),

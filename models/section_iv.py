@@ -15,7 +15,7 @@ import numpy as np
 import sympy as sp
 
 import phsym as ph
-from models import paper
+from phsym.models import paper
 
 __all__ = ["GRAPHS", "Scenario", "physical_signals", "plot", "scenario", "simulate", "table_values"]
 

@@ -17,10 +17,10 @@ import numpy as np
 import sympy as sp
 
 import phsym as ph
-from models import paper
-from models.controller import controller_values, paper_controllers, zstar_symbols
-from models.section_iv import GRAPHS, TABLE_I, physical_signals
-from models.section_iv import simulate as continuous
+from phsym.models import paper
+from phsym.models.controller import controller_values, paper_controllers, zstar_symbols
+from phsym.models.section_iv import GRAPHS, TABLE_I, physical_signals
+from phsym.models.section_iv import simulate as continuous
 
 __all__ = [
     "SilRun",
@@ -126,7 +126,7 @@ def simulate_sil(
     B : Matrix
         The formation graph's incidence matrix (N x M).
     values : mapping name -> float
-        Table I, the gains and ``phi_star`` by name (the names of :func:`models.paper.params`).
+        Table I, the gains and ``phi_star`` by name (the names of :func:`phsym.models.paper.params`).
     zstar : M pairs
         The desired relative front-end positions.
     initial : N triples
@@ -134,7 +134,7 @@ def simulate_sil(
     dt, t_final : float
         Sampling period and horizon, both multiples of ``grid``.
     options : mapping
-        ``friction``, ``potential_kind``, ``feedforward`` for :func:`models.paper.formation_truth`
+        ``friction``, ``potential_kind``, ``feedforward`` for :func:`phsym.models.paper.formation_truth`
         (the controllers) and ``friction`` for the plant.
     real, method
         The controllers' C real type and discretisation (:func:`phsym.generate_controller_c`).
@@ -237,16 +237,16 @@ _METHODS = {
 
 
 def run_scenario_sil(sc, directory: str | Path | None = None):
-    """A scenario with ``controller = "sil"`` as a :class:`models.scenario.Run`: the plant (6)
+    """A scenario with ``controller = "sil"`` as a :class:`phsym.models.scenario.Run`: the plant (6)
     under each robot's compiled controller at ``controller_rate`` Hz (:func:`simulate_sil`, with
     the scenario's noise), sampled every ``sample_dt``; the objectives on the 1 ms grid as
-    :func:`models.scenario.run_scenario` evaluates them. ``H`` is the closed-loop storage of the
+    :func:`phsym.models.scenario.run_scenario` evaluates them. ``H`` is the closed-loop storage of the
     scenario's template at the SIL state (controller states held); ``dHdt`` is its difference
     quotient over the 1 ms grid interval before each sample (the controller states jump at the
     samples), not the continuous-time dH/dt -- a note in the run says so."""
     import time
 
-    from models.scenario import GRID, Run
+    from phsym.models.scenario import GRID, Run
 
     start = time.perf_counter()
     g = sc.graph_obj
@@ -325,7 +325,7 @@ def run_scenario_sil(sc, directory: str | Path | None = None):
 
 
 def compare_runs(sil, continuous) -> dict:
-    """Largest ``|SIL - continuous time|`` over the samples of two :class:`models.scenario.Run` of
+    """Largest ``|SIL - continuous time|`` over the samples of two :class:`phsym.models.scenario.Run` of
     one scenario, per signal group (``q``, ``phi``, ``v_f``, ``z``), and both runs' met times."""
     out = {}
     for group, keys in (("q", ("q_x", "q_y")), ("phi", ("phi",)), ("v_f", ("v_f",)), ("z", ("z_x", "z_y"))):
@@ -343,7 +343,7 @@ def compare_runs(sil, continuous) -> dict:
 
 
 def plot_runs(sil, continuous, path: str | Path) -> None:
-    """phi, v_f and z_x of a SIL :class:`models.scenario.Run` against the continuous-time run,
+    """phi, v_f and z_x of a SIL :class:`phsym.models.scenario.Run` against the continuous-time run,
     and the largest difference over time."""
     from matplotlib.figure import Figure  # no pyplot: the caller's backend is left alone
 
@@ -384,7 +384,7 @@ def run_sil(
     """Run the Section IV ``"line"`` or ``"triangle"`` with each robot's compiled controller at
     period ``dt`` (Table II initial state, p(0) = 0). ``noise_std`` adds Gaussian errors (fixed
     ``seed``) to every measured position, drawn at every sample, as the scenario's noise does."""
-    from models.section_iv import TABLE_II
+    from phsym.models.section_iv import TABLE_II
 
     B, zstar = GRAPHS[name]
     N, M = B.shape
@@ -490,7 +490,7 @@ def plot_sil(runs: list[SilRun], reference: dict, path: str | Path) -> None:
 def main(out: str | Path = "docs/figures/sil_line.png", name: str = "line", t_final: float = 60.0) -> dict:
     """Write the SIL figure (100 Hz and 1 kHz against continuous time) and return the errors.
 
-    ``python -m models.sil`` regenerates ``docs/figures/sil_line.png``.
+    ``python -m phsym.models.sil`` regenerates ``docs/figures/sil_line.png``.
     """
     ref = physical_signals(name, continuous(name, t_final=t_final, dt_out=0.001))
     runs = [run_sil(name, 0.01, t_final), run_sil(name, 0.001, t_final)]
@@ -503,7 +503,7 @@ def main(out: str | Path = "docs/figures/sil_line.png", name: str = "line", t_fi
     return errors
 
 
-RECORD_COMMAND = "python -m models.sil record tests/data/sil_line_records.txt"
+RECORD_COMMAND = "python -m phsym.models.sil record tests/data/sil_line_records.txt"
 
 
 def record_line(path: str | Path, t_final: float = 1.0, noise_std: float = 1e-3, seed: int = 0) -> Path:
@@ -513,7 +513,7 @@ def record_line(path: str | Path, t_final: float = 1.0, noise_std: float = 1e-3,
     text gives back the exact doubles). The first nine columns are the input records of the
     generated test driver, the last three what the ctypes build returned."""
     B, zstar = GRAPHS["line"]
-    from models.section_iv import TABLE_II
+    from phsym.models.section_iv import TABLE_II
 
     values = controller_values_plant() | {s.name: float(v) for s, v in controller_values("line").items()}
     initial = list(zip(TABLE_II["q_x"], TABLE_II["q_y"], TABLE_II["phi"], strict=True))

@@ -1,6 +1,6 @@
 """The ``summary.json`` document's version, units and JSON Schema.
 
-:func:`models.scenario.summary` starts every document with :func:`header`; the schema file
+:func:`phsym.models.scenario.summary` starts every document with :func:`header`; the schema file
 ``models/schemas/summary.schema.json`` (installed as package data) describes the whole
 document and :func:`validate` checks one against it (needs the ``jsonschema`` package).
 

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 import phsym as ph
-from models.scenario import load_scenario, run_scenario, scenario_path
+from phsym.models.scenario import load_scenario, run_scenario, scenario_path
 
 __all__ = ["plot_sweep", "run_sweep", "scenario_case", "write_table"]
 

@@ -60,7 +60,7 @@ def state_labels(system: Any) -> dict[str, list[Any]]:
     Examples
     --------
     >>> import phsym as ph
-    >>> from models.components import mass, spring
+    >>> from phsym.models.components import mass, spring
     >>> net = ph.network(ph.line_incidence(2), nodes=mass("m"), edges=spring("s"),
     ...                  node_port="force", edge_port="in", unrolled=True)
     >>> state_labels(net)

@@ -253,7 +253,7 @@ class CasadiModel:
 
     Examples
     --------
-    >>> from models.components import mass_spring_damper
+    >>> from phsym.models.components import mass_spring_damper
     >>> model = to_casadi(mass_spring_damper())   # params (m, k, c)
     >>> model.y.name_in(), model.y.name_out(), model.output_labels
     (['x', 'u', 'p'], ['y'], ('y_force',))
@@ -375,7 +375,7 @@ def to_casadi(system: PHSystem | VectorField, prefix: str | None = None) -> Casa
 
     Examples
     --------
-    >>> from models.components import mass_spring_damper
+    >>> from phsym.models.components import mass_spring_damper
     >>> model = to_casadi(mass_spring_damper())
     >>> model.f.name_in(), model.f.name_out()
     (['x', 'u', 'p'], ['xdot'])

@@ -139,7 +139,7 @@ def generate_c(
     Examples
     --------
     >>> import tempfile
-    >>> from models.components import mass_spring_damper
+    >>> from phsym.models.components import mass_spring_damper
     >>> gen = generate_c(mass_spring_damper(), tempfile.mkdtemp(), params=[1, 1, 0.1], x0=[1, 0])
     >>> sorted(p.name for p in gen.files)
     ['mass_spring_damper.c', 'mass_spring_damper.h', 'mass_spring_damper_kernels.c', \

@@ -101,7 +101,7 @@ class Derivation:
         --------
         >>> import dataclasses
         >>> import phsym as ph
-        >>> from models.components import mass_spring_damper
+        >>> from phsym.models.components import mass_spring_damper
         >>> msd = mass_spring_damper()
         >>> heavy = ph.substitute(msd, {msd.params[0]: 2})
         >>> heavy.derivation.reproduces(heavy)
@@ -430,7 +430,7 @@ def interconnect(
     --------
     >>> import sympy as sp
     >>> import phsym as ph
-    >>> from models.components import mass, spring
+    >>> from phsym.models.components import mass, spring
     >>> m1, s = mass("m1"), spring("s")
     >>> sys = ph.interconnect(m1, s, connections=[(m1.port("force"), s.port("in"))])
     >>> sys.J
@@ -592,7 +592,7 @@ def add_damper(
     --------
     >>> import sympy as sp
     >>> import phsym as ph
-    >>> from models.components import mass
+    >>> from phsym.models.components import mass
     >>> c = sp.Symbol("c", positive=True)
     >>> m1 = mass("m1")
     >>> damped = ph.add_damper(m1, m1.port("force"), [[c]], params=(c,))
@@ -671,7 +671,7 @@ def rename(system: PHSystem, suffix: str, name: str | None = None) -> PHSystem:
 
     Examples
     --------
-    >>> from models.components import mass
+    >>> from phsym.models.components import mass
     >>> rename(mass("m"), "2").states
     (p_2,)
     """
@@ -725,7 +725,7 @@ def network(
     Examples
     --------
     >>> import phsym as ph
-    >>> from models.components import mass, spring
+    >>> from phsym.models.components import mass, spring
     >>> chain = ph.network(ph.line_incidence(3), nodes=mass("m"), edges=spring("s"),
     ...                    node_port="force", edge_port="in")
     >>> chain.states
@@ -831,7 +831,7 @@ def substitute(system: PHSystem, values: Mapping[sp.Symbol, Any], name: str | No
     --------
     >>> import sympy as sp
     >>> import phsym as ph
-    >>> from models.components import mass_spring_damper
+    >>> from phsym.models.components import mass_spring_damper
     >>> msd = mass_spring_damper()
     >>> m, k, c = msd.params
     >>> ph.substitute(msd, {m: 2, k: 3}).params
@@ -903,7 +903,7 @@ def change_coordinates(
     --------
     >>> import sympy as sp
     >>> import phsym as ph
-    >>> from models.components import mass_spring_damper
+    >>> from phsym.models.components import mass_spring_damper
     >>> msd = mass_spring_damper()
     >>> q, p = msd.states
     >>> Q, P = sp.symbols("Q P", real=True)

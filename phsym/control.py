@@ -38,7 +38,7 @@ def output_names(system: PHSystem) -> list[str]:
 
     Examples
     --------
-    >>> from models.components import mass_spring_damper
+    >>> from phsym.models.components import mass_spring_damper
     >>> output_names(mass_spring_damper())
     ['y_force']
     """
@@ -85,7 +85,7 @@ def to_control(
     Examples
     --------
     >>> import control
-    >>> from models.components import mass_spring_damper
+    >>> from phsym.models.components import mass_spring_damper
     >>> msd = to_control(mass_spring_damper(), {"m": 1.0, "k": 4.0, "c": 0.5})
     >>> msd.state_labels, msd.input_labels, msd.output_labels
     (['q', 'p'], ['u_force'], ['y_force'])

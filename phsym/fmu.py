@@ -220,7 +220,7 @@ def export_fmu(
     Examples
     --------
     >>> import tempfile, zipfile
-    >>> from models.components import mass_spring_damper
+    >>> from phsym.models.components import mass_spring_damper
     >>> d = tempfile.mkdtemp()
     >>> fmu = export_fmu(mass_spring_damper(), f"{d}/msd.fmu", params={"m": 1, "k": 1, "c": 0.1})
     >>> [v.name for v in fmu.variables]

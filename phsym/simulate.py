@@ -606,7 +606,7 @@ class SimulationResult:
 
         Examples
         --------
-        >>> from models.components import mass_spring_damper
+        >>> from phsym.models.components import mass_spring_damper
         >>> msd = {"m": 1, "k": 1, "c": 0.5}
         >>> res = simulate(mass_spring_damper(), [1.0, 0.0], [0.0, 0.5, 1.0], params=msd)
         >>> ds = res.to_xarray()
@@ -626,7 +626,7 @@ class SimulationResult:
 
         Examples
         --------
-        >>> from models.components import mass_spring_damper
+        >>> from phsym.models.components import mass_spring_damper
         >>> msd = {"m": 1, "k": 1, "c": 0.5}
         >>> res = simulate(mass_spring_damper(), [1.0, 0.0], [0.0, 0.5, 1.0], params=msd)
         >>> list(res.to_dataframe().columns)
@@ -674,7 +674,7 @@ def simulate(
 
     Examples
     --------
-    >>> from models.components import mass_spring_damper
+    >>> from phsym.models.components import mass_spring_damper
     >>> res = simulate(mass_spring_damper(), [1.0, 0.0], [0.0, 1.0, 2.0], params={"m": 1, "k": 1, "c": 0.5})
     >>> bool(res.H[-1] < res.H[0])
     True

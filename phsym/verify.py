@@ -669,7 +669,7 @@ def verify(
 
     Examples
     --------
-    >>> from models.components import mass_spring_damper
+    >>> from phsym.models.components import mass_spring_damper
     >>> res = verify(mass_spring_damper())
     >>> res.status
     <Status.PROVED: 'proved'>
@@ -918,7 +918,7 @@ def match(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol] = ()) -> s
     Examples
     --------
     >>> import sympy as sp
-    >>> from models.components import mass_spring_damper
+    >>> from phsym.models.components import mass_spring_damper
     >>> msd = mass_spring_damper()
     >>> q, p = msd.states; m, k, c = msd.params; (u,) = msd.inputs
     >>> match([p/m, -k*q - c*p/m + u], msd).T
@@ -986,7 +986,7 @@ def verify_match(
     Examples
     --------
     >>> import sympy as sp
-    >>> from models.components import mass_spring_damper
+    >>> from phsym.models.components import mass_spring_damper
     >>> msd = mass_spring_damper()
     >>> q, p = msd.states; m, k, c = msd.params; (u,) = msd.inputs
     >>> verify_match([p/m, -k*q - c*p/m + u], msd).status

@@ -23,14 +23,14 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 def _every_summary_is_valid(monkeypatch):
     """Every summary.json document the pipeline builds during a test (``phsym simulate``,
     ``reproduce``, ...) is validated against models/schemas/summary.schema.json as written."""
-    import models.scenario
-    from models.summary_schema import validate
+    import phsym.models.scenario
+    from phsym.models.summary_schema import validate
 
-    build = models.scenario.summary
+    build = phsym.models.scenario.summary
 
     def checked(run):
         doc = build(run)
         validate(json.loads(json.dumps(doc)))
         return doc
 
-    monkeypatch.setattr(models.scenario, "summary", checked)
+    monkeypatch.setattr(phsym.models.scenario, "summary", checked)

@@ -13,8 +13,8 @@ from concurrent.futures import ProcessPoolExecutor
 import pytest
 
 import phsym as ph
-from models.components import mass_spring_damper
 from phsym.build import MANIFEST, is_verified
+from phsym.models.components import mass_spring_damper
 
 pytestmark = pytest.mark.skipif(
     shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler on this machine"

@@ -13,8 +13,8 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.components import mass_spring_damper
 from phsym.codegen import _STATUS
+from phsym.models.components import mass_spring_damper
 from phsym.networks.c_code import _NET_STATUS
 
 needs_cc = pytest.mark.skipif(
@@ -50,7 +50,7 @@ def test_system_header_lists_layout_parameters_and_status_codes(tmp_path):
 
 
 def test_network_header_lists_layout_parameters_and_status_codes(tmp_path):
-    from models.formation import formation_template
+    from phsym.models.formation import formation_template
 
     t = formation_template("24")
     h = ph.generate_network_c(t, tmp_path).header.read_text()

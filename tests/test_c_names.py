@@ -15,8 +15,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import phsym as ph
-from models.components import mass_spring_damper
 from phsym.cnames import c_comment, c_identifier, c_string, check_c_identifier, unique_identifiers
+from phsym.models.components import mass_spring_damper
 
 needs_cc = pytest.mark.skipif(
     shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler on this machine"

@@ -9,9 +9,9 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.components import dc_motor, mass_spring_damper
-from models.paper import rigid_body_robot
 from phsym.control import output_names
+from phsym.models.components import dc_motor, mass_spring_damper
+from phsym.models.paper import rigid_body_robot
 
 
 def _multiport() -> ph.PHSystem:

@@ -35,7 +35,7 @@ def _run_module(*args: str) -> subprocess.CompletedProcess:
 def test_python_dash_m():
     out = _run_module("--version")
     assert out.returncode == 0 and out.stdout.strip() == f"phsym {phsym.__version__}"
-    out = _run_module("verify", "models.components:mass_spring_damper")
+    out = _run_module("verify", "phsym.models.components:mass_spring_damper")
     assert out.returncode == 0 and "PROVED" in out.stdout
     out = _run_module()  # no subcommand: a usage error
     assert out.returncode == USAGE and "usage: phsym" in out.stderr
@@ -45,7 +45,7 @@ def test_python_dash_m():
 def chatty(tmp_path):
     f = tmp_path / "chatty.py"
     f.write_text(
-        "import logging\nfrom models.components import mass_spring_damper\n"
+        "import logging\nfrom phsym.models.components import mass_spring_damper\n"
         "log = logging.getLogger('phsym.chatty')\n"
         "def model():\n"
         "    log.debug('debug-line'); log.info('info-line'); log.warning('warning-line')\n"
@@ -77,7 +77,7 @@ def test_verbosity_goes_through_logging(capsys, chatty, flags, shown, hidden):
 
 def test_quiet_and_verbose_exclude_each_other(capsys):
     with pytest.raises(SystemExit) as exc:
-        main(["-q", "-v", "verify", "models.components:mass_spring_damper"])
+        main(["-q", "-v", "verify", "phsym.models.components:mass_spring_damper"])
     assert exc.value.code == USAGE
     assert "not allowed with argument" in capsys.readouterr().err
 

@@ -6,7 +6,7 @@ import networkx as nx
 import sympy as sp
 
 import phsym as ph
-from models.components import dc_motor, mass, mass_spring_damper, spring
+from phsym.models.components import dc_motor, mass, mass_spring_damper, spring
 
 
 def test_coordinate_change_transforms_dynamics_exactly():

@@ -7,7 +7,7 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.components import mass_spring_damper, spring
+from phsym.models.components import mass_spring_damper, spring
 
 ct = pytest.importorskip("control")
 

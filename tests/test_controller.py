@@ -14,7 +14,6 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.controller import controller_values, paper_controllers
 from phsym.controller import (
     ARM_LINUX_TARGET,
     ARM_TARGET,
@@ -28,6 +27,7 @@ from phsym.controller import (
     elf_info,
     generate_controller_c,
 )
+from phsym.models.controller import controller_values, paper_controllers
 
 
 def _pd():
@@ -123,7 +123,7 @@ def test_nonlinear_state_equation_refused():
 
 def test_paper_law_is_the_audit_law():
     """The controller's law is formation_truth's law with zbar = -b rel - z*, zd states."""
-    from models import paper
+    from phsym.models import paper
 
     B = ph.line_incidence(3)
     loop = paper.formation_truth(B, "24")
@@ -268,7 +268,7 @@ RECORDS = ROOT / "tests" / "data" / "sil_line_records.txt"
 
 def _recorded():
     """The measurement sequence of a SIL run of the line (tests/data/sil_line_records.txt, from
-    models.sil.record_line): the driver's input rows and the outputs the ctypes build gave."""
+    phsym.models.sil.record_line): the driver's input rows and the outputs the ctypes build gave."""
     table = np.loadtxt(RECORDS, comments="#")
     rows = [(int(r[0]), float(r[1]), [float(v) for v in r[2:9]]) for r in table]
     return rows, table[:, 9:]

@@ -1,7 +1,7 @@
 """The candidate corrections of issue 18 (models/corrections.py) and their report
 (docs/corrections.md, written by ``phsym audit --corrections``).
 
-References: the closed loops are checked against models.paper.formation_truth (the paper's
+References: the closed loops are checked against phsym.models.paper.formation_truth (the paper's
 law (24), eq. (24), computed from the measurements) and against each other; the report is
 regenerated and compared."""
 
@@ -14,8 +14,8 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models import corrections, paper
-from models.scenario import ScenarioError, load_scenario, run_scenario
+from phsym.models import corrections, paper
+from phsym.models.scenario import ScenarioError, load_scenario, run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "corrections.md"
@@ -24,7 +24,7 @@ DOC = ROOT / "docs" / "corrections.md"
 def test_checks_of_the_report_are_up_to_date():
     """Every symbolic verdict of docs/corrections.md on the line of 3 (and the graph-free ones)
     is recomputed; the ring of 3 and the simulations are in the slow test."""
-    from models.corrections_report import check_candidates, check_rows
+    from phsym.models.corrections_report import check_candidates, check_rows
 
     text = DOC.read_text()
     rows = check_rows(check_candidates(graphs=("line3",)))
@@ -34,7 +34,7 @@ def test_checks_of_the_report_are_up_to_date():
 
 @pytest.mark.slow
 def test_report_is_up_to_date():
-    from models.corrections_report import render, run_corrections
+    from phsym.models.corrections_report import render, run_corrections
 
     assert DOC.read_text() == render(run_corrections()), "run: phsym audit --corrections"
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import phsym as ph
-from models.components import mass_spring_damper
+from phsym.models.components import mass_spring_damper
 
 T = np.arange(0, 0.0105, 1e-3)
 

@@ -1,5 +1,5 @@
 """The API reference (``docs/api``, Sphinx) builds with warnings as errors and has a page for
-every public name of ``phsym.__all__`` and for every module of the ``models`` package."""
+every public name of ``phsym.__all__`` and for every module of the ``phsym.models`` package."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-import models
 import phsym
+from phsym import models
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -41,8 +41,8 @@ def test_every_public_name_has_a_page(html):
 def test_every_models_module_has_a_page(html):
     mods = [m.name for m in pkgutil.iter_modules(models.__path__)]
     assert "paper" in mods and "figures" in mods
-    missing = [m for m in mods if not (html / "generated" / f"models.{m}.html").is_file()]
-    assert not missing, f"no API page for models.{missing}"
+    missing = [m for m in mods if not (html / "generated" / f"phsym.models.{m}.html").is_file()]
+    assert not missing, f"no API page for phsym.models.{missing}"
 
 
 def test_a_page_carries_its_docstring(html):

@@ -10,7 +10,7 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.components import mass, mass_spring_damper, spring
+from phsym.models.components import mass, mass_spring_damper, spring
 
 q, p = sp.symbols("q p", real=True)
 m, k, c = sp.symbols("m k c", positive=True)

@@ -19,7 +19,7 @@ def load(name: str):
 
 def test_section_iv_true_loop_settles_on_the_T5_equilibria(capsys):
     ex = load("section_iv_true_loop")
-    from models.section_iv import GRAPHS
+    from phsym.models.section_iv import GRAPHS
 
     for name, res in ex.run().items():
         B = np.array(GRAPHS[name][0], dtype=float)

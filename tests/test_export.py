@@ -10,7 +10,7 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.components import mass_spring_damper
+from phsym.models.components import mass_spring_damper
 
 needs_cc = pytest.mark.skipif(
     shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler on this machine"

@@ -11,8 +11,8 @@ import pytest
 from matplotlib.colors import to_rgba
 from matplotlib.patches import Polygon, Rectangle
 
-from models import figures
-from models.scenario import load_scenario, run_scenario
+from phsym.models import figures
+from phsym.models.scenario import load_scenario, run_scenario
 
 PHI_STAR, V_STAR = np.pi / 2, 0.2
 ZSTAR = [(0.4, 0.0), (0.3, 0.4)]  # lengths 0.4 and 0.5: two different 1 % levels
@@ -174,7 +174,8 @@ def test_many_robots_show_the_max_and_median(tmp_path):
 
 
 def test_the_docstring_examples_run():
-    """``models`` is not in pytest's doctest paths (``testpaths``): run this module's here."""
+    """``phsym.models`` (the ``models/`` folder) is not in pytest's doctest paths (``testpaths``):
+    run this module's here."""
     import doctest
 
     res = doctest.testmod(figures, optionflags=doctest.NORMALIZE_WHITESPACE)

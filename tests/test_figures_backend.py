@@ -39,7 +39,7 @@ SCRIPT = textwrap.dedent(
     import numpy as np
     import matplotlib
     matplotlib.use("svg")  # the caller's choice, which plotting must not change
-    from models import figures, section_iv
+    from phsym.models import figures, section_iv
 
     out = sys.argv[1]
     t = np.linspace(0, 2, 21)

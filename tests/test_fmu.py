@@ -28,9 +28,9 @@ import sympy as sp
 from fmpy.validation import validate_fmu
 
 import phsym as ph
-from models import section_iv
-from models.components import mass_spring_damper
-from models.formation import formation_template
+from phsym.models import section_iv
+from phsym.models.components import mass_spring_damper
+from phsym.models.formation import formation_template
 
 pytestmark = pytest.mark.skipif(
     shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler on this machine"

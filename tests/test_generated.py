@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import phsym as ph
-from models.section_iv import scenario
 from phsym.cli import generate_scenarios
+from phsym.models.section_iv import scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"
@@ -80,8 +80,8 @@ def test_generated_network_is_up_to_date(tmp_path):
 def test_generated_network_main_runs_a_ring_without_python(tmp_path):
     """The templated C's own main (graph, parameters and x0 from stdin) on a ring of 12 robots
     against the same library through ctypes: the same trajectory to 1e-12."""
-    from models.formation import formation_template
-    from models.section_iv import table_values
+    from phsym.models.formation import formation_template
+    from phsym.models.section_iv import table_values
 
     d = GENERATED / "network"
     exe = ph.compile_c(

@@ -58,8 +58,8 @@ def test_bit_identical_and_optimisation_independent(name, tmp_path):
 
 def _network_input(n: int) -> str:
     """A ring of n robots near the Section IV operating point, as the network main reads it."""
-    from models.formation import formation_template
-    from models.section_iv import table_values
+    from phsym.models.formation import formation_template
+    from phsym.models.section_iv import table_values
 
     net = formation_template("24").on(ph.Graph.ring(n))
     vals = {s.name: float(v) for s, v in table_values().items()}

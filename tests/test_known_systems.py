@@ -12,7 +12,7 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.components import dc_motor, mass, mass_spring_damper, series_rlc, spring
+from phsym.models.components import dc_motor, mass, mass_spring_damper, series_rlc, spring
 
 
 def zero(e) -> bool:

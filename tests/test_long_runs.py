@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import phsym as ph
-from models import paper, section_iv
-from models.formation import formation_template
+from phsym.models import paper, section_iv
+from phsym.models.formation import formation_template
 
 pytestmark = [
     pytest.mark.slow,
@@ -28,7 +28,7 @@ def _values(names):
 def test_true_loop_ring_of_6_for_an_hour(method):
     """The true loop of law (24) on a ring of 6 (ring_N layout): finite throughout, H bounded
     by its initial value, the headings and velocities converged, the formation at rest."""
-    from models.scenario import initial_state, load_scenario
+    from phsym.models.scenario import initial_state, load_scenario
 
     net = formation_template().on(ph.Graph.ring(6))
     x0 = initial_state(load_scenario("ring_N", ["robots=6"]), net)

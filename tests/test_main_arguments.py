@@ -14,7 +14,7 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.components import mass_spring_damper
+from phsym.models.components import mass_spring_damper
 
 ROOT = Path(__file__).resolve().parents[1]
 needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed for UBSan")

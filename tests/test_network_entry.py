@@ -15,7 +15,7 @@ import scipy.sparse
 import sympy as sp
 
 import phsym as ph
-from models.components import mass, spring
+from phsym.models.components import mass, spring
 
 needs_cc = pytest.mark.skipif(
     shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler on this machine"

@@ -15,8 +15,8 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.components import mass, spring
-from models.formation import formation_template
+from phsym.models.components import mass, spring
+from phsym.models.formation import formation_template
 
 needs_cc = pytest.mark.skipif(
     shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler on this machine"

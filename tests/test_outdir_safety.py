@@ -41,12 +41,12 @@ def listed(d: Path) -> list[str]:
 @pytest.fixture
 def no_run(monkeypatch):
     """Fail the test if a simulation starts: the --out checks must come first."""
-    import models.scenario
+    import phsym.models.scenario
 
     def refuse(*args, **kwargs):
         raise AssertionError("the simulation started before --out was checked")
 
-    monkeypatch.setattr(models.scenario, "run_scenario", refuse)
+    monkeypatch.setattr(phsym.models.scenario, "run_scenario", refuse)
 
 
 @pytest.mark.parametrize("out", [".", "", "..", "/", "./", "sub/..", "sub/."])
@@ -408,6 +408,6 @@ def test_an_internal_error_has_its_own_code(monkeypatch, capsys):
         raise RuntimeError("a bug in phsym")
 
     monkeypatch.setattr(phsym.cli, "verify", boom)
-    assert main(["verify", "models.components:mass_spring_damper"]) == CRASHED
+    assert main(["verify", "phsym.models.components:mass_spring_damper"]) == CRASHED
     err = capsys.readouterr().err
     assert "Traceback" in err and "RuntimeError: a bug in phsym" in err and "internal error" in err

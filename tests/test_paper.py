@@ -12,8 +12,8 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models import paper
 from phsym.mechanics import reduce_nonholonomic
+from phsym.models import paper
 
 ROOT = Path(__file__).resolve().parents[1]
 Pp = paper.params()
@@ -125,7 +125,7 @@ def test_reduction_errors():
         )
     with pytest.raises(ph.ModelError, match=r"reduced_momenta: expected 2 symbols"):
         reduce_nonholonomic(rb, rb.states[:3], rb.states[3:], A, sp.symbols("a b c", real=True))
-    from models.components import mass_spring_damper
+    from phsym.models.components import mass_spring_damper
 
     msd = mass_spring_damper()
     with pytest.raises(ph.ModelError, match=r"R must vanish outside the momentum block"):
@@ -234,7 +234,7 @@ def test_corrected_form_exact_only_with_reference_relative_errors(graph):
 
 
 def test_theorem_1_equilibrium_with_formation_error(graph):
-    from models.audit import _equilibrium_with_formation_error
+    from phsym.models.audit import _equilibrium_with_formation_error
 
     claim = paper.formation_claim(graph, "24")
     truth = paper.formation_truth(graph, "24")
@@ -259,13 +259,13 @@ def test_tree_network():
 
 
 def test_audit_report_is_up_to_date():
-    from models.audit import render, run_audit
+    from phsym.models.audit import render, run_audit
 
     assert (ROOT / "docs" / "audit.md").read_text() == render(run_audit()), "run: phsym audit"
 
 
 def test_law_20_closed_loop_has_the_same_equilibrium_family(graph):
-    from models.audit import _equilibrium_with_formation_error
+    from phsym.models.audit import _equilibrium_with_formation_error
 
     claim = paper.formation_claim(graph, "20")
     truth = paper.formation_truth(graph, "20")

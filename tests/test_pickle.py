@@ -9,8 +9,8 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.components import mass, mass_spring_damper, spring
 from phsym.compose import _PROVENANCE
+from phsym.models.components import mass, mass_spring_damper, spring
 
 P = ph.Status.PROVED
 

@@ -167,7 +167,7 @@ class TestVerifyDynamics:
         assert res.status is ph.Status.REFUTED
 
     def test_match_to_verified_form(self):
-        from models.components import mass_spring_damper
+        from phsym.models.components import mass_spring_damper
 
         msd = mass_spring_damper()
         qq, pp = msd.states
@@ -190,7 +190,7 @@ class TestVerifyDynamics:
 
 
 def test_match_and_verify_match():
-    from models.components import mass_spring_damper
+    from phsym.models.components import mass_spring_damper
 
     msd = mass_spring_damper()
     q, p = msd.states

@@ -41,7 +41,7 @@ def test_readme_python_blocks_run(capsys):
 def test_cli_verify_exit_codes(capsys, tmp_path):
     assert main(["verify", "models/components.py:mass_spring_damper"]) == 0
     assert "PROVED" in capsys.readouterr().out
-    assert main(["verify", "models.components:dc_motor", "--json"]) == 0
+    assert main(["verify", "phsym.models.components:dc_motor", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["status"] == "proved" and data["checks"][2]["method"] == "diagonal"
     bad = tmp_path / "bad.py"
@@ -57,7 +57,7 @@ def test_cli_verify_exit_codes(capsys, tmp_path):
     assert main(["verify", f"{bad}:neg"]) == 1
     assert main(["verify", f"{bad}:broken"]) == 3
     assert "J must be skew-symmetric" in capsys.readouterr().err
-    assert main(["verify", "models.components:nothing"]) == 3
+    assert main(["verify", "phsym.models.components:nothing"]) == 3
     assert main(["verify", "no_colon"]) == 3
     assert main(["verify", "missing.py:f"]) == 3
 

@@ -14,9 +14,9 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models import scenario as scn
-from models.scenario import ScenarioError, load_scenario, run_scenario, summary
 from phsym.cli import main
+from phsym.models import scenario as scn
+from phsym.models.scenario import ScenarioError, load_scenario, run_scenario, summary
 
 SHORT = ["t_final=1", "report_times=[0, 1]"]
 

@@ -1,5 +1,5 @@
 """Scenario files, the simulation driver, summary.json and the `phsym simulate` command
-(issue 5). References: the unrolled true loop of models.section_iv (CVODES) and the
+(issue 5). References: the unrolled true loop of phsym.models.section_iv (CVODES) and the
 conventions' objective rule (1 %, from some time to the end, on a 1 ms grid)."""
 
 from __future__ import annotations
@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 import phsym as ph
-from models import section_iv
-from models.scenario import (
+from phsym.cli import main
+from phsym.models import section_iv
+from phsym.models.scenario import (
     SCENARIO_DIR,
     ScenarioError,
     load_scenario,
@@ -20,7 +21,6 @@ from models.scenario import (
     run_scenario,
     summary,
 )
-from phsym.cli import main
 
 BUNDLED = ("line", "triangle", "line_noise", "triangle_noise", "ring_failure", "ring_N")
 

@@ -10,11 +10,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from models import summary_schema
-from models.scenario import ScenarioError, load_scenario, run_scenario
-from models.section_iv import physical_signals
-from models.section_iv import simulate as continuous
-from models.sil import compare, compare_runs, met_at, run_sil
+from phsym.models import summary_schema
+from phsym.models.scenario import ScenarioError, load_scenario, run_scenario
+from phsym.models.section_iv import physical_signals
+from phsym.models.section_iv import simulate as continuous
+from phsym.models.sil import compare, compare_runs, met_at, run_sil
 
 
 @pytest.mark.parametrize("name", ["line", "triangle"])

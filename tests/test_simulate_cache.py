@@ -82,7 +82,7 @@ def test_second_cvodes_call_builds_nothing_and_changes_rebuild(counts):
 
 
 def test_a_plain_system_reuses_its_integrator(counts):
-    from models.components import mass_spring_damper
+    from phsym.models.components import mass_spring_damper
 
     msd = {"m": 1, "k": 1, "c": 0.5}
     a = ph.simulate(mass_spring_damper(), [1.0, 0.0], [0.0, 1.0, 2.0], params=msd)

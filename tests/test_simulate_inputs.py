@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import phsym as ph
-from models.components import mass, mass_spring_damper, spring
+from phsym.models.components import mass, mass_spring_damper, spring
 
 
 def test_default_composite_names_simulate():

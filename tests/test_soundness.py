@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import phsym as ph
-from models.components import mass, mass_spring_damper, spring
+from phsym.models.components import mass, mass_spring_damper, spring
 
 P, R_, I_ = ph.Status.PROVED, ph.Status.REFUTED, ph.Status.INCONCLUSIVE
 

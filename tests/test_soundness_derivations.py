@@ -21,7 +21,7 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.components import mass, mass_spring_damper, spring
+from phsym.models.components import mass, mass_spring_damper, spring
 
 P, R_ = ph.Status.PROVED, ph.Status.REFUTED
 

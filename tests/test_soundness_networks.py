@@ -300,7 +300,7 @@ def test_attack_template_changed_after_ph_template_is_not_proved_from_the_types(
     returns the types' composition only while it matches."""
     import dataclasses
 
-    from models.components import mass, spring
+    from phsym.models.components import mass, spring
 
     tpl = ph.ph_template(mass("m"), spring("s"), "force", "in")
     assert ph.verify(tpl.on(Graph.line(2))).status is ph.Status.PROVED

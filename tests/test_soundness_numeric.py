@@ -10,8 +10,8 @@ import numpy as np
 import sympy as sp
 
 import phsym as ph
-from models.components import mass_spring_damper
 from phsym import _sym, prove
+from phsym.models.components import mass_spring_damper
 
 P_, R_, I_ = ph.Status.PROVED, ph.Status.REFUTED, ph.Status.INCONCLUSIVE
 

@@ -17,8 +17,8 @@ import scipy.sparse.linalg
 import sympy as sp
 
 import phsym as ph
-from models import section_iv
-from models.formation import formation_template
+from phsym.models import section_iv
+from phsym.models.formation import formation_template
 
 pytestmark = pytest.mark.skipif(
     shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler on this machine"

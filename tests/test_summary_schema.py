@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-from models import summary_schema
-from models.scenario import SCENARIO_DIR, load_scenario, run_scenario
 from phsym.cli import main
+from phsym.models import summary_schema
+from phsym.models.scenario import SCENARIO_DIR, load_scenario, run_scenario
 
 jsonschema = pytest.importorskip("jsonschema")
 
@@ -16,9 +16,9 @@ SHORT = ["t_final=2", "report_times=[0, 1, 2]"]
 
 
 def _summary(name: str, extra: list[str] | None = None) -> dict:
-    import models.scenario  # the conftest wrapper validates what summary builds
+    import phsym.models.scenario  # the conftest wrapper validates what summary builds
 
-    doc = models.scenario.summary(run_scenario(load_scenario(name, SHORT + (extra or []))))
+    doc = phsym.models.scenario.summary(run_scenario(load_scenario(name, SHORT + (extra or []))))
     return json.loads(json.dumps(doc, allow_nan=False))  # as written to summary.json
 
 

@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 
 import phsym as ph
-from models.sweep import run_sweep
 from phsym.cli import main
+from phsym.models.sweep import run_sweep
 
 SHORT = ["t_final=1", "report_times=[0, 1]", "integrator=c_implicit"]
 

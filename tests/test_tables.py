@@ -9,7 +9,7 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.components import mass_spring_damper, spring
+from phsym.models.components import mass_spring_damper, spring
 
 xr = pytest.importorskip("xarray")
 pd = pytest.importorskip("pandas")

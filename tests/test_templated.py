@@ -1,5 +1,5 @@
 """Graph-templated export (issue 4 item 2): one kernel per node and edge type, topology at
-run time. References: the unrolled true closed loop of models.paper.formation_truth on graphs of
+run time. References: the unrolled true closed loop of phsym.models.paper.formation_truth on graphs of
 several edges (laws written in each robot's measurements). The formation template takes its
 per-robot and per-edge formulas from formation_truth on two robots and one edge, so the equality
 checks the templating (graph, signs, sums over incident edges), not an independent law."""
@@ -13,8 +13,8 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models import paper, section_iv
-from models.formation import formation_template
+from phsym.models import paper, section_iv
+from phsym.models.formation import formation_template
 
 needs_cc = pytest.mark.skipif(
     shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler on this machine"
@@ -252,7 +252,7 @@ def test_formation_graph_checks():
     does a disconnected one; trees and rings do not."""
     import warnings
 
-    from models.formation import formation_network
+    from phsym.models.formation import formation_network
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")

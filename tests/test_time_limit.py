@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from models.components import mass_spring_damper
 from phsym import Status, verify, verify_dynamics, verify_match
 from phsym._deadline import DEFAULT_TIME_LIMIT, Deadline, TimeLimitError
 from phsym._sym import HP_DIGITS
+from phsym.models.components import mass_spring_damper
 from phsym.prove import check_nonnegative, prove_nonnegative
 
 SLACK = 7.0  # seconds on top of a time limit
@@ -105,9 +105,9 @@ def test_bad_time_limit(bad):
 def test_cli_time_limit():
     from phsym.cli import main
 
-    assert main(["verify", "models.components:mass_spring_damper", "--time-limit", "5"]) == 0
+    assert main(["verify", "phsym.models.components:mass_spring_damper", "--time-limit", "5"]) == 0
     with pytest.raises(SystemExit):
-        main(["verify", "models.components:mass_spring_damper", "--time-limit", "-1"])
+        main(["verify", "phsym.models.components:mass_spring_damper", "--time-limit", "-1"])
 
 
 def test_default_limit_is_a_few_seconds():

@@ -46,7 +46,7 @@ def generate_network_c(
     Examples
     --------
     >>> import tempfile
-    >>> from models.formation import formation_template
+    >>> from phsym.models.formation import formation_template
     >>> gen = generate_network_c(formation_template(), tempfile.mkdtemp())
     >>> sorted(p.name for p in gen.directory.iterdir())
     ['formation_24.c', 'formation_24.h', 'formation_24_kernels.c', 'formation_24_kernels.h', \

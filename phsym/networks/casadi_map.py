@@ -153,7 +153,7 @@ def network_casadi(net: Network, prefix: str | None = None) -> NetworkCasadi:
 
     Examples
     --------
-    >>> from models.formation import formation_template
+    >>> from phsym.models.formation import formation_template
     >>> from phsym.networks.graph import Graph
     >>> cas = network_casadi(formation_template().on(Graph.ring(3)))
     >>> cas.f.size1_out(0)

@@ -103,7 +103,7 @@ def ph_template(
     Examples
     --------
     >>> import phsym as ph
-    >>> from models.components import mass, spring
+    >>> from phsym.models.components import mass, spring
     >>> tpl = ph.ph_template(mass("m"), spring("s"), "force", "in")
     >>> net = tpl.on(ph.Graph.line(3))
     >>> net.n, ph.verify(net).status
@@ -472,7 +472,7 @@ def network(
     --------
     >>> import networkx as nx
     >>> import phsym as ph
-    >>> from models.components import mass, spring
+    >>> from phsym.models.components import mass, spring
     >>> team = ph.network(nx.star_graph(999), nodes=mass("m"), edges=spring("s"),
     ...                   node_port="force", edge_port="in", shared=("k",))
     >>> team.n, team.n_p, ph.verify(team).status
