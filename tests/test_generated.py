@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import phsym as ph
-from phsym.cli import generate_scenarios
+from phsym.models.cli import generate_scenarios
 from phsym.models.section_iv import scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -115,7 +115,7 @@ def test_generated_network_main_runs_a_ring_without_python(tmp_path):
 @pytest.mark.parametrize("name", ["line", "triangle"])
 def test_generated_controller_is_up_to_date(name, tmp_path):
     """generated/controller/<name>: each robot's law (24) controller C (sympy's printer, no CasADi)."""
-    from phsym.cli import generate_controllers
+    from phsym.models.cli import generate_controllers
 
     generate_controllers([name], tmp_path)
     ours = GENERATED / "controller" / name

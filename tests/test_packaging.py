@@ -51,7 +51,7 @@ def test_importing_every_module_from_the_repository_root_loads_no_top_level_mode
         "names = [m.name for m in pkgutil.iter_modules(phsym.models.__path__, 'phsym.models.')]\n"
         "for n in names:\n"
         "    __import__(n)\n"
-        "assert 'phsym.models.paper' in names, names\n"
+        "assert 'phsym.models.paper' in names and 'phsym.models.cli' in names, names\n"
         "bad = sorted(m for m in sys.modules if m == 'models' or m.startswith('models.'))\n"
         "assert not bad, bad\n"
         "from phsym.models import scenario\n"
