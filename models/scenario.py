@@ -655,7 +655,7 @@ class _Stepper:
 
 class _NoisyRun:
     """Advances a network whose robots measure their positions with errors: the errors are
-    the template's node inputs ``noise_x_<i>, noise_y_<i>`` (:func:`models.formation.formation_template`),
+    the template's node inputs ``noise_x_<i>, noise_y_<i>`` (:func:`phsym.models.formation.formation_template`),
     drawn for every robot at every hold boundary from ``g0`` (the same stream as before: per
     hold, per robot, x then y) and given to :func:`phsym.simulate` as a zero-order-hold
     :class:`phsym.Samples`, one call per piece of whole holds. The interface of

@@ -22,7 +22,7 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.components import mass, spring
+from phsym.models.components import mass, spring
 from phsym.networks import generate_network_c, load_network
 from phsym.networks.discrete_gradient import element_decay_rate
 
@@ -190,7 +190,7 @@ def test_heterogeneous_network_with_per_element_parameters(tmp_path):
 
 
 def test_a_network_of_vector_field_kernels_is_refused():
-    from models.formation import formation_template
+    from phsym.models.formation import formation_template
 
     tpl = formation_template()
     net = tpl.on(ph.Graph.ring(3))

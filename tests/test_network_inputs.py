@@ -12,7 +12,7 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.components import spring
+from phsym.models.components import spring
 from phsym.network_proof import CLAIM, CLAIM_INPUTS
 
 needs_cc = pytest.mark.skipif(

@@ -14,7 +14,7 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from models.components import mass, mass_spring_damper, spring
+from phsym.models.components import mass, mass_spring_damper, spring
 from phsym.templated import EdgeKernel, Graph, NetworkTemplate, NodeKernel
 
 q, p, a, a2, yh, yt, z = sp.symbols("q p a a2 yh yt z", real=True)
