@@ -51,13 +51,180 @@ static const int PE_IDX[NPE > 0 ? NPE : 1] = {0};
 /* per type: state count and kernels */
 static const int NX_NODE_T[NTN] = {5};
 static const int NX_EDGE_T[NTE] = {4};
-static const kernel NODE_F[NTN] = {formation_24_node_f};
-static const kernel NODE_Y[NTN] = {formation_24_node_y};
 static const kernel NODE_H[NTN] = {formation_24_node_H};
 static const kernel NODE_JAC[NTN] = {formation_24_node_jac};
-static const kernel EDGE_F[NTE] = {formation_24_edge_f};
 static const kernel EDGE_H[NTE] = {formation_24_edge_H};
 static const kernel EDGE_JAC[NTE] = {formation_24_edge_jac};
+
+/* the right-hand side's kernels (node_y, edge_f, node_f): the same SX algorithms as the CasADi
+ * kernels, printed as static inline functions of plain arrays so that they inline into the
+ * loops over nodes and edges (no pointer tables, argument arrays or null tests per call) */
+static inline void node_y_0(const double *restrict x, const double *restrict p, double *restrict y) {
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8;
+    w0 = x[3];
+    w1 = p[15];
+    w2 = p[13];
+    w1 = (w1*w2);
+    w0 = (w0+w1);
+    w1 = (w0/w2);
+    w3 = p[14];
+    w4 = x[2];
+    w3 = (w3+w4);
+    w4 = cos(w3);
+    w1 = (w1*w4);
+    w5 = x[4];
+    w6 = p[1];
+    w7 = (w5*w6);
+    w8 = p[0];
+    w7 = (w7/w8);
+    w3 = sin(w3);
+    w7 = (w7*w3);
+    w1 = (w1-w7);
+    y[0] = w1;
+    w0 = (w0/w2);
+    w0 = (w0*w3);
+    w5 = (w5*w6);
+    w5 = (w5/w8);
+    w5 = (w5*w4);
+    w0 = (w0+w5);
+    y[1] = w0;
+}
+
+static inline void node_y(int t, const double *x, const double *p, double *y) {
+    (void)t;
+    node_y_0(x, p, y);
+}
+
+static inline void edge_f_0(const double *restrict x, const double *restrict yh, const double *restrict yt, const double *restrict p, double *restrict fe, double *restrict wh, double *restrict wt) {
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10, w11, w12, w13;
+    w0 = yh[0];
+    w1 = yt[0];
+    w0 = (w0-w1);
+    fe[0] = w0;
+    w0 = yh[1];
+    w1 = yt[1];
+    w0 = (w0-w1);
+    fe[1] = w0;
+    w0 = p[7];
+    w1 = x[0];
+    w2 = x[2];
+    w3 = p[9];
+    w4 = (w2*w3);
+    w4 = (w1-w4);
+    w4 = (w0*w4);
+    fe[2] = w4;
+    w4 = p[8];
+    w5 = x[1];
+    w6 = x[3];
+    w7 = p[10];
+    w8 = (w6*w7);
+    w8 = (w5-w8);
+    w8 = (w4*w8);
+    fe[3] = w8;
+    w8 = p[11];
+    w9 = (w1*w8);
+    w10 = p[4];
+    w11 = (w1*w10);
+    w11 = (w11*w0);
+    w9 = (w9+w11);
+    w11 = (w2*w10);
+    w11 = (w11*w0);
+    w11 = (w11*w3);
+    w9 = (w9-w11);
+    wh[0] = w9;
+    w9 = p[12];
+    w11 = (w5*w9);
+    w12 = p[5];
+    w13 = (w5*w12);
+    w13 = (w13*w4);
+    w11 = (w11+w13);
+    w13 = (w6*w12);
+    w13 = (w13*w4);
+    w13 = (w13*w7);
+    w11 = (w11-w13);
+    wh[1] = w11;
+    w2 = (w2*w10);
+    w2 = (w2*w0);
+    w2 = (w2*w3);
+    w8 = (w1*w8);
+    w1 = (w1*w10);
+    w1 = (w1*w0);
+    w8 = (w8+w1);
+    w2 = (w2-w8);
+    wt[0] = w2;
+    w6 = (w6*w12);
+    w6 = (w6*w4);
+    w6 = (w6*w7);
+    w9 = (w5*w9);
+    w5 = (w5*w12);
+    w5 = (w5*w4);
+    w9 = (w9+w5);
+    w6 = (w6-w9);
+    wt[1] = w6;
+}
+
+static inline void edge_f(int t, const double *x, const double *yh, const double *yt, const double *p, double *fe, double *wh, double *wt) {
+    (void)t;
+    edge_f_0(x, yh, yt, p, fe, wh, wt);
+}
+
+static inline void node_f_0(const double *restrict x, const double *restrict a, const double *restrict p, double *restrict f) {
+    double w0, w1, w2, w3, w4, w5, w6, w7, w8, w9, w10;
+    w0 = x[3];
+    w1 = p[13];
+    w2 = (w0/w1);
+    w3 = p[14];
+    w4 = x[2];
+    w3 = (w3+w4);
+    w5 = cos(w3);
+    w2 = (w2*w5);
+    f[0] = w2;
+    w2 = (w0/w1);
+    w3 = sin(w3);
+    w2 = (w2*w3);
+    f[1] = w2;
+    w2 = x[4];
+    w6 = p[0];
+    w7 = (w2/w6);
+    f[2] = w7;
+    w7 = a[0];
+    w8 = (w7*w5);
+    w9 = a[1];
+    w10 = (w9*w3);
+    w8 = (w8+w10);
+    w10 = x[0];
+    w10 = (w10*w5);
+    w8 = (w8+w10);
+    w10 = x[1];
+    w10 = (w10*w3);
+    w8 = (w8+w10);
+    w10 = p[2];
+    w0 = (w0*w10);
+    w0 = (w0/w1);
+    w8 = (w8+w0);
+    w8 = (-w8);
+    f[3] = w8;
+    w8 = p[1];
+    w7 = (w7*w8);
+    w7 = (w7*w3);
+    w9 = (w9*w8);
+    w9 = (w9*w5);
+    w7 = (w7-w9);
+    w9 = p[3];
+    w2 = (w2*w9);
+    w2 = (w2/w6);
+    w7 = (w7-w2);
+    w2 = p[6];
+    w4 = tanh(w4);
+    w2 = (w2*w4);
+    w7 = (w7-w2);
+    f[4] = w7;
+}
+
+static inline void node_f(int t, const double *x, const double *a, const double *p, double *f) {
+    (void)t;
+    node_f_0(x, a, p, f);
+}
 
 /* the workspace, carved from the caller's buffer */
 typedef struct {
@@ -182,11 +349,18 @@ long formation_24_n_states(long n_nodes, long n_edges, const int *node_type, con
 }
 
 static int finite_vec(const double *v, long n) {
+    /* v - v is 0 for a finite v and NaN otherwise: four independent sums, no branch per entry
+     * (this runs after every right-hand side) */
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
     long i;
-    for (i = 0; i < n; ++i) {
-        if (!(v[i] - v[i] == 0.0)) return 0;
+    for (i = 0; i + 4 <= n; i += 4) {
+        s0 += v[i] - v[i];
+        s1 += v[i + 1] - v[i + 1];
+        s2 += v[i + 2] - v[i + 2];
+        s3 += v[i + 3] - v[i + 3];
     }
-    return 1;
+    for (; i < n; ++i) s0 += v[i] - v[i];
+    return s0 + s1 + s2 + s3 == 0.0;
 }
 
 static int call(kernel k, const double *a0, const double *a1, const double *a2, const double *a3,
@@ -218,38 +392,30 @@ static void matmul(const double *A, const double *B, double *C, int m, int k, in
 
 /* outputs y of every node and the aggregated coupling inputs a; edge fields into fe (may be NULL;
  * else indexed by state offset like x) */
-static int couple(const double *x, const double *p, double *fe, layout *L, const int *head,
-                  const int *tail) {
+static void couple(const double *x, const double *p, double *fe, layout *L, const int *head,
+                   const int *tail) {
     long i, j;
     int c;
     double wh[NA > 0 ? NA : 1], wt[NA > 0 ? NA : 1], tmp[NXE > 0 ? NXE : 1];
-    for (i = 0; i < L->nn; ++i) {
-        if (call(NODE_Y[TN(L, i)], x + L->xo[i], kparams(p, L, 0, i), NULL, NULL, L->y + i * NY, NULL, NULL, L))
-            return 0;
-    }
-    for (i = 0; i < L->nn * NA; ++i) L->a[i] = 0.0;
+    double *restrict y = L->y, *restrict a = L->a;
+    for (i = 0; i < L->nn; ++i) node_y(TN(L, i), x + L->xo[i], kparams(p, L, 0, i), y + i * NY);
+    for (i = 0; i < L->nn * NA; ++i) a[i] = 0.0;
     for (j = 0; j < L->ne; ++j) {
-        const long o = L->xo[L->nn + j];
-        if (call(EDGE_F[TE(L, j)], x + o, L->y + (long)head[j] * NY, L->y + (long)tail[j] * NY,
-                 kparams(p, L, 1, j), fe ? fe + o : tmp, wh, wt, L))
-            return 0;
+        const long o = L->xo[L->nn + j], h = head[j], t = tail[j];
+        edge_f(TE(L, j), x + o, y + h * NY, y + t * NY, kparams(p, L, 1, j), fe ? fe + o : tmp, wh, wt);
         for (c = 0; c < NA; ++c) {
-            L->a[(long)head[j] * NA + c] += wh[c];
-            L->a[(long)tail[j] * NA + c] += wt[c];
+            a[h * NA + c] += wh[c];
+            a[t * NA + c] += wt[c];
         }
     }
-    return 1;
 }
 
 static int rhs(const double *x, const double *p, double *xdot, layout *L, const int *head,
                const int *tail) {
     long i;
-    if (!couple(x, p, xdot, L, head, tail)) return FORMATION_24_BAD_ARGUMENT;
-    for (i = 0; i < L->nn; ++i) {
-        if (call(NODE_F[TN(L, i)], x + L->xo[i], L->a + i * NA, kparams(p, L, 0, i), NULL, xdot + L->xo[i],
-                 NULL, NULL, L))
-            return FORMATION_24_BAD_ARGUMENT;
-    }
+    couple(x, p, xdot, L, head, tail);
+    for (i = 0; i < L->nn; ++i)
+        node_f(TN(L, i), x + L->xo[i], L->a + i * NA, kparams(p, L, 0, i), xdot + L->xo[i]);
     return finite_vec(xdot, L->n) ? FORMATION_24_OK : FORMATION_24_NONFINITE;
 }
 
@@ -361,7 +527,7 @@ static int jacobian(const double *x, const double *p, double *values, double new
     /* edge kernel blocks: fe_xe fe_yh fe_yt wh_xe wh_yh wh_yt wt_xe wt_yh wt_yt, then temporaries */
     double *B[9], *t0 = b + 9 * BLK, *t1 = b + 10 * BLK;
     for (i = 0; i < 9; ++i) B[i] = b + i * BLK;
-    if (!couple(x, p, NULL, L, head, tail)) return FORMATION_24_BAD_ARGUMENT;
+    couple(x, p, NULL, L, head, tail);
     for (i = 0; i < L->nn; ++i) {
         const int ni = XN(L, i);
         double *fx = values ? values + k : t0;

@@ -11,6 +11,7 @@ import sympy as sp
 from ..casadi_export import c_prefix
 from ..cnames import c_comment, c_string
 from ..codegen import MAX_STEPS, _csv_field, _status_rows, _write_sources
+from .c_inline import inline_c
 from .casadi_map import _kernel_functions, _kernel_name, _structurally_nonzero
 from .elements import EdgeKernel, NetworkTemplate, NodeKernel
 
@@ -86,8 +87,9 @@ def generate_network_c(
         "NTE": len(eks),
         "NX_NODE_T": ", ".join(str(len(k.states)) for k in nks),
         "NX_EDGE_T": ", ".join(str(len(k.states)) for k in eks),
-        **{f"NODE_{w.upper()}": table("node", w, len(nks)) for w in ("f", "y", "H", "jac")},
-        **{f"EDGE_{w.upper()}": table("edge", w, len(eks)) for w in ("f", "H", "jac")},
+        **{f"NODE_{w.upper()}": table("node", w, len(nks)) for w in ("H", "jac")},
+        **{f"EDGE_{w.upper()}": table("edge", w, len(eks)) for w in ("H", "jac")},
+        "FUSED_KERNELS": _fused_kernels(k, len(nks), len(eks), het),
         "NXN": s["nx_node"],
         "NA": s["n_coupling"],
         "NY": s["n_output"],
@@ -122,6 +124,36 @@ def generate_network_c(
     return GeneratedNetworkC(
         out, pre, out / f"{pre}.h", (out / f"{pre}.c", out / f"{pre}_kernels.c"), out / f"{pre}_main.c"
     )
+
+
+#: the right-hand side's kernels inlined into the network C: (kind, what, inputs, outputs)
+_FUSED = (
+    ("node", "y", ("x", "p"), ("y",)),
+    ("edge", "f", ("x", "yh", "yt", "p"), ("fe", "wh", "wt")),
+    ("node", "f", ("x", "a", "p"), ("f",)),
+)
+
+
+def _fused_kernels(k: dict, n_node_types: int, n_edge_types: int, het: bool) -> str:
+    """The RHS kernels of every type as ``static inline`` C (:func:`inline_c`), and per kernel
+    a dispatcher ``<kind>_<what>(type, ...)`` (a direct call when there is one type)."""
+    parts: list[str] = []
+    for kind, what, ins, outs in _FUSED:
+        count = n_node_types if kind == "node" else n_edge_types
+        names = [f"{kind}_{what}_{i}" for i in range(count)]
+        parts += [
+            inline_c(k[f"{_kernel_name(kind, i, het)}_{what}"], names[i], ins, outs) for i in range(count)
+        ]
+        args = ", ".join((*ins, *outs))
+        params = ", ".join(["int t", *(f"const double *{a}" for a in ins), *(f"double *{o}" for o in outs)])
+        if count == 1:
+            body = f"    (void)t;\n    {names[0]}({args});"
+        else:
+            cases = [f"    case {i}: {n}({args}); break;" for i, n in enumerate(names[:-1])]
+            last = f"    default: {names[-1]}({args}); break;"
+            body = "\n".join(["    switch (t) {", *cases, last, "    }"])
+        parts.append(f"static inline void {kind}_{what}({params}) {{\n{body}\n}}")
+    return "\n\n".join(parts)
 
 
 def _layout_subs(template: NetworkTemplate, pre: str) -> dict[str, str]:
