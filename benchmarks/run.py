@@ -23,7 +23,8 @@ Tolerances of the adaptive runs: rtol 1e-6, atol 1e-9.
 
     python benchmarks/run.py [--sizes 3,30,300,3000,10000] [--out benchmarks/results]
 
-writes results.json, results.md and time_vs_N.png. Under a shared machine's changing load the
+writes results.json, results.md and time_vs_N.png. The N = 100,000 row (c_bdf through
+ph.simulate, time per step, peak memory) is benchmarks/large.py. Under a shared machine's changing load the
 ratio of two approaches run minutes apart is noisy; ``--interleaved REPS`` instead calls (c)
 and the public ph.simulate paths alternately in one process per N (best of REPS rounds, wall
 and CPU time) and writes interleaved.json and interleaved.md.
@@ -402,7 +403,10 @@ def one(approach: str, N: int, out: Path) -> dict:
             res["rhs_calls"] = (
                 4 * round(T_FINAL / dt) if method == "rk4" else int(iters) + 3 * round(T_FINAL / dt)
             )
-        res["rhs_ns_per_robot"] = c_rhs_timing(N)["phsym_ns_per_robot"]
+        rt = c_rhs_timing(N)  # the generated RHS and benchmarks/handwritten.c, in one executable
+        res["rhs_ns_per_robot"] = rt["phsym_ns_per_robot"]
+        res["rhs_handwritten_ns_per_robot"] = rt["handwritten_ns_per_robot"]
+        res["rhs_ratio_vs_handwritten"] = rt["phsym_ns_per_robot"] / rt["handwritten_ns_per_robot"]
         xf = traj[-1]
     elif approach.startswith("g_simulate_"):  # the public path: ph.simulate, called twice
         import phsym as ph
@@ -436,7 +440,8 @@ def one(approach: str, N: int, out: Path) -> dict:
 
 
 def c_rhs_timing(N: int) -> dict:
-    """ns per robot of one RHS evaluation in C (no Python in the loop), phsym vs hand-written."""
+    """ns per robot of one RHS evaluation in C (no Python in the loop), phsym vs hand-written
+    (benchmarks/rhs_timer.c: alternating batches, best of each, CPU time; median of 5 runs)."""
     import phsym as ph
     from models.formation import formation_template
 
@@ -660,6 +665,7 @@ def write_report(doc: dict, out: Path) -> None:
         ("max abs error of the final state", "max_abs_error", ".1e"),
         ("build [s]", "build_s", ".2f"),
         ("one RHS evaluation [ns per robot]", "rhs_ns_per_robot", ".0f"),
+        ("generated RHS / hand-written RHS (the same executable; rows f)", "rhs_ratio_vs_handwritten", ".2f"),
         ("peak RSS [MB]", "peak_mb", ".0f"),
     ]
     text = markdown(doc) + "".join(f"\n### {t}\n\n" + pivot(doc, f, fm) for t, f, fm in tables)
