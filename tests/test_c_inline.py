@@ -20,7 +20,8 @@ needs_cc = pytest.mark.skipif(
 
 def every_operation() -> ca.Function:
     """One SX function that uses every elementwise operation C99 has (and constants, a
-    structural zero, an unused input and an output entry copied from an input)."""
+    structural zero, an unused input, an output entry copied from an input and an output
+    without entries, as an edge type without states has)."""
     x, p, unused = ca.SX.sym("x", 3), ca.SX.sym("p", 2), ca.SX.sym("u", 1)
     a, b, c = x[0], x[1], x[2]
     s = 0.5 + 0.25 * ca.sin(a) ** 2  # in (0.5, 0.75): inside every domain below
@@ -77,7 +78,7 @@ def every_operation() -> ca.Function:
         ca.inf * (1 + s),
     ]
     out = ca.vertcat(*terms)
-    return ca.Function("every", [x, p, unused], [out, ca.vertcat(ca.SX(1, 1), x[2])])
+    return ca.Function("every", [x, p, unused], [out, ca.vertcat(ca.SX(1, 1), x[2]), ca.SX(0, 1)])
 
 
 @needs_cc
@@ -86,10 +87,10 @@ def test_printed_kernel_agrees_with_casadi(tmp_path):
     n0 = f.size1_out(0)
     src = tmp_path / "every.c"
     src.write_text(
-        "#include <math.h>\n"
-        + inline_c(f, "every", ["x", "p", "u"], ["o0", "o1"])
+        "#include <math.h>\n#include <stddef.h>\n"
+        + inline_c(f, "every", ["x", "p", "u"], ["o0", "o1", "o2"])
         + "\nvoid call(const double *x, const double *p, const double *u, double *o0, double *o1) "
-        "{ every(x, p, u, o0, o1); }\n"
+        "{ every(x, p, u, o0, o1, NULL); }\n"
     )
     lib = ctypes.CDLL(str(ph.compile_c([src], "every", cache_dir=tmp_path)))
     dp = ctypes.POINTER(ctypes.c_double)
@@ -98,7 +99,7 @@ def test_printed_kernel_agrees_with_casadi(tmp_path):
         x, p, u = rng.normal(size=3), rng.uniform(0.5, 2.0, size=2), rng.normal(size=1)
         o0, o1 = np.full(n0, np.nan), np.full(2, np.nan)
         lib.call(*(v.ctypes.data_as(dp) for v in (x, p, u, o0, o1)))
-        want0, want1 = (np.array(v).ravel() for v in f(x, p, u))
+        want0, want1, _ = (np.array(v).ravel() for v in f(x, p, u))
         np.testing.assert_allclose(o0, want0, rtol=1e-14, atol=0)
         assert o1.tolist() == [0.0, x[2]]
 

@@ -50,7 +50,8 @@ def _operation(op: int, args: list[str]) -> str:
 def inline_c(f: ca.Function, name: str, inputs: Sequence[str], outputs: Sequence[str]) -> str:
     """``static inline void name(const double *restrict <input>, ..., double *restrict <output>,
     ...)``: the SX function ``f`` (dense column-vector inputs and outputs) as straight-line C.
-    Every output entry is written (structural zeros as 0.0); unused inputs are cast to void.
+    Every output entry is written (structural zeros as 0.0); unused inputs and outputs without
+    entries are cast to void.
 
     Examples
     --------
@@ -109,5 +110,6 @@ def inline_c(f: ca.Function, name: str, inputs: Sequence[str], outputs: Sequence
     params = [f"const double *restrict {a}" for a in inputs] + [f"double *restrict {o}" for o in outputs]
     head = [f"double {', '.join(f'w{i}' for i in range(n_work))};"] if n_work else []
     head += [f"(void){a};" for a, used in zip(inputs, used_in, strict=True) if not used]
+    head += [f"(void){o};" for o, w in zip(outputs, written, strict=True) if not w]  # no entries
     lines = [f"static inline void {name}({', '.join(params)}) {{", *(f"    {s}" for s in head + body), "}"]
     return "\n".join(lines)
