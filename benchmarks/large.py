@@ -9,7 +9,9 @@ limit; where it does not finish, the row says so.
 
     python benchmarks/large.py [--sizes 10000,100000] [--baseline-limit 600] [--out DIR]
 
-writes large.json and large.md (default DIR: benchmarks/results/issue14).
+writes large.json and large.md (default DIR: benchmarks/results/issue14). ``--plot`` only draws
+time_vs_N_cpu.png: CPU time of (c) and c_bdf against N from DIR's interleaved.json (N <= 10,000,
+``run.py --interleaved``) and large.json.
 """
 
 from __future__ import annotations
@@ -108,7 +110,11 @@ def main() -> None:
     ap.add_argument("--no-baseline", action="store_true")
     ap.add_argument("--out", default=str(HERE / "results" / "issue14"))
     ap.add_argument("--one", nargs=3, metavar=("KIND", "N", "OUT"), help=argparse.SUPPRESS)
+    ap.add_argument("--plot", action="store_true", help="only draw time_vs_N_cpu.png from DIR's JSON")
     args = ap.parse_args()
+    if args.plot:
+        plot(Path(args.out))
+        return
     if args.one:
         fn = one_c_bdf if args.one[0] == "c_bdf" else one_baseline
         print(json.dumps(fn(int(args.one[1]), Path(args.one[2]))))
@@ -172,6 +178,34 @@ def markdown(doc: dict) -> str:
             f"{per_robot:.0f} | {r['peak_mb']:.0f} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def plot(out: Path) -> None:
+    """CPU time of the 20 s simulation against N: (c) and the c_bdf rows of interleaved.json
+    (best of its rounds) and, at the other N, of large.json (one call)."""
+    from matplotlib.figure import Figure  # no pyplot, no backend switch
+
+    inter = json.loads((out / "interleaved.json").read_text())["rows"]
+    large = json.loads((out / "large.json").read_text())["rows"]
+    fig = Figure(figsize=(7, 5))
+    ax = fig.subplots()
+    for name, label in (
+        ("c_casadi_sx", "(c) expert: CasADi SX + cvodes"),
+        ("g_simulate_c_bdf", "ph.simulate, c_bdf"),
+        ("g_simulate_c_bdf_tight", "ph.simulate, c_bdf, matched accuracy"),
+    ):
+        pts = {r["N"]: r["sim_cpu_s"] for r in large if r["approach"] == name and "sim_cpu_s" in r}
+        pts |= {r["N"]: r["cpu_s"] for r in inter if r["approach"] == name}  # best of rounds where run
+        if pts:
+            n = sorted(pts)
+            ax.loglog(n, [pts[k] for k in n], "o-", label=label)
+    ax.set_xlabel("robots N")
+    ax.set_ylabel("20 s simulation, CPU time [s]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title("Ring, law (24), rtol 1e-6: CPU time vs N")
+    fig.tight_layout()
+    fig.savefig(out / "time_vs_N_cpu.png", dpi=110)
 
 
 if __name__ == "__main__":

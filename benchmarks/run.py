@@ -620,7 +620,7 @@ def write_interleaved(sizes: list[int], reps: int, out: Path) -> None:
     """One process per N (its own reference first), the rows of :func:`interleaved`."""
     out.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix="phsym-bench-"))
-    rows = []
+    rows, rhs = [], []
     for N in sizes:
         ref = spawn("reference", N, work)
         xr = np.load(ref["final_state"])
@@ -641,11 +641,23 @@ def write_interleaved(sizes: list[int], reps: int, out: Path) -> None:
                 f"err {r['max_abs_error']:.1e}",
                 flush=True,
             )
-    doc = {"date": time.strftime("%Y-%m-%d"), "machine": machine(), "reps": reps, "rows": rows}
+        rt = c_rhs_timing(N)  # the generated RHS against benchmarks/handwritten.c, in C
+        rhs.append({"N": N, **rt, "ratio": rt["phsym_ns_per_robot"] / rt["handwritten_ns_per_robot"]})
+        print(f"N = {N}: RHS {rhs[-1]}", flush=True)
+    with open("/proc/loadavg") as fh:
+        load = " ".join(fh.read().split()[:3])
+    doc = {
+        "date": time.strftime("%Y-%m-%d %H:%M"),
+        "machine": machine(),
+        "load_average_at_end": load,
+        "reps": reps,
+        "rows": rows,
+        "rhs": rhs,
+    }
     (out / "interleaved.json").write_text(json.dumps(doc, indent=2) + "\n")
     lines = [
         f"(c) and the public ph.simulate paths alternately in one process, best of {reps} rounds; "
-        f"{doc['machine']}; {doc['date']}.",
+        f"{doc['machine']}; {doc['date']} (load average at the end {doc['load_average_at_end']}).",
         "",
         "| approach | N | wall [s] | CPU [s] | speed-up over (c), wall | CPU | max abs error |",
         "|---|---|---|---|---|---|---|",
@@ -655,6 +667,18 @@ def write_interleaved(sizes: list[int], reps: int, out: Path) -> None:
             f"| {r['approach']} | {r['N']} | {r['wall_s']:.3f} | {r['cpu_s']:.3f} | "
             f"{r['speedup_wall']:.2f} | {r['speedup_cpu']:.2f} | {r['max_abs_error']:.1e} |"
         )
+    lines += [
+        "",
+        "One RHS evaluation in C (benchmarks/rhs_timer.c: alternating batches, best of each, CPU time):",
+        "",
+        "| N | generated [ns/robot] | hand-written [ns/robot] | ratio |",
+        "|---|---|---|---|",
+        *(
+            f"| {r['N']} | {r['phsym_ns_per_robot']:.1f} | {r['handwritten_ns_per_robot']:.1f} "
+            f"| {r['ratio']:.2f} |"
+            for r in rhs
+        ),
+    ]
     (out / "interleaved.md").write_text("\n".join(lines) + "\n")
 
 
