@@ -23,7 +23,8 @@ Tolerances of the adaptive runs: rtol 1e-6, atol 1e-9.
 
     python benchmarks/run.py [--sizes 3,30,300,3000,10000] [--out benchmarks/results]
 
-writes results.json, results.md and time_vs_N.png. Under a shared machine's changing load the
+writes results.json, results.md and time_vs_N.png. The N = 100,000 row (c_bdf through
+ph.simulate, time per step, peak memory) is benchmarks/large.py. Under a shared machine's changing load the
 ratio of two approaches run minutes apart is noisy; ``--interleaved REPS`` instead calls (c)
 and the public ph.simulate paths alternately in one process per N (best of REPS rounds, wall
 and CPU time) and writes interleaved.json and interleaved.md.
@@ -402,7 +403,10 @@ def one(approach: str, N: int, out: Path) -> dict:
             res["rhs_calls"] = (
                 4 * round(T_FINAL / dt) if method == "rk4" else int(iters) + 3 * round(T_FINAL / dt)
             )
-        res["rhs_ns_per_robot"] = c_rhs_timing(N)["phsym_ns_per_robot"]
+        rt = c_rhs_timing(N)  # the generated RHS and benchmarks/handwritten.c, in one executable
+        res["rhs_ns_per_robot"] = rt["phsym_ns_per_robot"]
+        res["rhs_handwritten_ns_per_robot"] = rt["handwritten_ns_per_robot"]
+        res["rhs_ratio_vs_handwritten"] = rt["phsym_ns_per_robot"] / rt["handwritten_ns_per_robot"]
         xf = traj[-1]
     elif approach.startswith("g_simulate_"):  # the public path: ph.simulate, called twice
         import phsym as ph
@@ -436,7 +440,8 @@ def one(approach: str, N: int, out: Path) -> dict:
 
 
 def c_rhs_timing(N: int) -> dict:
-    """ns per robot of one RHS evaluation in C (no Python in the loop), phsym vs hand-written."""
+    """ns per robot of one RHS evaluation in C (no Python in the loop), phsym vs hand-written
+    (benchmarks/rhs_timer.c: alternating batches, best of each, CPU time; median of 5 runs)."""
     import phsym as ph
     from phsym.models.formation import formation_template
 
@@ -615,7 +620,7 @@ def write_interleaved(sizes: list[int], reps: int, out: Path) -> None:
     """One process per N (its own reference first), the rows of :func:`interleaved`."""
     out.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix="phsym-bench-"))
-    rows = []
+    rows, rhs = [], []
     for N in sizes:
         ref = spawn("reference", N, work)
         xr = np.load(ref["final_state"])
@@ -636,11 +641,23 @@ def write_interleaved(sizes: list[int], reps: int, out: Path) -> None:
                 f"err {r['max_abs_error']:.1e}",
                 flush=True,
             )
-    doc = {"date": time.strftime("%Y-%m-%d"), "machine": machine(), "reps": reps, "rows": rows}
+        rt = c_rhs_timing(N)  # the generated RHS against benchmarks/handwritten.c, in C
+        rhs.append({"N": N, **rt, "ratio": rt["phsym_ns_per_robot"] / rt["handwritten_ns_per_robot"]})
+        print(f"N = {N}: RHS {rhs[-1]}", flush=True)
+    with open("/proc/loadavg") as fh:
+        load = " ".join(fh.read().split()[:3])
+    doc = {
+        "date": time.strftime("%Y-%m-%d %H:%M"),
+        "machine": machine(),
+        "load_average_at_end": load,
+        "reps": reps,
+        "rows": rows,
+        "rhs": rhs,
+    }
     (out / "interleaved.json").write_text(json.dumps(doc, indent=2) + "\n")
     lines = [
         f"(c) and the public ph.simulate paths alternately in one process, best of {reps} rounds; "
-        f"{doc['machine']}; {doc['date']}.",
+        f"{doc['machine']}; {doc['date']} (load average at the end {doc['load_average_at_end']}).",
         "",
         "| approach | N | wall [s] | CPU [s] | speed-up over (c), wall | CPU | max abs error |",
         "|---|---|---|---|---|---|---|",
@@ -650,6 +667,18 @@ def write_interleaved(sizes: list[int], reps: int, out: Path) -> None:
             f"| {r['approach']} | {r['N']} | {r['wall_s']:.3f} | {r['cpu_s']:.3f} | "
             f"{r['speedup_wall']:.2f} | {r['speedup_cpu']:.2f} | {r['max_abs_error']:.1e} |"
         )
+    lines += [
+        "",
+        "One RHS evaluation in C (benchmarks/rhs_timer.c: alternating batches, best of each, CPU time):",
+        "",
+        "| N | generated [ns/robot] | hand-written [ns/robot] | ratio |",
+        "|---|---|---|---|",
+        *(
+            f"| {r['N']} | {r['phsym_ns_per_robot']:.1f} | {r['handwritten_ns_per_robot']:.1f} "
+            f"| {r['ratio']:.2f} |"
+            for r in rhs
+        ),
+    ]
     (out / "interleaved.md").write_text("\n".join(lines) + "\n")
 
 
@@ -660,6 +689,7 @@ def write_report(doc: dict, out: Path) -> None:
         ("max abs error of the final state", "max_abs_error", ".1e"),
         ("build [s]", "build_s", ".2f"),
         ("one RHS evaluation [ns per robot]", "rhs_ns_per_robot", ".0f"),
+        ("generated RHS / hand-written RHS (the same executable; rows f)", "rhs_ratio_vs_handwritten", ".2f"),
         ("peak RSS [MB]", "peak_mb", ".0f"),
     ]
     text = markdown(doc) + "".join(f"\n### {t}\n\n" + pivot(doc, f, fm) for t, f, fm in tables)
