@@ -35,7 +35,7 @@ def run(exe: Path, *args: str) -> str:
     return out.stdout
 
 
-@pytest.mark.parametrize("name", ["line", "triangle"])
+@pytest.mark.parametrize("name", ["line", pytest.param("triangle", marks=pytest.mark.slow)])  # 10 s each
 @pytest.mark.parametrize("method", ["implicit", "rk4"])
 def test_sanitizers_clean(name, method, tmp_path):
     exe = build(name, SAN, tmp_path)

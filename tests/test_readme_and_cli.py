@@ -75,6 +75,7 @@ def test_cli_verify_inconclusive_exit_code(tmp_path):
     assert main(["verify", f"{f}:inc"]) == 2
 
 
+@pytest.mark.slow  # about 55 s; CI also runs the README's reproduce command itself
 def test_cli_reproduce_writes_complete_report(tmp_path):
     out = tmp_path / "results"
     out.mkdir()  # an empty directory is accepted (one with files of the user's is not: test_outdir_safety)
