@@ -464,14 +464,16 @@ def param_vector(
     return vals
 
 
-def check_assumptions(symbols: Sequence[sp.Symbol], values: Sequence[float]) -> None:
+def check_assumptions(symbols: Sequence[sp.Symbol], values: Sequence[float], label: str = "params") -> None:
     """Values must satisfy the declared assumptions of their symbols (a mass declared
-    ``positive`` cannot be 0 or -1): the proofs were made under them.
+    ``positive`` cannot be 0 or -1; a state declared ``positive`` cannot start at -1): the
+    proofs were made under them. ``label`` names the argument in the message (``params``,
+    ``x0``).
 
     Raises
     ------
     ExportError
-        Naming every parameter whose value violates its assumption.
+        Naming every symbol whose value violates its assumption.
     """
     problems = []
     for s, v in zip(symbols, values, strict=True):
@@ -487,7 +489,7 @@ def check_assumptions(symbols: Sequence[sp.Symbol], values: Sequence[float]) -> 
         ):
             if getattr(s, f"is_{flag}") is True and not ok:
                 problems.append(
-                    f"params: {s.name} = {float(v)!r} violates its assumption {flag} (proofs use it)"
+                    f"{label}: {s.name} = {float(v)!r} violates its assumption {flag} (proofs use it)"
                 )
                 break
     if problems:

@@ -698,6 +698,31 @@ def refute_psd(
     return None
 
 
+_DOMAIN_FLAGS = (
+    ("positive", lambda v: v > 0),
+    ("nonnegative", lambda v: v >= 0),
+    ("negative", lambda v: v < 0),
+    ("nonpositive", lambda v: v <= 0),
+    ("nonzero", lambda v: v != 0),
+    ("zero", lambda v: v == 0),
+    ("integer", lambda v: float(v).is_integer()),
+    ("even", lambda v: float(v) % 2 == 0),
+    ("odd", lambda v: float(v) % 2 == 1),
+)
+
+
+def _outside_domain(point: Mapping[sp.Symbol, float]) -> list[str]:
+    """``"q = -1.0 (declared positive)"`` for every value that its symbol's declared
+    assumptions exclude."""
+    out = []
+    for s, v in point.items():
+        for flag, ok in _DOMAIN_FLAGS:
+            if getattr(s, f"is_{flag}", None) is True and not ok(v):
+                out.append(f"{s} = {v!r} (declared {flag})")
+                break
+    return out
+
+
 def refute_nonnegative(
     expr: sp.Expr,
     rng: np.random.Generator,
@@ -718,6 +743,9 @@ def refute_nonnegative(
         missing = expr.free_symbols - set(point)
         if missing:
             raise ValueError(f"candidate point lacks values for {_sym.names(missing)}")
+        outside = _outside_domain(point)
+        if outside:  # a counterexample there would refute a claim made only inside the domain
+            raise ValueError(f"candidate point outside the declared domain: {', '.join(outside)}")
         with deadline.bounded("counterexample re-check"):
             val = _sym.eval_hp(expr, point)
         if val is not None and val < -_sym.NONZERO_THRESHOLD:

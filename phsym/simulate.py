@@ -19,7 +19,7 @@ import numpy as np
 import sympy as sp
 
 from ._memo import ContentLRU
-from .casadi_export import CasadiModel, ExportError, param_vector, to_casadi
+from .casadi_export import CasadiModel, ExportError, check_assumptions, param_vector, to_casadi
 from .cnames import c_identifier
 from .errors import PHSymError, PHSymWarning
 from .inputs import HeldInput, Samples, held_input
@@ -980,6 +980,7 @@ def simulate(
     if not np.all(np.isfinite(xv)):
         bad = [s.name for s, v in zip(sys_.states, xv, strict=True) if not np.isfinite(v)]
         raise ExportError(f"x0: values of {bad} are not finite")
+    check_assumptions(sys_.states, xv.tolist(), label="x0")  # a state declared positive starts positive
     pv = np.asarray(
         sys_.param_vector(params) if isinstance(sys_, Network) else param_vector(sys_, params), dtype=float
     )
