@@ -19,6 +19,30 @@ from .errors import PHSymTypeError
 HP_DIGITS = 50  # significant digits used to re-check numeric counterexamples
 NONZERO_THRESHOLD = sp.Float("1e-30", HP_DIGITS)
 
+#: The value tests of the assumptions a proof may use, the most specific of each group first
+#: (sign, then integrality): numpy predicates, so they take a float or an array.
+SIGN_TESTS: tuple[tuple[str, Any], ...] = (
+    ("zero", lambda v: np.equal(v, 0.0)),
+    ("positive", lambda v: np.greater(v, 0.0)),
+    ("nonnegative", lambda v: np.greater_equal(v, 0.0)),
+    ("negative", lambda v: np.less(v, 0.0)),
+    ("nonpositive", lambda v: np.less_equal(v, 0.0)),
+    ("nonzero", lambda v: np.not_equal(v, 0.0)),
+)
+WHOLE_TESTS: tuple[tuple[str, Any], ...] = (
+    ("even", lambda v: np.mod(v, 2.0) == 0),
+    ("odd", lambda v: np.mod(v, 2.0) == 1),
+    ("integer", lambda v: np.mod(v, 1.0) == 0),
+)
+
+
+def domain_violation(s: sp.Symbol, v: float) -> str | None:
+    """The first assumption declared on ``s`` that the value ``v`` violates, or None."""
+    for flag, ok in (*SIGN_TESTS, *WHOLE_TESTS):
+        if getattr(s, f"is_{flag}", None) is True and not bool(ok(v)):
+            return flag
+    return None
+
 
 def as_matrix(value: object, name: str, problems: list[str]) -> sp.ImmutableMatrix | None:
     """Coerce ``value`` to an immutable sympy matrix, or record why it cannot be.

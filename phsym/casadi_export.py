@@ -475,22 +475,10 @@ def check_assumptions(symbols: Sequence[sp.Symbol], values: Sequence[float], lab
     ExportError
         Naming every symbol whose value violates its assumption.
     """
-    problems = []
-    for s, v in zip(symbols, values, strict=True):
-        for flag, ok in (
-            ("positive", v > 0),
-            ("nonnegative", v >= 0),
-            ("negative", v < 0),
-            ("nonpositive", v <= 0),
-            ("nonzero", v != 0),
-            ("integer", float(v).is_integer()),
-            ("even", float(v) % 2 == 0),
-            ("odd", float(v) % 2 == 1),
-        ):
-            if getattr(s, f"is_{flag}") is True and not ok:
-                problems.append(
-                    f"{label}: {s.name} = {float(v)!r} violates its assumption {flag} (proofs use it)"
-                )
-                break
+    problems = [
+        f"{label}: {s.name} = {float(v)!r} violates its assumption {flag} (proofs use it)"
+        for s, v in zip(symbols, values, strict=True)
+        if (flag := _sym.domain_violation(s, float(v))) is not None
+    ]
     if problems:
         raise ExportError(problems)

@@ -698,29 +698,14 @@ def refute_psd(
     return None
 
 
-_DOMAIN_FLAGS = (
-    ("positive", lambda v: v > 0),
-    ("nonnegative", lambda v: v >= 0),
-    ("negative", lambda v: v < 0),
-    ("nonpositive", lambda v: v <= 0),
-    ("nonzero", lambda v: v != 0),
-    ("zero", lambda v: v == 0),
-    ("integer", lambda v: float(v).is_integer()),
-    ("even", lambda v: float(v) % 2 == 0),
-    ("odd", lambda v: float(v) % 2 == 1),
-)
-
-
 def _outside_domain(point: Mapping[sp.Symbol, float]) -> list[str]:
     """``"q = -1.0 (declared positive)"`` for every value that its symbol's declared
     assumptions exclude."""
-    out = []
-    for s, v in point.items():
-        for flag, ok in _DOMAIN_FLAGS:
-            if getattr(s, f"is_{flag}", None) is True and not ok(v):
-                out.append(f"{s} = {v!r} (declared {flag})")
-                break
-    return out
+    return [
+        f"{s} = {v!r} (declared {flag})"
+        for s, v in point.items()
+        if (flag := _sym.domain_violation(s, v)) is not None
+    ]
 
 
 def refute_nonnegative(

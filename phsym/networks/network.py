@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from .. import _sym
 from ..casadi_export import ExportError, check_assumptions
 from ..errors import ModelError, PHSymTypeError
 from ..vector_field import VectorField
@@ -427,29 +428,18 @@ class Network:
         problems = []
         blocks = [(s, ns + k * N, N) for k, s in enumerate(t.per_node)]
         blocks += [(s, ns + len(t.per_node) * N + k * M, M) for k, s in enumerate(t.per_edge)]
-        tests = (
-            ("positive", np.greater),
-            ("nonnegative", np.greater_equal),
-            ("negative", np.less),
-            ("nonpositive", np.less_equal),
-            ("nonzero", np.not_equal),
-        )
-        whole = (  # the most specific first
-            ("even", lambda x: np.mod(x, 2.0) == 0),
-            ("odd", lambda x: np.mod(x, 2.0) == 1),
-            ("integer", lambda x: np.mod(x, 1.0) == 0),
-        )
         for s, start, count in blocks:
             vals = v[start : start + count]
-            for flag, op in tests:
+            for flag, op in _sym.SIGN_TESTS:
                 if getattr(s, f"is_{flag}") is True:
-                    for i in np.flatnonzero(~op(vals, 0.0))[:5]:
+                    for i in np.flatnonzero(~op(vals))[:5]:
                         problems.append(
                             f"params: {self._run_name(start + int(i))} = {float(vals[i])!r} violates its "
                             f"assumption {flag} (proofs use it)"
                         )
                     break
-            for flag, ok in whole:  # a proof may use integrality (binomial(n, 2) >= 0 for integer n)
+            # a proof may use integrality (binomial(n, 2) >= 0 for integer n)
+            for flag, ok in _sym.WHOLE_TESTS:
                 if getattr(s, f"is_{flag}") is True:
                     for i in np.flatnonzero(~ok(vals))[:5]:
                         problems.append(
