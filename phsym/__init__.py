@@ -8,7 +8,7 @@ export (:func:`to_casadi`, :func:`generate_c`) -> simulate (:func:`simulate`).
 
 import logging as _logging
 
-from .build import STRICT_FLAGS, CompileError, compile_c
+from .build import SIMULATION_FLAGS, STRICT_FLAGS, CompileError, compile_c
 from .casadi_export import CasadiModel, ExportError, sympy_to_casadi, to_casadi
 from .codegen import CIntegrator, GeneratedC, generate_c, load
 from .compose import (
@@ -72,6 +72,7 @@ from .verify import match, verify, verify_dynamics, verify_match
 
 __all__ = [
     "CBDF",
+    "SIMULATION_FLAGS",
     "STRICT_FLAGS",
     "CFixedStep",
     "CIntegrator",

@@ -38,7 +38,9 @@ class BlockPlan:
         blocks (neighbour, k) and (k, neighbour)
     uptr, ua, ub, ut : the Schur updates of each pivot (CSR): block ``ut -= (ua, k) inv(k, k)
         (k, ub)``, ``ua`` and ``ub`` indexing ``npos``
-    nvals : doubles of the factor values
+    nvals : doubles of the C ``lu`` buffer: the factor values (``nfac``), then 4 bytes per block
+        (the diagonal ones, then two per entry of ``npos``) for the bounding box of its nonzeros
+    nfac : doubles of the factor values
     dest : where each Jacobian entry goes in the factor values
     blocks, fill : off-diagonal block pairs of the Jacobian's pattern, and pairs added by fill
     """
@@ -59,6 +61,7 @@ class BlockPlan:
     dest: np.ndarray
     blocks: int
     fill: int
+    nfac: int
 
 
 def block_plan(
@@ -203,8 +206,9 @@ def block_plan(
         ua=c(ua_l),
         ub=c(ub_l),
         ut=c(ut_l),
-        nvals=off,
+        nvals=off + (4 * (nv + 2 * len(npos_l)) + 7) // 8,
         dest=c(dest),
         blocks=blocks,
         fill=fill,
+        nfac=off,
     )

@@ -373,3 +373,69 @@ def test_a_plan_is_shared_read_only(cache):
     assert a is b
     with pytest.raises(ValueError, match="read-only"):
         a.dest[0] = 0
+
+
+def test_simulation_flags_give_the_bits_of_strict_flags(cache):
+    """The network libraries are built with ph.SIMULATION_FLAGS (-O3); C99 without fast-math
+    keeps IEEE semantics, so c_bdf and the block solve give the same bits as at -O2
+    (ph.STRICT_FLAGS) on the paper's ring."""
+    net = formation_template().on(ph.Graph.ring(12))
+    p = _params(net)
+    x = np.random.default_rng(3).normal(size=net.n) * 0.3
+    out = []
+    for flags in (ph.STRICT_FLAGS, None):
+        lib = ph.load_network(net, flags=flags, cache_dir=cache)
+        v = lib.newton_solve(x, p, 0.05, np.ones(net.n))
+        traj, st, _ = lib.integrate_bdf([0.0, 0.5, 1.0], x, p, 1e-7, 1e-10)
+        assert st == 0
+        out.append(np.concatenate([v, traj.ravel()]))
+    assert np.array_equal(out[0], out[1])
+    assert ph.SIMULATION_FLAGS == tuple(f if f != "-O2" else "-O3" for f in ph.STRICT_FLAGS)
+
+
+def test_the_solve_multiplies_by_the_nonzero_boxes_only(cache):
+    """block_factor records, per off-diagonal block, the bounding box of its nonzeros (4 bytes
+    after the factor values); on the formation ring most boxes are smaller than their blocks
+    (the q rows of the velocity-free law do not depend on the coupling), and every entry
+    outside a box is exactly zero, so skipping it changes nothing: the solve still equals the
+    dense one (test_block_lu_solve_equals_dense_solve) and the factors' product is I - c J."""
+    import ctypes
+
+    net = formation_template().on(ph.Graph.ring(9))
+    lib = ph.load_network(net, cache_dir=cache)
+    p = _params(net)
+    P = lib.block_plan
+    x = np.random.default_rng(5).normal(size=net.n) * 0.5
+    r, _ = lib.jacobian_pattern
+    jac = np.zeros(r.size)
+    assert (
+        lib._fn["jac_values"](*lib._g(), lib._p(lib._x(x)), lib._p(lib._pv(p)), lib._p(jac), lib._work) == 0
+    )
+    lu, piv = np.zeros(P.nvals), np.zeros(net.n, dtype=np.intc)
+    ip = ctypes.POINTER(ctypes.c_int)
+    assert (
+        lib._fn["block_factor"](
+            ctypes.byref(lib._cplan), lib._p(jac), 0.1, lib._p(lu), piv.ctypes.data_as(ip)
+        )
+        == 0
+    )
+    box = lu[P.nfac :].view(np.uint8)
+    smaller = 0
+    for k in range(P.dim.size):
+        d = int(P.dim[k])
+        for q in range(int(P.nptr[k]), int(P.nptr[k + 1])):
+            dj = int(P.dim[P.npos[q]])
+            for blk, (m, n), off in (
+                (2 * q, (dj, d), P.loff[q]),
+                (2 * q + 1, (d, dj), P.uoff[q]),
+            ):
+                A = lu[off : off + m * n].reshape(n, m).T
+                r0, nr, c0, nc = (int(b) for b in box[4 * (P.dim.size + blk) : 4 * (P.dim.size + blk) + 4])
+                inside = np.zeros((m, n), dtype=bool)
+                inside[r0 : r0 + nr, c0 : c0 + nc] = True
+                assert np.all(A[~inside] == 0.0)
+                if nr:  # the box is tight: its border rows and columns hold a nonzero
+                    sub = A[r0 : r0 + nr, c0 : c0 + nc]
+                    assert sub[0].any() and sub[-1].any() and sub[:, 0].any() and sub[:, -1].any()
+                smaller += nr * nc < m * n
+    assert smaller >= P.dim.size  # most of the ring's off-diagonal blocks have a smaller box

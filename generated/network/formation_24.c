@@ -1002,63 +1002,15 @@ int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head,
 
 /* ---- exact structured Newton solves (see formation_24_block_plan in formation_24.h) ---- */
 
-static void gemv_sub_blk(double *y, const double *A, const double *x, long m, long n);
-
 #define BLOCK_MAX 64 /* the largest vertex block (node or edge states) of the structured solve */
 
-/* T (m x n) -= A (m x k) * B (k x n), column-major */
-static void mat_sub_mul(double *T, const double *A, const double *B, long m, long k, long n) {
-    long i, j, l;
-    for (j = 0; j < n; ++j) {
-        for (l = 0; l < k; ++l) {
-            const double b = B[l + j * k];
-            if (b != 0.0)
-                for (i = 0; i < m; ++i) T[i + j * m] -= A[i + l * m] * b;
-        }
-    }
-}
-
-int formation_24_block_factor(const formation_24_block_plan *P, const double *jac, double c, double *lu, int *piv) {
-    long e, k, q, u, j;
-    if (P == NULL || jac == NULL || lu == NULL || piv == NULL) return FORMATION_24_BAD_ARGUMENT;
-    for (e = 0; e < P->nvals; ++e) lu[e] = 0.0;
-    for (e = 0; e < P->nnz; ++e) lu[P->dest[e]] -= c * jac[e];
-    for (k = 0; k < P->nv; ++k) {
-        double *D = lu + P->doff[k];
-        const long d = P->dim[k];
-        for (j = 0; j < d; ++j) D[j + j * d] += 1.0;
-    }
-    for (k = 0; k < P->nv; ++k) {
-        const double *D = lu + P->doff[k];
-        const long d = P->dim[k];
-        int *pk = piv + P->soff[k];
-        if (d > BLOCK_MAX) return FORMATION_24_BAD_ARGUMENT;
-        if (lu_factor(lu + P->doff[k], pk, (int)d)) return FORMATION_24_SINGULAR;
-        for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q) { /* X(k, j) = inv(D_k) A(k, j) in place */
-            const long dj = P->dim[P->npos[q]];
-            double *X = lu + P->uoff[q];
-            for (j = 0; j < dj; ++j) lu_solve(D, pk, X + j * d, (int)d);
-        }
-        { /* D_k is replaced by its inverse: the solves are then products with constant sizes */
-            double inv[BLOCK_MAX * BLOCK_MAX];
-            long i;
-            for (j = 0; j < d; ++j) {
-                for (i = 0; i < d; ++i) inv[i + j * d] = i == j ? 1.0 : 0.0;
-                lu_solve(D, pk, inv + j * d, (int)d);
-            }
-            for (i = 0; i < d * d; ++i) lu[P->doff[k] + i] = inv[i];
-        }
-        for (u = P->uptr[k]; u < P->uptr[k + 1]; ++u) { /* A(a, b) -= A(a, k) X(k, b) */
-            const long a = P->ua[u], b = P->ub[u];
-            mat_sub_mul(lu + P->ut[u], lu + P->loff[a], lu + P->uoff[b], P->dim[P->npos[a]], d,
-                        P->dim[P->npos[b]]);
-        }
-    }
-    return FORMATION_24_OK;
-}
-
 /* y (m) -= A (m x n, column-major) x (n), y, A and x disjoint; inlined with constant sizes below */
-static inline void gemv_sub(double *restrict y, const double *restrict A, const double *restrict x, long m,
+#if defined(__GNUC__)
+#define FORMATION_24_INLINE static inline __attribute__((always_inline))
+#else
+#define FORMATION_24_INLINE static inline
+#endif
+FORMATION_24_INLINE void gemv_sub(double *restrict y, const double *restrict A, const double *restrict x, long m,
                             long n) {
     long i, j;
 #pragma GCC unroll 8
@@ -1069,9 +1021,23 @@ static inline void gemv_sub(double *restrict y, const double *restrict A, const 
     }
 }
 
+/* y (m) = A (m x n) x (n), summed in the order of gemv_sub (so -(0 - a x) is the same number) */
+FORMATION_24_INLINE void gemv_set(double *restrict y, const double *restrict A, const double *restrict x, long m,
+                            long n) {
+    long i, j;
+#pragma GCC unroll 8
+    for (i = 0; i < m; ++i) y[i] = A[i] * x[0];
+#pragma GCC unroll 8
+    for (j = 1; j < n; ++j) {
+        const double v = x[j];
+#pragma GCC unroll 8
+        for (i = 0; i < m; ++i) y[i] += A[i + j * m] * v;
+    }
+}
+
 /* the largest node and edge types' block sizes as compile-time constants (the loops unroll;
  * with one type each these are every block), any other size through the general loop */
-static void gemv_sub_blk(double *y, const double *A, const double *x, long m, long n) {
+FORMATION_24_INLINE void gemv_sub_blk(double *y, const double *A, const double *x, long m, long n) {
     if (m == NXN && n == NXN)
         gemv_sub(y, A, x, NXN, NXN);
     else if (m == NXN && n == NXE)
@@ -1084,12 +1050,145 @@ static void gemv_sub_blk(double *y, const double *A, const double *x, long m, lo
         gemv_sub(y, A, x, m, n);
 }
 
+FORMATION_24_INLINE void gemv_set_sq(double *y, const double *A, const double *x, long d) {
+    if (d == NXN)
+        gemv_set(y, A, x, NXN, NXN);
+    else if (d == NXE)
+        gemv_set(y, A, x, NXE, NXE);
+    else
+        gemv_set(y, A, x, d, d);
+}
+
+/* the bounding box (rows r0 .. r0 + nr - 1, columns c0 .. c0 + nc - 1) of the nonzeros of the
+ * m x n block A, as 4 bytes r0 nr c0 nc (nr = nc = 0 for a block of zeros); the solve multiplies
+ * by the box only, which skips exact zeros and nothing else (a NaN is not zero) */
+static void block_box(const double *A, long m, long n, unsigned char *bx) {
+    long i, j, r0 = m, r1 = -1, c0 = n, c1 = -1;
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < m; ++i)
+            if (A[i + j * m] != 0.0) {
+                if (i < r0) r0 = i;
+                if (i > r1) r1 = i;
+                if (j < c0) c0 = j;
+                if (j > c1) c1 = j;
+            }
+    if (r1 < 0) {
+        bx[0] = bx[1] = bx[2] = bx[3] = 0;
+        return;
+    }
+    bx[0] = (unsigned char)r0;
+    bx[1] = (unsigned char)(r1 - r0 + 1);
+    bx[2] = (unsigned char)c0;
+    bx[3] = (unsigned char)(c1 - c0 + 1);
+}
+
+/* y (m) -= A x (n) for the m x n submatrix A with leading dimension lda */
+FORMATION_24_INLINE void gemv_sub_ld(double *restrict y, const double *restrict A, long lda, const double *restrict x,
+                               long m, long n) {
+    long i, j;
+    for (j = 0; j < n; ++j) {
+        const double v = x[j];
+#pragma GCC unroll 8
+        for (i = 0; i < m; ++i) y[i] -= A[i + j * lda] * v;
+    }
+}
+
+/* y -= A x over the box bx of the m x n block A (the full block through gemv_sub_blk) */
+FORMATION_24_INLINE void gemv_sub_box(double *y, const double *A, const double *x, long m, long n,
+                                const unsigned char *bx) {
+    const long r0 = bx[0], nr = bx[1], c0 = bx[2], nc = bx[3];
+    double *yb = y + r0;
+    const double *Ab = A + r0 + c0 * m, *xb = x + c0;
+    if (nr == m && nc == n) {
+        gemv_sub_blk(y, A, x, m, n);
+        return;
+    }
+    switch (nr) {
+    case 0: break;
+    case 1: gemv_sub_ld(yb, Ab, m, xb, 1, nc); break;
+    case 2: gemv_sub_ld(yb, Ab, m, xb, 2, nc); break;
+    case 3: gemv_sub_ld(yb, Ab, m, xb, 3, nc); break;
+    case 4: gemv_sub_ld(yb, Ab, m, xb, 4, nc); break;
+    case 5: gemv_sub_ld(yb, Ab, m, xb, 5, nc); break;
+    case 6: gemv_sub_ld(yb, Ab, m, xb, 6, nc); break;
+    default: gemv_sub_ld(yb, Ab, m, xb, nr, nc); break;
+    }
+}
+
+int formation_24_block_factor(const formation_24_block_plan *P, const double *jac, double c, double *lu, int *piv) {
+    long e, k, q, u, j, i;
+    unsigned char *box;
+    if (P == NULL || jac == NULL || lu == NULL || piv == NULL) return FORMATION_24_BAD_ARGUMENT;
+    box = (unsigned char *)(lu + P->nfac);
+    for (e = 0; e < P->nfac; ++e) lu[e] = 0.0;
+    for (e = 0; e < P->nnz; ++e) lu[P->dest[e]] -= c * jac[e];
+    for (k = 0; k < P->nv; ++k) {
+        double *D = lu + P->doff[k];
+        const long d = P->dim[k];
+        for (j = 0; j < d; ++j) D[j + j * d] += 1.0;
+    }
+    for (k = 0; k < P->nv; ++k) {
+        double *D = lu + P->doff[k];
+        const long d = P->dim[k];
+        int *pk = piv + P->soff[k];
+        double inv[BLOCK_MAX * BLOCK_MAX], tmp[BLOCK_MAX];
+        if (d > BLOCK_MAX) return FORMATION_24_BAD_ARGUMENT;
+        if (lu_factor(D, pk, (int)d)) return FORMATION_24_SINGULAR;
+        /* D_k is replaced by its inverse: the solves are then products with constant sizes */
+        for (j = 0; j < d; ++j) {
+            for (i = 0; i < d; ++i) inv[i + j * d] = i == j ? 1.0 : 0.0;
+            lu_solve(D, pk, inv + j * d, (int)d);
+        }
+        for (i = 0; i < d * d; ++i) D[i] = inv[i];
+        for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q) { /* X(k, j) = inv(D_k) A(k, j) in place */
+            const long dj = P->dim[P->npos[q]];
+            double *X = lu + P->uoff[q];
+            for (j = 0; j < dj; ++j) {
+                for (i = 0; i < d; ++i) tmp[i] = X[i + j * d];
+                gemv_set_sq(X + j * d, D, tmp, d);
+            }
+        }
+        for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q) { /* (neighbour, k) and (k, neighbour) are final */
+            const long dj = P->dim[P->npos[q]];
+            block_box(lu + P->loff[q], dj, d, box + 4 * (P->nv + 2 * q));
+            block_box(lu + P->uoff[q], d, dj, box + 4 * (P->nv + 2 * q + 1));
+        }
+        for (u = P->uptr[k]; u < P->uptr[k + 1]; ++u) { /* A(a, b) -= A(a, k) X(k, b) over their boxes */
+            const long a = P->ua[u], b = P->ub[u];
+            const long ma = P->dim[P->npos[a]];
+            const unsigned char *ba = box + 4 * (P->nv + 2 * a), *bb = box + 4 * (P->nv + 2 * b + 1);
+            const long r0 = ba[0], nr = ba[1], c0 = bb[2], nc = bb[3];
+            const long l0 = ba[2] > bb[0] ? ba[2] : bb[0];
+            const long l1 = ba[2] + ba[3] < bb[0] + bb[1] ? ba[2] + ba[3] : bb[0] + bb[1];
+            double *T = lu + P->ut[u];
+            const double *A = lu + P->loff[a], *B = lu + P->uoff[b];
+            if (l1 <= l0) continue; /* the product is zero */
+            for (j = c0; j < c0 + nc; ++j) {
+                double *y = T + r0 + j * ma;
+                const double *Ab = A + r0 + l0 * ma, *x = B + l0 + j * d;
+                switch (nr) {
+                case 1: gemv_sub_ld(y, Ab, ma, x, 1, l1 - l0); break;
+                case 2: gemv_sub_ld(y, Ab, ma, x, 2, l1 - l0); break;
+                case 3: gemv_sub_ld(y, Ab, ma, x, 3, l1 - l0); break;
+                case 4: gemv_sub_ld(y, Ab, ma, x, 4, l1 - l0); break;
+                case 5: gemv_sub_ld(y, Ab, ma, x, 5, l1 - l0); break;
+                default: gemv_sub_ld(y, Ab, ma, x, nr, l1 - l0); break;
+                }
+            }
+        }
+    }
+    return FORMATION_24_OK;
+}
+
 /* the plan is this network's: nnz Jacobian entries, and at each position k the block of the
  * vertex order[k] (node i, or edge j as N + j) with its element type's state count and state
  * offset, every vertex with states exactly once (mark: n ints of scratch) */
 static int plan_fits(const formation_24_block_plan *P, const layout *L, long nnz, int *mark) {
     long i, k, total = 0;
     if (P->nnz != nnz || P->nv < 0 || P->nv > L->nn + L->ne) return 0;
+    if (P->nfac < 0 || P->nptr[0] != 0 || P->nptr[P->nv] < 0 ||
+        P->nvals < P->nfac + (4 * (P->nv + 2 * P->nptr[P->nv]) + 7) / 8)
+        return 0;
     for (i = 0; i < L->n; ++i) mark[i] = 0;
     for (k = 0; k < P->nv; ++k) {
         const long v = P->order[k];
@@ -1105,25 +1204,28 @@ static int plan_fits(const formation_24_block_plan *P, const layout *L, long nnz
 
 void formation_24_block_solve(const formation_24_block_plan *P, const double *lu, const int *piv, double *b) {
     long k, q;
+    const long nv = P->nv, *dim = P->dim, *soff = P->soff, *doff = P->doff, *nptr = P->nptr, *npos = P->npos;
+    const long *loff = P->loff, *uoff = P->uoff;
+    const unsigned char *box = (const unsigned char *)(lu + P->nfac);
     (void)piv;
-    for (k = 0; k < P->nv; ++k) { /* forward: z_k = inv(D_k) b_k, later b_i -= A(i, k) z_k */
-        const long d = P->dim[k];
-        double *z = b + P->soff[k], tmp[BLOCK_MAX];
+    for (k = 0; k < nv; ++k) { /* forward: z_k = inv(D_k) b_k, later b_i -= A(i, k) z_k */
+        const long d = dim[k];
+        double *z = b + soff[k], tmp[BLOCK_MAX];
         long i;
-        for (i = 0; i < d; ++i) {
-            tmp[i] = z[i];
-            z[i] = 0.0;
+        for (i = 0; i < d; ++i) tmp[i] = z[i];
+        gemv_set_sq(z, lu + doff[k], tmp, d);
+        for (q = nptr[k]; q < nptr[k + 1]; ++q) {
+            const long j = npos[q];
+            gemv_sub_box(b + soff[j], lu + loff[q], z, dim[j], d, box + 4 * (nv + 2 * q));
         }
-        gemv_sub_blk(z, lu + P->doff[k], tmp, d, d);
-        for (i = 0; i < d; ++i) z[i] = -z[i];
-        for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q)
-            gemv_sub_blk(b + P->soff[P->npos[q]], lu + P->loff[q], z, P->dim[P->npos[q]], d);
     }
-    for (k = P->nv - 1; k >= 0; --k) { /* backward: x_k = z_k - sum X(k, j) x_j */
-        const long d = P->dim[k];
-        double *z = b + P->soff[k];
-        for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q)
-            gemv_sub_blk(z, lu + P->uoff[q], b + P->soff[P->npos[q]], d, P->dim[P->npos[q]]);
+    for (k = nv - 1; k >= 0; --k) { /* backward: x_k = z_k - sum X(k, j) x_j */
+        const long d = dim[k];
+        double *z = b + soff[k];
+        for (q = nptr[k]; q < nptr[k + 1]; ++q) {
+            const long j = npos[q];
+            gemv_sub_box(z, lu + uoff[q], b + soff[j], d, dim[j], box + 4 * (nv + 2 * q + 1));
+        }
     }
 }
 
@@ -1292,22 +1394,11 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
 #define BDF_MAX_ORDER 5
 #define BDF_NEWTON_MAXITER 4
 
-static double rms(const double *v, const double *sc, long n) {
-    double s = 0.0;
-    long i;
-    for (i = 0; i < n; ++i) {
-        const double e = v[i] / sc[i];
-        s += e * e;
-    }
-    return sqrt(s / (double)n);
-}
-
-/* the differences D[0..order] re-expressed for the step h * factor */
-static void bdf_change_D(double *D, long n, int order, double factor) {
+/* the R U transform of Shampine & Reichelt for the step h -> h * factor at this order, as the
+ * matrix M with D_new[j] = sum_i M[i][j] D[i] (j, i <= order) */
+static void bdf_ru(double M[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1], int order, double factor) {
     double R[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1], U[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1];
-    double RU[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1], v[BDF_MAX_ORDER + 1];
     int i, j, l;
-    long q;
     for (j = 0; j <= order; ++j) {
         R[0][j] = 1.0;
         U[0][j] = 1.0;
@@ -1324,16 +1415,178 @@ static void bdf_change_D(double *D, long n, int order, double factor) {
         for (j = 0; j <= order; ++j) {
             double s = 0.0;
             for (l = 0; l <= order; ++l) s += R[i][l] * U[l][j];
-            RU[i][j] = s;
+            M[i][j] = s;
         }
-    for (q = 0; q < n; ++q) { /* D[:order+1] = RU^T D[:order+1] */
-        for (i = 0; i <= order; ++i) v[i] = D[i * n + q];
+}
+
+/* a step change, applied to D lazily by the next prediction pass: pending = pending * RU */
+typedef struct {
+    double M[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1];
+    int on;
+} bdf_pending;
+
+static void bdf_change(bdf_pending *pd, int order, double factor) {
+    double RU[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1], P[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1];
+    int i, j, l;
+    bdf_ru(RU, order, factor);
+    if (!pd->on) {
+        for (i = 0; i <= order; ++i)
+            for (j = 0; j <= order; ++j) pd->M[i][j] = RU[i][j];
+        pd->on = 1;
+        return;
+    }
+    for (i = 0; i <= order; ++i)
         for (j = 0; j <= order; ++j) {
             double s = 0.0;
-            for (i = 0; i <= order; ++i) s += RU[i][j] * v[i];
-            D[j * n + q] = s;
+            for (l = 0; l <= order; ++l) s += pd->M[i][l] * RU[l][j];
+            P[i][j] = s;
+        }
+    for (i = 0; i <= order; ++i)
+        for (j = 0; j <= order; ++j) pd->M[i][j] = P[i][j];
+}
+
+/* one pass: the pending step change applied to D[0..order], then the prediction yn = sum D,
+ * psi = sum_j>=1 gamma_j D_j / alpha and the error weights w = 1 / (atol + rtol |yn|). Inlined
+ * for each order (bdf_predict below), so that the loops over j unroll and those over i vectorise. */
+FORMATION_24_INLINE void bdf_predict_o(double *restrict D, long n, const int order, const bdf_pending *pd,
+                                 const double *gamma, double ia, double rtol, double atol,
+                                 double *restrict yn, double *restrict psi, double *restrict w) {
+    long i;
+    int j, l;
+    double g[BDF_MAX_ORDER + 1];
+    for (j = 0; j <= order; ++j) g[j] = gamma[j];
+    if (pd->on) {
+        double M[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1];
+        for (l = 0; l <= order; ++l)
+            for (j = 0; j <= order; ++j) M[l][j] = pd->M[l][j];
+        for (i = 0; i < n; ++i) {
+            double v[BDF_MAX_ORDER + 1], s = 0.0, ps = 0.0;
+            for (l = 0; l <= order; ++l) v[l] = D[l * n + i];
+            for (j = 0; j <= order; ++j) {
+                double e = 0.0;
+                for (l = 0; l <= order; ++l) e += M[l][j] * v[l];
+                D[j * n + i] = e;
+                s += e;
+                if (j > 0) ps += g[j] * e;
+            }
+            yn[i] = s;
+            psi[i] = ps * ia;
+            w[i] = 1.0 / (atol + rtol * fabs(s));
+        }
+        return;
+    }
+    for (i = 0; i < n; ++i) {
+        double s = D[i], ps = 0.0;
+        for (j = 1; j <= order; ++j) {
+            const double e = D[j * n + i];
+            s += e;
+            ps += g[j] * e;
+        }
+        yn[i] = s;
+        psi[i] = ps * ia;
+        w[i] = 1.0 / (atol + rtol * fabs(s));
+    }
+}
+
+static void bdf_predict(double *D, long n, int order, bdf_pending *pd, const double *gamma, double alpha,
+                        double rtol, double atol, double *yn, double *psi, double *w) {
+    const double ia = 1.0 / alpha;
+    switch (order) {
+    case 1: bdf_predict_o(D, n, 1, pd, gamma, ia, rtol, atol, yn, psi, w); break;
+    case 2: bdf_predict_o(D, n, 2, pd, gamma, ia, rtol, atol, yn, psi, w); break;
+    case 3: bdf_predict_o(D, n, 3, pd, gamma, ia, rtol, atol, yn, psi, w); break;
+    case 4: bdf_predict_o(D, n, 4, pd, gamma, ia, rtol, atol, yn, psi, w); break;
+    default: bdf_predict_o(D, n, BDF_MAX_ORDER, pd, gamma, ia, rtol, atol, yn, psi, w); break;
+    }
+    pd->on = 0;
+}
+
+/* after an accepted step: D^{j+1} y_n = D^j y_n - D^j y_{n-1} with d = D^{k+1} y_n, in one pass;
+ * with select, also the sums of squares of the order selection's error estimates (scaled by the
+ * new state yn) in nrm[0] (order - 1) and nrm[1] (order + 1). Inlined for each order. */
+FORMATION_24_INLINE void bdf_accept_o(double *restrict D, const double *restrict d, const double *restrict yn,
+                                long n, const int order, int select, double cm, double cp, double rtol,
+                                double atol, double *nrm) {
+    long i;
+    int j;
+    const long o = order;
+    if (!select) {
+        for (i = 0; i < n; ++i) {
+            const double dd = d[i];
+            double acc = dd;
+            D[(o + 2) * n + i] = dd - D[(o + 1) * n + i];
+            D[(o + 1) * n + i] = dd;
+            for (j = order; j >= 0; --j) {
+                acc += D[j * n + i];
+                D[j * n + i] = acc;
+            }
+        }
+        return;
+    }
+    {
+        double sm = 0.0, sp = 0.0;
+        for (i = 0; i < n; ++i) {
+            const double dd = d[i], dp = dd - D[(o + 1) * n + i];
+            const double wi = 1.0 / (atol + rtol * fabs(yn[i]));
+            double acc = dd, em, ep;
+            D[(o + 2) * n + i] = dp;
+            D[(o + 1) * n + i] = dd;
+            for (j = order; j >= 0; --j) {
+                acc += D[j * n + i];
+                D[j * n + i] = acc;
+            }
+            em = cm * D[o * n + i] * wi;
+            ep = cp * dp * wi;
+            sm += em * em;
+            sp += ep * ep;
+        }
+        nrm[0] = sm;
+        nrm[1] = sp;
+    }
+}
+
+static void bdf_accept(double *D, const double *d, const double *yn, long n, int order, int select,
+                       double cm, double cp, double rtol, double atol, double *nrm) {
+    switch (order) {
+    case 1: bdf_accept_o(D, d, yn, n, 1, select, cm, cp, rtol, atol, nrm); break;
+    case 2: bdf_accept_o(D, d, yn, n, 2, select, cm, cp, rtol, atol, nrm); break;
+    case 3: bdf_accept_o(D, d, yn, n, 3, select, cm, cp, rtol, atol, nrm); break;
+    case 4: bdf_accept_o(D, d, yn, n, 4, select, cm, cp, rtol, atol, nrm); break;
+    default: bdf_accept_o(D, d, yn, n, BDF_MAX_ORDER, select, cm, cp, rtol, atol, nrm); break;
+    }
+}
+
+/* the Newton update yn += s dy, d (+)= s dy in one pass with the weighted rms of s dy */
+static double bdf_update(double *restrict yn, double *restrict d, const double *restrict dy,
+                         const double *restrict w, long n, double s, int first) {
+    double acc = 0.0;
+    long i;
+    if (first) {
+        for (i = 0; i < n; ++i) {
+            const double v = s * dy[i], e = v * w[i];
+            yn[i] += v;
+            d[i] = v;
+            acc += e * e;
+        }
+    } else {
+        for (i = 0; i < n; ++i) {
+            const double v = s * dy[i], e = v * w[i];
+            yn[i] += v;
+            d[i] += v;
+            acc += e * e;
         }
     }
+    return sqrt(acc / (double)n);
+}
+
+static double rms(const double *v, const double *sc, long n) {
+    double s = 0.0;
+    long i;
+    for (i = 0; i < n; ++i) {
+        const double e = v[i] / sc[i];
+        s += e * e;
+    }
+    return sqrt(s / (double)n);
 }
 
 int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, const int *tail,
@@ -1344,9 +1597,10 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
     static const double kappa[BDF_MAX_ORDER + 1] = {0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0};
     double gamma[BDF_MAX_ORDER + 2], alpha[BDF_MAX_ORDER + 1], econst[BDF_MAX_ORDER + 2];
     layout L;
+    bdf_pending pend;
     long n, i, k;
     int order = 1, n_equal = 0, lu_ok = 0, jac_current = 0, st, j;
-    double t, h_abs, lu_c = 0.0, newton_tol, crate = 1.0, *D, *yp, *psi, *yn, *d, *sc, *f, *dy;
+    double t, h_abs, lu_c = 0.0, newton_tol, crate = 1.0, *D, *w, *psi, *yn, *d, *sc, *f, *dy;
     if (!check_graph(n_nodes, n_edges, head, tail, node_type, edge_type) || work == NULL || x == NULL ||
         plan == NULL || tout == NULL || nt < 1 || bdf == NULL || jac == NULL || lu == NULL || piv == NULL)
         return FORMATION_24_BAD_ARGUMENT;
@@ -1364,9 +1618,10 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
     for (j = 0; j <= BDF_MAX_ORDER; ++j) econst[j] = kappa[j] * gamma[j] + 1.0 / (double)(j + 1);
     econst[BDF_MAX_ORDER + 1] = 1.0 / (double)(BDF_MAX_ORDER + 2); /* kappa = 0 beyond the last order */
     newton_tol = 0.03; /* of the error test's unit (0.1 as CVODE's coefficient: 3x the error here) */
-    D = bdf;
-    yp = D + (BDF_MAX_ORDER + 3) * n;
-    psi = yp + n;
+    pend.on = 0;
+    D = bdf; /* D[0 .. BDF_MAX_ORDER + 2], then the vectors below (15 n doubles in all) */
+    w = D + (BDF_MAX_ORDER + 3) * n;
+    psi = w + n;
     yn = psi + n;
     d = yn + n;
     sc = d + n;
@@ -1408,9 +1663,9 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
         while (t < tb) {
             double t_new = t, h, c = 0.0, err = 0.0, safety = 0.9;
             double min_step = 10.0 * (nextafter(t, INFINITY) - t);
-            int accepted = 0, converged = 0, n_iter = 0, rejects = 0;
+            int accepted = 0, converged = 0, n_iter = 0, rejects = 0, select;
             if (h_abs < min_step) {
-                bdf_change_D(D, n, order, min_step / h_abs);
+                bdf_change(&pend, order, min_step / h_abs);
                 h_abs = min_step;
                 n_equal = 0;
             }
@@ -1419,23 +1674,23 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
                 t_new = t + h_abs;
                 if (t_new > tb) {
                     t_new = tb;
-                    bdf_change_D(D, n, order, (tb - t) / h_abs);
+                    bdf_change(&pend, order, (tb - t) / h_abs);
                     n_equal = 0;
                 }
                 h = t_new - t;
                 h_abs = h;
-                for (i = 0; i < n; ++i) {
-                    double s = 0.0, ps = 0.0;
-                    for (j = 0; j <= order; ++j) s += D[j * n + i];
-                    for (j = 1; j <= order; ++j) ps += gamma[j] * D[j * n + i];
-                    yp[i] = s;
-                    psi[i] = ps / alpha[order];
-                    sc[i] = atol + rtol * fabs(s);
-                }
                 c = h / alpha[order];
                 for (;;) {
                     double dy_old = -1.0, rate = -1.0, scale_dy;
-                    if (!lu_ok || fabs(c / lu_c - 1.0) > 0.3) {
+                    /* the prediction (again after a failed Newton: yn and d are overwritten) */
+                    bdf_predict(D, n, order, &pend, gamma, alpha[order], rtol, atol, yn, psi, w);
+                    if (!jac_current && lu_ok < 0) { /* Newton failed with an old Jacobian */
+                        if ((st = jacobian(yn, p, jac, 0.0, &L, head, tail))) return st;
+                        if (stats) stats[3]++;
+                        jac_current = 1;
+                        lu_ok = 0;
+                    }
+                    if (lu_ok <= 0 || fabs(c / lu_c - 1.0) > 0.3) {
                         if ((st = formation_24_block_factor(plan, jac, c, lu, piv))) return st;
                         if (stats) stats[4]++;
                         lu_c = c;
@@ -1444,30 +1699,25 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
                     }
                     scale_dy = 2.0 / (1.0 + c / lu_c);
                     converged = 0;
-                    for (i = 0; i < n; ++i) {
-                        yn[i] = yp[i];
-                        d[i] = 0.0;
-                    }
                     for (n_iter = 1; n_iter <= BDF_NEWTON_MAXITER; ++n_iter) {
                         double dn;
                         st = rhs(yn, p, f, &L, head, tail);
                         if (stats) stats[2]++;
                         if (st == FORMATION_24_NONFINITE) break;
                         if (st) return st;
-                        for (i = 0; i < n; ++i) dy[i] = c * f[i] - psi[i] - d[i];
+                        if (n_iter == 1)
+                            for (i = 0; i < n; ++i) dy[i] = c * f[i] - psi[i];
+                        else
+                            for (i = 0; i < n; ++i) dy[i] = c * f[i] - psi[i] - d[i];
                         formation_24_block_solve(plan, lu, piv, dy);
-                        if (scale_dy != 1.0)
-                            for (i = 0; i < n; ++i) dy[i] *= scale_dy;
-                        dn = rms(dy, sc, n);
+                        /* yn and d take the correction in the pass that measures it; a diverging
+                         * iteration abandons them (the prediction is made again) */
+                        dn = bdf_update(yn, d, dy, w, n, scale_dy, n_iter == 1);
                         rate = dy_old < 0.0 ? -1.0 : dn / dy_old;
                         if (rate >= 0.0) crate = rate;
                         if (rate >= 0.0 &&
                             (rate >= 1.0 || pow(rate, BDF_NEWTON_MAXITER - n_iter + 1) / (1.0 - rate) * dn > newton_tol))
                             break;
-                        for (i = 0; i < n; ++i) {
-                            yn[i] += dy[i];
-                            d[i] += dy[i];
-                        }
                         /* the first correction is accepted with the rate of the last iterations (CVODE) */
                         if (dn == 0.0 || (rate >= 0.0 && rate / (1.0 - rate) * dn < newton_tol) ||
                             (rate < 0.0 && (crate < 1.0 ? crate : 1.0) * dn < newton_tol)) {
@@ -1478,31 +1728,32 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
                     }
                     if (n_iter > BDF_NEWTON_MAXITER) n_iter = BDF_NEWTON_MAXITER;
                     if (converged || jac_current) break;
-                    if ((st = jacobian(yp, p, jac, 0.0, &L, head, tail))) return st;
-                    if (stats) stats[3]++;
-                    jac_current = 1;
-                    lu_ok = 0;
+                    lu_ok = -1; /* refresh the Jacobian at the prediction, then factor again */
                 }
                 if (!converged) {
                     if (stats) stats[5]++;
                     h_abs *= 0.5;
-                    bdf_change_D(D, n, order, 0.5);
+                    bdf_change(&pend, order, 0.5);
                     n_equal = 0;
                     lu_ok = 0;
                     continue;
                 }
                 safety = 0.9 * (2.0 * BDF_NEWTON_MAXITER + 1.0) / (2.0 * BDF_NEWTON_MAXITER + n_iter);
-                for (i = 0; i < n; ++i) {
-                    sc[i] = atol + rtol * fabs(yn[i]);
-                    dy[i] = econst[order] * d[i];
+                {
+                    double acc = 0.0;
+                    const double ec = econst[order];
+                    for (i = 0; i < n; ++i) {
+                        const double e = ec * d[i] / (atol + rtol * fabs(yn[i]));
+                        acc += e * e;
+                    }
+                    err = sqrt(acc / (double)n);
                 }
-                err = rms(dy, sc, n);
                 if (err > 1.0) {
                     double fac = safety * pow(err, -1.0 / (order + 1));
                     fac = fac < 0.2 ? 0.2 : fac;
                     if (stats) stats[1]++;
                     h_abs *= fac;
-                    bdf_change_D(D, n, order, fac);
+                    bdf_change(&pend, order, fac);
                     n_equal = 0;
                 } else {
                     accepted = 1;
@@ -1512,42 +1763,37 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
             t = t_new;
             jac_current = 0;
             if (stats) stats[0]++;
-            /* D^{j+1} y_n = D^j y_n - D^j y_{n-1}; d = D^{k+1} y_n */
-            for (i = 0; i < n; ++i) {
-                D[(order + 2) * n + i] = d[i] - D[(order + 1) * n + i];
-                D[(order + 1) * n + i] = d[i];
-            }
-            for (j = order; j >= 0; --j)
-                for (i = 0; i < n; ++i) D[j * n + i] += D[(j + 1) * n + i];
-            if (n_equal >= order + 1) {
-                double em = INFINITY, ep = INFINITY, fm, fe, fp, best, fac;
-                int delta = 0;
-                if (order > 1) {
-                    for (i = 0; i < n; ++i) dy[i] = econst[order - 1] * D[order * n + i];
-                    em = rms(dy, sc, n);
+            /* D^{j+1} y_n = D^j y_n - D^j y_{n-1}; d = D^{k+1} y_n, in one pass; with the norms of
+             * the order selection when it is due (scaled by the new state, yn) */
+            select = n_equal >= order + 1;
+            {
+                double nrm[2] = {0.0, 0.0};
+                bdf_accept(D, d, yn, n, order, select, order > 1 ? econst[order - 1] : 0.0,
+                           order < BDF_MAX_ORDER ? econst[order + 1] : 0.0, rtol, atol, nrm);
+                if (select) {
+                    double em = order > 1 ? sqrt(nrm[0] / (double)n) : INFINITY;
+                    double ep = order < BDF_MAX_ORDER ? sqrt(nrm[1] / (double)n) : INFINITY;
+                    double fm, fe, fp, best, fac;
+                    int delta = 0;
+                    fm = em == INFINITY ? 0.0 : (em > 0.0 ? pow(em, -1.0 / order) : INFINITY);
+                    fe = err > 0.0 ? pow(err, -1.0 / (order + 1)) : INFINITY;
+                    fp = ep == INFINITY ? 0.0 : (ep > 0.0 ? pow(ep, -1.0 / (order + 2)) : INFINITY);
+                    best = fe;
+                    if (fm > best) {
+                        best = fm;
+                        delta = -1;
+                    }
+                    if (fp > best) {
+                        best = fp;
+                        delta = 1;
+                    }
+                    order += delta;
+                    fac = safety * best;
+                    fac = fac > 10.0 ? 10.0 : fac;
+                    h_abs *= fac;
+                    bdf_change(&pend, order, fac);
+                    n_equal = 0;
                 }
-                if (order < BDF_MAX_ORDER) {
-                    for (i = 0; i < n; ++i) dy[i] = econst[order + 1] * D[(order + 2) * n + i];
-                    ep = rms(dy, sc, n);
-                }
-                fm = em == INFINITY ? 0.0 : (em > 0.0 ? pow(em, -1.0 / order) : INFINITY);
-                fe = err > 0.0 ? pow(err, -1.0 / (order + 1)) : INFINITY;
-                fp = ep == INFINITY ? 0.0 : (ep > 0.0 ? pow(ep, -1.0 / (order + 2)) : INFINITY);
-                best = fe;
-                if (fm > best) {
-                    best = fm;
-                    delta = -1;
-                }
-                if (fp > best) {
-                    best = fp;
-                    delta = 1;
-                }
-                order += delta;
-                fac = safety * best;
-                fac = fac > 10.0 ? 10.0 : fac;
-                h_abs *= fac;
-                bdf_change_D(D, n, order, fac);
-                n_equal = 0;
             }
         }
         for (i = 0; i < n; ++i) x[i] = D[i];

@@ -97,9 +97,12 @@ typedef struct {
     const long *ua;    /*   ua, ub index the entries of npos above, ut is the target block's offset */
     const long *ub;
     const long *ut;
-    long nvals;        /* doubles of the factor values */
+    long nvals;        /* doubles of the lu buffer: the factor values, then the blocks' boxes */
     long nnz;          /* Jacobian entries (formation_24_jac_nnz) */
     const long *dest;  /* [nnz] where Jacobian entry e goes in the factor values */
+    long nfac;         /* doubles of the factor values; from lu + nfac, 4 bytes per block (the
+                        * diagonal ones, then (neighbour, k) and (k, neighbour) for each entry of
+                        * npos): the bounding box of its nonzeros, which the solve multiplies by */
 } formation_24_block_plan;
 
 /* factorise I - c J into lu (plan->nvals doubles) and piv (n ints); jac: the formation_24_jac_values.

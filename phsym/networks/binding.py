@@ -26,7 +26,7 @@ import numpy as np
 
 from .._blockplan import CLONG, BlockPlan, block_plan
 from .._memo import ContentLRU
-from ..build import STRICT_FLAGS, compile_c, is_verified
+from ..build import SIMULATION_FLAGS, compile_c, is_verified
 from ..casadi_export import ExportError
 from ..codegen import check_steps
 from .c_code import _NET_STATUS, GeneratedNetworkC, generate_network_c
@@ -51,6 +51,7 @@ class _CPlan(ctypes.Structure):
         ("nvals", ctypes.c_long),
         ("nnz", ctypes.c_long),
         ("dest", ctypes.POINTER(ctypes.c_long)),
+        ("nfac", ctypes.c_long),
     ]
 
 
@@ -352,6 +353,7 @@ class CNetwork:
             P.nvals,
             P.dest.size,
             P.dest.ctypes.data_as(ptr),
+            P.nfac,
         )
 
     def newton_solve(self, x, p, c: float, b) -> np.ndarray:
@@ -590,7 +592,7 @@ def _build(template: NetworkTemplate, cache_dir, flags, compiler) -> tuple[Gener
         lib = compile_c(
             gen.sources,
             gen.prefix,
-            flags=STRICT_FLAGS if flags is None else flags,
+            flags=SIMULATION_FLAGS if flags is None else flags,
             compiler=compiler,
             cache_dir=cache_dir,
         )
@@ -622,7 +624,7 @@ def load_network(
     lib = compile_c(
         gen.sources,
         gen.prefix,
-        flags=STRICT_FLAGS if flags is None else tuple(flags),
+        flags=SIMULATION_FLAGS if flags is None else tuple(flags),
         compiler=compiler,
         cache_dir=cache_dir,
     )
