@@ -14,7 +14,38 @@ from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from typing import Any
 
-__all__ = ["ContentLRU"]
+__all__ = ["ContentLRU", "derived"]
+
+
+def derived(obj: object, name: str, deps: tuple, make: Callable[[], Any]) -> Any:
+    """``make()``, kept in ``obj.__dict__[name]`` for the very objects ``deps`` it was computed
+    from (compared by identity, a few comparisons): a source replaced behind a frozen
+    dataclass's back (a private ``object.__setattr__`` on the object or on one of its parts)
+    recomputes the value instead of serving the one made from the old source.
+
+    Examples
+    --------
+    >>> class Box:
+    ...     pass
+    >>> b = Box()
+    >>> b.x = (1, 2)
+    >>> derived(b, "_total", (b.x,), lambda: sum(b.x))
+    3
+    >>> b.x = (5, 5)
+    >>> derived(b, "_total", (b.x,), lambda: sum(b.x))
+    10
+    """
+    d = obj.__dict__
+    hit = d.get(name)
+    if (
+        hit is not None
+        and len(hit[0]) == len(deps)
+        and all(a is b for a, b in zip(hit[0], deps, strict=True))
+    ):
+        return hit[1]
+    value = make()
+    d[name] = (deps, value)
+    return value
 
 
 class ContentLRU:

@@ -12,6 +12,7 @@ import sympy as sp
 
 from . import _sym
 from ._deadline import Deadline, TimeLimitError
+from ._memo import derived
 from ._states import continuity_problems
 from .errors import ModelError, PHSymTypeError, PortError
 
@@ -299,14 +300,9 @@ class PHSystem:
     def _cached(self, name: str, deps: tuple, make: Any) -> Any:
         """``make()``, kept in ``__dict__`` for the very objects ``deps`` it was computed from
         (compared by identity): a field replaced behind the frozen dataclass's back (a private
-        ``object.__setattr__``) recomputes it instead of serving the old field's value."""
-        hit = self.__dict__.get(name)
-        if hit is not None and len(hit[0]) == len(deps):
-            if all(a is b for a, b in zip(hit[0], deps, strict=True)):
-                return hit[1]
-        value = make()
-        self.__dict__[name] = (deps, value)
-        return value
+        ``object.__setattr__``) recomputes it instead of serving the old field's value
+        (:func:`phsym._memo.derived`)."""
+        return derived(self, name, deps, make)
 
     @property
     def grad_H(self) -> sp.ImmutableMatrix:

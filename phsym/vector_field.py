@@ -4,12 +4,12 @@ the verifier found not to be pH -- e.g. the true closed loop of a control law.""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 from typing import Any
 
 import sympy as sp
 
 from . import _sym
+from ._memo import derived
 from ._states import continuity_problems
 from .errors import ModelError, PHSymTypeError
 
@@ -79,7 +79,12 @@ class VectorField:
     def ports(self) -> dict:
         return {}
 
-    @cached_property
+    @property
     def grad_H(self) -> sp.ImmutableMatrix:
+        """Gradient of the energy (zero without one), kept for the very ``hamiltonian`` and
+        ``states`` it was computed from (:func:`phsym._memo.derived`)."""
+        return derived(self, "_phsym_grad_H", (self.hamiltonian, self.states), self._grad_H_now)
+
+    def _grad_H_now(self) -> sp.ImmutableMatrix:
         H = sp.Integer(0) if self.hamiltonian is None else self.hamiltonian
         return sp.ImmutableMatrix([sp.diff(H, s) for s in self.states])

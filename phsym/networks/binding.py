@@ -158,15 +158,22 @@ class CNetwork:
             fn.argtypes, fn.restype = args, res
             self._fn[name] = fn
         g = net.graph
+        # what the library is bound to, fixed here: the sizes of every buffer handed to the C
+        # follow the library and this graph, not the network object (changed later behind its
+        # frozen dataclass's back, it would size them for other content)
+        self._N, self._M = g.n_nodes, g.n_edges
         self._head = np.ascontiguousarray(g.head, dtype=np.intc)
         self._tail = np.ascontiguousarray(g.tail, dtype=np.intc)
         self._ntype = np.ascontiguousarray(net.node_type, dtype=np.intc)
         self._etype = np.ascontiguousarray(net.edge_type, dtype=np.intc)
-        if int(self._fn["n_states"](g.n_nodes, g.n_edges, *self._types())) != net.n:
+        self._n, self._n_p = net.n, net.n_p
+        self._key = (net.template.content_key, g, net.node_type, net.edge_type)
+        self._layout = self.layout_of(net)
+        if int(self._fn["n_states"](self._N, self._M, *self._types())) != self._n:
             raise ExportError(
                 f"{library}: its C has other element types than the network {net.name!r} (stale build?)"
             )
-        self._work = ctypes.create_string_buffer(int(self._fn["work_size"](g.n_nodes, g.n_edges)))
+        self._work = ctypes.create_string_buffer(int(self._fn["work_size"](self._N, self._M)))
         self._lib = lib
 
     def _types(self):
@@ -175,10 +182,9 @@ class CNetwork:
 
     def _g(self):
         ip = ctypes.POINTER(ctypes.c_int)
-        g = self.network.graph
         return (
-            g.n_nodes,
-            g.n_edges,
+            self._N,
+            self._M,
             self._head.ctypes.data_as(ip),
             self._tail.ctypes.data_as(ip),
             *self._types(),
@@ -190,17 +196,22 @@ class CNetwork:
 
     def _x(self, x) -> np.ndarray:
         a = np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1))
-        if a.size != self.network.n:
-            raise ExportError(f"x: expected {self.network.n} values, found {a.size}")
+        if a.size != self._n:
+            raise ExportError(f"x: expected {self._n} values, found {a.size}")
         return a
 
     def _pv(self, p) -> np.ndarray:
         v = np.ascontiguousarray(self.network.param_vector(p), dtype=float)
+        if v.size != self._n_p:
+            raise ExportError(
+                f"network {self.network.name!r}: {v.size} parameter values, but its library was bound "
+                f"for {self._n_p} (the network changed after load_network: load it again)"
+            )
         return v if v.size else np.zeros(1)
 
     def rhs(self, x, p) -> np.ndarray:
         """The network vector field, evaluated by the compiled kernels."""
-        xv, pv, out = self._x(x), self._pv(p), np.zeros(self.network.n)
+        xv, pv, out = self._x(x), self._pv(p), np.zeros(self._n)
         st = self._fn["rhs"](*self._g(), self._p(xv), self._p(pv), self._p(out), self._work)
         if st:
             raise ExportError(f"rhs: {_NET_STATUS.get(st, st)}")
@@ -233,7 +244,7 @@ class CNetwork:
         )
         if st:
             raise ExportError(f"jacobian: {_NET_STATUS.get(st, st)}")
-        n = self.network.n
+        n = self._n
         return coo_matrix((vals, (r, c)), shape=(n, n)).tocsr()
 
     def simulate(self, method: str, dt: float, nsteps: int, stride: int, x0, p):
@@ -245,7 +256,7 @@ class CNetwork:
         check_steps(dt, nsteps, stride)
         x = self._x(x0).copy()
         pv = self._pv(p)
-        traj = np.zeros((nsteps // stride + 1, self.network.n))
+        traj = np.zeros((nsteps // stride + 1, self._n))
         done, iters = ctypes.c_long(0), ctypes.c_long(0)
         st = self._fn["simulate"](
             *self._g(),
@@ -271,7 +282,7 @@ class CNetwork:
             raise ExportError("t: expected finite, strictly increasing times")
         x = self._x(x0).copy()
         pv = self._pv(p)
-        traj = np.zeros((tt.size, self.network.n))
+        traj = np.zeros((tt.size, self._n))
         traj[0] = x
         h = ctypes.c_double(0.0)
         stats = np.zeros(4, dtype=np.int_)
@@ -320,7 +331,7 @@ class CNetwork:
         >>> dims.tolist(), offs.tolist(), kinds.tolist()
         ([2, 1, 2, 1, 1], [0, 2, 3, 5, 6], [1, 1, 1, 0, 0])
         """
-        return self.layout_of(self.network)
+        return self._layout
 
     @staticmethod
     def layout_of(net: Network) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -338,9 +349,9 @@ class CNetwork:
     def block_plan(self) -> BlockPlan:
         """The elimination order and fill pattern of the exact Newton solve (once per graph and
         element types)."""
-        net = self.network
-        key = (net.template.content_key, net.graph, net.node_type, net.edge_type)
-        return _PLANS.get_or_make(key, lambda: block_plan(*self.vertex_layout(), *self.jacobian_pattern))
+        return _PLANS.get_or_make(
+            self._key, lambda: block_plan(*self.vertex_layout(), *self.jacobian_pattern)
+        )
 
     @cached_property
     def _cplan(self) -> _CPlan:
@@ -361,7 +372,7 @@ class CNetwork:
         st = self._fn["jac_values"](*self._g(), self._p(xv), self._p(pv), self._p(jac), self._work)
         if st:
             raise ExportError(f"jacobian: {_NET_STATUS.get(st, st)}")
-        lu, piv = np.zeros(max(1, self.block_plan.nvals)), np.zeros(max(1, self.network.n), dtype=np.intc)
+        lu, piv = np.zeros(max(1, self.block_plan.nvals)), np.zeros(max(1, self._n), dtype=np.intc)
         ip = ctypes.POINTER(ctypes.c_int)
         st = self._fn["block_factor"](
             ctypes.byref(self._cplan), self._p(jac), float(c), self._p(lu), piv.ctypes.data_as(ip)
@@ -394,8 +405,8 @@ class CNetwork:
         x, pv = self._x(x0).copy(), self._pv(p)
         P = self.block_plan
         jac, lu = np.zeros(max(1, P.dest.size)), np.zeros(max(1, P.nvals))
-        piv = np.zeros(max(1, self.network.n), dtype=np.intc)
-        traj = np.zeros((tt.size, self.network.n))
+        piv = np.zeros(max(1, self._n), dtype=np.intc)
+        traj = np.zeros((tt.size, self._n))
         traj[0] = x
         h = ctypes.c_double(h0)
         stats = np.zeros(5, dtype=CLONG)
@@ -435,7 +446,7 @@ class CNetwork:
         if tt.size < 1 or np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(tt)):
             raise ExportError("t: expected finite, strictly increasing times")
         x, pv = self._x(x0).copy(), self._pv(p)
-        P, n = self.block_plan, self.network.n
+        P, n = self.block_plan, self._n
         jac, lu = np.zeros(max(1, P.dest.size)), np.zeros(max(1, P.nvals))
         piv, bdf = np.zeros(max(1, n), dtype=np.intc), np.zeros(max(1, 15 * n))
         traj = np.full((tt.size, n), np.nan)
@@ -538,7 +549,7 @@ class CNetwork:
             ]
             fn.restype = ctypes.c_int
             self._fn["simulate_dg"] = fn
-        n = self.network.n
+        n = self._n
         x, pv = self._x(x0).copy(), self._pv(p)
         P = self.block_plan
         jac, lu = np.zeros(max(1, P.dest.size)), np.zeros(max(1, P.nvals))

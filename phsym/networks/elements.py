@@ -4,11 +4,11 @@ types, their shared and per-element parameters)."""
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from functools import cached_property
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
@@ -16,6 +16,7 @@ import numpy as np
 import sympy as sp
 
 from .. import _sym
+from .._memo import derived
 from .._states import continuity_problems
 from ..errors import GraphError, ModelError, PHSymTypeError
 from .graph import Graph
@@ -413,12 +414,36 @@ class NetworkTemplate:
             "nx_edge": max(len(k.states) for k in self.edge_kernels),
         }
 
-    @cached_property
+    def _sources(self) -> tuple:
+        """Every object the template's derived values are made from: its fields, its kernels and
+        every kernel's fields (the keys of :func:`phsym._memo.derived`, compared by identity)."""
+        kernels: tuple[NodeKernel | EdgeKernel, ...] = (*self.node_kernels, *self.edge_kernels)
+        return (
+            self.name,
+            self.node,
+            self.edge,
+            self.params,
+            self.shared,
+            *self.node_types,
+            *self.edge_types,
+            *kernels,
+            *(getattr(k, f.name) for k in kernels for f in dataclasses.fields(k)),
+        )
+
+    @property
     def content_key(self) -> str:
         """A sha256 digest of everything the exports depend on (name; every node and edge type's
         name and kernel; the parameters with their assumptions, and which are shared): equal
         templates built twice share it, any change gives another. The build caches are keyed
-        on it, never on the object's identity."""
+        on it, never on the object's identity.
+
+        It is kept for the very fields and kernel fields it was computed from: a template
+        changed behind its frozen dataclass's back (a private ``object.__setattr__`` on it or
+        on one of its kernels) gets the digest of what it now holds, so no cache serves the
+        build, plan or export of its old content."""
+        return derived(self, "_phsym_content_key", self._sources(), self._content_key_now)
+
+    def _content_key_now(self) -> str:
         nodes = tuple(
             (t, k.states, k.coupling, k.field, k.output, k.hamiltonian, *((k.inputs,) if k.inputs else ()))
             for t, k in zip(self.node_types, self.node_kernels, strict=True)
@@ -436,13 +461,17 @@ class NetworkTemplate:
         order of the types and of their declaration."""
         return tuple(dict.fromkeys(u for k in self.node_kernels for u in k.inputs))
 
-    @cached_property
+    @property
     def inputs_as_params(self) -> NetworkTemplate:
         """This template with the node types' external inputs as per-node parameters (after
         :attr:`params`; the kernels take them like any other per-node value): what the C
         and CasADi exports of a network with inputs are built from, so the generated C has
         no input argument and a zero-order-hold input is a parameter vector per segment.
-        ``self`` when there are no inputs."""
+        ``self`` when there are no inputs. Kept for the sources it was made from (as
+        :attr:`content_key`)."""
+        return derived(self, "_phsym_inputs_as_params", self._sources(), self._inputs_as_params_now)
+
+    def _inputs_as_params_now(self) -> NetworkTemplate:
         if not self.input_symbols:
             return self
 

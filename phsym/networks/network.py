@@ -5,13 +5,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from functools import cached_property
 from typing import Any
 
 import numpy as np
 import sympy as sp
 
 from .. import _sym
+from .._memo import derived
 from ..casadi_export import ExportError, check_assumptions
 from ..errors import ModelError, PHSymTypeError
 from ..vector_field import VectorField
@@ -124,20 +124,47 @@ class Network:
     def name(self) -> str:
         return f"{self.template.name}_{self.graph.n_nodes}"
 
-    @cached_property
+    def _sources(self) -> tuple:
+        """What the layout (:attr:`offsets`, :attr:`n`, :attr:`states`, ...) is made from: the
+        fields and the template's digest, which follows its kernels (the keys of
+        :func:`phsym._memo.derived`, compared by identity): a network or template changed
+        behind its frozen dataclass's back gets the layout of what it now holds."""
+        t, g = self.template, self.graph
+        return (
+            t,
+            g,
+            g.n_nodes,
+            g.head,
+            g.tail,
+            self.node_type,
+            self.edge_type,
+            self.input_nodes,
+            t.content_key,
+        )
+
+    @property
     def offsets(self) -> tuple[np.ndarray, np.ndarray]:
         """Start of every node's and every edge's states in the state vector (node states first,
         then edge states)."""
+        return derived(self, "_phsym_offsets", self._sources(), self._offsets_now)
+
+    def _offsets_now(self) -> tuple[np.ndarray, np.ndarray]:
         t = self.template
         nxn = np.array([len(k.states) for k in t.node_kernels], dtype=np.int64)[list(self.node_type)]
         nxe = np.array([len(k.states) for k in t.edge_kernels], dtype=np.int64)[list(self.edge_type)]
         on = np.concatenate(([0], np.cumsum(nxn)))
         oe = on[-1] + np.concatenate(([0], np.cumsum(nxe)))
-        return on[:-1], oe[:-1]
+        out = on[:-1], oe[:-1]
+        for a in out:
+            a.flags.writeable = False  # kept and shared: read-only
+        return out
 
-    @cached_property
+    @property
     def n(self) -> int:
         """The number of states."""
+        return derived(self, "_phsym_n", self._sources(), self._n_now)
+
+    def _n_now(self) -> int:
         t = self.template
         sn = [len(k.states) for k in t.node_kernels]
         se = [len(k.states) for k in t.edge_kernels]
@@ -156,11 +183,14 @@ class Network:
         t, g = self.template, self.graph
         return len(t.shared_params) + g.n_nodes * len(t.per_node) + g.n_edges * len(t.per_edge)
 
-    @cached_property
+    @property
     def run_params(self) -> tuple[sp.Symbol, ...]:
         """The symbols of the run-time parameter vector (its order): shared parameters as
         declared, then ``<p>_<i>`` for node ``i`` and ``<p>_e<j>`` for edge ``j`` (1-based),
         with the assumptions of ``p``."""
+        return derived(self, "_phsym_run_params", self._sources(), self._run_params_now)
+
+    def _run_params_now(self) -> tuple[sp.Symbol, ...]:
         t, g = self.template, self.graph
 
         def copy(s: sp.Symbol, name: str) -> sp.Symbol:
@@ -171,11 +201,14 @@ class Network:
         out += [copy(s, f"{s.name}_e{j}") for s in t.per_edge for j in range(1, g.n_edges + 1)]
         return tuple(out)
 
-    @cached_property
+    @property
     def inputs(self) -> tuple[sp.Symbol, ...]:
         """The network's external inputs: ``<u>_<i>`` for every input ``u`` of the node types
         (:attr:`NetworkTemplate.input_symbols` order) and every node ``i`` (1-based) that takes
         it (:attr:`input_nodes`); real, like the kernels' inputs."""
+        return derived(self, "_phsym_inputs", self._sources(), self._inputs_now)
+
+    def _inputs_now(self) -> tuple[sp.Symbol, ...]:
         syms = self.template.input_symbols
         return tuple(
             sp.Symbol(f"{u.name}_{i + 1}", **u.assumptions0)
@@ -188,21 +221,27 @@ class Network:
         """The number of external inputs (:attr:`inputs`)."""
         return len(self.inputs)
 
-    @cached_property
+    @property
     def with_inputs_as_params(self) -> Network:
         """This network on :attr:`NetworkTemplate.inputs_as_params`: the external inputs of every
         node as per-node parameters (zero where a node does not take one); its parameter
         vector is :meth:`run_vector`. ``self`` when the template has no inputs."""
+        return derived(self, "_phsym_with_inputs_as_params", self._sources(), self._with_inputs_as_params_now)
+
+    def _with_inputs_as_params_now(self) -> Network:
         t = self.template
         if not t.input_symbols:
             return self
         return Network(t.inputs_as_params, self.graph, self.node_type, self.edge_type)
 
-    @cached_property
+    @property
     def _run_map(self) -> tuple[np.ndarray, np.ndarray]:
         """For each entry of :meth:`with_inputs_as_params`' parameter vector: its index in this
         network's parameter vector, else (offset by ``n_p``) in the input vector, else -1 (an
         input a node does not take: zero)."""
+        return derived(self, "_phsym_run_map", self._sources(), self._run_map_now)
+
+    def _run_map_now(self) -> tuple[np.ndarray, np.ndarray]:
         aug = self.with_inputs_as_params
         own = {s.name: k for k, s in enumerate(self.run_params)}
         own |= {u.name: self.n_p + k for k, u in enumerate(self.inputs)}
@@ -231,22 +270,28 @@ class Network:
         """The kernel of edge ``j`` (0-based)."""
         return self.template.edge_kernels[self.edge_type[j]]
 
-    @cached_property
+    @property
     def state_names(self) -> tuple[str, ...]:
         """``<node state>_<i>`` then ``<edge state>_<j>`` (1-based)."""
+        return derived(self, "_phsym_state_names", self._sources(), self._state_names_now)
+
+    def _state_names_now(self) -> tuple[str, ...]:
         t = self.template
         nk, ek = t.node_kernels, t.edge_kernels
         out = [f"{s.name}_{i + 1}" for i, ti in enumerate(self.node_type) for s in nk[ti].states]
         out += [f"{s.name}_{j + 1}" for j, tj in enumerate(self.edge_type) for s in ek[tj].states]
         return tuple(out)
 
-    @cached_property
+    @property
     def states(self) -> tuple[sp.Symbol, ...]:
         """The state symbols (:attr:`state_names`), each with the assumptions of its kernel's
         state: a type's state declared ``positive=True`` is positive in every copy, so the
         unrolled forms (:meth:`assemble`, :meth:`vector_field`) live on the domain the proofs
         (:func:`phsym.verify`) are about. That the flow keeps the states in that domain is not
         proved."""
+        return derived(self, "_phsym_states", self._sources(), self._states_now)
+
+    def _states_now(self) -> tuple[sp.Symbol, ...]:
         t = self.template
         nk, ek = t.node_kernels, t.edge_kernels
         kernel = [s for ti in self.node_type for s in nk[ti].states]
