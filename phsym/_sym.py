@@ -36,6 +36,54 @@ WHOLE_TESTS: tuple[tuple[str, Any], ...] = (
 )
 
 
+#: The same tests for generated C (a condition on the double ``v`` that holds when the value
+#: satisfies the assumption), in the order of :data:`SIGN_TESTS` and :data:`WHOLE_TESTS`.
+_C_TESTS: Mapping[str, str] = {
+    "zero": "v == 0.0",
+    "positive": "v > 0.0",
+    "nonnegative": "v >= 0.0",
+    "negative": "v < 0.0",
+    "nonpositive": "v <= 0.0",
+    "nonzero": "v != 0.0",
+    "even": "phsym_whole(v / 2.0)",
+    "odd": "phsym_whole(v) && !phsym_whole(v / 2.0)",
+    "integer": "phsym_whole(v)",
+}
+#: Each assumption's bit in the masks the generated C checks (:func:`assumption_bits`).
+ASSUMPTION_BITS: tuple[tuple[str, int], ...] = tuple(
+    (flag, 1 << i) for i, (flag, _) in enumerate((*SIGN_TESTS, *WHOLE_TESTS))
+)
+
+
+def assumption_bits(s: sp.Symbol) -> int:
+    """The mask of the assumptions declared on ``s`` that values are checked against
+    (:data:`ASSUMPTION_BITS`; 0 for a plain real), for the generated C's tables."""
+    return sum(bit for flag, bit in ASSUMPTION_BITS if getattr(s, f"is_{flag}", None) is True)
+
+
+def c_domain_check() -> str:
+    """C99 of ``phsym_violated(v, a)``: the first assumption of the mask ``a``
+    (:func:`assumption_bits`) that the value ``v`` violates, ``"finite"`` for a NaN or an
+    infinity, or NULL; the same tests, in the same order, as :func:`domain_violation`. One
+    text for every generated program that checks values (the example mains, the FMU)."""
+    tests = "".join(
+        f'    if ((a & {bit}) && !({_C_TESTS[flag]})) return "{flag}";\n' for flag, bit in ASSUMPTION_BITS
+    )
+    return (
+        "/* v is a whole number (v finite; every double of magnitude >= 2^52 is one) */\n"
+        "static int phsym_whole(double v) {\n"
+        "    return v >= 4503599627370496.0 || v <= -4503599627370496.0 || v == (double)(long long)v;\n"
+        "}\n\n"
+        "/* the first assumption of the mask a (bits of phsym._sym.ASSUMPTION_BITS) that v violates,\n"
+        ' * "finite" for a NaN or an infinity, or NULL (the tests of phsym._sym.domain_violation) */\n'
+        "static const char *phsym_violated(double v, int a) {\n"
+        '    if (!(v - v == 0.0)) return "finite";\n'
+        f"{tests}"
+        "    return NULL;\n"
+        "}\n"
+    )
+
+
 def domain_violation(s: sp.Symbol, v: float) -> str | None:
     """The first assumption declared on ``s`` that the value ``v`` violates, or None."""
     for flag, ok in (*SIGN_TESTS, *WHOLE_TESTS):

@@ -18,6 +18,7 @@ from string import Template
 import casadi as ca
 import numpy as np
 
+from . import _sym
 from .build import compile_c
 from .casadi_export import ExportError, c_prefix, param_vector, to_casadi
 from .cnames import c_comment, c_string
@@ -202,6 +203,11 @@ def generate_c(
         "nu_or1": max(1, nu),
         "np_or1": max(1, npar),
         "names": ", ".join(c_string(_csv_field(s.name)) for s in system.states),
+        "p_assume": ", ".join(str(_sym.assumption_bits(s)) for s in system.params) or "0",
+        "p_names": ", ".join(c_string(s.name) for s in system.params) or "0",
+        "x_assume": ", ".join(str(_sym.assumption_bits(s)) for s in system.states),
+        "x_names": ", ".join(c_string(s.name) for s in system.states),
+        "domain_check": _sym.c_domain_check(),
         "method": c_comment(method),
         "method_literal": c_string(method),
         "dt": repr(dt),

@@ -8,11 +8,15 @@ required. Every one failed before its fix.
 
 from __future__ import annotations
 
+import shutil
+import subprocess
+
 import numpy as np
 import pytest
 import sympy as sp
 
 import phsym as ph
+from phsym import _sym
 from phsym.templated import EdgeKernel, Graph, NetworkTemplate, NodeKernel, load_network, network_casadi
 
 q, p, a, yh, yt, z = sp.symbols("q p a yh yt z", real=True)
@@ -80,3 +84,103 @@ def test_vector_field_energy_gradient_follows_a_privately_replaced_energy():
     assert vf.grad_H == sp.ImmutableMatrix([x, v])
     object.__setattr__(vf, "hamiltonian", x**4)
     assert vf.grad_H == sp.ImmutableMatrix([4 * x**3, 0])
+
+
+# ------------------------------------------------------------------ 2. the generated mains check domains
+
+needs_cc = pytest.mark.skipif(
+    shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler"
+)
+
+
+def _tank(state_flags: dict, param_flags: dict) -> ph.PHSystem:
+    """A tank (volume v, declared as asked) drained through a valve of conductance r."""
+    v = sp.Symbol("v", real=True, **state_flags)
+    c, r = sp.Symbol("c", positive=True), sp.Symbol("r", real=True, **param_flags)
+    return ph.PHSystem("tank", (v,), v**2 / (2 * c), [[0]], R=[[r]], ports={"inflow": [[1]]}, params=(c, r))
+
+
+@needs_cc
+@pytest.mark.parametrize(
+    ("state_flags", "param_flags", "params", "x0", "message"),
+    [
+        # generate_c's default parameter value is 1, outside a parameter declared negative
+        ({}, {"negative": True}, None, [1.0], "params: r = 1 violates its assumption negative"),
+        # the default initial state is 0, outside a state declared positive
+        (
+            {"positive": True},
+            {"nonnegative": True},
+            [1.0, 0.5],
+            None,
+            "x0: v = 0 violates its assumption positive",
+        ),
+    ],
+    ids=["parameter", "state"],
+)
+def test_system_main_refuses_values_outside_their_domain(
+    tmp_path, state_flags, param_flags, params, x0, message
+):
+    s = _tank(state_flags, param_flags)
+    gen = ph.generate_c(s, tmp_path / "src", params=params, x0=x0, t_final=0.01, dt=0.005)
+    exe = ph.compile_c([gen.main, *gen.sources], "tank_main", shared=False, cache_dir=tmp_path / "c")
+    out = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1 and out.stdout == ""
+    assert message in out.stderr
+    sym = next(x for x in (*s.params, *s.states) if x.name == message.split()[1])
+    assert _sym.domain_violation(sym, float(message.split()[3])) == message.split()[-1]  # the truth
+    good = ph.generate_c(
+        s, tmp_path / "ok", params=[1.0, -0.5 if "negative" in param_flags else 0.5], x0=[2.0]
+    )
+    exe = ph.compile_c([good.main, *good.sources], "tank_ok", shared=False, cache_dir=tmp_path / "c")
+    assert subprocess.run([str(exe)], capture_output=True, text=True, timeout=60).returncode == 0
+
+
+@pytest.fixture(scope="module")
+def network_main(tmp_path_factory):
+    """The example main of a chain whose masses are per-node parameters and whose node momenta are
+    declared nonnegative (the domain is what is tested, not the physics)."""
+    if shutil.which("gcc") is None and shutil.which("cc") is None:
+        pytest.skip("no C compiler")
+    d = tmp_path_factory.mktemp("net_main")
+    pp = sp.Symbol("p", real=True, nonnegative=True)
+    node = NodeKernel((q, pp), (a,), [pp / m, a], [pp / m], hamiltonian=pp**2 / (2 * m))
+    edge = EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-k * z], [k * z], hamiltonian=k * z**2 / 2)
+    t = NetworkTemplate("leftover_main", node, edge, (m, k), shared=(k,))
+    gen = ph.generate_network_c(t, d / "src")
+    return ph.compile_c([gen.main, *gen.sources], "leftover_main", shared=False, cache_dir=d / "c"), t
+
+
+def _run_main(exe, p: list, x: list) -> subprocess.CompletedProcess:
+    text = "3 2\n1 0\n2 1\n" + " ".join(map(repr, p)) + "\n" + " ".join(map(repr, x)) + "\n"
+    return subprocess.run([str(exe), "rk4", "0.01", "0.02", "1"], input=text, capture_output=True, text=True)
+
+
+@pytest.mark.parametrize(
+    ("p", "x", "message"),
+    [
+        # k (shared), then m_1, m_2, m_3; states q_1, p_1, ..., z_1, z_2
+        ([0.0, 1.0, 1.0, 1.0], [0.0] * 8, "params: k = 0 violates its assumption positive"),
+        ([1.0, 1.0, -2.0, 1.0], [0.0] * 8, "params: m_2 = -2 violates its assumption positive"),
+        ([1.0, 1.0, 1.0, float("nan")], [0.0] * 8, "params: m_3 = nan violates its assumption finite"),
+        ([1.0] * 4, [0, 0, 0, 0, 0, -1.5, 0, 0], "x0: p_3 = -1.5 violates its assumption nonnegative"),
+    ],
+    ids=["shared", "per-node", "not finite", "state"],
+)
+def test_network_main_refuses_values_outside_their_domain(network_main, p, x, message):
+    exe, t = network_main
+    net = t.on(Graph.line(3))
+    with pytest.raises(ph.ExportError):  # the Python side refuses the same values
+        if message.startswith("x0"):
+            ph.simulate(net, x, [0.0, 0.01], params=dict(zip(("k", "m"), (p[0], p[1:]), strict=True)))
+        else:
+            net.param_vector(p)
+    out = _run_main(exe, p, x)
+    assert out.returncode == 2 and out.stdout == ""
+    assert message in out.stderr
+
+
+def test_network_main_runs_values_inside_their_domain(network_main):
+    exe, _ = network_main
+    out = _run_main(exe, [1.0, 1.0, 2.0, 3.0], [0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0])
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.splitlines()[0] == "t,q_1,p_1,q_2,p_2,q_3,p_3,z_1,z_2"

@@ -6,9 +6,11 @@
  *   DT      step size                            (default 0.001)
  *   T_FINAL final time                           (default 60.0)
  *   EVERY   print every EVERY steps              (default 100)
- * Initial state, inputs and parameters are those given to phsym.generate_c.
+ * Initial state, inputs and parameters are those given to phsym.generate_c; a parameter or an
+ * initial state outside its declared domain (e.g. a mass declared positive at -1) is refused.
  * DT must be finite and > 0, T_FINAL finite and >= 0, and T_FINAL / DT at most 1000000000000.0 steps.
- * Exit status: 0 on success, 1 on bad arguments, 2 on an integrator failure. */
+ * Exit status: 0 on success, 1 on bad arguments or a value outside its domain, 2 on an integrator
+ * failure. */
 #include <errno.h>
 #include <float.h>
 #include <limits.h>
@@ -23,6 +25,53 @@ static const double X0[23] = {0.0, 0.0, 0.10920367320510338, -0.0334000000000000
 static const double U0[1] = {0.0};
 static const double P0[15] = {9.69e-05, 0.06, 2.0, 0.2, 1.0, 1.0, 0.1, 3.0, 3.0, 1.0, 1.0, 2.0, 2.0, 0.167, 0.2};
 static const char *const NAMES[23] = {"qbar_x_1", "qbar_y_1", "phibar_1", "pbar_f_1", "pbar_phi_1", "qbar_x_2", "qbar_y_2", "phibar_2", "pbar_f_2", "pbar_phi_2", "qbar_x_3", "qbar_y_3", "phibar_3", "pbar_f_3", "pbar_phi_3", "zbar_x_1", "zbar_y_1", "zd_x_1", "zd_y_1", "zbar_x_2", "zbar_y_2", "zd_x_2", "zd_y_2"}; /* the states, as CSV header fields */
+/* the declared assumptions of the parameters and states (masks of phsym._sym.ASSUMPTION_BITS),
+ * and their names */
+static const int P_ASSUME[15] = {38, 38, 38, 38, 38, 38, 38, 38, 38, 38, 38, 38, 38, 38, 0};
+static const char *const P_NAMES[15] = {"I_cm", "d", "d_f", "d_phi", "df_x", "df_y", "k_phi", "kc_x", "kc_y", "kd_x", "kd_y", "kf_x", "kf_y", "m", "v_star"};
+static const int X_ASSUME[23] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+static const char *const X_NAMES[23] = {"qbar_x_1", "qbar_y_1", "phibar_1", "pbar_f_1", "pbar_phi_1", "qbar_x_2", "qbar_y_2", "phibar_2", "pbar_f_2", "pbar_phi_2", "qbar_x_3", "qbar_y_3", "phibar_3", "pbar_f_3", "pbar_phi_3", "zbar_x_1", "zbar_y_1", "zd_x_1", "zd_y_1", "zbar_x_2", "zbar_y_2", "zd_x_2", "zd_y_2"};
+
+/* v is a whole number (v finite; every double of magnitude >= 2^52 is one) */
+static int phsym_whole(double v) {
+    return v >= 4503599627370496.0 || v <= -4503599627370496.0 || v == (double)(long long)v;
+}
+
+/* the first assumption of the mask a (bits of phsym._sym.ASSUMPTION_BITS) that v violates,
+ * "finite" for a NaN or an infinity, or NULL (the tests of phsym._sym.domain_violation) */
+static const char *phsym_violated(double v, int a) {
+    if (!(v - v == 0.0)) return "finite";
+    if ((a & 1) && !(v == 0.0)) return "zero";
+    if ((a & 2) && !(v > 0.0)) return "positive";
+    if ((a & 4) && !(v >= 0.0)) return "nonnegative";
+    if ((a & 8) && !(v < 0.0)) return "negative";
+    if ((a & 16) && !(v <= 0.0)) return "nonpositive";
+    if ((a & 32) && !(v != 0.0)) return "nonzero";
+    if ((a & 64) && !(phsym_whole(v / 2.0))) return "even";
+    if ((a & 128) && !(phsym_whole(v) && !phsym_whole(v / 2.0))) return "odd";
+    if ((a & 256) && !(phsym_whole(v))) return "integer";
+    return NULL;
+}
+
+/* 1 if every parameter and initial state lies in its declared domain, else 0 (a message on
+ * stderr naming the first that does not) */
+static int in_domain(void) {
+    const char *bad;
+    int i;
+    for (i = 0; i < 15; ++i)
+        if ((bad = phsym_violated(P0[i], P_ASSUME[i])) != NULL) {
+            fprintf(stderr, "params: %s = %.17g violates its assumption %s (proofs use it)\n", P_NAMES[i],
+                    P0[i], bad);
+            return 0;
+        }
+    for (i = 0; i < 23; ++i)
+        if ((bad = phsym_violated(X0[i], X_ASSUME[i])) != NULL) {
+            fprintf(stderr, "x0: %s = %.17g violates its assumption %s (proofs use it)\n", X_NAMES[i], X0[i],
+                    bad);
+            return 0;
+        }
+    return 1;
+}
 
 static int parse_method(const char *s) {
     if (strcmp(s, "rk4") == 0) return PAPER_LINE_RK4;
@@ -70,6 +119,7 @@ int main(int argc, char **argv) {
         return 1;
     }
     nsteps = (long)steps;
+    if (!in_domain()) return 1;
     paper_line_init(&w);
     for (i = 0; i < 23; ++i) x[i] = X0[i];
     printf("t");

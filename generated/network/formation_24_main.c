@@ -10,6 +10,8 @@
  *   than one node or edge type) N node types and M edge types (0-based), then the parameters
  *   (formation_24_n_params of them: I_cm, d, d_f, d_phi, df_x, df_y, k_phi, kc_x, kc_y, kd_x, kd_y, kf_x, kf_y, m, phi_star, v_star),
  *   then the initial states (formation_24_n_states of them).
+ * A parameter or an initial state outside its declared domain (a value that is not finite, a mass
+ * declared positive at -1) is refused, naming it (m_3 of node 3, k_e2 of edge 2, 1-based).
  * DT must be finite and > 0, T_FINAL finite and >= 0, and T_FINAL / DT at most 1000000000000.0 steps.
  * Exit status: 0 on success, 1 on an integrator failure, 2 on bad arguments or input.
  */
@@ -42,6 +44,85 @@ static const char *const EDGE_HEAD[4] = {"zbar_x_", "zbar_y_", "zd_x_", "zd_y_"}
 static const char *const EDGE_TAIL[4] = {"", "", "", ""};
 static const int EDGE_OFF[FORMATION_24_EDGE_TYPES] = {0};
 static const int EDGE_NX[FORMATION_24_EDGE_TYPES] = {4};
+
+/* the declared assumptions (masks of phsym._sym.ASSUMPTION_BITS) and names of the parameters
+ * (shared, per node, per edge) and of the states of every element type (as NODE_HEAD) */
+static const int P_ASSUME[16] = {38, 38, 38, 38, 38, 38, 38, 38, 38, 38, 38, 38, 38, 38, 0, 0};
+static const char *const P_NAMES[16] = {"I_cm", "d", "d_f", "d_phi", "df_x", "df_y", "k_phi", "kc_x", "kc_y", "kd_x", "kd_y", "kf_x", "kf_y", "m", "phi_star", "v_star"};
+static const int PN_ASSUME[1] = {0};
+static const char *const PN_NAMES[1] = {0};
+static const int PE_ASSUME[1] = {0};
+static const char *const PE_NAMES[1] = {0};
+static const int NODE_ASSUME[5] = {0, 0, 0, 0, 0};
+static const char *const NODE_NAME[5] = {"qbar_x", "qbar_y", "phibar", "pbar_f", "pbar_phi"};
+static const int EDGE_ASSUME[4] = {0, 0, 0, 0};
+static const char *const EDGE_NAME[4] = {"zbar_x", "zbar_y", "zd_x", "zd_y"};
+
+/* v is a whole number (v finite; every double of magnitude >= 2^52 is one) */
+static int phsym_whole(double v) {
+    return v >= 4503599627370496.0 || v <= -4503599627370496.0 || v == (double)(long long)v;
+}
+
+/* the first assumption of the mask a (bits of phsym._sym.ASSUMPTION_BITS) that v violates,
+ * "finite" for a NaN or an infinity, or NULL (the tests of phsym._sym.domain_violation) */
+static const char *phsym_violated(double v, int a) {
+    if (!(v - v == 0.0)) return "finite";
+    if ((a & 1) && !(v == 0.0)) return "zero";
+    if ((a & 2) && !(v > 0.0)) return "positive";
+    if ((a & 4) && !(v >= 0.0)) return "nonnegative";
+    if ((a & 8) && !(v < 0.0)) return "negative";
+    if ((a & 16) && !(v <= 0.0)) return "nonpositive";
+    if ((a & 32) && !(v != 0.0)) return "nonzero";
+    if ((a & 64) && !(phsym_whole(v / 2.0))) return "even";
+    if ((a & 128) && !(phsym_whole(v) && !phsym_whole(v / 2.0))) return "odd";
+    if ((a & 256) && !(phsym_whole(v))) return "integer";
+    return NULL;
+}
+
+/* 1 if value v, called name (a base name and a suffix: "", "_<i>" or "_e<j>", 1-based), lies in the
+ * domain of the mask a, else 0 with a message on stderr */
+static int in_domain(const char *what, const char *name, const char *suffix, long i, double v, int a) {
+    const char *bad = phsym_violated(v, a);
+    if (bad == NULL) return 1;
+    if (suffix[0] != '\0')
+        fprintf(stderr, "input: %s: %s%s%ld = %.17g violates its assumption %s (proofs use it)\n", what, name,
+                suffix, i, v, bad);
+    else
+        fprintf(stderr, "input: %s: %s = %.17g violates its assumption %s (proofs use it)\n", what, name, v,
+                bad);
+    return 0;
+}
+
+/* every parameter in its declared domain (p as n_params lays it out) */
+static int params_in_domain(long n_nodes, long n_edges, const double *p) {
+    long k, i, o = 0;
+    for (k = 0; k < FORMATION_24_NP; ++k, ++o)
+        if (!in_domain("params", P_NAMES[k], "", 0, p[o], P_ASSUME[k])) return 0;
+    for (k = 0; k < FORMATION_24_NP_NODE; ++k)
+        for (i = 0; i < n_nodes; ++i, ++o)
+            if (!in_domain("params", PN_NAMES[k], "_", i + 1, p[o], PN_ASSUME[k])) return 0;
+    for (k = 0; k < FORMATION_24_NP_EDGE; ++k)
+        for (i = 0; i < n_edges; ++i, ++o)
+            if (!in_domain("params", PE_NAMES[k], "_e", i + 1, p[o], PE_ASSUME[k])) return 0;
+    return 1;
+}
+
+/* every initial state in its type's declared domain (node states first, then edge states) */
+static int states_in_domain(long n_nodes, long n_edges, const int *node_type, const int *edge_type,
+                            const double *x) {
+    long j, k, o = 0;
+    for (j = 0; j < n_nodes; ++j)
+        for (k = 0; k < NODE_NX[node_type[j]]; ++k, ++o) {
+            int s = NODE_OFF[node_type[j]] + (int)k;
+            if (!in_domain("x0", NODE_NAME[s], "_", j + 1, x[o], NODE_ASSUME[s])) return 0;
+        }
+    for (j = 0; j < n_edges; ++j)
+        for (k = 0; k < EDGE_NX[edge_type[j]]; ++k, ++o) {
+            int s = EDGE_OFF[edge_type[j]] + (int)k;
+            if (!in_domain("x0", EDGE_NAME[s], "_", j + 1, x[o], EDGE_ASSUME[s])) return 0;
+        }
+    return 1;
+}
 
 /* the whole of s as a number (no trailing characters, no overflow) */
 static int parse_double(const char *s, double *out) {
@@ -122,6 +203,8 @@ int main(int argc, char **argv) {
             return 2;
         }
     }
+    if (!params_in_domain(n_nodes, n_edges, p) || !states_in_domain(n_nodes, n_edges, node_type, edge_type, x))
+        return 2;
     if (formation_24_work_size(n_nodes, n_edges) > sizeof(work)) {
         fprintf(stderr, "workspace too small for this graph (raise MAX_NODES / MAX_EDGES)\n");
         return 2;

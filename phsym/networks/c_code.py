@@ -10,6 +10,7 @@ from string import Template
 
 import sympy as sp
 
+from .. import _sym
 from ..casadi_export import c_prefix
 from ..cnames import c_comment, c_string
 from ..codegen import MAX_STEPS, _csv_field, _status_rows, _write_sources
@@ -195,6 +196,8 @@ def _layout_subs(template: NetworkTemplate, pre: str) -> dict[str, str]:
         tails: list[str] = []
         offsets: list[str] = []
         counts: list[str] = []
+        names: list[str] = []
+        assume: list[str] = []
         for k in kernels:
             offsets.append(str(len(heads)))
             counts.append(str(len(k.states)))
@@ -202,18 +205,35 @@ def _layout_subs(template: NetworkTemplate, pre: str) -> dict[str, str]:
                 quoted = _csv_field(st.name + "_") != st.name + "_"
                 heads.append(c_string(_csv_field(st.name + "_")[:-1] if quoted else st.name + "_"))
                 tails.append(c_string('"' if quoted else ""))
+                names.append(c_string(st.name))
+                assume.append(str(_sym.assumption_bits(st)))
         if not heads:  # C99 has no empty initialiser; no state reads them
-            heads, tails = ['""'], ['""']
+            heads, tails, names, assume = ['""'], ['""'], ['""'], ["0"]
         return {
             "heads": ", ".join(heads),
             "tails": ", ".join(tails),
+            "names": ", ".join(names),
+            "assume": ", ".join(assume),
             "n": str(len(heads)),
             "offsets": ", ".join(offsets),
             "counts": ", ".join(counts),
         }
 
+    def params(group: tuple[sp.Symbol, ...], key: str, size: str) -> dict[str, str]:
+        """The assumption masks and names of a group of parameters (the example main checks the
+        values it reads against them)."""
+        return {
+            f"{key}_assume": ", ".join(str(_sym.assumption_bits(x)) for x in group) or "0",
+            f"{key}_names": ", ".join(c_string(x.name) for x in group) or "0",
+            f"{size}_or1": str(max(1, len(group))),
+        }
+
     node, edge = fields(template.node_kernels), fields(template.edge_kernels)
     return {
+        "domain_check": _sym.c_domain_check(),
+        **params(template.shared_params, "p", "np"),
+        **params(template.per_node, "pn", "npn"),
+        **params(template.per_edge, "pe", "npe"),
         "status_rows": _status_rows(pre, _NET_STATUS),
         **{f"node_{key}": v for key, v in node.items()},
         **{f"edge_{key}": v for key, v in edge.items()},
