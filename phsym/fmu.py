@@ -25,7 +25,8 @@ Co-simulation: ``fmi2DoStep`` divides a communication step ``h`` into ``ceil(h /
 steps (``dt`` itself when ``h`` is a multiple of ``dt``), holding the inputs over ``h``; a
 failed step (Newton, a non-finite state) is an ``fmi2Error`` whose logged message names the
 time and the reason. Start values are checked when initialisation ends (finite, ``dt > 0``,
-and each parameter's declared assumption, e.g. a positive mass), naming the variable.
+and each parameter's and each state's declared assumption, e.g. a positive mass, a positive
+volume), naming the variable.
 
 The names must be identifiers (``[A-Za-z_][A-Za-z0-9_]*``), the same in every importing
 tool, and distinct from the names the export adds (``dt``, ``H``, ...).
@@ -50,6 +51,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 
+from . import _sym
 from .build import STRICT_FLAGS, compile_c
 from .casadi_export import ExportError, c_prefix, check_assumptions, param_vector
 from .cnames import c_comment, c_string
@@ -65,18 +67,6 @@ __all__ = ["FMU_KINDS", "FMUExport", "FMUVariable", "export_fmu"]
 
 FMU_KINDS = ("cs", "me")
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
-#: a parameter's declared assumptions as bits of p_assume[] (fmu.c.in checks every set bit), the
-#: same facts as :func:`phsym.casadi_export.check_assumptions`
-_ASSUME = (
-    ("positive", 1),
-    ("nonnegative", 2),
-    ("negative", 4),
-    ("nonpositive", 8),
-    ("nonzero", 16),
-    ("integer", 32),
-    ("even", 64),
-    ("odd", 128),
-)
 # a fixed time stamp: the archive is a function of its contents
 _ZIP_TIME = (2020, 1, 1, 0, 0, 0)
 _HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h", "LICENSE.txt")
@@ -195,7 +185,8 @@ def export_fmu(
         (model exchange: the importer integrates ``der(x)``)
     params : start values of the parameters (mapping name or symbol -> value, or a sequence
         in ``model.params`` order); every parameter needs one
-    x0 : start values of the states (zero by default)
+    x0 : start values of the states (zero by default); given, they must lie in the states' declared
+        domains (the FMU checks the values the importer sets when initialisation ends)
     inputs : start values of the port inputs (zero by default)
     method : co-simulation only: ``"implicit"`` (SDIRK3, the default), ``"rk4"``,
         ``"discrete_gradient"`` (pH systems; adds ``E_dissipated`` and ``E_supplied``) or,
@@ -261,9 +252,10 @@ def export_fmu(
     ident = c_prefix(model.name, prefix)
 
     if net is not None:
-        state_names, param_syms = list(net.state_names), list(net.run_params)
+        state_syms, param_syms = list(net.states), list(net.run_params)
     elif sv is not None:
-        state_names, param_syms = [s.name for s in sv.states], list(sv.params)
+        state_syms, param_syms = list(sv.states), list(sv.params)
+    state_names = [s.name for s in state_syms]
     param_names = [s.name for s in param_syms]
     input_names = [s.name for s in model.inputs]
     y_names = [] if is_net or not isinstance(model, PHSystem) else output_names(model)
@@ -293,6 +285,8 @@ def export_fmu(
         pv = param_vector(sv, params)
     check_assumptions(param_syms, pv)
     xv = _values("x0", x0, state_names)
+    if x0 is not None:  # the default (zeros) is checked by the FMU, when the importer has set its own
+        check_assumptions(state_syms, xv, "x0")
     uv = _values("inputs", inputs, input_names)
 
     variables: list[FMUVariable] = []
@@ -370,10 +364,6 @@ def export_fmu(
         def fmt(vals):
             return ", ".join(repr(float(v)) for v in vals) if len(vals) else "0.0"
 
-        assume = []
-        for s in param_syms:
-            code = sum(bit for flag, bit in _ASSUME if getattr(s, f"is_{flag}") is True)
-            assume.append(str(code))
         kinds = "model exchange" if kind == "me" else "co-simulation"
         subs = {
             **adapter_subs,
@@ -404,7 +394,9 @@ def export_fmu(
             "u0": fmt(uv),
             "p0": fmt(pv),
             "dt": repr(float(dt)),
-            "p_assume": ", ".join(assume) if assume else "0",
+            "p_assume": ", ".join(str(_sym.assumption_bits(s)) for s in param_syms) or "0",
+            "x_assume": ", ".join(str(_sym.assumption_bits(s)) for s in state_syms) or "0",
+            "domain_check": _sym.c_domain_check(),
             "p_names": ", ".join(c_string(s) for s in param_names) if param_names else "0",
             "vr_names": ", ".join(c_string(v.name) for v in variables),
             "types": "fmuType == fmi2ModelExchange" if kind == "me" else "fmuType == fmi2CoSimulation",

@@ -184,3 +184,31 @@ def test_network_main_runs_values_inside_their_domain(network_main):
     out = _run_main(exe, [1.0, 1.0, 2.0, 3.0], [0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0])
     assert out.returncode == 0, out.stderr
     assert out.stdout.splitlines()[0] == "t,q_1,p_1,q_2,p_2,q_3,p_3,z_1,z_2"
+
+
+# ------------------------------------------------------------------ 3. the FMU checks the states' domains
+
+
+def test_export_fmu_refuses_a_state_start_value_outside_its_domain(tmp_path):
+    s = _tank({"positive": True}, {"nonnegative": True})
+    assert _sym.domain_violation(s.states[0], -1.0) == "positive"
+    with pytest.raises(ph.ExportError, match=r"x0: v = -1.0 violates its assumption positive"):
+        ph.export_fmu(s, tmp_path / "bad.fmu", params=[1.0, 0.5], x0=[-1.0], binary=False)
+
+
+@needs_cc
+def test_fmu_refuses_a_state_start_value_outside_its_domain_at_initialisation(tmp_path):
+    fmpy = pytest.importorskip("fmpy")
+    s = _tank({"positive": True}, {"nonnegative": True})
+    fmu = ph.export_fmu(s, tmp_path / "tank.fmu", params=[1.0, 0.5], x0=[2.0], cache_dir=tmp_path / "c")
+    assert fmpy.simulate_fmu(str(fmu.path), stop_time=0.01) is not None
+    for value, what in ((-1.0, "positive"), (0.0, "positive")):
+        msgs: list = []
+        with pytest.raises(Exception, match="fmi2ExitInitializationMode failed"):
+            fmpy.simulate_fmu(
+                str(fmu.path),
+                stop_time=0.01,
+                start_values={"v": value},
+                logger=lambda *a, msgs=msgs: msgs.append(a[-1]),
+            )
+        assert f"start value of state 'v' = {value:g}: expected a {what} value".encode() in b"".join(msgs)
