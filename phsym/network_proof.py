@@ -38,14 +38,14 @@ import sympy as sp
 from . import _sym
 from ._deadline import DEFAULT_TIME_LIMIT
 from .errors import PHSymTypeError
-from .networks.elements import EdgeKernel, NodeKernel, _restriction
+from .networks.elements import EdgeKernel, NetworkTemplate, NodeKernel, _restriction
 from .networks.from_ph import _source_of, network, ph_template
 from .networks.graph import Graph
 from .networks.network import Network
 from .prove import DEFAULT_SAMPLES
 from .results import Certificate, CheckResult, Status, VerificationResult
 
-__all__ = ["network", "ph_template", "verify_network"]
+__all__ = ["network", "ph_template", "verify_network", "verify_template"]
 
 
 # ---------------------------------------------------------------------------- proofs
@@ -68,6 +68,7 @@ def verify_network(
     require_lower_bound: bool = False,
     samples: int = DEFAULT_SAMPLES,
     time_limit: float | None = DEFAULT_TIME_LIMIT,
+    _template: bool = False,
 ) -> VerificationResult:
     """Verify a templated network for every graph (see the module docstring).
 
@@ -81,13 +82,38 @@ def verify_network(
     t = net.template
     src = _source_of(t)  # the pH types, if t is still exactly what ph_template made of them
     if src is not None:
-        res = _verify_from_types(net, src, samples, time_limit, verify, lower_bound, require_lower_bound)
+        res = _verify_from_types(
+            net, src, samples, time_limit, verify, lower_bound, require_lower_bound, whole=_template
+        )
     else:
         res = _verify_kernels(net, samples, time_limit, require_lower_bound)
     return res
 
 
-def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, require_lower_bound):
+def verify_template(
+    template: NetworkTemplate,
+    *,
+    require_lower_bound: bool = False,
+    samples: int = DEFAULT_SAMPLES,
+    time_limit: float | None = DEFAULT_TIME_LIMIT,
+) -> VerificationResult:
+    """Verify a :class:`~phsym.NetworkTemplate` for every graph and every assignment of its
+    element types: :func:`verify_network`'s proof, which is about the kernels (or the pH
+    types) and never about the graph, so it is the template's. A refutation is shown on the
+    one-edge network (a network of the template, so a genuine counterexample).
+
+    Called by :func:`phsym.verify` for a template.
+    """
+    if not isinstance(template, NetworkTemplate):
+        raise PHSymTypeError(f"verify_template: expected a NetworkTemplate, found {type(template).__name__}")
+    # the two-node, one-edge network of the first types: only its counterexample search reads it
+    net = template.on(Graph(2, (1,), (0,)), node_type=(0, 0), edge_type=(0,))
+    return verify_network(
+        net, require_lower_bound=require_lower_bound, samples=samples, time_limit=time_limit, _template=True
+    )
+
+
+def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, require_lower_bound, whole=False):
     t = net.template
     claim = _claim(net)
     kinds = tuple(("node", x) for _, x in src.nodes) + tuple(("edge", x) for _, x in src.edges)
@@ -124,8 +150,13 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
             claim,
             "pH types",
             f"{copies('node', src.nodes)}, {copies('edge', src.edges)} "
-            f"({net.graph.n_nodes} and {net.graph.n_edges} here; the proof holds for any graph and any "
-            f"assignment of the types){_domain(net)}",
+            + (
+                "(the template: the proof holds for any graph and any assignment of the types)"
+                if whole
+                else f"({net.graph.n_nodes} and {net.graph.n_edges} here; the proof holds for any graph and "
+                "any assignment of the types)"
+            )
+            + _domain(net),
             parts=(
                 *(
                     Certificate(r.claim, "cited", f"proof of {label} type {s.name!r}", parts=(r.certificate,))

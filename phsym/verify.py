@@ -670,7 +670,11 @@ def verify(
 
     Parameters
     ----------
-    system : PHSystem
+    system : PHSystem, VectorField, NetworkTemplate or Network
+        A :class:`~phsym.VectorField` (it needs a ``hamiltonian``) is verified by
+        :func:`verify_dynamics` (``dH/dt <= 0``); a templated
+        :class:`~phsym.Network` or a :class:`~phsym.NetworkTemplate` by
+        :func:`phsym.network_proof.verify_network` / ``verify_template``, for every graph.
     require_lower_bound : bool
         Also prove ``H >= 0``.
     samples : int
@@ -696,16 +700,24 @@ def verify(
     >>> res.dHdt
     -c*p**2/m**2 + p*u_force/m
     """
-    from .network_proof import verify_network
-    from .templated import Network
+    from .network_proof import verify_network, verify_template
+    from .templated import Network, NetworkTemplate
+    from .vector_field import VectorField
 
     if isinstance(system, Network):
         return verify_network(
             system, require_lower_bound=require_lower_bound, samples=samples, time_limit=time_limit
         )
+    if isinstance(system, NetworkTemplate):
+        return verify_template(
+            system, require_lower_bound=require_lower_bound, samples=samples, time_limit=time_limit
+        )
+    if isinstance(system, VectorField):
+        return _verify_vector_field(system, require_lower_bound, samples, time_limit)
     if not isinstance(system, PHSystem):
         raise PHSymTypeError(
-            f"verify: expected a PHSystem or a templated Network, found {type(system).__name__}"
+            "verify: expected a PHSystem, a VectorField with a hamiltonian, a NetworkTemplate or a "
+            f"templated Network, found {type(system).__name__}"
         )
     st = structure(system, samples, time_limit)
     gH = system.grad_H
@@ -778,6 +790,31 @@ def verify(
         status=Status.combine([c.status for c in checks]),
         checks=tuple(checks),
         dHdt=dHdt,
+    )
+
+
+def _verify_vector_field(
+    vf: Any, require_lower_bound: bool, samples: int, time_limit: float | None
+) -> VerificationResult:
+    """``dH/dt <= 0`` of a :class:`~phsym.VectorField` (it has no inputs) by
+    :func:`verify_dynamics`, and ``H >= 0`` when asked; refused without an energy."""
+    if vf.hamiltonian is None:
+        raise ModelError(
+            f"verify: VectorField {vf.name!r} has no hamiltonian, so there is no energy whose rate to check: "
+            "give it one (VectorField(..., hamiltonian=H)) or call ph.verify_dynamics(f, states, H, params)"
+        )
+    res = verify_dynamics(
+        vf.field, vf.states, vf.hamiltonian, vf.params, samples=samples, time_limit=time_limit
+    )
+    checks = res.checks
+    if require_lower_bound:
+        checks = (*checks, _hamiltonian_bound(_sym.exact(vf.hamiltonian), vf.states, samples, time_limit))
+    return VerificationResult(
+        subject=vf.name,
+        claim=res.claim + (" and H >= 0" if require_lower_bound else ""),
+        status=Status.combine([c.status for c in checks]),
+        checks=tuple(checks),
+        dHdt=res.dHdt,
     )
 
 

@@ -138,7 +138,7 @@ def test_paper_templates_get_a_verdict(law):
 
 
 def test_verify_rejects_other_objects_by_name():
-    with pytest.raises(ph.PHSymTypeError, match="expected a PHSystem or a templated Network, found dict"):
+    with pytest.raises(ph.PHSymTypeError, match="a NetworkTemplate or a templated Network, found dict"):
         ph.verify({})
 
 

@@ -212,3 +212,48 @@ def test_fmu_refuses_a_state_start_value_outside_its_domain_at_initialisation(tm
                 logger=lambda *a, msgs=msgs: msgs.append(a[-1]),
             )
         assert f"start value of state 'v' = {value:g}: expected a {what} value".encode() in b"".join(msgs)
+
+
+# ------------------------------------------------------------------ 4. verify on a template or a vector field
+
+
+def test_verify_proves_or_refutes_a_template_for_every_graph():
+    # the template's verdict is the one its networks get (the proof is about the kernels)
+    t = _chain()
+    res = ph.verify(t)
+    assert res.status is ph.Status.PROVED and res.claim == "dH/dt <= 0 on every graph"
+    assert "for any graph" in res.certificate.detail and res.subject == "leftover_chain"
+    assert ph.verify(t.on(Graph.ring(5))).status is ph.Status.PROVED
+    # an anti-damped mass: dH/dt = p^2 / m > 0 at the counterexample of the one-edge network
+    node = NodeKernel((q, p), (a,), [p / m, a + p], [p / m], hamiltonian=p**2 / (2 * m))
+    bad = NetworkTemplate("anti", node, t.edge, (m, k))
+    res = ph.verify(bad)
+    assert res.status is ph.Status.REFUTED
+    one = bad.on(Graph(2, (1,), (0,))).vector_field()
+    rate = sum(sp.diff(one.hamiltonian, s) * f for s, f in zip(one.states, one.field, strict=True))
+    point = {s: sp.Rational(v) for s, v in res.checks[0].counterexample.items()}
+    assert rate.xreplace(point) > 0
+
+
+def test_verify_proves_a_template_of_ph_types_from_the_types():
+    from phsym.models.components import mass, spring
+
+    t = ph.ph_template(mass("a"), spring("s"), "force", "in")
+    res = ph.verify(t, require_lower_bound=True)
+    assert res.status is ph.Status.PROVED
+    assert "(the template: the proof holds for any graph" in res.checks[0].certificate.detail
+
+
+def test_verify_gives_a_vector_field_a_verdict():
+    x, v = sp.symbols("x v", real=True)
+    c = sp.Symbol("c", positive=True)
+    H = (x**2 + v**2) / 2
+    assert ph.verify(ph.VectorField("damped", (x, v), [v, -x - c * v], H, (c,))).status is ph.Status.PROVED
+    res = ph.verify(ph.VectorField("pumped", (x, v), [v, -x + c * v], H, (c,)), require_lower_bound=True)
+    assert res.status is ph.Status.REFUTED and res.claim == "dH/dt <= 0 and H >= 0"
+    point = {s: sp.Rational(val) for s, val in res.checks[0].counterexample.items()}
+    assert (c * v**2).xreplace(point) > 0  # dH/dt = c v^2 there
+    with pytest.raises(ph.ModelError, match=r"VectorField 'bare' has no hamiltonian.*ph.verify_dynamics"):
+        ph.verify(ph.VectorField("bare", (x, v), [v, -x]))
+    with pytest.raises(ph.PHSymTypeError, match=r"a NetworkTemplate or a templated Network, found Graph"):
+        ph.verify(Graph.line(3))
