@@ -84,6 +84,20 @@ def c_domain_check() -> str:
     )
 
 
+def domain_violations(s: sp.Symbol, values: np.ndarray, limit: int = 5) -> list[tuple[int, str]]:
+    """The first ``limit`` indices of ``values`` (many values of one symbol: the copies of a
+    network element's state or parameter) that violate an assumption declared on ``s``, with
+    that assumption: the strongest declared sign (the order of :data:`SIGN_TESTS`) and the
+    strongest integrality (:data:`WHOLE_TESTS`), vectorised."""
+    out: list[tuple[int, str]] = []
+    for table in (SIGN_TESTS, WHOLE_TESTS):
+        for flag, ok in table:
+            if getattr(s, f"is_{flag}", None) is True:
+                out += [(int(i), flag) for i in np.flatnonzero(~np.asarray(ok(values), dtype=bool))[:limit]]
+                break
+    return out
+
+
 def domain_violation(s: sp.Symbol, v: float) -> str | None:
     """The first assumption declared on ``s`` that the value ``v`` violates, or None."""
     for flag, ok in (*SIGN_TESTS, *WHOLE_TESTS):

@@ -980,7 +980,10 @@ def simulate(
     if not np.all(np.isfinite(xv)):
         bad = [s.name for s, v in zip(sys_.states, xv, strict=True) if not np.isfinite(v)]
         raise ExportError(f"x0: values of {bad} are not finite")
-    check_assumptions(sys_.states, xv.tolist(), label="x0")  # a state declared positive starts positive
+    if isinstance(sys_, Network):  # a state declared positive starts positive
+        sys_.check_states(xv)  # vectorised over the copies of each element state
+    else:
+        check_assumptions(sys_.states, xv.tolist(), label="x0")
     pv = np.asarray(
         sys_.param_vector(params) if isinstance(sys_, Network) else param_vector(sys_, params), dtype=float
     )

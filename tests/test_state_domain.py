@@ -64,3 +64,42 @@ def test_a_candidate_point_outside_the_domain_is_refused_not_used_to_refute():
     # a real counterexample inside the domain still refutes: q' = +q grows H = q
     r = ph.verify_dynamics([q], (q,), q, candidates=[{q: 2.0}])
     assert r.status is ph.Status.REFUTED
+
+
+def test_the_vectorised_network_check_says_what_the_one_by_one_check_says():
+    """Network.check_states (one numpy test per element state, used by ph.simulate) refuses
+    exactly the start states that check_assumptions over the unrolled state symbols refuses,
+    with the same messages, on random starts of a network with a positive, an integer-free
+    real and a nonnegative element state."""
+    from phsym.casadi_export import check_assumptions
+
+    z = sp.Symbol("z", nonnegative=True)
+    spring = ph.PHSystem("s", (z,), z**2 / 2, [[0]], ports={"in": [[1]]})
+    agent = ph.PHSystem(
+        "a",
+        (q, p),
+        p**2 / (2 * m) + k * (q - sp.log(q)),
+        [[0, 1], [-1, 0]],
+        ports={"f": [[0], [1]]},
+        params=(k, m),
+    )
+    net = ph.network([(0, 1), (1, 2), (2, 3), (3, 0)], agent, spring, "f", "in", shared=True)
+    rng = np.random.default_rng(0)
+    refused = 0
+    for _ in range(40):
+        x = rng.choice([-1.0, 0.0, 0.5, 2.0], size=net.n)
+
+        def msg(check):
+            try:
+                check()
+            except ph.ExportError as e:
+                return str(e)
+            return None
+
+        one = msg(lambda: check_assumptions(net.states, x.tolist(), label="x0"))  # noqa: B023
+        vec = msg(lambda: net.check_states(x))  # noqa: B023
+        assert (one is None) == (vec is None)
+        if one is not None:
+            refused += 1
+            assert sorted(one.splitlines()) == sorted(vec.splitlines()), (one, vec)
+    assert refused > 30

@@ -464,6 +464,36 @@ class Network:
         i -= len(t.per_node) * N
         return f"{t.per_edge[i // M].name}_e{i % M + 1}"
 
+    def check_states(self, x: np.ndarray, label: str = "x0") -> None:
+        """Each state value satisfies the assumptions of its kernel's state (a type's state
+        declared ``positive=True`` is positive in every copy), vectorised over the copies of
+        each element state, as :func:`phsym.casadi_export.check_assumptions` does one by one.
+
+        Raises
+        ------
+        ExportError
+            Naming the first offending states (``q_2``) of each element state.
+        """
+        t = self.template
+        x = np.asarray(x, dtype=float).reshape(-1)
+        names = self.state_names
+        problems = []
+        for offs, types, kernels in (
+            (self.offsets[0], np.asarray(self.node_type), t.node_kernels),
+            (self.offsets[1], np.asarray(self.edge_type), t.edge_kernels),
+        ):
+            for ti, kern in enumerate(kernels):
+                where = offs[types == ti]
+                for k, s in enumerate(kern.states):
+                    idx = where + k
+                    problems += [
+                        f"{label}: {names[idx[i]]} = {float(x[idx[i]])!r} violates its assumption {flag} "
+                        "(proofs use it)"
+                        for i, flag in _sym.domain_violations(s, x[idx])
+                    ]
+        if problems:
+            raise ExportError(problems)
+
     def _check_assumptions(self, v: np.ndarray) -> None:
         """Each value satisfies its parameter's assumptions (vectorised per parameter; the
         first offending elements are named, as :func:`phsym.casadi_export.check_assumptions`)."""
@@ -475,22 +505,10 @@ class Network:
         blocks += [(s, ns + len(t.per_node) * N + k * M, M) for k, s in enumerate(t.per_edge)]
         for s, start, count in blocks:
             vals = v[start : start + count]
-            for flag, op in _sym.SIGN_TESTS:
-                if getattr(s, f"is_{flag}") is True:
-                    for i in np.flatnonzero(~op(vals))[:5]:
-                        problems.append(
-                            f"params: {self._run_name(start + int(i))} = {float(vals[i])!r} violates its "
-                            f"assumption {flag} (proofs use it)"
-                        )
-                    break
-            # a proof may use integrality (binomial(n, 2) >= 0 for integer n)
-            for flag, ok in _sym.WHOLE_TESTS:
-                if getattr(s, f"is_{flag}") is True:
-                    for i in np.flatnonzero(~ok(vals))[:5]:
-                        problems.append(
-                            f"params: {self._run_name(start + int(i))} = {float(vals[i])!r} violates its "
-                            f"assumption {flag} (proofs use it)"
-                        )
-                    break
+            problems += [
+                f"params: {self._run_name(start + i)} = {float(vals[i])!r} violates its assumption {flag} "
+                "(proofs use it)"
+                for i, flag in _sym.domain_violations(s, vals)
+            ]
         if problems:
             raise ExportError(problems)
