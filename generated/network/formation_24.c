@@ -1086,6 +1086,7 @@ static void block_box(const double *A, long m, long n, unsigned char *bx) {
 FORMATION_24_INLINE void gemv_sub_ld(double *restrict y, const double *restrict A, long lda, const double *restrict x,
                                long m, long n) {
     long i, j;
+#pragma GCC unroll 8
     for (j = 0; j < n; ++j) {
         const double v = x[j];
 #pragma GCC unroll 8
@@ -1103,14 +1104,33 @@ FORMATION_24_INLINE void gemv_sub_box(double *y, const double *A, const double *
         gemv_sub_blk(y, A, x, m, n);
         return;
     }
-    switch (nr) {
-    case 0: break;
-    case 1: gemv_sub_ld(yb, Ab, m, xb, 1, nc); break;
-    case 2: gemv_sub_ld(yb, Ab, m, xb, 2, nc); break;
-    case 3: gemv_sub_ld(yb, Ab, m, xb, 3, nc); break;
-    case 4: gemv_sub_ld(yb, Ab, m, xb, 4, nc); break;
-    case 5: gemv_sub_ld(yb, Ab, m, xb, 5, nc); break;
-    case 6: gemv_sub_ld(yb, Ab, m, xb, 6, nc); break;
+    if (nr == 0) return;
+    switch (nr * 8 + nc) { /* boxes of up to 5 x 5 with constant sizes (unrolled) */
+    case 9: gemv_sub_ld(yb, Ab, m, xb, 1, 1); break;
+    case 10: gemv_sub_ld(yb, Ab, m, xb, 1, 2); break;
+    case 11: gemv_sub_ld(yb, Ab, m, xb, 1, 3); break;
+    case 12: gemv_sub_ld(yb, Ab, m, xb, 1, 4); break;
+    case 13: gemv_sub_ld(yb, Ab, m, xb, 1, 5); break;
+    case 17: gemv_sub_ld(yb, Ab, m, xb, 2, 1); break;
+    case 18: gemv_sub_ld(yb, Ab, m, xb, 2, 2); break;
+    case 19: gemv_sub_ld(yb, Ab, m, xb, 2, 3); break;
+    case 20: gemv_sub_ld(yb, Ab, m, xb, 2, 4); break;
+    case 21: gemv_sub_ld(yb, Ab, m, xb, 2, 5); break;
+    case 25: gemv_sub_ld(yb, Ab, m, xb, 3, 1); break;
+    case 26: gemv_sub_ld(yb, Ab, m, xb, 3, 2); break;
+    case 27: gemv_sub_ld(yb, Ab, m, xb, 3, 3); break;
+    case 28: gemv_sub_ld(yb, Ab, m, xb, 3, 4); break;
+    case 29: gemv_sub_ld(yb, Ab, m, xb, 3, 5); break;
+    case 33: gemv_sub_ld(yb, Ab, m, xb, 4, 1); break;
+    case 34: gemv_sub_ld(yb, Ab, m, xb, 4, 2); break;
+    case 35: gemv_sub_ld(yb, Ab, m, xb, 4, 3); break;
+    case 36: gemv_sub_ld(yb, Ab, m, xb, 4, 4); break;
+    case 37: gemv_sub_ld(yb, Ab, m, xb, 4, 5); break;
+    case 41: gemv_sub_ld(yb, Ab, m, xb, 5, 1); break;
+    case 42: gemv_sub_ld(yb, Ab, m, xb, 5, 2); break;
+    case 43: gemv_sub_ld(yb, Ab, m, xb, 5, 3); break;
+    case 44: gemv_sub_ld(yb, Ab, m, xb, 5, 4); break;
+    case 45: gemv_sub_ld(yb, Ab, m, xb, 5, 5); break;
     default: gemv_sub_ld(yb, Ab, m, xb, nr, nc); break;
     }
 }
