@@ -257,3 +257,31 @@ def test_verify_gives_a_vector_field_a_verdict():
         ph.verify(ph.VectorField("bare", (x, v), [v, -x]))
     with pytest.raises(ph.PHSymTypeError, match=r"a NetworkTemplate or a templated Network, found Graph"):
         ph.verify(Graph.line(3))
+
+
+def test_per_element_parameters_follow_a_kernel_changed_in_place():
+    """NetworkTemplate.per_node is cached per content (its sympy walk cost 2 ms per
+    ph.simulate call): a node kernel whose field is replaced in place so that it no longer uses
+    a per-node parameter drops that parameter from per_node (and from the network's n_p)."""
+    import sympy as sp
+
+    import phsym as ph
+
+    q, p = sp.symbols("q p", real=True)
+    k, m = sp.symbols("k m", positive=True)
+    z = sp.Symbol("z", real=True)
+    spring = ph.PHSystem("s", (z,), z**2 / 2, [[0]], ports={"in": [[1]]})
+    agent = ph.PHSystem(
+        "a", (q, p), p**2 / (2 * m) + k * q**2 / 2, [[0, 1], [-1, 0]], ports={"f": [[0], [1]]}, params=(k, m)
+    )
+    with pytest.raises(ph.PHSymTypeError, match=r"shared must be True .* found False"):
+        ph.network([(0, 1), (1, 2)], agent, spring, "f", "in", shared=False)  # not silently "none"
+    net = ph.network([(0, 1), (1, 2)], agent, spring, "f", "in", shared=())
+    t = net.template
+    assert {s.name for s in t.per_node} == {"k", "m"}
+    before = net.n_p
+    kern = t.node_kernels[0]
+    object.__setattr__(kern, "field", kern.field.subs(k, 1))  # the field no longer reads k
+    object.__setattr__(kern, "hamiltonian", sp.sympify(kern.hamiltonian).subs(k, 1))
+    assert {s.name for s in t.per_node} == {"m"}
+    assert net.n_p == before - net.graph.n_nodes

@@ -368,13 +368,16 @@ class NetworkTemplate:
     @property
     def per_node(self) -> tuple[sp.Symbol, ...]:
         """Parameters with one value per node (not shared, used by node kernels)."""
-        used = set().union(*(_kernel_symbols(k) for k in self.node_kernels))
-        return tuple(p for p in self.params if p not in self.shared_params and p in used)
+        return derived(self, "_phsym_per_node", self._sources(), lambda: self._per_element(self.node_kernels))
 
     @property
     def per_edge(self) -> tuple[sp.Symbol, ...]:
         """Parameters with one value per edge (not shared, used by edge kernels)."""
-        used = set().union(*(_kernel_symbols(k) for k in self.edge_kernels))
+        return derived(self, "_phsym_per_edge", self._sources(), lambda: self._per_element(self.edge_kernels))
+
+    def _per_element(self, kernels) -> tuple[sp.Symbol, ...]:
+        # the kernels' free symbols (a sympy walk: about 1 ms per kernel), once per content
+        used = set().union(*(_kernel_symbols(k) for k in kernels))
         return tuple(p for p in self.params if p not in self.shared_params and p in used)
 
     @property

@@ -7,7 +7,7 @@ from __future__ import annotations
 import dataclasses
 import warnings
 import weakref
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, overload
 
@@ -530,6 +530,11 @@ def network(
     for label, port in (("node_port", node_port), ("edge_port", edge_port)):
         if not isinstance(port, str):
             raise PHSymTypeError(f"network: {label} must be a port name (str), found {type(port).__name__}")
+    if shared is not True and (isinstance(shared, (bool, str)) or not isinstance(shared, Iterable)):
+        raise PHSymTypeError(
+            f"network: shared must be True (every parameter shared) or a sequence of parameters (symbols "
+            f"or names; () for none), found {shared!r}"
+        )
     g, nkeys, ekeys = _graph_of(graph)
     ntypes, nidx = _element_types(nodes, nkeys, "node")
     etypes, eidx = _element_types(edges, ekeys, "edge")
