@@ -95,18 +95,24 @@ def block_plan(
     nv = has.size
     n = int((offsets + dims).max()) if dims.size else 0
     vertex_of = np.full(n, -1, dtype=np.int64)
-    for i, hv in enumerate(has):
-        vertex_of[offsets[hv] : offsets[hv] + dims[hv]] = i
     d = dims[has]
     so = offsets[has]
     kd = kinds[has]
+    if nv:  # vertex i owns the states so[i] .. so[i] + d[i] - 1 (a later vertex wins an overlap)
+        first = np.repeat(np.cumsum(d) - d, d)
+        vertex_of[np.repeat(so, d) + np.arange(int(d.sum())) - first] = np.repeat(np.arange(nv), d)
     if rows.size and (rows.min() < 0 or cols.min() < 0 or rows.max() >= n or cols.max() >= n):
         raise ValueError(f"block_plan: pattern entries outside the {n} states")
     rv, cv = vertex_of[rows], vertex_of[cols]
     if np.any(rv < 0) or np.any(cv < 0):
         raise ValueError("block_plan: pattern entries in states that no vertex owns")
-    keys = np.unique(rv * nv + cv)
-    off_keys = keys[keys // nv != keys % nv]
+    # the block pair of every entry; the pattern comes block by block, so the runs of equal
+    # pairs are found first and only those sorted (a sort of every entry took 0.2 s at N = 10,000)
+    key = rv * nv + cv
+    starts = np.flatnonzero(np.concatenate(([True], key[1:] != key[:-1]))) if key.size else key
+    ukeys, rinv = np.unique(key[starts], return_inverse=True)
+    inv = np.repeat(rinv.reshape(-1), np.diff(np.concatenate((starts, [key.size]))))
+    off_keys = ukeys[ukeys // nv != ukeys % nv]
     adj: list[set[int]] = [set() for _ in range(nv)]
     for a, b in zip((off_keys // nv).tolist(), (off_keys % nv).tolist(), strict=True):
         adj[a].add(b)
@@ -181,10 +187,13 @@ def block_plan(
                 ub_l.append(base + ib)
                 ut_l.append(boff[(wa, wb)])
         uptr[k + 1] = len(ut_l)
-    # every Jacobian entry's place: block offset + local row + local column * block rows
-    ukeys, inv = np.unique(rv * nv + cv, return_inverse=True)
-    pairs = zip((ukeys // nv).tolist(), (ukeys % nv).tolist(), strict=True)
-    bo = np.array([boff[ab] for ab in pairs], dtype=np.int64)
+    # every Jacobian entry's place: block offset + local row + local column * block rows (every
+    # pair of the pattern is stored: a diagonal block, or a neighbour's, which elimination keeps)
+    bkeys = np.fromiter((a * nv + b for a, b in boff), dtype=np.int64, count=len(boff))
+    boffs = np.fromiter(boff.values(), dtype=np.int64, count=len(boff))
+    srt = np.argsort(bkeys)
+    at = np.searchsorted(bkeys[srt], ukeys)
+    bo = boffs[srt][at]
     dest = bo[inv.reshape(-1)] + (rows - so[rv]) + (cols - so[cv]) * d[rv]
     ordv = np.asarray(order, dtype=np.int64)
 

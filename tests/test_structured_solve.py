@@ -439,3 +439,20 @@ def test_the_solve_multiplies_by_the_nonzero_boxes_only(cache):
                     assert sub[0].any() and sub[-1].any() and sub[:, 0].any() and sub[:, -1].any()
                 smaller += nr * nc < m * n
     assert smaller >= P.dim.size  # most of the ring's off-diagonal blocks have a smaller box
+
+
+def test_the_plan_does_not_assume_the_pattern_comes_block_by_block(cache):
+    """block_plan finds the block pair of each entry from runs of equal pairs (the C pattern
+    comes block by block); entries in any order give the same plan, each entry's place moved
+    with it."""
+    from phsym._blockplan import block_plan
+
+    lib = ph.load_network(formation_template().on(ph.Graph.ring(7)), cache_dir=cache)
+    dims, offs, kinds = lib.vertex_layout()
+    r, c = lib.jacobian_pattern
+    p1 = block_plan(dims, offs, kinds, r, c)
+    perm = np.random.default_rng(0).permutation(r.size)
+    p2 = block_plan(dims, offs, kinds, r[perm], c[perm])
+    assert np.array_equal(p2.dest, p1.dest[perm])
+    assert (p1.nvals, p1.nfac, p1.fill) == (p2.nvals, p2.nfac, p2.fill)
+    assert np.array_equal(p1.order, p2.order) and np.array_equal(p1.ut, p2.ut)
