@@ -23,6 +23,18 @@ def log_spring() -> ph.PHSystem:
     )
 
 
+def log_agent() -> ph.PHSystem:
+    """The log-spring with a force port "f" on its momentum, for networks."""
+    return ph.PHSystem(
+        "a",
+        (q, p),
+        p**2 / (2 * m) + k * (q - sp.log(q)),
+        [[0, 1], [-1, 0]],
+        ports={"f": [[0], [1]]},
+        params=(k, m),
+    )
+
+
 def test_a_negative_start_of_a_positive_state_is_refused():
     sys = log_spring()
     assert ph.verify(sys).status is ph.Status.PROVED  # about q > 0
@@ -39,14 +51,7 @@ def test_a_negative_start_of_a_positive_state_is_refused():
 def test_a_network_state_outside_its_domain_is_refused_by_element():
     z = sp.Symbol("z", real=True)
     spring = ph.PHSystem("s", (z,), z**2 / 2, [[0]], ports={"in": [[1]]})
-    agent = ph.PHSystem(
-        "a",
-        (q, p),
-        p**2 / (2 * m) + k * (q - sp.log(q)),
-        [[0, 1], [-1, 0]],
-        ports={"f": [[0], [1]]},
-        params=(k, m),
-    )
+    agent = log_agent()
     net = ph.network([(0, 1), (1, 2)], agent, spring, "f", "in", shared=True)
     x0 = np.ones(net.n)
     x0[net.state_names.index("q_2")] = -0.5
@@ -69,20 +74,13 @@ def test_a_candidate_point_outside_the_domain_is_refused_not_used_to_refute():
 def test_the_vectorised_network_check_says_what_the_one_by_one_check_says():
     """Network.check_states (one numpy test per element state, used by ph.simulate) refuses
     exactly the start states that check_assumptions over the unrolled state symbols refuses,
-    with the same messages, on random starts of a network with a positive, an integer-free
-    real and a nonnegative element state."""
+    with the same messages, on random starts of a network with a positive, a real and a
+    nonnegative element state."""
     from phsym.casadi_export import check_assumptions
 
     z = sp.Symbol("z", nonnegative=True)
     spring = ph.PHSystem("s", (z,), z**2 / 2, [[0]], ports={"in": [[1]]})
-    agent = ph.PHSystem(
-        "a",
-        (q, p),
-        p**2 / (2 * m) + k * (q - sp.log(q)),
-        [[0, 1], [-1, 0]],
-        ports={"f": [[0], [1]]},
-        params=(k, m),
-    )
+    agent = log_agent()
     net = ph.network([(0, 1), (1, 2), (2, 3), (3, 0)], agent, spring, "f", "in", shared=True)
     rng = np.random.default_rng(0)
     refused = 0
