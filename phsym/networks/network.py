@@ -478,13 +478,14 @@ class Network:
         x = np.asarray(x, dtype=float).reshape(-1)
         names = self.state_names
         problems = []
-        for offs, types, kernels in (
-            (self.offsets[0], np.asarray(self.node_type), t.node_kernels),
-            (self.offsets[1], np.asarray(self.edge_type), t.edge_kernels),
-        ):
-            for ti, kern in enumerate(kernels):
+        sides: tuple[tuple[np.ndarray, np.ndarray, tuple[tuple[sp.Symbol, ...], ...]], ...] = (
+            (self.offsets[0], np.asarray(self.node_type), tuple(k.states for k in t.node_kernels)),
+            (self.offsets[1], np.asarray(self.edge_type), tuple(k.states for k in t.edge_kernels)),
+        )
+        for offs, types, kernel_states in sides:
+            for ti, states in enumerate(kernel_states):
                 where = offs[types == ti]
-                for k, s in enumerate(kern.states):
+                for k, s in enumerate(states):
                     idx = where + k
                     problems += [
                         f"{label}: {names[idx[i]]} = {float(x[idx[i]])!r} violates its assumption {flag} "
