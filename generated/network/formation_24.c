@@ -1105,7 +1105,9 @@ FORMATION_24_INLINE void gemv_sub_box(double *y, const double *A, const double *
         return;
     }
     if (nr == 0) return;
-    switch (nr * 8 + nc) { /* boxes of up to 5 x 5 with constant sizes (unrolled) */
+    /* boxes of up to 5 x 5 with constant sizes (unrolled); the key nr * 8 + nc is one-to-one
+     * only there (1 x 9 would read as 2 x 1), so any larger box takes the general loop */
+    switch (nr <= 5 && nc <= 5 ? nr * 8 + nc : 0) {
     case 9: gemv_sub_ld(yb, Ab, m, xb, 1, 1); break;
     case 10: gemv_sub_ld(yb, Ab, m, xb, 1, 2); break;
     case 11: gemv_sub_ld(yb, Ab, m, xb, 1, 3); break;
