@@ -266,7 +266,7 @@ def _grad(H: sp.Expr, xs: Sequence[sp.Symbol]) -> sp.Matrix:
 def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound: bool) -> VerificationResult:
     from ._deadline import Deadline, TimeLimitError
     from .prove import check_nonnegative, time_limit_result
-    from .verify import verify_dynamics
+    from .verify import _needs_continuous_H, verify_dynamics
 
     t = net.template
     claim = _claim(net)
@@ -406,7 +406,8 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
             + _domain(net),
             parts=(*(f.proof for f in facts), real.proof),  # all PROVED: each has its certificate
         )
-        checks.append(CheckResult(claim, Status.PROVED, certificate=cert))
+        energy = sp.Add(*(k.hamiltonian for k in kernels))
+        checks.append(_needs_continuous_H(CheckResult(claim, Status.PROVED, certificate=cert), energy))
     else:
         fi = next(i for i, f in enumerate(facts) if f.status is not Status.PROVED)
         failed = facts[fi]

@@ -644,6 +644,23 @@ def _needs_real(result: CheckResult, real: CheckResult) -> CheckResult:
     )
 
 
+def _needs_continuous_H(result: CheckResult, H: sp.Expr) -> CheckResult:
+    """A PROVED ``dH/dt`` claim stands on ``H`` being continuous along solutions: sympy
+    differentiates a ``Piecewise`` branch by branch, so a jump of ``H`` (``x**2`` below 1,
+    ``x**2 - 5`` above) is not in ``dH/dt``, and ``H`` can rise while ``dH/dt <= 0`` wherever
+    it is defined. With a ``Piecewise`` in ``H`` (its continuity is not checked) the claim is
+    INCONCLUSIVE. (``sign``, ``Heaviside``, ``floor`` differentiate to ``DiracDelta`` or stay
+    unevaluated, and are not proved.)"""
+    if result.status is not Status.PROVED or not sp.sympify(H).has(sp.Piecewise):
+        return result
+    return CheckResult(
+        result.claim,
+        Status.INCONCLUSIVE,
+        reason="H is piecewise and its continuity is not shown: a jump of H across a branch boundary is "
+        "not in dH/dt (sympy differentiates each branch), so dH/dt <= 0 where defined does not bound H",
+    )
+
+
 def _listed(real: CheckResult) -> tuple[CheckResult, ...]:
     """The realness check as its own entry of a result's checks when it is not proved
     (when proved, its certificate is a part of the inequality's, see :func:`_needs_real`)."""
@@ -773,7 +790,7 @@ def verify(
             reason = r.reason if r.status is Status.INCONCLUSIVE else f"J skew not proved: {st.skew.reason}"
             passivity = CheckResult(claim, Status.INCONCLUSIVE, reason=reason)
     real = _real_values(system, time_limit)
-    checks = [*pieces, _needs_real(passivity, real), *_listed(real)]
+    checks = [*pieces, _needs_continuous_H(_needs_real(passivity, real), system.hamiltonian), *_listed(real)]
     if require_lower_bound:
         checks.append(lower_bound(system, samples, time_limit))
     checks = [
@@ -958,7 +975,7 @@ def verify_dynamics(
             if atoms is not None:
                 cert = Certificate(claim, atoms.method, atoms.detail, atoms.data, atoms.parts)
                 r = CheckResult(claim, Status.PROVED, certificate=cert)
-    checks.extend((_needs_real(r, real), *_listed(real)))
+    checks.extend((_needs_continuous_H(_needs_real(r, real), H), *_listed(real)))
     return VerificationResult(
         "vector field", claim, Status.combine([c.status for c in checks]), tuple(checks), dHdt
     )

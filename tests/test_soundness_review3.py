@@ -81,3 +81,58 @@ def test_exact_solvers_with_wide_boxes_match_cvodes(integ):
     ref = ph.simulate(net.vector_field(), x0, t, integrator=ph.Cvodes(rtol=1e-12, atol=1e-14))
     run = ph.simulate(net, x0, t, integrator=ph.integrator(integ, rtol=1e-8, atol=1e-10))
     assert np.abs(run.x - ref.x).max() < 100 * 1e-8, np.abs(run.x - ref.x).max()
+
+
+# ----------------------------------------------------------- an energy with a jump (Piecewise)
+
+
+def _jump_energy(s: sp.Symbol) -> sp.Expr:
+    """``s**2 / 2`` below 1, ``s**2 / 2 - 5`` above: its derivative is ``s`` on both sides
+    (sympy differentiates each branch), but crossing ``s = 1`` downwards it rises by 5."""
+    return sp.Piecewise((s**2 / 2, s < 1), (s**2 / 2 - 5, True))
+
+
+def _energy_rise(H, states, field, params, x0, t_end) -> float:
+    """H(x(t_end)) - H(x0) along the solution (CVODES at rtol 1e-10): the independent truth."""
+    vf = ph.VectorField("truth", tuple(states), field, hamiltonian=H, params=tuple(params))
+    run = ph.simulate(vf, x0, [0.0, t_end], integrator=ph.Cvodes(rtol=1e-10, atol=1e-12))
+    Hf = sp.lambdify([list(states)], H, "numpy")
+    return float(Hf(run.x[-1]) - Hf(np.asarray(x0, dtype=float)))
+
+
+def test_vector_field_whose_energy_jumps_is_not_proved():
+    """verify(VectorField) gave PROVED dH/dt <= 0 for x' = -x with a Piecewise H that jumps
+    up by 5 at x = 1 (sympy's dH/dt = -x**2 ignores the jump): from x = 2, H rises by 5."""
+    x = sp.Symbol("x", real=True)
+    H = _jump_energy(x)
+    assert _energy_rise(H, (x,), [-x], (), [2.0], 1.0) > 3.0  # the truth: H is not non-increasing
+    res = ph.verify(ph.VectorField("jump", (x,), [-x], hamiltonian=H))
+    assert res.status is not ph.Status.PROVED, str(res)
+    assert "piecewise" in res.checks[0].reason
+    # a refutation where H is differentiable stays a genuine one
+    bad = ph.verify(ph.VectorField("jump_up", (x,), [x], hamiltonian=H))
+    assert bad.status is ph.Status.REFUTED
+
+
+def test_ph_system_whose_energy_jumps_is_not_proved():
+    """The same energy in a PHSystem (J = 0, R = 1: x' = -grad H = -x on both sides): the pH
+    structure proves dH/dt = -|grad H|^2 only where H is differentiable."""
+    x = sp.Symbol("x", real=True)
+    H = _jump_energy(x)
+    assert _energy_rise(H, (x,), [-x], (), [2.0], 1.0) > 3.0
+    res = ph.verify(ph.PHSystem("jump_ph", (x,), H, J=[[0]], R=[[1]]))
+    assert res.status is not ph.Status.PROVED, str(res)
+
+
+def test_template_whose_node_energy_jumps_is_not_proved():
+    """verify(NetworkTemplate): the kernel energy balance holds branch by branch, but a node
+    crossing q = 1 gains 5 (simulated on the one-edge network from q_1 = q_2 = 2)."""
+    q, a, yh, yt, z = sp.symbols("q a yh yt z", real=True)
+    node = ph.NodeKernel((q,), (a,), [-q + a], [q], hamiltonian=_jump_energy(q))
+    edge = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-z], [z], hamiltonian=z**2 / 2)
+    tpl = ph.NetworkTemplate("jumpy", node, edge)
+    vf = tpl.on(ph.Graph.line(2)).vector_field()
+    assert _energy_rise(vf.hamiltonian, vf.states, vf.field, (), [2.0, 2.0, 0.0], 2.0) > 4.0
+    for subject in (tpl, tpl.on(ph.Graph.ring(3))):
+        res = ph.verify(subject)
+        assert res.status is not ph.Status.PROVED, str(res)
