@@ -478,10 +478,11 @@ class Network:
         x = np.asarray(x, dtype=float).reshape(-1)
         names = self.state_names
         problems = []
-        for offs, types, kernels in (
+        groups: tuple[tuple[np.ndarray, np.ndarray, tuple[NodeKernel | EdgeKernel, ...]], ...] = (
             (self.offsets[0], np.asarray(self.node_type), t.node_kernels),
             (self.offsets[1], np.asarray(self.edge_type), t.edge_kernels),
-        ):
+        )
+        for offs, types, kernels in groups:
             for ti, kern in enumerate(kernels):
                 where = offs[types == ti]
                 for k, s in enumerate(kern.states):
