@@ -285,3 +285,20 @@ def test_per_element_parameters_follow_a_kernel_changed_in_place():
     object.__setattr__(kern, "hamiltonian", sp.sympify(kern.hamiltonian).subs(k, 1))
     assert {s.name for s in t.per_node} == {"m"}
     assert net.n_p == before - net.graph.n_nodes
+
+
+def test_unrolled_network_refuses_a_shared_argument_that_is_not_true():
+    """network(unrolled=True) shares every parameter: shared=1 (which equals True in a
+    membership test) is refused with the message, as any other value but True or ()."""
+    import sympy as sp
+
+    import phsym as ph
+
+    q, p = sp.symbols("q p", real=True)
+    z = sp.Symbol("z", real=True)
+    spring = ph.PHSystem("s", (z,), z**2 / 2, [[0]], ports={"in": [[1]]})
+    agent = ph.PHSystem("a", (q, p), (p**2 + q**2) / 2, [[0, 1], [-1, 0]], ports={"f": [[0], [1]]})
+    for bad in (1, 0, False, ("k",)):
+        with pytest.raises(ph.PHSymTypeError, match="unrolled=True shares every parameter"):
+            ph.network(ph.Graph.line(2), agent, spring, "f", "in", unrolled=True, shared=bad)
+    assert ph.network(ph.Graph.line(2), agent, spring, "f", "in", unrolled=True, shared=True).n == 5

@@ -136,3 +136,16 @@ def test_template_whose_node_energy_jumps_is_not_proved():
     for subject in (tpl, tpl.on(ph.Graph.ring(3))):
         res = ph.verify(subject)
         assert res.status is not ph.Status.PROVED, str(res)
+
+
+@needs_cc
+def test_a_block_of_more_than_64_states_is_refused_with_a_typed_error():
+    """The structured solve takes blocks of at most 64 states: a 65-state node type gets an
+    ExportError naming the network and the limit from ph.simulate's c_bdf (it was a raw
+    ValueError from the plan)."""
+    net = _wide_template(65, 1, 2).on(ph.Graph.line(2))
+    with pytest.raises(
+        ph.ExportError,
+        match=r"network 'wide_65_1_2_2': block_plan: vertices \[0, 1\] have \[65, 65\] states; .* at most 64",
+    ):
+        ph.simulate(net, np.zeros(net.n), [0.0, 1.0], integrator="c_bdf")

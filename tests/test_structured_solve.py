@@ -456,3 +456,45 @@ def test_the_plan_does_not_assume_the_pattern_comes_block_by_block(cache):
     assert np.array_equal(p2.dest, p1.dest[perm])
     assert (p1.nvals, p1.nfac, p1.fill) == (p2.nvals, p2.nfac, p2.fill)
     assert np.array_equal(p1.order, p2.order) and np.array_equal(p1.ut, p2.ut)
+
+
+@pytest.mark.parametrize(
+    "tamper",
+    ["nfac-1", "dest", "loff", "uoff", "ut", "npos", "doff"],
+)
+def test_a_plan_whose_blocks_leave_the_factor_values_is_refused(tamper, cache):
+    """plan_fits, at the start of every integrator of the structured solve, checks that every
+    block the factorisation and the solve touch lies inside the factor values, that neighbours
+    come later and that updates name neighbours of their pivot: an inconsistent plan (made by
+    hand or changed in place) is refused with BAD_ARGUMENT before any write, not followed out
+    of the buffers."""
+    import dataclasses
+
+    net = formation_template().on(ph.Graph.ring(5))
+    lib = ph.load_network(net, cache_dir=cache)
+    p, P = _params(net), lib.block_plan
+    x = np.random.default_rng(2).normal(size=net.n) * 0.3
+    traj, st, _ = lib.integrate_bdf([0.0, 0.1], x, p)
+    assert st == 0
+
+    def bumped(name, amount):
+        a = np.array(getattr(P, name))
+        a[-1] += amount
+        return a
+
+    change = {
+        "nfac-1": {"nfac": P.nfac - 1},
+        "dest": {"dest": bumped("dest", P.nfac)},
+        "loff": {"loff": bumped("loff", P.nfac)},
+        "uoff": {"uoff": bumped("uoff", P.nfac)},
+        "ut": {"ut": bumped("ut", P.nfac)},
+        "npos": {"npos": bumped("npos", -P.npos[-1])},  # a neighbour at position 0: not later
+        "doff": {"doff": bumped("doff", P.nfac)},
+    }[tamper]
+    bad = dataclasses.replace(P, **change)
+    lib.__dict__["block_plan"] = bad  # the cached plan replaced behind the binding's back
+    lib.__dict__.pop("_cplan", None)
+    traj, st, _ = lib.integrate_bdf([0.0, 0.1], x, p)
+    assert st == 4, tamper  # BAD_ARGUMENT
+    _, st2, _ = lib.integrate_exact([0.0, 0.1], x, p)
+    assert st2 == 4, tamper

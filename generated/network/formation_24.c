@@ -1221,7 +1221,34 @@ static int plan_fits(const formation_24_block_plan *P, const layout *L, long nnz
         mark[L->xo[v]] = 1;
         total += d;
     }
-    return total == L->n;
+    if (total != L->n) return 0;
+    /* every block the factorisation and the solve touch lies inside the factor values, every
+     * neighbour comes later, every update names neighbours of its pivot (a plan that passes
+     * cannot make them read or write outside lu and b) */
+    if (P->uptr[0] != 0) return 0;
+    for (k = 0; k < P->nv; ++k) {
+        const long d = P->dim[k];
+        long q, u;
+        if (P->nptr[k + 1] < P->nptr[k] || P->uptr[k + 1] < P->uptr[k]) return 0;
+        if (P->doff[k] < 0 || P->doff[k] > P->nfac - d * d) return 0;
+        for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q) {
+            const long j = P->npos[q];
+            long dj;
+            if (j <= k || j >= P->nv) return 0;
+            dj = P->dim[j];
+            if (P->loff[q] < 0 || P->loff[q] > P->nfac - dj * d || P->uoff[q] < 0 ||
+                P->uoff[q] > P->nfac - d * dj)
+                return 0;
+        }
+        for (u = P->uptr[k]; u < P->uptr[k + 1]; ++u) {
+            const long a = P->ua[u], b = P->ub[u];
+            if (a < P->nptr[k] || a >= P->nptr[k + 1] || b < P->nptr[k] || b >= P->nptr[k + 1]) return 0;
+            if (P->ut[u] < 0 || P->ut[u] > P->nfac - P->dim[P->npos[a]] * P->dim[P->npos[b]]) return 0;
+        }
+    }
+    for (i = 0; i < P->nnz; ++i)
+        if (P->dest[i] < 0 || P->dest[i] >= P->nfac) return 0;
+    return 1;
 }
 
 void formation_24_block_solve(const formation_24_block_plan *P, const double *lu, const int *piv, double *b) {

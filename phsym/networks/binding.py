@@ -350,9 +350,13 @@ class CNetwork:
     def block_plan(self) -> BlockPlan:
         """The elimination order and fill pattern of the exact Newton solve (once per graph and
         element types)."""
-        return _PLANS.get_or_make(
-            self._key, lambda: block_plan(*self.vertex_layout(), *self.jacobian_pattern)
-        )
+        def make() -> BlockPlan:
+            try:
+                return block_plan(*self.vertex_layout(), *self.jacobian_pattern)
+            except ValueError as exc:  # e.g. a block of more than 64 states
+                raise ExportError(f"network {self.network.name!r}: {exc}") from exc
+
+        return _PLANS.get_or_make(self._key, make)
 
     @cached_property
     def _cplan(self) -> _CPlan:

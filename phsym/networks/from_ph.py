@@ -516,7 +516,7 @@ def network(
     (m_1, m_2, m_3, k_e1, k_e2)
     """
     if unrolled:
-        if shared not in ((), True):
+        if shared is not True and not (isinstance(shared, (tuple, list)) and len(shared) == 0):
             raise PHSymTypeError("network: unrolled=True shares every parameter; leave shared out")
         if inputs is not None:
             raise PHSymTypeError(
