@@ -117,7 +117,8 @@ void formation_24_block_solve(const formation_24_block_plan *plan, const double 
  * the order holds for any matrix); a rejected step re-evaluates the Jacobian. jac (plan->nnz
  * doubles), lu (plan->nvals) and piv (n ints) are the caller's; the plan must be this graph's
  * with these element types (its number of Jacobian entries and every block's vertex, size and
- * offset are checked, else FORMATION_24_BAD_ARGUMENT; the edge list itself is not: a plan made for
+ * offset are checked, and that every block and Jacobian entry lies inside the factor values,
+ * else FORMATION_24_BAD_ARGUMENT; the edge list itself is not: a plan made for
  * another graph of the same sizes and types factorises the wrong pattern). Arguments otherwise as for formation_24_integrate_adaptive; stats gain
  * factorisations in stats[4]. */
 int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, const int *tail,
