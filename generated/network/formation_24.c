@@ -1095,6 +1095,42 @@ FORMATION_24_INLINE void gemv_sub_ld(double *restrict y, const double *restrict 
 }
 
 /* y -= A x over the box bx of the m x n block A (the full block through gemv_sub_blk) */
+/* y (m) -= A x (n) for the m x n submatrix A with leading dimension lda, with constant sizes
+ * up to 5 x 5 (one place for the dispatch: the solve's boxes and the Schur updates) */
+static void gemv_sub_small(double *y, const double *A, long lda, const double *x, long m, long n) {
+    if (m == 0) return;
+    /* unrolled up to 5 x 5; the key m * 8 + n is one-to-one only there (1 x 9 would read as
+     * 2 x 1), so anything larger takes the general loop */
+    switch (m <= 5 && n <= 5 ? m * 8 + n : 0) {
+    case 9: gemv_sub_ld(y, A, lda, x, 1, 1); break;
+    case 10: gemv_sub_ld(y, A, lda, x, 1, 2); break;
+    case 11: gemv_sub_ld(y, A, lda, x, 1, 3); break;
+    case 12: gemv_sub_ld(y, A, lda, x, 1, 4); break;
+    case 13: gemv_sub_ld(y, A, lda, x, 1, 5); break;
+    case 17: gemv_sub_ld(y, A, lda, x, 2, 1); break;
+    case 18: gemv_sub_ld(y, A, lda, x, 2, 2); break;
+    case 19: gemv_sub_ld(y, A, lda, x, 2, 3); break;
+    case 20: gemv_sub_ld(y, A, lda, x, 2, 4); break;
+    case 21: gemv_sub_ld(y, A, lda, x, 2, 5); break;
+    case 25: gemv_sub_ld(y, A, lda, x, 3, 1); break;
+    case 26: gemv_sub_ld(y, A, lda, x, 3, 2); break;
+    case 27: gemv_sub_ld(y, A, lda, x, 3, 3); break;
+    case 28: gemv_sub_ld(y, A, lda, x, 3, 4); break;
+    case 29: gemv_sub_ld(y, A, lda, x, 3, 5); break;
+    case 33: gemv_sub_ld(y, A, lda, x, 4, 1); break;
+    case 34: gemv_sub_ld(y, A, lda, x, 4, 2); break;
+    case 35: gemv_sub_ld(y, A, lda, x, 4, 3); break;
+    case 36: gemv_sub_ld(y, A, lda, x, 4, 4); break;
+    case 37: gemv_sub_ld(y, A, lda, x, 4, 5); break;
+    case 41: gemv_sub_ld(y, A, lda, x, 5, 1); break;
+    case 42: gemv_sub_ld(y, A, lda, x, 5, 2); break;
+    case 43: gemv_sub_ld(y, A, lda, x, 5, 3); break;
+    case 44: gemv_sub_ld(y, A, lda, x, 5, 4); break;
+    case 45: gemv_sub_ld(y, A, lda, x, 5, 5); break;
+    default: gemv_sub_ld(y, A, lda, x, m, n); break;
+    }
+}
+
 FORMATION_24_INLINE void gemv_sub_box(double *y, const double *A, const double *x, long m, long n,
                                 const unsigned char *bx) {
     const long r0 = bx[0], nr = bx[1], c0 = bx[2], nc = bx[3];
@@ -1104,37 +1140,7 @@ FORMATION_24_INLINE void gemv_sub_box(double *y, const double *A, const double *
         gemv_sub_blk(y, A, x, m, n);
         return;
     }
-    if (nr == 0) return;
-    /* boxes of up to 5 x 5 with constant sizes (unrolled); the key nr * 8 + nc is one-to-one
-     * only there (1 x 9 would read as 2 x 1), so any larger box takes the general loop */
-    switch (nr <= 5 && nc <= 5 ? nr * 8 + nc : 0) {
-    case 9: gemv_sub_ld(yb, Ab, m, xb, 1, 1); break;
-    case 10: gemv_sub_ld(yb, Ab, m, xb, 1, 2); break;
-    case 11: gemv_sub_ld(yb, Ab, m, xb, 1, 3); break;
-    case 12: gemv_sub_ld(yb, Ab, m, xb, 1, 4); break;
-    case 13: gemv_sub_ld(yb, Ab, m, xb, 1, 5); break;
-    case 17: gemv_sub_ld(yb, Ab, m, xb, 2, 1); break;
-    case 18: gemv_sub_ld(yb, Ab, m, xb, 2, 2); break;
-    case 19: gemv_sub_ld(yb, Ab, m, xb, 2, 3); break;
-    case 20: gemv_sub_ld(yb, Ab, m, xb, 2, 4); break;
-    case 21: gemv_sub_ld(yb, Ab, m, xb, 2, 5); break;
-    case 25: gemv_sub_ld(yb, Ab, m, xb, 3, 1); break;
-    case 26: gemv_sub_ld(yb, Ab, m, xb, 3, 2); break;
-    case 27: gemv_sub_ld(yb, Ab, m, xb, 3, 3); break;
-    case 28: gemv_sub_ld(yb, Ab, m, xb, 3, 4); break;
-    case 29: gemv_sub_ld(yb, Ab, m, xb, 3, 5); break;
-    case 33: gemv_sub_ld(yb, Ab, m, xb, 4, 1); break;
-    case 34: gemv_sub_ld(yb, Ab, m, xb, 4, 2); break;
-    case 35: gemv_sub_ld(yb, Ab, m, xb, 4, 3); break;
-    case 36: gemv_sub_ld(yb, Ab, m, xb, 4, 4); break;
-    case 37: gemv_sub_ld(yb, Ab, m, xb, 4, 5); break;
-    case 41: gemv_sub_ld(yb, Ab, m, xb, 5, 1); break;
-    case 42: gemv_sub_ld(yb, Ab, m, xb, 5, 2); break;
-    case 43: gemv_sub_ld(yb, Ab, m, xb, 5, 3); break;
-    case 44: gemv_sub_ld(yb, Ab, m, xb, 5, 4); break;
-    case 45: gemv_sub_ld(yb, Ab, m, xb, 5, 5); break;
-    default: gemv_sub_ld(yb, Ab, m, xb, nr, nc); break;
-    }
+    gemv_sub_small(yb, Ab, m, xb, nr, nc);
 }
 
 int formation_24_block_factor(const formation_24_block_plan *P, const double *jac, double c, double *lu, int *piv) {
@@ -1188,14 +1194,7 @@ int formation_24_block_factor(const formation_24_block_plan *P, const double *ja
             for (j = c0; j < c0 + nc; ++j) {
                 double *y = T + r0 + j * ma;
                 const double *Ab = A + r0 + l0 * ma, *x = B + l0 + j * d;
-                switch (nr) {
-                case 1: gemv_sub_ld(y, Ab, ma, x, 1, l1 - l0); break;
-                case 2: gemv_sub_ld(y, Ab, ma, x, 2, l1 - l0); break;
-                case 3: gemv_sub_ld(y, Ab, ma, x, 3, l1 - l0); break;
-                case 4: gemv_sub_ld(y, Ab, ma, x, 4, l1 - l0); break;
-                case 5: gemv_sub_ld(y, Ab, ma, x, 5, l1 - l0); break;
-                default: gemv_sub_ld(y, Ab, ma, x, nr, l1 - l0); break;
-                }
+                gemv_sub_small(y, Ab, ma, x, nr, l1 - l0);
             }
         }
     }
