@@ -395,10 +395,13 @@ def test_simulation_flags_give_the_bits_of_strict_flags(cache):
 
 def test_the_solve_multiplies_by_the_nonzero_boxes_only(cache):
     """block_factor records, per off-diagonal block, the bounding box of its nonzeros (4 bytes
-    after the factor values); on the formation ring most boxes are smaller than their blocks
-    (the q rows of the velocity-free law do not depend on the coupling), and every entry
-    outside a box is exactly zero, so skipping it changes nothing: the solve still equals the
-    dense one (test_block_lu_solve_equals_dense_solve) and the factors' product is I - c J."""
+    after the factor values) and packs the factor values in the solve's order: per position
+    its inverse diagonal block, then per later neighbour the box of (neighbour, k) and the box
+    of X(k, neighbour) = inv(D_k) A(k, neighbour). On the formation ring most boxes are smaller
+    than their blocks (the q rows of the velocity-free law do not depend on the coupling).
+    Unpacked, with zeros outside the boxes, the block factors multiply back to I - c J in the
+    elimination order: a box that left out a nonzero would show here (and in
+    test_block_lu_solve_equals_dense_solve)."""
     import ctypes
 
     net = formation_template().on(ph.Graph.ring(9))
@@ -406,39 +409,55 @@ def test_the_solve_multiplies_by_the_nonzero_boxes_only(cache):
     p = _params(net)
     P = lib.block_plan
     x = np.random.default_rng(5).normal(size=net.n) * 0.5
-    r, _ = lib.jacobian_pattern
+    r, cols = lib.jacobian_pattern
     jac = np.zeros(r.size)
     assert (
         lib._fn["jac_values"](*lib._g(), lib._p(lib._x(x)), lib._p(lib._pv(p)), lib._p(jac), lib._work) == 0
     )
+    c = 0.1
     lu, piv = np.zeros(P.nvals), np.zeros(net.n, dtype=np.intc)
     ip = ctypes.POINTER(ctypes.c_int)
     assert (
-        lib._fn["block_factor"](
-            ctypes.byref(lib._cplan), lib._p(jac), 0.1, lib._p(lu), piv.ctypes.data_as(ip)
-        )
+        lib._fn["block_factor"](ctypes.byref(lib._cplan), lib._p(jac), c, lib._p(lu), piv.ctypes.data_as(ip))
         == 0
     )
+    nv = P.dim.size
     box = lu[P.nfac :].view(np.uint8)
-    smaller = 0
-    for k in range(P.dim.size):
+    start = np.concatenate(([0], np.cumsum(P.dim)))  # the states of position k, in order
+    Lt = np.zeros((net.n, net.n))  # block lower: D_k on the diagonal, (j, k) below
+    Ut = np.eye(net.n)  # unit block upper: X(k, j)
+    at, smaller = 0, 0
+
+    def unpack(m, n, bx):
+        nonlocal at
+        r0, nr, c0, nc = (int(b) for b in bx)
+        A = np.zeros((m, n))
+        A[r0 : r0 + nr, c0 : c0 + nc] = lu[at : at + nr * nc].reshape(nc, nr).T
+        at += nr * nc
+        if nr:  # the box is tight: its border rows and columns hold a nonzero
+            sub = A[r0 : r0 + nr, c0 : c0 + nc]
+            assert sub[0].any() and sub[-1].any() and sub[:, 0].any() and sub[:, -1].any()
+        return A, nr * nc < m * n
+
+    for k in range(nv):
         d = int(P.dim[k])
+        sk = slice(start[k], start[k] + d)
+        Lt[sk, sk] = np.linalg.inv(lu[at : at + d * d].reshape(d, d).T)
+        at += d * d
         for q in range(int(P.nptr[k]), int(P.nptr[k + 1])):
-            dj = int(P.dim[P.npos[q]])
-            for blk, (m, n), off in (
-                (2 * q, (dj, d), P.loff[q]),
-                (2 * q + 1, (d, dj), P.uoff[q]),
-            ):
-                A = lu[off : off + m * n].reshape(n, m).T
-                r0, nr, c0, nc = (int(b) for b in box[4 * (P.dim.size + blk) : 4 * (P.dim.size + blk) + 4])
-                inside = np.zeros((m, n), dtype=bool)
-                inside[r0 : r0 + nr, c0 : c0 + nc] = True
-                assert np.all(A[~inside] == 0.0)
-                if nr:  # the box is tight: its border rows and columns hold a nonzero
-                    sub = A[r0 : r0 + nr, c0 : c0 + nc]
-                    assert sub[0].any() and sub[-1].any() and sub[:, 0].any() and sub[:, -1].any()
-                smaller += nr * nc < m * n
-    assert smaller >= P.dim.size  # most of the ring's off-diagonal blocks have a smaller box
+            j = int(P.npos[q])
+            dj = int(P.dim[j])
+            sj = slice(start[j], start[j] + dj)
+            Lt[sj, sk], s1 = unpack(dj, d, box[4 * (nv + 2 * q) : 4 * (nv + 2 * q) + 4])
+            Ut[sk, sj], s2 = unpack(d, dj, box[4 * (nv + 2 * q + 1) : 4 * (nv + 2 * q + 2)])
+            smaller += s1 + s2
+    assert at <= P.nfac
+    assert smaller >= nv  # most of the ring's off-diagonal blocks have a smaller box
+    perm = np.concatenate([np.arange(P.soff[k], P.soff[k] + P.dim[k]) for k in range(nv)])
+    Jd = np.zeros((net.n, net.n))
+    np.add.at(Jd, (r, cols), jac)
+    M = (np.eye(net.n) - c * Jd)[np.ix_(perm, perm)]
+    assert np.abs(Lt @ Ut - M).max() <= 1e-12 * max(1.0, np.abs(M).max())
 
 
 def test_the_plan_does_not_assume_the_pattern_comes_block_by_block(cache):
@@ -460,7 +479,7 @@ def test_the_plan_does_not_assume_the_pattern_comes_block_by_block(cache):
 
 @pytest.mark.parametrize(
     "tamper",
-    ["nfac-1", "dest", "loff", "uoff", "ut", "npos", "doff"],
+    ["nfac-1", "dest", "loff", "uoff", "ut", "npos", "doff", "swapped"],
 )
 def test_a_plan_whose_blocks_leave_the_factor_values_is_refused(tamper, cache):
     """plan_fits, at the start of every integrator of the structured solve, checks that every
@@ -490,6 +509,9 @@ def test_a_plan_whose_blocks_leave_the_factor_values_is_refused(tamper, cache):
         "ut": {"ut": bumped("ut", P.nfac)},
         "npos": {"npos": bumped("npos", -P.npos[-1])},  # a neighbour at position 0: not later
         "doff": {"doff": bumped("doff", P.nfac)},
+        # inside the factor values, but two blocks swapped: the packing in place needs them end
+        # to end in the solve's order
+        "swapped": {"loff": np.array(P.uoff), "uoff": np.array(P.loff)},
     }[tamper]
     bad = dataclasses.replace(P, **change)
     lib.__dict__["block_plan"] = bad  # the cached plan replaced behind the binding's back

@@ -609,7 +609,14 @@ int formation_24_jac_values(long n_nodes, long n_edges, const int *head, const i
 
 /* ---- block LU: the Newton matrix of the block-diagonal part ---- */
 
-static int lu_factor(double *a, int *piv, int n) {
+/* inlined where the sizes are constants (block_inverse) */
+#if defined(__GNUC__)
+#define FORMATION_24_INLINE static inline __attribute__((always_inline))
+#else
+#define FORMATION_24_INLINE static inline
+#endif
+
+FORMATION_24_INLINE int lu_factor(double *a, int *piv, int n) {
     int i, j, c, best;
     for (c = 0; c < n; ++c) {
         double big = 0.0;
@@ -639,7 +646,7 @@ static int lu_factor(double *a, int *piv, int n) {
     return FORMATION_24_OK;
 }
 
-static void lu_solve(const double *a, const int *piv, double *b, int n) {
+FORMATION_24_INLINE void lu_solve(const double *a, const int *piv, double *b, int n) {
     int i, j;
     for (i = 0; i < n; ++i) {
         double t = b[i];
@@ -1005,11 +1012,6 @@ int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head,
 #define BLOCK_MAX 64 /* the largest vertex block (node or edge states) of the structured solve */
 
 /* y (m) -= A (m x n, column-major) x (n), y, A and x disjoint; inlined with constant sizes below */
-#if defined(__GNUC__)
-#define FORMATION_24_INLINE static inline __attribute__((always_inline))
-#else
-#define FORMATION_24_INLINE static inline
-#endif
 FORMATION_24_INLINE void gemv_sub(double *restrict y, const double *restrict A, const double *restrict x, long m,
                             long n) {
     long i, j;
@@ -1143,8 +1145,58 @@ FORMATION_24_INLINE void gemv_sub_box(double *y, const double *A, const double *
     gemv_sub_small(yb, Ab, m, xb, nr, nc);
 }
 
+/* the box bx of the m x n block A, column by column, to lu[*w] onwards */
+static void pack_box(double *lu, long *w, const double *A, long m, const unsigned char *bx) {
+    const long r0 = bx[0], nr = bx[1], c0 = bx[2], nc = bx[3];
+    long i, j, o = *w;
+    for (j = c0; j < c0 + nc; ++j)
+        for (i = r0; i < r0 + nr; ++i) lu[o++] = A[i + j * m];
+    *w = o;
+}
+
+/* position k's factor values packed in the solve's order, in place, once its updates are done:
+ * its inverse diagonal block, then per later neighbour the box of (neighbour, k) and the box of
+ * X(k, neighbour), each column-major with its own row count, from lu[*w] on. plan_fits has
+ * checked that the blocks lie end to end in this order, so every value moves to the same place
+ * or an earlier one, after it was read, and no later position's block is touched. */
+static void pack_position(const formation_24_block_plan *P, double *lu, const unsigned char *box, long k, long *w) {
+    const long d = P->dim[k];
+    const double *D = lu + P->doff[k];
+    long q, i, o = *w;
+    for (i = 0; i < d * d; ++i) lu[o + i] = D[i];
+    *w = o + d * d;
+    for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q) {
+        pack_box(lu, w, lu + P->loff[q], P->dim[P->npos[q]], box + 4 * (P->nv + 2 * q));
+        pack_box(lu, w, lu + P->uoff[q], d, box + 4 * (P->nv + 2 * q + 1));
+    }
+}
+
+/* the d x d block D replaced by its inverse, by an LU with partial pivoting (pk: d ints of
+ * scratch); inlined for the largest node and edge sizes, so that the loops unroll */
+FORMATION_24_INLINE int block_inverse_o(double *restrict D, int *restrict pk, const int d) {
+    double inv[BLOCK_MAX * BLOCK_MAX];
+    int i, j;
+    if (lu_factor(D, pk, d)) return FORMATION_24_SINGULAR;
+    for (j = 0; j < d; ++j) {
+        for (i = 0; i < d; ++i) inv[i + j * d] = i == j ? 1.0 : 0.0;
+        lu_solve(D, pk, inv + j * d, d);
+    }
+    for (i = 0; i < d * d; ++i) D[i] = inv[i];
+    return FORMATION_24_OK;
+}
+
+static int block_inverse(double *D, int *pk, long d) { /* d <= BLOCK_MAX */
+#if NXN <= BLOCK_MAX
+    if (d == NXN) return block_inverse_o(D, pk, NXN);
+#endif
+#if NXE <= BLOCK_MAX
+    if (d == NXE) return block_inverse_o(D, pk, NXE);
+#endif
+    return block_inverse_o(D, pk, (int)d);
+}
+
 int formation_24_block_factor(const formation_24_block_plan *P, const double *jac, double c, double *lu, int *piv) {
-    long e, k, q, u, j, i;
+    long e, k, q, u, j, i, w = 0;
     unsigned char *box;
     if (P == NULL || jac == NULL || lu == NULL || piv == NULL) return FORMATION_24_BAD_ARGUMENT;
     box = (unsigned char *)(lu + P->nfac);
@@ -1159,15 +1211,10 @@ int formation_24_block_factor(const formation_24_block_plan *P, const double *ja
         double *D = lu + P->doff[k];
         const long d = P->dim[k];
         int *pk = piv + P->soff[k];
-        double inv[BLOCK_MAX * BLOCK_MAX], tmp[BLOCK_MAX];
+        double tmp[BLOCK_MAX];
         if (d > BLOCK_MAX) return FORMATION_24_BAD_ARGUMENT;
-        if (lu_factor(D, pk, (int)d)) return FORMATION_24_SINGULAR;
         /* D_k is replaced by its inverse: the solves are then products with constant sizes */
-        for (j = 0; j < d; ++j) {
-            for (i = 0; i < d; ++i) inv[i + j * d] = i == j ? 1.0 : 0.0;
-            lu_solve(D, pk, inv + j * d, (int)d);
-        }
-        for (i = 0; i < d * d; ++i) D[i] = inv[i];
+        if (block_inverse(D, pk, d)) return FORMATION_24_SINGULAR;
         for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q) { /* X(k, j) = inv(D_k) A(k, j) in place */
             const long dj = P->dim[P->npos[q]];
             double *X = lu + P->uoff[q];
@@ -1197,6 +1244,7 @@ int formation_24_block_factor(const formation_24_block_plan *P, const double *ja
                 gemv_sub_small(y, Ab, ma, x, nr, l1 - l0);
             }
         }
+        pack_position(P, lu, box, k, &w);
     }
     return FORMATION_24_OK;
 }
@@ -1205,7 +1253,7 @@ int formation_24_block_factor(const formation_24_block_plan *P, const double *ja
  * vertex order[k] (node i, or edge j as N + j) with its element type's state count and state
  * offset, every vertex with states exactly once (mark: n ints of scratch) */
 static int plan_fits(const formation_24_block_plan *P, const layout *L, long nnz, int *mark) {
-    long i, k, total = 0;
+    long i, k, total = 0, at = 0;
     if (P->nnz != nnz || P->nv < 0 || P->nv > L->nn + L->ne) return 0;
     if (P->nfac < 0 || P->nptr[0] != 0 || P->nptr[P->nv] < 0 ||
         P->nvals < P->nfac + (4 * (P->nv + 2 * P->nptr[P->nv]) + 7) / 8)
@@ -1221,23 +1269,24 @@ static int plan_fits(const formation_24_block_plan *P, const layout *L, long nnz
         total += d;
     }
     if (total != L->n) return 0;
-    /* every block the factorisation and the solve touch lies inside the factor values, every
-     * neighbour comes later, every update names neighbours of its pivot (a plan that passes
-     * cannot make them read or write outside lu and b) */
+    /* the blocks lie end to end inside the factor values, in the order of positions and of
+     * their neighbours (D_k, then (j, k) and (k, j) per neighbour j: pack_position relies on it),
+     * every neighbour comes later, every update names neighbours of its pivot (a plan that
+     * passes cannot make the factorisation or the solve read or write outside lu and b) */
     if (P->uptr[0] != 0) return 0;
     for (k = 0; k < P->nv; ++k) {
         const long d = P->dim[k];
         long q, u;
         if (P->nptr[k + 1] < P->nptr[k] || P->uptr[k + 1] < P->uptr[k]) return 0;
-        if (P->doff[k] < 0 || P->doff[k] > P->nfac - d * d) return 0;
+        if (P->doff[k] != at || at > P->nfac - d * d) return 0;
+        at += d * d;
         for (q = P->nptr[k]; q < P->nptr[k + 1]; ++q) {
             const long j = P->npos[q];
             long dj;
             if (j <= k || j >= P->nv) return 0;
             dj = P->dim[j];
-            if (P->loff[q] < 0 || P->loff[q] > P->nfac - dj * d || P->uoff[q] < 0 ||
-                P->uoff[q] > P->nfac - d * dj)
-                return 0;
+            if (P->loff[q] != at || at > P->nfac - 2 * dj * d || P->uoff[q] != at + dj * d) return 0;
+            at += 2 * dj * d;
         }
         for (u = P->uptr[k]; u < P->uptr[k + 1]; ++u) {
             const long a = P->ua[u], b = P->ub[u];
@@ -1252,27 +1301,40 @@ static int plan_fits(const formation_24_block_plan *P, const layout *L, long nnz
 
 void formation_24_block_solve(const formation_24_block_plan *P, const double *lu, const int *piv, double *b) {
     long k, q;
-    const long nv = P->nv, *dim = P->dim, *soff = P->soff, *doff = P->doff, *nptr = P->nptr, *npos = P->npos;
-    const long *loff = P->loff, *uoff = P->uoff;
-    const unsigned char *box = (const unsigned char *)(lu + P->nfac);
+    const long nv = P->nv, *dim = P->dim, *soff = P->soff, *nptr = P->nptr, *npos = P->npos;
+    const unsigned char *box = (const unsigned char *)(lu + P->nfac), *bx;
+    const double *v = lu; /* the packed values (pack_position), read front to back, then back to front */
     (void)piv;
     for (k = 0; k < nv; ++k) { /* forward: z_k = inv(D_k) b_k, later b_i -= A(i, k) z_k */
         const long d = dim[k];
         double *z = b + soff[k], tmp[BLOCK_MAX];
         long i;
         for (i = 0; i < d; ++i) tmp[i] = z[i];
-        gemv_set_sq(z, lu + doff[k], tmp, d);
+        gemv_set_sq(z, v, tmp, d);
+        v += d * d;
         for (q = nptr[k]; q < nptr[k + 1]; ++q) {
-            const long j = npos[q];
-            gemv_sub_box(b + soff[j], lu + loff[q], z, dim[j], d, box + 4 * (nv + 2 * q));
+            bx = box + 4 * (nv + 2 * q);
+            gemv_sub_small(b + soff[npos[q]] + bx[0], v, bx[1], z + bx[2], bx[1], bx[3]);
+            v += bx[1] * bx[3];
+            bx += 4;
+            v += bx[1] * bx[3];
         }
     }
     for (k = nv - 1; k >= 0; --k) { /* backward: x_k = z_k - sum X(k, j) x_j */
         const long d = dim[k];
         double *z = b + soff[k];
+        const double *u;
+        for (q = nptr[k]; q < nptr[k + 1]; ++q) { /* back to the start of position k's values */
+            bx = box + 4 * (nv + 2 * q);
+            v -= bx[1] * bx[3] + bx[5] * bx[7];
+        }
+        v -= d * d;
+        u = v + d * d;
         for (q = nptr[k]; q < nptr[k + 1]; ++q) {
-            const long j = npos[q];
-            gemv_sub_box(z, lu + uoff[q], b + soff[j], d, dim[j], box + 4 * (nv + 2 * q + 1));
+            bx = box + 4 * (nv + 2 * q);
+            u += bx[1] * bx[3];
+            gemv_sub_small(z + bx[4], u, bx[5], b + soff[npos[q]] + bx[6], bx[5], bx[7]);
+            u += bx[5] * bx[7];
         }
     }
 }
