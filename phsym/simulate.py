@@ -342,7 +342,7 @@ class CRosenbrock:
                 f"{self.name} failed after t = {t[len(traj) - 1]:.6g} (rtol {self.rtol:g}): "
                 f"{net.status_message(st)}"
             )
-        return traj, {**stats, "library": str(net.library)}
+        return traj, {**stats, "library": str(net.library), "energy": net.energy(traj, pu)}
 
     def run_held(self, model, x0, t, u: HeldInput, p, progress):
         """Zero-order-hold inputs of a network: one adaptive run per hold segment (see
@@ -396,13 +396,14 @@ class CBDF:
                 f"c_bdf: rtol and atol must be positive, found rtol={self.rtol!r}, atol={self.atol!r}"
             )
         net = load_network(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
-        traj, st, stats = net.integrate_bdf(t, x0, model.network.run_vector(p, u), self.rtol, self.atol)
+        pu = model.network.run_vector(p, u)
+        traj, st, stats = net.integrate_bdf(t, x0, pu, self.rtol, self.atol)
         if st:
             raise IntegratorError(
                 f"c_bdf failed after t = {t[len(traj) - 1]:.6g} (rtol {self.rtol:g}): "
                 f"{net.status_message(st)}"
             )
-        return traj, {**stats, "library": str(net.library)}
+        return traj, {**stats, "library": str(net.library), "energy": net.energy(traj, pu)}
 
     def run_held(self, model, x0, t, u: HeldInput, p, progress):
         """Zero-order-hold inputs of a network: one BDF run per hold segment (see
@@ -507,7 +508,12 @@ class CFixedStep:
                     f"{self.name} failed at t = {t[0] + done * self.dt:.6g} (after {done} steps of "
                     f"dt = {self.dt:.3g}): {net.status_message(st)}"
                 )
-            return traj, {"steps": nsteps, "newton_iterations": iters, "library": str(net.library)}
+            return traj, {
+                "steps": nsteps,
+                "newton_iterations": iters,
+                "library": str(net.library),
+                "energy": net.energy(traj, pu),
+            }
         if self.method == "discrete_gradient" and not model.is_ph:
             raise IntegratorError(
                 f"{self.name}: the discrete gradient needs a pH system (J - R, g); "
@@ -551,7 +557,13 @@ class CFixedStep:
                 f"{self.name} failed on network {network.name!r} at t = {t[0] + done * self.dt:.6g} (after "
                 f"{done} steps of dt = {self.dt:.3g}): {net.status_message(st)}"
             )
-        return traj, {"steps": nsteps, **info, "energy_log": elog, "library": str(net.library)}
+        return traj, {
+            "steps": nsteps,
+            **info,
+            "energy_log": elog,
+            "library": str(net.library),
+            "energy": net.energy(traj, p),
+        }
 
     def run_held(self, model, x0, t, u: HeldInput, p, progress):
         """Integrate segment by segment of the held input ``u``; every breakpoint (output
@@ -1000,15 +1012,21 @@ def simulate(
         X, stats = run_held(model, xv, tt, held, pv, progress)
     else:
         X, stats = strategy.run(model, xv, tt, uv, pv, progress)
+    # a C integrator of a network evaluates H and dH/dt along its trajectory with its own
+    # kernels ("energy"); the CasADi functions otherwise
+    energy = stats.pop("energy", None)
     _log.debug("simulate %s: done (%s)", sys_.name, ", ".join(f"{k}={v}" for k, v in stats.items()))
     K = len(tt)
     Xt = X.T
     P = np.tile(pv.reshape(-1, 1), (1, K))
     U = held.at_outputs.T if isinstance(held, HeldInput) else np.tile(uv.reshape(-1, 1), (1, K))
-    H = np.array(model.H.map(K)(Xt, P)).reshape(-1)
+    H = np.array(model.H.map(K)(Xt, P)).reshape(-1) if energy is None else energy[0]
     diss: np.ndarray | None
     supp: np.ndarray | None
-    if isinstance(model, CasadiModel) and model.is_ph:  # a NetworkCasadi is never is_ph
+    if energy is not None:  # a network: no dissipation/supply split (as below)
+        diss = supp = None
+        dHdt = energy[1]
+    elif isinstance(model, CasadiModel) and model.is_ph:  # a NetworkCasadi is never is_ph
         if model.dissipation is None or model.supply is None:
             raise ExportError(f"{sys_.name}: a pH model without dissipation and supply functions")
         diss = np.array(model.dissipation.map(K)(Xt, P)).reshape(-1)

@@ -55,6 +55,8 @@ static const kernel NODE_H[NTN] = {formation_24_node_H};
 static const kernel NODE_JAC[NTN] = {formation_24_node_jac};
 static const kernel EDGE_H[NTE] = {formation_24_edge_H};
 static const kernel EDGE_JAC[NTE] = {formation_24_edge_jac};
+static const kernel NODE_GH[NTN] = {formation_24_node_grad_H}; /* grad H of the element's own states */
+static const kernel EDGE_GH[NTE] = {formation_24_edge_grad_H};
 
 /* the right-hand side's kernels (node_y, edge_f, node_f): the same SX algorithms as the CasADi
  * kernels, printed as static inline functions of plain arrays so that they inline into the
@@ -447,6 +449,50 @@ double formation_24_hamiltonian(long n_nodes, long n_edges, const int *head, con
         s += h;
     }
     return s;
+}
+
+/* H and dH/dt = grad H . f at the K states X (K rows of n doubles) into H[k] and dHdt[k], as
+ * phsym.simulate reports them (H = sum of the elements' energies, each of its own states, so
+ * grad H . f is a sum over the elements); xdot: n doubles of scratch. A state where f is not
+ * finite gives a dH/dt that is not finite, not a failure. */
+int formation_24_energy(long n_nodes, long n_edges, const int *head, const int *tail, const int *node_type,
+                  const int *edge_type, long K, const double *X, const double *p, void *work, double *xdot,
+                  double *H, double *dHdt) {
+    layout L;
+    long k, i;
+    int j;
+    double g[(NXN > NXE ? NXN : NXE) + 1];
+    if (!check_graph(n_nodes, n_edges, head, tail, node_type, edge_type) || work == NULL || K < 0 ||
+        (K > 0 && (X == NULL || p == NULL || xdot == NULL || H == NULL || dHdt == NULL)))
+        return FORMATION_24_BAD_ARGUMENT;
+    carve(n_nodes, n_edges, node_type, edge_type, work, &L);
+    for (k = 0; k < K; ++k) {
+        const double *x = X + k * L.n;
+        double s = 0.0, r = 0.0, h;
+        (void)rhs(x, p, xdot, &L, head, tail);
+        for (i = 0; i < n_nodes; ++i) {
+            const double *kp = kparams(p, &L, 0, i), *xi = x + L.xo[i], *fi = xdot + L.xo[i];
+            h = 0.0;
+            if (call(NODE_H[TN(&L, i)], xi, kp, NULL, NULL, &h, NULL, NULL, &L) ||
+                call(NODE_GH[TN(&L, i)], xi, kp, NULL, NULL, g, NULL, NULL, &L))
+                return FORMATION_24_BAD_ARGUMENT;
+            s += h;
+            for (j = 0; j < XN(&L, i); ++j) r += g[j] * fi[j];
+        }
+        for (i = 0; i < n_edges; ++i) {
+            const long o = L.xo[n_nodes + i];
+            const double *kp = kparams(p, &L, 1, i);
+            h = 0.0;
+            if (call(EDGE_H[TE(&L, i)], x + o, kp, NULL, NULL, &h, NULL, NULL, &L) ||
+                call(EDGE_GH[TE(&L, i)], x + o, kp, NULL, NULL, g, NULL, NULL, &L))
+                return FORMATION_24_BAD_ARGUMENT;
+            s += h;
+            for (j = 0; j < XE(&L, i); ++j) r += g[j] * xdot[o + j];
+        }
+        H[k] = s;
+        dHdt[k] = r;
+    }
+    return FORMATION_24_OK;
 }
 
 /* ---- sparse Jacobian: blocks in a fixed order (the pattern and the values agree) ---- */

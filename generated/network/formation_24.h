@@ -54,6 +54,11 @@ int formation_24_rhs(long n_nodes, long n_edges, const int *head, const int *tai
 double formation_24_hamiltonian(long n_nodes, long n_edges, const int *head, const int *tail,
                           const int *node_type, const int *edge_type, const double *x, const double *p,
                           void *work);
+/* H and dH/dt = grad H . f at each of the K states X (K rows of n): H[k], dHdt[k]; xdot: n
+ * doubles of scratch */
+int formation_24_energy(long n_nodes, long n_edges, const int *head, const int *tail, const int *node_type,
+                  const int *edge_type, long K, const double *X, const double *p, void *work, double *xdot,
+                  double *H, double *dHdt);
 /* the sparse Jacobian df/dx as coordinate entries (duplicates are to be summed) */
 long formation_24_jac_nnz(long n_nodes, long n_edges, const int *head, const int *tail, const int *node_type,
                     const int *edge_type);

@@ -40,6 +40,8 @@ extern "C" {
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_log1p CASADI_PREFIX(log1p)
 #define casadi_s0 CASADI_PREFIX(s0)
@@ -54,6 +56,7 @@ extern "C" {
 #define casadi_s7 CASADI_PREFIX(s7)
 #define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_s9 CASADI_PREFIX(s9)
+#define casadi_sign CASADI_PREFIX(sign)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -90,6 +93,8 @@ casadi_real casadi_log1p(casadi_real x) {
   return log1p(x);
 #endif
 }
+
+casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void formation_24_kernels_casadi_version(int* major, int* minor, int* patch) {
@@ -1130,6 +1135,233 @@ CASADI_SYMBOL_EXPORT int formation_24_edge_jac_work(casadi_int *sz_arg, casadi_i
 CASADI_SYMBOL_EXPORT int formation_24_edge_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 9*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* formation_24_node_grad_H:(i0[5],i1[16])->(o0[5]) */
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4;
+  a0=arg[0]? arg[0][0] : 0;
+  if (res[0]!=0) res[0][0]=a0;
+  a0=arg[0]? arg[0][1] : 0;
+  if (res[0]!=0) res[0][1]=a0;
+  a0=arg[0]? arg[0][2] : 0;
+  a1=casadi_sign(a0);
+  a2=arg[1]? arg[1][6] : 0;
+  a3=-2.;
+  a0=casadi_fabs(a0);
+  a0=(a3*a0);
+  a0=exp(a0);
+  a4=1.;
+  a4=(a4+a0);
+  a4=(a2/a4);
+  a0=(a0*a4);
+  a3=(a3*a0);
+  a2=(a2+a3);
+  a1=(a1*a2);
+  if (res[0]!=0) res[0][2]=a1;
+  a1=arg[0]? arg[0][3] : 0;
+  a1=(2.*a1);
+  a2=5.0000000000000000e-01;
+  a3=arg[1]? arg[1][13] : 0;
+  a3=(a2/a3);
+  a1=(a1*a3);
+  if (res[0]!=0) res[0][3]=a1;
+  a1=arg[0]? arg[0][4] : 0;
+  a1=(2.*a1);
+  a3=arg[1]? arg[1][0] : 0;
+  a2=(a2/a3);
+  a1=(a1*a2);
+  if (res[0]!=0) res[0][4]=a1;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int formation_24_node_grad_H(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f7(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int formation_24_node_grad_H_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void formation_24_node_grad_H_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void formation_24_node_grad_H_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void formation_24_node_grad_H_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int formation_24_node_grad_H_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int formation_24_node_grad_H_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real formation_24_node_grad_H_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* formation_24_node_grad_H_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* formation_24_node_grad_H_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* formation_24_node_grad_H_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* formation_24_node_grad_H_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int formation_24_node_grad_H_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int formation_24_node_grad_H_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* formation_24_edge_grad_H:(i0[4],i1[16])->(o0[4]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a0, a1, a2, a3, a4, a5, a6;
+  a0=arg[0]? arg[0][0] : 0;
+  a1=(2.*a0);
+  a2=5.0000000000000000e-01;
+  a3=arg[1]? arg[1][11] : 0;
+  a3=(a2*a3);
+  a1=(a1*a3);
+  a3=arg[0]? arg[0][2] : 0;
+  a4=arg[1]? arg[1][9] : 0;
+  a3=(a3*a4);
+  a0=(a0-a3);
+  a0=(2.*a0);
+  a3=arg[1]? arg[1][7] : 0;
+  a3=(a2*a3);
+  a0=(a0*a3);
+  a1=(a1+a0);
+  if (res[0]!=0) res[0][0]=a1;
+  a1=arg[0]? arg[0][1] : 0;
+  a3=(2.*a1);
+  a5=arg[1]? arg[1][12] : 0;
+  a5=(a2*a5);
+  a3=(a3*a5);
+  a5=arg[0]? arg[0][3] : 0;
+  a6=arg[1]? arg[1][10] : 0;
+  a5=(a5*a6);
+  a1=(a1-a5);
+  a1=(2.*a1);
+  a5=arg[1]? arg[1][8] : 0;
+  a2=(a2*a5);
+  a1=(a1*a2);
+  a3=(a3+a1);
+  if (res[0]!=0) res[0][1]=a3;
+  a4=(a4*a0);
+  a4=(-a4);
+  if (res[0]!=0) res[0][2]=a4;
+  a6=(a6*a1);
+  a6=(-a6);
+  if (res[0]!=0) res[0][3]=a6;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int formation_24_edge_grad_H(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int formation_24_edge_grad_H_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void formation_24_edge_grad_H_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void formation_24_edge_grad_H_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void formation_24_edge_grad_H_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int formation_24_edge_grad_H_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int formation_24_edge_grad_H_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real formation_24_edge_grad_H_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* formation_24_edge_grad_H_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "i0";
+    case 1: return "i1";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* formation_24_edge_grad_H_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "o0";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* formation_24_edge_grad_H_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    case 1: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* formation_24_edge_grad_H_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s7;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int formation_24_edge_grad_H_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int formation_24_edge_grad_H_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

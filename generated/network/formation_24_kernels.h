@@ -143,6 +143,42 @@ int formation_24_edge_jac_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define formation_24_edge_jac_SZ_RES 9
 #define formation_24_edge_jac_SZ_IW 0
 #define formation_24_edge_jac_SZ_W 0
+int formation_24_node_grad_H(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int formation_24_node_grad_H_checkout(void);
+void formation_24_node_grad_H_release(int mem);
+void formation_24_node_grad_H_incref(void);
+void formation_24_node_grad_H_decref(void);
+casadi_int formation_24_node_grad_H_n_in(void);
+casadi_int formation_24_node_grad_H_n_out(void);
+casadi_real formation_24_node_grad_H_default_in(casadi_int i);
+const char* formation_24_node_grad_H_name_in(casadi_int i);
+const char* formation_24_node_grad_H_name_out(casadi_int i);
+const casadi_int* formation_24_node_grad_H_sparsity_in(casadi_int i);
+const casadi_int* formation_24_node_grad_H_sparsity_out(casadi_int i);
+int formation_24_node_grad_H_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int formation_24_node_grad_H_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define formation_24_node_grad_H_SZ_ARG 2
+#define formation_24_node_grad_H_SZ_RES 1
+#define formation_24_node_grad_H_SZ_IW 0
+#define formation_24_node_grad_H_SZ_W 0
+int formation_24_edge_grad_H(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int formation_24_edge_grad_H_checkout(void);
+void formation_24_edge_grad_H_release(int mem);
+void formation_24_edge_grad_H_incref(void);
+void formation_24_edge_grad_H_decref(void);
+casadi_int formation_24_edge_grad_H_n_in(void);
+casadi_int formation_24_edge_grad_H_n_out(void);
+casadi_real formation_24_edge_grad_H_default_in(casadi_int i);
+const char* formation_24_edge_grad_H_name_in(casadi_int i);
+const char* formation_24_edge_grad_H_name_out(casadi_int i);
+const casadi_int* formation_24_edge_grad_H_sparsity_in(casadi_int i);
+const casadi_int* formation_24_edge_grad_H_sparsity_out(casadi_int i);
+int formation_24_edge_grad_H_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int formation_24_edge_grad_H_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define formation_24_edge_grad_H_SZ_ARG 2
+#define formation_24_edge_grad_H_SZ_RES 1
+#define formation_24_edge_grad_H_SZ_IW 0
+#define formation_24_edge_grad_H_SZ_W 0
 void formation_24_kernels_casadi_version(int* major, int* minor, int* patch);
 int formation_24_kernels_casadi_int_size(void);
 int formation_24_kernels_casadi_real_size(void);

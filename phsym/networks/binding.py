@@ -80,6 +80,7 @@ class CNetwork:
             ("n_states", [ctypes.c_long, ctypes.c_long, ip, ip], ctypes.c_long),
             ("rhs", [*graph, dp, dp, dp, ctypes.c_void_p], ctypes.c_int),
             ("hamiltonian", [*graph, dp, dp, ctypes.c_void_p], ctypes.c_double),
+            ("energy", [*graph, ctypes.c_long, dp, dp, ctypes.c_void_p, dp, dp, dp], ctypes.c_int),
             ("jac_nnz", graph, ctypes.c_long),
             ("jac_pattern", [*graph, lp, lp, ctypes.c_void_p], ctypes.c_int),
             ("jac_values", [*graph, dp, dp, dp, ctypes.c_void_p], ctypes.c_int),
@@ -223,6 +224,29 @@ class CNetwork:
             self._fn["hamiltonian"](*self._g(), self._p(self._x(x)), self._p(self._pv(p)), self._work)
         )
 
+    def energy(self, X, p) -> tuple[np.ndarray, np.ndarray]:
+        """``H`` and ``dH/dt = grad H . f`` at each row of ``X`` (states, one row per time),
+        evaluated by the compiled kernels in one call: what :func:`phsym.simulate` reports along
+        the trajectory of a C integrator."""
+        Xa = np.ascontiguousarray(np.asarray(X, dtype=float))
+        if Xa.ndim != 2 or Xa.shape[1] != self._n:
+            raise ExportError(f"X: expected rows of {self._n} states, found shape {Xa.shape}")
+        K = Xa.shape[0]
+        H, dHdt, scratch = np.zeros(max(1, K)), np.zeros(max(1, K)), np.zeros(max(1, self._n))
+        st = self._fn["energy"](
+            *self._g(),
+            K,
+            self._p(Xa if Xa.size else np.zeros(1)),
+            self._p(self._pv(p)),
+            self._work,
+            self._p(scratch),
+            self._p(H),
+            self._p(dHdt),
+        )
+        if st:
+            raise ExportError(f"energy: {_NET_STATUS.get(st, st)}")
+        return H[:K], dHdt[:K]
+
     @cached_property
     def jacobian_pattern(self) -> tuple[np.ndarray, np.ndarray]:
         """(rows, cols) of the Jacobian's block entries (duplicates are summed)."""
@@ -350,6 +374,7 @@ class CNetwork:
     def block_plan(self) -> BlockPlan:
         """The elimination order and fill pattern of the exact Newton solve (once per graph and
         element types)."""
+
         def make() -> BlockPlan:
             try:
                 return block_plan(*self.vertex_layout(), *self.jacobian_pattern)

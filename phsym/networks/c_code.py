@@ -8,6 +8,7 @@ from importlib import resources
 from pathlib import Path
 from string import Template
 
+import casadi as ca
 import sympy as sp
 
 from .. import _sym
@@ -60,8 +61,7 @@ def generate_network_c(
     pre = c_prefix(template.name, prefix)
     k = _kernel_functions(template, pre)
     dg = dg_kernel_functions(template, pre)  # a template of pH types: also the discrete gradient
-    if dg is not None:
-        k = k | dg
+    k = k | (dg if dg is not None else _grad_kernels(k, template, pre))
     nz = _structurally_nonzero(template)
     s = template.sizes
     het = template.heterogeneous
@@ -96,6 +96,8 @@ def generate_network_c(
         "NX_EDGE_T": ", ".join(str(len(k.states)) for k in eks),
         **{f"NODE_{w.upper()}": table("node", w, len(nks)) for w in ("H", "jac")},
         **{f"EDGE_{w.upper()}": table("edge", w, len(eks)) for w in ("H", "jac")},
+        "NODE_GH": table("node", "grad_H", len(nks)),
+        "EDGE_GH": table("edge", "grad_H", len(eks)),
         "FUSED_KERNELS": _fused_kernels(k, len(nks), len(eks), het),
         "NXN": s["nx_node"],
         "NA": s["n_coupling"],
@@ -134,6 +136,21 @@ def generate_network_c(
     )
 
 
+def _grad_kernels(k: dict, template: NetworkTemplate, pre: str) -> dict[str, ca.Function]:
+    """Per element type ``<kind>_grad_H(x, p)``, the gradient of its energy kernel by CasADi's
+    AD (``${pre}_energy`` sums grad H . f); a template of pH types has them already, from the
+    discrete gradient's symbolic gradients."""
+    out: dict[str, ca.Function] = {}
+    het = template.heterogeneous
+    for kind, count in (("node", len(template.node_kernels)), ("edge", len(template.edge_kernels))):
+        for i in range(count):
+            name = _kernel_name(kind, i, het)
+            H = k[f"{name}_H"]
+            x, p = ca.SX.sym("x", H.size1_in(0)), ca.SX.sym("p", H.size1_in(1))
+            out[f"{name}_grad_H"] = ca.Function(f"{pre}_{name}_grad_H", [x, p], [ca.gradient(H(x, p), x)])
+    return out
+
+
 def _dg_subs(subs: dict, ph_types: bool, ntn: int, nte: int, table) -> dict[str, str]:
     """The discrete gradient's C (``network_dg.c.in``, appended to ``<pre>.c``) and its
     declaration (``network_dg.h.in``, in ``<pre>.h``) for a template of pH types; empty
@@ -141,10 +158,8 @@ def _dg_subs(subs: dict, ph_types: bool, ntn: int, nte: int, table) -> dict[str,
     if not ph_types:
         return {"dg_code": "", "dg_decl": ""}
     own = {
-        "NODE_GH": table("node", "grad_H", ntn),
         "NODE_EY": table("node", "dg_y", ntn),
         "NODE_EF": table("node", "dg_f", ntn),
-        "EDGE_GH": table("edge", "grad_H", nte),
         "EDGE_EF": table("edge", "dg_f", nte),
     }
 
