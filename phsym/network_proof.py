@@ -73,20 +73,30 @@ def verify_network(
     """Verify a templated network for every graph (see the module docstring).
 
     Called by :func:`phsym.verify` for a :class:`~phsym.Network`; the graph of ``net`` is
-    not unrolled, so the work and the certificate do not depend on N.
+    not unrolled, so the work and the certificate do not depend on N. The proof is about the
+    element types the network has: a type of its template that no node or edge takes is not
+    verified (the certificate names it), and is no counterexample to the network
+    (:func:`verify_template` verifies every type).
     """
     from .verify import lower_bound, verify
 
     if not isinstance(net, Network):
         raise PHSymTypeError(f"verify_network: expected a Network, found {type(net).__name__}")
     t = net.template
+    # a network is verified for the element types it has (another type of its template, not
+    # passive, is no counterexample to it); the template, for all of them
+    used = (
+        (frozenset(range(len(t.node_types))), frozenset(range(len(t.edge_types))))
+        if _template
+        else (frozenset(net.node_type), frozenset(net.edge_type))
+    )
     src = _source_of(t)  # the pH types, if t is still exactly what ph_template made of them
     if src is not None:
         res = _verify_from_types(
-            net, src, samples, time_limit, verify, lower_bound, require_lower_bound, whole=_template
+            net, src, samples, time_limit, verify, lower_bound, require_lower_bound, used, whole=_template
         )
     else:
-        res = _verify_kernels(net, samples, time_limit, require_lower_bound)
+        res = _verify_kernels(net, samples, time_limit, require_lower_bound, used)
     return res
 
 
@@ -113,10 +123,15 @@ def verify_template(
     )
 
 
-def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, require_lower_bound, whole=False):
+def _verify_from_types(
+    net, src, samples, time_limit, verify, lower_bound, require_lower_bound, used, whole=False
+):
     t = net.template
     claim = _claim(net)
-    kinds = tuple(("node", x) for _, x in src.nodes) + tuple(("edge", x) for _, x in src.edges)
+    # src lists the types in the template's order (ph_template made both from one mapping)
+    nodes = tuple(x for i, x in enumerate(src.nodes) if i in used[0])
+    edges = tuple(x for j, x in enumerate(src.edges) if j in used[1])
+    kinds = tuple(("node", x) for _, x in nodes) + tuple(("edge", x) for _, x in edges)
     checks: list[CheckResult] = []
     parts = []
     for label, s in kinds:
@@ -140,6 +155,8 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
 
         def copies(kind: str, types) -> str:
             names = [x.name for _, x in types]
+            if not names:
+                return f"no {kind}s"
             return (
                 f"every {kind} a copy of {names[0]!r}"
                 if len(names) == 1
@@ -149,12 +166,12 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
         cert = Certificate(
             claim,
             "pH types",
-            f"{copies('node', src.nodes)}, {copies('edge', src.edges)} "
+            f"{copies('node', nodes)}, {copies('edge', edges)} "
             + (
                 "(the template: the proof holds for any graph and any assignment of the types)"
                 if whole
                 else f"({net.graph.n_nodes} and {net.graph.n_edges} here; the proof holds for any graph and "
-                "any assignment of the types)"
+                "any assignment of the types" + _unused(t, used) + ")"
             )
             + _domain(net),
             parts=(
@@ -218,6 +235,15 @@ def _verify_from_types(net, src, samples, time_limit, verify, lower_bound, requi
     )
 
 
+def _unused(t: NetworkTemplate, used: tuple[frozenset[int], frozenset[int]]) -> str:
+    """The certificate's note on the template's types that the network does not have (not
+    verified: the proof is about the network's types)."""
+    un = [f"node type {n!r}" for i, n in enumerate(t.node_types) if i not in used[0]] + [
+        f"edge type {n!r}" for j, n in enumerate(t.edge_types) if j not in used[1]
+    ]
+    return f"; the template's {', '.join(un)} not here, not verified" if un else ""
+
+
 def _domain(net: Network) -> str:
     """The certificate's note on the domain: empty when every type's states are plain reals;
     else the states' assumptions, which every copy keeps (:attr:`Network.states`), and that
@@ -238,7 +264,7 @@ def _domain(net: Network) -> str:
 KERNELS_REAL = "kernel fields, outputs, actions and energies real"
 
 
-def _kernels_real(t, who, time_limit) -> CheckResult:
+def _kernels_real(t, who, time_limit, used) -> CheckResult:
     """Every kernel's field, output, node actions and energy are real-valued wherever defined,
     on the states' declared domain and for real port values (as :func:`phsym.verify` checks
     ``H``, ``J``, ``R`` and ``g`` of a pH system)."""
@@ -250,8 +276,10 @@ def _kernels_real(t, who, time_limit) -> CheckResult:
         ("node", t.node_types, t.node_kernels, ("field", "output")),
         ("edge", t.edge_types, t.edge_kernels, ("field", "to_head", "to_tail")),
     )
-    for kind, names, kernels, fields in groups:
-        for tname, k in zip(names, kernels, strict=True):
+    for (kind, names, kernels, fields), have in zip(groups, used, strict=True):
+        for ti, (tname, k) in enumerate(zip(names, kernels, strict=True)):
+            if ti not in have:
+                continue
             label = who(kind, tname)
             for f in fields:
                 entries += [(f"{label}.{f}[{i}]", e) for i, e in enumerate(getattr(k, f)) if e != 0]
@@ -263,7 +291,13 @@ def _grad(H: sp.Expr, xs: Sequence[sp.Symbol]) -> sp.Matrix:
     return sp.Matrix([sp.diff(H, s) for s in xs])
 
 
-def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound: bool) -> VerificationResult:
+def _verify_kernels(
+    net: Network,
+    samples: int,
+    time_limit,
+    require_lower_bound: bool,
+    used: tuple[frozenset[int], frozenset[int]],
+) -> VerificationResult:
     from ._deadline import Deadline, TimeLimitError
     from .prove import check_nonnegative, time_limit_result
     from .verify import _needs_continuous_H, verify_dynamics
@@ -271,7 +305,13 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
     t = net.template
     claim = _claim(net)
     checks: list[CheckResult] = []
-    kernels: tuple[NodeKernel | EdgeKernel, ...] = (*t.node_kernels, *t.edge_kernels)
+    kernels: tuple[NodeKernel | EdgeKernel, ...] = (
+        *(k for i, k in enumerate(t.node_kernels) if i in used[0]),
+        *(k for j, k in enumerate(t.edge_kernels) if j in used[1]),
+    )
+    # the one-edge network of a counterexample takes the network's own types
+    e0 = min(used[1], default=0)
+    n0 = min(used[0], default=0)
     if all(k.hamiltonian == 0 for k in kernels):
         checks.append(
             CheckResult(
@@ -290,6 +330,8 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
     # which types each fact is about, for the one-edge counterexample search
     about: list[tuple[int, int]] = []
     for ti, (tname, n) in enumerate(zip(t.node_types, t.node_kernels, strict=True)):
+        if ti not in used[0]:
+            continue
         if len(n.coupling) != n.output.rows:
             # the balance pairs the node's output with its coupling input, entry by entry
             facts.append(
@@ -300,7 +342,7 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
                     "balance needs an output conjugate to the coupling input (as many entries)",
                 )
             )
-            about.append((ti, 0))
+            about.append((ti, e0))
             continue
         # affine in the coupling and the external inputs together: f = f0 + G a + G_u u, so
         # dH/dt = sum grad H . f0 + (edge balances) + sum (G_u^T grad H)^T u
@@ -363,9 +405,11 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
                     deadline=Deadline.after(time_limit),
                 )
             )
-        about.append((ti, 0))
+        about.append((ti, e0))
     if all(f.status is Status.PROVED for f in facts):
         for tj, (tname, e) in enumerate(zip(t.edge_types, t.edge_kernels, strict=True)):
+            if tj not in used[1]:
+                continue
             yh, yt = (sp.Matrix(len(v), 1, list(v)) for v in (e.head, e.tail))  # (k, 1), k = 0 too
             bal = yh.T * e.to_head + yt.T * e.to_tail
             if e.states:
@@ -379,8 +423,8 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
                     deadline=Deadline.after(time_limit),
                 )
             )
-            about.append((0, tj))
-    real = _kernels_real(t, who, time_limit) if all(f.status is Status.PROVED for f in facts) else None
+            about.append((n0, tj))
+    real = _kernels_real(t, who, time_limit, used) if all(f.status is Status.PROVED for f in facts) else None
     if real is not None and real.status is not Status.PROVED:
         # the balance is an argument about real numbers (a complex field has no real flow)
         checks.append(
@@ -403,6 +447,7 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
                 if t.input_symbols
                 else ""
             )
+            + _unused(t, used)
             + _domain(net),
             parts=(*(f.proof for f in facts), real.proof),  # all PROVED: each has its certificate
         )
@@ -451,8 +496,10 @@ def _verify_kernels(net: Network, samples: int, time_limit, require_lower_bound:
             ("node", t.node_types, t.node_kernels),
             ("edge", t.edge_types, t.edge_kernels),
         )
-        for kind, names, kind_kernels in groups:
-            for tname, k in zip(names, kind_kernels, strict=True):
+        for (kind, names, kind_kernels), have in zip(groups, used, strict=True):
+            for ti, (tname, k) in enumerate(zip(names, kind_kernels, strict=True)):
+                if ti not in have:
+                    continue
                 label = f"H_{kind}" + (f" (type {tname!r})" if het else "")
                 checks.append(
                     cn(
