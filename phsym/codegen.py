@@ -20,7 +20,7 @@ import numpy as np
 
 from . import _sym
 from .build import compile_c
-from .casadi_export import ExportError, c_prefix, param_vector, to_casadi
+from .casadi_export import ExportError, c_prefix, check_assumptions, param_vector, to_casadi
 from .cnames import c_comment, c_string
 from .system import PHSystem
 from .vector_field import VectorField
@@ -180,6 +180,16 @@ def generate_c(
         bad = [i for i, v in enumerate(vals) if not math.isfinite(v)]
         if bad:
             raise ExportError(f"{label}: entries {bad} are not finite")
+    # the example main's defaults lie in the declared domains (its run-time check would refuse
+    # them): x0 here, the given params in param_vector, the placeholder 1.0 here
+    check_assumptions(system.states, x0v, label="x0")
+    if params is None and npar:
+        bad = [s.name for s in system.params if _sym.domain_violation(s, 1.0) is not None]
+        if bad:
+            raise ExportError(
+                f"params: the default value 1.0 of the example main violates the assumptions of {bad}; "
+                "give params"
+            )
     p0 = param_vector(system, params) if params is not None or npar == 0 else [1.0] * npar
     subs = {
         "pre": pre,

@@ -128,6 +128,31 @@ def test_generate_c_refuses_defaults_that_c_cannot_take(kw, message, tmp_path):
     assert not tmp_path.joinpath("mass_spring_damper.h").exists()
 
 
+def test_generate_c_refuses_defaults_outside_the_declared_domains(tmp_path):
+    """The example main checks x0 and the parameters against the declared assumptions at run
+    time (exit 1 / 2); generate_c refuses such defaults when it writes them: x0 of a state
+    declared positive, a given parameter value, and the placeholder 1.0 of a parameter declared
+    negative when no params are given. Nothing is written."""
+    import sympy as sp
+
+    q = sp.Symbol("q", positive=True)
+    k, a = sp.Symbol("k", positive=True), sp.Symbol("a", negative=True)
+    vf = ph.VectorField("decay", (q,), [a * k * q], hamiltonian=q**2 / 2, params=(k, a))
+    with pytest.raises(ph.ExportError, match=r"x0: q = -1\.0 violates its assumption positive"):
+        ph.generate_c(vf, tmp_path, x0=[-1.0], params=[1.0, -1.0])
+    with pytest.raises(ph.ExportError, match=r"params: k = 0\.0 violates its assumption positive"):
+        ph.generate_c(vf, tmp_path, x0=[1.0], params=[0.0, -1.0])
+    with pytest.raises(
+        ph.ExportError,
+        match=r"the default value 1\.0 of the example main violates the "
+        r"assumptions of \['a'\]; give params",
+    ):
+        ph.generate_c(vf, tmp_path, x0=[1.0])
+    assert not any(tmp_path.iterdir())
+    gen = ph.generate_c(vf, tmp_path, x0=[1.0], params=[2.0, -0.5])
+    assert gen.header.exists()
+
+
 @pytest.mark.skipif(shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler")
 def test_step_counts_that_would_wrap_in_ctypes_are_refused_naming_dt(tmp_path):
     msd = mass_spring_damper()
