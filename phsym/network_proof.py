@@ -18,8 +18,9 @@ The template then exports to CasADi and C at any N with code whose size does not
   drift dissipates, ``grad H_n . f0 <= 0``; and every edge dissipates what it exchanges,
   ``y_h . w_h + y_t . w_t + grad H_e . f_e <= 0`` for all ``x_e, y_h, y_t``. Then
   ``dH/dt = sum_i grad H_n . f0(x_i) + sum_j (y_h . w_h + y_t . w_t + grad H_e . f_e) <= 0``.
-  When a fact fails, the one-edge network is searched for a counterexample (a genuine one:
-  that graph is a network of the template); otherwise the verdict is INCONCLUSIVE and names
+  When a fact fails, the one-edge network of the network's types (one node, for a network
+  without edges) is searched for a counterexample (a genuine one: that graph is a network of
+  those types); otherwise the verdict is INCONCLUSIVE and names
   the kernel and the fact.
 
 The edge fact is proved for all real ``y_h, y_t``: the port symbols carry no assumption
@@ -458,8 +459,16 @@ def _verify_kernels(
         failed = facts[fi]
         ni, ej = about[fi]
         # the external inputs held at zero (inputs={}): a counterexample there is one to the
-        # passivity claim too (its supply y^T u is zero)
-        one = t.on(Graph(2, (1,), (0,)), node_type=(ni, ni), edge_type=(ej,), inputs={}).vector_field()
+        # passivity claim too (its supply y^T u is zero). A network without edges has no edge
+        # type: its counterexample is sought on one node of the failing type, not on an edge
+        # of a type that no element of it takes
+        nt1: tuple[int, ...]
+        et1: tuple[int, ...]
+        if used[1]:
+            where, g1, nt1, et1 = "the one-edge network", Graph(2, (1,), (0,)), (ni, ni), (ej,)
+        else:
+            where, g1, nt1, et1 = "the one-node network (no edges here)", Graph(1, (), ()), (ni,), ()
+        one = t.on(g1, node_type=nt1, edge_type=et1, inputs={}).vector_field()
         # one.params: the run-time parameters (shared ones, <p>_1, <p>_2, <p>_e1), every one a
         # distinct symbol from the states (NetworkTemplate refuses names that would merge them)
         d = verify_dynamics(
@@ -473,7 +482,7 @@ def _verify_kernels(
                     Status.REFUTED,
                     counterexample=c.counterexample,
                     reason=(
-                        f"{c.claim} fails on the one-edge network "
+                        f"{c.claim} fails on {where} "
                         f"(states {', '.join(s.name for s in one.states)}); "
                         f"kernel fact not holding: {failed.claim} ({failed.status.value})"
                     ),
@@ -486,7 +495,7 @@ def _verify_kernels(
                     claim,
                     Status.INCONCLUSIVE,
                     reason=f"{failed.claim}: {failed.reason or failed.status.value}; "
-                    "no counterexample on the one-edge network",
+                    f"no counterexample on {where}",
                 )
             )
     if require_lower_bound:
