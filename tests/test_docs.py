@@ -4,6 +4,7 @@ every public name of ``phsym.__all__`` and for every module of the ``phsym.model
 from __future__ import annotations
 
 import pkgutil
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -16,12 +17,15 @@ from phsym import models
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="module")
-def html(tmp_path_factory) -> Path:
-    pytest.importorskip("sphinx", reason="the docs extra: pip install -e '.[docs]'")
-    out = tmp_path_factory.mktemp("docs") / "html"
+def build_html(root: Path) -> Path:
+    """Sphinx on a copy of ``docs/api`` under ``root`` (autosummary writes its stub pages into
+    the source directory: in the checkout, two xdist workers would write the same files, and
+    every run would write into the repository); returns the HTML directory."""
+    src = root / "src"
+    shutil.copytree(ROOT / "docs" / "api", src, ignore=shutil.ignore_patterns("_build", "generated"))
+    out = root / "html"
     proc = subprocess.run(
-        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", "docs/api", str(out)],
+        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html", str(src), str(out)],
         cwd=ROOT,
         capture_output=True,
         text=True,
@@ -29,6 +33,12 @@ def html(tmp_path_factory) -> Path:
     )
     assert proc.returncode == 0, f"sphinx-build -W failed:\n{proc.stdout}\n{proc.stderr}"
     return out
+
+
+@pytest.fixture(scope="module")
+def html(tmp_path_factory) -> Path:
+    pytest.importorskip("sphinx", reason="the docs extra: pip install -e '.[docs]'")
+    return build_html(tmp_path_factory.mktemp("docs"))
 
 
 def test_every_public_name_has_a_page(html):

@@ -73,3 +73,31 @@ def test_an_edgeless_network_refuted_carries_a_state_of_its_own_nodes():
     names = {getattr(k, "name", str(k)) for k in cx}
     assert not any(n.startswith("z") for n in names), names  # no edge state: the network has none
     assert _unrolled(net) is R
+
+
+def test_the_docs_build_writes_nothing_into_the_checkout(tmp_path):
+    """pytest-xdist (``-n auto``) may run the four tests of tests/test_docs.py on two workers,
+    each building the docs; autosummary writes its ~200 stub pages into the Sphinx source
+    directory, which was the checkout's docs/api/generated: two builds writing and reading the
+    same files (and every test run writing into the repository). The build now runs on a copy
+    under the test's temporary directory. The reference: the checkout's file listing before
+    and after the build."""
+    import importlib
+    import sys
+    from pathlib import Path
+
+    import pytest
+
+    pytest.importorskip("sphinx")
+    tests = Path(__file__).parent
+    sys.path.insert(0, str(tests))
+    try:
+        docs = importlib.import_module("test_docs")
+    finally:
+        sys.path.remove(str(tests))
+    root = tests.parent / "docs" / "api"
+    before = sorted(p.relative_to(root) for p in root.rglob("*"))
+    html = docs.build_html(tmp_path)
+    assert (html / "generated" / "phsym.CBDF.html").is_file()
+    assert (tmp_path / "src" / "generated" / "phsym.CBDF.rst").is_file()  # the stubs, in the copy
+    assert sorted(p.relative_to(root) for p in root.rglob("*")) == before
