@@ -102,35 +102,55 @@ def _tank(state_flags: dict, param_flags: dict) -> ph.PHSystem:
 
 @needs_cc
 @pytest.mark.parametrize(
-    ("state_flags", "param_flags", "params", "x0", "message"),
+    ("state_flags", "param_flags", "params", "x0", "refused", "array", "value", "message"),
     [
-        # generate_c's default parameter value is 1, outside a parameter declared negative
-        ({}, {"negative": True}, None, [1.0], "params: r = 1 violates its assumption negative"),
-        # the default initial state is 0, outside a state declared positive
+        # generate_c's placeholder parameter value is 1, outside a parameter declared negative
+        (
+            {},
+            {"negative": True},
+            None,
+            [1.0],
+            r"the default value 1\.0 of the example main violates the assumptions of \['r'\]",
+            "P0",
+            "1.0, 1.0",
+            "params: r = 1 violates its assumption negative",
+        ),
+        # an initial state of 0, outside a state declared positive
         (
             {"positive": True},
             {"nonnegative": True},
             [1.0, 0.5],
-            None,
+            [0.0],
+            r"x0: v = 0\.0 violates its assumption positive",
+            "X0",
+            "0.0",
             "x0: v = 0 violates its assumption positive",
         ),
     ],
     ids=["parameter", "state"],
 )
 def test_system_main_refuses_values_outside_their_domain(
-    tmp_path, state_flags, param_flags, params, x0, message
+    tmp_path, state_flags, param_flags, params, x0, refused, array, value, message
 ):
+    """Defaults outside the declared domains: generate_c refuses to write them, and the main
+    refuses them at run time too (checked here on a main whose default array was edited after
+    generation, as a user editing the defaults would)."""
     s = _tank(state_flags, param_flags)
-    gen = ph.generate_c(s, tmp_path / "src", params=params, x0=x0, t_final=0.01, dt=0.005)
+    with pytest.raises(ph.ExportError, match=refused):
+        ph.generate_c(s, tmp_path / "src", params=params, x0=x0, t_final=0.01, dt=0.005)
+    good_p = [1.0, -0.5 if "negative" in param_flags else 0.5]
+    gen = ph.generate_c(s, tmp_path / "src", params=good_p, x0=[2.0], t_final=0.01, dt=0.005)
+    text = gen.main.read_text()
+    decl = next(line for line in text.splitlines() if line.startswith(f"static const double {array}["))
+    edited = decl[: decl.index("{") + 1] + value + "};"
+    gen.main.write_text(text.replace(decl, edited))
     exe = ph.compile_c([gen.main, *gen.sources], "tank_main", shared=False, cache_dir=tmp_path / "c")
     out = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
     assert out.returncode == 1 and out.stdout == ""
     assert message in out.stderr
     sym = next(x for x in (*s.params, *s.states) if x.name == message.split()[1])
     assert _sym.domain_violation(sym, float(message.split()[3])) == message.split()[-1]  # the truth
-    good = ph.generate_c(
-        s, tmp_path / "ok", params=[1.0, -0.5 if "negative" in param_flags else 0.5], x0=[2.0]
-    )
+    good = ph.generate_c(s, tmp_path / "ok", params=good_p, x0=[2.0])
     exe = ph.compile_c([good.main, *good.sources], "tank_ok", shared=False, cache_dir=tmp_path / "c")
     assert subprocess.run([str(exe)], capture_output=True, text=True, timeout=60).returncode == 0
 
