@@ -6,6 +6,7 @@ Nothing here is public API. The rule everywhere: a helper may answer "unknown"
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
@@ -90,20 +91,33 @@ def domain_violations(s: sp.Symbol, values: np.ndarray, limit: int = 5) -> list[
     that assumption: the strongest declared sign (the order of :data:`SIGN_TESTS`) and the
     strongest integrality (:data:`WHOLE_TESTS`), vectorised."""
     out: list[tuple[int, str]] = []
-    for table in (SIGN_TESTS, WHOLE_TESTS):
-        for flag, ok in table:
-            if getattr(s, f"is_{flag}", None) is True:
-                out += [(int(i), flag) for i in np.flatnonzero(~np.asarray(ok(values), dtype=bool))[:limit]]
-                break
+    for flag, ok in _declared(s)[1]:
+        out += [(int(i), flag) for i in np.flatnonzero(~np.asarray(ok(values), dtype=bool))[:limit]]
     return out
 
 
 def domain_violation(s: sp.Symbol, v: float) -> str | None:
     """The first assumption declared on ``s`` that the value ``v`` violates, or None."""
-    for flag, ok in (*SIGN_TESTS, *WHOLE_TESTS):
-        if getattr(s, f"is_{flag}", None) is True and not bool(ok(v)):
+    for flag, ok in _declared(s)[0]:
+        if not bool(ok(v)):
             return flag
     return None
+
+
+@functools.lru_cache(maxsize=4096)
+def _declared(s: sp.Symbol) -> tuple[tuple[tuple[str, Any], ...], tuple[tuple[str, Any], ...]]:
+    """The tests of the assumptions declared on ``s``: all of them in the order of
+    :data:`SIGN_TESTS` then :data:`WHOLE_TESTS`, and the strongest of each group. Symbols are
+    immutable and compare by name and assumptions, so this is a cache of sympy's queries (the
+    checks of every simulation's parameters and start state ask them)."""
+    every = tuple(
+        (flag, ok) for flag, ok in (*SIGN_TESTS, *WHOLE_TESTS) if getattr(s, f"is_{flag}", None) is True
+    )
+    strongest = tuple(
+        next(((flag, ok) for flag, ok in table if getattr(s, f"is_{flag}", None) is True), None)
+        for table in (SIGN_TESTS, WHOLE_TESTS)
+    )
+    return every, tuple(t for t in strongest if t is not None)
 
 
 def as_matrix(value: object, name: str, problems: list[str]) -> sp.ImmutableMatrix | None:
