@@ -327,11 +327,12 @@ class CRosenbrock:
         return "c_rosenbrock" if self.jacobian == "block_triangular" else "c_rosenbrock_exact"
 
     def run(self, model, x0, t, u, p, progress):
-        from .templated import NetworkCasadi, load_network
+        from .networks.binding import _shared_binding
+        from .templated import NetworkCasadi
 
         if not isinstance(model, NetworkCasadi):
             raise IntegratorError(f"{self.name}: available for graph-templated networks (phsym.Network) only")
-        net = load_network(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
+        net = _shared_binding(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
         pu = model.network.run_vector(p, u)
         if self.jacobian == "exact":
             traj, st, stats = net.integrate_exact(t, x0, pu, self.rtol, self.atol, self.jac_reuse)
@@ -387,7 +388,8 @@ class CBDF:
         return "c_bdf"
 
     def run(self, model, x0, t, u, p, progress):
-        from .templated import NetworkCasadi, load_network
+        from .networks.binding import _shared_binding
+        from .templated import NetworkCasadi
 
         if not isinstance(model, NetworkCasadi):
             raise IntegratorError("c_bdf: available for graph-templated networks (phsym.Network) only")
@@ -395,7 +397,7 @@ class CBDF:
             raise IntegratorError(
                 f"c_bdf: rtol and atol must be positive, found rtol={self.rtol!r}, atol={self.atol!r}"
             )
-        net = load_network(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
+        net = _shared_binding(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
         pu = model.network.run_vector(p, u)
         traj, st, stats = net.integrate_bdf(t, x0, pu, self.rtol, self.atol)
         if st:
@@ -491,7 +493,8 @@ class CFixedStep:
             stride = 1
         nsteps = stride * (len(t) - 1)
         check_steps(self.dt, nsteps, stride)  # before compiling; a ctypes long would wrap silently
-        from .templated import NetworkCasadi, load_network
+        from .networks.binding import _shared_binding
+        from .templated import NetworkCasadi
 
         if isinstance(model, NetworkCasadi):
             if self.method == "discrete_gradient":
@@ -500,7 +503,7 @@ class CFixedStep:
                 raise IntegratorError(
                     f"{self.name}: networks support c_rk4, c_implicit, c_rosenbrock and c_discrete_gradient"
                 )
-            net = load_network(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
+            net = _shared_binding(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
             pu = model.network.run_vector(p, u)
             traj, st, done, iters = net.simulate(self.method, self.dt, nsteps, stride, x0, pu)
             if st != 0:
@@ -532,8 +535,8 @@ class CFixedStep:
         """The discrete gradient on a graph-templated network of pH element types (see
         :meth:`phsym.networks.CNetwork.simulate_dg`); a network with vector-field kernels is
         refused."""
+        from .networks.binding import _shared_binding
         from .networks.discrete_gradient import is_ph_template
-        from .templated import load_network
 
         network = model.network
         if network.template.input_symbols:
@@ -550,7 +553,7 @@ class CFixedStep:
                 f"{network.name!r} has vector-field kernels (use c_implicit, c_rosenbrock or c_bdf)"
             )
         _warn_if_stiff_network_dg(self, network, x0, p)
-        net = load_network(network, cache_dir=self.cache_dir)
+        net = _shared_binding(network, cache_dir=self.cache_dir)
         traj, elog, st, done, info = net.simulate_dg(self.dt, nsteps, stride, x0, p)
         if st != 0:
             raise IntegratorError(
@@ -641,7 +644,7 @@ def _network_held(
     the C takes a node's inputs as per-node parameters), exact for the hold. ``steps``: the
     fixed-step methods' step count at each breakpoint (on their ``dt`` grid), else the
     adaptive methods run from breakpoint to breakpoint (restarting their step size)."""
-    from .templated import load_network
+    from .networks.binding import _shared_binding
 
     name = strategy.name
     if u.hold != "zoh":
@@ -655,7 +658,7 @@ def _network_held(
             f"{name}: the network discrete gradient takes networks without external inputs, held "
             f"constant (network {netw.name!r}); use c_implicit, c_rosenbrock or c_bdf"
         )
-    lib = load_network(netw.with_inputs_as_params, cache_dir=strategy.cache_dir)
+    lib = _shared_binding(netw.with_inputs_as_params, cache_dir=strategy.cache_dir)
     T = u.times
     bar = _progress(u.segments, progress, name)
     xs = [np.asarray(x0, dtype=float)]

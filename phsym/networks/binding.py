@@ -16,9 +16,11 @@ template, the elimination plan per graph and element types.
 from __future__ import annotations
 
 import ctypes
+import functools
 import shutil
 import tempfile
-from collections.abc import Sequence
+import threading
+from collections.abc import Mapping, Sequence
 from functools import cached_property
 from pathlib import Path
 
@@ -60,105 +62,113 @@ _PLANS = ContentLRU(8)
 done once per graph and types (its arrays are read-only, shared by every binding)."""
 
 
+@functools.lru_cache(maxsize=64)
+def _bind(library: str, pre: str) -> tuple[ctypes.CDLL, dict]:
+    """The library's functions with their C signatures, set up once per library file (a
+    build's path names its content; every binding of it shares them)."""
+    lib = ctypes.CDLL(library)
+    dp, lp, ip = (
+        ctypes.POINTER(ctypes.c_double),
+        ctypes.POINTER(ctypes.c_long),
+        ctypes.POINTER(ctypes.c_int),
+    )
+    graph = [ctypes.c_long, ctypes.c_long, ip, ip, ip, ip]  # N, M, head, tail, node/edge types
+    fns: dict = {}
+    for name, args, res in (
+        ("work_size", [ctypes.c_long, ctypes.c_long], ctypes.c_ulong),
+        ("n_states", [ctypes.c_long, ctypes.c_long, ip, ip], ctypes.c_long),
+        ("rhs", [*graph, dp, dp, dp, ctypes.c_void_p], ctypes.c_int),
+        ("hamiltonian", [*graph, dp, dp, ctypes.c_void_p], ctypes.c_double),
+        ("energy", [*graph, ctypes.c_long, dp, dp, ctypes.c_void_p, dp, dp, dp], ctypes.c_int),
+        ("jac_nnz", graph, ctypes.c_long),
+        ("jac_pattern", [*graph, lp, lp, ctypes.c_void_p], ctypes.c_int),
+        ("jac_values", [*graph, dp, dp, dp, ctypes.c_void_p], ctypes.c_int),
+        ("block_factor", [ctypes.c_void_p, dp, ctypes.c_double, dp, ip], ctypes.c_int),
+        ("block_solve", [ctypes.c_void_p, dp, ip, dp], None),
+        (
+            "integrate_exact",
+            [
+                *graph,
+                ctypes.c_void_p,
+                *[ctypes.c_double] * 4,
+                ctypes.c_long,
+                dp,
+                dp,
+                dp,
+                ctypes.c_void_p,
+                dp,
+                dp,
+                ip,
+                lp,
+            ],
+            ctypes.c_int,
+        ),
+        (
+            "integrate_bdf",
+            [
+                *graph,
+                ctypes.c_void_p,
+                dp,
+                ctypes.c_long,
+                ctypes.c_double,
+                ctypes.c_double,
+                dp,
+                dp,
+                dp,
+                ctypes.c_void_p,
+                dp,
+                dp,
+                dp,
+                ip,
+                lp,
+            ],
+            ctypes.c_int,
+        ),
+        (
+            "integrate_adaptive",
+            [
+                *graph,
+                *[ctypes.c_double] * 4,
+                dp,
+                dp,
+                dp,
+                ctypes.c_void_p,
+                lp,
+            ],
+            ctypes.c_int,
+        ),
+        (
+            "simulate",
+            [
+                *graph,
+                ctypes.c_int,
+                ctypes.c_double,
+                ctypes.c_long,
+                ctypes.c_long,
+                dp,
+                dp,
+                dp,
+                ctypes.c_void_p,
+                lp,
+                lp,
+            ],
+            ctypes.c_int,
+        ),
+    ):
+        fn = getattr(lib, f"{pre}_{name}")
+        fn.argtypes, fn.restype = args, res
+        fns[name] = fn
+    return lib, fns
+
+
 class CNetwork:
     """The compiled C of a :class:`NetworkTemplate` bound to a :class:`Graph` and the element
     types of a :class:`Network` (ctypes)."""
 
     def __init__(self, gen: GeneratedNetworkC, library: Path, net: Network) -> None:
         self.gen, self.library, self.network = gen, library, net
-        lib = ctypes.CDLL(str(library))
-        pre = gen.prefix
-        dp, lp, ip = (
-            ctypes.POINTER(ctypes.c_double),
-            ctypes.POINTER(ctypes.c_long),
-            ctypes.POINTER(ctypes.c_int),
-        )
-        graph = [ctypes.c_long, ctypes.c_long, ip, ip, ip, ip]  # N, M, head, tail, node/edge types
-        self._fn = {}
-        for name, args, res in (
-            ("work_size", [ctypes.c_long, ctypes.c_long], ctypes.c_ulong),
-            ("n_states", [ctypes.c_long, ctypes.c_long, ip, ip], ctypes.c_long),
-            ("rhs", [*graph, dp, dp, dp, ctypes.c_void_p], ctypes.c_int),
-            ("hamiltonian", [*graph, dp, dp, ctypes.c_void_p], ctypes.c_double),
-            ("energy", [*graph, ctypes.c_long, dp, dp, ctypes.c_void_p, dp, dp, dp], ctypes.c_int),
-            ("jac_nnz", graph, ctypes.c_long),
-            ("jac_pattern", [*graph, lp, lp, ctypes.c_void_p], ctypes.c_int),
-            ("jac_values", [*graph, dp, dp, dp, ctypes.c_void_p], ctypes.c_int),
-            ("block_factor", [ctypes.c_void_p, dp, ctypes.c_double, dp, ip], ctypes.c_int),
-            ("block_solve", [ctypes.c_void_p, dp, ip, dp], None),
-            (
-                "integrate_exact",
-                [
-                    *graph,
-                    ctypes.c_void_p,
-                    *[ctypes.c_double] * 4,
-                    ctypes.c_long,
-                    dp,
-                    dp,
-                    dp,
-                    ctypes.c_void_p,
-                    dp,
-                    dp,
-                    ip,
-                    lp,
-                ],
-                ctypes.c_int,
-            ),
-            (
-                "integrate_bdf",
-                [
-                    *graph,
-                    ctypes.c_void_p,
-                    dp,
-                    ctypes.c_long,
-                    ctypes.c_double,
-                    ctypes.c_double,
-                    dp,
-                    dp,
-                    dp,
-                    ctypes.c_void_p,
-                    dp,
-                    dp,
-                    dp,
-                    ip,
-                    lp,
-                ],
-                ctypes.c_int,
-            ),
-            (
-                "integrate_adaptive",
-                [
-                    *graph,
-                    *[ctypes.c_double] * 4,
-                    dp,
-                    dp,
-                    dp,
-                    ctypes.c_void_p,
-                    lp,
-                ],
-                ctypes.c_int,
-            ),
-            (
-                "simulate",
-                [
-                    *graph,
-                    ctypes.c_int,
-                    ctypes.c_double,
-                    ctypes.c_long,
-                    ctypes.c_long,
-                    dp,
-                    dp,
-                    dp,
-                    ctypes.c_void_p,
-                    lp,
-                    lp,
-                ],
-                ctypes.c_int,
-            ),
-        ):
-            fn = getattr(lib, f"{pre}_{name}")
-            fn.argtypes, fn.restype = args, res
-            self._fn[name] = fn
+        lib, fns = _bind(str(library), gen.prefix)
+        self._fn = dict(fns)
         g = net.graph
         # what the library is bound to, fixed here: the sizes of every buffer handed to the C
         # follow the library and this graph, not the network object (changed later behind its
@@ -175,6 +185,7 @@ class CNetwork:
             raise ExportError(
                 f"{library}: its C has other element types than the network {net.name!r} (stale build?)"
             )
+        self._pv_last: tuple[np.ndarray, np.ndarray] | None = None
         self._work = ctypes.create_string_buffer(int(self._fn["work_size"](self._N, self._M)))
         self._lib = lib
 
@@ -203,13 +214,29 @@ class CNetwork:
         return a
 
     def _pv(self, p) -> np.ndarray:
+        # the vector last checked, reused for the same values (bit for bit): simulate passes
+        # one vector to the integrator and then to energy
+        a = None
+        if not isinstance(p, Mapping) and p is not None:
+            try:
+                a = np.asarray(p, dtype=float).reshape(-1)
+            except (TypeError, ValueError):
+                a = None  # param_vector names what is wrong
+            last = self._pv_last
+            if a is not None and last is not None and a.shape == last[0].shape and np.array_equal(a, last[0]):
+                return last[1]
         v = np.ascontiguousarray(self.network.param_vector(p), dtype=float)
         if v.size != self._n_p:
             raise ExportError(
                 f"network {self.network.name!r}: {v.size} parameter values, but its library was bound "
                 f"for {self._n_p} (the network changed after load_network: load it again)"
             )
-        return v if v.size else np.zeros(1)
+        v = v if v.size else np.zeros(1)
+        if a is not None:
+            v = v.copy()  # not a view of the caller's array, which may change later
+            v.flags.writeable = False
+            self._pv_last = (a.copy(), v)
+        return v
 
     def rhs(self, x, p) -> np.ndarray:
         """The network vector field, evaluated by the compiled kernels."""
@@ -618,6 +645,9 @@ class CNetwork:
         return _NET_STATUS.get(code, f"status {code}")
 
 
+_BINDINGS = ContentLRU(8)
+"""Bindings (:class:`CNetwork`) by library, network content and thread (:func:`load_network`)."""
+
 _BUILDS = ContentLRU(32)
 """Generated and compiled network C by (template content, the pH structure of its types for the
 discrete gradient, cache directory, flags, compiler);
@@ -653,12 +683,7 @@ def load_network(
     to ``net.graph``. The build depends on the template only: every N shares it, and within a
     process a template is generated once (sweeps reuse it for every case)."""
     if directory is None:
-        opts = (cache_dir, None if flags is None else tuple(flags), compiler)
-        key = (net.template.content_key, ph_structure_key(net.template), *opts)
-        gen, lib = _BUILDS.get_or_make(key, lambda: _build(net.template, *opts))
-        if not is_verified(lib):  # the build cache was cleared or damaged meanwhile: build again
-            _BUILDS.discard(key)
-            gen, lib = _BUILDS.get_or_make(key, lambda: _build(net.template, *opts))
+        gen, lib = _cached_build(net.template, (cache_dir, None if flags is None else tuple(flags), compiler))
         return CNetwork(gen, lib, net)
     gen = generate_network_c(net.template, directory)
     lib = compile_c(
@@ -669,3 +694,41 @@ def load_network(
         cache_dir=cache_dir,
     )
     return CNetwork(gen, lib, net)
+
+
+def _cached_build(template: NetworkTemplate, opts: tuple) -> tuple[GeneratedNetworkC, Path]:
+    """The template's generated C and library for ``opts`` (cache directory, flags,
+    compiler), generated and compiled once per process and checked against the build
+    cache's manifest at every call."""
+    key = (template.content_key, ph_structure_key(template), *opts)
+    gen, lib = _BUILDS.get_or_make(key, lambda: _build(template, *opts))
+    if not is_verified(lib):  # the build cache was cleared or damaged meanwhile: build again
+        _BUILDS.discard(key)
+        gen, lib = _BUILDS.get_or_make(key, lambda: _build(template, *opts))
+    return gen, lib
+
+
+_SHARED_MAX_STATES = 20_000
+"""Bindings of networks with more states are not kept (:func:`_shared_binding`): their
+scratch memory is large, and the set-up it saves is small beside their integration."""
+
+
+def _shared_binding(net: Network, cache_dir: Path | None = None) -> CNetwork:
+    """:func:`load_network` for :func:`phsym.simulate`'s strategies: one binding per library,
+    network content and thread, kept between calls (no ctypes set-up and no parameter check
+    again for the same vector). Never handed to a user, who gets a binding of their own from
+    :func:`load_network`; never shared between threads (the C runs without the GIL and
+    writes its scratch memory). Networks of more than :data:`_SHARED_MAX_STATES` states get a
+    binding per call."""
+    gen, lib = _cached_build(net.template, (cache_dir, None, None))
+    if net.n > _SHARED_MAX_STATES:
+        return CNetwork(gen, lib, net)
+    bkey = (
+        str(lib),
+        net.template.content_key,
+        net.graph,
+        net.node_type,
+        net.edge_type,
+        threading.get_ident(),
+    )
+    return _BINDINGS.get_or_make(bkey, lambda: CNetwork(gen, lib, net))
