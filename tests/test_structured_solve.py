@@ -17,6 +17,7 @@ import scipy.sparse.linalg
 import sympy as sp
 
 import phsym as ph
+from phsym import ExportError
 from phsym.models import section_iv
 from phsym.models.formation import formation_template
 
@@ -486,7 +487,8 @@ def test_a_plan_whose_blocks_leave_the_factor_values_is_refused(tamper, cache):
     block the factorisation and the solve touch lies inside the factor values, that neighbours
     come later and that updates name neighbours of their pivot: an inconsistent plan (made by
     hand or changed in place) is refused with BAD_ARGUMENT before any write, not followed out
-    of the buffers."""
+    of the buffers; newton_solve, which calls block_factor and block_solve itself, checks it
+    with <pre>_plan_check first."""
     import dataclasses
 
     net = formation_template().on(ph.Graph.ring(5))
@@ -520,3 +522,6 @@ def test_a_plan_whose_blocks_leave_the_factor_values_is_refused(tamper, cache):
     assert st == 4, tamper  # BAD_ARGUMENT
     _, st2, _ = lib.integrate_exact([0.0, 0.1], x, p)
     assert st2 == 4, tamper
+    # block_factor and block_solve trust their plan: newton_solve checks it first (<pre>_plan_check)
+    with pytest.raises(ExportError, match="block plan does not fit"):
+        lib.newton_solve(x, p, 0.05, np.ones(net.n))

@@ -1345,6 +1345,18 @@ static int plan_fits(const formation_24_block_plan *P, const layout *L, long nnz
     return 1;
 }
 
+int formation_24_plan_check(long n_nodes, long n_edges, const int *head, const int *tail, const int *node_type,
+                      const int *edge_type, const formation_24_block_plan *plan, void *work, int *mark) {
+    layout L;
+    if (!check_graph(n_nodes, n_edges, head, tail, node_type, edge_type) || plan == NULL || work == NULL ||
+        mark == NULL)
+        return FORMATION_24_BAD_ARGUMENT;
+    carve(n_nodes, n_edges, node_type, edge_type, work, &L);
+    return plan_fits(plan, &L, formation_24_jac_nnz(n_nodes, n_edges, head, tail, node_type, edge_type), mark)
+               ? FORMATION_24_OK
+               : FORMATION_24_BAD_ARGUMENT;
+}
+
 void formation_24_block_solve(const formation_24_block_plan *P, const double *lu, const int *piv, double *b) {
     long k, q;
     const long nv = P->nv, *dim = P->dim, *soff = P->soff, *nptr = P->nptr, *npos = P->npos;

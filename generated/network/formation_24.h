@@ -110,8 +110,15 @@ typedef struct {
                         * npos): the bounding box of its nonzeros, which the solve multiplies by */
 } formation_24_block_plan;
 
+/* FORMATION_24_OK if the plan is this graph's with these element types, with every block and
+ * Jacobian entry inside its factor values (the checks the integrators below make at their
+ * start), else FORMATION_24_BAD_ARGUMENT; work: formation_24_work_size bytes, mark: n ints of scratch.
+ * formation_24_block_factor and formation_24_block_solve do not check their plan: check it once first. */
+int formation_24_plan_check(long n_nodes, long n_edges, const int *head, const int *tail, const int *node_type,
+                      const int *edge_type, const formation_24_block_plan *plan, void *work, int *mark);
 /* factorise I - c J into lu (plan->nvals doubles) and piv (n ints); jac: the formation_24_jac_values.
- * Blocks of up to 64 states (else FORMATION_24_BAD_ARGUMENT); the diagonal blocks are stored inverted. */
+ * Blocks of up to 64 states (else FORMATION_24_BAD_ARGUMENT); the diagonal blocks are stored inverted.
+ * The plan is not checked here (formation_24_plan_check). */
 int formation_24_block_factor(const formation_24_block_plan *plan, const double *jac, double c, double *lu, int *piv);
 /* solve (I - c J) v = b in place with the factors of formation_24_block_factor */
 void formation_24_block_solve(const formation_24_block_plan *plan, const double *lu, const int *piv, double *b);

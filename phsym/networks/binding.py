@@ -83,6 +83,7 @@ def _bind(library: str, pre: str) -> tuple[ctypes.CDLL, dict]:
         ("jac_nnz", graph, ctypes.c_long),
         ("jac_pattern", [*graph, lp, lp, ctypes.c_void_p], ctypes.c_int),
         ("jac_values", [*graph, dp, dp, dp, ctypes.c_void_p], ctypes.c_int),
+        ("plan_check", [*graph, ctypes.c_void_p, ctypes.c_void_p, ip], ctypes.c_int),
         ("block_factor", [ctypes.c_void_p, dp, ctypes.c_double, dp, ip], ctypes.c_int),
         ("block_solve", [ctypes.c_void_p, dp, ip, dp], None),
         (
@@ -432,6 +433,12 @@ class CNetwork:
             raise ExportError(f"jacobian: {_NET_STATUS.get(st, st)}")
         lu, piv = np.zeros(max(1, self.block_plan.nvals)), np.zeros(max(1, self._n), dtype=np.intc)
         ip = ctypes.POINTER(ctypes.c_int)
+        # block_factor and block_solve trust their plan (the integrators check it at their start)
+        if self._fn["plan_check"](*self._g(), ctypes.byref(self._cplan), self._work, piv.ctypes.data_as(ip)):
+            raise ExportError(
+                f"network {self.network.name!r}: its block plan does not fit this graph and its element "
+                "types (changed since block_plan made it?)"
+            )
         st = self._fn["block_factor"](
             ctypes.byref(self._cplan), self._p(jac), float(c), self._p(lu), piv.ctypes.data_as(ip)
         )
