@@ -644,20 +644,37 @@ def _needs_real(result: CheckResult, real: CheckResult) -> CheckResult:
     )
 
 
+#: Functions that are defined but jump on the real line: ``Piecewise`` (sympy differentiates
+#: it branch by branch), ``Heaviside`` and ``sign`` (a jump, ``DiracDelta`` in the gradient),
+#: ``floor``, ``ceiling``, ``frac``, ``Mod`` (jumps at the integers), and the branch cuts of
+#: ``atan2`` (across the negative x axis), ``acot`` (at 0: atan(1/x)) and ``arg`` (at 0),
+#: whose derivatives are smooth where they exist, so nothing in ``dH/dt`` shows the jump.
+DISCONTINUOUS = (
+    sp.Piecewise, sp.Heaviside, sp.sign, sp.floor, sp.ceiling, sp.frac, sp.Mod, sp.atan2, sp.acot,
+    sp.arg, sp.DiracDelta,
+)  # fmt: skip
+
+
 def _needs_continuous_H(result: CheckResult, H: sp.Expr) -> CheckResult:
     """A PROVED ``dH/dt`` claim stands on ``H`` being continuous along solutions: sympy
     differentiates a ``Piecewise`` branch by branch, so a jump of ``H`` (``x**2`` below 1,
     ``x**2 - 5`` above) is not in ``dH/dt``, and ``H`` can rise while ``dH/dt <= 0`` wherever
-    it is defined. With a ``Piecewise`` in ``H`` (its continuity is not checked) the claim is
-    INCONCLUSIVE. (``sign``, ``Heaviside``, ``floor`` differentiate to ``DiracDelta`` or stay
-    unevaluated, and are not proved.)"""
-    if result.status is not Status.PROVED or not sp.sympify(H).has(sp.Piecewise):
+    it is defined. With a function of :data:`DISCONTINUOUS` in ``H`` (its continuity is not
+    checked) the claim is INCONCLUSIVE: ``5 Heaviside(q - 1)`` rises by 5 where ``q`` crosses 1
+    (adversarial review 5: PROVED for a ``PHSystem``, whose ``dH/dt <= 0`` follows from the
+    structure without looking at the gradient), and ``3 acot(q)`` by ``3 pi`` where ``q`` crosses
+    0 although its derivative ``-3/(1 + q**2)`` is smooth."""
+    if result.status is not Status.PROVED:
+        return result
+    found = sorted({type(a).__name__ for a in sp.sympify(H).atoms(*DISCONTINUOUS)})
+    if not found:
         return result
     return CheckResult(
         result.claim,
         Status.INCONCLUSIVE,
-        reason="H is piecewise and its continuity is not shown: a jump of H across a branch boundary is "
-        "not in dH/dt (sympy differentiates each branch), so dH/dt <= 0 where defined does not bound H",
+        reason=f"H is piecewise or may jump (it contains {', '.join(found)}) and its continuity is not "
+        "shown: a jump of H (across a branch boundary, a step or a branch cut) is not in dH/dt (sympy "
+        "differentiates each branch), so dH/dt <= 0 where defined does not bound H",
     )
 
 

@@ -1,0 +1,93 @@
+"""Adversarial review 5: new user-declared systems against ``verify``, the matching verifier,
+the Gram-matrix and LDL^T provers and networks.
+
+Each bug test fails at the commit before its fix; the truth is computed independently (scipy
+on the smooth flow, mpmath values, exact sympy arithmetic), never with the verifier's own code.
+"""
+
+import mpmath as mp
+import pytest
+import sympy as sp
+from scipy.integrate import solve_ivp
+
+import phsym as ph
+
+P_, R_, I_ = ph.Status.PROVED, ph.Status.REFUTED, ph.Status.INCONCLUSIVE
+
+q, p = sp.symbols("q p", real=True)
+J2 = [[0, 1], [-1, 0]]
+H2 = (q**2 + p**2) / 2
+
+
+# ---------------------------------------------------------------------------
+# finding 1: an H that jumps (Heaviside, sign, floor, a branch cut of acot/atan2) was PROVED
+# dH/dt <= 0; review 3 had closed this for Piecewise only
+
+
+def _rise(field, H, x0, t_end):
+    """H(x(t_end)) - H(x0) on the smooth flow (scipy, rtol 1e-11), H evaluated by mpmath."""
+    sol = solve_ivp(lambda t, x: field(*x), (0.0, t_end), x0, rtol=1e-11, atol=1e-12)
+    return H(*sol.y[:, -1]) - H(*sol.y[:, 0])
+
+
+@pytest.mark.parametrize(
+    "jump",
+    [5 * sp.Heaviside(q - 1), 3 * sp.sign(q - 1), 3 * sp.floor(q), 3 * sp.ceiling(q)],
+    ids=["Heaviside", "sign", "floor", "ceiling"],
+)
+def test_ph_system_whose_energy_steps_is_not_proved(jump):
+    # x' = (J - R) grad H with R = I/10 on both sides of q = 1: H gains the step where q crosses 1
+    c = sp.Rational(1, 10)
+    field = lambda q_, p_: [p_ - 0.1 * q_, -q_ - 0.1 * p_]  # noqa: E731
+    Hn = sp.lambdify((q, p), H2 + jump, "mpmath")
+    assert _rise(field, lambda a, b: float(Hn(mp.mpf(a), mp.mpf(b))), [0.5, 1.0], 1.0) > 2.0
+    res = ph.verify(ph.PHSystem("step", (q, p), H2 + jump, J=J2, R=[[c, 0], [0, c]]))
+    assert res.check("dH/dt <= 0").status is I_ and res.status is I_, str(res)
+    assert "may jump" in res.check("dH/dt <= 0").reason
+
+
+def test_energy_with_the_branch_cut_of_acot_is_not_proved():
+    # sympy's acot(q) = atan(1/q) jumps from -pi/2 to pi/2 at q = 0, its derivative is smooth
+    H = H2 + 3 * sp.acot(q)
+    field = lambda q_, p_: [p_, -q_ + 3 / (1 + q_**2)]  # noqa: E731  (J grad H, R = 0)
+    Hn = lambda a, b: (a * a + b * b) / 2 + 3 * float(mp.acot(a))  # noqa: E731
+    assert _rise(field, Hn, [-0.1, 1.0], 0.2) > 9.0  # 3 pi
+    s = ph.PHSystem("cut", (q, p), H, J=J2)
+    assert sp.simplify(s.dynamics - sp.Matrix([p, -q + 3 / (1 + q**2)])) == sp.zeros(2, 1)
+    assert ph.verify(s).status is not P_
+    assert ph.verify_dynamics(s.dynamics, (q, p), H).status is not P_
+
+
+def test_energy_with_atan2_is_not_proved():
+    # the angle atan2(p, q) falls by 1 per unit time and jumps up by 2 pi once per turn
+    H = H2 + sp.atan2(p, q)
+    s = ph.PHSystem("angle", (q, p), H, J=J2)
+    assert ph.verify(s).status is not P_
+    assert ph.verify_dynamics(s.dynamics, (q, p), H).status is not P_
+
+
+def test_template_whose_node_energy_has_a_branch_cut_is_not_proved():
+    x, a, yh, yt, z = sp.symbols("x a yh yt z", real=True)
+    Hn = x**2 / 2 + sp.acot(x)
+    gH = sp.diff(Hn, x)  # x - 1/(x**2 + 1): smooth, the jump of acot at 0 is not in it
+    node = ph.NodeKernel((x,), (a,), [-gH + a], [gH], hamiltonian=Hn)
+    edge = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-z], [z], hamiltonian=z**2 / 2)
+    tpl = ph.NetworkTemplate("cut", node, edge)
+    assert ph.verify(tpl).status is not P_
+    assert ph.verify(tpl.on(ph.Graph.ring(3))).status is not P_
+
+
+def test_network_of_ph_types_whose_node_energy_has_a_branch_cut_is_not_proved():
+    x, pm = sp.symbols("x pm", real=True)
+    agent = ph.PHSystem("agent", (x, pm), x**2 / 2 + pm**2 / 2 + sp.acot(x), J=J2, ports={"f": [[0], [1]]})
+    z = sp.Symbol("z", real=True)
+    spring = ph.PHSystem("spring", (z,), z**2 / 2, J=[[0]], ports={"in": [[1]]})
+    net = ph.network([(0, 1), (1, 2)], agent, spring, "f", "in")
+    assert ph.verify(net).status is not P_
+
+
+def test_a_continuous_energy_with_abs_max_and_min_is_still_proved():
+    c = sp.Symbol("c", positive=True)
+    H = H2 + sp.Abs(q) + sp.Max(p, 0) ** 2 + sp.Min(q, 0) ** 2
+    res = ph.verify(ph.PHSystem("kinks", (q, p), H, J=J2, R=[[c, 0], [0, 0]], params=(c,)))
+    assert res.status is P_, str(res)
