@@ -302,6 +302,8 @@ def nonzero_point(
     sampler = Sampler(syms)
     for _ in range(samples):
         point = sampler.point(sampler.sample(rng))
+        if not admitted(point):
+            continue
         with deadline.bounded("evalf"):
             val = eval_hp(expr, point)
         if val is not None and abs(val) > NONZERO_THRESHOLD:
@@ -407,6 +409,29 @@ def nonreal_value(expr: sp.Expr, point: Mapping[sp.Symbol, float]) -> sp.Expr | 
     return None
 
 
+def admits(s: sp.Symbol, v: float) -> bool:
+    """The exact binary value of ``v`` has every property that the assumptions of ``s`` declare
+    (sympy's own facts of the number: ``4`` is not ``prime``, ``1`` not ``composite``, no float
+    is ``irrational``). A point that a symbol does not admit is outside the declared domain, so
+    it is no counterexample (adversarial review 5: a ``prime`` parameter was sampled at 1)."""
+    try:
+        x = sp.Rational(float(v))
+    except (TypeError, ValueError, OverflowError):
+        return False
+    for fact, value in s.assumptions0.items():
+        if value is None:
+            continue
+        have = getattr(x, f"is_{fact}", None)
+        if have is not None and bool(have) != bool(value):
+            return False
+    return True
+
+
+def admitted(point: Mapping[sp.Symbol, float]) -> bool:
+    """Every value of ``point`` admitted by its symbol (:func:`admits`)."""
+    return all(admits(s, v) for s, v in point.items())
+
+
 class Sampler:
     """Draw values for symbols according to their sympy assumptions.
 
@@ -425,15 +450,24 @@ class Sampler:
         )
 
     def _fit(self, k: int, v: float) -> float:
-        """The integer nearest ``v`` in the declared domain of integer symbol ``k`` (its sign and
-        parity): a point outside it is no counterexample."""
+        """The integer nearest ``v`` in the declared domain of integer symbol ``k`` (its sign,
+        parity, and any other assumption such as ``prime`` or ``composite``, see
+        :func:`admits`): a point outside it is no counterexample."""
         lo, hi, parity = self.ints[k]  # type: ignore[misc]
         v = float(np.round(v))
         v = v if lo is None else max(v, lo)
         v = v if hi is None else min(v, hi)
         if parity is not None and v % 2 != parity:
             v = v + 1 if hi is None or v + 1 <= hi else v - 1
-        return v
+        s = self.symbols[k]
+        if admits(s, v):
+            return v
+        step = 2.0 if parity is not None else 1.0
+        for d in range(1, 64):  # the nearest admitted value, upwards first (primes, composites)
+            for w in (v + d * step, v - d * step):
+                if (lo is None or w >= lo) and (hi is None or w <= hi) and admits(s, w):
+                    return w
+        return v  # none near: the point is not admitted, and no counterexample (see admits)
 
     def sample(self, rng: np.random.Generator) -> np.ndarray:
         out = np.empty(len(self.symbols))

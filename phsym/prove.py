@@ -155,8 +155,11 @@ def _negative_somewhere(
     sampler = _sym.Sampler(syms)
     rng = np.random.default_rng(11)
     for _ in range(samples):
+        point = sampler.point(sampler.sample(rng))
+        if not _sym.admitted(point):
+            continue
         with deadline.bounded("evalf"):
-            val = _sym.eval_hp(expr, sampler.point(sampler.sample(rng)))
+            val = _sym.eval_hp(expr, point)
         if val is not None and (
             val < -_sym.NONZERO_THRESHOLD or (strict and abs(val) <= _sym.NONZERO_THRESHOLD)
         ):
@@ -361,6 +364,8 @@ def refute_real(
         point = sampler.point(sampler.sample(rng)) if sampler.symbols or k == 0 else None
         if point is None:
             break
+        if not _sym.admitted(point):
+            continue
         with deadline.bounded("evalf"):
             val = _sym.nonreal_value(expr, point)
         if val is not None:
@@ -689,6 +694,8 @@ def refute_psd(
         _, V = np.linalg.eigh(A)
         v = V[:, 0]
         point = sampler.point(cand)
+        if not _sym.admitted(point):
+            continue  # outside the declared domain (e.g. a prime parameter at 4): no counterexample
         vr = sp.Matrix([sp.Rational(float(x)) for x in v])
         with deadline.bounded("counterexample re-check"):
             val = _sym.eval_hp((vr.T * M * vr)[0, 0], point)
@@ -701,10 +708,13 @@ def refute_psd(
 def _outside_domain(point: Mapping[sp.Symbol, float]) -> list[str]:
     """``"q = -1.0 (declared positive)"`` for every value that its symbol's declared
     assumptions exclude."""
-    return [
+    out = [
         f"{s} = {v!r} (declared {flag})"
         for s, v in point.items()
         if (flag := _sym.domain_violation(s, v)) is not None
+    ]
+    return out or [
+        f"{s} = {v!r} (not admitted by {s}'s assumptions)" for s, v in point.items() if not _sym.admits(s, v)
     ]
 
 
@@ -752,6 +762,8 @@ def refute_nonnegative(
         ]
     for values in cands:
         point = sampler.point(values)
+        if not _sym.admitted(point):
+            continue  # outside the declared domain (e.g. a prime parameter at 4): no counterexample
         with deadline.bounded("counterexample re-check"):
             val = _sym.eval_hp(expr, point)
         if val is not None and val < -_sym.NONZERO_THRESHOLD:

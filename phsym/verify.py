@@ -589,7 +589,9 @@ def lower_bound(
 def _fill(point: Mapping[sp.Symbol, float] | None, symbols: Sequence[sp.Symbol]) -> dict | None:
     if point is None:
         return None
-    out = {s: 0.0 for s in symbols}
+    # a symbol the counterexample does not depend on takes a value of its own domain: 0.0 for a
+    # positive state would put the counterexample outside the declared domain
+    out = {s: next((v for v in (0.0, 1.0, -1.0) if _sym.admits(s, v)), 0.0) for s in symbols}
     out.update(point)
     return out
 

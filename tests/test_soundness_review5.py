@@ -6,6 +6,7 @@ on the smooth flow, mpmath values, exact sympy arithmetic), never with the verif
 """
 
 import mpmath as mp
+import numpy as np
 import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
@@ -91,3 +92,66 @@ def test_a_continuous_energy_with_abs_max_and_min_is_still_proved():
     H = H2 + sp.Abs(q) + sp.Max(p, 0) ** 2 + sp.Min(q, 0) ** 2
     res = ph.verify(ph.PHSystem("kinks", (q, p), H, J=J2, R=[[c, 0], [0, 0]], params=(c,)))
     assert res.status is P_, str(res)
+
+
+# ---------------------------------------------------------------------------
+# finding 2: a parameter declared prime or composite was sampled at values it excludes (the
+# sampler knew only sign, integrality and parity), a wrong REFUTED
+
+
+def _in(decl, v) -> bool:
+    """v has the declared property (sympy's facts of the integer v)."""
+    (fact,) = decl
+    return float(v).is_integer() and getattr(sp.Integer(int(v)), f"is_{fact}") is True
+
+
+@pytest.mark.parametrize(
+    ("decl", "shift"), [({"prime": True}, 2), ({"composite": True}, 2), ({"composite": True}, 4)]
+)
+def test_prime_and_composite_parameters_are_not_refuted_outside_their_domain(decl, shift):
+    k = sp.Symbol("k", **decl)
+    # every prime is >= 2, every composite >= 4: k - shift >= 0 on the declared domain
+    assert min(v for v in range(1, 50) if _in(decl, v)) >= shift
+    s = ph.PHSystem("kp", (q, p), H2, J=J2, R=[[k - shift, 0], [0, 1]], params=(k,))
+    res = ph.verify(s, time_limit=20)
+    assert res.status is not R_, str(res)
+
+
+def test_a_prime_parameter_is_refuted_at_a_prime():
+    k = sp.Symbol("k", prime=True)
+    res = ph.verify(ph.PHSystem("kp", (q, p), H2, J=J2, R=[[k - 4, 0], [0, 1]], params=(k,)), time_limit=20)
+    psd = res.check("R >= 0")
+    assert psd.status is R_ and _in({"prime": True}, psd.counterexample[k]) and psd.counterexample[k] < 4
+
+
+def test_the_sampler_admits_only_values_of_the_declared_domain():
+    from phsym import _sym
+
+    syms = [
+        sp.Symbol("a", prime=True),
+        sp.Symbol("b", composite=True),
+        sp.Symbol("c", odd=True, negative=True),
+    ]
+    sampler = _sym.Sampler(syms)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        a, b, c = sampler.sample(rng)
+        assert _in({"prime": True}, a) and _in({"composite": True}, b) and c < 0 and c % 2 == 1
+    assert not _sym.admits(sp.Symbol("r", irrational=True), 0.5)  # no float is irrational
+
+
+# ---------------------------------------------------------------------------
+# finding 3: the states a counterexample does not depend on were filled with 0.0, outside the
+# domain of a positive (or negative) state
+
+
+def test_counterexample_states_lie_in_their_declared_domains():
+    x, z = sp.Symbol("x", positive=True), sp.Symbol("z", negative=True)
+    s = ph.PHSystem(
+        "dom", (x, p, z), (x**2 + p**2 + z**2) / 2, J=[[0, 1, 0], [-1, 0, 0], [0, 0, 0]], R=sp.diag(0, -1, 0)
+    )
+    res = ph.verify(s, time_limit=20)
+    assert res.status is R_
+    for c in res.checks:
+        if c.status is R_:
+            assert c.counterexample[x] > 0 and c.counterexample[z] < 0, c
