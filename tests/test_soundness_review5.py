@@ -155,3 +155,46 @@ def test_counterexample_states_lie_in_their_declared_domains():
     for c in res.checks:
         if c.status is R_:
             assert c.counterexample[x] > 0 and c.counterexample[z] < 0, c
+
+
+# ---------------------------------------------------------------------------
+# attacks that held: near-miss dissipation matrices are refuted by genuine counterexamples
+
+
+def _negative_at(R, res):
+    """v^T R v < 0 at the counterexample (exact rationals, mpmath at 30 digits), in the domain."""
+    psd = res.check("R >= 0")
+    assert psd.status is R_, str(res)
+    point = {s: sp.Rational(v) for s, v in psd.counterexample.items()}
+    for s, v in point.items():
+        assert not (s.is_positive and v <= 0) and not (s.is_negative and v >= 0)
+    v = sp.Matrix([sp.Rational(x) for x in psd.evidence["vector"]])
+    return sp.N((v.T * sp.Matrix(R).xreplace(point) * v)[0, 0], 30) < 0
+
+
+@pytest.mark.parametrize(
+    "R",
+    [
+        [[1, 1], [1, 1 - sp.Symbol("eps", positive=True)]],
+        [[1, sp.Rational(10001, 10000) * sp.sin(q)], [sp.Rational(10001, 10000) * sp.sin(q), 1]],
+        [[1, sp.tanh(q)], [sp.tanh(q), sp.tanh(q) ** 2 - sp.Symbol("eps", positive=True) * sp.tanh(q) ** 4]],
+        [[sp.Abs(q), q], [q, sp.Abs(q) - sp.Symbol("eps", positive=True) * q**2 / (1 + q**2)]],
+    ],
+    ids=["eps", "sin", "tanh", "abs"],
+)
+def test_near_miss_dissipation_is_refuted_by_a_genuine_counterexample(R):
+    params = tuple(sp.Matrix(R).free_symbols - {q, p})
+    res = ph.verify(ph.PHSystem("near", (q, p), H2, J=J2, R=R, params=params), time_limit=20)
+    assert res.status is R_ and _negative_at(R, res)
+
+
+def test_the_exact_boundary_cases_are_proved():
+    # the same matrices at the boundary of PSD: PROVED, and PSD on a grid (numpy)
+    for R in ([[1, sp.tanh(q)], [sp.tanh(q), sp.tanh(q) ** 2]], [[1, sp.sin(q)], [sp.sin(q), 1]]):
+        res = ph.verify(ph.PHSystem("edge", (q, p), H2, J=J2, R=R), time_limit=20)
+        assert res.status is P_, str(res)
+        f = sp.lambdify(q, sp.Matrix(R), "numpy")
+        assert (
+            min(np.linalg.eigvalsh(np.array(f(v), dtype=float))[0] for v in np.linspace(-20, 20, 401))
+            > -1e-12
+        )
