@@ -453,7 +453,8 @@ def _verify_kernels(
             parts=(*(f.proof for f in facts), real.proof),  # all PROVED: each has its certificate
         )
         energy = sp.Add(*(k.hamiltonian for k in kernels))
-        checks.append(_needs_continuous_H(CheckResult(claim, Status.PROVED, certificate=cert), energy))
+        xs = tuple(x for k in kernels for x in k.states)
+        checks.append(_needs_continuous_H(CheckResult(claim, Status.PROVED, certificate=cert), energy, xs))
     else:
         fi = next(i for i, f in enumerate(facts) if f.status is not Status.PROVED)
         failed = facts[fi]

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import sympy as sp
+from sympy.core.function import AppliedUndef
 
 from . import _sym
 from ._deadline import DEFAULT_TIME_LIMIT, NO_DEADLINE, Deadline, TimeLimitError
@@ -657,26 +658,75 @@ DISCONTINUOUS = (
 )  # fmt: skip
 
 
-def _needs_continuous_H(result: CheckResult, H: sp.Expr) -> CheckResult:
+#: Functions continuous wherever they are real (the realness check covers the rest of their
+#: argument's range): a ``PROVED`` ``dH/dt`` claim with any other function in ``H``, one of
+#: :data:`DISCONTINUOUS` or one whose continuity is not known here (``tan`` and its poles,
+#: ``re``, ``im``, ``KroneckerDelta``, ...), is INCONCLUSIVE. ``log`` and ``atanh`` tend to
+#: ``-oo`` / ``+oo`` at the ends of their real range, which a solution along which ``H`` does
+#: not increase cannot pass. Undefined functions (``V(q)``) are the user's, smooth as sympy
+#: differentiates them.
+CONTINUOUS = (
+    sp.exp, sp.log, sp.sin, sp.cos, sp.sinh, sp.cosh, sp.tanh, sp.sech, sp.atan, sp.asinh, sp.acosh,
+    sp.atanh, sp.asin, sp.acos, sp.Abs, sp.Max, sp.Min, sp.erf, sp.erfc,
+)  # fmt: skip
+
+
+def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
+    """Why ``H`` may jump or be singular along a solution, where ``dH/dt`` does not see it (empty:
+    ``H`` is continuous on the declared domain wherever it is real): a function of
+    :data:`DISCONTINUOUS` or one outside :data:`CONTINUOUS`, an unevaluated operation
+    (``Derivative``, ``Integral``, ...), or a denominator that depends on the states and is not
+    shown nonzero under their assumptions (``5 Abs(q - 1)/(q - 1)`` jumps by 10 where ``q``
+    crosses 1, with a zero gradient on both sides; ``1/(q - 1)`` from ``-oo`` to ``+oo``).
+
+    Examples
+    --------
+    >>> q = sp.Symbol("q", real=True)
+    >>> continuity_doubts(q**2 + sp.tanh(q) + 1 / (1 + q**2), [q])
+    []
+    >>> continuity_doubts(5 * sp.Abs(q - 1) / (q - 1), [q])
+    ['the denominator q - 1 is not shown nonzero']
+    """
+    H = sp.sympify(H)
+    xs = set(states)
+    doubts: set[str] = set()
+    for node in sp.preorder_traversal(H):
+        if isinstance(node, DISCONTINUOUS):
+            doubts.add(f"{type(node).__name__} may jump")
+        elif isinstance(node, AppliedUndef):
+            continue
+        elif isinstance(node, sp.Function):
+            if not isinstance(node, CONTINUOUS):
+                doubts.add(f"{type(node).__name__} is not known to be continuous")
+        elif isinstance(node, (sp.Derivative, sp.Integral, sp.Subs, sp.Sum, sp.Product, sp.Limit)):
+            doubts.add(f"{type(node).__name__} is not evaluated")
+        elif isinstance(node, sp.Pow) and node.exp.is_nonnegative is not True and node.base.free_symbols & xs:
+            base = node.base
+            if not (base.is_nonzero or base.is_positive or base.is_negative):
+                doubts.add(f"the denominator {base} is not shown nonzero")
+    return sorted(doubts)
+
+
+def _needs_continuous_H(result: CheckResult, H: sp.Expr, states: Sequence[sp.Symbol]) -> CheckResult:
     """A PROVED ``dH/dt`` claim stands on ``H`` being continuous along solutions: sympy
     differentiates a ``Piecewise`` branch by branch, so a jump of ``H`` (``x**2`` below 1,
     ``x**2 - 5`` above) is not in ``dH/dt``, and ``H`` can rise while ``dH/dt <= 0`` wherever
-    it is defined. With a function of :data:`DISCONTINUOUS` in ``H`` (its continuity is not
-    checked) the claim is INCONCLUSIVE: ``5 Heaviside(q - 1)`` rises by 5 where ``q`` crosses 1
-    (adversarial review 5: PROVED for a ``PHSystem``, whose ``dH/dt <= 0`` follows from the
-    structure without looking at the gradient), and ``3 acot(q)`` by ``3 pi`` where ``q`` crosses
-    0 although its derivative ``-3/(1 + q**2)`` is smooth."""
+    it is defined. Where :func:`continuity_doubts` finds a reason for doubt, the claim is
+    INCONCLUSIVE: ``5 Heaviside(q - 1)`` rises by 5 where ``q`` crosses 1 (adversarial review 5:
+    PROVED for a ``PHSystem``, whose ``dH/dt <= 0`` follows from the structure without looking
+    at the gradient), ``3 acot(q)`` by ``3 pi`` where ``q`` crosses 0 although its derivative
+    ``-3/(1 + q**2)`` is smooth, and ``5 Abs(q - 1)/(q - 1)`` by 10 at ``q = 1``."""
     if result.status is not Status.PROVED:
         return result
-    found = sorted({type(a).__name__ for a in sp.sympify(H).atoms(*DISCONTINUOUS)})
-    if not found:
+    doubts = continuity_doubts(H, states)
+    if not doubts:
         return result
     return CheckResult(
         result.claim,
         Status.INCONCLUSIVE,
-        reason=f"H is piecewise or may jump (it contains {', '.join(found)}) and its continuity is not "
-        "shown: a jump of H (across a branch boundary, a step or a branch cut) is not in dH/dt (sympy "
-        "differentiates each branch), so dH/dt <= 0 where defined does not bound H",
+        reason=f"H is piecewise or may jump or be singular ({'; '.join(doubts)}) and its continuity is "
+        "not shown: a jump of H (across a branch boundary, a step, a branch cut or a zero of a denominator) "
+        "is not in dH/dt (sympy differentiates each side), so dH/dt <= 0 where defined does not bound H",
     )
 
 
@@ -809,7 +859,11 @@ def verify(
             reason = r.reason if r.status is Status.INCONCLUSIVE else f"J skew not proved: {st.skew.reason}"
             passivity = CheckResult(claim, Status.INCONCLUSIVE, reason=reason)
     real = _real_values(system, time_limit)
-    checks = [*pieces, _needs_continuous_H(_needs_real(passivity, real), system.hamiltonian), *_listed(real)]
+    checks = [
+        *pieces,
+        _needs_continuous_H(_needs_real(passivity, real), system.hamiltonian, system.states),
+        *_listed(real),
+    ]
     if require_lower_bound:
         checks.append(lower_bound(system, samples, time_limit))
     checks = [
@@ -994,7 +1048,7 @@ def verify_dynamics(
             if atoms is not None:
                 cert = Certificate(claim, atoms.method, atoms.detail, atoms.data, atoms.parts)
                 r = CheckResult(claim, Status.PROVED, certificate=cert)
-    checks.extend((_needs_continuous_H(_needs_real(r, real), H), *_listed(real)))
+    checks.extend((_needs_continuous_H(_needs_real(r, real), H, states), *_listed(real)))
     return VerificationResult(
         "vector field", claim, Status.combine([c.status for c in checks]), tuple(checks), dHdt
     )

@@ -94,6 +94,58 @@ def test_a_continuous_energy_with_abs_max_and_min_is_still_proved():
     assert res.status is P_, str(res)
 
 
+# the blacklist above still let through an H that jumps at a zero of a denominator
+# (5 Abs(q - 1)/(q - 1): a zero gradient on both sides of q = 1, a jump of 10 there) and
+# functions of unknown continuity (KroneckerDelta, im(log(.)), tan): H is now INCONCLUSIVE
+# unless every function is one known to be continuous where real and every denominator that
+# depends on the states is shown nonzero under their assumptions
+
+
+def test_an_energy_that_jumps_at_a_zero_of_a_denominator_is_not_proved():
+    jump = 5 * sp.Abs(q - 1) / (q - 1)  # -5 below q = 1, +5 above, gradient 0 on both sides
+    field = lambda q_, p_: [p_ - 0.1 * q_, -q_ - 0.1 * p_]  # noqa: E731  ((J - R) grad H, R = I/10)
+    Hn = lambda a, b: (a * a + b * b) / 2 + (5.0 if a > 1 else -5.0)  # noqa: E731
+    assert _rise(field, Hn, [0.5, 1.0], 1.0) > 8.0  # crosses q = 1 upwards: H gains 10
+    c = sp.Rational(1, 10)
+    res = ph.verify(ph.PHSystem("jump", (q, p), H2 + jump, J=J2, R=[[c, 0], [0, c]]))
+    assert res.check("dH/dt <= 0").status is I_ and res.status is I_, str(res)
+    assert "denominator q - 1" in res.check("dH/dt <= 0").reason
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [
+        5 * (q - 1) / sp.Abs(q - 1),
+        5 * sp.sqrt((q - 1) ** 2) / (q - 1),
+        1 / (q - 1),
+        5 * sp.KroneckerDelta(q, 1),
+        sp.im(sp.log(q - 1)),
+        sp.tan(q),
+    ],
+    ids=["u/Abs(u)", "sqrt(u**2)/u", "1/u", "KroneckerDelta", "im(log)", "tan"],
+)
+def test_energies_that_may_jump_or_be_singular_are_not_proved(extra):
+    c = sp.Rational(1, 10)
+    res = ph.verify(ph.PHSystem("doubt", (q, p), H2 + extra, J=J2, R=[[c, 0], [0, c]]))
+    assert res.check("dH/dt <= 0").status is I_, str(res)
+    tpl_x, a, yh, yt, z = sp.symbols("x a yh yt z", real=True)
+    Hn = tpl_x**2 / 2 + extra.subs(q, tpl_x)
+    gH = sp.diff(Hn, tpl_x)
+    node = ph.NodeKernel((tpl_x,), (a,), [-gH + a], [gH], hamiltonian=Hn)
+    edge = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-z], [z], hamiltonian=z**2 / 2)
+    assert ph.verify(ph.NetworkTemplate("doubt", node, edge).on(ph.Graph.ring(3))).status is not P_
+
+
+def test_denominators_shown_nonzero_and_continuous_functions_are_still_proved():
+    x = sp.Symbol("x", positive=True)
+    m = sp.Symbol("m", positive=True)
+    c = sp.Rational(1, 10)
+    H = p**2 / (2 * m * (1 + q**2)) + q**2 / 2 + sp.log(1 + q**2) + sp.tanh(q) ** 2 + x + 1 / x
+    J3 = [[0, 1, 0], [-1, 0, 0], [0, 0, 0]]
+    res = ph.verify(ph.PHSystem("smooth", (q, p, x), H, J=J3, R=sp.eye(3) * c, params=(m,)))
+    assert res.check("dH/dt <= 0").status is P_, str(res)
+
+
 # ---------------------------------------------------------------------------
 # finding 2: a parameter declared prime or composite was sampled at values it excludes (the
 # sampler knew only sign, integrality and parity), a wrong REFUTED
