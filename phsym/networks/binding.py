@@ -224,7 +224,8 @@ class CNetwork:
             except (TypeError, ValueError):
                 a = None  # param_vector names what is wrong
             last = self._pv_last
-            if a is not None and last is not None and a.shape == last[0].shape and np.array_equal(a, last[0]):
+            # the bytes, not ==: -0.0 == 0.0, but the kernels may tell them apart (atan2, 1 / x)
+            if a is not None and last is not None and a.tobytes() == last[0].tobytes():
                 return last[1]
         v = np.ascontiguousarray(self.network.param_vector(p), dtype=float)
         if v.size != self._n_p:
