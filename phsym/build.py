@@ -18,7 +18,6 @@ import re
 import shutil
 import subprocess
 import tempfile
-import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -82,34 +81,14 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-_HASHED: dict[Path, tuple[tuple[int, ...], int, str]] = {}
-"""Files whose sha256 was checked, by path: the file's identity and times when it was, and
-the size and hash it had. Any write to a file changes its change time (``st_ctime_ns``,
-which no utility sets back) and a replacement its inode, so a file whose stat still shows
-them is the file that was hashed; it is not hashed again on every call (a library's hash
-took 0.5 ms of every ``ph.simulate`` call)."""
-
-
 def _file_ok(path: Path, size: int, sha256: str) -> bool:
+    # hashed at every call: a remembered hash, keyed on the file's inode and times, was tried
+    # and dropped (review 6: a write through a shared writable mapping to an already dirty page
+    # sets no file time, so a changed library kept the times that were remembered)
     try:
-        st = path.stat()
-        if not path.is_file() or st.st_size != size:
-            return False
-        sig = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
-        if _HASHED.get(path) == (sig, size, sha256):
-            return True
-        if _sha256(path) != sha256:
-            return False
+        return path.is_file() and path.stat().st_size == size and _sha256(path) == sha256
     except OSError:
         return False
-    # remembered only once the file has been left alone for a while: the kernel's clock for
-    # file times is coarse (milliseconds), so a second write right after the first could
-    # leave the same change time
-    if time.time_ns() - st.st_ctime_ns > 2_000_000_000:
-        if len(_HASHED) > 1024:
-            _HASHED.clear()
-        _HASHED[path] = (sig, size, sha256)
-    return True
 
 
 def _verified_build(entry: Path) -> Path | None:

@@ -90,25 +90,6 @@ def test_a_damaged_entry_is_rebuilt_and_works(how, sources, tmp_path):
     assert sorted(p.name for p in again.parents[1].iterdir()) == sorted([MANIFEST, again.parent.name])
 
 
-@pytest.mark.parametrize("how", ["same size, other bytes", "truncated", "garbage", "library deleted"])
-def test_damage_is_found_after_the_hash_was_remembered(how, sources, tmp_path, monkeypatch):
-    """is_verified remembers a library's sha256 by its inode and change time once the file
-    has been left alone (two seconds; here the clock is moved on): a write afterwards, even
-    of the same size, changes the change time, so the damage is still found."""
-    import time
-
-    from phsym import build
-
-    real = time.time_ns
-    monkeypatch.setattr(build.time, "time_ns", lambda: real() + 10_000_000_000)
-    lib = _build(sources, tmp_path / "cache")
-    assert is_verified(lib) and lib in build._HASHED  # remembered
-    assert is_verified(lib)  # from the memory
-    time.sleep(0.01)  # past the file-time clock's tick
-    _damage(lib, how)
-    assert not is_verified(lib)
-
-
 def test_an_intact_entry_is_reused_and_the_manifest_describes_it(sources, tmp_path):
     lib = _build(sources, tmp_path / "cache")
     m = json.loads((lib.parents[1] / MANIFEST).read_text())

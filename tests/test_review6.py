@@ -62,26 +62,17 @@ def _touch_through_a_mapping(lib) -> mmap.mmap:
     return m
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="review 6, not fixed: no cheap, safe test of 'nobody has the file open for writing' (a "
-    "read lease signals SIGIO on a race; read-only modes do not bind root)",
-)
-def test_a_library_changed_through_a_writable_mapping_is_not_verified(tmp_path, monkeypatch):
+def test_a_library_changed_through_a_writable_mapping_is_not_verified(tmp_path):
     """A write through a shared mapping to a page that is already dirty sets no file time
-    (the kernel updates them at the page's first write fault only), so a library changed that
-    way keeps the (inode, size, mtime, ctime) that _HASHED remembered."""
-    import time
-
+    (the kernel updates them at the page's first write fault only): a hash remembered by the
+    file's inode and times missed it (review 6), so is_verified hashes the file at every call."""
     from phsym import build
 
-    real = time.time_ns
-    monkeypatch.setattr(build.time, "time_ns", lambda: real() + 10_000_000_000)  # the 2 s have passed
     gen = ph.generate_c(mass_spring_damper(), tmp_path / "src")
     lib = ph.compile_c(gen.sources, gen.prefix, cache_dir=tmp_path / "cache")
     m = _touch_through_a_mapping(lib)
     try:
-        assert is_verified(lib) and lib in build._HASHED  # remembered, content intact
+        assert is_verified(lib)  # content intact
         m[len(m) // 2] ^= 0xFF  # damage, through the mapping
         assert not is_verified(lib)
         again = ph.compile_c(gen.sources, gen.prefix, cache_dir=tmp_path / "cache")  # rebuilt
