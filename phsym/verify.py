@@ -675,8 +675,9 @@ def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
     """Why ``H`` may jump or be singular along a solution, where ``dH/dt`` does not see it (empty:
     ``H`` is continuous on the declared domain wherever it is real): a function of
     :data:`DISCONTINUOUS` or one outside :data:`CONTINUOUS`, an unevaluated operation
-    (``Derivative``, ``Integral``, ...), or a denominator that depends on the states and is not
-    shown nonzero under their assumptions (``5 Abs(q - 1)/(q - 1)`` jumps by 10 where ``q``
+    (``Derivative``, ``Integral``, ...), a denominator that depends on the states and is not
+    shown nonzero under their assumptions, or a power whose exponent depends on the states and
+    whose base is not shown positive (``5 Abs(q - 1)/(q - 1)`` jumps by 10 where ``q``
     crosses 1, with a zero gradient on both sides; ``1/(q - 1)`` from ``-oo`` to ``+oo``).
 
     Examples
@@ -700,10 +701,14 @@ def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
                 doubts.add(f"{type(node).__name__} is not known to be continuous")
         elif isinstance(node, (sp.Derivative, sp.Integral, sp.Subs, sp.Sum, sp.Product, sp.Limit)):
             doubts.add(f"{type(node).__name__} is not evaluated")
-        elif isinstance(node, sp.Pow) and node.exp.is_nonnegative is not True and node.base.free_symbols & xs:
+        elif isinstance(node, sp.Pow):
             base = node.base
-            if not (base.is_nonzero or base.is_positive or base.is_negative):
-                doubts.add(f"the denominator {base} is not shown nonzero")
+            if node.exp.is_nonnegative is not True and base.free_symbols & xs:
+                if not (base.is_nonzero or base.is_positive or base.is_negative):
+                    doubts.add(f"the denominator {base} is not shown nonzero")
+            if node.exp.free_symbols & xs and base.is_positive is not True:
+                # 0**(q**2) is 1 at q = 0 and 0 elsewhere
+                doubts.add(f"the power {node} has an exponent of the states and a base not shown positive")
     return sorted(doubts)
 
 

@@ -12,6 +12,7 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 
 import phsym as ph
+from phsym.errors import ModelError
 
 P_, R_, I_ = ph.Status.PROVED, ph.Status.REFUTED, ph.Status.INCONCLUSIVE
 
@@ -121,8 +122,9 @@ def test_an_energy_that_jumps_at_a_zero_of_a_denominator_is_not_proved():
         5 * sp.KroneckerDelta(q, 1),
         sp.im(sp.log(q - 1)),
         sp.tan(q),
+        5 * sp.Pow(0, q**2, evaluate=False),  # 5 at q = 0, 0 elsewhere
     ],
-    ids=["u/Abs(u)", "sqrt(u**2)/u", "1/u", "KroneckerDelta", "im(log)", "tan"],
+    ids=["u/Abs(u)", "sqrt(u**2)/u", "1/u", "KroneckerDelta", "im(log)", "tan", "0**(q**2)"],
 )
 def test_energies_that_may_jump_or_be_singular_are_not_proved(extra):
     c = sp.Rational(1, 10)
@@ -133,6 +135,10 @@ def test_energies_that_may_jump_or_be_singular_are_not_proved(extra):
     gH = sp.diff(Hn, tpl_x)
     node = ph.NodeKernel((tpl_x,), (a,), [-gH + a], [gH], hamiltonian=Hn)
     edge = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-z], [z], hamiltonian=z**2 / 2)
+    if gH.has(sp.nan):  # d/dx 0**(x**2) = 0**(x**2) log(0): the template refuses the kernel
+        with pytest.raises(ModelError, match="is not finite"):
+            ph.NetworkTemplate("doubt", node, edge)
+        return
     assert ph.verify(ph.NetworkTemplate("doubt", node, edge).on(ph.Graph.ring(3))).status is not P_
 
 
