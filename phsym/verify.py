@@ -661,9 +661,10 @@ DISCONTINUOUS = (
 #: Functions continuous wherever they are real (the realness check covers the rest of their
 #: argument's range): a ``PROVED`` ``dH/dt`` claim with any other function in ``H``, one of
 #: :data:`DISCONTINUOUS` or one whose continuity is not known here (``tan`` and its poles,
-#: ``re``, ``im``, ``KroneckerDelta``, ...), is INCONCLUSIVE. ``log`` and ``atanh`` tend to
-#: ``-oo`` / ``+oo`` at the ends of their real range, which a solution along which ``H`` does
-#: not increase cannot pass. Undefined functions (``V(q)``) are the user's, smooth as sympy
+#: ``re``, ``im``, ``KroneckerDelta``, ``gamma``, ...), is INCONCLUSIVE. ``log`` and ``atanh``
+#: tend to ``-oo`` / ``+oo`` at the ends of their real range only: a solution along which ``H``
+#: does not increase can reach such a point but not pass it (on the far side ``H`` would have to
+#: come back from ``-oo``). Undefined functions (``V(q)``) are the user's, smooth as sympy
 #: differentiates them.
 CONTINUOUS = (
     sp.exp, sp.log, sp.sin, sp.cos, sp.sinh, sp.cosh, sp.tanh, sp.sech, sp.atan, sp.asinh, sp.acosh,
@@ -672,29 +673,35 @@ CONTINUOUS = (
 
 
 def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
-    """Why ``H`` may jump or be singular along a solution, where ``dH/dt`` does not see it (empty:
-    ``H`` is continuous on the declared domain wherever it is real): a function of
+    """Why ``H`` may jump along a solution, where ``dH/dt`` does not see it (empty: ``H`` is
+    continuous on the declared domain wherever it is real): a function of
     :data:`DISCONTINUOUS` or one outside :data:`CONTINUOUS`, an unevaluated operation
-    (``Derivative``, ``Integral``, ...), a denominator that depends on the states and is not
-    shown nonzero under their assumptions, or a power whose exponent depends on the states and
-    whose base is not shown positive (``5 Abs(q - 1)/(q - 1)`` jumps by 10 where ``q``
-    crosses 1, with a zero gradient on both sides; ``1/(q - 1)`` from ``-oo`` to ``+oo``).
+    (``Derivative``, ``Integral``, ...), a power whose exponent depends on the states and whose
+    base is not shown positive (``0**(q**2)`` is 1 at ``q = 0`` and 0 elsewhere), or a
+    denominator of the states not shown nonzero (sympy's facts or the sign rules):
+    ``5 Abs(q - 1)/(q - 1)`` jumps by 10 where ``q`` crosses 1 with a zero gradient on both
+    sides, and ``1/(q - 1)`` from ``-oo`` to ``+oo``, which a vector field bounded there carries a
+    solution across. A configuration-dependent mass ``2 + sin(q)``, never zero, is not shown
+    nonzero by these rules, and leaves the claim INCONCLUSIVE too.
 
     Examples
     --------
     >>> q = sp.Symbol("q", real=True)
-    >>> continuity_doubts(q**2 + sp.tanh(q) + 1 / (1 + q**2), [q])
+    >>> continuity_doubts(q**2 + sp.tanh(q) + 1 / (1 + sp.cos(q) ** 2), [q])
     []
     >>> continuity_doubts(5 * sp.Abs(q - 1) / (q - 1), [q])
     ['the denominator q - 1 is not shown nonzero']
     """
+    from .prove import prove_positive
+
     H = sp.sympify(H)
     xs = set(states)
     doubts: set[str] = set()
+    denominators: set[sp.Expr] = set()
     for node in sp.preorder_traversal(H):
         if isinstance(node, DISCONTINUOUS):
             doubts.add(f"{type(node).__name__} may jump")
-        elif isinstance(node, AppliedUndef):
+        elif isinstance(node, (AppliedUndef, sp.Max, sp.Min)):  # Max, Min: lattice operations
             continue
         elif isinstance(node, sp.Function):
             if not isinstance(node, CONTINUOUS):
@@ -702,13 +709,15 @@ def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
         elif isinstance(node, (sp.Derivative, sp.Integral, sp.Subs, sp.Sum, sp.Product, sp.Limit)):
             doubts.add(f"{type(node).__name__} is not evaluated")
         elif isinstance(node, sp.Pow):
-            base = node.base
-            if node.exp.is_nonnegative is not True and base.free_symbols & xs:
-                if not (base.is_nonzero or base.is_positive or base.is_negative):
-                    doubts.add(f"the denominator {base} is not shown nonzero")
-            if node.exp.free_symbols & xs and base.is_positive is not True:
-                # 0**(q**2) is 1 at q = 0 and 0 elsewhere
+            if node.base.free_symbols & xs and node.exp.is_nonnegative is not True:
+                denominators.add(node.base)
+            if node.exp.free_symbols & xs and node.base.is_positive is not True:
                 doubts.add(f"the power {node} has an exponent of the states and a base not shown positive")
+    for d in sorted(denominators, key=sp.default_sort_key):
+        if d.is_nonzero or d.is_positive or d.is_negative:
+            continue
+        if prove_positive(d) is None and prove_positive(-d) is None:
+            doubts.add(f"the denominator {d} is not shown nonzero")
     return sorted(doubts)
 
 

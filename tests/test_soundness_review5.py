@@ -118,13 +118,23 @@ def test_an_energy_that_jumps_at_a_zero_of_a_denominator_is_not_proved():
     [
         5 * (q - 1) / sp.Abs(q - 1),
         5 * sp.sqrt((q - 1) ** 2) / (q - 1),
+        5 * sp.Max(q - 1, 0) / (q - 1),  # Max is a lattice operation, not a sympy Function
+        sp.root(q**2, 3) / q,
         1 / (q - 1),
         5 * sp.KroneckerDelta(q, 1),
         sp.im(sp.log(q - 1)),
-        sp.tan(q),
         5 * sp.Pow(0, q**2, evaluate=False),  # 5 at q = 0, 0 elsewhere
     ],
-    ids=["u/Abs(u)", "sqrt(u**2)/u", "1/u", "KroneckerDelta", "im(log)", "tan", "0**(q**2)"],
+    ids=[
+        "u/Abs(u)",
+        "sqrt(u**2)/u",
+        "Max(u,0)/u",
+        "cbrt(q**2)/q",
+        "1/u",
+        "KroneckerDelta",
+        "im(log)",
+        "0**(q**2)",
+    ],
 )
 def test_energies_that_may_jump_or_be_singular_are_not_proved(extra):
     c = sp.Rational(1, 10)
@@ -140,6 +150,19 @@ def test_energies_that_may_jump_or_be_singular_are_not_proved(extra):
             ph.NetworkTemplate("doubt", node, edge)
         return
     assert ph.verify(ph.NetworkTemplate("doubt", node, edge).on(ph.Graph.ring(3))).status is not P_
+
+
+def test_energies_with_denominators_not_shown_nonzero_are_not_proved():
+    """A pole of H (1/(q - 1), tan q) is refused like a jump: with a vector field bounded at the
+    pole (x' = 1 against H = 1/(x - 1)) a solution passes it and H(x(t)) goes from -oo to +oo.
+    A denominator that is never zero but not shown so by sympy's facts or the sign rules (a
+    configuration-dependent mass 2 + sin q) leaves the claim INCONCLUSIVE too, with the reason."""
+    c = sp.Rational(1, 10)
+    for H in (p**2 / (2 * (2 + sp.sin(q))) + q**2 / 2, H2 + sp.tan(q)):
+        res = ph.verify(ph.PHSystem("pole", (q, p), H, J=J2, R=[[c, 0], [0, c]]))
+        assert res.check("dH/dt <= 0").status is I_, str(res)
+    res = ph.verify(ph.PHSystem("mass", (q, p), p**2 / (2 * (2 + sp.sin(q))), J=J2, R=[[c, 0], [0, c]]))
+    assert "denominator 2*sin(q) + 4 is not shown nonzero" in res.check("dH/dt <= 0").reason
 
 
 def test_denominators_shown_nonzero_and_continuous_functions_are_still_proved():
