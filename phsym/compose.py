@@ -912,6 +912,19 @@ def change_coordinates(
     [   0, 1/2],
     [-1/2,   0]])
     """
+    if not isinstance(old_in_new, Mapping):
+        raise ModelError(
+            [
+                f"old_in_new: expected a mapping from each old state to its expression in the new "
+                f"states ({{q: 2*Q, ...}}), found {type(old_in_new).__name__}"
+            ],
+            context=f"change_coordinates of {system.name!r}",
+        )
+    if isinstance(new_states, (str, sp.Basic)) or not isinstance(new_states, Sequence):
+        raise ModelError(
+            [f"new_states: expected a sequence of sympy Symbols, found {type(new_states).__name__}"],
+            context=f"change_coordinates of {system.name!r}",
+        )
     problems: list[str] = []
     xi = tuple(new_states)
     for s in xi:

@@ -315,6 +315,12 @@ def test_change_coordinates_errors():
         ph.change_coordinates(
             sys, (sp.Symbol("m", positive=True), P), {qq: sp.Symbol("m", positive=True), pp: P}
         )
+    # review 5: a list or a single symbol in place of the mapping or the states raised a raw
+    # AttributeError / TypeError
+    with pytest.raises(ph.ModelError, match=r"old_in_new: expected a mapping .* found list"):
+        ph.change_coordinates(sys, (Q, P), [2 * Q, P])
+    with pytest.raises(ph.ModelError, match=r"new_states: expected a sequence of sympy Symbols, found Sym"):
+        ph.change_coordinates(sys, Q, {qq: 2 * Q, pp: P})
 
 
 def test_remaining_messages():
