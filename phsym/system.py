@@ -171,6 +171,10 @@ class PHSystem:
         both = set(states) & set(params)
         if both:
             problems.append(f"symbols {_sym.names(both)} are both states and params")
+        alike = sorted({s.name for s in states} & {s.name for s in params if s not in both})
+        if alike:
+            # q real and q positive are two sympy symbols, shown alike in results and output
+            problems.append(f"a state and a parameter share the names {alike} (assumptions differ)")
         notreal = [s for s in (*states, *params) if s.is_real is not True]
         if notreal:
             problems.append(

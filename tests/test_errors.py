@@ -56,6 +56,10 @@ def test_all_problems_reported_at_once():
         ({"states": ()}, r"states: a pH system needs at least one state"),
         ({"states": (q, q, p)}, r"states: duplicate symbols q"),
         ({"params": (m, k, c, q)}, r"symbols q are both states and params"),
+        (  # review 5: q real and q positive, two sympy symbols shown alike
+            {"params": (m, k, c, sp.Symbol("q", positive=True))},
+            r"a state and a parameter share the names \['q'\] \(assumptions differ\)",
+        ),
         ({"states": (sp.Symbol("q"), p)}, r"symbols q are not declared real"),
         ({"states": ("q", p)}, r"states: 'q' is not a sympy Symbol"),
         ({"states": "qp"}, r"states: expected a sequence of sympy Symbols, found str"),
