@@ -423,6 +423,32 @@ def nonreal_value(expr: sp.Expr, point: Mapping[sp.Symbol, float]) -> sp.Expr | 
     return None
 
 
+def declaration_problems(states: Sequence[sp.Symbol], params: Sequence[sp.Symbol]) -> list[str]:
+    """What is wrong with declared states and parameters as sets of symbols: a symbol twice,
+    two symbols of one name (their assumptions differ: sympy tells them apart, results and
+    output do not), or a symbol or a name that is both a state and a parameter."""
+    problems: list[str] = []
+    for label, symbols in (("states", states), ("params", params)):
+        seen: set[sp.Symbol] = set()
+        dup: set[sp.Symbol] = set()
+        for s in symbols:
+            (dup if s in seen else seen).add(s)
+        if dup:
+            problems.append(f"{label}: duplicate symbols {names(dup)}")
+        nms = [s.name for s in set(symbols)]
+        same = {nm for nm in nms if nms.count(nm) > 1}
+        if same:
+            problems.append(f"{label}: different symbols share the names {sorted(same)} (assumptions differ)")
+    both = set(states) & set(params)
+    if both:
+        problems.append(f"symbols {names(both)} are both states and params")
+    alike = sorted({s.name for s in states} & {s.name for s in params if s not in both})
+    if alike:
+        # q real and q positive are two sympy symbols, shown alike in results and output
+        problems.append(f"a state and a parameter share the names {alike} (assumptions differ)")
+    return problems
+
+
 def admits(s: sp.Symbol, v: float) -> bool:
     """The exact binary value of ``v`` has every property that the assumptions of ``s`` declare
     (sympy's own facts of the number: ``4`` is not ``prime``, ``1`` not ``composite``, no float

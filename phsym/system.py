@@ -166,15 +166,7 @@ class PHSystem:
         n = len(states)
         if n == 0:
             problems.append("states: a pH system needs at least one state")
-        _check_duplicates(states, "states", problems)
-        _check_duplicates(params, "params", problems)
-        both = set(states) & set(params)
-        if both:
-            problems.append(f"symbols {_sym.names(both)} are both states and params")
-        alike = sorted({s.name for s in states} & {s.name for s in params if s not in both})
-        if alike:
-            # q real and q positive are two sympy symbols, shown alike in results and output
-            problems.append(f"a state and a parameter share the names {alike} (assumptions differ)")
+        problems.extend(_sym.declaration_problems(states, params))
         notreal = [s for s in (*states, *params) if s.is_real is not True]
         if notreal:
             problems.append(
@@ -410,19 +402,6 @@ def _symbol_tuple(value: object, label: str, problems: list[str]) -> tuple[sp.Sy
         else:
             problems.append(f"{label}: {s!r} is not a sympy Symbol")
     return tuple(out)
-
-
-def _check_duplicates(symbols: Sequence[sp.Symbol], label: str, problems: list[str]) -> None:
-    seen: set[sp.Symbol] = set()
-    dup: set[sp.Symbol] = set()
-    for s in symbols:
-        (dup if s in seen else seen).add(s)
-    if dup:
-        problems.append(f"{label}: duplicate symbols {_sym.names(dup)}")
-    names = [s.name for s in set(symbols)]
-    same = {nm for nm in names if names.count(nm) > 1}
-    if same:
-        problems.append(f"{label}: different symbols share the names {sorted(same)} (assumptions differ)")
 
 
 def _check_pairs(

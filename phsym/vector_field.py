@@ -49,6 +49,7 @@ class VectorField:
             if bad:
                 problems.append(f"{label}: {bad} must be real sympy Symbols")
         problems.extend(continuity_problems(states, "states"))
+        problems.extend(_sym.declaration_problems(states, params))
         f = self.field
         if isinstance(f, (list, tuple)) and f and not isinstance(f[0], (list, tuple)):
             f = [[e] for e in f]

@@ -356,3 +356,20 @@ def test_remaining_messages():
         ph.change_coordinates(msd(), (Q, Q), {q: Q, p: Q})
     with pytest.raises(ph.ModelError, match=r"damper parameter 'd' must be a real sympy Symbol"):
         ph.add_damper(msd(), msd().port("force"), [[c]], params=("d",))
+
+
+@pytest.mark.parametrize(
+    ("states", "params", "pattern"),
+    [
+        ((q, q), (), r"states: duplicate symbols q"),
+        ((q,), (q,), r"symbols q are both states and params"),
+        ((q,), (sp.Symbol("q", positive=True),), r"a state and a parameter share the names \['q'\]"),
+        ((q, sp.Symbol("q", positive=True)), (), r"states: different symbols share the names \['q'\]"),
+    ],
+    ids=["duplicate state", "state and param", "alike names", "alike states"],
+)
+def test_vector_field_declarations(states, params, pattern):
+    """A VectorField was built with a state twice or a state that is also a parameter, and its
+    dH/dt summed over the repeated state (review 5's name check, then the same for vector fields)."""
+    with pytest.raises(ph.ModelError, match=pattern):
+        ph.VectorField("v", states, [-s for s in states], hamiltonian=q**2 / 2, params=params)
