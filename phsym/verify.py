@@ -661,24 +661,38 @@ DISCONTINUOUS = (
 #: Functions continuous wherever they are real (the realness check covers the rest of their
 #: argument's range): a ``PROVED`` ``dH/dt`` claim with any other function in ``H``, one of
 #: :data:`DISCONTINUOUS` or one whose continuity is not known here (``tan`` and its poles,
-#: ``re``, ``im``, ``KroneckerDelta``, ``gamma``, ...), is INCONCLUSIVE. ``log`` and ``atanh``
-#: tend to ``-oo`` / ``+oo`` at the ends of their real range only: a solution along which ``H``
-#: does not increase can reach such a point but not pass it (on the far side ``H`` would have to
-#: come back from ``-oo``). Undefined functions (``V(q)``) are the user's, smooth as sympy
-#: differentiates them.
+#: ``re``, ``im``, ``KroneckerDelta``, ``gamma``, ...), is INCONCLUSIVE. The singular points of
+#: ``log`` (0) and ``atanh`` (-1, 1) are treated as zeros of denominators: two logarithms can
+#: cancel their ``-oo`` and leave a jump (``log(Max(q, 0) + 2 Max(-q, 0)) - log(Abs(q))`` by
+#: ``log 2`` at ``q = 0``, ``Abs(log(q) - log(-q) + I pi)`` by ``2 pi``). Undefined functions
+#: (``V(q)``) are the user's, smooth as sympy differentiates them.
 CONTINUOUS = (
     sp.exp, sp.log, sp.sin, sp.cos, sp.sinh, sp.cosh, sp.tanh, sp.sech, sp.atan, sp.asinh, sp.acosh,
     sp.atanh, sp.asin, sp.acos, sp.Abs, sp.Max, sp.Min, sp.erf, sp.erfc,
 )  # fmt: skip
 
 
+#: Functions of :data:`CONTINUOUS` continuous on the whole complex plane: the others (``log``,
+#: ``sqrt`` = a power, ``atan``, ``tanh``, ...) are continuous on the real line only, their branch
+#: cuts and poles lie off it: ``Abs(sqrt(I*q - 1) + I)`` is real but jumps from 0 to 2 where ``q``
+#: crosses 0 (``I*q - 1`` crosses the cut of ``sqrt``), so their arguments must be real.
+ENTIRE = (sp.exp, sp.sin, sp.cos, sp.sinh, sp.cosh, sp.erf, sp.erfc, sp.Abs)
+
+
+def _complex_of_states(e: sp.Expr, xs: set[sp.Symbol]) -> bool:
+    """``e`` depends on the states and is not shown real by sympy's facts."""
+    return bool(e.free_symbols & xs) and e.is_extended_real is not True
+
+
 def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
     """Why ``H`` may jump along a solution, where ``dH/dt`` does not see it (empty: ``H`` is
     continuous on the declared domain wherever it is real): a function of
     :data:`DISCONTINUOUS` or one outside :data:`CONTINUOUS`, an unevaluated operation
-    (``Derivative``, ``Integral``, ...), a power whose exponent depends on the states and whose
-    base is not shown positive (``0**(q**2)`` is 1 at ``q = 0`` and 0 elsewhere), or a
-    denominator of the states not shown nonzero (sympy's facts or the sign rules):
+    (``Derivative``, ``Integral``, ...), a branch cut off the real line (an argument of ``log``,
+    ``atan``, ``tanh``, ..., or a base of a non-integer power, not shown real), a power whose
+    exponent depends on the states and whose base is not shown positive (``0**(q**2)`` is 1 at
+    ``q = 0`` and 0 elsewhere), or a denominator of the states (or an argument of ``log``,
+    ``1 -+ x`` of ``atanh(x)``) not shown nonzero (sympy's facts or the sign rules):
     ``5 Abs(q - 1)/(q - 1)`` jumps by 10 where ``q`` crosses 1 with a zero gradient on both
     sides, and ``1/(q - 1)`` from ``-oo`` to ``+oo``, which a vector field bounded there carries a
     solution across. A configuration-dependent mass ``2 + sin(q)``, never zero, is not shown
@@ -706,6 +720,14 @@ def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
         elif isinstance(node, sp.Function):
             if not isinstance(node, CONTINUOUS):
                 doubts.add(f"{type(node).__name__} is not known to be continuous")
+            elif not isinstance(node, ENTIRE) and any(_complex_of_states(a, xs) for a in node.args):
+                doubts.add(
+                    f"the argument of {node} is not shown real (a branch cut or pole off the real line)"
+                )
+            if isinstance(node, sp.log) and node.args[0].free_symbols & xs:
+                denominators.add(node.args[0])  # log(Max(q, 0) + 2 Max(-q, 0)) - log(Abs(q)) jumps
+            elif isinstance(node, sp.atanh) and node.args[0].free_symbols & xs:
+                denominators.update((1 - node.args[0], 1 + node.args[0]))
         elif isinstance(node, (sp.Derivative, sp.Integral, sp.Subs, sp.Sum, sp.Product, sp.Limit)):
             doubts.add(f"{type(node).__name__} is not evaluated")
         elif isinstance(node, sp.Pow):
@@ -713,6 +735,8 @@ def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
                 denominators.add(node.base)
             if node.exp.free_symbols & xs and node.base.is_positive is not True:
                 doubts.add(f"the power {node} has an exponent of the states and a base not shown positive")
+            if node.exp.is_integer is not True and _complex_of_states(node.base, xs):
+                doubts.add(f"the base of {node} is not shown real (a branch cut off the real line)")
     for d in sorted(denominators, key=sp.default_sort_key):
         if d.is_nonzero or d.is_positive or d.is_negative:
             continue

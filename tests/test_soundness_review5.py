@@ -279,3 +279,44 @@ def test_the_exact_boundary_cases_are_proved():
             min(np.linalg.eigvalsh(np.array(f(v), dtype=float))[0] for v in np.linspace(-20, 20, 401))
             > -1e-12
         )
+
+
+# ---------------------------------------------------------------------------
+# review 7: an H that jumps where a complex argument crosses a branch cut of sqrt/log, or where
+# two logarithms cancel their -oo at a common zero, was still PROVED (no function outside the
+# whitelist, no denominator)
+
+
+@pytest.mark.parametrize(
+    ("extra", "Gm", "x0", "gain"),
+    [
+        (sp.Abs(sp.sqrt(sp.I * q - 1) + sp.I), lambda a: abs(mp.sqrt(mp.mpc(-1, a)) + 1j), [-0.3, 1.0], 2),
+        (
+            sp.Abs(sp.log(q) - sp.log(-q) + sp.I * sp.pi),
+            lambda a: abs(mp.log(mp.mpc(a)) - mp.log(mp.mpc(-a)) + 1j * mp.pi),
+            [0.3, -1.0],
+            2 * np.pi,
+        ),
+        (
+            sp.log(sp.Max(q, 0) + 2 * sp.Max(-q, 0)) - sp.log(sp.Abs(q)),
+            lambda a: mp.log(max(a, 0) + 2 * max(-a, 0)) - mp.log(abs(a)),
+            [0.3, -1.0],
+            np.log(2),
+        ),
+    ],
+    ids=["sqrt-cut", "log-cut", "log-cancel"],
+)
+def test_energies_with_branch_cuts_off_the_real_line_or_cancelling_logs_are_not_proved(extra, Gm, x0, gain):
+    Hm = lambda a, b: (a * a + b * b) / 2 + float(Gm(mp.mpf(a)))  # noqa: E731
+    field = lambda q_, p_: [p_, -(q_ + float(mp.diff(Gm, mp.mpf(q_))))]  # noqa: E731  (J grad H)
+    assert abs(_rise(field, Hm, x0, 0.6) - gain) < 1e-6  # energy is conserved but for the jump
+    res = ph.verify(ph.PHSystem("cut", (q, p), H2 + extra, J=J2))
+    assert res.check("dH/dt <= 0").status is I_, str(res)
+
+
+def test_real_arguments_and_positive_logs_are_still_proved():
+    x = sp.Symbol("x", positive=True)
+    H = H2 + sp.sqrt(1 + q**2) + sp.log(x) + x
+    J3 = [[0, 1, 0], [-1, 0, 0], [0, 0, 0]]
+    res = ph.verify(ph.PHSystem("smooth", (q, p, x), H, J=J3, R=sp.eye(3) / 10))
+    assert res.check("dH/dt <= 0").status is P_, str(res)
