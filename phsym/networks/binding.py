@@ -654,7 +654,7 @@ class CNetwork:
 
 
 _BINDINGS = ContentLRU(8)
-"""Bindings (:class:`CNetwork`) by library, network content and thread (:func:`load_network`)."""
+"""Bindings (:class:`CNetwork`) by library, network content and thread (:func:`_shared_binding`)."""
 
 _BUILDS = ContentLRU(32)
 """Generated and compiled network C by (template content, the pH structure of its types for the
