@@ -668,7 +668,7 @@ DISCONTINUOUS = (
 #: (``V(q)``) are the user's, smooth as sympy differentiates them.
 CONTINUOUS = (
     sp.exp, sp.log, sp.sin, sp.cos, sp.sinh, sp.cosh, sp.tanh, sp.sech, sp.atan, sp.asinh, sp.acosh,
-    sp.atanh, sp.asin, sp.acos, sp.Abs, sp.Max, sp.Min, sp.erf, sp.erfc,
+    sp.atanh, sp.asin, sp.acos, sp.Abs, sp.erf, sp.erfc,
 )  # fmt: skip
 
 
@@ -715,8 +715,8 @@ def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
     for node in sp.preorder_traversal(H):
         if isinstance(node, DISCONTINUOUS):
             doubts.add(f"{type(node).__name__} may jump")
-        elif isinstance(node, (AppliedUndef, sp.Max, sp.Min)):  # Max, Min: lattice operations
-            continue
+        elif isinstance(node, (AppliedUndef, sp.Max, sp.Min)):
+            continue  # Max and Min are continuous (lattice operations, not sympy Functions)
         elif isinstance(node, sp.Function):
             if not isinstance(node, CONTINUOUS):
                 doubts.add(f"{type(node).__name__} is not known to be continuous")
