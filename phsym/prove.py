@@ -196,6 +196,9 @@ def prove_nonnegative(
             why = _by_sign_rules(form, strict=False)
         if why is not None:
             return Certificate(f"{_short(expr)} >= 0", "sign rules", why, data={"form": form})
+    cert = _prove_bounded_atoms(expr, strict=False, deadline=deadline)
+    if cert is not None:
+        return cert
     if variables:
         return _prove_quadratic_form(expr, variables, deadline)
     return None
@@ -217,7 +220,83 @@ def prove_positive(expr: sp.Expr, *, deadline: Deadline = NO_DEADLINE) -> Certif
             why = _by_sign_rules(form, strict=True)
         if why is not None:
             return Certificate(f"{_short(expr)} > 0", "sign rules", why, data={"form": form})
-    return None
+    return _prove_bounded_atoms(expr, strict=True, deadline=deadline)
+
+
+# bounded functions of a real argument: (function, lower, lower attained, upper, upper attained)
+_BOUNDED = (
+    (sp.sin, sp.Integer(-1), True, sp.Integer(1), True),
+    (sp.cos, sp.Integer(-1), True, sp.Integer(1), True),
+    (sp.tanh, sp.Integer(-1), False, sp.Integer(1), False),
+    (sp.erf, sp.Integer(-1), False, sp.Integer(1), False),
+    (sp.atan, -sp.pi / 2, False, sp.pi / 2, False),
+    (sp.sech, sp.Integer(0), False, sp.Integer(1), True),
+)
+_MAX_BOUNDED_ATOMS = 4
+
+
+def _prove_bounded_atoms(expr: sp.Expr, strict: bool, deadline: Deadline = NO_DEADLINE) -> Certificate | None:
+    """Prove ``expr >= 0`` (``> 0`` with ``strict``) through the ranges of bounded functions.
+
+    Every atom ``t = f(a)`` of a bounded function of a real argument (``sin``, ``cos`` in
+    [-1, 1]; ``tanh``, ``erf`` in (-1, 1); ``atan`` in (-pi/2, pi/2); ``sech`` in (0, 1]) is
+    replaced by a value that covers its range: ``t = (lo + hi v)/(1 + v)`` with a fresh
+    ``v >= 0`` (``v > 0`` where ``lo`` is not attained) covers ``[lo, hi)``, and ``t = hi``
+    where ``hi`` is attained. The atoms are treated as independent (``sin q`` and ``cos q``
+    alike), which only enlarges the set of values, so a proof for every combination of cases
+    is a proof for ``expr``. Each case is proved by the sign rules on the numerator over the
+    positive denominator ``(1 + v)^k``: ``2 + sin q`` becomes ``(3 v + 1)/(v + 1)`` and
+    ``3``; ``1 + sin q`` becomes ``2 v/(v + 1)``, which is only nonnegative.
+
+    The classic change of variable of interval root isolation (Descartes' rule on
+    ``[lo, hi]``); exact algebra, no sampling."""
+    atoms = []
+    for f, lo, lo_in, hi, hi_in in _BOUNDED:
+        for a in sorted(expr.atoms(f), key=sp.default_sort_key):
+            if a.free_symbols and _not_real_part(a.args[0], deadline) is None:
+                atoms.append((a, lo, lo_in, hi, hi_in))
+    if not atoms or len(atoms) > _MAX_BOUNDED_ATOMS or not deadline.affordable(expr):
+        return None
+    cases: list[list[tuple[sp.Expr, sp.Expr]]] = [[]]
+    for a, lo, lo_in, hi, hi_in in atoms:
+        v = sp.Dummy("v", nonnegative=True) if lo_in else sp.Dummy("v", positive=True)
+        options = [(lo + hi * v) / (1 + v)] + ([hi] if hi_in else [])
+        cases = [[*case, (a, t)] for case in cases for t in options]
+    forms = []
+    for case in cases:
+        with deadline.bounded("bounded atoms"):
+            sub = expr.xreplace(dict(case))
+            if any(sub.has(a) for a, *_ in atoms):
+                return None  # an atom inside another one's argument: not a clean substitution
+            why, form = _case_sign(sub, strict)
+        if why is None:
+            return None
+        forms.append(form)
+    names = ", ".join(str(a) for a, *_ in atoms)
+    rel = ">" if strict else ">="
+    return Certificate(
+        f"{_short(expr)} {rel} 0",
+        "bounded atoms",
+        f"{names} replaced by values covering their ranges, (lo + hi v)/(1 + v) with v >= 0 and the "
+        f"attained upper ends; {len(cases)} cases, each {rel} 0 by sign rules",
+        data={"atoms": tuple(a for a, *_ in atoms), "forms": tuple(forms)},
+    )
+
+
+def _case_sign(sub: sp.Expr, strict: bool) -> tuple[str | None, sp.Expr]:
+    """Sign rules on one case of :func:`_prove_bounded_atoms`: sympy's assumptions on the
+    numerator (expanded, then factored) over a denominator they show positive. Only sympy's
+    own rules (not :mod:`phsym.facts`): the cases are polynomials in the ``v``'s, where those
+    decide by the signs of the coefficients, and the fuller rules were slow on the many
+    cases that fail."""
+    num, den = sp.fraction(sp.together(sub))
+    if not (den == 1 or den.is_positive is True):
+        return None, sub
+    for form in (sp.expand(num), sp.factor(num)):
+        ok = form.is_positive if strict else form.is_nonnegative
+        if ok is True:
+            return "under the symbols' assumptions", form / den
+    return None, sub
 
 
 def _short(expr: sp.Expr, limit: int = 60) -> str:

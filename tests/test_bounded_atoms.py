@@ -1,0 +1,162 @@
+"""Positivity through the ranges of bounded functions (``phsym.prove._prove_bounded_atoms``).
+
+A configuration-dependent mass or damping such as ``2 + sin q`` or ``b + d + b cos q`` is never
+zero, but the sign rules alone do not show it. The rule replaces each bounded atom by a value
+that covers its range, ``t = (lo + hi v)/(1 + v)`` with ``v >= 0`` plus the attained upper end,
+and proves every case by the sign rules. Every claim below is checked against the function's
+true minimum on a grid that contains its critical points (``q = k pi/2``), and the fuzz checks
+that no false claim is proved.
+"""
+
+import numpy as np
+import pytest
+import sympy as sp
+from scipy.integrate import solve_ivp
+
+import phsym as ph
+from phsym.prove import _prove_bounded_atoms, prove_nonnegative, prove_positive, prove_psd
+
+P_, I_ = ph.Status.PROVED, ph.Status.INCONCLUSIVE
+q, q2, x = sp.symbols("q q2 x", real=True)
+b, d = sp.symbols("b d", positive=True)
+
+# q = k pi/2 (the extremes of sin and cos) and a grid between them; x on [-10, 10] with 0
+_CRIT = np.arange(-2, 3) * np.pi / 2
+
+
+def _axis(s: sp.Symbol, n: int) -> np.ndarray:
+    if s == x:
+        return np.concatenate([np.linspace(-10, 10, n), [0.0]])
+    return np.unique(np.concatenate([np.linspace(-np.pi, np.pi, n), _CRIT]))
+
+
+def _grid_min(expr: sp.Expr) -> float:
+    """The minimum of ``expr`` over a grid of its real symbols (q, q2 on [-pi, pi] with their
+    critical points k pi/2, x on [-10, 10] with 0), with b = d = 1 if they occur."""
+    expr = expr.subs({b: 1, d: 1})
+    syms = sorted(expr.free_symbols, key=str)
+    n = 4001 if len(syms) == 1 else 401
+    f = sp.lambdify(syms, expr, "numpy")
+    return float(np.min(f(*np.meshgrid(*[_axis(s, n) for s in syms], indexing="ij"))))
+
+
+@pytest.mark.parametrize(
+    "expr",
+    [
+        2 + sp.sin(q),
+        3 + 2 * sp.cos(q),
+        b + d + b * sp.cos(q),  # an inertia I0 + m e r cos q with I0 = m e r + d
+        2 + sp.sin(q) * sp.cos(q2),
+        1 + sp.tanh(x),
+        sp.pi / 2 + sp.atan(x),
+        sp.sin(q) ** 2 - sp.sin(q) + 1,  # minimum 3/4
+        2 - sp.sin(q) - sp.sin(q) ** 3 / 2,  # minimum 1/2
+        1 / (2 + sp.cos(q)),
+    ],
+)
+def test_positive_through_ranges_is_proved_and_true(expr):
+    cert = prove_positive(expr)
+    assert cert is not None and cert.method == "bounded atoms", cert
+    assert _grid_min(expr) > 0
+
+
+@pytest.mark.parametrize(
+    "expr",
+    [1 + sp.sin(q), 1 - sp.cos(q), 1 - sp.sech(x), 1 + sp.sin(q) * sp.cos(q2), (2 + sp.sin(q)) * x**2],
+)
+def test_zero_at_a_point_is_nonnegative_not_positive(expr):
+    # each reaches 0 (sin q = -1, cos q = 1, x = 0, sin q cos q2 = -1)
+    assert prove_nonnegative(expr) is not None
+    assert prove_positive(expr) is None
+    assert _grid_min(expr) == pytest.approx(0, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    "expr",
+    [
+        1 + 2 * sp.sin(q),
+        1 + sp.Rational(10001, 10000) * sp.sin(q),
+        b + d * sp.cos(q),  # needs b >= d, which the assumptions do not give
+        sp.sin(q) + sp.cos(q2) + sp.Rational(19, 10),  # -2 < -1.9
+        2 + sp.sin(sp.Symbol("z")),  # a complex argument: sin is unbounded
+    ],
+)
+def test_not_positive_is_not_proved(expr):
+    assert prove_positive(expr) is None and prove_nonnegative(expr) is None
+
+
+def test_fuzz_no_false_claim_is_proved():
+    """Random polynomials of degree <= 3 in sin q and cos q (dependent atoms, treated as
+    independent by the rule) or sin q and cos q2, small integer coefficients: every proof is
+    checked against the grid minimum, which contains the critical points of the linear cases."""
+    rng = np.random.default_rng(2026)
+    proved = 0
+    for k in range(120):
+        s, c = sp.sin(q), (sp.cos(q) if k % 2 else sp.cos(q2))
+        monos = [s, c, s**2, s * c, c**2, s**3, c**3][: rng.integers(1, 8)]
+        expr = sp.Integer(int(rng.integers(0, 6))) + sum(int(rng.integers(-2, 3)) * m for m in monos)
+        if not expr.free_symbols:
+            continue
+        low = _grid_min(expr)
+        # the rule itself (the whole provers add slow rewrites that fail on most of these)
+        if _prove_bounded_atoms(expr, strict=True) is not None:
+            proved += 1
+            assert low > 0, expr
+        if _prove_bounded_atoms(expr, strict=False) is not None:
+            assert low > -1e-12, expr
+    assert proved >= 10  # the fuzz reaches the rule
+
+
+def test_state_dependent_damping_is_proved_psd():
+    assert prove_psd(sp.Matrix([[2 + sp.cos(q), 0], [0, b]])) is not None
+    # pivot 1, then 2 + sin q - 1 = 1 + sin q >= 0
+    assert prove_psd(sp.Matrix([[2 + sp.sin(q), 1], [1, 1]])) is not None
+    assert prove_psd(sp.Matrix([[1 + 2 * sp.sin(q), 0], [0, 1]])) is None
+
+
+def test_configuration_dependent_mass_is_proved_and_energy_falls():
+    """H = p^2 / (2 (2 + sin q)) + q^2/2 with damping 1/10 on p: the denominator of H is shown
+    nonzero, so the continuity guard passes and dH/dt <= 0 is PROVED. Checked on the flow
+    (scipy, rtol 1e-10): H never rises by more than 1e-9."""
+    p = sp.Symbol("p", real=True)
+    H = p**2 / (2 * (2 + sp.sin(q))) + q**2 / 2
+    c = sp.Rational(1, 10)
+    res = ph.verify(ph.PHSystem("mass", (q, p), H, J=[[0, 1], [-1, 0]], R=[[0, 0], [0, c]]))
+    assert res.check("dH/dt <= 0").status is P_, str(res)
+    dH = sp.lambdify((q, p), [sp.diff(H, q), sp.diff(H, p)])
+    Hf = sp.lambdify((q, p), H)
+
+    def f(_t, y):
+        hq, hp = dH(*y)
+        return [hp, -hq - float(c) * hp]
+
+    sol = solve_ivp(f, (0, 30), [1.5, 2.0], rtol=1e-10, atol=1e-12, dense_output=True)
+    energy = [Hf(*sol.sol(t)) for t in np.linspace(0, 30, 3001)]
+    assert max(np.diff(energy)) < 1e-9 and energy[-1] < energy[0] - 0.5
+
+
+def test_a_network_of_agents_with_such_a_mass_is_proved():
+    p = sp.Symbol("p", real=True)
+    H = p**2 / (2 * (b + d + b * sp.cos(q))) + (1 - sp.cos(q))
+    agent = ph.PHSystem(
+        "wobbly", (q, p), H, J=[[0, 1], [-1, 0]], R=[[0, 0], [0, d]], ports={"f": [[0], [1]]}, params=(b, d)
+    )
+    z = sp.Symbol("z", real=True)
+    spring = ph.PHSystem("spring", (z,), z**2 / 2, J=[[0]], ports={"in": [[1]]})
+    net = ph.network([(0, 1), (1, 2), (2, 0)], agent, spring, "f", "in")
+    assert ph.verify(net).status is P_
+
+
+def test_certificate_names_the_atoms_and_cases():
+    cert = prove_positive(2 + sp.sin(q) * sp.cos(q2))
+    assert set(cert.data["atoms"]) == {sp.sin(q), sp.cos(q2)}
+    forms = cert.data["forms"]
+    assert len(forms) == 4  # (interval, upper end) for each of the two atoms
+    rng = np.random.default_rng(3)
+    for form in forms:
+        for _ in range(20):
+            vals = {
+                v: sp.Rational(int(rng.integers(0, 1000)), int(rng.integers(1, 100)))
+                for v in form.free_symbols
+            }
+            assert form.xreplace(vals) > 0
