@@ -354,10 +354,10 @@ class Coupling:
             )
         if not problems and G is not None:  # as_matrix records a problem whenever it returns None
             rng = np.random.default_rng(0)
-            for i, j, e in _sym.nonzero_items(G):
-                if j < i:
-                    continue
-                s = e + G[j, i]
+            # every pair with a structurally nonzero entry on either side: an entry below the
+            # diagonal whose mirror is 0 is no less a failure than one above it
+            for i, j in sorted({(min(i, j), max(i, j)) for i, j, _ in _sym.nonzero_items(G)}):
+                s = G[i, j] + G[j, i]
                 if s == 0:
                     continue
                 try:
@@ -631,9 +631,9 @@ def add_damper(
     if Dm is None:  # as_matrix records a problem whenever it returns None
         raise ModelError(["D: cannot be read as a matrix"], context=f"add_damper on {system.name!r}")
     rng = np.random.default_rng(0)
-    for i, j, e in _sym.nonzero_items(Dm):
-        if j <= i:
-            continue
+    # every off-diagonal pair with a structurally nonzero entry on either side
+    for i, j in sorted({(min(i, j), max(i, j)) for i, j, _ in _sym.nonzero_items(Dm) if i != j}):
+        e = Dm[i, j]
         try:
             z = _sym.is_zero(e - Dm[j, i], rng, deadline=Deadline.after(CONSTRUCTION_TIME_LIMIT))
         except TimeLimitError:
