@@ -32,8 +32,26 @@ class Graph:
         n = self.n_nodes
         if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
             raise GraphError(f"n_nodes must be a positive integer, found {n!r}")
-        head = tuple(int(h) for h in self.head)
-        tail = tuple(int(t) for t in self.tail)
+        try:
+            if isinstance(self.head, (str, bytes)) or isinstance(self.tail, (str, bytes)):
+                raise TypeError
+            ends = {"head": tuple(self.head), "tail": tuple(self.tail)}
+        except TypeError:
+            raise GraphError(
+                f"head and tail must be sequences of node indices, found {type(self.head).__name__} and "
+                f"{type(self.tail).__name__}"
+            ) from None
+        # node indices are integers: int(1.7) == 1 and int("1") == 1 would silently move an edge
+        bad = [
+            f"{side}[{j}] = {v!r} is not an integer node index"
+            for side, seq in ends.items()
+            for j, v in enumerate(seq)
+            if not isinstance(v, (int, np.integer)) or isinstance(v, (bool, np.bool_))
+        ]
+        if bad:
+            raise GraphError(bad[:10], context="graph")
+        head = tuple(int(h) for h in ends["head"])
+        tail = tuple(int(t) for t in ends["tail"])
         if len(head) != len(tail):
             raise GraphError(f"head has {len(head)} entries but tail has {len(tail)}")
         problems = [
