@@ -31,3 +31,36 @@ def test_damper_below_diagonal_entry_is_not_symmetric():
     two = ph.PHSystem("two", (x1, x2), (x1**2 + x2**2) / 2, sp.zeros(2), ports={"u": sp.eye(2)})
     with pytest.raises(ph.ModelError, match="D must be symmetric"):
         ph.add_damper(two, two.port("u"), [[1, 0], [5, 1]])
+
+
+@pytest.mark.parametrize(
+    ("head", "tail", "bad"),
+    [((1.7,), (0,), "head[0] = 1.7"), (("1",), (0,), "head[0] = '1'"), ((True,), (False,), "head[0] = True")],
+)
+def test_graph_refuses_non_integer_node_indices(head, tail, bad):
+    """ph.Graph converted head and tail with int(): Graph(2, (1.7,), (0,)) silently became the
+    edge 0 -> 1 (and "1", True likewise), while n_nodes = 2.0 was refused."""
+    with pytest.raises(ph.GraphError, match=r"is not an integer node index") as err:
+        ph.Graph(2, head, tail)
+    assert bad in str(err.value)
+    import numpy as np
+
+    assert ph.Graph(3, np.array([1, 2]), [0, 1]).head == (1, 2)  # numpy integers are integers
+    with pytest.raises(ph.GraphError, match="sequences of node indices"):
+        ph.Graph(2, 1, 0)
+
+
+def test_unrolled_network_takes_an_edge_list():
+    """ph.network documents an edge list of (tail, head) pairs for every call, but with
+    unrolled=True the list was read as an incidence matrix: [(0, 1), (1, 2)] gave "incidence
+    column 0 (edge 1) has 0 entries +1, 0 entries -1". Truth: the chain 0 -> 1 -> 2, the same
+    system as ph.line_incidence(3) gives (an incidence matrix as a nested list still works)."""
+    args = (mass("m"), spring("s"), "force", "in")
+    un = ph.network([(0, 1), (1, 2)], *args, unrolled=True)
+    ref = ph.network(ph.line_incidence(3), *args, unrolled=True)
+    assert un.states == ref.states and un.J == ref.J and un.hamiltonian == ref.hamiltonian
+    rows = ph.network([[-1, 0], [1, -1], [0, 1]], *args, unrolled=True)
+    assert rows.J == ref.J
+    with pytest.raises(ph.GraphError, match="neither") as err:
+        ph.network([(0, 0)], *args, unrolled=True)
+    assert "self-loop" in str(err.value)

@@ -526,6 +526,8 @@ def network(
 
         if isinstance(graph, Graph):  # as documented above; the composition takes its incidence matrix
             graph = graph.incidence()
+        elif _nested_sequence(graph):
+            graph = _incidence_or_edge_list(graph)
         return unrolled_network(graph, nodes, edges, node_port, edge_port, name)
     for label, port in (("node_port", node_port), ("edge_port", edge_port)):
         if not isinstance(port, str):
@@ -547,6 +549,35 @@ def network(
         shared=None if shared is True else tuple(shared),
     )
     return tpl.on(g, node_type=nidx, edge_type=eidx, inputs=_input_nodes(inputs, ntypes, node_port, nkeys))
+
+
+def _nested_sequence(graph: Any) -> bool:
+    """A plain sequence (a list of rows or of pairs), not a matrix, graph or string."""
+    return (
+        isinstance(graph, Sequence)
+        and not isinstance(graph, (str, bytes, sp.MatrixBase))
+        and not (hasattr(graph, "nodes") and hasattr(graph, "edges"))
+    )
+
+
+def _incidence_or_edge_list(graph: Sequence) -> sp.ImmutableMatrix:
+    """A nested sequence for ``unrolled=True``: an incidence matrix (rows; as
+    :func:`phsym.compose.network` reads it) or an edge list of ``(tail, head)`` pairs (as the
+    templated network reads it). The two never overlap: a valid incidence matrix has an entry
+    -1 in every column, and an edge list takes no negative node index; so at most one reading
+    succeeds. Neither: both readings' problems are named."""
+    from ..graphs import incidence_matrix
+
+    try:
+        return incidence_matrix(graph)
+    except GraphError as as_matrix:
+        try:
+            return _graph_of(graph)[0].incidence()
+        except (GraphError, PHSymTypeError) as as_edges:
+            raise GraphError(
+                [f"as an incidence matrix: {as_matrix}", f"as an edge list of pairs: {as_edges}"],
+                context="network: graph is neither",
+            ) from None
 
 
 def _input_nodes(spec: Any, ntypes: dict[str, PHSystem], node_port: str, nkeys: list) -> Any:
