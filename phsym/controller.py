@@ -407,6 +407,26 @@ class _Printer(C99CodePrinter):
     def _print_Exp1(self, expr):
         return self._print(sp.Float(math.e, 17))
 
+    def _print_Mod(self, expr):
+        """sympy's ``Mod(p, q)`` is floored (the sign of ``q``: ``Mod(-1, 3) = 2``), C's ``fmod``
+        truncated (the sign of ``p``: ``fmod(-1, 3) = -1``), and sympy prints one as the other:
+        an angle wrapped with ``Mod(phi + pi, 2 pi) - pi`` came out wrong for ``phi < -pi``. The
+        remainder is moved to the sign of ``q`` where the two differ."""
+        num, den = expr.args
+        r = f"{self._ns}fmod{self._get_func_suffix(real)}({self._print(num)}, {self._print(den)})"
+        q = self._print(den)
+        return f"(({r} != 0 && ({r} < 0) != ({q} < 0)) ? {r} + ({q}) : {r})"
+
+    def _print_Pow(self, expr):
+        """``x**(1/3)`` is the principal cube root (not real for ``x < 0``, as sympy evaluates the
+        law), but sympy prints it as C's real ``cbrt``: printed as ``pow``, which is NaN there
+        (the step then reports NOT_FINITE, as for ``sqrt`` of a negative number), unless ``x`` is
+        known nonnegative."""
+        if expr.exp == sp.Rational(1, 3) and expr.base.is_nonnegative is not True:
+            suffix = self._get_func_suffix(real)
+            return f"{self._ns}pow{suffix}({self._print(expr.base)}, {self._print(expr.exp)})"
+        return super()._print_Pow(expr)
+
 
 def _tanh(expr: sp.Expr) -> sp.Expr:
     """sinh(a) / cosh(a) -> tanh(a) (one call instead of two, and no overflow for large a)."""

@@ -64,3 +64,42 @@ def test_unrolled_network_takes_an_edge_list():
     with pytest.raises(ph.GraphError, match="neither") as err:
         ph.network([(0, 0)], *args, unrolled=True)
     assert "self-loop" in str(err.value)
+
+
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_controller_c_mod_is_floored_as_sympy_mod(tmp_path, real):
+    """sympy's C99 printer writes Mod(p, q) (floored: the sign of q) as C's fmod (truncated: the
+    sign of p), so the generated controller wrapped an angle wrongly: Mod(phi + pi, 2 pi) - pi
+    at phi = -3.5 gave fmod(-0.358, 2 pi) - pi = -3.5 instead of 2.78. Truth: Python's float %,
+    which is floored like sympy's Mod, and Controller.evaluate (sympy at 20 digits)."""
+    import math
+
+    phi = sp.Symbol("phi", real=True)
+    k = sp.Symbol("k", positive=True)
+    law = sp.Matrix([sp.Mod(phi + sp.pi, 2 * sp.pi) - sp.pi, sp.Mod(phi, -k)])
+    c = ph.Controller("wrap", (phi,), law=law, params=(k,))
+    lib = ph.CompiledController(ph.generate_controller_c(c, tmp_path, {k: 1.5}, prefix="wrap8"), real=real)
+    tol = 1e-12 if real == "double" else 1e-5
+    for x in (-7.0, -3.5, -1.0, 0.0, 2.0, 4.0, 10.0):
+        status, u = lib.step("wrap", lib.init("wrap"), [x], [], 0.1)
+        assert status == 0
+        want = [(x + math.pi) % (2 * math.pi) - math.pi, x % -1.5]
+        assert u == pytest.approx(want, abs=tol), x
+        assert u == pytest.approx(c.evaluate({k: 1.5}, [x], [])[0], abs=tol)
+
+
+def test_controller_c_cube_root_of_a_negative_number_is_not_real(tmp_path):
+    """x**(1/3) is the principal root (sympy: (-8)**(1/3) = 1 + sqrt(3) i, not real), but
+    the C printer wrote C's real cbrt, so the controller returned -2 and status OK where the
+    law is not real. Now NaN and NOT_FINITE, as sqrt of a negative number; cbrt is kept where
+    the base is known nonnegative."""
+    x = sp.Symbol("x", real=True)
+    assert sp.N((-8) ** sp.Rational(1, 3)).is_real is False  # the truth, sympy's own evaluation
+    c = ph.Controller("root", (x,), law=sp.Matrix([x ** sp.Rational(1, 3), sp.Abs(x) ** sp.Rational(1, 3)]))
+    gen = ph.generate_controller_c(c, tmp_path, {}, prefix="root8")
+    lib = ph.CompiledController(gen)
+    status, u = lib.step("root", lib.init("root"), [-8.0], [], 0.1)
+    assert status == ph.controller.STATUS_CODES["NOT_FINITE"]
+    assert u[1] == pytest.approx(2.0)
+    assert lib.step("root", lib.init("root"), [8.0], [], 0.1) == (0, [pytest.approx(2.0), pytest.approx(2.0)])
+    assert "cbrt(fabs(x))" in gen.source.read_text()
