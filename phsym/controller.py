@@ -22,6 +22,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+import numpy as np
 import sympy as sp
 from sympy.codegen.ast import float32, float64, real
 from sympy.printing.c import C99CodePrinter
@@ -389,12 +390,25 @@ def _numeric(values: Mapping[sp.Symbol, object], params: Sequence[sp.Symbol]) ->
     missing = [p.name for p in params if p not in values]
     if missing:
         raise ModelError(f"values: no number for the parameters {missing}")
-    out = {}
+    out, problems = {}, []
     for p in params:
-        v = sp.N(sp.sympify(values[p]), 17)
-        if not v.is_real or not v.is_finite:
-            raise ModelError(f"values: {p.name} = {values[p]!r} is not a finite real number")
+        raw = values[p]
+        try:
+            v = None if isinstance(raw, (bool, np.bool_)) else sp.N(sp.sympify(raw), 17)
+        except (sp.SympifyError, TypeError, ValueError, AttributeError):
+            v = None
+        if v is None or not v.is_real or not v.is_finite:
+            problems.append(f"values: {p.name} = {raw!r} is not a finite real number")
+            continue
+        # the law was written (and a closed loop proved) under the parameter's assumptions: a
+        # gain declared positive is not baked into the C as -1
+        flag = _sym.domain_violation(p, float(v))
+        if flag is not None:
+            problems.append(f"values: {p.name} = {raw!r} violates its assumption {flag}")
+            continue
         out[p] = sp.Float(v, 17)
+    if problems:
+        raise ModelError(problems)
     return out
 
 
@@ -549,7 +563,9 @@ def generate_controller_c(
     d.mkdir(parents=True, exist_ok=True)
     P = prefix.upper()
     bodies = []
-    dt = sp.Symbol("dt", positive=True)
+    # the sampling period: a Dummy, so that a parameter of the law named dt (a time constant,
+    # baked in as a number) is not taken for it
+    dt = sp.Dummy("dt", positive=True)
     for c in ctrls:
         nums = _numeric(values, c.params)
         bodies.append(_step_function(c, prefix, P, nums, method, dt))

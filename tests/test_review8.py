@@ -103,3 +103,33 @@ def test_controller_c_cube_root_of_a_negative_number_is_not_real(tmp_path):
     assert u[1] == pytest.approx(2.0)
     assert lib.step("root", lib.init("root"), [8.0], [], 0.1) == (0, [pytest.approx(2.0), pytest.approx(2.0)])
     assert "cbrt(fabs(x))" in gen.source.read_text()
+
+
+def test_controller_parameter_named_dt_is_not_the_sampling_period(tmp_path):
+    """A parameter of the law named dt (declared positive) was the same sympy symbol as the
+    sampling period of the discrete update, so its number replaced the run-time dt: the low-pass
+    x_c' = (q - x_c) / dt with dt = 0.5 stepped x_c to 0.5 whatever the sampling period. Truth:
+    implicit Euler by hand, x_1 = (h / 0.5) / (1 + h / 0.5) from x_0 = 0, q = 1."""
+    q, xc = sp.symbols("q x_c", real=True)
+    tau = sp.Symbol("dt", positive=True)
+    c = ph.Controller(
+        "lp", (q,), states=(xc,), law=sp.Matrix([xc]), dynamics={xc: (q - xc) / tau}, params=(tau,)
+    )
+    lib = ph.CompiledController(ph.generate_controller_c(c, tmp_path, {tau: 0.5}, prefix="lp8"))
+    for h in (0.01, 0.1):
+        s = lib.init("lp")
+        assert lib.step("lp", s, [1.0], [], h)[0] == 0
+        assert lib.state_values("lp", s)[0] == pytest.approx((h / 0.5) / (1 + h / 0.5), rel=1e-14)
+
+
+@pytest.mark.parametrize(("value", "why"), [(-1.0, "violates its assumption positive"),
+                                            (0, "violates its assumption positive"),
+                                            (True, "is not a finite real number")])  # fmt: skip
+def test_controller_values_respect_the_parameters_assumptions(tmp_path, value, why):
+    """generate_controller_c checked only that each value is a finite real: a gain declared
+    positive was baked into the C as -1 (or 0), and True raised an AttributeError."""
+    q = sp.Symbol("q", real=True)
+    k = sp.Symbol("k", positive=True)
+    c = ph.Controller("pk", (q,), law=sp.Matrix([-k * q]), params=(k,))
+    with pytest.raises(ph.ModelError, match=f"k = {value!r} {why}"):
+        ph.generate_controller_c(c, tmp_path, {k: value}, prefix="pk8")
