@@ -147,8 +147,19 @@ def reduce_nonholonomic(
         S = kernel_basis(A.T)
     else:
         S = sp.ImmutableMatrix(S)
+        if S.rows != k:
+            raise ModelError(f"S: expected {k} rows (one per coordinate), found {S.rows}")
         if sp.simplify(A.T * S) != sp.zeros(A.cols, S.cols):
             raise ModelError("S: A^T S is not zero; S must span the kernel of A^T")
+        # A^T S = 0 puts S's columns in the kernel; they must also be a basis of it, or the
+        # reduction silently adds constraints (a unicycle given S = (cos, sin, 0) loses its heading)
+        dim = k - sp.Matrix(A).rank(simplify=True)
+        rank = sp.Matrix(S).rank(simplify=True)
+        if S.cols != dim or rank != S.cols:
+            raise ModelError(
+                f"S: {S.cols} columns of rank {rank}, but ker A^T has dimension {dim}: S must be a basis "
+                "of the kernel of A^T (linearly independent columns spanning it)"
+            )
     ell = S.cols
     pr = tuple(reduced_momenta)
     if len(pr) != ell:

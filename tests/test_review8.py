@@ -133,3 +133,28 @@ def test_controller_values_respect_the_parameters_assumptions(tmp_path, value, w
     c = ph.Controller("pk", (q,), law=sp.Matrix([-k * q]), params=(k,))
     with pytest.raises(ph.ModelError, match=f"k = {value!r} {why}"):
         ph.generate_controller_c(c, tmp_path, {k: value}, prefix="pk8")
+
+
+def test_reduce_nonholonomic_refuses_an_S_that_is_not_a_kernel_basis():
+    """A user's S was checked only for A^T S = 0: S = (cos th, sin th, 0) for the unicycle
+    (A = (sin th, -cos th, 0), ker A^T of dimension 3 - 1 = 2, by hand) was accepted and the
+    reduced system silently lost its heading dynamics (theta' = 0, the torque input gone);
+    dependent columns raised sympy's NonInvertibleMatrixError instead of a ModelError."""
+    from phsym.mechanics import reduce_nonholonomic
+
+    x, y, th, px, py, pth, p1, p2 = sp.symbols("x y theta p_x p_y p_theta p1 p2", real=True)
+    m, inertia = sp.symbols("m I", positive=True)
+    J = sp.BlockMatrix([[sp.zeros(3), sp.eye(3)], [-sp.eye(3), sp.zeros(3)]]).as_explicit()
+    g = sp.Matrix([[0, 0], [0, 0], [0, 0], [sp.cos(th), 0], [sp.sin(th), 0], [0, 1]])
+    H = (px**2 + py**2) / (2 * m) + pth**2 / (2 * inertia)
+    uni = ph.PHSystem("uni", (x, y, th, px, py, pth), H, J, ports={"u": g}, params=(m, inertia))
+    A = sp.Matrix([sp.sin(th), -sp.cos(th), 0])
+    args = (uni, (x, y, th), (px, py, pth), A)
+    with pytest.raises(ph.ModelError, match="ker A\\^T has dimension 2"):
+        reduce_nonholonomic(*args, (p1,), S=sp.Matrix([sp.cos(th), sp.sin(th), 0]))
+    with pytest.raises(ph.ModelError, match="2 columns of rank 1"):
+        reduce_nonholonomic(
+            *args, (p1, p2), S=sp.Matrix([[sp.cos(th), 2 * sp.cos(th)], [sp.sin(th), 2 * sp.sin(th)], [0, 0]])
+        )
+    good = sp.Matrix([[sp.cos(th), 0], [sp.sin(th), 0], [0, 1]])
+    assert reduce_nonholonomic(*args, (p1, p2), S=good).system.n == 5
