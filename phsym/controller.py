@@ -22,6 +22,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+import numpy as np
 import sympy as sp
 from sympy.codegen.ast import float32, float64, real
 from sympy.printing.c import C99CodePrinter
@@ -389,12 +390,25 @@ def _numeric(values: Mapping[sp.Symbol, object], params: Sequence[sp.Symbol]) ->
     missing = [p.name for p in params if p not in values]
     if missing:
         raise ModelError(f"values: no number for the parameters {missing}")
-    out = {}
+    out, problems = {}, []
     for p in params:
-        v = sp.N(sp.sympify(values[p]), 17)
-        if not v.is_real or not v.is_finite:
-            raise ModelError(f"values: {p.name} = {values[p]!r} is not a finite real number")
+        raw = values[p]
+        try:
+            v = None if isinstance(raw, (bool, np.bool_)) else sp.N(sp.sympify(raw), 17)
+        except (sp.SympifyError, TypeError, ValueError, AttributeError):
+            v = None
+        if v is None or not v.is_real or not v.is_finite:
+            problems.append(f"values: {p.name} = {raw!r} is not a finite real number")
+            continue
+        # the law was written (and a closed loop proved) under the parameter's assumptions: a
+        # gain declared positive is not baked into the C as -1
+        flag = _sym.domain_violation(p, float(v))
+        if flag is not None:
+            problems.append(f"values: {p.name} = {raw!r} violates its assumption {flag}")
+            continue
         out[p] = sp.Float(v, 17)
+    if problems:
+        raise ModelError(problems)
     return out
 
 
@@ -406,6 +420,26 @@ class _Printer(C99CodePrinter):
 
     def _print_Exp1(self, expr):
         return self._print(sp.Float(math.e, 17))
+
+    def _print_Mod(self, expr):
+        """sympy's ``Mod(p, q)`` is floored (the sign of ``q``: ``Mod(-1, 3) = 2``), C's ``fmod``
+        truncated (the sign of ``p``: ``fmod(-1, 3) = -1``), and sympy prints one as the other:
+        an angle wrapped with ``Mod(phi + pi, 2 pi) - pi`` came out wrong for ``phi < -pi``. The
+        remainder is moved to the sign of ``q`` where the two differ."""
+        num, den = expr.args
+        r = f"{self._ns}fmod{self._get_func_suffix(real)}({self._print(num)}, {self._print(den)})"
+        q = self._print(den)
+        return f"(({r} != 0 && ({r} < 0) != ({q} < 0)) ? {r} + ({q}) : {r})"
+
+    def _print_Pow(self, expr):
+        """``x**(1/3)`` is the principal cube root (not real for ``x < 0``, as sympy evaluates the
+        law), but sympy prints it as C's real ``cbrt``: printed as ``pow``, which is NaN there
+        (the step then reports NOT_FINITE, as for ``sqrt`` of a negative number), unless ``x`` is
+        known nonnegative."""
+        if expr.exp == sp.Rational(1, 3) and expr.base.is_nonnegative is not True:
+            suffix = self._get_func_suffix(real)
+            return f"{self._ns}pow{suffix}({self._print(expr.base)}, {self._print(expr.exp)})"
+        return super()._print_Pow(expr)
 
 
 def _tanh(expr: sp.Expr) -> sp.Expr:
@@ -529,7 +563,9 @@ def generate_controller_c(
     d.mkdir(parents=True, exist_ok=True)
     P = prefix.upper()
     bodies = []
-    dt = sp.Symbol("dt", positive=True)
+    # the sampling period: a Dummy, so that a parameter of the law named dt (a time constant,
+    # baked in as a number) is not taken for it
+    dt = sp.Dummy("dt", positive=True)
     for c in ctrls:
         nums = _numeric(values, c.params)
         bodies.append(_step_function(c, prefix, P, nums, method, dt))
