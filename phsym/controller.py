@@ -319,11 +319,15 @@ class ExactLinear(Discretisation):
         rows = []
         for i in range(A.rows):
             a = A[i, i]
-            if a == 0:
-                rows.append(x[i] + dt * b[i])
+            held = x[i] + dt * b[i]
+            e = sp.exp(a * dt)
+            exact = e * x[i] + (e - 1) / a * b[i] if a != 0 else held
+            if a == 0 or a.is_zero is False:
+                rows.append(exact)
             else:
-                e = sp.exp(a * dt)
-                rows.append(e * x[i] + (e - 1) / a * b[i])
+                # a rate that a parameter value can make 0 (a real gain k = 0): the limit
+                # dt b there, not (exp(0) - 1)/0 = NaN
+                rows.append(sp.Piecewise((held, sp.Eq(a, 0)), (exact, True)))
         return sp.Matrix(rows)
 
 

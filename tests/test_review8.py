@@ -1,5 +1,6 @@
 """Regression tests of review 8 (a user's own agents and couplings, end to end)."""
 
+import numpy as np
 import pytest
 import sympy as sp
 
@@ -158,3 +159,22 @@ def test_reduce_nonholonomic_refuses_an_S_that_is_not_a_kernel_basis():
         )
     good = sp.Matrix([[sp.cos(th), 0], [sp.sin(th), 0], [0, 1]])
     assert reduce_nonholonomic(*args, (p1, p2), S=good).system.n == 5
+
+
+def test_exact_linear_rate_that_a_real_parameter_makes_zero(tmp_path):
+    """Review 8, left open and fixed after: ExactLinear's update (exp(a dt) - 1)/a b with a real
+    gain a given the value 0 was printed as (exp(0) - 1)/0: NaN, every step NOT_FINITE. Truth:
+    the limit x + dt b (x_c' = q with a = 0), and the exact formula where a != 0."""
+    q, xc = sp.symbols("q x_c", real=True)
+    a = sp.Symbol("a", real=True)
+    c = ph.Controller("el", (q,), states=(xc,), law=sp.Matrix([xc]), dynamics={xc: a * xc + q}, params=(a,))
+    for value, h in ((0.0, 0.1), (-2.0, 0.1)):
+        gen = ph.generate_controller_c(
+            c, tmp_path / str(value), {a: value}, prefix="el8", method=ph.ExactLinear()
+        )
+        lib = ph.CompiledController(gen)
+        s = lib.init("el")
+        assert lib.step("el", s, [1.0], [], h)[0] == 0  # one step from x_c = 0
+        x1 = lib.state_values("el", s)[0]
+        want = h if value == 0 else (np.exp(value * h) - 1) / value  # from x_c = 0, q = 1 held
+        assert x1 == pytest.approx(want, rel=1e-13)
