@@ -529,6 +529,9 @@ class OutputFile:
 
     def _check(self) -> None:
         path, text = self.path, self.text
+        if ".git" in path.parts or ".git" in Path(os.path.realpath(path)).parts:
+            # a file there (.git/hooks/pre-commit, .git/config) is read or run by git
+            raise OutputDirError(f"--out {text!r}: inside a .git directory")
         if os.path.islink(path):
             raise OutputDirError(f"--out {text!r}: a symbolic link; give the real path")
         if path.is_dir():
