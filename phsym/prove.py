@@ -196,7 +196,9 @@ def prove_nonnegative(
             why = _by_sign_rules(form, strict=False)
         if why is not None:
             return Certificate(f"{_short(expr)} >= 0", "sign rules", why, data={"form": form})
-    cert = _prove_bounded_atoms(expr, strict=False, deadline=deadline)
+    cert = _prove_univariate(expr, strict=False, deadline=deadline) or _prove_bounded_atoms(
+        expr, strict=False, deadline=deadline
+    )
     if cert is not None:
         return cert
     if variables:
@@ -220,7 +222,82 @@ def prove_positive(expr: sp.Expr, *, deadline: Deadline = NO_DEADLINE) -> Certif
             why = _by_sign_rules(form, strict=True)
         if why is not None:
             return Certificate(f"{_short(expr)} > 0", "sign rules", why, data={"form": form})
-    return _prove_bounded_atoms(expr, strict=True, deadline=deadline)
+    return _prove_univariate(expr, strict=True, deadline=deadline) or _prove_bounded_atoms(
+        expr, strict=True, deadline=deadline
+    )
+
+
+def _univariate_sign(expr: sp.Expr, strict: bool) -> str | None:
+    """Decide ``expr >= 0`` (``> 0``) exactly for a polynomial with rational coefficients in
+    one real symbol, on the symbol's domain (the reals, ``[0, oo)`` or ``(0, oo)``; a negative
+    symbol is mirrored). Sturm's theorem (sympy's ``count_roots``, distinct roots): ``P > 0``
+    on an interval iff ``P`` has no root in it and is positive at one point of it; ``P >= 0``
+    iff its odd-multiplicity part ``c O`` (``P = c O S^2``, from the square-free
+    factorisation) has no root inside it and is positive at one point. None: not decided
+    (not such a polynomial, or the claim is false)."""
+    syms = expr.free_symbols
+    if len(syms) != 1:
+        return None
+    (x,) = syms
+    if x.is_real is not True:
+        return None
+    if x.is_negative is True or x.is_nonpositive is True:
+        u = sp.Dummy("u", positive=x.is_negative is True, nonnegative=True)
+        return _univariate_sign(expr.xreplace({x: -u}), strict)
+    try:
+        P = sp.Poly(expr, x, domain=sp.QQ)
+    except (sp.PolynomialError, sp.polys.polyerrors.BasePolynomialError, TypeError, ValueError):
+        return None
+    half = x.is_nonnegative is True  # [0, oo), or (0, oo) if x is positive
+    point = 1 if half else 0
+
+    def roots(F: sp.Poly, interior: bool) -> int:
+        if not half:
+            return F.count_roots()
+        n = F.count_roots(0, None)
+        at0 = F.eval(0) == 0
+        return n - (1 if at0 and (interior or x.is_positive is True) else 0)
+
+    if P.degree() < 1:
+        c = P.LC() if not P.is_zero else sp.Integer(0)
+        return "a constant" if (c > 0 or (not strict and c == 0)) else None
+    if strict:
+        if roots(P, interior=False) == 0 and P.eval(point) > 0:
+            return "a polynomial in one variable with no root in its domain (Sturm), positive at a point"
+        return None
+    c, factors = P.sqf_list()
+    odd = sp.Poly(c, x, domain=sp.QQ)
+    for f, k in factors:
+        if k % 2:
+            odd = odd * f
+    if odd.degree() < 1:
+        return "c S^2 with c > 0 (square-free factorisation)" if odd.LC() > 0 else None
+    if roots(odd, interior=True) == 0 and odd.eval(point) > 0:
+        return (
+            "its odd-multiplicity factors have no root inside its domain (Sturm) and are positive at a point"
+        )
+    return None
+
+
+def _prove_univariate(expr: sp.Expr, strict: bool, deadline: Deadline = NO_DEADLINE) -> Certificate | None:
+    """:func:`_univariate_sign` on ``expr``, or on the numerator of ``expr`` over a
+    denominator it proves positive: exact root counting, no sampling."""
+    if len(expr.free_symbols) != 1 or not deadline.affordable(expr):
+        return None
+    with deadline.bounded("Sturm"):
+        why = _univariate_sign(expr, strict)
+        if why is None:
+            num, den = sp.fraction(sp.together(expr))
+            if den != 1 and (den.is_positive is True or _univariate_sign(den, strict=True) is not None):
+                if num.is_number:
+                    why = "a constant" if (num > 0 or (not strict and num == 0)) else None
+                else:
+                    why = _univariate_sign(num, strict)
+                why = None if why is None else f"numerator: {why}; denominator positive"
+    if why is None:
+        return None
+    rel = ">" if strict else ">="
+    return Certificate(f"{_short(expr)} {rel} 0", "Sturm", why)
 
 
 # bounded functions of a real argument: (function, lower, lower attained, upper, upper attained)
@@ -278,7 +355,8 @@ def _prove_bounded_atoms(expr: sp.Expr, strict: bool, deadline: Deadline = NO_DE
         f"{_short(expr)} {rel} 0",
         "bounded atoms",
         f"{names} replaced by values covering their ranges, (lo + hi v)/(1 + v) with v >= 0 and the "
-        f"attained upper ends; {len(cases)} cases, each {rel} 0 by sign rules",
+        f"attained upper ends; {len(cases)} cases, each {rel} 0 by sign rules (or, for one atom, root "
+        "counting)",
         data={"atoms": tuple(a for a, *_ in atoms), "forms": tuple(forms)},
     )
 
@@ -296,6 +374,9 @@ def _case_sign(sub: sp.Expr, strict: bool) -> tuple[str | None, sp.Expr]:
         ok = form.is_positive if strict else form.is_nonnegative
         if ok is True:
             return "under the symbols' assumptions", form / den
+    why = _univariate_sign(sp.expand(num), strict)  # one atom, numeric coefficients: exact
+    if why is not None:
+        return why, num / den
     return None, sub
 
 

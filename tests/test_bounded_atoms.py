@@ -8,13 +8,14 @@ true minimum on a grid that contains its critical points (``q = k pi/2``), and t
 that no false claim is proved.
 """
 
+import mpmath as mp
 import numpy as np
 import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
 import phsym as ph
-from phsym.prove import _prove_bounded_atoms, prove_nonnegative, prove_positive, prove_psd
+from phsym.prove import _prove_bounded_atoms, _univariate_sign, prove_nonnegative, prove_positive, prove_psd
 
 P_, I_ = ph.Status.PROVED, ph.Status.INCONCLUSIVE
 q, q2, x = sp.symbols("q q2 x", real=True)
@@ -160,3 +161,77 @@ def test_certificate_names_the_atoms_and_cases():
                 for v in form.free_symbols
             }
             assert form.xreplace(vals) > 0
+
+
+# ---------------------------------------------------------------------------
+# polynomials in one variable: exact root counting (Sturm), phsym.prove._univariate_sign
+
+
+def _true_min(coeffs: list[int], domain: str) -> mp.mpf:
+    """The minimum of the polynomial (coefficients highest first) over its domain ("real",
+    "nonnegative", "positive"), at 50 digits: over the real critical points (mpmath's roots of
+    P'), the end 0 of a half-line and two far points. A double root gives a value ~1e-50. On
+    (0, oo) the end 0 is not in the domain: there the value just right of 0 has the sign of
+    the lowest nonzero coefficient, and a 0 at the end with that sign positive counts as
+    positive (returned as +1e-10, above the test's thresholds)."""
+    mp.mp.dps = 50
+    deg = len(coeffs) - 1
+    dcoeffs = [c * (deg - i) for i, c in enumerate(coeffs[:-1])]
+    while dcoeffs and dcoeffs[0] == 0:
+        dcoeffs = dcoeffs[1:]
+    pts = [mp.mpf(-1e6), mp.mpf(1e6)]
+    if len(dcoeffs) > 1:
+        pts += [r.real for r in mp.polyroots(dcoeffs, maxsteps=200, extraprec=200) if abs(r.imag) < 1e-30]
+    if domain == "real":
+        return min(mp.polyval(coeffs, t) for t in [*pts, mp.mpf(0)])
+    if domain == "nonnegative":
+        return min(mp.polyval(coeffs, t) for t in [*pts, mp.mpf(0)] if t >= 0)
+    inner = [mp.polyval(coeffs, t) for t in pts if t > mp.mpf("1e-40")]
+    lowest = next(c for c in reversed(coeffs) if c != 0)
+    edge = mp.mpf(coeffs[-1]) if coeffs[-1] != 0 else (mp.mpf("1e-10") if lowest > 0 else mp.mpf(-1))
+    return min([*inner, edge])
+
+
+def test_univariate_polynomials_are_decided_by_root_counting():
+    q = sp.Symbol("q", real=True)
+    assert prove_positive(q**2 - q + 1).method == "Sturm"  # minimum 3/4: no sign rule sees it
+    assert prove_positive(1 / (q**2 - q + 1)).method == "Sturm"
+    assert prove_positive(q**2 - 2 * q + 1) is None  # (q - 1)^2: 0 at q = 1
+    assert prove_nonnegative((q - 1) ** 2 * (q + 2)) is None  # negative below -2
+    y = sp.Symbol("y", positive=True)
+    assert prove_positive(y**3 - y + 1) is not None  # minimum 1 - 2/(3 sqrt 3) at y = 1/sqrt 3
+    assert prove_positive(y**2 - y + sp.Rational(1, 4)) is None  # (y - 1/2)^2
+
+
+@pytest.mark.parametrize("domain", ["real", "nonnegative", "positive"])
+def test_fuzz_univariate_no_false_claim_is_proved(domain):
+    """Random polynomials of degree <= 4 with coefficients in [-3, 3], as squares times factors
+    too (double roots, roots at 0): every claim the rule proves is checked against the true
+    minimum at 50 digits (critical points from mpmath)."""
+    x = sp.Symbol("x", **{domain: True})
+    rng = np.random.default_rng({"real": 1, "nonnegative": 2, "positive": 3}[domain])
+    proved = refused = 0
+    for k in range(150):
+        if k % 3 == 0:  # a square times a linear or constant factor: double roots
+            a, b2, c = (int(rng.integers(-3, 4)) for _ in range(3))
+            expr = sp.expand((x - a) ** 2 * (b2 * x + c) if k % 2 else (a * x - b2) ** 2 + c)
+        else:
+            expr = sum(int(rng.integers(-3, 4)) * x**j for j in range(int(rng.integers(1, 5)) + 1))
+        if not sp.sympify(expr).free_symbols:
+            continue
+        coeffs = [int(c) for c in sp.Poly(expr, x).all_coeffs()]
+        low = _true_min(coeffs, domain)
+        strict = _univariate_sign(sp.sympify(expr), strict=True)
+        weak = _univariate_sign(sp.sympify(expr), strict=False)
+        if strict is not None:
+            proved += 1
+            assert low > mp.mpf("1e-20"), (expr, low)
+        if weak is not None:
+            assert low > -mp.mpf("1e-20"), (expr, low)
+        else:
+            refused += 1
+        if low > mp.mpf("1e-20"):  # the rule is exact: a true claim is proved
+            assert strict is not None, (expr, low)
+        if low >= 0 or abs(low) < mp.mpf("1e-40"):
+            assert weak is not None, (expr, low)
+    assert proved >= 15 and refused >= 15

@@ -156,14 +156,14 @@ def test_energies_with_denominators_not_shown_nonzero_are_not_proved():
     """A pole of H (1/(q - 1), tan q) is refused like a jump: with a vector field bounded at the
     pole (x' = 1 against H = 1/(x - 1)) a solution passes it and H(x(t)) goes from -oo to +oo.
     A denominator that is never zero but not shown so by sympy's facts or the sign rules (a
-    mass q^2 - q + 1 >= 3/4, which needs a completed square) leaves the claim INCONCLUSIVE too,
-    with the reason."""
+    mass exp(q) - q >= 1, which needs exp(q) >= 1 + q) leaves the claim INCONCLUSIVE too, with
+    the reason."""
     c = sp.Rational(1, 10)
-    for H in (p**2 / (2 * (q**2 - q + 1)) + q**2 / 2, H2 + sp.tan(q)):
+    for H in (p**2 / (2 * (sp.exp(q) - q)) + q**2 / 2, H2 + sp.tan(q)):
         res = ph.verify(ph.PHSystem("pole", (q, p), H, J=J2, R=[[c, 0], [0, c]]))
         assert res.check("dH/dt <= 0").status is I_, str(res)
-    res = ph.verify(ph.PHSystem("mass", (q, p), p**2 / (2 * (q**2 - q + 1)), J=J2, R=[[c, 0], [0, c]]))
-    assert "denominator 2*q**2 - 2*q + 2 is not shown nonzero" in res.check("dH/dt <= 0").reason
+    res = ph.verify(ph.PHSystem("mass", (q, p), p**2 / (2 * (sp.exp(q) - q)), J=J2, R=[[c, 0], [0, c]]))
+    assert "is not shown nonzero" in res.check("dH/dt <= 0").reason
 
 
 def test_denominators_shown_nonzero_and_continuous_functions_are_still_proved():
