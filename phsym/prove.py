@@ -242,7 +242,8 @@ def _univariate_sign(expr: sp.Expr, strict: bool) -> str | None:
     if x.is_real is not True:
         return None
     if x.is_negative is True or x.is_nonpositive is True:
-        u = sp.Dummy("u", positive=x.is_negative is True, nonnegative=True)
+        # x = -u with u > 0 (x negative) or u >= 0 (x nonpositive)
+        u = sp.Dummy("u", positive=True) if x.is_negative is True else sp.Dummy("u", nonnegative=True)
         return _univariate_sign(expr.xreplace({x: -u}), strict)
     try:
         P = sp.Poly(expr, x, domain=sp.QQ)

@@ -201,15 +201,25 @@ def test_univariate_polynomials_are_decided_by_root_counting():
     y = sp.Symbol("y", positive=True)
     assert prove_positive(y**3 - y + 1) is not None  # minimum 1 - 2/(3 sqrt 3) at y = 1/sqrt 3
     assert prove_positive(y**2 - y + sp.Rational(1, 4)) is None  # (y - 1/2)^2
+    # negative and nonpositive variables are mirrored (x = -u); a nonpositive one recursed
+    # without end before (u was declared "not positive and nonnegative", i.e. nonpositive)
+    n, m = sp.Symbol("n", negative=True), sp.Symbol("m", nonpositive=True)
+    assert _univariate_sign(n**2 + n + 1, strict=True) is not None
+    assert _univariate_sign(-(n**3), strict=True) is not None and _univariate_sign(n, strict=False) is None
+    assert _univariate_sign(m**2 - m, strict=False) is not None  # m (m - 1) >= 0 for m <= 0
+    assert _univariate_sign(m**2 - m, strict=True) is None  # 0 at m = 0
+    assert _univariate_sign(-m + m**3, strict=False) is None  # m (m^2 - 1) < 0 on (-1, 0)
 
 
-@pytest.mark.parametrize("domain", ["real", "nonnegative", "positive"])
+@pytest.mark.parametrize("domain", ["real", "nonnegative", "positive", "negative", "nonpositive"])
 def test_fuzz_univariate_no_false_claim_is_proved(domain):
     """Random polynomials of degree <= 4 with coefficients in [-3, 3], as squares times factors
     too (double roots, roots at 0): every claim the rule proves is checked against the true
     minimum at 50 digits (critical points from mpmath)."""
     x = sp.Symbol("x", **{domain: True})
-    rng = np.random.default_rng({"real": 1, "nonnegative": 2, "positive": 3}[domain])
+    rng = np.random.default_rng(
+        {"real": 1, "nonnegative": 2, "positive": 3, "negative": 4, "nonpositive": 5}[domain]
+    )
     proved = refused = 0
     for k in range(150):
         if k % 3 == 0:  # a square times a linear or constant factor: double roots
@@ -220,7 +230,10 @@ def test_fuzz_univariate_no_false_claim_is_proved(domain):
         if not sp.sympify(expr).free_symbols:
             continue
         coeffs = [int(c) for c in sp.Poly(expr, x).all_coeffs()]
-        low = _true_min(coeffs, domain)
+        if domain in ("negative", "nonpositive"):  # P(x) on x < 0 is P(-u) on u > 0
+            deg = len(coeffs) - 1
+            coeffs = [c * (-1) ** (deg - i) for i, c in enumerate(coeffs)]
+        low = _true_min(coeffs, {"negative": "positive", "nonpositive": "nonnegative"}.get(domain, domain))
         strict = _univariate_sign(sp.sympify(expr), strict=True)
         weak = _univariate_sign(sp.sympify(expr), strict=False)
         if strict is not None:
