@@ -246,7 +246,9 @@ def _prove_bounded_atoms(expr: sp.Expr, strict: bool, deadline: Deadline = NO_DE
     alike), which only enlarges the set of values, so a proof for every combination of cases
     is a proof for ``expr``. Each case is proved by the sign rules on the numerator over the
     positive denominator ``(1 + v)^k``: ``2 + sin q`` becomes ``(3 v + 1)/(v + 1)`` and
-    ``3``; ``1 + sin q`` becomes ``2 v/(v + 1)``, which is only nonnegative.
+    ``3``; ``1 + sin q`` becomes ``2 v/(v + 1)``, which is only nonnegative. An argument not
+    shown finite wherever defined (an ``extended_real`` symbol, ``oo*q``) reaches the open
+    ends (``tanh(oo) = 1``, ``atan(oo) = pi/2``), which are then attained.
 
     The classic change of variable of interval root isolation (Descartes' rule on
     ``[lo, hi]``); exact algebra, no sampling."""
@@ -254,7 +256,10 @@ def _prove_bounded_atoms(expr: sp.Expr, strict: bool, deadline: Deadline = NO_DE
     for f, lo, lo_in, hi, hi_in in _BOUNDED:
         for a in sorted(expr.atoms(f), key=sp.default_sort_key):
             if a.free_symbols and _not_real_part(a.args[0], deadline) is None:
-                atoms.append((a, lo, lo_in, hi, hi_in))
+                # an argument that may be +-oo (an extended real symbol, oo * q) reaches the
+                # open ends: tanh(oo) = 1, atan(oo) = pi/2, sech(oo) = 0
+                finite = _finite_where_defined(a.args[0])
+                atoms.append((a, lo, lo_in or not finite, hi, hi_in or not finite))
     if not atoms or len(atoms) > _MAX_BOUNDED_ATOMS or not deadline.affordable(expr):
         return None
     cases: list[list[tuple[sp.Expr, sp.Expr]]] = [[]]
@@ -281,6 +286,23 @@ def _prove_bounded_atoms(expr: sp.Expr, strict: bool, deadline: Deadline = NO_DE
         f"attained upper ends; {len(cases)} cases, each {rel} 0 by sign rules",
         data={"atoms": tuple(a for a, *_ in atoms), "forms": tuple(forms)},
     )
+
+
+def _finite_where_defined(e: sp.Expr) -> bool:
+    """``e`` is finite wherever it is defined: built from finite numbers and symbols declared
+    finite (real, integer, positive, ... imply it; ``extended_real`` does not) by sums,
+    products, powers and the functions of ``_REAL_FUNCTIONS``, ``log``, ``re``, ``im`` and
+    ``Piecewise`` branches, which are finite at finite arguments except at poles (``zoo``, not a
+    value). ``False`` when not shown: ``oo * q`` is ``oo`` at ``q = 1``."""
+    if e.is_finite is True:
+        return True
+    if e.is_Atom:
+        return False  # oo, -oo, zoo, nan, or a symbol not declared finite
+    if isinstance(e, sp.Piecewise):
+        return all(_finite_where_defined(b) for b, _ in e.args)
+    if e.is_Add or e.is_Mul or e.is_Pow or isinstance(e, (sp.log, sp.re, sp.im, *_REAL_FUNCTIONS)):
+        return all(_finite_where_defined(a) for a in e.args)
+    return False
 
 
 def _case_sign(sub: sp.Expr, strict: bool) -> tuple[str | None, sp.Expr]:

@@ -160,3 +160,24 @@ def test_certificate_names_the_atoms_and_cases():
                 for v in form.free_symbols
             }
             assert form.xreplace(vals) > 0
+
+
+_QE = sp.Symbol("qe", extended_real=True)  # may be +-oo
+
+
+@pytest.mark.parametrize(
+    ("expr", "zero_at"),
+    [
+        (1 - sp.tanh(_QE), {_QE: sp.oo}),  # tanh(oo) = 1
+        (sp.pi / 2 - sp.atan(_QE), {_QE: sp.oo}),  # atan(oo) = pi/2
+        (1 + sp.erf(_QE), {_QE: -sp.oo}),  # erf(-oo) = -1
+        (1 - sp.tanh(sp.oo * (sp.Rational(1, 10**6) - q**2)), {q: 0}),  # tanh(oo) = 1 for |q| < 1/1000
+    ],
+)
+def test_an_argument_that_may_be_infinite_reaches_the_open_ends(expr, zero_at):
+    # adversarial review 9: each was PROVED > 0 by the rule (the first three by prove_positive;
+    # in the last, the screen's three samples happen to miss |q| < 1/1000)
+    assert expr.subs(zero_at) == 0
+    assert _prove_bounded_atoms(expr, strict=True) is None
+    assert prove_positive(expr) is None
+    assert _prove_bounded_atoms(expr, strict=False) is not None  # >= 0 on the closed range
