@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import ctypes
 import heapq
+from array import array
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,11 @@ class BlockPlan:
     nfac : doubles of the factor values
     dest : where each Jacobian entry goes in the factor values
     blocks, fill : off-diagonal block pairs of the Jacobian's pattern, and pairs added by fill
+    exact : the factors are those of the whole matrix; False if the elimination needed more Schur
+        updates than ``max_updates`` and the rest of it kept the pattern (an incomplete block LU:
+        no fill after that point, its updates dropped), which only a Newton iteration that tests
+        its own convergence may use
+    updates : the block Schur updates of one factorisation (``ut.size``)
     """
 
     order: np.ndarray
@@ -62,13 +68,71 @@ class BlockPlan:
     blocks: int
     fill: int
     nfac: int
+    exact: bool = True
+    updates: int = 0
+
+
+def _eliminate(
+    nv: int, pairs: tuple[list[int], list[int]], kd: list[int], max_updates: int | None, fill_from: int | None
+) -> tuple[list[int] | None, list[list[int]] | None, int, int]:
+    """Minimum-degree elimination of the block graph with the off-diagonal ``pairs`` (each
+    direction): (order, later neighbours per position, fill pairs, Schur updates). ``fill_from``:
+    only the pivots of that kind add fill. ``(None, None, fill, updates)`` as soon as the updates
+    pass ``max_updates``."""
+    adj: list[set[int]] = [set() for _ in range(nv)]
+    for a, b in zip(*pairs, strict=True):
+        adj[a].add(b)
+        adj[b].add(a)
+    # minimum degree counted in blocks, with lazy heap entries. (Counted in states, a ring's
+    # 5-state nodes would go before its 4-state edges: 16 % fewer factor values, but without
+    # pivoting across blocks the solve lost 3 digits at c = 10 on the formation ring.)
+    sdeg = [len(adj[v]) for v in range(nv)]
+    heap = [(sdeg[v], kd[v], v) for v in range(nv)]
+    heapq.heapify(heap)
+    done = [False] * nv
+    order: list[int] = []
+    later: list[list[int]] = []
+    fill = updates = 0
+    while heap:
+        deg, _, v = heapq.heappop(heap)
+        if done[v] or deg != sdeg[v]:
+            continue
+        done[v] = True
+        nb = adj[v]
+        order.append(v)
+        later.append(list(nb))
+        updates += len(nb) ** 2
+        if max_updates is not None and updates > max_updates:
+            return None, None, fill // 2, updates
+        grow = fill_from is None or kd[v] == fill_from
+        for u in nb:
+            au = adj[u]
+            au.discard(v)
+            new = [w for w in nb if w != u and w not in au] if grow else []
+            au.update(new)
+            sdeg[u] = len(au)
+            fill += len(new)
+            heapq.heappush(heap, (sdeg[u], kd[u], u))
+        adj[v] = set()
+    return order, later, fill // 2, updates
 
 
 def block_plan(
-    dims: np.ndarray, offsets: np.ndarray, kinds: np.ndarray, rows: np.ndarray, cols: np.ndarray
+    dims: np.ndarray,
+    offsets: np.ndarray,
+    kinds: np.ndarray,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    max_updates: int | None = None,
 ) -> BlockPlan:
     """The plan for a matrix whose entries ``(rows[e], cols[e])`` (state indices; duplicates
     allowed) lie in the blocks of vertices with ``dims`` states from ``offsets``.
+
+    A graph without small separators (a random regular graph, a small world) fills in: its
+    Schur updates grow like the cube of its size (3.7 million at 1,000 nodes of a random
+    3-regular graph, 270 million at 4,000), which no memory holds at 10,000. With
+    ``max_updates``, the elimination stops adding fill once its updates would pass that
+    number, and the plan is an incomplete block LU (``exact=False``).
 
     Examples
     --------
@@ -113,41 +177,18 @@ def block_plan(
     ukeys, rinv = np.unique(key[starts], return_inverse=True)
     inv = np.repeat(rinv.reshape(-1), np.diff(np.concatenate((starts, [key.size]))))
     off_keys = ukeys[ukeys // nv != ukeys % nv]
-    adj: list[set[int]] = [set() for _ in range(nv)]
-    for a, b in zip((off_keys // nv).tolist(), (off_keys % nv).tolist(), strict=True):
-        adj[a].add(b)
-        adj[b].add(a)
-    blocks = sum(len(s) for s in adj) // 2
-    # minimum degree counted in blocks, with lazy heap entries. (Counted in states, a ring's
-    # 5-state nodes would go before its 4-state edges: 16 % fewer factor values, but without
-    # pivoting across blocks the solve lost 3 digits at c = 10 on the formation ring.)
-    dl = [1] * nv
-    sdeg = [sum(dl[w] for w in adj[v]) for v in range(nv)]
-    heap = [(sdeg[v], int(kd[v]), v) for v in range(nv)]
-    heapq.heapify(heap)
-    done = np.zeros(nv, dtype=bool)
-    order: list[int] = []
-    later: list[list[int]] = []
-    fill = 0
-    while heap:
-        deg, _, v = heapq.heappop(heap)
-        if done[v] or deg != sdeg[v]:
-            continue
-        done[v] = True
-        nb = adj[v]
-        order.append(v)
-        later.append(list(nb))
-        for u in nb:
-            au = adj[u]
-            au.discard(v)
-            sdeg[u] -= dl[v]
-            new = [w for w in nb if w != u and w not in au]
-            au.update(new)
-            sdeg[u] += sum(dl[w] for w in new)
-            fill += len(new)
-            heapq.heappush(heap, (sdeg[u], int(kd[u]), u))
-        adj[v] = set()
-    fill //= 2
+    pairs = ((off_keys // nv).tolist(), (off_keys % nv).tolist())
+    lo, hi = np.minimum(off_keys // nv, off_keys % nv), np.maximum(off_keys // nv, off_keys % nv)
+    blocks = int(np.unique(lo * nv + hi).size)  # adjacent pairs, either direction
+    kinds_l = [int(k) for k in kd]
+    order, later, fill, updates = _eliminate(nv, pairs, kinds_l, max_updates, fill_from=None)
+    exact = order is not None
+    if not exact:
+        # an incomplete block LU: fill only from eliminating a vertex of the lower kind (the
+        # edges: their Schur complement onto the nodes, the graph Laplacian's pattern, is
+        # exact), none from the nodes; the updates outside the pattern are dropped
+        order, later, fill, updates = _eliminate(nv, pairs, kinds_l, None, fill_from=min(kinds_l))
+    assert order is not None and later is not None
     pos = np.empty(nv, dtype=np.int64)
     pos[np.asarray(order, dtype=np.int64)] = np.arange(nv)
     # storage: per pivot its diagonal block, then (j, k) and (k, j) for every later neighbour j
@@ -176,16 +217,17 @@ def block_plan(
             off += dk * dw
         nptr[k + 1] = len(npos_l)
     uptr = np.zeros(nv + 1, dtype=np.int64)
-    ua_l: list[int] = []
-    ub_l: list[int] = []
-    ut_l: list[int] = []
+    ua_l, ub_l, ut_l = array("q"), array("q"), array("q")  # 8 bytes an entry, not a Python int's 36
     for k in range(nv):
         base, nbs = int(nptr[k]), later[k]
         for ia, wa in enumerate(nbs):
             for ib, wb in enumerate(nbs):
+                t = boff.get((wa, wb))
+                if t is None:  # only in an incomplete plan: a fill block it does not keep
+                    continue
                 ua_l.append(base + ia)
                 ub_l.append(base + ib)
-                ut_l.append(boff[(wa, wb)])
+                ut_l.append(t)
         uptr[k + 1] = len(ut_l)
     # every Jacobian entry's place: block offset + local row + local column * block rows (every
     # pair of the pattern is stored: a diagonal block, or a neighbour's, which elimination keeps)
@@ -220,4 +262,6 @@ def block_plan(
         blocks=blocks,
         fill=fill,
         nfac=off,
+        exact=exact,
+        updates=len(ut_l),
     )

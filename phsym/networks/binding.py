@@ -58,6 +58,10 @@ class _CPlan(ctypes.Structure):
 
 
 _PLANS = ContentLRU(8)
+# Schur updates of one exact factorisation beyond which the plan is an incomplete block LU (a 2-D
+# grid of 10,000 nodes takes 15 million, a ring of 100,000 0.8 million; a random 3-regular graph
+# of 10,000 would take billions, and the plan alone filled 20 GB of memory before this limit)
+MAX_EXACT_UPDATES = 20_000_000
 """Elimination plans by (template digest, graph, element types): the symbolic factorisation is
 done once per graph and types (its arrays are read-only, shared by every binding)."""
 
@@ -406,11 +410,27 @@ class CNetwork:
 
         def make() -> BlockPlan:
             try:
-                return block_plan(*self.vertex_layout(), *self.jacobian_pattern)
+                return block_plan(
+                    *self.vertex_layout(), *self.jacobian_pattern, max_updates=MAX_EXACT_UPDATES
+                )
             except ValueError as exc:  # e.g. a block of more than 64 states
                 raise ExportError(f"network {self.network.name!r}: {exc}") from exc
 
         return _PLANS.get_or_make(self._key, make)
+
+    def _exact_plan(self, what: str) -> BlockPlan:
+        """The block plan, refused for ``what`` if it is an incomplete block LU (only the BDF's
+        Newton iteration, which tests its own convergence, may use one)."""
+        P = self.block_plan
+        if not P.exact:
+            raise ExportError(
+                f"network {self.network.name!r}: {what} needs the exact Newton solve, but this graph "
+                f"fills in beyond {MAX_EXACT_UPDATES:,} block Schur updates per factorisation (a graph "
+                "without small separators: a random regular graph, a small world); the plan is an "
+                "incomplete block LU, which integrator='c_bdf' can use (its Newton iteration converges "
+                "more slowly, at the same accuracy), or use integrator='cvodes'"
+            )
+        return P
 
     @cached_property
     def _cplan(self) -> _CPlan:
@@ -427,6 +447,7 @@ class CNetwork:
 
     def newton_solve(self, x, p, c: float, b) -> np.ndarray:
         """``(I - c df/dx(x)) v = b`` by the exact structured block LU (for tests and checks)."""
+        self._exact_plan("newton_solve")
         r, _ = self.jacobian_pattern
         jac, xv, pv = np.zeros(r.size), self._x(x), self._pv(p)
         st = self._fn["jac_values"](*self._g(), self._p(xv), self._p(pv), self._p(jac), self._work)
@@ -469,7 +490,7 @@ class CNetwork:
         if not isinstance(jac_reuse, (int, np.integer)) or isinstance(jac_reuse, bool) or jac_reuse < 1:
             raise ExportError(f"jac_reuse: expected a positive integer, found {jac_reuse!r}")
         x, pv = self._x(x0).copy(), self._pv(p)
-        P = self.block_plan
+        P = self._exact_plan("the Rosenbrock method with the exact Jacobian (c_rosenbrock_exact)")
         jac, lu = np.zeros(max(1, P.dest.size)), np.zeros(max(1, P.nvals))
         piv = np.zeros(max(1, self._n), dtype=np.intc)
         traj = np.zeros((tt.size, self._n))
@@ -617,7 +638,7 @@ class CNetwork:
             self._fn["simulate_dg"] = fn
         n = self._n
         x, pv = self._x(x0).copy(), self._pv(p)
-        P = self.block_plan
+        P = self._exact_plan("the discrete gradient's Newton solve")
         jac, lu = np.zeros(max(1, P.dest.size)), np.zeros(max(1, P.nvals))
         piv = np.zeros(max(1, n), dtype=np.intc)
         traj = np.zeros((nsteps // stride + 1, n))
