@@ -56,6 +56,10 @@ DEFAULT_TIME_LIMIT = 10.0  # seconds per check (verify, verify_dynamics, verify_
 _RETRY = 0.05  # s: the alarm repeats after the deadline until the guarded call has stopped
 _MAX_NODES = 1500  # off the main thread: skip expensive rewrites of larger expressions
 _MAX_DEGREE = 64  # ... or of expressions with a larger integer in an exponent / exp argument
+# ... and no Sturm sequence (root counting) of a polynomial of a higher degree or with longer
+# coefficients: its cost grows steeply with both (degree 32 with 117-bit coefficients: seconds)
+_MAX_STURM_DEGREE = 24
+_MAX_STURM_BITS = 128
 
 
 class TimeLimitError(TimeoutError):
@@ -129,6 +133,18 @@ class Deadline:
         if self.end is None or _alarms_available():
             return True
         return _cheap(expr)
+
+    def affordable_sturm(self, degree: float, bits: int = 0) -> bool:
+        """May the real roots of a polynomial of ``degree`` with coefficients of up to ``bits``
+        bits be counted (a Sturm sequence, which no alarm may interrupt off the main thread)?
+
+        Always, without a limit or where alarms interrupt calls; otherwise only for a small
+        degree and short coefficients (a degree-302 polynomial of a few nodes, which
+        :meth:`affordable` admits, ran for minutes past a 3 s limit in a thread).
+        """
+        if self.end is None or _alarms_available():
+            return True
+        return degree <= _MAX_STURM_DEGREE and bits <= _MAX_STURM_BITS
 
 
 NO_DEADLINE = Deadline(None)

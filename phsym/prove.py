@@ -227,14 +227,15 @@ def prove_positive(expr: sp.Expr, *, deadline: Deadline = NO_DEADLINE) -> Certif
     )
 
 
-def _univariate_sign(expr: sp.Expr, strict: bool) -> str | None:
+def _univariate_sign(expr: sp.Expr, strict: bool, deadline: Deadline = NO_DEADLINE) -> str | None:
     """Decide ``expr >= 0`` (``> 0``) exactly for a polynomial with rational coefficients in
     one real symbol, on the symbol's domain (the reals, ``[0, oo)`` or ``(0, oo)``; a negative
     symbol is mirrored). Sturm's theorem (sympy's ``count_roots``, distinct roots): ``P > 0``
     on an interval iff ``P`` has no root in it and is positive at one point of it; ``P >= 0``
     iff its odd-multiplicity part ``c O`` (``P = c O S^2``, from the square-free
     factorisation) has no root inside it and is positive at one point. None: not decided
-    (not such a polynomial, or the claim is false)."""
+    (not such a polynomial, or the claim is false, or, where ``deadline`` cannot interrupt a
+    call, too large to count roots in time: :meth:`~phsym._deadline.Deadline.affordable_sturm`)."""
     syms = expr.free_symbols
     if len(syms) != 1:
         return None
@@ -244,10 +245,15 @@ def _univariate_sign(expr: sp.Expr, strict: bool) -> str | None:
     if x.is_negative is True or x.is_nonpositive is True:
         # x = -u with u > 0 (x negative) or u >= 0 (x nonpositive)
         u = sp.Dummy("u", positive=True) if x.is_negative is True else sp.Dummy("u", nonnegative=True)
-        return _univariate_sign(expr.xreplace({x: -u}), strict)
+        return _univariate_sign(expr.xreplace({x: -u}), strict, deadline)
+    if not deadline.affordable_sturm(_degree_bound(expr, x)):
+        return None  # before expanding: ((x**60 + 1)**3 + 1)**3 is a few nodes
     try:
         P = sp.Poly(expr, x, domain=sp.QQ)
     except (sp.PolynomialError, sp.polys.polyerrors.BasePolynomialError, TypeError, ValueError):
+        return None
+    bits = max((max(abs(c.numerator), c.denominator).bit_length() for c in P.rep.to_list()), default=0)
+    if not deadline.affordable_sturm(P.degree(), bits):
         return None
     half = x.is_nonnegative is True  # [0, oo), or (0, oo) if x is positive
     point = 1 if half else 0
@@ -280,20 +286,39 @@ def _univariate_sign(expr: sp.Expr, strict: bool) -> str | None:
     return None
 
 
+def _degree_bound(expr: sp.Expr, x: sp.Symbol) -> float:
+    """An upper bound on the degree in ``x`` of ``expr`` as a polynomial, without expanding it
+    (``inf`` where it is not visibly one)."""
+    if expr == x:
+        return 1
+    if not expr.has(x):
+        return 0
+    if expr.is_Add:
+        return max(_degree_bound(a, x) for a in expr.args)
+    if expr.is_Mul:
+        return sum(_degree_bound(a, x) for a in expr.args)
+    if expr.is_Pow and expr.exp.is_Integer and expr.exp >= 0:
+        return _degree_bound(expr.base, x) * int(expr.exp)
+    return float("inf")
+
+
 def _prove_univariate(expr: sp.Expr, strict: bool, deadline: Deadline = NO_DEADLINE) -> Certificate | None:
     """:func:`_univariate_sign` on ``expr``, or on the numerator of ``expr`` over a
     denominator it proves positive: exact root counting, no sampling."""
     if len(expr.free_symbols) != 1 or not deadline.affordable(expr):
         return None
     with deadline.bounded("Sturm"):
-        why = _univariate_sign(expr, strict)
+        why = _univariate_sign(expr, strict, deadline)
         if why is None:
             num, den = sp.fraction(sp.together(expr))
-            if den != 1 and (den.is_positive is True or _univariate_sign(den, strict=True) is not None):
-                if num.is_number:
-                    why = "a constant" if (num > 0 or (not strict and num == 0)) else None
+            if den != 1 and (
+                den.is_positive is True or _univariate_sign(den, strict=True, deadline=deadline) is not None
+            ):
+                if num.is_number:  # sympy's own sign of a number (``num > 0`` can raise TypeError)
+                    ok = num.is_positive is True or (not strict and num.is_zero is True)
+                    why = "a constant" if ok else None
                 else:
-                    why = _univariate_sign(num, strict)
+                    why = _univariate_sign(num, strict, deadline)
                 why = None if why is None else f"numerator: {why}; denominator positive"
     if why is None:
         return None
@@ -346,7 +371,7 @@ def _prove_bounded_atoms(expr: sp.Expr, strict: bool, deadline: Deadline = NO_DE
             sub = expr.xreplace(dict(case))
             if any(sub.has(a) for a, *_ in atoms):
                 return None  # an atom inside another one's argument: not a clean substitution
-            why, form = _case_sign(sub, strict)
+            why, form = _case_sign(sub, strict, deadline)
         if why is None:
             return None
         forms.append(form)
@@ -362,7 +387,7 @@ def _prove_bounded_atoms(expr: sp.Expr, strict: bool, deadline: Deadline = NO_DE
     )
 
 
-def _case_sign(sub: sp.Expr, strict: bool) -> tuple[str | None, sp.Expr]:
+def _case_sign(sub: sp.Expr, strict: bool, deadline: Deadline = NO_DEADLINE) -> tuple[str | None, sp.Expr]:
     """Sign rules on one case of :func:`_prove_bounded_atoms`: sympy's assumptions on the
     numerator (expanded, then factored) over a denominator they show positive. Only sympy's
     own rules (not :mod:`phsym.facts`): the cases are polynomials in the ``v``'s, where those
@@ -375,7 +400,7 @@ def _case_sign(sub: sp.Expr, strict: bool) -> tuple[str | None, sp.Expr]:
         ok = form.is_positive if strict else form.is_nonnegative
         if ok is True:
             return "under the symbols' assumptions", form / den
-    why = _univariate_sign(sp.expand(num), strict)  # one atom, numeric coefficients: exact
+    why = _univariate_sign(sp.expand(num), strict, deadline)  # one atom, numeric coefficients: exact
     if why is not None:
         return why, num / den
     return None, sub

@@ -248,3 +248,39 @@ def test_fuzz_univariate_no_false_claim_is_proved(domain):
         if low >= 0 or abs(low) < mp.mpf("1e-40"):
             assert weak is not None, (expr, low)
     assert proved >= 15 and refused >= 15
+
+
+def test_univariate_constant_numerator_of_undecidable_sign_is_not_a_crash():
+    """A numerator that is a number sympy cannot compare with 0 (here exactly 0, written as a
+    sum of cosines) over a positive denominator: ``num > 0`` raised TypeError (review 10)."""
+    q = sp.Symbol("q", real=True)
+    zero = sp.cos(2 * sp.pi / 7) + sp.cos(4 * sp.pi / 7) + sp.cos(6 * sp.pi / 7) + sp.Rational(1, 2)
+    assert prove_positive(zero / (q**2 + 1)) is None
+    assert prove_nonnegative(zero / (q**2 - q + 1)) is None  # true, but not decided: no crash
+    assert prove_positive((zero + 1) / (q**2 - q + 1)).method == "Sturm"
+
+
+def test_univariate_root_counting_keeps_a_deadline_off_the_main_thread():
+    """Off the main thread no alarm interrupts a call: a polynomial of degree 302 in a few
+    nodes (which ``Deadline.affordable`` admits) counted its roots for minutes past a 3 s
+    limit (review 10). There the rule is refused above a small degree or long coefficients."""
+    import threading
+
+    from phsym._deadline import Deadline
+    from phsym.prove import _prove_univariate
+
+    q = sp.Symbol("q", real=True)
+    big = (q**60 - q**7 + 2) ** 3 * (q**61 + q + 5) ** 2 + 3
+    wide = sp.Mul(*[q**8 + (2**100 + k) * q**k - 3**70 for k in range(1, 5)]) + 1
+    out: dict[str, object] = {}
+
+    def run() -> None:
+        out["big"] = _prove_univariate(big, strict=True, deadline=Deadline.after(3))
+        out["wide"] = _prove_univariate(wide, strict=False, deadline=Deadline.after(3))
+        out["small"] = _prove_univariate(q**2 - q + 1, strict=True, deadline=Deadline.after(3))
+
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    th.join(30)
+    assert not th.is_alive()
+    assert out["big"] is None and out["wide"] is None and out["small"] is not None
