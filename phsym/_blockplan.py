@@ -45,9 +45,9 @@ class BlockPlan:
     dest : where each Jacobian entry goes in the factor values
     blocks, fill : off-diagonal block pairs of the Jacobian's pattern, and pairs added by fill
     exact : the factors are those of the whole matrix; False if the elimination needed more Schur
-        updates than ``max_updates`` and the rest of it kept the pattern (an incomplete block LU:
-        no fill after that point, its updates dropped), which only a Newton iteration that tests
-        its own convergence may use
+        updates than ``max_updates``, and the plan was made again as an incomplete block LU (fill
+        only from the pivots of the lowest kind, none if all are of one kind; the updates outside
+        that pattern dropped), which only a Newton iteration that tests its own convergence may use
     updates : the block Schur updates of one factorisation (``ut.size``)
     """
 
@@ -73,12 +73,16 @@ class BlockPlan:
 
 
 def _eliminate(
-    nv: int, pairs: tuple[list[int], list[int]], kd: list[int], max_updates: int | None, fill_from: int | None
+    nv: int,
+    pairs: tuple[list[int], list[int]],
+    kd: list[int],
+    max_updates: int | None,
+    fill_from: frozenset[int] | None,
 ) -> tuple[list[int] | None, list[list[int]] | None, int, int]:
     """Minimum-degree elimination of the block graph with the off-diagonal ``pairs`` (each
     direction): (order, later neighbours per position, fill pairs, Schur updates). ``fill_from``:
-    only the pivots of that kind add fill. ``(None, None, fill, updates)`` as soon as the updates
-    pass ``max_updates``."""
+    only the pivots of those kinds add fill (``None``: every pivot; empty: none).
+    ``(None, None, fill, updates)`` as soon as the updates pass ``max_updates``."""
     adj: list[set[int]] = [set() for _ in range(nv)]
     for a, b in zip(*pairs, strict=True):
         adj[a].add(b)
@@ -104,7 +108,7 @@ def _eliminate(
         updates += len(nb) ** 2
         if max_updates is not None and updates > max_updates:
             return None, None, fill // 2, updates
-        grow = fill_from is None or kd[v] == fill_from
+        grow = fill_from is None or kd[v] in fill_from
         for u in nb:
             au = adj[u]
             au.discard(v)
@@ -131,8 +135,8 @@ def block_plan(
     A graph without small separators (a random regular graph, a small world) fills in: its
     Schur updates grow like the cube of its size (3.7 million at 1,000 nodes of a random
     3-regular graph, 270 million at 4,000), which no memory holds at 10,000. With
-    ``max_updates``, the elimination stops adding fill once its updates would pass that
-    number, and the plan is an incomplete block LU (``exact=False``).
+    ``max_updates``, an elimination whose updates would pass that number is made again as an
+    incomplete block LU (``exact=False``): fill only from the edges, none from the nodes.
 
     Examples
     --------
@@ -186,8 +190,12 @@ def block_plan(
     if not exact:
         # an incomplete block LU: fill only from eliminating a vertex of the lower kind (the
         # edges: their Schur complement onto the nodes, the graph Laplacian's pattern, is
-        # exact), none from the nodes; the updates outside the pattern are dropped
-        order, later, fill, updates = _eliminate(nv, pairs, kinds_l, None, fill_from=min(kinds_l))
+        # exact), none from the nodes; the updates outside the pattern are dropped. Vertices of
+        # one kind only (edges without states: the nodes are coupled directly) take no fill at
+        # all, a block ILU(0): their fill is the exact elimination's, which passed the budget
+        lowest = min(kinds_l)
+        grow = frozenset((lowest,)) if max(kinds_l) > lowest else frozenset()
+        order, later, fill, updates = _eliminate(nv, pairs, kinds_l, None, fill_from=grow)
     assert order is not None and later is not None
     pos = np.empty(nv, dtype=np.int64)
     pos[np.asarray(order, dtype=np.int64)] = np.arange(nv)

@@ -79,3 +79,46 @@ def test_c_bdf_on_an_incomplete_plan_matches_cvodes(monkeypatch):
             ph.simulate(net, x0, t, params=params, integrator=integrator)
     with pytest.raises(ph.ExportError, match="newton_solve needs the exact Newton solve"):
         lib.newton_solve(x0, params, 0.1, np.ones(net.n))
+
+
+def _node_pattern(G: nx.Graph):
+    """Scalar nodes coupled directly (the edges have no states, so every vertex is a node)."""
+    N = G.number_of_nodes()
+    rows, cols = list(range(N)), list(range(N))
+    for a, b in G.edges():
+        rows += [a, b]
+        cols += [b, a]
+    return np.ones(N, int), np.arange(N), np.ones(N, int), np.array(rows), np.array(cols)
+
+
+def test_an_incomplete_plan_of_nodes_only_takes_no_fill():
+    """Review 11: with stateless edges every vertex is a node, so "fill from the lowest kind"
+    was fill from every pivot: the incomplete plan was the exact elimination again (the same
+    fill and updates, without the budget: the memory the budget is there to bound), only
+    labelled inexact. It is a block ILU(0) now."""
+    G = nx.random_regular_graph(3, 200, seed=3)
+    exact = block_plan(*_node_pattern(G))
+    cut = block_plan(*_node_pattern(G), max_updates=500)
+    assert exact.exact and exact.fill > 1000 and not cut.exact
+    assert cut.fill == 0 and cut.updates <= 4 * G.number_of_nodes() and cut.nfac < exact.nfac / 4
+
+
+def test_c_bdf_on_a_node_only_incomplete_plan_matches_cvodes(monkeypatch):
+    """The block ILU(0) of a network with stateless (damper) edges as c_bdf's Newton matrix."""
+    q, p, yh, yt = sp.symbols("q p yh yt", real=True)
+    m, b = sp.symbols("m b", positive=True)
+    node = ph.NodeKernel((q, p), (sp.Symbol("a", real=True),), [p / m, sp.Symbol("a", real=True) - q],
+                         [p / m], hamiltonian=p**2 / (2 * m) + q**2 / 2)  # fmt: skip
+    damper = ph.EdgeKernel((), (yh,), (yt,), [], [-b * (yh - yt)], [b * (yh - yt)])
+    t = ph.NetworkTemplate("rr_damped", node, damper, (m, b))
+    monkeypatch.setattr(binding, "MAX_EXACT_UPDATES", 300)
+    net = t.on(ph.Graph.from_networkx(nx.random_regular_graph(3, 50, seed=13)))
+    params = {"m": 1.0, "b": 20.0}
+    lib = ph.load_network(net)
+    P = lib.block_plan
+    assert not P.exact and P.fill == 0
+    x0 = np.random.default_rng(1).normal(size=net.n) * 0.5
+    tt = np.linspace(0, 2, 5)
+    ref = ph.simulate(net, x0, tt, params=params, integrator=ph.Cvodes(rtol=1e-11, atol=1e-13))
+    got = ph.simulate(net, x0, tt, params=params, integrator=ph.CBDF(rtol=1e-9, atol=1e-12))
+    assert np.abs(got.x - ref.x).max() < 1e-6
