@@ -428,7 +428,8 @@ class CNetwork:
                 f"fills in beyond {MAX_EXACT_UPDATES:,} block Schur updates per factorisation (a graph "
                 "without small separators: a random regular graph, a small world); the plan is an "
                 "incomplete block LU, which integrator='c_bdf' can use (its Newton iteration converges "
-                "more slowly, at the same accuracy), or use integrator='cvodes'"
+                "more slowly, at the same accuracy; cvodes's sparse LU fills in the same way: 41 s on "
+                "a random 3-regular graph of 2,000 nodes where c_bdf takes 1.6 s)"
             )
         return P
 
