@@ -122,3 +122,12 @@ def test_c_bdf_on_a_node_only_incomplete_plan_matches_cvodes(monkeypatch):
     ref = ph.simulate(net, x0, tt, params=params, integrator=ph.Cvodes(rtol=1e-11, atol=1e-13))
     got = ph.simulate(net, x0, tt, params=params, integrator=ph.CBDF(rtol=1e-9, atol=1e-12))
     assert np.abs(got.x - ref.x).max() < 1e-6
+
+
+def test_a_changed_budget_makes_its_own_plan(monkeypatch):
+    """Review 11: the plan cache was keyed on the graph and types only, so a budget changed after
+    a first plan got the cached one back."""
+    net, _ = _rr_network(30, seed=23)
+    assert ph.load_network(net).block_plan.exact
+    monkeypatch.setattr(binding, "MAX_EXACT_UPDATES", 50)
+    assert not ph.load_network(net).block_plan.exact

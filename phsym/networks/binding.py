@@ -410,13 +410,12 @@ class CNetwork:
 
         def make() -> BlockPlan:
             try:
-                return block_plan(
-                    *self.vertex_layout(), *self.jacobian_pattern, max_updates=MAX_EXACT_UPDATES
-                )
+                return block_plan(*self.vertex_layout(), *self.jacobian_pattern, max_updates=budget)
             except ValueError as exc:  # e.g. a block of more than 64 states
                 raise ExportError(f"network {self.network.name!r}: {exc}") from exc
 
-        return _PLANS.get_or_make(self._key, make)
+        budget = MAX_EXACT_UPDATES  # in the key: a changed budget makes its own plan
+        return _PLANS.get_or_make((*self._key, budget), make)
 
     def _exact_plan(self, what: str) -> BlockPlan:
         """The block plan, refused for ``what`` if it is an incomplete block LU (only the BDF's
