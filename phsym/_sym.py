@@ -208,6 +208,13 @@ def nonzero_items(mat: sp.MatrixBase) -> list[tuple[int, int, sp.Expr]]:
     return [(i, j, e) for (i, j), e in sorted(mat.todok().items()) if e != 0]
 
 
+def mirror_pairs(mat: sp.MatrixBase) -> list[tuple[int, int]]:
+    """The pairs ``(i, j)``, ``i <= j``, with a structurally nonzero entry at ``(i, j)`` or
+    ``(j, i)``: the only pairs a symmetry or skew-symmetry check can find failing (an entry
+    below the diagonal whose mirror is 0 fails as much as one above it)."""
+    return sorted({(min(i, j), max(i, j)) for i, j, _ in nonzero_items(mat)})
+
+
 def free_symbols(items: Iterable[sp.Basic]) -> set[sp.Symbol]:
     out: set[sp.Symbol] = set()
     for it in items:

@@ -354,9 +354,7 @@ class Coupling:
             )
         if not problems and G is not None:  # as_matrix records a problem whenever it returns None
             rng = np.random.default_rng(0)
-            # every pair with a structurally nonzero entry on either side: an entry below the
-            # diagonal whose mirror is 0 is no less a failure than one above it
-            for i, j in sorted({(min(i, j), max(i, j)) for i, j, _ in _sym.nonzero_items(G)}):
+            for i, j in _sym.mirror_pairs(G):
                 s = G[i, j] + G[j, i]
                 if s == 0:
                     continue
@@ -631,8 +629,7 @@ def add_damper(
     if Dm is None:  # as_matrix records a problem whenever it returns None
         raise ModelError(["D: cannot be read as a matrix"], context=f"add_damper on {system.name!r}")
     rng = np.random.default_rng(0)
-    # every off-diagonal pair with a structurally nonzero entry on either side
-    for i, j in sorted({(min(i, j), max(i, j)) for i, j, _ in _sym.nonzero_items(Dm) if i != j}):
+    for i, j in ((i, j) for i, j in _sym.mirror_pairs(Dm) if i != j):
         e = Dm[i, j]
         try:
             z = _sym.is_zero(e - Dm[j, i], rng, deadline=Deadline.after(CONSTRUCTION_TIME_LIMIT))

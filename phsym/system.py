@@ -420,7 +420,7 @@ def _check_pairs(
     if M is None:
         return
     op = "+" if sign > 0 else "-"
-    pairs = sorted({(min(i, j), max(i, j)) for i, j, _ in _sym.nonzero_items(M)})
+    pairs = _sym.mirror_pairs(M)
     for i, j in pairs:
         if sign < 0 and i == j:
             continue

@@ -145,7 +145,7 @@ def _entrywise_until(M: sp.MatrixBase, label: str, sign: int, claim: str, deadli
     op = "+" if sign > 0 else "-"
     unknown = []
     # only pairs with a structurally nonzero entry can fail
-    pairs = sorted({(min(i, j), max(i, j)) for i, j, _ in _sym.nonzero_items(M)})
+    pairs = _sym.mirror_pairs(M)
     for i, j in pairs:
         if sign < 0 and i == j:
             continue
