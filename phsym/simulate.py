@@ -360,7 +360,10 @@ class CBDF:
     graph and element types (each node and edge a block of its type's state count), a numeric
     block LU per Newton matrix (no fill on trees and stars; a ring gets one
     row of fill blocks). The Jacobian is re-evaluated only when Newton fails with an old one,
-    the factors are kept while h / alpha changes by less than 30 %. Networks only.
+    the factors are kept while h / alpha changes by less than 30 %. The steps are shortened
+    to end at the last time of ``t`` only: the output times a step passes are interpolated
+    by that step's BDF polynomial (dense output, as CVODE's and ``scipy.integrate.BDF``'s), so
+    a fine output grid costs no extra steps. Networks only.
 
     Examples
     --------

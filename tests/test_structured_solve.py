@@ -134,6 +134,28 @@ def test_adaptive_exact_solvers_meet_their_tolerance(integ, cache):
     assert errs[1] < errs[0] / 30, errs
 
 
+def test_c_bdf_interpolates_a_fine_output_grid(cache):
+    """Dense output: the steps end at the last output time only, the times they pass are
+    interpolated by the step's BDF polynomial. 400 output times cost no extra step (they were
+    each stepped to: 400+ steps where the run takes ~240 at rtol 1e-5), the final state is that of the run
+    with two output times to the bit, and every interpolated state is within the tolerance
+    test's bound (100 rtol) of the closed form expm(A t) x0, falling with rtol."""
+    net, x0, p = _chain()
+    lib = ph.load_network(net, cache_dir=cache)
+    fine = np.linspace(0.0, 2.0, 401)
+    want = np.array([_exact(lib, x0, p, tk) for tk in fine])
+    errs = []
+    for rtol in (1e-5, 1e-8):
+        integ = ph.CBDF(rtol, rtol * 1e-3, cache)
+        two = ph.simulate(net, x0, [0.0, 2.0], params=p, integrator=integ)
+        res = ph.simulate(net, x0, fine, params=p, integrator=integ)
+        assert res.stats["steps"] == two.stats["steps"] < fine.size - 1, (res.stats, two.stats)
+        assert np.array_equal(res.x[-1], two.x[-1])
+        errs.append(np.abs(res.x - want).max())
+        assert errs[-1] < 100 * rtol, errs
+    assert errs[1] < errs[0] / 30, errs
+
+
 def test_c_bdf_on_the_triangle_matches_cvodes(cache):
     """Section IV triangle, 20 s (law (24)): c_bdf against CVODES at rtol 1e-12."""
     sc = section_iv.scenario("triangle")

@@ -1747,6 +1747,26 @@ static double bdf_update(double *restrict yn, double *restrict d, const double *
     return sqrt(acc / (double)n);
 }
 
+/* the BDF's interpolating polynomial of the last accepted step (order k, step h, ending at t_n)
+ * at s = (t - t_n) / h in [-1, 0]: y = D_0 + sum_j D_j prod_{m<j} (s + m) / (m + 1) (the
+ * backward-difference form through y_n, ..., y_{n-k}; scipy's BdfDenseOutput, CVODE's CVodeGetDky
+ * likewise). Exactly D_0 at s = 0. */
+static void bdf_dense(const double *restrict D, long n, int order, double s, double *restrict y) {
+    double c[BDF_MAX_ORDER + 1], pr = 1.0;
+    long i;
+    int j;
+    c[0] = 1.0;
+    for (j = 1; j <= order; ++j) {
+        pr *= (s + (double)(j - 1)) / (double)j;
+        c[j] = pr;
+    }
+    for (i = 0; i < n; ++i) {
+        double v = D[i];
+        for (j = 1; j <= order; ++j) v += c[j] * D[j * n + i];
+        y[i] = v;
+    }
+}
+
 static double rms(const double *v, const double *sc, long n) {
     double s = 0.0;
     long i;
@@ -1826,12 +1846,13 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
     if ((st = jacobian(x, p, jac, 0.0, &L, head, tail))) return st;
     if (stats) stats[3]++;
     jac_current = 1;
-    for (k = 1; k < nt; ++k) {
-        const double tb = tout[k];
+    k = 1; /* the next output time: passed by a step, it is interpolated (not stepped to) */
+    {
+        const double tb = tout[nt - 1]; /* steps are shortened to end here only */
         while (t < tb) {
-            double t_new = t, h, c = 0.0, err = 0.0, safety = 0.9;
+            double t_new = t, h = 0.0, c = 0.0, err = 0.0, safety = 0.9;
             double min_step = 10.0 * (nextafter(t, INFINITY) - t);
-            int accepted = 0, converged = 0, n_iter = 0, rejects = 0, select;
+            int accepted = 0, converged = 0, n_iter = 0, rejects = 0, select, step_order;
             if (h_abs < min_step) {
                 bdf_change(&pend, order, min_step / h_abs);
                 h_abs = min_step;
@@ -1934,6 +1955,7 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
             /* D^{j+1} y_n = D^j y_n - D^j y_{n-1}; d = D^{k+1} y_n, in one pass; with the norms of
              * the order selection when it is due (scaled by the new state, yn) */
             select = n_equal >= order + 1;
+            step_order = order;
             {
                 double nrm[2] = {0.0, 0.0};
                 bdf_accept(D, d, yn, n, order, select, order > 1 ? econst[order - 1] : 0.0,
@@ -1963,11 +1985,18 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
                     n_equal = 0;
                 }
             }
+            /* the output times this step passed, from D of the step (the selection's change of
+             * order and step is pending, not yet applied to D); the last is D_0 exactly */
+            for (; traj && k < nt && tout[k] <= t; ++k) {
+                double *row = traj + k * n;
+                if (tout[k] == t)
+                    for (i = 0; i < n; ++i) row[i] = D[i];
+                else
+                    bdf_dense(D, n, step_order, (tout[k] - t) / h, row);
+                if (!finite_vec(row, n)) return FORMATION_24_NONFINITE;
+            }
         }
-        for (i = 0; i < n; ++i) x[i] = D[i];
-        if (traj)
-            for (i = 0; i < n; ++i) traj[k * n + i] = x[i];
-        if (!finite_vec(x, n)) return FORMATION_24_NONFINITE;
     }
-    return FORMATION_24_OK;
+    for (i = 0; i < n; ++i) x[i] = D[i];
+    return finite_vec(x, n) ? FORMATION_24_OK : FORMATION_24_NONFINITE;
 }
