@@ -509,7 +509,13 @@ def _not_real_part(expr: sp.Expr, deadline: Deadline = NO_DEADLINE) -> sp.Expr |
     (:func:`prove_nonnegative`); ``log`` of a nonnegative argument; the real functions
     above (``exp``, ``sin``, ``tanh``, ``atan``, ``Abs``, ...) of real arguments;
     ``re``/``im``; ``Piecewise`` of real branches. "Where defined": poles (``1/q`` at
-    ``q = 0``, ``log 0``) are not values, so they do not count against realness."""
+    ``q = 0``, ``log 0``) are not values, so they do not count against realness. A symbol not
+    known finite (``extended_real``: it may be +-oo) is not real: the sign rules would take
+    limits there (sympy 1.14 has ``sech(q) > 0`` and ``exp(-q) > 0`` for an extended-real /
+    extended-positive ``q``, 0 at ``q = oo``)."""
+    infinite = _sym.sort_symbols(s for s in expr.free_symbols if s.is_finite is not True)
+    if infinite:
+        return infinite[0]
     with deadline.bounded("assumptions"):
         known = expr.is_extended_real
     if known is True:
@@ -611,6 +617,12 @@ def check_real(
                     evidence={"entry": label, "value": val},
                 )
             syms = _sym.names(bad.free_symbols) or "its symbols"
+            if bad.is_Symbol and bad.is_extended_real is True:
+                unknown.append(
+                    f"{label} = {_short(e)}: {bad} may be +-oo (declared extended-real, not finite): "
+                    f"the proofs are about finite values; declare {bad} with real=True (or positive=True)"
+                )
+                continue
             unknown.append(
                 f"{label} = {_short(e)}: {_short(bad)} not proved real (declare {syms} with "
                 "assumptions that make it real, e.g. positive=True or nonnegative=True)"

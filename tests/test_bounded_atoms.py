@@ -15,7 +15,15 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 
 import phsym as ph
-from phsym.prove import _prove_bounded_atoms, _univariate_sign, prove_nonnegative, prove_positive, prove_psd
+from phsym import Status
+from phsym.prove import (
+    _prove_bounded_atoms,
+    _univariate_sign,
+    check_nonnegative,
+    prove_nonnegative,
+    prove_positive,
+    prove_psd,
+)
 
 P_, I_ = ph.Status.PROVED, ph.Status.INCONCLUSIVE
 q, q2, x = sp.symbols("q q2 x", real=True)
@@ -181,7 +189,33 @@ def test_an_argument_that_may_be_infinite_reaches_the_open_ends(expr, zero_at):
     assert expr.subs(zero_at) == 0
     assert _prove_bounded_atoms(expr, strict=True) is None
     assert prove_positive(expr) is None
-    assert _prove_bounded_atoms(expr, strict=False) is not None  # >= 0 on the closed range
+    if all(s.is_finite for s in expr.free_symbols):
+        assert _prove_bounded_atoms(expr, strict=False) is not None  # >= 0 on the closed range
+    else:  # an extended-real symbol is not real (below): no proof of either kind
+        assert _prove_bounded_atoms(expr, strict=False) is None
+
+
+_QP = sp.Symbol("qp", extended_positive=True)  # may be +oo
+
+
+@pytest.mark.parametrize(
+    ("expr", "zero_at"),
+    [
+        (sp.sech(_QE), {_QE: sp.oo}),
+        (1 / sp.cosh(_QE), {_QE: sp.oo}),
+        (sp.exp(-_QP), {_QP: sp.oo}),
+    ],
+)
+def test_a_symbol_that_may_be_infinite_is_not_real(expr, zero_at):
+    # sympy 1.14 itself says expr.is_positive (review 9's leftover): its sign rules take limits
+    # at +-oo, where each is 0. The proofs are about finite values: such a symbol is refused,
+    # named, with what to declare instead.
+    assert expr.subs(zero_at) == 0 and expr.is_positive is True
+    assert prove_positive(expr) is None and prove_nonnegative(expr) is None
+    r = check_nonnegative(expr, "e >= 0")
+    assert r.status is Status.INCONCLUSIVE
+    (sym,) = zero_at
+    assert f"{sym} may be +-oo" in r.reason and "real=True" in r.reason
 
 
 # ---------------------------------------------------------------------------
