@@ -11,7 +11,10 @@ The template then exports to CasADi and C at any N with code whose size does not
 
 - a template made by :func:`ph_template` (and still exactly what it made, checked like a
   derivation) is proved from the two types' own proofs, once each, plus the fact that the
-  ``(B kron I)`` interconnection is skew for every incidence matrix ``B``;
+  ``(B kron I)`` interconnection is skew for every incidence matrix ``B``; what it takes of
+  a type is its dissipation inequality ``dH/dt <= y^T u`` (a type whose ``R >= 0`` is refuted
+  while that inequality is proved, ``R`` indefinite only where ``grad H`` never points, is no
+  counterexample to the network);
 - a hand-written template is proved by four kernel-level facts which together give
   ``dH/dt <= 0`` for every graph: the node field is affine in its coupling input,
   ``f_n = f0(x) + G(x) a``; its output is the conjugate one, ``h_n = G^T grad H_n``; the node
@@ -138,7 +141,15 @@ def _verify_from_types(
     for label, s in kinds:
         r = verify(s, samples=samples, time_limit=time_limit)
         parts.append((label, s, r))
-    statuses = [r.status for _, _, r in parts]
+    # what the network's balance needs of a type is its dissipation inequality (with the
+    # realness and continuity it stands on), not R >= 0 or J skew themselves: R may be
+    # indefinite where grad H never points, and verify then proves the inequality from
+    # grad H^T R grad H >= 0 while its R >= 0 is refuted -- a refutation of the structure, not
+    # a point where the network's dH/dt is positive (review 12)
+    passive = [_passivity(r) for _, _, r in parts]
+    statuses = [
+        Status.PROVED if pc is not None else r.status for (_, _, r), pc in zip(parts, passive, strict=True)
+    ]
     status = Status.combine(statuses)
     coupling = Certificate(
         "(B kron I) coupling is power-conserving",
@@ -178,14 +189,22 @@ def _verify_from_types(
             parts=(
                 *(
                     Certificate(r.claim, "cited", f"proof of {label} type {s.name!r}", parts=(r.certificate,))
-                    for label, s, r in parts
+                    if r.status is Status.PROVED
+                    else Certificate(
+                        r.claim,
+                        "cited",
+                        f"the dissipation inequality of {label} type {s.name!r} (its pH structure is "
+                        f"{r.status.value}: {_structure_failure(r)})",
+                        parts=(pc.proof,),
+                    )
+                    for (label, s, r), pc in zip(parts, passive, strict=True)
                 ),
                 coupling,
             ),
         )
         checks.append(CheckResult(claim, Status.PROVED, certificate=cert))
     else:
-        label, s, r = next(p for p in parts if p[2].status is status)
+        label, s, r = next(p for p, st in zip(parts, statuses, strict=True) if st is status)
         bad = next(c for c in r.checks if c.status is status)
         if status is Status.REFUTED:
             checks.append(
@@ -234,6 +253,18 @@ def _verify_from_types(
         status=Status.combine([c.status for c in checks]),
         checks=tuple(checks),
     )
+
+
+def _passivity(r: VerificationResult) -> CheckResult | None:
+    """The PROVED dissipation inequality ``dH/dt <= y^T u`` of a pH type's verification (the
+    check that carries its realness and continuity), else None."""
+    pc = next((c for c in r.checks if c.claim == r.claim), None)
+    return pc if pc is not None and pc.status is Status.PROVED else None
+
+
+def _structure_failure(r: VerificationResult) -> str:
+    """The structure checks of a type's verification that are not proved, for a certificate."""
+    return "; ".join(f"{c.claim} {c.status.value}" for c in r.checks if c.status is not Status.PROVED)
 
 
 def _unused(t: NetworkTemplate, used: tuple[frozenset[int], frozenset[int]]) -> str:
