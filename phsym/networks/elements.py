@@ -176,10 +176,10 @@ def _check_edge(label: str, e: EdgeKernel, na: int | None, P: set, problems: lis
 def _name_clashes(params, shared, nodes, edges) -> list[str]:
     """Shared parameters named like a per-element symbol of a network of this template
     (``<state>_<i>``, ``<p>_<i>`` for a per-node parameter, ``<p>_e<j>`` for a per-edge one,
-    1-based): on a graph with that element the two would be one sympy symbol (and one name in
-    the exports). Checked once for every graph. Per-element names cannot collide with each
-    other: their bases are declared once (see the ``declared twice`` check) and the index is
-    the part after the last ``_``."""
+    ``<u>_<i>`` for an external input, 1-based): on a graph with that element the two would
+    be one sympy symbol (and one name in the exports). Checked once for every graph.
+    Per-element names cannot collide with each other: their bases are declared once (see the
+    ``declared twice`` check) and the index is the part after the last ``_``."""
     if not shared:
         return []
     in_nodes = set().union(*(_kernel_symbols(k) for _, k in nodes))
@@ -192,6 +192,9 @@ def _name_clashes(params, shared, nodes, edges) -> list[str]:
                 patterns.append(
                     (re.escape(x.name) + r"_[1-9][0-9]*", f"{kind} state {x.name!r} of {kind} <i>")
                 )
+    for _, k in nodes:
+        for u in k.inputs:  # a network input <u>_<i> (Network.inputs)
+            patterns.append((re.escape(u.name) + r"_[1-9][0-9]*", f"external input {u.name!r} of node <i>"))
     for p in own:
         if p in in_nodes:
             patterns.append(
@@ -305,11 +308,14 @@ class NetworkTemplate:
                         f"{who} {ny0} entries but {lab('edge', t, single_e)}.head has {len(k.head)} "
                         f"and .tail {len(k.tail)}"
                     )
+        # every node type's inputs: the exports take them as per-node parameters of every node
+        # (NetworkTemplate.inputs_as_params), so another type's state may not be named like one
+        inputs = tuple(dict.fromkeys(u for _, k in nodes for u in k.inputs))
         for tn, kn in nodes:
             for te, ke in edges:
                 names = [
                     s.name
-                    for s in (*params, *kn.states, *kn.coupling, *kn.inputs, *ke.states, *ke.head, *ke.tail)
+                    for s in (*params, *kn.states, *kn.coupling, *inputs, *ke.states, *ke.head, *ke.tail)
                 ]
                 dup = sorted({x for x in names if names.count(x) > 1})
                 if dup:
