@@ -355,7 +355,9 @@ class CRosenbrock:
 class CBDF:
     """Variable-order (1-5), variable-step BDF in the generated C of a graph-templated
     :class:`~phsym.Network` (the quasi-constant step formulation of Shampine & Reichelt, as
-    in ``scipy.integrate.BDF``), with the exact Jacobian and the structured block LU of the
+    in ``scipy.integrate.BDF``, with CVODE's step-size and order selection: each candidate
+    order's error estimate scaled by a bias, 6 or 10, and no change unless the step grows by
+    1.5x), with the exact Jacobian and the structured block LU of the
     network's graph: minimum-degree elimination order and fill pattern computed once per
     graph and element types (each node and edge a block of its type's state count), a numeric
     block LU per Newton matrix (no fill on trees and stars; a ring gets one
