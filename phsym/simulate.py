@@ -1065,26 +1065,38 @@ def simulate(
 
 
 _NETWORK_ENERGY = ContentLRU(8)
-"""H and dH/dt of a templated network's CasADi model expanded to SX, by model content
-(:func:`_model_key`): built once, as the integrators are."""
+"""H and dH/dt of a templated network's CasADi model expanded to SX and mapped over a chunk
+of output times, by model content (:func:`_model_key`) and chunk: built once, as the
+integrators are."""
+
+_ENERGY_CHUNK_VALUES = 4000
+"""About this many state values per call of the mapped energy functions (the chunk of output
+times is ``4000 // states``, at least 1)."""
 
 
 def _network_energy(
     model: Any, Xt: np.ndarray, U: np.ndarray, P: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """``H`` and ``dH/dt`` of a network at each column of ``Xt`` (a CasADi integrator's
-    trajectory), one call of the expanded functions per output time. The network's
-    functions map their kernels over the elements; mapped again over the output times
-    (``map(K)``, built at every call) they took 3.5 s of a 3.9 s ``ph.simulate`` of the
-    300-robot ring with 2,001 output times, this 0.6 s (the same values)."""
-    H, dHdt = _NETWORK_ENERGY.get_or_make(
-        ("energy", _model_key(model)), lambda: (model.H.expand(), model.dHdt.expand())
-    )
+    trajectory), by its functions expanded to SX and mapped over chunks of output times (the
+    last chunk padded with its last column). The network's own functions map their kernels
+    over the elements; mapped again over all the output times (``map(K)``, built at every
+    call) they took 3.5 s of a 3.9 s ``ph.simulate`` of the 300-robot ring with 2,001 output
+    times. Measured on a 40-agent network with 5,001 output times: 0.93 s that way, 0.65 s one
+    call per output time, 0.29 s in chunks; 0.11 / 0.36 / 0.04 s on 5 agents; the same values."""
     K = Xt.shape[1]
+    c = max(1, min(K, _ENERGY_CHUNK_VALUES // max(1, Xt.shape[0])))
+
+    def make() -> tuple[ca.Function, ca.Function]:
+        return model.H.expand().map(c), model.dHdt.expand().map(c)
+
+    H, dHdt = _NETWORK_ENERGY.get_or_make(("energy", _model_key(model), c), make)
     h, d = np.empty(K), np.empty(K)
-    for k in range(K):
-        h[k] = float(H(Xt[:, k], P[:, k]))
-        d[k] = float(dHdt(Xt[:, k], U[:, k], P[:, k]))
+    for s in range(0, K, c):
+        cols = np.minimum(np.arange(s, s + c), K - 1)  # the last chunk repeats its last column
+        n = min(c, K - s)
+        h[s : s + n] = np.array(H(Xt[:, cols], P[:, cols])).reshape(-1)[:n]
+        d[s : s + n] = np.array(dHdt(Xt[:, cols], U[:, cols], P[:, cols])).reshape(-1)[:n]
     return h, d
 
 

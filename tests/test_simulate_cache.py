@@ -81,14 +81,18 @@ def test_second_cvodes_call_builds_nothing_and_changes_rebuild(counts):
     assert counts["integrator"] == 6 and not np.allclose(stiffer.x[-1], first.x[-1])
 
 
-def test_cvodes_reports_a_networks_energy_by_closed_form_and_builds_it_once():
+@pytest.mark.parametrize("chunk_values", [4000, 7 * 8, 8])  # 1 chunk; 6, the last padded; 41
+def test_cvodes_reports_a_networks_energy_by_closed_form_and_builds_it_once(chunk_values, monkeypatch):
     """H and dH/dt along a cvodes trajectory of a network come from the expanded network
-    functions, built once per model content: against the closed forms of the damped chain,
-    H = sum p^2 / (2 m) + sum k z^2 / 2 and dH/dt = -sum (p / m)^2 (the node damping; the
-    springs exchange power without loss)."""
+    functions mapped over chunks of output times, built once per model content: against the
+    closed forms of the damped chain, H = sum p^2 / (2 m) + sum k z^2 / 2 and
+    dH/dt = -sum (p / m)^2 (the node damping; the springs exchange power without loss)."""
+    import sys
+
     from phsym.simulate import _NETWORK_ENERGY
 
-    net = _chain("cache_energy").on(ph.Graph.line(3))
+    monkeypatch.setattr(sys.modules["phsym.simulate"], "_ENERGY_CHUNK_VALUES", chunk_values)
+    net = _chain(f"cache_energy_{chunk_values}").on(ph.Graph.line(3))
     t = np.linspace(0.0, 2.0, 41)
     builds = _NETWORK_ENERGY.builds
     res = ph.simulate(net, X0, t, params=PARAMS)
@@ -100,7 +104,7 @@ def test_cvodes_reports_a_networks_energy_by_closed_form_and_builds_it_once():
     assert P.shape[1] == 3 and Z.shape[1] == 2, names
     assert np.allclose(res.H, (P**2).sum(axis=1) / (2 * m) + k * (Z**2).sum(axis=1) / 2, rtol=1e-12, atol=0)
     assert np.allclose(res.dHdt, -((P / m) ** 2).sum(axis=1), rtol=1e-10, atol=1e-14)
-    ph.simulate(_chain("cache_energy").on(ph.Graph.line(3)), X0, t, params=PARAMS)
+    ph.simulate(_chain(f"cache_energy_{chunk_values}").on(ph.Graph.line(3)), X0, t, params=PARAMS)
     assert _NETWORK_ENERGY.builds == builds + 1
 
 
