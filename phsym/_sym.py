@@ -65,7 +65,8 @@ def assumption_bits(s: sp.Symbol) -> int:
 def c_domain_check() -> str:
     """C99 of ``phsym_violated(v, a)``: the first assumption of the mask ``a``
     (:func:`assumption_bits`) that the value ``v`` violates, ``"finite"`` for a NaN or an
-    infinity, or NULL; the same tests, in the same order, as :func:`domain_violation`. One
+    infinity, or NULL; the tests of the tables of :func:`domain_violation`, in its order (not its
+    sympy facts of the exact value: ``prime``, ``composite``, ... are checked in Python only). One
     text for every generated program that checks values (the example mains, the FMU)."""
     tests = "".join(
         f'    if ((a & {bit}) && !({_C_TESTS[flag]})) return "{flag}";\n' for flag, bit in ASSUMPTION_BITS
@@ -93,6 +94,13 @@ def domain_violations(s: sp.Symbol, values: np.ndarray, limit: int = 5) -> list[
     out: list[tuple[int, str]] = []
     for flag, ok in _declared(s)[1]:
         out += [(int(i), flag) for i in np.flatnonzero(~np.asarray(ok(values), dtype=bool))[:limit]]
+    if _exotic(s) and not out:  # prime, composite, ...: sympy's facts of each exact value
+        for i, v in enumerate(np.asarray(values, dtype=float).reshape(-1)):
+            flag = _fact_violated(s, float(v))
+            if flag is not None:
+                out.append((i, flag))
+                if len(out) >= limit:
+                    break
     return out
 
 
@@ -101,6 +109,29 @@ def domain_violation(s: sp.Symbol, v: float) -> str | None:
     for flag, ok in _declared(s)[0]:
         if not bool(ok(v)):
             return flag
+    return _fact_violated(s, v) if _exotic(s) else None
+
+
+_EXOTIC_FACTS = ("prime", "composite", "rational", "irrational", "algebraic", "transcendental", "noninteger")
+"""Assumptions the sign and integrality tables do not cover; a value is checked against them
+by sympy's facts of its exact binary value (:func:`admits`): ``4`` is not ``prime``."""
+
+
+def _exotic(s: sp.Symbol) -> bool:
+    return any(s.assumptions0.get(f) is not None for f in _EXOTIC_FACTS)
+
+
+def _fact_violated(s: sp.Symbol, v: float) -> str | None:
+    """The first of :data:`_EXOTIC_FACTS` declared on ``s`` that the exact value of ``v`` lacks."""
+    try:
+        x = sp.Rational(v)
+    except (TypeError, ValueError, OverflowError):
+        return "finite"
+    declared = [(f, s.assumptions0[f]) for f in _EXOTIC_FACTS if s.assumptions0.get(f) is not None]
+    for fact, want in sorted(declared, key=lambda fw: not fw[1]):  # the facts declared true first
+        have = getattr(x, f"is_{fact}", None)
+        if have is not None and bool(have) != bool(want):
+            return fact if want else f"not {fact}"
     return None
 
 

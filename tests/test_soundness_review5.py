@@ -321,3 +321,25 @@ def test_real_arguments_and_positive_logs_are_still_proved():
     J3 = [[0, 1, 0], [-1, 0, 0], [0, 0, 0]]
     res = ph.verify(ph.PHSystem("smooth", (q, p, x), H, J=J3, R=sp.eye(3) / 10))
     assert res.check("dH/dt <= 0").status is P_, str(res)
+
+
+@pytest.mark.parametrize(
+    ("values", "bad"),
+    [
+        ({"n": 4.0, "c": 4.0}, "n = 4.0 violates its assumption prime"),
+        ({"n": 3.0, "c": 5.0}, "c = 5.0 violates its assumption composite"),
+        ({"n": 3.0, "c": 1.0}, "c = 1.0 violates its assumption composite"),
+    ],
+)
+def test_prime_and_composite_parameter_values_are_checked_at_simulate(values, bad):
+    # a proof may stand on n being prime (n >= 2) or c composite (c >= 4): a value outside the
+    # declared domain was run silently (4 for a prime parameter); now refused like a negative mass
+    q, p = sp.symbols("q p", real=True)
+    n, c = sp.Symbol("n", prime=True), sp.Symbol("c", composite=True)
+    s = ph.PHSystem(
+        "pc", [q, p], n * c * (q**2 + p**2) / 2, J=[[0, 1], [-1, 0]], R=[[0, 0], [0, 1]], params=(n, c)
+    )
+    with pytest.raises(ph.ExportError, match=bad):
+        ph.simulate(s, [1.0, 0.0], [0.0, 1.0], params=values)
+    ok = ph.simulate(s, [1.0, 0.0], [0.0, 1.0], params={"n": 3.0, "c": 4.0})
+    assert np.all(np.isfinite(ok.x))
