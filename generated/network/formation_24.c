@@ -1989,14 +1989,12 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
                         best = fp;
                         delta = 1;
                     }
-                    if (best < BDF_THRESH) {
-                        delta = 0;
-                        best = 1.0;
+                    if (best >= BDF_THRESH) { /* else: the same step and order (no pass over D) */
+                        order += delta;
+                        fac = best > 10.0 ? 10.0 : best;
+                        h_abs *= fac;
+                        bdf_change(&pend, order, fac);
                     }
-                    order += delta;
-                    fac = best > 10.0 ? 10.0 : best;
-                    h_abs *= fac;
-                    bdf_change(&pend, order, fac);
                     n_equal = 0;
                 }
             }
