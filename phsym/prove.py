@@ -358,7 +358,7 @@ def _prove_bounded_atoms(expr: sp.Expr, strict: bool, deadline: Deadline = NO_DE
     atoms = []
     for f, lo, lo_in, hi, hi_in in _BOUNDED:
         for a in sorted(expr.atoms(f), key=sp.default_sort_key):
-            if a.free_symbols and _not_real_part(a.args[0], deadline) is None:
+            if a.free_symbols and _extended_arg(a.args[0], deadline):
                 # an argument that may be +-oo (an extended real symbol, oo * q) reaches the
                 # open ends: tanh(oo) = 1, atan(oo) = pi/2, sech(oo) = 0
                 finite = _finite_where_defined(a.args[0])
@@ -376,6 +376,8 @@ def _prove_bounded_atoms(expr: sp.Expr, strict: bool, deadline: Deadline = NO_DE
             sub = expr.xreplace(dict(case))
             if any(sub.has(a) for a, *_ in atoms):
                 return None  # an atom inside another one's argument: not a clean substitution
+            if _infinite_number(sub) is not None:
+                return None  # +-oo outside the atoms: the sign rules would take its limits
             why, form = _case_sign(sub, strict, deadline)
         if why is None:
             return None
@@ -500,6 +502,22 @@ _REAL_FUNCTIONS = (
 )  # fmt: skip
 
 
+def _infinite_number(expr: sp.Expr) -> sp.Expr | None:
+    """An infinite number in ``expr`` (``oo``, ``-oo``, ``zoo``, ``nan``), else None."""
+    return next(
+        (a for a in sorted(expr.atoms(), key=sp.default_sort_key) if a.is_number and a.is_finite is not True),
+        None,
+    )
+
+
+def _extended_arg(e: sp.Expr, deadline: Deadline = NO_DEADLINE) -> bool:
+    """``e`` is real wherever defined but for ``+-oo`` in it (``oo * (1 - q**2)`` for a real
+    ``q``): an argument of a bounded function that reaches its open ends (see
+    :func:`_prove_bounded_atoms`)."""
+    big = sp.Dummy("oo", positive=True)
+    return _not_real_part(e.xreplace({sp.S.Infinity: big, sp.S.NegativeInfinity: -big}), deadline) is None
+
+
 def _not_real_part(expr: sp.Expr, deadline: Deadline = NO_DEADLINE) -> sp.Expr | None:
     """``None`` if ``expr`` is proved real wherever it is defined, else a subexpression of it
     that is not proved real (the one to fix, e.g. ``sqrt(q)`` for a real ``q``).
@@ -516,6 +534,11 @@ def _not_real_part(expr: sp.Expr, deadline: Deadline = NO_DEADLINE) -> sp.Expr |
     infinite = _sym.sort_symbols(s for s in expr.free_symbols if s.is_finite is not True)
     if infinite:
         return infinite[0]
+    # so is an infinite number: sympy has sech(oo q) > 0 and oo q real for a real q
+    # (0 and oo at q = 1); the bounded-atom rule takes such arguments itself (_extended_arg)
+    inf = _infinite_number(expr)
+    if inf is not None:
+        return inf
     with deadline.bounded("assumptions"):
         known = expr.is_extended_real
     if known is True:
@@ -621,6 +644,12 @@ def check_real(
                 unknown.append(
                     f"{label} = {_short(e)}: {bad} may be +-oo (declared extended-real, not finite): "
                     f"the proofs are about finite values; declare {bad} with real=True (or positive=True)"
+                )
+                continue
+            if bad.is_number and bad.is_finite is not True:
+                unknown.append(
+                    f"{label} = {_short(e)}: it holds {bad}, not a finite number: the proofs are about "
+                    "finite values"
                 )
                 continue
             unknown.append(

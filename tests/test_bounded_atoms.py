@@ -20,9 +20,11 @@ from phsym.prove import (
     _prove_bounded_atoms,
     _univariate_sign,
     check_nonnegative,
+    check_real,
     prove_nonnegative,
     prove_positive,
     prove_psd,
+    prove_real,
 )
 
 P_, I_ = ph.Status.PROVED, ph.Status.INCONCLUSIVE
@@ -216,6 +218,25 @@ def test_a_symbol_that_may_be_infinite_is_not_real(expr, zero_at):
     assert r.status is Status.INCONCLUSIVE
     (sym,) = zero_at
     assert f"{sym} may be +-oo" in r.reason and "real=True" in r.reason
+
+
+@pytest.mark.parametrize(
+    ("expr", "at", "value"),
+    [
+        (sp.sech(sp.oo * q), {q: 1}, 0),  # sympy 1.14: sech(oo*q).is_positive for a real q
+        (1 / sp.cosh(sp.oo * q), {q: 1}, 0),
+    ],
+)
+def test_an_infinite_number_is_not_real(expr, at, value):
+    # review 13: the finite-symbol guard let an infinite *number* through, and sympy's sign
+    # rules take its limits: prove_positive(sech(oo*q)) was PROVED, though sech(oo*1) = 0
+    assert expr.subs(at) == value and expr.is_positive is True
+    assert prove_positive(expr) is None
+    # and oo*q was "real wherever defined" (check_real PROVED), though it is oo at q = 1
+    assert (sp.oo * q).subs(q, 1) == sp.oo
+    assert prove_real(sp.oo * q) is None
+    r = check_real([("H", sp.oo * q)], "H real")
+    assert r.status is Status.INCONCLUSIVE and "oo, not a finite number" in r.reason
 
 
 # ---------------------------------------------------------------------------
