@@ -341,7 +341,7 @@ class CRosenbrock:
         if st:
             raise IntegratorError(
                 f"{self.name} failed after t = {t[len(traj) - 1]:.6g} (rtol {self.rtol:g}): "
-                f"{net.status_message(st)}"
+                f"{net.status_message(st, adaptive=True)}"
             )
         return traj, {**stats, "library": str(net.library), "energy": net.energy(traj, pu)}
 
@@ -408,7 +408,7 @@ class CBDF:
         if st:
             raise IntegratorError(
                 f"c_bdf failed after t = {t[len(traj) - 1]:.6g} (rtol {self.rtol:g}): "
-                f"{net.status_message(st)}"
+                f"{net.status_message(st, adaptive=True)}"
             )
         return traj, {**stats, "library": str(net.library), "energy": net.energy(traj, pu)}
 
@@ -710,7 +710,7 @@ def _network_held(
             if st:
                 raise IntegratorError(
                     f"{name} failed between t = {T[k]:.6g} and {T[k + 1]:.6g} (rtol {strategy.rtol:g}): "
-                    f"{lib.status_message(st)}"
+                    f"{lib.status_message(st, adaptive=True)}"
                 )
             xs.append(np.array(traj[-1], dtype=float))
             for key, v in stats.items():

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 
 import casadi as ca
 import numpy as np
@@ -208,3 +209,23 @@ def test_ring_200_under_cvodes_runs():
     sc = load_scenario("ring_N", ["robots=200", "integrator=cvodes", "t_final=0.2", "report_times=[0, 0.2]"])
     run = run_scenario(sc)
     assert run.signals["q_x"].shape == (3, 200) and np.isfinite(run.max_dHdt)
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None and shutil.which("cc") is None, reason="no C compiler")
+@pytest.mark.parametrize("integ", ["c_bdf", "c_rosenbrock"])
+def test_an_adaptive_c_network_method_names_its_failure_and_keeps_the_rows_reached(integ, tmp_path):
+    # x' = x^2 on every node, x(t) = 1 / (1 - t) from x0 = 1: it blows up at t = 1. The
+    # adaptive methods fail by their step size, not by a Newton iteration at a fixed dt (the
+    # message used to say "reduce dt or raise newton_maxit", which they do not have; review 13)
+    x, a, yh, yt = sp.symbols("x a yh yt", real=True)
+    node = ph.NodeKernel((x,), (a,), [x**2 + 0 * a], [x])
+    edge = ph.EdgeKernel((), (yh,), (yt,), [], [0 * yh], [0 * yt])
+    net = ph.NetworkTemplate(f"blowup_{integ}", node, edge, ()).on(ph.Graph.line(2))
+    t = np.linspace(0.0, 2.0, 21)
+    with pytest.raises(ph.IntegratorError, match=r"step size fell below its minimum") as err:
+        ph.simulate(net, [1.0, 1.0], t, integrator=ph.integrator(integ, cache_dir=tmp_path))
+    assert "newton_maxit" not in str(err.value) and "reduce dt" not in str(err.value)
+    if integ == "c_bdf":  # the states at the output times passed before the failure, interpolated
+        traj, st, _ = ph.load_network(net, cache_dir=tmp_path).integrate_bdf(t, [1.0, 1.0], [], 1e-8, 1e-10)
+        assert st != 0 and traj.shape == (10, 2)  # t = 0, 0.1, ..., 0.9
+        assert np.allclose(traj, (1.0 / (1.0 - t[:10]))[:, None], rtol=1e-5, atol=0)

@@ -140,11 +140,13 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
                            long *stats);
 
 /* variable-order (1-5), variable-step BDF (the quasi-constant step formulation of
- * scipy.integrate.BDF) with the exact Jacobian and the structured solve, through the nt
- * times tout (x: the state at tout[0] in, at tout[nt - 1] out; traj (may be NULL): nt rows;
+ * scipy.integrate.BDF, CVODE's step-size and order selection) with the exact Jacobian and
+ * the structured solve, through the nt times tout (x: the state at tout[0] in, at tout[nt - 1] out; traj (may be NULL): nt rows;
  * plan, jac, lu and piv as for formation_24_integrate_exact). The steps are shortened to end at
  * tout[nt - 1] only: an output time a step passes is interpolated by the step's BDF polynomial
- * (dense output, as CVODE's and scipy's), so a fine output grid costs no extra steps.
+ * (dense output, as CVODE's and scipy's), so a fine output grid costs no extra steps. On
+ * failure x is left as given (the state at tout[0]) and traj holds the rows of the output
+ * times passed before it (the rest untouched).
  * bdf: 15 n doubles of the caller's; stats (may be NULL), 6 counters increased: steps,
  * error-test failures, RHS evaluations, Jacobians, factorisations, Newton failures. */
 int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, const int *tail,

@@ -670,7 +670,15 @@ class CNetwork:
         return traj, energy[: done.value], int(st), int(done.value), info
 
     @staticmethod
-    def status_message(code: int) -> str:
+    def status_message(code: int, adaptive: bool = False) -> str:
+        """The message of a status code of the network C; ``adaptive``: of an adaptive method
+        (c_rosenbrock, c_bdf), whose status 1 is a step size that fell below its minimum or a
+        step rejected again and again, not a Newton failure at a fixed ``dt``."""
+        if adaptive and code == 1:
+            return (
+                "the step size fell below its minimum or a step was rejected 50-100 times in a row "
+                "(the solution may blow up or stop being smooth there; check the model and x0)"
+            )
         return _NET_STATUS.get(code, f"status {code}")
 
 
