@@ -96,9 +96,9 @@ def domain_violations(s: sp.Symbol, values: np.ndarray, limit: int = 5) -> list[
         out += [(int(i), flag) for i in np.flatnonzero(~np.asarray(ok(values), dtype=bool))[:limit]]
     if _exotic(s) and not out:  # prime, composite, ...: sympy's facts of each exact value
         for i, v in enumerate(np.asarray(values, dtype=float).reshape(-1)):
-            flag = _fact_violated(s, float(v))
-            if flag is not None:
-                out.append((i, flag))
+            fact = _fact_violated(s, float(v))
+            if fact is not None:
+                out.append((i, fact))
                 if len(out) >= limit:
                     break
     return out
