@@ -102,6 +102,13 @@ def _exact(lib, x0, p, t):
     return scipy.linalg.expm(A * t) @ x0
 
 
+def _chain_exact(t: np.ndarray, cache) -> tuple:
+    """The linear chain of :func:`_chain` and its closed-form states expm(A t) x0 at ``t``."""
+    net, x0, p = _chain()
+    lib = ph.load_network(net, cache_dir=cache)
+    return net, x0, p, np.array([_exact(lib, x0, p, tk) for tk in t])
+
+
 def test_exact_rosenbrock_is_third_order(cache):
     """Fixed steps of ROS34PW2 with the exact Jacobian: log2(e(h) / e(h/2)) = 3 (+- 0.3)
     against the closed form expm(A t) x0 at t = 1 (the stiff damper rate 200 is resolved
@@ -122,10 +129,8 @@ def test_exact_rosenbrock_is_third_order(cache):
 def test_adaptive_exact_solvers_meet_their_tolerance(integ, cache):
     """Against expm(A t) x0 on the output grid: the error falls with rtol and stays below
     100 rtol (global error of a locally controlled method)."""
-    net, x0, p = _chain()
-    lib = ph.load_network(net, cache_dir=cache)
     t = np.linspace(0.0, 2.0, 5)
-    want = np.array([_exact(lib, x0, p, tk) for tk in t])
+    net, x0, p, want = _chain_exact(t, cache)
     errs = []
     for rtol in (1e-5, 1e-8):
         res = ph.simulate(net, x0, t, params=p, integrator=ph.integrator(integ, rtol=rtol, atol=rtol * 1e-3))
@@ -136,14 +141,13 @@ def test_adaptive_exact_solvers_meet_their_tolerance(integ, cache):
 
 def test_c_bdf_interpolates_a_fine_output_grid(cache):
     """Dense output: the steps end at the last output time only, the times they pass are
-    interpolated by the step's BDF polynomial. 400 output times cost no extra step (they were
-    each stepped to: 400+ steps where the run takes ~240 at rtol 1e-5), the final state is that of the run
-    with two output times to the bit, and every interpolated state is within the tolerance
-    test's bound (100 rtol) of the closed form expm(A t) x0, falling with rtol."""
-    net, x0, p = _chain()
-    lib = ph.load_network(net, cache_dir=cache)
+    interpolated by the step's BDF polynomial. 400 output times cost no extra step (stepped to
+    each, they took 1,347 steps at rtol 1e-5 where two output times take about 100), the final
+    state is that of the run with two output times to the bit, and every interpolated state is
+    within the tolerance test's bound (100 rtol) of the closed form expm(A t) x0, falling with
+    rtol."""
     fine = np.linspace(0.0, 2.0, 401)
-    want = np.array([_exact(lib, x0, p, tk) for tk in fine])
+    net, x0, p, want = _chain_exact(fine, cache)
     errs = []
     for rtol in (1e-5, 1e-8):
         integ = ph.CBDF(rtol, rtol * 1e-3, cache)
