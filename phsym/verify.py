@@ -1195,17 +1195,42 @@ def verify_match(
     )
 
 
+#: Functions with poles on the real line, by the expression that vanishes there (in the
+#: function's argument): ``tan(a)`` is ``sin(a)/cos(a)``, undefined where ``cos(a) = 0``.
+_POLES: dict[type, Callable[[sp.Expr], tuple[sp.Expr, ...]]] = {
+    sp.tan: lambda a: (sp.cos(a),),
+    sp.sec: lambda a: (sp.cos(a),),
+    sp.cot: lambda a: (sp.sin(a),),
+    sp.csc: lambda a: (sp.sin(a),),
+    sp.tanh: lambda a: (sp.cosh(a),),
+    sp.sech: lambda a: (sp.cosh(a),),
+    sp.coth: lambda a: (sp.sinh(a),),
+    sp.csch: lambda a: (sp.sinh(a),),
+    sp.log: lambda a: (a,),
+    sp.atanh: lambda a: (1 - a, 1 + a),
+    sp.acoth: lambda a: (1 - a, 1 + a),
+}
+
+
 def _vanishing_denominators(raw: sp.Expr, deadline: Deadline) -> tuple[sp.Expr, ...]:
-    """Denominators of ``raw`` (bases of negative powers) not proved nonzero: where they
-    vanish the law is undefined, so an equality found by cancelling them holds only off
-    that set (``(q**2 - 1)/(q - 1) - (q + 1)`` is 0 for ``q != 1``)."""
-    out: list[sp.Expr] = []
+    """Denominators of ``raw`` not proved nonzero: where they vanish the law is undefined, so
+    an equality found by cancelling them holds only off that set (``(q**2 - 1)/(q - 1) -
+    (q + 1)`` is 0 for ``q != 1``). Denominators are the bases of powers with an exponent
+    not shown nonnegative, and the hidden ones of the functions with poles (``tan(q)``:
+    ``cos(q)``; ``log(q)``: ``q``; ``atanh(q)``: ``1 - q``, ``1 + q``), as in
+    :func:`continuity_doubts` (review 14: ``tan(q) cos(q) - sin(q)`` was proved with no
+    "where defined", though ``f`` has no value at ``q = pi/2``)."""
+    found: list[sp.Expr] = []
     for a in sp.preorder_traversal(raw):
-        if a.is_Pow and a.exp.is_negative is True and a.base not in out:
-            b = a.base
-            if b.is_nonzero is True or _has(b, "nonzero", deadline):
-                continue
-            out.append(b)
+        if a.is_Pow and a.exp.is_nonnegative is not True:
+            found.append(a.base)
+        elif isinstance(a, tuple(_POLES)):
+            found.extend(_POLES[type(a)](a.args[0]))
+    out: list[sp.Expr] = []
+    for b in found:
+        if b in out or b.is_nonzero is True or _has(b, "nonzero", deadline):
+            continue
+        out.append(b)
     return tuple(sorted(out, key=sp.default_sort_key))
 
 
