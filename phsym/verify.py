@@ -1134,12 +1134,14 @@ def _residual(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol]) -> sp
 def _simplest(e: sp.Expr, deadline: Deadline = NO_DEADLINE) -> sp.Expr:
     """0 if ``e`` simplifies to 0; otherwise a short equal form. A residual that is nonzero
     at a point (50 digits) gets only cheap rewriting: full simplification is spent on
-    entries that may be zero. Raises :class:`TimeLimitError` at ``deadline``."""
+    entries that may be zero. The point is one of ``e`` itself: a rewriting such as
+    ``expand`` may be defined where ``e`` is not (``c sign(c)/c`` expands to ``sign(c)``).
+    Raises :class:`TimeLimitError` at ``deadline``."""
     with deadline.bounded("expand"):
         ex = sp.expand(e)
     if ex == 0:
         return sp.Integer(0)
-    if _sym.nonzero_point(ex, np.random.default_rng(6), 2, deadline) is not None:
+    if _sym.nonzero_point(e, np.random.default_rng(6), 2, deadline) is not None:
         with deadline.bounded("factor_terms"):
             return min((e, ex, sp.factor_terms(ex)), key=sp.count_ops)
     if _sym.provably_zero(e, deadline):
@@ -1251,10 +1253,14 @@ def _match_entry(
                 data={"denominators": dens},
             )
         return CheckResult(claim, Status.PROVED, certificate=cert)
-    point = _sym.nonzero_point(e, rng, samples, deadline)
+    # the counterexample is a point of the residual as given, where f and the pH form are both
+    # defined: a simplified form may have values where they have none (review 14: the residual
+    # x (c sign(c) - c)/c, 0 for every c > 0 and undefined at c = 0, was REFUTED at c = 0 by its
+    # expanded form x sign(c) - x)
+    point = _sym.nonzero_point(raw, rng, samples, deadline)
     if point is not None:
         with deadline.bounded("evalf"):
-            val = _sym.eval_hp(e, point)
+            val = _sym.eval_hp(raw, point)
         return CheckResult(
             claim,
             Status.REFUTED,

@@ -64,3 +64,33 @@ def test_01_poles_off_the_real_line_and_plain_laws_stay_plainly_proved():
         res = ph.verify_match(f, s)
         assert res.status is P_ and res.claim == "f = (J - R) grad H + g u"
         assert {c.certificate.method for c in res.checks} == {"simplification"}
+
+
+# ---------------------------------------------------------------------------
+# finding 2: a counterexample taken from a simplified residual, at a point where the law is
+# undefined: x' = -c x + x (c sign(c) - c)/c for a nonnegative c is -c x wherever it is
+# defined (c > 0: sign(c) = 1), but was REFUTED at c = 0, where 0/0 leaves it undefined; the
+# expanded residual x sign(c) - x has the value -x there
+
+
+def test_02_no_counterexample_where_the_law_is_undefined():
+    c = sp.Symbol("c", nonnegative=True)
+    s = ph.PHSystem(name="damped", states=(x,), hamiltonian=x**2 / 2, J=[[0]], R=[[c]], params=(c,))
+    for extra in (x * (c * sp.sign(c) - c) / c, (c * sp.Heaviside(c) - c) / c):
+        f = -c * x + extra
+        # truth: exact arithmetic; at c = 0 the law has no value, at c > 0 it equals -c x
+        assert f.subs({c: 0, x: sp.Rational(1, 3)}) is sp.nan
+        for cv in (sp.Rational(1, 100), sp.Rational(7, 2), sp.Integer(40)):
+            for xv in (sp.Rational(-3, 7), sp.Rational(5, 2)):
+                assert (f + c * x).subs({c: cv, x: xv}) == 0
+        res = ph.verify_match([f], s)
+        assert res.status is not ph.Status.REFUTED, res.checks[0].counterexample
+
+
+def test_02_a_law_that_differs_is_still_refuted_where_it_is_defined():
+    c = sp.Symbol("c", nonnegative=True)
+    s = ph.PHSystem(name="damped", states=(x,), hamiltonian=x**2 / 2, J=[[0]], R=[[c]], params=(c,))
+    res = ph.verify_match([-c * x + x * (c * sp.sign(c) - c) / c + x**3], s)
+    assert res.status is ph.Status.REFUTED
+    point = res.checks[0].counterexample
+    assert point[c] != 0 and point[x] != 0
