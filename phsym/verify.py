@@ -352,11 +352,22 @@ def _damper_structure(system: PHSystem, d: Damping, samples: int, time_limit: fl
     dpsd = check_psd(
         D, "D", rng=np.random.default_rng(3), samples=samples, deadline=Deadline.after(time_limit)
     )
+    # a congruence keeps D >= 0 only with a real G (and a real D): G = [[0], [i]] makes
+    # G D G^T = -D (review 14: R = c - d was PROVED >= 0 for positive c, d); the damped ports
+    # are gone from the composite, so its own realness check does not see their g
+    real = check_real(
+        [*_matrix_entries("G", d.G), *_matrix_entries("D", D)],
+        "G, D real",
+        deadline=Deadline.after(time_limit),
+    )
     skew = _carry(st.skew, base, "J unchanged by a damper; proof of")
     sym = _combine_parts(SYM, [(base, st.sym), (base, dsym)], "sum", "R + G D G^T with R, D symmetric")
-    if st.psd.status is Status.PROVED and dpsd.status is Status.PROVED:
+    if st.psd.status is Status.PROVED and dpsd.status is Status.PROVED and real.status is Status.PROVED:
         cong = Certificate(
-            "G D G^T >= 0", "congruence", "of D >= 0 by the ports' input maps G", parts=(dpsd.proof,)
+            "G D G^T >= 0",
+            "congruence",
+            "of D >= 0 by the ports' input maps G (G, D real)",
+            parts=(dpsd.proof, real.proof),
         )
         psd = CheckResult(
             PSD,
@@ -369,7 +380,8 @@ def _damper_structure(system: PHSystem, d: Damping, samples: int, time_limit: fl
         psd = _direct_psd(
             system,
             samples,
-            f"sum rule failed (base: {st.psd.status.value}, D: {dpsd.status.value})",
+            f"sum rule failed (base: {st.psd.status.value}, D: {dpsd.status.value}, "
+            f"G and D real: {real.status.value})",
             time_limit,
         )
     return _Structure(skew, sym, psd)

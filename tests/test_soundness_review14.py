@@ -5,8 +5,10 @@ values at 50 digits), never with the verifier's own code.
 """
 
 import mpmath as mp
+import numpy as np
 import pytest
 import sympy as sp
+from scipy.integrate import solve_ivp
 
 import phsym as ph
 
@@ -94,3 +96,47 @@ def test_02_a_law_that_differs_is_still_refuted_where_it_is_defined():
     assert res.status is ph.Status.REFUTED
     point = res.checks[0].counterexample
     assert point[c] != 0 and point[x] != 0
+
+
+# ---------------------------------------------------------------------------
+# finding 3: add_damper on a port with a complex input map: G = [[0], [i]] turns G D G^T into
+# -D, so R = c - d, yet R >= 0 and dH/dt <= 0 were PROVED by the sum rule (base R >= 0, D >= 0)
+# for all positive c, d; the damped port is gone, so the composite's realness check missed g
+
+
+def test_03_a_damper_on_a_complex_port_is_not_proved_by_congruence():
+    qq, pp = sp.symbols("q p", real=True)
+    m, k, c, d = sp.symbols("m k c d", positive=True)
+    base = ph.PHSystem(
+        name="osc",
+        states=(qq, pp),
+        hamiltonian=pp**2 / (2 * m) + k * qq**2 / 2,
+        J=[[0, 1], [-1, 0]],
+        R=[[0, 0], [0, c]],
+        ports={"f": [[0], [sp.I]]},
+        params=(m, k, c),
+    )
+    damped = ph.add_damper(base, base.port("f"), [[d]], params=(d,))
+    assert damped.R == sp.ImmutableMatrix([[0, 0], [0, c - d]])
+    # truth: scipy on x' = (J - R) grad H at m = k = 1, c = 1, d = 2: H(t) = H(0) e^{t} on average
+    # (dH/dt = (d - c) p^2 > 0 whenever p != 0), so H grows along the solution
+    vals = {m: 1, k: 1, c: 1, d: 2}
+    field = sp.lambdify((qq, pp), damped.dynamics.xreplace(vals), "numpy")
+    Hn = sp.lambdify((qq, pp), damped.hamiltonian.xreplace(vals), "numpy")
+    sol = solve_ivp(lambda _t, y: np.ravel(field(*y)), (0, 5), [1.0, 0.0], rtol=1e-10, atol=1e-12)
+    assert Hn(*sol.y[:, -1]) > 20 * Hn(1.0, 0.0)
+    res = ph.verify(damped)
+    assert res.status is ph.Status.REFUTED
+    assert res.check("R >= 0").status is ph.Status.REFUTED
+    assert res.check("dH/dt <= 0").status is ph.Status.REFUTED
+
+
+def test_03_a_damper_on_real_ports_is_still_proved_from_its_parts():
+    from phsym.models.components import mass_spring_damper
+
+    msd = mass_spring_damper()
+    d = sp.Symbol("d", positive=True)
+    res = ph.verify(ph.add_damper(msd, msd.port("force"), [[d]], params=(d,)))
+    assert res.status is P_
+    cert = res.check("R >= 0").certificate
+    assert cert.method == "sum"
