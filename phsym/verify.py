@@ -1223,6 +1223,13 @@ _POLES: dict[type, Callable[[sp.Expr], tuple[sp.Expr, ...]]] = {
     sp.log: lambda a: (a,),
     sp.atanh: lambda a: (1 - a, 1 + a),
     sp.acoth: lambda a: (1 - a, 1 + a),
+    sp.asec: lambda a: (a,),
+    sp.acsc: lambda a: (a,),
+    # poles at the nonpositive integers: where 1/gamma(a) = 0
+    sp.gamma: lambda a: (1 / sp.gamma(a),),
+    sp.loggamma: lambda a: (1 / sp.gamma(a),),
+    sp.digamma: lambda a: (1 / sp.gamma(a),),
+    sp.factorial: lambda a: (1 / sp.gamma(a + 1),),
 }
 
 
@@ -1231,7 +1238,7 @@ def _vanishing_denominators(raw: sp.Expr, deadline: Deadline) -> tuple[sp.Expr, 
     an equality found by cancelling them holds only off that set (``(q**2 - 1)/(q - 1) -
     (q + 1)`` is 0 for ``q != 1``). Denominators are the bases of powers with an exponent
     not shown nonnegative, and the hidden ones of the functions with poles (``tan(q)``:
-    ``cos(q)``; ``log(q)``: ``q``; ``atanh(q)``: ``1 - q``, ``1 + q``), as in
+    ``cos(q)``; ``log(q)``: ``q``; ``atanh(q)``: ``1 - q``, ``1 + q``; ``gamma(q)``: ``1/gamma(q)``), as in
     :func:`continuity_doubts` (review 14: ``tan(q) cos(q) - sin(q)`` was proved with no
     "where defined", though ``f`` has no value at ``q = pi/2``)."""
     found: list[sp.Expr] = []

@@ -23,7 +23,7 @@ def _decay() -> ph.PHSystem:
 
 
 # ---------------------------------------------------------------------------
-# finding 1: a law with a hidden pole (tan, cot, sec, coth, log) matched "everywhere": the
+# finding 1: a law with a hidden pole (tan, cot, sec, coth, log, gamma) matched "everywhere": the
 # certificate did not say "where f is defined", though f has no value at the pole
 
 
@@ -35,6 +35,7 @@ def _decay() -> ph.PHSystem:
         (x * sp.sec(x) * sp.cos(x) - x, sp.pi / 2, sp.cos(x)),
         (sp.coth(x) * sp.sinh(x) - sp.cosh(x), 0, sp.sinh(x)),
         (sp.log(x * sp.exp(x)) - x - sp.log(x), 0, x),
+        (sp.gamma(x + 1) - x * sp.gamma(x), -2, 1 / sp.gamma(x)),
     ],
 )
 def test_01_a_hidden_pole_is_stated_like_a_denominator(extra, pole, vanishing):
