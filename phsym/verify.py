@@ -352,11 +352,22 @@ def _damper_structure(system: PHSystem, d: Damping, samples: int, time_limit: fl
     dpsd = check_psd(
         D, "D", rng=np.random.default_rng(3), samples=samples, deadline=Deadline.after(time_limit)
     )
+    # a congruence keeps D >= 0 only with a real G (and a real D): G = [[0], [i]] makes
+    # G D G^T = -D (review 14: R = c - d was PROVED >= 0 for positive c, d); the damped ports
+    # are gone from the composite, so its own realness check does not see their g
+    real = check_real(
+        [*_matrix_entries("G", d.G), *_matrix_entries("D", D)],
+        "G, D real",
+        deadline=Deadline.after(time_limit),
+    )
     skew = _carry(st.skew, base, "J unchanged by a damper; proof of")
     sym = _combine_parts(SYM, [(base, st.sym), (base, dsym)], "sum", "R + G D G^T with R, D symmetric")
-    if st.psd.status is Status.PROVED and dpsd.status is Status.PROVED:
+    if st.psd.status is Status.PROVED and dpsd.status is Status.PROVED and real.status is Status.PROVED:
         cong = Certificate(
-            "G D G^T >= 0", "congruence", "of D >= 0 by the ports' input maps G", parts=(dpsd.proof,)
+            "G D G^T >= 0",
+            "congruence",
+            "of D >= 0 by the ports' input maps G (G, D real)",
+            parts=(dpsd.proof, real.proof),
         )
         psd = CheckResult(
             PSD,
@@ -369,7 +380,8 @@ def _damper_structure(system: PHSystem, d: Damping, samples: int, time_limit: fl
         psd = _direct_psd(
             system,
             samples,
-            f"sum rule failed (base: {st.psd.status.value}, D: {dpsd.status.value})",
+            f"sum rule failed (base: {st.psd.status.value}, D: {dpsd.status.value}, "
+            f"G and D real: {real.status.value})",
             time_limit,
         )
     return _Structure(skew, sym, psd)
@@ -1134,12 +1146,14 @@ def _residual(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol]) -> sp
 def _simplest(e: sp.Expr, deadline: Deadline = NO_DEADLINE) -> sp.Expr:
     """0 if ``e`` simplifies to 0; otherwise a short equal form. A residual that is nonzero
     at a point (50 digits) gets only cheap rewriting: full simplification is spent on
-    entries that may be zero. Raises :class:`TimeLimitError` at ``deadline``."""
+    entries that may be zero. The point is one of ``e`` itself: a rewriting such as
+    ``expand`` may be defined where ``e`` is not (``c sign(c)/c`` expands to ``sign(c)``).
+    Raises :class:`TimeLimitError` at ``deadline``."""
     with deadline.bounded("expand"):
         ex = sp.expand(e)
     if ex == 0:
         return sp.Integer(0)
-    if _sym.nonzero_point(ex, np.random.default_rng(6), 2, deadline) is not None:
+    if _sym.nonzero_point(e, np.random.default_rng(6), 2, deadline) is not None:
         with deadline.bounded("factor_terms"):
             return min((e, ex, sp.factor_terms(ex)), key=sp.count_ops)
     if _sym.provably_zero(e, deadline):
@@ -1195,17 +1209,49 @@ def verify_match(
     )
 
 
+#: Functions with poles on the real line, by the expression that vanishes there (in the
+#: function's argument): ``tan(a)`` is ``sin(a)/cos(a)``, undefined where ``cos(a) = 0``.
+_POLES: dict[type, Callable[[sp.Expr], tuple[sp.Expr, ...]]] = {
+    sp.tan: lambda a: (sp.cos(a),),
+    sp.sec: lambda a: (sp.cos(a),),
+    sp.cot: lambda a: (sp.sin(a),),
+    sp.csc: lambda a: (sp.sin(a),),
+    sp.tanh: lambda a: (sp.cosh(a),),
+    sp.sech: lambda a: (sp.cosh(a),),
+    sp.coth: lambda a: (sp.sinh(a),),
+    sp.csch: lambda a: (sp.sinh(a),),
+    sp.log: lambda a: (a,),
+    sp.atanh: lambda a: (1 - a, 1 + a),
+    sp.acoth: lambda a: (1 - a, 1 + a),
+    sp.asec: lambda a: (a,),
+    sp.acsc: lambda a: (a,),
+    # poles at the nonpositive integers: where 1/gamma(a) = 0
+    sp.gamma: lambda a: (1 / sp.gamma(a),),
+    sp.loggamma: lambda a: (1 / sp.gamma(a),),
+    sp.digamma: lambda a: (1 / sp.gamma(a),),
+    sp.factorial: lambda a: (1 / sp.gamma(a + 1),),
+}
+
+
 def _vanishing_denominators(raw: sp.Expr, deadline: Deadline) -> tuple[sp.Expr, ...]:
-    """Denominators of ``raw`` (bases of negative powers) not proved nonzero: where they
-    vanish the law is undefined, so an equality found by cancelling them holds only off
-    that set (``(q**2 - 1)/(q - 1) - (q + 1)`` is 0 for ``q != 1``)."""
-    out: list[sp.Expr] = []
+    """Denominators of ``raw`` not proved nonzero: where they vanish the law is undefined, so
+    an equality found by cancelling them holds only off that set (``(q**2 - 1)/(q - 1) -
+    (q + 1)`` is 0 for ``q != 1``). Denominators are the bases of powers with an exponent
+    not shown nonnegative, and the hidden ones of the functions with poles (``tan(q)``:
+    ``cos(q)``; ``log(q)``: ``q``; ``atanh(q)``: ``1 - q``, ``1 + q``; ``gamma(q)``: ``1/gamma(q)``), as in
+    :func:`continuity_doubts` (review 14: ``tan(q) cos(q) - sin(q)`` was proved with no
+    "where defined", though ``f`` has no value at ``q = pi/2``)."""
+    found: list[sp.Expr] = []
     for a in sp.preorder_traversal(raw):
-        if a.is_Pow and a.exp.is_negative is True and a.base not in out:
-            b = a.base
-            if b.is_nonzero is True or _has(b, "nonzero", deadline):
-                continue
-            out.append(b)
+        if a.is_Pow and a.exp.is_nonnegative is not True:
+            found.append(a.base)
+        elif isinstance(a, tuple(_POLES)):
+            found.extend(_POLES[type(a)](a.args[0]))
+    out: list[sp.Expr] = []
+    for b in found:
+        if b in out or b.is_nonzero is True or _has(b, "nonzero", deadline):
+            continue
+        out.append(b)
     return tuple(sorted(out, key=sp.default_sort_key))
 
 
@@ -1226,10 +1272,14 @@ def _match_entry(
                 data={"denominators": dens},
             )
         return CheckResult(claim, Status.PROVED, certificate=cert)
-    point = _sym.nonzero_point(e, rng, samples, deadline)
+    # the counterexample is a point of the residual as given, where f and the pH form are both
+    # defined: a simplified form may have values where they have none (review 14: the residual
+    # x (c sign(c) - c)/c, 0 for every c > 0 and undefined at c = 0, was REFUTED at c = 0 by its
+    # expanded form x sign(c) - x)
+    point = _sym.nonzero_point(raw, rng, samples, deadline)
     if point is not None:
         with deadline.bounded("evalf"):
-            val = _sym.eval_hp(e, point)
+            val = _sym.eval_hp(raw, point)
         return CheckResult(
             claim,
             Status.REFUTED,
