@@ -1245,7 +1245,7 @@ def _vanishing_denominators(raw: sp.Expr, deadline: Deadline) -> tuple[sp.Expr, 
     for a in sp.preorder_traversal(raw):
         if a.is_Pow and a.exp.is_nonnegative is not True:
             found.append(a.base)
-        elif isinstance(a, tuple(_POLES)):
+        elif isinstance(a, sp.Function) and type(a) in _POLES:
             found.extend(_POLES[type(a)](a.args[0]))
     out: list[sp.Expr] = []
     for b in found:
