@@ -1058,17 +1058,20 @@ def verify_dynamics(
             and not form.ports
             and S == 0
         ):
+            # a match that cancels a denominator holds where f is defined, and so does the claim
+            # (review 14: tan(q) cos(q) - sin(q) in f, undefined at q = pi/2)
+            where = " where f is defined" if m.claim.endswith("where f is defined") else ""
             cert = Certificate(
-                claim,
+                claim + where,
                 "match to verified pH form",
-                f"f = (J - R) grad H of {form.name!r}, which is verified",
+                f"f = (J - R) grad H of {form.name!r}{where}, which is verified",
                 parts=(m.proof, v.proof, real.proof),
             )
             return VerificationResult(
                 "vector field",
-                claim,
+                claim + where,
                 Status.PROVED,
-                (CheckResult(claim, Status.PROVED, certificate=cert),),
+                (CheckResult(claim + where, Status.PROVED, certificate=cert),),
                 dHdt,
             )
     try:

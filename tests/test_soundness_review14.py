@@ -141,3 +141,17 @@ def test_03_a_damper_on_real_ports_is_still_proved_from_its_parts():
     assert res.status is P_
     cert = res.check("R >= 0").certificate
     assert cert.method == "sum"
+
+
+def test_a_dynamics_claim_from_a_match_where_f_is_defined_says_so():
+    # review 14's leftover: f = (J - R) grad H holds only where f is defined (tan(q) has a pole
+    # at q = pi/2, where f has no value), so "dH/dt <= 0" from that match holds there too
+    q, p = sp.symbols("q p", real=True)
+    form = ph.PHSystem("osc", [q, p], (q**2 + p**2) / 2, J=[[0, 1], [-1, 0]], R=[[0, 0], [0, 1]])
+    f = [p, -q - p + sp.tan(q) * sp.cos(q) - sp.sin(q)]
+    assert sp.tan(q).subs(q, sp.pi / 2) is sp.zoo
+    r = ph.verify_dynamics(f, [q, p], (q**2 + p**2) / 2, form=form)
+    assert r.status is ph.Status.PROVED and r.claim == "dH/dt <= 0 where f is defined"
+    assert r.checks[0].certificate.claim == r.claim
+    plain = ph.verify_dynamics([p, -q - p], [q, p], (q**2 + p**2) / 2, form=form)
+    assert plain.status is ph.Status.PROVED and plain.claim == "dH/dt <= 0"
