@@ -117,22 +117,31 @@ _EXOTIC_FACTS = ("prime", "composite", "rational", "irrational", "algebraic", "t
 by sympy's facts of its exact binary value (:func:`admits`): ``4`` is not ``prime``."""
 
 
+@functools.lru_cache(maxsize=4096)
 def _exotic(s: sp.Symbol) -> bool:
+    """Some of :data:`_EXOTIC_FACTS` is declared on ``s`` (cached, as :func:`_declared`)."""
     return any(s.assumptions0.get(f) is not None for f in _EXOTIC_FACTS)
 
 
-def _fact_violated(s: sp.Symbol, v: float) -> str | None:
-    """The first of :data:`_EXOTIC_FACTS` declared on ``s`` that the exact value of ``v`` lacks."""
+def _lacked_fact(s: sp.Symbol, v: float, facts: Iterable[str]) -> str | None:
+    """The first of ``facts`` declared on ``s`` (those declared true first) that sympy's facts
+    of the exact binary value of ``v`` contradict, as ``"prime"`` or ``"not prime"``; ``"finite"``
+    for a value with no exact rational (NaN, infinity)."""
     try:
-        x = sp.Rational(v)
+        x = sp.Rational(float(v))
     except (TypeError, ValueError, OverflowError):
         return "finite"
-    declared = [(f, s.assumptions0[f]) for f in _EXOTIC_FACTS if s.assumptions0.get(f) is not None]
-    for fact, want in sorted(declared, key=lambda fw: not fw[1]):  # the facts declared true first
+    declared = [(f, s.assumptions0[f]) for f in facts if s.assumptions0.get(f) is not None]
+    for fact, want in sorted(declared, key=lambda fw: not fw[1]):
         have = getattr(x, f"is_{fact}", None)
         if have is not None and bool(have) != bool(want):
             return fact if want else f"not {fact}"
     return None
+
+
+def _fact_violated(s: sp.Symbol, v: float) -> str | None:
+    """The first of :data:`_EXOTIC_FACTS` declared on ``s`` that the exact value of ``v`` lacks."""
+    return _lacked_fact(s, v, _EXOTIC_FACTS)
 
 
 @functools.lru_cache(maxsize=4096)
@@ -492,17 +501,7 @@ def admits(s: sp.Symbol, v: float) -> bool:
     (sympy's own facts of the number: ``4`` is not ``prime``, ``1`` not ``composite``, no float
     is ``irrational``). A point that a symbol does not admit is outside the declared domain, so
     it is no counterexample (adversarial review 5: a ``prime`` parameter was sampled at 1)."""
-    try:
-        x = sp.Rational(float(v))
-    except (TypeError, ValueError, OverflowError):
-        return False
-    for fact, value in s.assumptions0.items():
-        if value is None:
-            continue
-        have = getattr(x, f"is_{fact}", None)
-        if have is not None and bool(have) != bool(value):
-            return False
-    return True
+    return _lacked_fact(s, v, tuple(s.assumptions0)) is None
 
 
 def admitted(point: Mapping[sp.Symbol, float]) -> bool:

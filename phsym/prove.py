@@ -539,6 +539,12 @@ def _not_real_part(expr: sp.Expr, deadline: Deadline = NO_DEADLINE) -> sp.Expr |
     inf = _infinite_number(expr)
     if inf is not None:
         return inf
+    return _real_rules(expr, deadline)
+
+
+def _real_rules(expr: sp.Expr, deadline: Deadline) -> sp.Expr | None:
+    """The rules of :func:`_not_real_part` on ``expr``, whose symbols and numbers it has found
+    finite (so are those of every part: the recursion does not look again)."""
     with deadline.bounded("assumptions"):
         known = expr.is_extended_real
     if known is True:
@@ -548,12 +554,12 @@ def _not_real_part(expr: sp.Expr, deadline: Deadline = NO_DEADLINE) -> sp.Expr |
     if isinstance(expr, (sp.re, sp.im)):
         return None
     if expr.is_Add or expr.is_Mul:
-        return next((b for b in (_not_real_part(a, deadline) for a in expr.args) if b is not None), None)
+        return next((b for b in (_real_rules(a, deadline) for a in expr.args) if b is not None), None)
     if isinstance(expr, sp.Piecewise):
-        return next((b for b in (_not_real_part(e, deadline) for e, _ in expr.args) if b is not None), None)
+        return next((b for b in (_real_rules(e, deadline) for e, _ in expr.args) if b is not None), None)
     if expr.is_Pow:
         base, ex = expr.args
-        bad = _not_real_part(base, deadline) or _not_real_part(ex, deadline)
+        bad = _real_rules(base, deadline) or _real_rules(ex, deadline)
         if bad is not None:
             return bad
         if ex.is_integer is True or base.is_nonnegative is True:
@@ -561,12 +567,12 @@ def _not_real_part(expr: sp.Expr, deadline: Deadline = NO_DEADLINE) -> sp.Expr |
         return None if prove_nonnegative(base, deadline=deadline) is not None else expr
     if isinstance(expr, sp.log):
         (a,) = expr.args
-        bad = _not_real_part(a, deadline)
+        bad = _real_rules(a, deadline)
         if bad is not None:
             return bad
         return None if a.is_nonnegative is True or prove_nonnegative(a, deadline=deadline) else expr
     if isinstance(expr, _REAL_FUNCTIONS):
-        return next((b for b in (_not_real_part(a, deadline) for a in expr.args) if b is not None), None)
+        return next((b for b in (_real_rules(a, deadline) for a in expr.args) if b is not None), None)
     return expr
 
 

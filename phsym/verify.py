@@ -736,10 +736,10 @@ def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
                 doubts.add(
                     f"the argument of {node} is not shown real (a branch cut or pole off the real line)"
                 )
-            if isinstance(node, sp.log) and node.args[0].free_symbols & xs:
-                denominators.add(node.args[0])  # log(Max(q, 0) + 2 Max(-q, 0)) - log(Abs(q)) jumps
-            elif isinstance(node, sp.atanh) and node.args[0].free_symbols & xs:
-                denominators.update((1 - node.args[0], 1 + node.args[0]))
+            if isinstance(node, (sp.log, sp.atanh)) and node.args[0].free_symbols & xs:
+                # the continuous functions with real singular points: log(Max(q, 0) + 2 Max(-q, 0))
+                # - log(Abs(q)) jumps; their zeros as in the matching check (_POLES)
+                denominators.update(_POLES[type(node)](node.args[0]))
         elif isinstance(node, (sp.Derivative, sp.Integral, sp.Subs, sp.Sum, sp.Product, sp.Limit)):
             doubts.add(f"{type(node).__name__} is not evaluated")
         elif isinstance(node, sp.Pow):

@@ -1762,10 +1762,9 @@ static double bdf_update(double *restrict yn, double *restrict d, const double *
  * backward-difference form through y_n, ..., y_{n-k}; scipy's BdfDenseOutput, CVODE's CVodeGetDky
  * likewise). Exactly D_0 at s = 0. */
 static void bdf_dense(const double *restrict D, long n, int order, double s, double *restrict y) {
-    double c[BDF_MAX_ORDER + 1], pr = 1.0;
+    double c[BDF_MAX_ORDER + 1], pr = 1.0; /* c[j], j >= 1: the coefficient of D_j */
     long i;
     int j;
-    c[0] = 1.0;
     for (j = 1; j <= order; ++j) {
         pr *= (s + (double)(j - 1)) / (double)j;
         c[j] = pr;

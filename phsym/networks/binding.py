@@ -58,12 +58,15 @@ class _CPlan(ctypes.Structure):
 
 
 _PLANS = ContentLRU(8)
-# Schur updates of one exact factorisation beyond which the plan is an incomplete block LU (a 2-D
-# grid of 10,000 nodes takes 15 million, a ring of 100,000 0.8 million; a random 3-regular graph
-# of 10,000 would take billions, and the plan alone filled 20 GB of memory before this limit)
+"""Elimination plans by (template digest, graph, element types, update budget): the symbolic
+factorisation is done once per graph and types (its arrays are read-only, shared by every
+binding)."""
+
 MAX_EXACT_UPDATES = 20_000_000
-"""Elimination plans by (template digest, graph, element types): the symbolic factorisation is
-done once per graph and types (its arrays are read-only, shared by every binding)."""
+"""Schur updates of one exact factorisation beyond which the plan is an incomplete block LU (a
+2-D grid of 10,000 nodes takes 15 million, a ring of 100,000 0.8 million; a random 3-regular
+graph of 10,000 would take billions, and the plan alone filled 20 GB of memory before this
+limit)."""
 
 
 @functools.lru_cache(maxsize=64)
