@@ -1203,7 +1203,11 @@ def verify_match(
             checks.append(_match_entry(claim, raw, rng, samples, Deadline.after(time_limit)))
         except TimeLimitError as exc:
             checks.append(time_limit_result(claim, exc))
-    where = any(c.certificate is not None and c.certificate.data.get("denominators") for c in checks)
+    where = any(
+        c.certificate is not None
+        and (c.certificate.data.get("denominators") or c.certificate.data.get("partial_functions"))
+        for c in checks
+    )
     return VerificationResult(
         subject=f"f vs {system.name}",
         claim="f = (J - R) grad H + g u" + (" where f is defined" if where else ""),
@@ -1236,6 +1240,35 @@ _POLES: dict[type, Callable[[sp.Expr], tuple[sp.Expr, ...]]] = {
 }
 
 
+#: Functions with a finite value at every real argument (complex ones included: ``asin(2)``):
+#: no hidden denominator. A function of the states outside this list and :data:`_POLES` (``zeta``,
+#: ``Ei``, ``erfinv``, ``Mod``, ``atan2``, a ``Piecewise`` with no ``True`` branch, ...) may have
+#: no value somewhere, so a match through it holds "where f is defined". The user's undefined
+#: functions (``V(q)``) are taken as defined, as :func:`continuity_doubts` takes them.
+_DEFINED_ON_REALS = (
+    sp.exp, sp.sin, sp.cos, sp.sinh, sp.cosh, sp.atan, sp.acot, sp.asinh, sp.asin, sp.acos, sp.acosh,
+    sp.erf, sp.erfc, sp.Abs, sp.sign, sp.floor, sp.ceiling, sp.frac, sp.Heaviside, sp.re, sp.im,
+    sp.conjugate, sp.sinc, sp.KroneckerDelta, AppliedUndef,
+)  # fmt: skip
+
+
+def _partial_functions(raw: sp.Expr) -> tuple[sp.Expr, ...]:
+    """The applied functions of ``raw``'s symbols not known to have a value at every real
+    argument: neither in :data:`_DEFINED_ON_REALS` nor in :data:`_POLES` (whose gaps are
+    stated as denominators), and a ``Piecewise`` whose last condition is not ``True``
+    (``Piecewise((q, q > 0))`` is ``nan`` at ``q = -1``)."""
+    found: list[sp.Expr] = []
+    for a in sp.preorder_traversal(raw):
+        if not isinstance(a, sp.Function) or not a.free_symbols or a in found:
+            continue
+        if isinstance(a, sp.Piecewise):
+            if a.args[-1].cond is not sp.true:
+                found.append(a)
+        elif not isinstance(a, _DEFINED_ON_REALS) and type(a) not in _POLES:
+            found.append(a)
+    return tuple(sorted(found, key=sp.default_sort_key))
+
+
 def _vanishing_denominators(raw: sp.Expr, deadline: Deadline) -> tuple[sp.Expr, ...]:
     """Denominators of ``raw`` not proved nonzero: where they vanish the law is undefined, so
     an equality found by cancelling them holds only off that set (``(q**2 - 1)/(q - 1) -
@@ -1264,15 +1297,23 @@ def _match_entry(
     e = _simplest(raw, deadline)
     if e == 0:
         dens = _vanishing_denominators(raw, deadline)
-        if not dens:
+        partial = _partial_functions(raw)
+        if not dens and not partial:
             cert = Certificate(claim, "simplification", "simplifies to 0")
         else:
-            where = ", ".join(f"{d} != 0" for d in dens)
+            where = []
+            if dens:
+                where.append("denominators " + ", ".join(f"{d} != 0" for d in dens))
+            if partial:
+                where.append(
+                    "functions not known to have a value at every real argument: "
+                    + ", ".join(str(a) for a in partial)
+                )
             cert = Certificate(
                 claim,
                 "simplification where defined",
-                f"simplifies to 0 where the law is defined (denominators {where})",
-                data={"denominators": dens},
+                f"simplifies to 0 where the law is defined ({'; '.join(where)})",
+                data={"denominators": dens, "partial_functions": partial},
             )
         return CheckResult(claim, Status.PROVED, certificate=cert)
     # the counterexample is a point of the residual as given, where f and the pH form are both

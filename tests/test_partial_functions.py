@@ -1,0 +1,59 @@
+"""A match through a function with no value at some real argument holds "where f is defined"
+(review 14's leftover: ``zeta``, ``Ei``, ``erfinv`` were not among the functions whose gaps are
+stated, so a law through them was matched "everywhere")."""
+
+from __future__ import annotations
+
+import pytest
+import sympy as sp
+
+import phsym as ph
+
+x = sp.Symbol("x", real=True)
+P_ = ph.Status.PROVED
+
+
+def _decay() -> ph.PHSystem:
+    """x' = -x as a pH system."""
+    return ph.PHSystem(name="decay", states=(x,), hamiltonian=x**2 / 2, J=[[0]], R=[[1]])
+
+
+def _zero_through(a: sp.Expr) -> sp.Expr:
+    """(a + 1)^2 - a^2 - 2 a - 1: zero wherever a has a value, and no value where a has none."""
+    return (a + 1) ** 2 - a**2 - 2 * a - 1
+
+
+@pytest.mark.parametrize(
+    ("a", "gap"),
+    [
+        (sp.zeta(x), 1),  # the pole of zeta
+        (sp.Ei(x), 0),  # Ei(0) = -oo
+        (sp.erfinv(x), 1),  # erfinv(1) = oo
+        (sp.Piecewise((x, x > 0)), -1),  # no branch for x <= 0
+        (sp.atan2(x, x**2), 0),  # atan2(0, 0) has no value
+    ],
+)
+def test_a_function_with_a_gap_makes_the_match_hold_where_f_is_defined(a, gap):
+    f = -x + _zero_through(a)
+    # truth: f has no value at the gap (exact substitution), and sympy simplifies the extra
+    # term to 0, so f = -x holds only where f is defined
+    assert f.subs(x, gap).has(sp.nan, sp.zoo, sp.oo, -sp.oo)
+    assert sp.simplify(_zero_through(a)) == 0
+    res = ph.verify_match([f], _decay())
+    assert res.status is P_
+    assert res.claim.endswith("where f is defined")
+    cert = res.checks[0].certificate
+    assert cert.method == "simplification where defined"
+    assert a in cert.data["partial_functions"]
+    assert str(a) in cert.detail
+
+
+@pytest.mark.parametrize(
+    "a",
+    [sp.sin(x), sp.exp(x), sp.Abs(x), sp.atan(x), sp.Piecewise((x, x > 0), (0, True)), sp.Function("V")(x)],
+)
+def test_functions_defined_at_every_real_argument_stay_plainly_proved(a):
+    res = ph.verify_match([-x + _zero_through(a)], _decay())
+    assert res.status is P_
+    assert res.claim == "f = (J - R) grad H + g u"
+    assert res.checks[0].certificate.method == "simplification"
