@@ -233,7 +233,15 @@ class VerificationResult:
         raise KeyError(f"no check starting with {claim_prefix!r}; checks: {[c.claim for c in self.checks]}")
 
     def __str__(self) -> str:
-        lines = [f"{self.subject}: {self.claim} -- {self.status.value.upper()}"]
+        head = f"{self.subject}: {self.claim} -- {self.status.value.upper()}"
+        own = next((c for c in self.checks if c.claim == self.claim), None)
+        if own is not None and own.status is not self.status:
+            # the status is the conjunction: say which checks set it when the claim's own check
+            # differs (review 12: "dH/dt <= 0 -- REFUTED" headed a PROVED "dH/dt <= 0", the
+            # refuted check being R >= 0)
+            by = [c.claim for c in self.checks if c.status is self.status]
+            head += f" (by {'; '.join(by)}; the check {self.claim!r} itself is {own.status.value.upper()})"
+        lines = [head]
         lines.extend("  " + c.summary() for c in self.checks)
         return "\n".join(lines)
 
