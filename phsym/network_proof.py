@@ -37,6 +37,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import sympy as sp
 
 from . import _sym
@@ -100,7 +101,7 @@ def verify_network(
             net, src, samples, time_limit, verify, lower_bound, require_lower_bound, used, whole=_template
         )
     else:
-        res = _verify_kernels(net, samples, time_limit, require_lower_bound, used)
+        res = _verify_kernels(net, samples, time_limit, require_lower_bound, used, whole=_template)
     return res
 
 
@@ -234,6 +235,21 @@ def _verify_from_types(
                     ),
                 )
             )
+        elif not whole:
+            # copies of each type here (src lists the types in the template's order)
+            counts = [net.node_type.count(i) for i in range(len(src.nodes)) if i in used[0]] + [
+                net.edge_type.count(j) for j in range(len(src.edges)) if j in used[1]
+            ]
+            checks.append(
+                _network_bound(
+                    net,
+                    [
+                        (lb, x.name, x.hamiltonian, x.states, n, b)
+                        for (lb, x, b), n in zip(bounds, counts, strict=True)
+                    ],
+                    samples,
+                )
+            )
         else:
             label, s, b = next(x for x in bounds if x[2].status is st)
             checks.append(
@@ -252,6 +268,74 @@ def _verify_from_types(
         claim=claim + (" and H >= 0" if require_lower_bound else ""),
         status=Status.combine([c.status for c in checks]),
         checks=tuple(checks),
+    )
+
+
+#: a type's bound for :func:`_network_bound`: label, type name, H, states, copies, its check
+_TypeBound = tuple[str, str, sp.Expr, Sequence[sp.Symbol], int, CheckResult]
+
+
+def _network_bound(net: Network, items: Sequence[_TypeBound], samples: int) -> CheckResult:
+    """``H >= 0`` of this network from its types' bounds ``items`` (label, type name, ``H``,
+    states, copies in the network, the type's ``H >= 0`` check), when one is not PROVED.
+
+    A type whose ``H`` can be negative is no counterexample by itself: the network's ``H`` is
+    the sum over all its nodes and edges, and the other types may make up for it (review 12:
+    nodes with ``H >= -1`` and springs with ``H >= 5`` on a ring, ``H >= 16``, was REFUTED at a
+    node's state). So this is REFUTED only at a network state where that sum is negative and
+    certain at 50 digits: every copy of a type at one point of that type (a type whose bound
+    is refuted at its counterexample, any other at the lowest of the origin and ``samples``
+    points of its domain), one value per parameter. Otherwise INCONCLUSIVE."""
+    rng = np.random.default_rng(11)
+    values: dict[sp.Symbol, float] = {}
+    total = size = sp.Float(0, _sym.HP_DIGITS)
+    where: list[str] = []
+    order = sorted(items, key=lambda it: it[5].status is not Status.REFUTED)  # refuted types first
+    for label, name, H, xs, count, r in order:
+        free = [x for x in _sym.sort_symbols(H.free_symbols | set(xs)) if x not in values]
+        candidates: list[dict[sp.Symbol, float]] = []
+        if r.status is Status.REFUTED and r.counterexample is not None:
+            candidates.append({k: v for k, v in r.counterexample.items() if k not in values})
+        else:
+            sampler = _sym.Sampler(free)
+            drawn = [sampler.point(sampler.sample(rng)) for _ in range(max(1, samples))]
+            candidates.extend([{**d, **{x: 0.0 for x in xs if x in d}} for d in drawn[:1]] + drawn)
+        best = None
+        for c in candidates:
+            pt = {**values, **c}
+            if not _sym.admitted(pt) or not (H.free_symbols <= set(pt)):
+                continue
+            v = _sym.eval_hp(H, pt)
+            if v is not None and (best is None or v < best[0]):
+                best = (v, pt)
+        if best is None:
+            why = r.reason or "no value of H found"
+            return CheckResult("H >= 0", Status.INCONCLUSIVE, reason=f"{label} type {name!r}: {why}")
+        v, pt = best
+        values.update({k: x for k, x in pt.items() if k not in values})
+        total += count * v
+        size += abs(count * v)
+        where.append(
+            f"every {label} of type {name!r} ({count}) at "
+            + ", ".join(f"{x}={pt[x]:.6g}" for x in xs if x in pt)
+            + f" (H = {sp.N(v, 6)})"
+        )
+    # each value certain to 50 digits: a sum far above its rounding
+    if total < 0 and abs(total) > sp.Float(10, _sym.HP_DIGITS) ** -30 * (size + 1):
+        return CheckResult(
+            "H >= 0",
+            Status.REFUTED,
+            counterexample=dict(values),
+            reason=f"H = {sp.N(total, 6)} < 0 with " + "; ".join(where),
+            evidence={"value": total},
+        )
+    bad = next((it for it in items if it[5].status is not Status.PROVED), items[0])
+    return CheckResult(
+        "H >= 0",
+        Status.INCONCLUSIVE,
+        reason=f"{bad[0]} type {bad[1]!r}: {bad[5].reason or bad[5].status.value}; but the network's H, "
+        f"the sum over its {net.graph.n_nodes} nodes and {net.graph.n_edges} edges, was not found negative "
+        f"(the lowest found: {sp.N(total, 6)}, with " + "; ".join(where) + ")",
     )
 
 
@@ -329,6 +413,7 @@ def _verify_kernels(
     time_limit,
     require_lower_bound: bool,
     used: tuple[frozenset[int], frozenset[int]],
+    whole: bool = False,
 ) -> VerificationResult:
     from ._deadline import Deadline, TimeLimitError
     from .prove import check_nonnegative, time_limit_result
@@ -537,20 +622,26 @@ def _verify_kernels(
             ("node", t.node_types, t.node_kernels),
             ("edge", t.edge_types, t.edge_kernels),
         )
-        for (kind, names, kind_kernels), have in zip(groups, used, strict=True):
+        bounds: list[_TypeBound] = []
+        for (kind, names, kind_kernels), have, of in zip(
+            groups, used, (net.node_type, net.edge_type), strict=True
+        ):
             for ti, (tname, k) in enumerate(zip(names, kind_kernels, strict=True)):
                 if ti not in have:
                     continue
                 label = f"H_{kind}" + (f" (type {tname!r})" if het else "")
-                checks.append(
-                    cn(
-                        k.hamiltonian,
-                        f"{label} >= 0",
-                        variables=k.states,
-                        samples=samples,
-                        deadline=Deadline.after(time_limit),
-                    )
+                r = cn(
+                    k.hamiltonian,
+                    f"{label} >= 0",
+                    variables=k.states,
+                    samples=samples,
+                    deadline=Deadline.after(time_limit),
                 )
+                bounds.append((kind, tname, k.hamiltonian, k.states, of.count(ti), r))
+        if whole or all(b[5].status is Status.PROVED for b in bounds):
+            checks.extend(b[5] for b in bounds)
+        else:  # one type's H < 0 somewhere is no counterexample to this network's sum (review 12)
+            checks.append(_network_bound(net, bounds, samples))
     return VerificationResult(
         subject=t.name,
         claim=claim + (" and H >= 0" if require_lower_bound else ""),
