@@ -1241,7 +1241,8 @@ _POLES: dict[type, Callable[[sp.Expr], tuple[sp.Expr, ...]]] = {
 
 
 #: Functions with a finite value at every real argument (complex ones included: ``asin(2)``):
-#: no hidden denominator. A function of the states outside this list and :data:`_POLES` (``zeta``,
+#: no hidden denominator (``atan`` and ``acot`` only at a real argument: they have poles at
+#: ``+-i``). A function of the states outside this list and :data:`_POLES` (``zeta``,
 #: ``Ei``, ``erfinv``, ``Mod``, ``atan2``, a ``Piecewise`` with no ``True`` branch, ...) may have
 #: no value somewhere, so a match through it holds "where f is defined". The user's undefined
 #: functions (``V(q)``) are taken as defined, as :func:`continuity_doubts` takes them.
@@ -1263,6 +1264,9 @@ def _partial_functions(raw: sp.Expr) -> tuple[sp.Expr, ...]:
             continue
         if isinstance(a, sp.Piecewise):
             if a.args[-1].cond is not sp.true:
+                found.append(a)
+        elif isinstance(a, (sp.atan, sp.acot)):
+            if a.args[0].is_extended_real is not True:  # poles at +-i: atan(i q) at q = 1
                 found.append(a)
         elif not isinstance(a, _DEFINED_ON_REALS) and type(a) not in _POLES:
             found.append(a)

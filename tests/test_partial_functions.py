@@ -31,6 +31,7 @@ def _zero_through(a: sp.Expr) -> sp.Expr:
         (sp.erfinv(x), 1),  # erfinv(1) = oo
         (sp.Piecewise((x, x > 0)), -1),  # no branch for x <= 0
         (sp.atan2(x, x**2), 0),  # atan2(0, 0) has no value
+        (sp.atan(x + sp.I), 0),  # atan(i) is a pole
     ],
 )
 def test_a_function_with_a_gap_makes_the_match_hold_where_f_is_defined(a, gap):
