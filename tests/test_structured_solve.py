@@ -139,10 +139,12 @@ def test_adaptive_exact_solvers_meet_their_tolerance(integ, cache):
     assert errs[1] < errs[0] / 30, errs
 
 
-def test_c_bdf_interpolates_a_fine_output_grid(cache):
+@pytest.mark.parametrize("name", ["c_bdf", "c_rosenbrock", "c_rosenbrock_exact"])
+def test_adaptive_c_integrators_interpolate_a_fine_output_grid(name, cache):
     """Dense output: the steps end at the last output time only, the times they pass are
-    interpolated by the step's BDF polynomial. 400 output times cost no extra step (stepped to
-    each, they took 1,347 steps at rtol 1e-5 where two output times take about 100), the final
+    interpolated (c_bdf: by the step's BDF polynomial; the Rosenbrock methods: cubic Hermite in
+    the step's end states and slopes). 400 output times cost no extra step (stepped to each,
+    c_bdf took 1,347 steps at rtol 1e-5 where two output times take about 100), the final
     state is that of the run with two output times to the bit, and every interpolated state is
     within the tolerance test's bound (100 rtol) of the closed form expm(A t) x0, falling with
     rtol."""
@@ -150,10 +152,11 @@ def test_c_bdf_interpolates_a_fine_output_grid(cache):
     net, x0, p, want = _chain_exact(fine, cache)
     errs = []
     for rtol in (1e-5, 1e-8):
-        integ = ph.CBDF(rtol, rtol * 1e-3, cache)
+        integ = ph.integrator(name, rtol=rtol, atol=rtol * 1e-3, cache_dir=cache)
         two = ph.simulate(net, x0, [0.0, 2.0], params=p, integrator=integ)
         res = ph.simulate(net, x0, fine, params=p, integrator=integ)
-        assert res.stats["steps"] == two.stats["steps"] < fine.size - 1, (res.stats, two.stats)
+        assert res.stats["steps"] == two.stats["steps"], (res.stats, two.stats)
+        assert name != "c_bdf" or res.stats["steps"] < fine.size - 1, res.stats
         assert np.array_equal(res.x[-1], two.x[-1])
         errs.append(np.abs(res.x - want).max())
         assert errs[-1] < 100 * rtol, errs

@@ -234,6 +234,7 @@ typedef struct {
     const int *nt, *et; /* node and edge types (NULL: all type 0) */
     long *xo;           /* state offset of every node, then of every edge */
     double *w, *y, *a, *k[4], *yv, *g0, *r, *mn, *me, *dydx, *fna, *blk, *wn, *we, *xn, *er, *wen;
+    double *fx; /* f at the Rosenbrock step's start (its first stage; the dense output's f0) */
     double hg; /* h * gamma of the factorised Newton / W matrix */
     double *pk;  /* one element's kernel parameters (NP_K) */
     long long int *iw;
@@ -283,6 +284,7 @@ static unsigned long carve(long N, long M, const int *nt, const int *et, void *b
     L->xn = d;              d += n;
     L->er = d;              d += n;
     L->wen = d;             d += M * 2 * NXE * NXN;
+    L->fx = d;              d += n;
     L->pk = d;              d += NP_K > 0 ? NP_K : 1;
     nd = (unsigned long)(d - (double *)buf);
     L->iw = (long long int *)d;
@@ -932,9 +934,10 @@ static int w_factor(double hg, layout *L) {
     return FORMATION_24_OK;
 }
 
-/* one ROS34PW2 step of size h from x into L->xn, error estimate into L->er */
+/* one ROS34PW2 step of size h from x into L->xn, error estimate into L->er; the first stage's
+ * f(x) into L->fx (have_f0: L->fx already holds f(x), not evaluated again) */
 static int ros_step(double h, const double *x, const double *p, layout *L, const int *head,
-                    const int *tail) {
+                    const int *tail, int have_f0) {
     static const double g = 0.435866521508459;
     static const double A[4][3] = {{0.0, 0.0, 0.0},
                                    {0.87173304301691801, 0.0, 0.0},
@@ -960,9 +963,12 @@ static int ros_step(double h, const double *x, const double *p, layout *L, const
             L->yv[i] = y;
             L->g0[i] = gk;
         }
-        if ((st = rhs(L->yv, p, L->r, L, head, tail))) return st;
-        block_matvec(L->g0, L->xn, L, head, tail); /* xn as scratch: W * sum gamma_sj k_j */
-        for (i = 0; i < L->n; ++i) L->k[s][i] = h * (L->r[i] + L->xn[i]);
+        {
+            double *f = s == 0 ? L->fx : L->r;
+            if ((s > 0 || !have_f0) && (st = rhs(L->yv, p, f, L, head, tail))) return st;
+            block_matvec(L->g0, L->xn, L, head, tail); /* xn as scratch: W * sum gamma_sj k_j */
+            for (i = 0; i < L->n; ++i) L->k[s][i] = h * (f[i] + L->xn[i]);
+        }
         block_solve(L->k[s], L, head, tail);
     }
     for (i = 0; i < L->n; ++i) {
@@ -979,33 +985,93 @@ static int ros_fixed(double dt, double *x, const double *p, layout *L, const int
     int st;
     if ((st = w_blocks(x, p, L, head, tail))) return st;
     if ((st = w_factor(dt * 0.435866521508459, L))) return st;
-    if ((st = ros_step(dt, x, p, L, head, tail))) return st;
+    if ((st = ros_step(dt, x, p, L, head, tail, 0))) return st;
     for (i = 0; i < L->n; ++i) x[i] = L->xn[i];
     return FORMATION_24_OK;
 }
 
-/* integrate x from t0 to t1 in place with error control (RMS norm, weights atol + rtol |x|);
- * *h: initial step in, last accepted step out (<= 0: choose one); stats[0..3] are increased by
- * accepted steps, rejected steps, RHS evaluations, Jacobian evaluations. */
-int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head, const int *tail,
-                              const int *node_type, const int *edge_type, double t0, double t1, double rtol,
-                              double atol, double *x, const double *p, double *h, void *work, long *stats) {
-    layout L;
-    double t = t0, hh, hg_factored = -1.0;
-    long i, since_w = W_REUSE, rejects_in_row = 0;
+/* output times strictly increasing */
+static int ros_times(const double *tout, long nt) {
+    long k;
+    for (k = 1; k < nt; ++k)
+        if (!(tout[k] > tout[k - 1])) return 0;
+    return 1;
+}
+
+/* the output rows of an accepted Rosenbrock step from (t, x) to (t1, L->xn): every tout[*k] <= t1,
+ * by the cubic Hermite interpolant of x and L->xn with the slopes f(x) (L->fx, the step's first
+ * stage) and f(L->xn) (evaluated into L->r when an output time lies inside the step: *have_f1);
+ * of third order, as the method, continuous across steps, and exactly L->xn at t1. traj NULL:
+ * only *k advances. */
+static int ros_outputs(const double *tout, long nt, long *k, double t, double t1, const double *x,
+                       const double *p, layout *L, const int *head, const int *tail, double *traj,
+                       int *have_f1, long *stats) {
+    const double hs = t1 - t;
+    long i;
     int st;
+    *have_f1 = 0;
+    for (; *k < nt && tout[*k] <= t1; ++*k) {
+        double *row, th, h00, h10, h01, h11;
+        if (!traj) continue;
+        row = traj + *k * L->n;
+        if (tout[*k] == t1) {
+            for (i = 0; i < L->n; ++i) row[i] = L->xn[i];
+            continue;
+        }
+        if (!*have_f1) {
+            if ((st = rhs(L->xn, p, L->r, L, head, tail))) return st;
+            if (stats) stats[2]++;
+            *have_f1 = 1;
+        }
+        th = (tout[*k] - t) / hs;
+        h00 = (1.0 + 2.0 * th) * (1.0 - th) * (1.0 - th);
+        h10 = th * (1.0 - th) * (1.0 - th) * hs;
+        h01 = th * th * (3.0 - 2.0 * th);
+        h11 = th * th * (th - 1.0) * hs;
+        for (i = 0; i < L->n; ++i) row[i] = h00 * x[i] + h10 * L->fx[i] + h01 * L->xn[i] + h11 * L->r[i];
+        if (!finite_vec(row, L->n)) return FORMATION_24_NONFINITE;
+    }
+    return FORMATION_24_OK;
+}
+
+/* after an accepted step: f of the new state, if the dense output evaluated it (in L->r), becomes
+ * the next step's first stage (L->fx and L->r swap buffers); returns whether it did */
+static int ros_next_f0(layout *L, int have_f1) {
+    if (have_f1) {
+        double *f = L->fx;
+        L->fx = L->r;
+        L->r = f;
+    }
+    return have_f1;
+}
+
+/* integrate x through the times tout with error control (RMS norm, weights atol + rtol |x|);
+ * see the header. */
+int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head, const int *tail,
+                              const int *node_type, const int *edge_type, const double *tout, long nt,
+                              int land, double rtol, double atol, double *x, const double *p, double *traj,
+                              double *h, void *work, long *stats) {
+    layout L;
+    double t, tb, hh, hg_factored = -1.0;
+    long i, k = 1, since_w = W_REUSE, rejects_in_row = 0;
+    int st, have_f0 = 0;
     if (!check_graph(n_nodes, n_edges, head, tail, node_type, edge_type) || work == NULL || x == NULL ||
-        h == NULL)
+        h == NULL || tout == NULL || nt < 1)
         return FORMATION_24_BAD_ARGUMENT;
-    if (!(t1 >= t0) || !(rtol > 0.0) || !(atol > 0.0)) return FORMATION_24_BAD_ARGUMENT;
+    if (!(rtol > 0.0) || !(atol > 0.0) || !ros_times(tout, nt)) return FORMATION_24_BAD_ARGUMENT;
     carve(n_nodes, n_edges, node_type, edge_type, work, &L);
     if (!finite_vec(x, L.n)) return FORMATION_24_BAD_ARGUMENT;
-    hh = *h > 0.0 ? *h : 1e-4 * (1.0 + (t1 - t0));
-    while (t < t1) {
+    t = tout[0];
+    tb = tout[nt - 1];
+    if (traj)
+        for (i = 0; i < L.n; ++i) traj[i] = x[i];
+    hh = *h > 0.0 ? *h : 1e-4 * (1.0 + (tb - t));
+    while (t < tb) {
+        const double target = land ? tout[k] : tb; /* land: every output time is stepped to */
         double err = 0.0, fac, hprop = hh;
-        int last = 0;
-        if (t + 1.0001 * hh >= t1) {
-            hh = t1 - t;
+        int last = 0, have_f1 = 0;
+        if (t + 1.0001 * hh >= target) {
+            hh = target - t;
             last = 1;
         }
         if (since_w >= W_REUSE) {
@@ -1018,8 +1084,8 @@ int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head,
             if ((st = w_factor(hh * 0.435866521508459, &L))) return st;
             hg_factored = hh;
         }
-        st = ros_step(hh, x, p, &L, head, tail);
-        if (stats) stats[2] += 4;
+        st = ros_step(hh, x, p, &L, head, tail, have_f0);
+        if (stats) stats[2] += have_f0 ? 3 : 4;
         if (st == FORMATION_24_OK) {
             for (i = 0; i < L.n; ++i) {
                 double sc = atol + rtol * (fabs(x[i]) > fabs(L.xn[i]) ? fabs(x[i]) : fabs(L.xn[i]));
@@ -1033,18 +1099,22 @@ int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head,
             return st;
         }
         if (err <= 1.0) {
+            const double t1 = last ? target : t + hh;
+            if ((st = ros_outputs(tout, nt, &k, t, t1, x, p, &L, head, tail, traj, &have_f1, stats))) return st;
             for (i = 0; i < L.n; ++i) x[i] = L.xn[i];
-            t = last ? t1 : t + hh;
+            have_f0 = ros_next_f0(&L, have_f1);
+            t = t1;
             if (stats) stats[0]++;
             since_w++;
             rejects_in_row = 0;
             fac = err > 0.0 ? 0.9 * pow(err, -1.0 / 3.0) : 5.0;
             fac = fac > 5.0 ? 5.0 : (fac < 0.2 ? 0.2 : fac);
             *h = last ? (hprop < hh * fac ? hprop : hh * fac) : hh * fac;
-            hh *= fac;
+            hh = last ? *h : hh * fac;
         } else {
             if (stats) stats[1]++;
-            since_w = W_REUSE; /* re-evaluate W at x */
+            have_f0 = st == FORMATION_24_OK; /* x is unchanged, and its f is L.fx if the step went through */
+            since_w = W_REUSE;         /* re-evaluate W at x */
             fac = 0.9 * pow(err, -1.0 / 3.0);
             hh *= fac < 0.1 ? 0.1 : (fac > 0.5 ? 0.5 : fac);
             if (++rejects_in_row > 50 || hh < 1e-14 * (1.0 + fabs(t))) return FORMATION_24_NEWTON_FAILED;
@@ -1447,9 +1517,10 @@ static void ros_transform(ros_coeffs *R) {
 
 static int ros_exact_step(const ros_coeffs *R, double h, const double *x, const double *p, layout *L,
                           const int *head, const int *tail, const formation_24_block_plan *P,
-                          const double *lu, const int *piv) {
+                          const double *lu, const int *piv, int have_f0) {
     long i;
     int s, j, st;
+    double *f;
     const double hg = h * R->g;
     for (s = 0; s < 4; ++s) {
         for (i = 0; i < L->n; ++i) {
@@ -1457,9 +1528,10 @@ static int ros_exact_step(const ros_coeffs *R, double h, const double *x, const 
             for (j = 0; j < s; ++j) y += R->a[s][j] * L->k[j][i];
             L->yv[i] = y;
         }
-        if ((st = rhs(L->yv, p, L->r, L, head, tail))) return st;
+        f = s == 0 ? L->fx : L->r; /* as in ros_step */
+        if ((s > 0 || !have_f0) && (st = rhs(L->yv, p, f, L, head, tail))) return st;
         for (i = 0; i < L->n; ++i) {
-            double v = L->r[i];
+            double v = f[i];
             for (j = 0; j < s; ++j) v += R->c[s][j] / h * L->k[j][i];
             L->k[s][i] = hg * v;
         }
@@ -1475,29 +1547,35 @@ static int ros_exact_step(const ros_coeffs *R, double h, const double *x, const 
 
 int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, const int *tail,
                            const int *node_type, const int *edge_type, const formation_24_block_plan *plan,
-                           double t0, double t1, double rtol, double atol, long jac_reuse, double *x,
-                           const double *p, double *h, void *work, double *jac, double *lu, int *piv,
-                           long *stats) {
+                           const double *tout, long nt, int land, double rtol, double atol, long jac_reuse,
+                           double *x, const double *p, double *traj, double *h, void *work, double *jac,
+                           double *lu, int *piv, long *stats) {
     layout L;
     ros_coeffs R;
-    double t = t0, hh, h_factored = -1.0;
-    long i, since_j = jac_reuse, rejects_in_row = 0;
-    int st;
+    double t, tb, hh, h_factored = -1.0;
+    long i, k = 1, since_j = jac_reuse, rejects_in_row = 0;
+    int st, have_f0 = 0;
     if (!check_graph(n_nodes, n_edges, head, tail, node_type, edge_type) || work == NULL || x == NULL ||
-        h == NULL || plan == NULL || jac == NULL || lu == NULL || piv == NULL || jac_reuse < 1)
+        h == NULL || plan == NULL || jac == NULL || lu == NULL || piv == NULL || jac_reuse < 1 ||
+        tout == NULL || nt < 1)
         return FORMATION_24_BAD_ARGUMENT;
-    if (!(t1 >= t0) || !(rtol > 0.0) || !(atol > 0.0)) return FORMATION_24_BAD_ARGUMENT;
+    if (!(rtol > 0.0) || !(atol > 0.0) || !ros_times(tout, nt)) return FORMATION_24_BAD_ARGUMENT;
     carve(n_nodes, n_edges, node_type, edge_type, work, &L);
     if (!plan_fits(plan, &L, formation_24_jac_nnz(n_nodes, n_edges, head, tail, node_type, edge_type), piv) ||
         !finite_vec(x, L.n))
         return FORMATION_24_BAD_ARGUMENT;
     ros_transform(&R);
-    hh = *h > 0.0 ? *h : 1e-4 * (1.0 + (t1 - t0));
-    while (t < t1) {
+    t = tout[0];
+    tb = tout[nt - 1];
+    if (traj)
+        for (i = 0; i < L.n; ++i) traj[i] = x[i];
+    hh = *h > 0.0 ? *h : 1e-4 * (1.0 + (tb - t));
+    while (t < tb) {
+        const double target = land ? tout[k] : tb; /* land: every output time is stepped to */
         double err = 0.0, fac, hprop = hh;
-        int last = 0;
-        if (t + 1.0001 * hh >= t1) {
-            hh = t1 - t;
+        int last = 0, have_f1 = 0;
+        if (t + 1.0001 * hh >= target) {
+            hh = target - t;
             last = 1;
         }
         if (since_j >= jac_reuse) {
@@ -1511,8 +1589,8 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
             if (stats) stats[4]++;
             h_factored = hh;
         }
-        st = ros_exact_step(&R, hh, x, p, &L, head, tail, plan, lu, piv);
-        if (stats) stats[2] += 4;
+        st = ros_exact_step(&R, hh, x, p, &L, head, tail, plan, lu, piv, have_f0);
+        if (stats) stats[2] += have_f0 ? 3 : 4;
         if (st == FORMATION_24_OK) {
             for (i = 0; i < L.n; ++i) {
                 double sc = atol + rtol * (fabs(x[i]) > fabs(L.xn[i]) ? fabs(x[i]) : fabs(L.xn[i]));
@@ -1526,8 +1604,11 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
             return st;
         }
         if (err <= 1.0) {
+            const double t1 = last ? target : t + hh;
+            if ((st = ros_outputs(tout, nt, &k, t, t1, x, p, &L, head, tail, traj, &have_f1, stats))) return st;
             for (i = 0; i < L.n; ++i) x[i] = L.xn[i];
-            t = last ? t1 : t + hh;
+            have_f0 = ros_next_f0(&L, have_f1);
+            t = t1;
             if (stats) stats[0]++;
             since_j++;
             rejects_in_row = 0;
@@ -1535,6 +1616,7 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
             fac = fac > 5.0 ? 5.0 : (fac < 0.2 ? 0.2 : fac);
             if (last) {
                 *h = hprop < hh * fac ? hprop : hh * fac;
+                hh = *h;
             } else if (fac < 1.0 || fac > 1.2) { /* keep h (and the factors) for small changes */
                 hh *= fac;
                 *h = hh;
@@ -1543,7 +1625,8 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
             }
         } else {
             if (stats) stats[1]++;
-            since_j = jac_reuse; /* re-evaluate the Jacobian at x */
+            have_f0 = st == FORMATION_24_OK; /* x is unchanged, and its f is L.fx if the step went through */
+            since_j = jac_reuse;       /* re-evaluate the Jacobian at x */
             fac = 0.9 * pow(err, -1.0 / 3.0);
             hh *= fac < 0.1 ? 0.1 : (fac > 0.5 ? 0.5 : fac);
             if (++rejects_in_row > 50 || hh < 1e-14 * (1.0 + fabs(t))) return FORMATION_24_NEWTON_FAILED;

@@ -72,13 +72,19 @@ int formation_24_simulate(long n_nodes, long n_edges, const int *head, const int
                     const int *edge_type, int method, double dt, long nsteps, long stride, double *x,
                     const double *p, double *traj, void *work, long *steps_done, long *newton_iterations);
 
-/* adaptive ROS34PW2 (Rosenbrock-W, order 3(2), L-stable) from t0 to t1 in place; *h: initial
- * step in (<= 0: automatic), last accepted step out; stats (may be NULL), 4 counters increased:
- * accepted steps, rejected steps, RHS evaluations, Jacobian evaluations. Returns
- * FORMATION_24_NEWTON_FAILED when the step size collapses. */
+/* adaptive ROS34PW2 (Rosenbrock-W, order 3(2), L-stable; W the block-diagonal Jacobian) through
+ * the nt times tout: x the state at tout[0] in, at tout[nt - 1] out; traj (may be NULL) nt rows.
+ * land = 0: the steps are shortened to end at tout[nt - 1] only, an output time a step passes
+ * is interpolated (cubic Hermite in the step's end states and slopes: third order, as the
+ * method, so a fine output grid costs no extra steps); land = 1: every output time is stepped
+ * to. *h: initial step in (<= 0: automatic), last accepted step out; stats (may be NULL), 4
+ * counters increased: accepted steps, rejected steps, RHS evaluations, Jacobian evaluations.
+ * Returns FORMATION_24_NEWTON_FAILED when the step size collapses; on failure x holds the last
+ * accepted state and traj the rows of the output times passed before it (the rest untouched). */
 int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head, const int *tail,
-                              const int *node_type, const int *edge_type, double t0, double t1, double rtol,
-                              double atol, double *x, const double *p, double *h, void *work, long *stats);
+                              const int *node_type, const int *edge_type, const double *tout, long nt,
+                              int land, double rtol, double atol, double *x, const double *p, double *traj,
+                              double *h, void *work, long *stats);
 
 /* ---- exact structured Newton solves: (I - c df/dx) v = b by a block LU on a fixed pattern ----
  * Nodes and edges are the vertices of one block graph. The elimination order (minimum degree)
@@ -135,9 +141,9 @@ void formation_24_block_solve(const formation_24_block_plan *plan, const double 
  * factorisations in stats[4]. */
 int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, const int *tail,
                            const int *node_type, const int *edge_type, const formation_24_block_plan *plan,
-                           double t0, double t1, double rtol, double atol, long jac_reuse, double *x,
-                           const double *p, double *h, void *work, double *jac, double *lu, int *piv,
-                           long *stats);
+                           const double *tout, long nt, int land, double rtol, double atol, long jac_reuse,
+                           double *x, const double *p, double *traj, double *h, void *work, double *jac,
+                           double *lu, int *piv, long *stats);
 
 /* variable-order (1-5), variable-step BDF (the quasi-constant step formulation of
  * scipy.integrate.BDF, CVODE's step-size and order selection) with the exact Jacobian and

@@ -69,6 +69,22 @@ graph of 10,000 would take billions, and the plan alone filled 20 GB of memory b
 limit)."""
 
 
+def _times(t) -> np.ndarray:
+    """Output times as the adaptive C integrators take them (finite, strictly increasing)."""
+    tt = np.ascontiguousarray(np.asarray(t, dtype=float).reshape(-1))
+    if tt.size < 1 or np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(tt)):
+        raise ExportError("t: expected finite, strictly increasing times")
+    return tt
+
+
+def _reached(traj: np.ndarray, st: int) -> np.ndarray:
+    """``traj`` (NaN-filled rows of the output times) cut after the last row reached on failure."""
+    if not st:
+        return traj
+    reached = np.flatnonzero(np.all(np.isfinite(traj), axis=1))
+    return traj[: (reached[-1] + 1 if reached.size else 1)]
+
+
 @functools.lru_cache(maxsize=64)
 def _bind(library: str, pre: str) -> tuple[ctypes.CDLL, dict]:
     """The library's functions with their C signatures, set up once per library file (a
@@ -98,8 +114,13 @@ def _bind(library: str, pre: str) -> tuple[ctypes.CDLL, dict]:
             [
                 *graph,
                 ctypes.c_void_p,
-                *[ctypes.c_double] * 4,
+                dp,
                 ctypes.c_long,
+                ctypes.c_int,
+                ctypes.c_double,
+                ctypes.c_double,
+                ctypes.c_long,
+                dp,
                 dp,
                 dp,
                 dp,
@@ -136,7 +157,12 @@ def _bind(library: str, pre: str) -> tuple[ctypes.CDLL, dict]:
             "integrate_adaptive",
             [
                 *graph,
-                *[ctypes.c_double] * 4,
+                dp,
+                ctypes.c_long,
+                ctypes.c_int,
+                ctypes.c_double,
+                ctypes.c_double,
+                dp,
                 dp,
                 dp,
                 dp,
@@ -336,38 +362,31 @@ class CNetwork:
 
     def integrate_adaptive(self, t, x0, p, rtol: float = 1e-6, atol: float = 1e-9):
         """Adaptive ROS34PW2 (Rosenbrock-W, order 3 with an order-2 error estimate, L-stable;
-        W = the block-diagonal Jacobian) through the times ``t``. Returns (states at ``t``,
-        status, stats dict: steps, rejected, rhs, jacobians)."""
-        tt = np.asarray(t, dtype=float).reshape(-1)
-        if tt.size < 1 or np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(tt)):
-            raise ExportError("t: expected finite, strictly increasing times")
-        x = self._x(x0).copy()
-        pv = self._pv(p)
-        traj = np.zeros((tt.size, self._n))
-        traj[0] = x
+        W = the block-diagonal Jacobian) through the times ``t``: the steps end at ``t[-1]``
+        only, the times they pass are interpolated (cubic Hermite, third order). Returns
+        (states at ``t``, status, stats dict: steps, rejected, rhs, jacobians); on failure the
+        states up to the last output time reached."""
+        tt = _times(t)
+        x, pv = self._x(x0).copy(), self._pv(p)
+        traj = np.full((tt.size, self._n), np.nan)
         h = ctypes.c_double(0.0)
-        stats = np.zeros(4, dtype=np.int_)
-        lp = ctypes.POINTER(ctypes.c_long)
-        st = 0
-        for k in range(1, tt.size):
-            st = self._fn["integrate_adaptive"](
-                *self._g(),
-                tt[k - 1],
-                tt[k],
-                float(rtol),
-                float(atol),
-                self._p(x),
-                self._p(pv),
-                ctypes.byref(h),
-                self._work,
-                stats.ctypes.data_as(lp),
-            )
-            if st:
-                traj = traj[:k]
-                break
-            traj[k] = x
+        stats = np.zeros(4, dtype=CLONG)
+        st = self._fn["integrate_adaptive"](
+            *self._g(),
+            self._p(tt),
+            tt.size,
+            0,
+            float(rtol),
+            float(atol),
+            self._p(x),
+            self._p(pv),
+            self._p(traj),
+            ctypes.byref(h),
+            self._work,
+            stats.ctypes.data_as(ctypes.POINTER(ctypes.c_long)),
+        )
         names = ("steps", "rejected", "rhs", "jacobians")
-        return traj, int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
+        return _reached(traj, st), int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
 
     def vertex_layout(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Block size, state offset and kind (0 edge, 1 node) of every vertex of the block
@@ -478,12 +497,12 @@ class CNetwork:
     ):
         """Adaptive ROS34PW2 with the exact Jacobian and the structured block LU through the
         times ``t``; the Jacobian is kept for ``jac_reuse`` accepted steps and the factors
-        while the step is unchanged. ``fixed=True``: no error control, one step per interval
-        of the uniform grid ``t`` (for order tests). Returns (states at ``t``, status, stats
-        dict: steps, rejected, rhs, jacobians, factorisations)."""
-        tt = np.asarray(t, dtype=float).reshape(-1)
-        if tt.size < 1 or np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(tt)):
-            raise ExportError("t: expected finite, strictly increasing times")
+        while the step is unchanged. The steps end at ``t[-1]`` only, the times they pass are
+        interpolated (cubic Hermite, third order). ``fixed=True``: no error control, one step
+        per interval of the uniform grid ``t`` (for order tests). Returns (states at ``t``,
+        status, stats dict: steps, rejected, rhs, jacobians, factorisations); on failure the
+        states up to the last output time reached."""
+        tt = _times(t)
         h0 = 0.0
         if fixed:
             if tt.size > 1 and not np.allclose(np.diff(tt), tt[1] - tt[0], rtol=1e-12, atol=0.0):
@@ -496,45 +515,37 @@ class CNetwork:
         P = self._exact_plan("the Rosenbrock method with the exact Jacobian (c_rosenbrock_exact)")
         jac, lu = np.zeros(max(1, P.dest.size)), np.zeros(max(1, P.nvals))
         piv = np.zeros(max(1, self._n), dtype=np.intc)
-        traj = np.zeros((tt.size, self._n))
-        traj[0] = x
+        traj = np.full((tt.size, self._n), np.nan)
         h = ctypes.c_double(h0)
         stats = np.zeros(5, dtype=CLONG)
-        lp, ip = ctypes.POINTER(ctypes.c_long), ctypes.POINTER(ctypes.c_int)
-        st = 0
-        for k in range(1, tt.size):
-            st = self._fn["integrate_exact"](
-                *self._g(),
-                ctypes.byref(self._cplan),
-                tt[k - 1],
-                tt[k],
-                float(rtol),
-                float(atol),
-                int(jac_reuse),
-                self._p(x),
-                self._p(pv),
-                ctypes.byref(h),
-                self._work,
-                self._p(jac),
-                self._p(lu),
-                piv.ctypes.data_as(ip),
-                stats.ctypes.data_as(lp),
-            )
-            if st:
-                traj = traj[:k]
-                break
-            traj[k] = x
+        st = self._fn["integrate_exact"](
+            *self._g(),
+            ctypes.byref(self._cplan),
+            self._p(tt),
+            tt.size,
+            1 if fixed else 0,
+            float(rtol),
+            float(atol),
+            int(jac_reuse),
+            self._p(x),
+            self._p(pv),
+            self._p(traj),
+            ctypes.byref(h),
+            self._work,
+            self._p(jac),
+            self._p(lu),
+            piv.ctypes.data_as(ctypes.POINTER(ctypes.c_int)),
+            stats.ctypes.data_as(ctypes.POINTER(ctypes.c_long)),
+        )
         names = ("steps", "rejected", "rhs", "jacobians", "factorisations")
-        return traj, int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
+        return _reached(traj, st), int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
 
     def integrate_bdf(self, t, x0, p, rtol: float = 1e-6, atol: float = 1e-9):
         """Variable-order (1-5), variable-step BDF with the exact Jacobian and the structured
         block LU, through the times ``t``. Returns (states at ``t``, status, stats dict:
         steps, rejected, rhs, jacobians, factorisations, newton_failures); on failure the
         states up to the last output time reached."""
-        tt = np.ascontiguousarray(np.asarray(t, dtype=float).reshape(-1))
-        if tt.size < 1 or np.any(np.diff(tt) <= 0) or not np.all(np.isfinite(tt)):
-            raise ExportError("t: expected finite, strictly increasing times")
+        tt = _times(t)
         x, pv = self._x(x0).copy(), self._pv(p)
         P, n = self.block_plan, self._n
         jac, lu = np.zeros(max(1, P.dest.size)), np.zeros(max(1, P.nvals))
@@ -559,11 +570,8 @@ class CNetwork:
             piv.ctypes.data_as(ip),
             stats.ctypes.data_as(lp),
         )
-        if st:
-            reached = np.flatnonzero(np.all(np.isfinite(traj), axis=1))
-            traj = traj[: (reached[-1] + 1 if reached.size else 1)]
         names = ("steps", "rejected", "rhs", "jacobians", "factorisations", "newton_failures")
-        return traj, int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
+        return _reached(traj, st), int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
 
     @property
     def has_discrete_gradient(self) -> bool:
