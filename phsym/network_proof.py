@@ -14,7 +14,8 @@ The template then exports to CasADi and C at any N with code whose size does not
   ``(B kron I)`` interconnection is skew for every incidence matrix ``B``; what it takes of
   a type is its dissipation inequality ``dH/dt <= y^T u`` (a type whose ``R >= 0`` is refuted
   while that inequality is proved, ``R`` indefinite only where ``grad H`` never points, is no
-  counterexample to the network);
+  counterexample to the network; nor, with the inequality undecided, a refutation: the network
+  is then INCONCLUSIVE);
 - a hand-written template is proved by four kernel-level facts which together give
   ``dH/dt <= 0`` for every graph: the node field is affine in its coupling input,
   ``f_n = f0(x) + G(x) a``; its output is the conjugate one, ``h_n = G^T grad H_n``; the node
@@ -48,6 +49,7 @@ from .networks.graph import Graph
 from .networks.network import Network
 from .prove import DEFAULT_SAMPLES
 from .results import Certificate, CheckResult, Status, VerificationResult
+from .verify import REAL
 
 __all__ = ["network", "ph_template", "verify_network", "verify_template"]
 
@@ -147,9 +149,7 @@ def _verify_from_types(
     # grad H^T R grad H >= 0 while its R >= 0 is refuted -- a refutation of the structure, not
     # a point where the network's dH/dt is positive (review 12)
     passive = [_passivity(r) for _, _, r in parts]
-    statuses = [
-        Status.PROVED if pc is not None else r.status for (_, _, r), pc in zip(parts, passive, strict=True)
-    ]
+    statuses = [_type_status(r, pc) for (_, _, r), pc in zip(parts, passive, strict=True)]
     status = Status.combine(statuses)
     coupling = Certificate(
         "(B kron I) coupling is power-conserving",
@@ -205,7 +205,9 @@ def _verify_from_types(
         checks.append(CheckResult(claim, Status.PROVED, certificate=cert))
     else:
         label, s, r = next(p for p, st in zip(parts, statuses, strict=True) if st is status)
-        bad = next(c for c in r.checks if c.status is status)
+        bad = next(
+            c for c in r.checks if c.status is status and (status is not Status.REFUTED or _refutes(r, c))
+        )
         if status is Status.REFUTED:
             checks.append(
                 CheckResult(
@@ -217,7 +219,14 @@ def _verify_from_types(
                 )
             )
         else:
-            checks.append(CheckResult(claim, status, reason=f"{label} type {s.name!r}: {bad.reason}"))
+            refuted = [c.claim for c in r.checks if c.status is Status.REFUTED]
+            also = (
+                f"; its {', '.join(refuted)} refuted, which is no point where the network's dH/dt > 0 (the "
+                "balance needs the dissipation inequality only)"
+                if refuted
+                else ""
+            )
+            checks.append(CheckResult(claim, status, reason=f"{label} type {s.name!r}: {bad.reason}{also}"))
     if require_lower_bound:
         bounds = [(label, s, lower_bound(s, samples, time_limit)) for label, s in kinds]
         st = Status.combine([b.status for _, _, b in bounds])
@@ -260,6 +269,28 @@ def _passivity(r: VerificationResult) -> CheckResult | None:
     check that carries its realness and continuity), else None."""
     pc = next((c for c in r.checks if c.claim == r.claim), None)
     return pc if pc is not None and pc.status is Status.PROVED else None
+
+
+def _refutes(r: VerificationResult, c: CheckResult) -> bool:
+    """Whether the REFUTED check ``c`` of a type's verification ``r`` refutes the network: its
+    dissipation inequality (a state where ``grad H^T R grad H < 0``), or its realness (a state
+    where ``H``, ``J``, ``R`` or ``g`` is not real). A refuted ``R >= 0``, ``R = R^T`` or
+    ``J + J^T = 0`` alone is not: ``R`` may be indefinite where ``grad H`` never points
+    (``R = diag(M + p**2, -1)`` with ``grad H = (1, p)`` gives ``grad H^T R grad H = M``, the
+    Motzkin polynomial, >= 0 everywhere; review 15)."""
+    return c.status is Status.REFUTED and c.claim in (r.claim, REAL)
+
+
+def _type_status(r: VerificationResult, pc: CheckResult | None) -> Status:
+    """What a type's verification ``r`` gives the network: PROVED with its dissipation
+    inequality ``pc`` proved, REFUTED when a check of it refutes the network (see
+    :func:`_refutes`), else INCONCLUSIVE (a refuted structure with the inequality not
+    decided is no counterexample to the network's balance)."""
+    if pc is not None:
+        return Status.PROVED
+    if any(_refutes(r, c) for c in r.checks):
+        return Status.REFUTED
+    return Status.INCONCLUSIVE
 
 
 def _structure_failure(r: VerificationResult) -> str:

@@ -1,0 +1,81 @@
+"""Adversarial review 15: networks of a user's own pH agents and couplings.
+
+Each bug test fails at the commit before its fix; the truth is computed independently (the
+unrolled balance written out by hand, mpmath values), never with the verifier's own code.
+"""
+
+import mpmath as mp
+import networkx as nx
+import numpy as np
+import sympy as sp
+
+import phsym as ph
+
+q, p, z = sp.symbols("q p z", real=True)
+# the Motzkin polynomial: >= 0 everywhere (AM-GM on x^4 y^2, x^2 y^4, 1), not a sum of squares
+MOTZKIN = q**4 * p**2 + q**2 * p**4 - 3 * q**2 * p**2 + 1
+
+
+def _spring() -> ph.PHSystem:
+    return ph.PHSystem("spring", (z,), z**2 / 2, J=[[0]], ports={"in": [[1]]})
+
+
+def _indefinite_agent() -> ph.PHSystem:
+    """R = diag(M + p^2, -1) is indefinite everywhere, but grad H = (1, p) never points where
+    it is negative: grad H^T R grad H = M + p^2 - p^2 = M >= 0."""
+    return ph.PHSystem(
+        "agent",
+        (q, p),
+        q + p**2 / 2,
+        J=sp.zeros(2),
+        R=[[MOTZKIN + p**2, 0], [0, -1]],
+        ports={"f": [[0], [1]]},
+    )
+
+
+# ---------------------------------------------------------------------------
+# finding 1: a type whose R >= 0 is refuted and whose dissipation inequality is undecided made
+# the network REFUTED ("R >= 0 (node type 'agent')"), though the network's dH/dt <= 0 holds
+
+
+def test_01_a_refuted_structure_is_no_counterexample_to_the_network():
+    # truth, by hand: two agents (tail 0, head 1) and one spring. y_i = p_i, z' = p_1 - p_0,
+    # u_0 = z, u_1 = -z; each agent (q, p)' = -R grad H + g u = (-(M + p^2), p + u)
+    q0, p0, q1, p1, zz = sp.symbols("q0 p0 q1 p1 zz", real=True)
+    M = sp.Lambda((q, p), MOTZKIN)
+    f = [-(M(q0, p0) + p0**2), p0 + zz, -(M(q1, p1) + p1**2), p1 - zz, p1 - p0]
+    grad = [1, p0, 1, p1, zz]
+    dHdt = sp.expand(sum(g * e for g, e in zip(grad, f, strict=True)))
+    assert sp.expand(dHdt + M(q0, p0) + M(q1, p1)) == 0  # dH/dt = -M(q0, p0) - M(q1, p1)
+    # M >= 0: AM-GM, and no sample below 0 (50 digits)
+    rng = np.random.default_rng(15)
+    with mp.workdps(50):
+        m = sp.lambdify((q, p), MOTZKIN, "mpmath")
+        assert min(m(mp.mpf(a), mp.mpf(b)) for a, b in rng.normal(scale=2, size=(2000, 2))) >= 0
+        assert m(1, 1) == 0  # the minimum: the inequality is tight, not a strict margin
+    agent = _indefinite_agent()
+    assert ph.verify(agent).check("R >= 0").status is ph.Status.REFUTED  # the structure is refuted
+    for graph in (nx.path_graph(2), nx.star_graph(4)):
+        res = ph.verify(ph.network(graph, agent, _spring(), "f", "in"))
+        assert res.status is ph.Status.INCONCLUSIVE, res
+        assert "R >= 0 refuted" in res.checks[0].reason
+        assert res.checks[0].counterexample is None
+
+
+def test_01_genuine_refutations_of_a_type_still_refute_the_network():
+    # the check named is the one that refutes the network (the parent named R >= 0 here).
+    # R = diag(0, -1): grad H^T R grad H = -p^2 < 0 at p != 0, a point where the network's
+    # dH/dt > 0 (every copy there, the springs at rest); sqrt(z) is not real for z < 0
+    bad = ph.PHSystem(
+        "bad", (q, p), q**2 / 2 + p**2 / 2, J=[[0, 1], [-1, 0]], R=[[0, 0], [0, -1]], ports={"f": [[0], [1]]}
+    )
+    res = ph.verify(ph.network(nx.path_graph(3), bad, _spring(), "f", "in"))
+    assert res.status is ph.Status.REFUTED
+    assert res.checks[0].claim == "dH/dt <= y^T u (node type 'bad')"
+    good = ph.PHSystem(
+        "good", (q, p), q**2 / 2 + p**2 / 2, J=[[0, 1], [-1, 0]], R=[[0, 0], [0, 1]], ports={"f": [[0], [1]]}
+    )
+    root = ph.PHSystem("root", (z,), sp.sqrt(z), J=[[0]], ports={"in": [[1]]})
+    res = ph.verify(ph.network(nx.path_graph(3), good, root, "f", "in"))
+    assert res.status is ph.Status.REFUTED
+    assert res.checks[0].claim == "H, J, R, g real (edge type 'root')"
