@@ -785,11 +785,15 @@ def _step_function(c, prefix, P, nums, method, dt) -> str:
     for j, slot in enumerate(c.neighbour_measurements):
         for k, s in enumerate(slot):
             load.append(f"    const real {ren[s].name} = m->nb[{j}][{k}];")
+    # the states as stored, or at the first step their initial values (computed into x_next,
+    # written to the state only when the step succeeds: on any error the state is kept)
     for k, s in enumerate(c.states):
-        load.append(f"    const real {ren[s].name} = s->x[{k}];")
+        load.append(f"    const real {ren[s].name} = s->started ? s->x[{k}] : x_next[{k}];")
+    off = len(c.states)
     for j, slot in enumerate(c.neighbour_states):
         for k, s in enumerate(slot):
-            load.append(f"    const real {ren[s].name} = s->nb[{j}][{k}];")
+            load.append(f"    const real {ren[s].name} = s->started ? s->nb[{j}][{k}] : x_next[{off}];")
+            off += 1
     nm = len(c.all_measurements)
     check_m = " ||\n            ".join(f"!isfinite({ren[s].name})" for s in c.all_measurements) or "0"
     law = [e.xreplace(nums).xreplace(ren) for e in c.law]
@@ -799,9 +803,7 @@ def _step_function(c, prefix, P, nums, method, dt) -> str:
     dt_c = sp.Symbol("dt", real=True)
     nxt = [e.xreplace({dt: dt_c}) for e in nxt]
     init_exprs = [c.initial.get(s, sp.S.Zero).xreplace(nums).xreplace(ren) for s in c.all_states]
-    init_targets = [f"s->x[{k}]" for k in range(len(c.states))] + [
-        f"s->nb[{j}][{k}]" for j, slot in enumerate(c.neighbour_states) for k in range(len(slot))
-    ]
+    init_targets = [f"x_next[{k}]" for k in range(len(c.all_states))]
     lines = [
         f"/* {_comment(c.name)}: own measurements {len(c.measurements)}, neighbour slots {c.n_neighbours}, "
         f"states {len(c.all_states)}, outputs {c.n_outputs}. */",
@@ -844,11 +846,15 @@ def _step_function(c, prefix, P, nums, method, dt) -> str:
             f"            return {P}_BAD_MEASUREMENT;",
             "        }",
         ]
-        lines += ["        if (!s->started) {"]
-        lines += _assignments(init_targets, init_exprs, indent="            ") if init_targets else []
-        lines += ["            s->started = 1;", "        }", "    }"]
-    else:
-        lines += ["    s->started = 1;"]
+        if init_targets:
+            lines += ["        if (!s->started) {"]
+            lines += _assignments(init_targets, init_exprs, indent="            ")
+            lines += ["        }"]
+        lines += ["    }"]
+    elif init_targets:  # initial values in the parameters only
+        lines += ["    if (!s->started) {"]
+        lines += _assignments(init_targets, init_exprs, indent="        ")
+        lines += ["    }"]
     lines.append("    {")
     lines += ["    " + ln for ln in load]
     lines += _assignments([f"out->u[{k}]" for k in range(c.n_outputs)] + targets, law + nxt, "        ")
@@ -863,7 +869,7 @@ def _step_function(c, prefix, P, nums, method, dt) -> str:
         for k in range(len(slot)):
             lines.append(f"    s->nb[{j}][{k}] = x_next[{off}];")
             off += 1
-    lines += [f"    return {P}_OK;", "}", ""]
+    lines += ["    s->started = 1;", f"    return {P}_OK;", "}", ""]
     return "\n".join(lines)
 
 

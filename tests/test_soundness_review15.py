@@ -79,3 +79,53 @@ def test_01_genuine_refutations_of_a_type_still_refute_the_network():
     res = ph.verify(ph.network(nx.path_graph(3), good, root, "f", "in"))
     assert res.status is ph.Status.REFUTED
     assert res.checks[0].claim == "H, J, R, g real (edge type 'root')"
+
+
+# ---------------------------------------------------------------------------
+# finding 2: a deployed controller's first step that failed (NOT_FINITE) still initialised the
+# state from that step's measurement and marked it started, against the contract "on any
+# error the state is kept": every later step ran from the failed sample's q*
+
+
+def _tracker() -> ph.Controller:
+    """u = -k (x - q) + exp(q), x' = q - x, x(0) = q: exp(q) overflows for q = 1000."""
+    x, k = sp.symbols("x k", real=True)
+    return ph.Controller(
+        "tracker",
+        (q,),
+        states=(x,),
+        law=sp.Matrix([-k * (x - q) + sp.exp(q)]),
+        dynamics={x: q - x},
+        params=(k,),
+        initial={x: q},
+    )
+
+
+def test_02_a_failed_first_step_keeps_the_state(tmp_path):
+    from phsym.controller import STATUS_CODES
+
+    lib = ph.CompiledController(
+        ph.generate_controller_c(_tracker(), tmp_path, {sp.Symbol("k", real=True): 2.0})
+    )
+    s = lib.init("tracker")
+    status, _ = lib.step("tracker", s, [1000.0], [], 0.1)
+    assert status == STATUS_CODES["NOT_FINITE"]
+    assert lib.state_values("tracker", s) == [0.0] and s.started == 0  # kept as init left it
+    # truth: the next step is the first one, x = q = 0.5 there, u = -2 (0.5 - 0.5) + exp(0.5);
+    # then implicit Euler x_1 = (x_0 + dt q) / (1 + dt) = 0.5
+    status, (u,) = lib.step("tracker", s, [0.5], [], 0.1)
+    assert status == 0
+    assert abs(u - float(mp.exp(mp.mpf("0.5")))) < 1e-14
+    assert lib.state_values("tracker", s) == [0.5] and s.started == 1
+
+
+def test_02_a_controller_without_measurements_takes_its_initial_values(tmp_path):
+    # x(0) = x0 (a parameter), x' = -x, u = x: the first output is x0
+    x, x0 = sp.symbols("x x0", real=True)
+    c = ph.Controller(
+        "free", (), states=(x,), law=sp.Matrix([x]), dynamics={x: -x}, params=(x0,), initial={x: x0}
+    )
+    lib = ph.CompiledController(ph.generate_controller_c(c, tmp_path, {x0: 3.0}))
+    s = lib.init("free")
+    assert lib.step("free", s, [], [], 0.5) == (0, [3.0])
+    assert lib.state_values("free", s) == [2.0]  # implicit Euler: 3 / (1 + 0.5)

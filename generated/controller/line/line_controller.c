@@ -46,17 +46,16 @@ int line_controller_robot_1_step(line_controller_state *s, const line_controller
         }
         if (!s->started) {
 #ifdef PHSYM_REAL_FLOAT
-            s->x[0] = meas_q_x_1;
-            s->x[1] = meas_q_y_1;
-            s->nb[0][0] = 0;
-            s->nb[0][1] = 0;
+            x_next[0] = meas_q_x_1;
+            x_next[1] = meas_q_y_1;
+            x_next[2] = 0;
+            x_next[3] = 0;
 #else
-            s->x[0] = meas_q_x_1;
-            s->x[1] = meas_q_y_1;
-            s->nb[0][0] = 0;
-            s->nb[0][1] = 0;
+            x_next[0] = meas_q_x_1;
+            x_next[1] = meas_q_y_1;
+            x_next[2] = 0;
+            x_next[3] = 0;
 #endif
-            s->started = 1;
         }
     }
     {
@@ -65,10 +64,10 @@ int line_controller_robot_1_step(line_controller_state *s, const line_controller
         const real meas_phi_1 = m->own[2];
         const real rel_x_1_1 = m->nb[0][0];
         const real rel_y_1_1 = m->nb[0][1];
-        const real ref_x_1 = s->x[0];
-        const real ref_y_1 = s->x[1];
-        const real zd_x_1 = s->nb[0][0];
-        const real zd_y_1 = s->nb[0][1];
+        const real ref_x_1 = s->started ? s->x[0] : x_next[0];
+        const real ref_y_1 = s->started ? s->x[1] : x_next[1];
+        const real zd_x_1 = s->started ? s->nb[0][0] : x_next[2];
+        const real zd_y_1 = s->started ? s->nb[0][1] : x_next[3];
 #ifdef PHSYM_REAL_FLOAT
         const real t_0 = cosf(meas_phi_1);
         const real t_1 = sinf(meas_phi_1);
@@ -111,6 +110,7 @@ int line_controller_robot_1_step(line_controller_state *s, const line_controller
     s->x[1] = x_next[1];
     s->nb[0][0] = x_next[2];
     s->nb[0][1] = x_next[3];
+    s->started = 1;
     return LINE_CONTROLLER_OK;
 }
 
@@ -160,21 +160,20 @@ int line_controller_robot_2_step(line_controller_state *s, const line_controller
         }
         if (!s->started) {
 #ifdef PHSYM_REAL_FLOAT
-            s->x[0] = meas_q_x_2;
-            s->x[1] = meas_q_y_2;
-            s->nb[0][0] = 0;
-            s->nb[0][1] = 0;
-            s->nb[1][0] = 0;
-            s->nb[1][1] = 0;
+            x_next[0] = meas_q_x_2;
+            x_next[1] = meas_q_y_2;
+            x_next[2] = 0;
+            x_next[3] = 0;
+            x_next[4] = 0;
+            x_next[5] = 0;
 #else
-            s->x[0] = meas_q_x_2;
-            s->x[1] = meas_q_y_2;
-            s->nb[0][0] = 0;
-            s->nb[0][1] = 0;
-            s->nb[1][0] = 0;
-            s->nb[1][1] = 0;
+            x_next[0] = meas_q_x_2;
+            x_next[1] = meas_q_y_2;
+            x_next[2] = 0;
+            x_next[3] = 0;
+            x_next[4] = 0;
+            x_next[5] = 0;
 #endif
-            s->started = 1;
         }
     }
     {
@@ -185,12 +184,12 @@ int line_controller_robot_2_step(line_controller_state *s, const line_controller
         const real rel_y_2_1 = m->nb[0][1];
         const real rel_x_2_2 = m->nb[1][0];
         const real rel_y_2_2 = m->nb[1][1];
-        const real ref_x_2 = s->x[0];
-        const real ref_y_2 = s->x[1];
-        const real zd_x_1 = s->nb[0][0];
-        const real zd_y_1 = s->nb[0][1];
-        const real zd_x_2 = s->nb[1][0];
-        const real zd_y_2 = s->nb[1][1];
+        const real ref_x_2 = s->started ? s->x[0] : x_next[0];
+        const real ref_y_2 = s->started ? s->x[1] : x_next[1];
+        const real zd_x_1 = s->started ? s->nb[0][0] : x_next[2];
+        const real zd_y_1 = s->started ? s->nb[0][1] : x_next[3];
+        const real zd_x_2 = s->started ? s->nb[1][0] : x_next[4];
+        const real zd_y_2 = s->started ? s->nb[1][1] : x_next[5];
 #ifdef PHSYM_REAL_FLOAT
         const real t_0 = cosf(meas_phi_2);
         const real t_1 = sinf(meas_phi_2);
@@ -251,6 +250,7 @@ int line_controller_robot_2_step(line_controller_state *s, const line_controller
     s->nb[0][1] = x_next[3];
     s->nb[1][0] = x_next[4];
     s->nb[1][1] = x_next[5];
+    s->started = 1;
     return LINE_CONTROLLER_OK;
 }
 
@@ -296,17 +296,16 @@ int line_controller_robot_3_step(line_controller_state *s, const line_controller
         }
         if (!s->started) {
 #ifdef PHSYM_REAL_FLOAT
-            s->x[0] = meas_q_x_3;
-            s->x[1] = meas_q_y_3;
-            s->nb[0][0] = 0;
-            s->nb[0][1] = 0;
+            x_next[0] = meas_q_x_3;
+            x_next[1] = meas_q_y_3;
+            x_next[2] = 0;
+            x_next[3] = 0;
 #else
-            s->x[0] = meas_q_x_3;
-            s->x[1] = meas_q_y_3;
-            s->nb[0][0] = 0;
-            s->nb[0][1] = 0;
+            x_next[0] = meas_q_x_3;
+            x_next[1] = meas_q_y_3;
+            x_next[2] = 0;
+            x_next[3] = 0;
 #endif
-            s->started = 1;
         }
     }
     {
@@ -315,10 +314,10 @@ int line_controller_robot_3_step(line_controller_state *s, const line_controller
         const real meas_phi_3 = m->own[2];
         const real rel_x_3_2 = m->nb[0][0];
         const real rel_y_3_2 = m->nb[0][1];
-        const real ref_x_3 = s->x[0];
-        const real ref_y_3 = s->x[1];
-        const real zd_x_2 = s->nb[0][0];
-        const real zd_y_2 = s->nb[0][1];
+        const real ref_x_3 = s->started ? s->x[0] : x_next[0];
+        const real ref_y_3 = s->started ? s->x[1] : x_next[1];
+        const real zd_x_2 = s->started ? s->nb[0][0] : x_next[2];
+        const real zd_y_2 = s->started ? s->nb[0][1] : x_next[3];
 #ifdef PHSYM_REAL_FLOAT
         const real t_0 = cosf(meas_phi_3);
         const real t_1 = sinf(meas_phi_3);
@@ -361,5 +360,6 @@ int line_controller_robot_3_step(line_controller_state *s, const line_controller
     s->x[1] = x_next[1];
     s->nb[0][0] = x_next[2];
     s->nb[0][1] = x_next[3];
+    s->started = 1;
     return LINE_CONTROLLER_OK;
 }

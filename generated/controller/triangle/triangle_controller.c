@@ -50,21 +50,20 @@ int triangle_controller_robot_1_step(triangle_controller_state *s, const triangl
         }
         if (!s->started) {
 #ifdef PHSYM_REAL_FLOAT
-            s->x[0] = meas_q_x_1;
-            s->x[1] = meas_q_y_1;
-            s->nb[0][0] = 0;
-            s->nb[0][1] = 0;
-            s->nb[1][0] = 0;
-            s->nb[1][1] = 0;
+            x_next[0] = meas_q_x_1;
+            x_next[1] = meas_q_y_1;
+            x_next[2] = 0;
+            x_next[3] = 0;
+            x_next[4] = 0;
+            x_next[5] = 0;
 #else
-            s->x[0] = meas_q_x_1;
-            s->x[1] = meas_q_y_1;
-            s->nb[0][0] = 0;
-            s->nb[0][1] = 0;
-            s->nb[1][0] = 0;
-            s->nb[1][1] = 0;
+            x_next[0] = meas_q_x_1;
+            x_next[1] = meas_q_y_1;
+            x_next[2] = 0;
+            x_next[3] = 0;
+            x_next[4] = 0;
+            x_next[5] = 0;
 #endif
-            s->started = 1;
         }
     }
     {
@@ -75,12 +74,12 @@ int triangle_controller_robot_1_step(triangle_controller_state *s, const triangl
         const real rel_y_1_1 = m->nb[0][1];
         const real rel_x_1_3 = m->nb[1][0];
         const real rel_y_1_3 = m->nb[1][1];
-        const real ref_x_1 = s->x[0];
-        const real ref_y_1 = s->x[1];
-        const real zd_x_1 = s->nb[0][0];
-        const real zd_y_1 = s->nb[0][1];
-        const real zd_x_3 = s->nb[1][0];
-        const real zd_y_3 = s->nb[1][1];
+        const real ref_x_1 = s->started ? s->x[0] : x_next[0];
+        const real ref_y_1 = s->started ? s->x[1] : x_next[1];
+        const real zd_x_1 = s->started ? s->nb[0][0] : x_next[2];
+        const real zd_y_1 = s->started ? s->nb[0][1] : x_next[3];
+        const real zd_x_3 = s->started ? s->nb[1][0] : x_next[4];
+        const real zd_y_3 = s->started ? s->nb[1][1] : x_next[5];
 #ifdef PHSYM_REAL_FLOAT
         const real t_0 = cosf(meas_phi_1);
         const real t_1 = sinf(meas_phi_1);
@@ -135,6 +134,7 @@ int triangle_controller_robot_1_step(triangle_controller_state *s, const triangl
     s->nb[0][1] = x_next[3];
     s->nb[1][0] = x_next[4];
     s->nb[1][1] = x_next[5];
+    s->started = 1;
     return TRIANGLE_CONTROLLER_OK;
 }
 
@@ -184,21 +184,20 @@ int triangle_controller_robot_2_step(triangle_controller_state *s, const triangl
         }
         if (!s->started) {
 #ifdef PHSYM_REAL_FLOAT
-            s->x[0] = meas_q_x_2;
-            s->x[1] = meas_q_y_2;
-            s->nb[0][0] = 0;
-            s->nb[0][1] = 0;
-            s->nb[1][0] = 0;
-            s->nb[1][1] = 0;
+            x_next[0] = meas_q_x_2;
+            x_next[1] = meas_q_y_2;
+            x_next[2] = 0;
+            x_next[3] = 0;
+            x_next[4] = 0;
+            x_next[5] = 0;
 #else
-            s->x[0] = meas_q_x_2;
-            s->x[1] = meas_q_y_2;
-            s->nb[0][0] = 0;
-            s->nb[0][1] = 0;
-            s->nb[1][0] = 0;
-            s->nb[1][1] = 0;
+            x_next[0] = meas_q_x_2;
+            x_next[1] = meas_q_y_2;
+            x_next[2] = 0;
+            x_next[3] = 0;
+            x_next[4] = 0;
+            x_next[5] = 0;
 #endif
-            s->started = 1;
         }
     }
     {
@@ -209,12 +208,12 @@ int triangle_controller_robot_2_step(triangle_controller_state *s, const triangl
         const real rel_y_2_1 = m->nb[0][1];
         const real rel_x_2_2 = m->nb[1][0];
         const real rel_y_2_2 = m->nb[1][1];
-        const real ref_x_2 = s->x[0];
-        const real ref_y_2 = s->x[1];
-        const real zd_x_1 = s->nb[0][0];
-        const real zd_y_1 = s->nb[0][1];
-        const real zd_x_2 = s->nb[1][0];
-        const real zd_y_2 = s->nb[1][1];
+        const real ref_x_2 = s->started ? s->x[0] : x_next[0];
+        const real ref_y_2 = s->started ? s->x[1] : x_next[1];
+        const real zd_x_1 = s->started ? s->nb[0][0] : x_next[2];
+        const real zd_y_1 = s->started ? s->nb[0][1] : x_next[3];
+        const real zd_x_2 = s->started ? s->nb[1][0] : x_next[4];
+        const real zd_y_2 = s->started ? s->nb[1][1] : x_next[5];
 #ifdef PHSYM_REAL_FLOAT
         const real t_0 = cosf(meas_phi_2);
         const real t_1 = sinf(meas_phi_2);
@@ -277,6 +276,7 @@ int triangle_controller_robot_2_step(triangle_controller_state *s, const triangl
     s->nb[0][1] = x_next[3];
     s->nb[1][0] = x_next[4];
     s->nb[1][1] = x_next[5];
+    s->started = 1;
     return TRIANGLE_CONTROLLER_OK;
 }
 
@@ -326,21 +326,20 @@ int triangle_controller_robot_3_step(triangle_controller_state *s, const triangl
         }
         if (!s->started) {
 #ifdef PHSYM_REAL_FLOAT
-            s->x[0] = meas_q_x_3;
-            s->x[1] = meas_q_y_3;
-            s->nb[0][0] = 0;
-            s->nb[0][1] = 0;
-            s->nb[1][0] = 0;
-            s->nb[1][1] = 0;
+            x_next[0] = meas_q_x_3;
+            x_next[1] = meas_q_y_3;
+            x_next[2] = 0;
+            x_next[3] = 0;
+            x_next[4] = 0;
+            x_next[5] = 0;
 #else
-            s->x[0] = meas_q_x_3;
-            s->x[1] = meas_q_y_3;
-            s->nb[0][0] = 0;
-            s->nb[0][1] = 0;
-            s->nb[1][0] = 0;
-            s->nb[1][1] = 0;
+            x_next[0] = meas_q_x_3;
+            x_next[1] = meas_q_y_3;
+            x_next[2] = 0;
+            x_next[3] = 0;
+            x_next[4] = 0;
+            x_next[5] = 0;
 #endif
-            s->started = 1;
         }
     }
     {
@@ -351,12 +350,12 @@ int triangle_controller_robot_3_step(triangle_controller_state *s, const triangl
         const real rel_y_3_2 = m->nb[0][1];
         const real rel_x_3_3 = m->nb[1][0];
         const real rel_y_3_3 = m->nb[1][1];
-        const real ref_x_3 = s->x[0];
-        const real ref_y_3 = s->x[1];
-        const real zd_x_2 = s->nb[0][0];
-        const real zd_y_2 = s->nb[0][1];
-        const real zd_x_3 = s->nb[1][0];
-        const real zd_y_3 = s->nb[1][1];
+        const real ref_x_3 = s->started ? s->x[0] : x_next[0];
+        const real ref_y_3 = s->started ? s->x[1] : x_next[1];
+        const real zd_x_2 = s->started ? s->nb[0][0] : x_next[2];
+        const real zd_y_2 = s->started ? s->nb[0][1] : x_next[3];
+        const real zd_x_3 = s->started ? s->nb[1][0] : x_next[4];
+        const real zd_y_3 = s->started ? s->nb[1][1] : x_next[5];
 #ifdef PHSYM_REAL_FLOAT
         const real t_0 = cosf(meas_phi_3);
         const real t_1 = sinf(meas_phi_3);
@@ -413,5 +412,6 @@ int triangle_controller_robot_3_step(triangle_controller_state *s, const triangl
     s->nb[0][1] = x_next[3];
     s->nb[1][0] = x_next[4];
     s->nb[1][1] = x_next[5];
+    s->started = 1;
     return TRIANGLE_CONTROLLER_OK;
 }
