@@ -209,12 +209,13 @@ def _verify_from_types(
             c for c in r.checks if c.status is status and (status is not Status.REFUTED or _refutes(r, c))
         )
         if status is Status.REFUTED:
+            where = _where_refuted(label, bad.claim == r.claim)
             checks.append(
                 CheckResult(
                     f"{bad.claim} ({label} type {s.name!r})",
                     status,
                     counterexample=bad.counterexample,
-                    reason=f"{label} type {s.name!r}: {bad.reason} (every copy, other states arbitrary)",
+                    reason=f"{label} type {s.name!r}: {bad.reason} ({where})",
                     evidence=dict(bad.evidence),
                 )
             )
@@ -279,6 +280,26 @@ def _refutes(r: VerificationResult, c: CheckResult) -> bool:
     (``R = diag(M + p**2, -1)`` with ``grad H = (1, p)`` gives ``grad H^T R grad H = M``, the
     Motzkin polynomial, >= 0 everywhere; review 15)."""
     return c.status is Status.REFUTED and c.claim in (r.claim, REAL)
+
+
+def _where_refuted(label: str, inequality: bool) -> str:
+    """Where a type's refutation shows on a network, for the reason of a REFUTED network. Not
+    realness: every copy there makes ``H`` not real, whatever the other states. The
+    inequality: ``dH/dt`` is the copies' excesses plus the other elements' supplies
+    ``-grad H^T R grad H``, which may outweigh them (a stiff damper on every edge), so the
+    other states are not arbitrary (review 15)."""
+    if not inequality:
+        return "every copy there, other states arbitrary"
+    if label == "node":
+        return (
+            "every copy there: dH/dt > 0 on a graph of such nodes alone, and wherever the other elements "
+            "dissipate less than the copies' excess; not at every state of the other elements"
+        )
+    return (
+        "every copy there: dH/dt > 0 wherever the nodes and the other edges dissipate less than the "
+        "copies' excess (on a complete graph of enough nodes, all at one state); not at every state of "
+        "the other elements"
+    )
 
 
 def _type_status(r: VerificationResult, pc: CheckResult | None) -> Status:

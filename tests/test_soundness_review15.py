@@ -129,3 +129,25 @@ def test_02_a_controller_without_measurements_takes_its_initial_values(tmp_path)
     s = lib.init("free")
     assert lib.step("free", s, [], [], 0.5) == (0, [3.0])
     assert lib.state_values("free", s) == [2.0]  # implicit Euler: 3 / (1 + 0.5)
+
+
+# ---------------------------------------------------------------------------
+# finding 3: a network refuted by a type's dissipation inequality said its counterexample held
+# "(every copy, other states arbitrary)"; with a stiff damper on the edges it does not
+
+
+def test_03_a_type_refutation_does_not_claim_arbitrary_other_states():
+    bad = ph.PHSystem(
+        "bad", (q, p), q**2 / 2 + p**2 / 2, J=[[0, 1], [-1, 0]], R=[[0, 0], [0, -1]], ports={"f": [[0], [1]]}
+    )
+    damped = ph.PHSystem("damped", (z,), z**2 / 2, J=[[0]], R=[[1000]], ports={"in": [[1]]})
+    res = ph.verify(ph.network(nx.path_graph(3), bad, damped, "f", "in"))
+    assert res.status is ph.Status.REFUTED  # right: copies of 'bad' alone gain energy
+    cx = res.checks[0].counterexample
+    # truth, by hand: dH/dt = sum_i p_i^2 - 1000 (z_1^2 + z_2^2) (the coupling's power cancels)
+    p0 = float(cx[p])
+    assert 3 * p0**2 - 1000 * 2 < 0  # at the counterexample with z = +-1 the network loses energy
+    assert 3 * p0**2 > 0  # and with z = 0 (or no edges) it gains
+    reason = res.checks[0].reason
+    assert "other states arbitrary" not in reason
+    assert "not at every state of the other elements" in reason
