@@ -595,15 +595,15 @@ class CFixedStep:
             )
         check_steps(self.dt, int(n[-1]))
         linear = u.hold == "linear"
+        from .templated import NetworkCasadi
+
+        if isinstance(model, NetworkCasadi):  # a network's C takes the zero-order hold only
+            return _network_held(self, model, x0, t, u, p, progress, steps=n)
         if linear and self.method == "discrete_gradient":
             raise IntegratorError(
                 f"{self.name}: takes constant or zero-order-hold inputs only (Samples(..., hold='zoh')); "
                 "for a linear hold use c_implicit or c_rk4"
             )
-        from .templated import NetworkCasadi
-
-        if isinstance(model, NetworkCasadi):
-            return _network_held(self, model, x0, t, u, p, progress, steps=n)
         if self.method == "discrete_gradient" and not model.is_ph:
             raise IntegratorError(f"{self.name}: the discrete gradient needs a pH system (J - R, g)")
         if not isinstance(model.system, PHSystem):
@@ -652,16 +652,17 @@ def _network_held(
     from .networks.binding import _shared_binding
 
     name = strategy.name
+    netw = model.network
+    if getattr(strategy, "method", None) == "discrete_gradient":  # no inputs, whatever the hold
+        raise IntegratorError(
+            f"{name}: the network discrete gradient takes networks without external inputs, held "
+            f"constant (network {netw.name!r}); use c_implicit, c_rosenbrock or c_bdf"
+            + (" (zero-order hold), or cvodes or idas for a linear hold" if u.hold != "zoh" else "")
+        )
     if u.hold != "zoh":
         raise IntegratorError(
             f"{name}: a network's time-varying inputs take the zero-order hold only (Samples(..., "
             "hold='zoh'); a callable u(t) is held linearly): use cvodes or idas for a linear hold"
-        )
-    netw = model.network
-    if getattr(strategy, "method", None) == "discrete_gradient":
-        raise IntegratorError(
-            f"{name}: the network discrete gradient takes networks without external inputs, held "
-            f"constant (network {netw.name!r}); use c_implicit, c_rosenbrock or c_bdf"
         )
     lib = _shared_binding(netw.with_inputs_as_params, cache_dir=strategy.cache_dir)
     T = u.times

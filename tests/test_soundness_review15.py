@@ -7,6 +7,7 @@ unrolled balance written out by hand, mpmath values), never with the verifier's 
 import mpmath as mp
 import networkx as nx
 import numpy as np
+import pytest
 import sympy as sp
 
 import phsym as ph
@@ -151,3 +152,23 @@ def test_03_a_type_refutation_does_not_claim_arbitrary_other_states():
     reason = res.checks[0].reason
     assert "other states arbitrary" not in reason
     assert "not at every state of the other elements" in reason
+
+
+# ---------------------------------------------------------------------------
+# finding 4: c_discrete_gradient on a network with external inputs under a linear hold advised
+# "for a linear hold use c_implicit or c_rk4", which refuse a network's linear hold too
+
+
+def test_04_the_network_discrete_gradient_names_what_it_refuses():
+    pushed = ph.PHSystem(
+        "pushed", (p,), p**2 / 2, [[0]], R=[[1]], ports={"force": [[1]], "push": [[1]]}
+    )  # fmt: skip
+    net = ph.network([(0, 1)], pushed, _spring(), "force", "in", inputs={"push": [0]})
+    ramp = ph.Samples([0.0, 1.0], [0.0, 1.0], hold="linear")
+    t, x0 = np.linspace(0.0, 1.0, 11), np.zeros(net.n)
+    with pytest.raises(ph.IntegratorError, match="zero-order hold only"):
+        ph.simulate(net, x0, t, inputs=ramp, integrator=ph.CFixedStep("implicit", 0.01))
+    with pytest.raises(
+        ph.IntegratorError, match=r"without external inputs.*cvodes or idas for a linear hold"
+    ):
+        ph.simulate(net, x0, t, inputs=ramp, integrator=ph.CFixedStep("discrete_gradient", 0.01))
