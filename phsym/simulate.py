@@ -1047,6 +1047,7 @@ def simulate(
         diss = supp = None
         dHdt = np.array(model.dHdt.map(K)(Xt, U, P)).reshape(-1)
     outs = {name: np.array(f.map(K)(Xt, P)).T for name, f in model.outputs.items()}
+    _warn_if_left_domain(sys_, tt, X)
     elog = stats.pop("energy_log", None)
     if elog is not None and np.all(np.isnan(elog[:, 2])):
         elog = None
@@ -1063,6 +1064,60 @@ def simulate(
         stats=stats,
         energy_log=elog,
     )
+
+
+def _domain_groups(system: Any) -> list[tuple[sp.Symbol, np.ndarray]]:
+    """The states with a declared sign or integrality (``positive=True``, ...) and their columns
+    of a trajectory: for a network, each kernel state with the columns of all its copies."""
+    from ._sym import _declared, _exotic
+    from .templated import Network
+
+    groups: list[tuple[sp.Symbol, np.ndarray]] = []
+    if isinstance(system, Network):
+        t = system.template
+        sides = (
+            (system.offsets[0], np.asarray(system.node_type), [k.states for k in t.node_kernels]),
+            (system.offsets[1], np.asarray(system.edge_type), [k.states for k in t.edge_kernels]),
+        )
+        for offs, types, kernel_states in sides:
+            for ti, states in enumerate(kernel_states):
+                where = np.asarray(offs)[types == ti]
+                groups += [(s, where + k) for k, s in enumerate(states) if where.size]
+    else:
+        groups = [(s, np.array([k])) for k, s in enumerate(system.states)]
+    return [(s, cols) for s, cols in groups if _declared(s)[1] or _exotic(s)]
+
+
+def _warn_if_left_domain(system: Any, t: np.ndarray, X: np.ndarray) -> None:
+    """Warn when the trajectory leaves a state's declared domain (``q`` declared positive
+    reaches ``q <= 0``): :func:`phsym.verify` proves its claims there only, without proving
+    that the flow keeps the states in it, so past that point the simulation follows the
+    formulas outside the declared model (``R = q`` turns negative and ``H`` can grow while
+    ``dH/dt <= 0`` is PROVED; review 15). ``x0`` is checked before the run (an error)."""
+    from ._sym import domain_violations
+    from .templated import Network
+
+    groups = _domain_groups(system)
+    if not groups:
+        return
+    rows = np.flatnonzero(np.all(np.isfinite(X), axis=1))
+    names = system.state_names if isinstance(system, Network) else tuple(s.name for s in system.states)
+    for s, cols in groups:
+        block = X[np.ix_(rows, cols)]
+        bad = domain_violations(s, block.reshape(-1), limit=1)
+        if bad:
+            i, flag = bad[0]
+            r, c = divmod(i, cols.size)
+            warnings.warn(
+                f"{system.name}: the trajectory leaves the states' declared domain: "
+                f"{names[cols[c]]} = {float(block[r, c]):.6g} at t = {float(t[rows[r]]):.6g} violates its "
+                f"assumption {flag}; the proofs hold on that domain only (that the flow keeps the states "
+                "in it is not proved), and past that point the simulation follows the formulas outside "
+                "the declared model",
+                PHSymWarning,
+                stacklevel=3,
+            )
+            return
 
 
 _NETWORK_ENERGY = ContentLRU(8)

@@ -4,6 +4,8 @@ Each bug test fails at the commit before its fix; the truth is computed independ
 unrolled balance written out by hand, mpmath values), never with the verifier's own code.
 """
 
+import warnings
+
 import mpmath as mp
 import networkx as nx
 import numpy as np
@@ -172,3 +174,42 @@ def test_04_the_network_discrete_gradient_names_what_it_refuses():
         ph.IntegratorError, match=r"without external inputs.*cvodes or idas for a linear hold"
     ):
         ph.simulate(net, x0, t, inputs=ramp, integrator=ph.CFixedStep("discrete_gradient", 0.01))
+
+
+# ---------------------------------------------------------------------------
+# finding 5: a network PROVED "dH/dt <= 0 on every graph" on its states' declared domain (q > 0),
+# simulated from x0 in that domain, left it without a word, and its H grew from 2.5 to 57
+
+
+def _leaky_pair() -> ph.Network:
+    qp = sp.Symbol("q", positive=True)
+    agent = ph.PHSystem("leaky", (qp,), qp**2 / 2, J=[[0]], R=[[qp / (1 + qp**2)]], ports={"f": [[1]]})
+    stiff = ph.PHSystem("stiff", (z,), 5 * z**2 / 2, J=[[0]], ports={"in": [[1]]})
+    return ph.network(nx.path_graph(2), agent, stiff, "f", "in")
+
+
+def test_05_a_trajectory_that_leaves_the_declared_domain_is_reported():
+    from scipy.integrate import solve_ivp
+
+    net = _leaky_pair()
+    assert ph.verify(net).status is ph.Status.PROVED  # on q > 0 (the certificate says so)
+
+    # truth, by hand (tail 0, head 1): q0' = -q0^2/(1 + q0^2) + 5 z, q1' = -q1^2/(1 + q1^2) - 5 z,
+    # z' = q1 - q0; for q < 0, R = q / (1 + q^2) < 0 and H = (q0^2 + q1^2 + 5 z^2) / 2 grows
+    def f(_t, x):
+        q0, q1, zz = x
+        return [-(q0**2) / (1 + q0**2) + 5 * zz, -(q1**2) / (1 + q1**2) - 5 * zz, q1 - q0]
+
+    t = np.linspace(0.0, 10.0, 101)
+    x0 = [0.1, 0.1, 1.0]
+    ref = solve_ivp(f, (0, 10), x0, t_eval=t, method="Radau", rtol=1e-10, atol=1e-12).y.T
+    H = (ref[:, 0] ** 2 + ref[:, 1] ** 2 + 5 * ref[:, 2] ** 2) / 2
+    assert ref[:, :2].min() < -1 and H.max() > 10 * H[0]
+    for integrator in ("cvodes", "c_bdf"):
+        with pytest.warns(ph.PHSymWarning, match=r"leaves the states' declared domain: q_2 = .* positive"):
+            res = ph.simulate(net, x0, t, integrator=integrator)
+        assert np.abs(res.x - ref).max() < 1e-3  # the same formulas, outside the model
+    # a trajectory that stays in the domain: no warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ph.PHSymWarning)
+        ph.simulate(net, [1.0, 1.0, 0.0], t, integrator="c_bdf")
