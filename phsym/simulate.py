@@ -1047,7 +1047,7 @@ def simulate(
         diss = supp = None
         dHdt = np.array(model.dHdt.map(K)(Xt, U, P)).reshape(-1)
     outs = {name: np.array(f.map(K)(Xt, P)).T for name, f in model.outputs.items()}
-    _warn_if_left_domain(sys_, tt, X)
+    _warn_if_left_domain(sys_, tt, X, strategy)
     elog = stats.pop("energy_log", None)
     if elog is not None and np.all(np.isnan(elog[:, 2])):
         elog = None
@@ -1088,13 +1088,18 @@ def _domain_groups(system: Any) -> list[tuple[sp.Symbol, np.ndarray]]:
     return [(s, cols) for s, cols in groups if _declared(s)[1] or _exotic(s)]
 
 
-def _warn_if_left_domain(system: Any, t: np.ndarray, X: np.ndarray) -> None:
+def _warn_if_left_domain(system: Any, t: np.ndarray, X: np.ndarray, strategy: Any = None) -> None:
     """Warn when the trajectory leaves a state's declared domain (``q`` declared positive
-    reaches ``q <= 0``): :func:`phsym.verify` proves its claims there only, without proving
+    reaches ``q < 0``): :func:`phsym.verify` proves its claims there only, without proving
     that the flow keeps the states in it, so past that point the simulation follows the
     formulas outside the declared model (``R = q`` turns negative and ``H`` can grow while
-    ``dH/dt <= 0`` is PROVED; review 15). ``x0`` is checked before the run (an error)."""
-    from ._sym import domain_violations
+    ``dH/dt <= 0`` is PROVED; review 15). ``x0`` is checked before the run (an error).
+
+    A sign is taken as left only beyond the integrator's error scale, ``10 (atol + rtol s)``
+    and at least ``1e-6 s`` (``s`` the state's largest magnitude along the trajectory): an
+    adaptive method's undershoot of a state decaying to 0 (``-5e-11`` for ``q' = -5 q``) is
+    its tolerance, not the flow leaving the domain."""
+    from ._sym import _declared, domain_violations
     from .templated import Network
 
     groups = _domain_groups(system)
@@ -1102,11 +1107,32 @@ def _warn_if_left_domain(system: Any, t: np.ndarray, X: np.ndarray) -> None:
         return
     rows = np.flatnonzero(np.all(np.isfinite(X), axis=1))
     names = system.state_names if isinstance(system, Network) else tuple(s.name for s in system.states)
+    atol, rtol = float(getattr(strategy, "atol", 0.0)), float(getattr(strategy, "rtol", 0.0))
+    below = ("positive", "nonnegative")  # left when below -margin
+    above = ("negative", "nonpositive")  # left when above +margin
     for s, cols in groups:
         block = X[np.ix_(rows, cols)]
-        bad = domain_violations(s, block.reshape(-1), limit=1)
-        if bad:
-            i, flag = bad[0]
+        if not block.size:
+            continue
+        scale = float(np.abs(block).max())
+        margin = max(10.0 * (atol + rtol * scale), 1e-6 * scale)
+        found: tuple[int, str] | None = None
+        for flag, _ in _declared(s)[1]:
+            if flag in below or flag in above:
+                out = block < -margin if flag in below else block > margin
+                idx = np.flatnonzero(out.reshape(-1))
+                if idx.size:
+                    found = (int(idx[0]), flag)
+                    break
+        if found is None:  # zero, nonzero, integrality, ...: exact, as for x0
+            others = [
+                (i, f)
+                for i, f in domain_violations(s, block.reshape(-1), limit=1)
+                if f not in below and f not in above
+            ]
+            found = others[0] if others else None
+        if found is not None:
+            i, flag = found
             r, c = divmod(i, cols.size)
             warnings.warn(
                 f"{system.name}: the trajectory leaves the states' declared domain: "

@@ -213,3 +213,19 @@ def test_05_a_trajectory_that_leaves_the_declared_domain_is_reported():
     with warnings.catch_warnings():
         warnings.simplefilter("error", ph.PHSymWarning)
         ph.simulate(net, [1.0, 1.0, 0.0], t, integrator="c_bdf")
+
+
+def test_05_an_undershoot_within_the_tolerance_is_no_exit():
+    # q decays to 0 from above in exact arithmetic (q(t) > 0 for all t); the
+    # adaptive methods undershoot by about their atol (-5e-11 measured): not a domain exit
+    qp = sp.Symbol("q", positive=True)
+    agent = ph.PHSystem("decaying", (qp,), qp**2 / 2, J=[[0]], R=[[5]], ports={"f": [[1]]})
+    damper = ph.PHSystem("damper", (z,), z**2 / 2, J=[[0]], R=[[5]], ports={"in": [[1]]})
+    net = ph.network(nx.path_graph(3), agent, damper, "f", "in")
+    t = np.linspace(0.0, 30.0, 301)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ph.PHSymWarning)
+        for integrator in ("cvodes", "c_bdf"):
+            res = ph.simulate(net, [1.0, 1.0, 1.0, 0.0, 0.0], t, integrator=integrator)
+            assert res.x[:, :3].min() > -1e-9  # the undershoot is within the tolerance
+        ph.simulate(agent, [1.0], t)
