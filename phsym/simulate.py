@@ -595,15 +595,15 @@ class CFixedStep:
             )
         check_steps(self.dt, int(n[-1]))
         linear = u.hold == "linear"
+        from .templated import NetworkCasadi
+
+        if isinstance(model, NetworkCasadi):  # a network's C takes the zero-order hold only
+            return _network_held(self, model, x0, t, u, p, progress, steps=n)
         if linear and self.method == "discrete_gradient":
             raise IntegratorError(
                 f"{self.name}: takes constant or zero-order-hold inputs only (Samples(..., hold='zoh')); "
                 "for a linear hold use c_implicit or c_rk4"
             )
-        from .templated import NetworkCasadi
-
-        if isinstance(model, NetworkCasadi):
-            return _network_held(self, model, x0, t, u, p, progress, steps=n)
         if self.method == "discrete_gradient" and not model.is_ph:
             raise IntegratorError(f"{self.name}: the discrete gradient needs a pH system (J - R, g)")
         if not isinstance(model.system, PHSystem):
@@ -652,16 +652,17 @@ def _network_held(
     from .networks.binding import _shared_binding
 
     name = strategy.name
+    netw = model.network
+    if getattr(strategy, "method", None) == "discrete_gradient":  # no inputs, whatever the hold
+        raise IntegratorError(
+            f"{name}: the network discrete gradient takes networks without external inputs, held "
+            f"constant (network {netw.name!r}); use c_implicit, c_rosenbrock or c_bdf"
+            + (" (zero-order hold), or cvodes or idas for a linear hold" if u.hold != "zoh" else "")
+        )
     if u.hold != "zoh":
         raise IntegratorError(
             f"{name}: a network's time-varying inputs take the zero-order hold only (Samples(..., "
             "hold='zoh'); a callable u(t) is held linearly): use cvodes or idas for a linear hold"
-        )
-    netw = model.network
-    if getattr(strategy, "method", None) == "discrete_gradient":
-        raise IntegratorError(
-            f"{name}: the network discrete gradient takes networks without external inputs, held "
-            f"constant (network {netw.name!r}); use c_implicit, c_rosenbrock or c_bdf"
         )
     lib = _shared_binding(netw.with_inputs_as_params, cache_dir=strategy.cache_dir)
     T = u.times
@@ -1046,6 +1047,7 @@ def simulate(
         diss = supp = None
         dHdt = np.array(model.dHdt.map(K)(Xt, U, P)).reshape(-1)
     outs = {name: np.array(f.map(K)(Xt, P)).T for name, f in model.outputs.items()}
+    _warn_if_left_domain(sys_, tt, X, strategy)
     elog = stats.pop("energy_log", None)
     if elog is not None and np.all(np.isnan(elog[:, 2])):
         elog = None
@@ -1062,6 +1064,86 @@ def simulate(
         stats=stats,
         energy_log=elog,
     )
+
+
+def _domain_groups(system: Any) -> list[tuple[sp.Symbol, np.ndarray]]:
+    """The states with a declared sign or integrality (``positive=True``, ...) and their columns
+    of a trajectory: for a network, each kernel state with the columns of all its copies."""
+    from ._sym import _declared, _exotic
+    from .templated import Network
+
+    groups: list[tuple[sp.Symbol, np.ndarray]] = []
+    if isinstance(system, Network):
+        t = system.template
+        sides = (
+            (system.offsets[0], np.asarray(system.node_type), [k.states for k in t.node_kernels]),
+            (system.offsets[1], np.asarray(system.edge_type), [k.states for k in t.edge_kernels]),
+        )
+        for offs, types, kernel_states in sides:
+            for ti, states in enumerate(kernel_states):
+                where = np.asarray(offs)[types == ti]
+                groups += [(s, where + k) for k, s in enumerate(states) if where.size]
+    else:
+        groups = [(s, np.array([k])) for k, s in enumerate(system.states)]
+    return [(s, cols) for s, cols in groups if _declared(s)[1] or _exotic(s)]
+
+
+def _warn_if_left_domain(system: Any, t: np.ndarray, X: np.ndarray, strategy: Any = None) -> None:
+    """Warn when the trajectory leaves a state's declared domain (``q`` declared positive
+    reaches ``q < 0``): :func:`phsym.verify` proves its claims there only, without proving
+    that the flow keeps the states in it, so past that point the simulation follows the
+    formulas outside the declared model (``R = q`` turns negative and ``H`` can grow while
+    ``dH/dt <= 0`` is PROVED; review 15). ``x0`` is checked before the run (an error).
+
+    A sign is taken as left only beyond the integrator's error scale, ``10 (atol + rtol s)``
+    and at least ``1e-6 s`` (``s`` the state's largest magnitude along the trajectory): an
+    adaptive method's undershoot of a state decaying to 0 (``-5e-11`` for ``q' = -5 q``) is
+    its tolerance, not the flow leaving the domain."""
+    from ._sym import _declared, domain_violations
+    from .templated import Network
+
+    groups = _domain_groups(system)
+    if not groups:
+        return
+    rows = np.flatnonzero(np.all(np.isfinite(X), axis=1))
+    names = system.state_names if isinstance(system, Network) else tuple(s.name for s in system.states)
+    atol, rtol = float(getattr(strategy, "atol", 0.0)), float(getattr(strategy, "rtol", 0.0))
+    below = ("positive", "nonnegative")  # left when below -margin
+    above = ("negative", "nonpositive")  # left when above +margin
+    for s, cols in groups:
+        block = X[np.ix_(rows, cols)]
+        if not block.size:
+            continue
+        scale = float(np.abs(block).max())
+        margin = max(10.0 * (atol + rtol * scale), 1e-6 * scale)
+        found: tuple[int, str] | None = None
+        for flag, _ in _declared(s)[1]:
+            if flag in below or flag in above:
+                out = block < -margin if flag in below else block > margin
+                idx = np.flatnonzero(out.reshape(-1))
+                if idx.size:
+                    found = (int(idx[0]), flag)
+                    break
+        if found is None:  # zero, nonzero, integrality, ...: exact, as for x0
+            others = [
+                (i, f)
+                for i, f in domain_violations(s, block.reshape(-1), limit=1)
+                if f not in below and f not in above
+            ]
+            found = others[0] if others else None
+        if found is not None:
+            i, flag = found
+            r, c = divmod(i, cols.size)
+            warnings.warn(
+                f"{system.name}: the trajectory leaves the states' declared domain: "
+                f"{names[cols[c]]} = {float(block[r, c]):.6g} at t = {float(t[rows[r]]):.6g} violates its "
+                f"assumption {flag}; the proofs hold on that domain only (that the flow keeps the states "
+                "in it is not proved), and past that point the simulation follows the formulas outside "
+                "the declared model",
+                PHSymWarning,
+                stacklevel=3,
+            )
+            return
 
 
 _NETWORK_ENERGY = ContentLRU(8)
