@@ -225,7 +225,11 @@ def test_an_adaptive_c_network_method_names_its_failure_and_keeps_the_rows_reach
     with pytest.raises(ph.IntegratorError, match=r"step size fell below its minimum") as err:
         ph.simulate(net, [1.0, 1.0], t, integrator=ph.integrator(integ, cache_dir=tmp_path))
     assert "newton_maxit" not in str(err.value) and "reduce dt" not in str(err.value)
-    if integ == "c_bdf":  # the states at the output times passed before the failure, interpolated
-        traj, st, _ = ph.load_network(net, cache_dir=tmp_path).integrate_bdf(t, [1.0, 1.0], [], 1e-8, 1e-10)
-        assert st != 0 and traj.shape == (10, 2)  # t = 0, 0.1, ..., 0.9
-        assert np.allclose(traj, (1.0 / (1.0 - t[:10]))[:, None], rtol=1e-5, atol=0)
+    # the states at the output times passed before the failure, interpolated
+    lib = ph.load_network(net, cache_dir=tmp_path)
+    run = {"c_bdf": lib.integrate_bdf, "c_rosenbrock": lib.integrate_adaptive}[integ]
+    traj, st, _ = run(t, [1.0, 1.0], [], 1e-8, 1e-10)
+    # t = 0, 0.1, ..., 0.9; the Rosenbrock method also reaches t = 1 itself, creeping up to the
+    # pole (x about 7.6e7 there, 1 / (1 - t) a few 1e-8 before it), and fails after it
+    assert st != 0 and traj.shape == ((10, 2) if integ == "c_bdf" else (11, 2))
+    assert np.allclose(traj[:10], (1.0 / (1.0 - t[:10]))[:, None], rtol=1e-5, atol=0)
