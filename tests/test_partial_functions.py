@@ -41,11 +41,9 @@ def test_a_function_with_a_gap_makes_the_match_hold_where_f_is_defined(a, gap):
     assert f.subs(x, gap).has(sp.nan, sp.zoo, sp.oo, -sp.oo)
     assert sp.simplify(_zero_through(a)) == 0
     res = ph.verify_match([f], _decay())
-    assert res.status is P_
-    assert res.claim.endswith("where f is defined")
     cert = res.checks[0].certificate
-    assert cert.method == "simplification where defined"
-    assert a in cert.data["partial_functions"]
+    assert (res.status, res.claim) == (P_, "f = (J - R) grad H + g u where f is defined")
+    assert cert.method == "simplification where defined" and a in cert.data["partial_functions"]
     assert str(a) in cert.detail
 
 

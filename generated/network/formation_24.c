@@ -1034,6 +1034,28 @@ static int ros_outputs(const double *tout, long nt, long *k, double t, double t1
     return FORMATION_24_OK;
 }
 
+/* the first row of traj (x at tout[0]) and the first step: *h if positive, else 1e-4 (1 + span) */
+static double ros_start(const double *tout, long nt, const double *x, long n, double *traj, double h) {
+    long i;
+    if (traj)
+        for (i = 0; i < n; ++i) traj[i] = x[i];
+    return h > 0.0 ? h : 1e-4 * (1.0 + (tout[nt - 1] - tout[0]));
+}
+
+/* the RMS norm of the step's error estimate L->er, weights atol + rtol max(|x|, |xn|); a step
+ * that gave a value not finite (st) counts as far too large */
+static double ros_error(const double *x, const layout *L, double rtol, double atol, int st) {
+    double err = 0.0;
+    long i;
+    if (st == FORMATION_24_NONFINITE) return 1e10;
+    for (i = 0; i < L->n; ++i) {
+        double sc = atol + rtol * (fabs(x[i]) > fabs(L->xn[i]) ? fabs(x[i]) : fabs(L->xn[i]));
+        double e = L->er[i] / sc;
+        err += e * e;
+    }
+    return sqrt(err / (double)L->n);
+}
+
 /* after an accepted step: f of the new state, if the dense output evaluated it (in L->r), becomes
  * the next step's first stage (L->fx and L->r swap buffers); returns whether it did */
 static int ros_next_f0(layout *L, int have_f1) {
@@ -1063,12 +1085,10 @@ int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head,
     if (!finite_vec(x, L.n)) return FORMATION_24_BAD_ARGUMENT;
     t = tout[0];
     tb = tout[nt - 1];
-    if (traj)
-        for (i = 0; i < L.n; ++i) traj[i] = x[i];
-    hh = *h > 0.0 ? *h : 1e-4 * (1.0 + (tb - t));
+    hh = ros_start(tout, nt, x, L.n, traj, *h);
     while (t < tb) {
         const double target = land ? tout[k] : tb; /* land: every output time is stepped to */
-        double err = 0.0, fac, hprop = hh;
+        double err, fac, hprop = hh;
         int last = 0, have_f1 = 0;
         if (t + 1.0001 * hh >= target) {
             hh = target - t;
@@ -1086,18 +1106,8 @@ int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head,
         }
         st = ros_step(hh, x, p, &L, head, tail, have_f0);
         if (stats) stats[2] += have_f0 ? 3 : 4;
-        if (st == FORMATION_24_OK) {
-            for (i = 0; i < L.n; ++i) {
-                double sc = atol + rtol * (fabs(x[i]) > fabs(L.xn[i]) ? fabs(x[i]) : fabs(L.xn[i]));
-                double e = L.er[i] / sc;
-                err += e * e;
-            }
-            err = sqrt(err / (double)L.n);
-        } else if (st == FORMATION_24_NONFINITE) {
-            err = 1e10;
-        } else {
-            return st;
-        }
+        if (st != FORMATION_24_OK && st != FORMATION_24_NONFINITE) return st;
+        err = ros_error(x, &L, rtol, atol, st);
         if (err <= 1.0) {
             const double t1 = last ? target : t + hh;
             if ((st = ros_outputs(tout, nt, &k, t, t1, x, p, &L, head, tail, traj, &have_f1, stats))) return st;
@@ -1567,12 +1577,10 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
     ros_transform(&R);
     t = tout[0];
     tb = tout[nt - 1];
-    if (traj)
-        for (i = 0; i < L.n; ++i) traj[i] = x[i];
-    hh = *h > 0.0 ? *h : 1e-4 * (1.0 + (tb - t));
+    hh = ros_start(tout, nt, x, L.n, traj, *h);
     while (t < tb) {
         const double target = land ? tout[k] : tb; /* land: every output time is stepped to */
-        double err = 0.0, fac, hprop = hh;
+        double err, fac, hprop = hh;
         int last = 0, have_f1 = 0;
         if (t + 1.0001 * hh >= target) {
             hh = target - t;
@@ -1591,18 +1599,8 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
         }
         st = ros_exact_step(&R, hh, x, p, &L, head, tail, plan, lu, piv, have_f0);
         if (stats) stats[2] += have_f0 ? 3 : 4;
-        if (st == FORMATION_24_OK) {
-            for (i = 0; i < L.n; ++i) {
-                double sc = atol + rtol * (fabs(x[i]) > fabs(L.xn[i]) ? fabs(x[i]) : fabs(L.xn[i]));
-                double e = L.er[i] / sc;
-                err += e * e;
-            }
-            err = sqrt(err / (double)L.n);
-        } else if (st == FORMATION_24_NONFINITE) {
-            err = 1e10;
-        } else {
-            return st;
-        }
+        if (st != FORMATION_24_OK && st != FORMATION_24_NONFINITE) return st;
+        err = ros_error(x, &L, rtol, atol, st);
         if (err <= 1.0) {
             const double t1 = last ? target : t + hh;
             if ((st = ros_outputs(tout, nt, &k, t, t1, x, p, &L, head, tail, traj, &have_f1, stats))) return st;
