@@ -648,7 +648,8 @@ def _network_held(
     segment with the segment's input in the parameter vector (:meth:`Network.run_vector`;
     the C takes a node's inputs as per-node parameters), exact for the hold. ``steps``: the
     fixed-step methods' step count at each breakpoint (on their ``dt`` grid), else the
-    adaptive methods run from breakpoint to breakpoint (restarting their step size)."""
+    adaptive methods run from one change of the held value to the next (restarting their step
+    size there), through the output times between, which they interpolate."""
     from .networks.binding import _shared_binding
 
     name = strategy.name
@@ -699,7 +700,12 @@ def _network_held(
                     bar.update(r - k)
                 k = r
                 continue
-            seg = [T[k], T[k + 1]]
+            # consecutive segments of one held value: one run through their times (the
+            # adaptive methods interpolate the times inside it; they restart at a change only)
+            r = k + 1
+            while r < u.segments and np.array_equal(u.start[r], u.start[k]):
+                r += 1
+            seg = T[k : r + 1]
             if isinstance(strategy, CBDF):
                 traj, st, stats = lib.integrate_bdf(seg, xs[-1], pk, strategy.rtol, strategy.atol)
             elif strategy.jacobian == "exact":
@@ -709,16 +715,17 @@ def _network_held(
             else:
                 traj, st, stats = lib.integrate_adaptive(seg, xs[-1], pk, strategy.rtol, strategy.atol)
             if st:
+                why = lib.status_message(st, adaptive=True)
                 raise IntegratorError(
-                    f"{name} failed between t = {T[k]:.6g} and {T[k + 1]:.6g} (rtol {strategy.rtol:g}): "
-                    f"{lib.status_message(st, adaptive=True)}"
+                    f"{name} failed between t = {T[k]:.6g} and {T[r]:.6g} (after t = "
+                    f"{seg[len(traj) - 1]:.6g}; rtol {strategy.rtol:g}): {why}"
                 )
-            xs.append(np.array(traj[-1], dtype=float))
+            xs.extend(np.array(row, dtype=float) for row in traj[1:])
             for key, v in stats.items():
                 totals[key] = totals.get(key, 0) + int(v)
             if bar is not None:
-                bar.update(1)
-            k += 1
+                bar.update(r - k)
+            k = r
     finally:
         if bar is not None:
             bar.close()
