@@ -388,6 +388,9 @@ class GeneratedController:
     n_states: int
     n_neighbour_states: int
     n_outputs: int
+    neighbour_slots: Mapping[str, int] = field(default_factory=dict)
+    """The number of neighbour slots each controller uses, by name (what ``step`` reads of
+    ``measurement.nb``)."""
 
 
 def _numeric(values: Mapping[sp.Symbol, object], params: Sequence[sp.Symbol]) -> dict:
@@ -584,7 +587,19 @@ def generate_controller_c(
         f'#include "{prefix}.h"\n\n#include <math.h>\n#include <stddef.h>\n\n' + "\n".join(bodies)
     )
     return GeneratedController(
-        d, h, src, main, prefix, tuple(names), max_neighbours, n_own, n_pn, n_x, n_xn, n_u
+        d,
+        h,
+        src,
+        main,
+        prefix,
+        tuple(names),
+        max_neighbours,
+        n_own,
+        n_pn,
+        n_x,
+        n_xn,
+        n_u,
+        MappingProxyType({c.name: c.n_neighbours for c in ctrls}),
     )
 
 
@@ -847,8 +862,10 @@ def _step_function(c, prefix, P, nums, method, dt) -> str:
         lines += ["        if (!s->started) {"]
         lines += _assignments(init_targets, init_exprs, indent="            ") if init_targets else []
         lines += ["            s->started = 1;", "        }", "    }"]
-    else:
-        lines += ["    s->started = 1;"]
+    else:  # no measurements: the initial values are in the parameters only, set all the same
+        lines += ["    if (!s->started) {"]
+        lines += _assignments(init_targets, init_exprs, indent="        ") if init_targets else []
+        lines += ["        s->started = 1;", "    }"]
     lines.append("    {")
     lines += ["    " + ln for ln in load]
     lines += _assignments([f"out->u[{k}]" for k in range(c.n_outputs)] + targets, law + nxt, "        ")
@@ -1023,7 +1040,33 @@ class CompiledController:
 
     def step(self, name: str, state, own, neighbours, dt: float) -> tuple[int, list[float]]:
         """One ``step``: ``own`` measurements, ``neighbours`` one sequence per slot; returns
-        (status, outputs) and advances ``state`` in place."""
+        (status, outputs) and advances ``state`` in place.
+
+        Raises
+        ------
+        ModelError
+            ``own`` does not hold one number per own measurement, ``neighbours`` not one slot
+            per neighbour slot of the controller, or a slot not one number per neighbour
+            measurement (the C would read zeros for the missing ones).
+        """
+        g = self.generated
+        fn = self._fn(name)[1]
+        slots = g.neighbour_slots.get(name, g.max_neighbours)
+        own, neighbours = list(own), [list(slot) for slot in neighbours]
+        problems = []
+        if len(own) != g.n_own:
+            problems.append(f"own: expected {g.n_own} measurements, found {len(own)}")
+        if len(neighbours) != slots:
+            problems.append(
+                f"neighbours: controller {name!r} has {slots} neighbour slots, found {len(neighbours)}"
+            )
+        problems += [
+            f"neighbours[{j}]: expected {g.n_per_neighbour} measurements, found {len(slot)}"
+            for j, slot in enumerate(neighbours)
+            if len(slot) != g.n_per_neighbour
+        ]
+        if problems:
+            raise ModelError(problems, context=f"{g.prefix} step of {name!r}")
         m = self.Measurement()
         for k, v in enumerate(own):
             m.own[k] = v
@@ -1031,7 +1074,7 @@ class CompiledController:
             for k, v in enumerate(slot):
                 m.nb[j][k] = v
         out = self.Output()
-        status = self._fn(name)[1](state, m, dt, out)
+        status = fn(state, m, dt, out)
         return int(status), [float(v) for v in out.u]
 
     def state_values(self, name: str, state) -> list[float]:

@@ -1,0 +1,50 @@
+"""Regression tests of review 16 (the export and simulation paths of single systems and of the
+deployed controller)."""
+
+import pytest
+import sympy as sp
+
+import phsym as ph
+
+
+def _generator():
+    """A controller without measurements: a reference decaying from x0p (a parameter)."""
+    xa = sp.Symbol("xa", real=True)
+    a, x0p = sp.symbols("a x0p", positive=True)
+    law, dyn = sp.Matrix([xa]), {xa: -a * xa}
+    c = ph.Controller("gen", (), states=(xa,), law=law, dynamics=dyn, params=(a, x0p), initial={xa: x0p})
+    return c, {a: 1.0, x0p: 2.0}
+
+
+@pytest.mark.parametrize("method", [ph.ImplicitEuler(), ph.DiscreteGradient(), ph.ExactLinear()])
+def test_controller_without_measurements_starts_at_its_initial_value(tmp_path, method):
+    """The generated step of a controller without measurements set ``started`` but never the
+    declared initial values: the state began at 0 (u = 0 at the first step), not at x0p = 2."""
+    c, vals = _generator()
+    lib = ph.CompiledController(ph.generate_controller_c(c, tmp_path, vals, prefix="tg", method=method))
+    s = lib.init("gen")
+    status, u = lib.step("gen", s, [], [], 0.1)
+    assert status == 0 and u == [pytest.approx(2.0, abs=1e-15)]
+    status, u = lib.step("gen", s, [], [], 0.1)  # then it decays from 2, not from 0 (set once)
+    assert status == 0 and 1.7 < u[0] < 2.0
+
+
+def test_compiled_controller_step_refuses_wrong_lengths(tmp_path):
+    """CompiledController.step filled missing measurements (and slots) with zeros: a robot
+    given two of its three own measurements, or one of its two neighbour slots, ran."""
+    q, r1, r2, xs = sp.symbols("q r1 r2 xs", real=True)
+    k = sp.Symbol("k", positive=True)
+    law, dyn = sp.Matrix([xs + r1 - r2]), {xs: -k * xs + q}
+    c = ph.Controller("two", (q,), ((r1,), (r2,)), (xs,), law=law, dynamics=dyn, params=(k,))
+    lib = ph.CompiledController(ph.generate_controller_c(c, tmp_path, {k: 1.0}, prefix="tw"))
+    s = lib.init("two")
+    for own, nb, what in (
+        ([], [[1.0], [2.0]], "own: expected 1 measurements, found 0"),
+        ([1.0, 2.0], [[1.0], [2.0]], "own: expected 1 measurements, found 2"),
+        ([1.0], [[1.0]], "controller 'two' has 2 neighbour slots, found 1"),
+        ([1.0], [[1.0], []], r"neighbours\[1\]: expected 1 measurements, found 0"),
+    ):
+        with pytest.raises(ph.ModelError, match=what):
+            lib.step("two", s, own, nb, 0.1)
+    assert s.started == 0  # nothing ran
+    assert lib.step("two", s, [1.0], [[3.0], [2.0]], 0.1) == (0, [pytest.approx(1.0)])
