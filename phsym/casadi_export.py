@@ -11,6 +11,7 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import sympy as sp
@@ -446,10 +447,23 @@ def param_vector(
         if len(vals) != len(names):
             raise ExportError(f"params: expected {len(names)} values ({', '.join(names)}), found {len(vals)}")
     else:
-        by_name = {(k.name if isinstance(k, sp.Symbol) else str(k)): v for k, v in params.items()}
+        by_name: dict[str, Any] = {}
+        keys: dict[str, list[tuple[Any, Any]]] = {}
+        for k, v in params.items():
+            key = k.name if isinstance(k, sp.Symbol) else str(k)
+            by_name[key] = v
+            keys.setdefault(key, []).append((k, v))
         unknown = sorted(set(by_name) - set(names))
         missing = [n for n in names if n not in by_name]
         problems = []
+        # a symbol and its name (or two symbols of one name) with different values: which one
+        # is meant is not for phsym to guess
+        for key, given in keys.items():
+            if len(given) > 1 and not all(_same_value(v, given[0][1]) for _, v in given):
+                problems.append(
+                    f"params: {key} is given {len(given)} times with different values "
+                    f"({', '.join(f'{k!r}: {v!r}' for k, v in given)})"
+                )
         if unknown:
             problems.append(f"params: unknown parameters {unknown} (the system has {names})")
         if missing:
@@ -462,6 +476,13 @@ def param_vector(
         raise ExportError(f"params: values of {bad} are not finite")
     check_assumptions(system.params, vals)
     return vals
+
+
+def _same_value(a: Any, b: Any) -> bool:
+    try:
+        return float(a) == float(b)
+    except (TypeError, ValueError):
+        return a is b
 
 
 def check_assumptions(symbols: Sequence[sp.Symbol], values: Sequence[float], label: str = "params") -> None:

@@ -48,3 +48,25 @@ def test_compiled_controller_step_refuses_wrong_lengths(tmp_path):
             lib.step("two", s, own, nb, 0.1)
     assert s.started == 0  # nothing ran
     assert lib.step("two", s, [1.0], [[3.0], [2.0]], 0.1) == (0, [pytest.approx(1.0)])
+
+
+def _msd():
+    from phsym.models.components import mass_spring_damper
+
+    return mass_spring_damper()
+
+
+def test_params_given_twice_with_different_values_is_refused():
+    """A parameter given by its symbol and by its name ({"m": 1.0, m: 5.0}) ran with whichever
+    came last; with different values it is now refused, naming both keys (the same value twice
+    is harmless and accepted)."""
+    msd = _msd()
+    m = msd.params[0]
+    vals = {"m": 1.0, "k": 1.0, "c": 0.1}
+    with pytest.raises(ph.ExportError, match=r"m is given 2 times with different values \('m': 1.0, m: 5"):
+        ph.simulate(msd, [1.0, 0.0], [0.0, 1.0], params={**vals, m: 5.0})
+    with pytest.raises(ph.ExportError, match="m is given 2 times"):
+        ph.to_control(msd, {**vals, m: 5.0})
+    a = ph.simulate(msd, [1.0, 0.0], [0.0, 1.0], params={**vals, m: 1})
+    b = ph.simulate(msd, [1.0, 0.0], [0.0, 1.0], params=vals)
+    assert (a.x == b.x).all()
