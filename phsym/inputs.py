@@ -175,14 +175,29 @@ class HeldInput:
         return len(self.times) - 1
 
 
+def _vector_shape_problem(a: np.ndarray) -> str | None:
+    """Why ``a`` is not one input vector: a 2-D array with more than one row and more than one
+    column (a table of samples, say) is not flattened into one."""
+    if sum(d > 1 for d in a.shape) > 1:
+        return f"an array of shape {a.shape}, not a vector"
+    return None
+
+
 def _constant(spec: Any, m: int, names: Sequence[str]) -> np.ndarray:
     try:
-        uv = np.asarray(spec, dtype=float).reshape(-1)
+        arr = np.asarray(spec, dtype=float)
     except (TypeError, ValueError):
         raise InputError(
             f"inputs: expected {m} numbers ({list(names)}), a callable u(t) or phsym.Samples, "
             f"found {type(spec).__name__} {spec!r}"
         ) from None
+    shape = _vector_shape_problem(arr)
+    if shape:
+        raise InputError(
+            f"inputs: expected {m} values ({list(names)}), found {shape} "
+            "(time-varying inputs are phsym.Samples(t, values) or a callable u(t))"
+        )
+    uv = arr.reshape(-1)
     if uv.size != m:
         hint = "; time-varying inputs are phsym.Samples(t, values) or a callable u(t)" if uv.size > m else ""
         raise InputError(f"inputs: expected {m} values ({list(names)}), found {uv.size}{hint}")
@@ -196,9 +211,13 @@ def _sampled_callable(fn: Callable[[float], Any], m: int, names: Sequence[str], 
     rows = []
     for tk in tt:
         try:
-            val = np.asarray(fn(float(tk)), dtype=float).reshape(-1)
+            arr = np.asarray(fn(float(tk)), dtype=float)
         except (TypeError, ValueError) as exc:
             raise InputError(f"inputs: u({tk:g}) is not a numeric vector ({exc})") from None
+        shape = _vector_shape_problem(arr)
+        if shape:
+            raise InputError(f"inputs: u({tk:g}) is {shape}, expected {m} values ({list(names)})")
+        val = arr.reshape(-1)
         if val.size != m:
             raise InputError(f"inputs: u({tk:g}) has {val.size} values, expected {m} ({list(names)})")
         if not np.all(np.isfinite(val)):

@@ -1,6 +1,7 @@
 """Regression tests of review 16 (the export and simulation paths of single systems and of the
 deployed controller)."""
 
+import numpy as np
 import pytest
 import sympy as sp
 
@@ -70,3 +71,20 @@ def test_params_given_twice_with_different_values_is_refused():
     a = ph.simulate(msd, [1.0, 0.0], [0.0, 1.0], params={**vals, m: 1})
     b = ph.simulate(msd, [1.0, 0.0], [0.0, 1.0], params=vals)
     assert (a.x == b.x).all()
+
+
+@pytest.mark.parametrize("integrator", ["cvodes", "c_rk4"])
+def test_input_table_is_not_flattened_into_one_vector(integrator):
+    """A constant input (or a callable's value) of shape (2, 3) was flattened into the six
+    inputs of a six-input system and simulated; a vector, a column or a row still is one."""
+    q = sp.symbols("q0:6", real=True)
+    six = ph.PHSystem("six", q, sum(v**2 for v in q) / 2, sp.zeros(6), ports={"u": sp.eye(6)})
+    t = np.linspace(0.0, 0.1, 3)
+    table = np.arange(6.0).reshape(2, 3)
+    with pytest.raises(ph.InputError, match=r"6 values .*found an array of shape \(2, 3\), not a vector"):
+        ph.simulate(six, np.zeros(6), t, inputs=table, integrator=integrator)
+    with pytest.raises(ph.InputError, match=r"u\(0\) is an array of shape \(2, 3\), not a vector"):
+        ph.simulate(six, np.zeros(6), t, inputs=lambda s: table, integrator=integrator)
+    ref = ph.simulate(six, np.zeros(6), t, inputs=np.arange(6.0), integrator=integrator)
+    for ok in (np.arange(6.0).reshape(6, 1), np.arange(6.0).reshape(1, 6)):
+        assert (ph.simulate(six, np.zeros(6), t, inputs=ok, integrator=integrator).x == ref.x).all()
