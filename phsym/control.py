@@ -64,7 +64,9 @@ def to_control(
     params : mapping (symbol or name -> value) or sequence in ``system.params`` order
         Numeric values of every parameter; they must satisfy the symbols' assumptions.
         They become the python-control system's ``params``, so a simulation may override
-        some of them by name (``input_output_response(..., params={"c": 1.0})``).
+        some of them by name (``input_output_response(..., params={"c": 1.0})``); an
+        override must be finite and satisfy the assumptions too (an :class:`ExportError`
+        naming it when the system is evaluated).
     name : str, optional
         The python-control system name (default: ``system.name``).
 
@@ -108,8 +110,21 @@ def to_control(
     model = to_casadi(system)
     nu = len(system.inputs)
 
+    checked: list[tuple[float, ...]] = [tuple(values)]
+
     def pvec(current: Mapping[str, Any]) -> np.ndarray:
-        return np.array([float(current[n]) for n in names], dtype=float)
+        """The parameters of this call: python-control's ``params`` override the defaults by
+        name, and an override is held to the same domains as the defaults (checked once per
+        new set of values, not at every evaluation)."""
+        v = np.array([float(current[n]) for n in names], dtype=float)
+        key = tuple(v.tolist())
+        if key != checked[0]:
+            try:
+                param_vector(system, v.tolist())
+            except ExportError as exc:
+                raise ExportError(exc.problems, context=f"to_control({system.name!r}): params") from None
+            checked[0] = key
+        return v
 
     def updfcn(t: float, x: np.ndarray, u: np.ndarray, current: Mapping[str, Any]) -> np.ndarray:
         uu = np.asarray(u, dtype=float).reshape(-1) if nu else np.zeros(0)

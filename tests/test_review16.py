@@ -88,3 +88,19 @@ def test_input_table_is_not_flattened_into_one_vector(integrator):
     ref = ph.simulate(six, np.zeros(6), t, inputs=np.arange(6.0), integrator=integrator)
     for ok in (np.arange(6.0).reshape(6, 1), np.arange(6.0).reshape(1, 6)):
         assert (ph.simulate(six, np.zeros(6), t, inputs=ok, integrator=integrator).x == ref.x).all()
+
+
+def test_to_control_parameter_override_is_held_to_the_assumptions():
+    """to_control checked the parameters it was given, but python-control's per-call override
+    (input_output_response(..., params={"c": -1.0})) ran a damper declared positive at -1, a
+    negative damper the proofs exclude; now it raises naming c, and a valid override runs."""
+    ct = pytest.importorskip("control")
+    msd = _msd()
+    plant = ph.to_control(msd, {"m": 1.0, "k": 1.0, "c": 0.1})
+    t = np.linspace(0.0, 1.0, 11)
+    with pytest.raises(ph.ExportError, match=r"c = -1.0 violates its assumption positive"):
+        ct.input_output_response(plant, t, 0, [1.0, 0.0], params={"c": -1.0})
+    kw = {"solve_ivp_kwargs": {"rtol": 1e-10, "atol": 1e-12}}
+    resp = ct.input_output_response(plant, t, 0, [1.0, 0.0], params={"c": 1.0}, **kw)
+    same = ph.simulate(msd, [1.0, 0.0], t, params={"m": 1.0, "k": 1.0, "c": 1.0})
+    assert np.abs(resp.states.T - same.x).max() < 1e-6
