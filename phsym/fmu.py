@@ -17,8 +17,9 @@ Variables (all ``Real``, value references in this order):
 - the port inputs (``causality="input"``, start 0 or ``inputs=``);
 - the outputs: ``H`` (the Hamiltonian), the port outputs ``y_<port>`` (``y_<port>_<k>`` for a
   port of dimension k > 1), ``y = g(x)^T grad H(x)``, and with the discrete gradient
-  ``E_dissipated`` and ``E_supplied``, the sums of the exact discrete energy terms, so that
-  ``H(t) - H(0) = E_supplied - E_dissipated`` holds to round-off;
+  ``E_dissipated`` and ``E_supplied``, the sums of the discrete energy terms, so that
+  ``H(t) - H(0) = E_supplied - E_dissipated`` holds up to the Newton tolerance of the steps
+  (round-off for moderate states; see :class:`phsym.CFixedStep`);
 - model exchange: ``der(<state>)``.
 
 Co-simulation: ``fmi2DoStep`` divides a communication step ``h`` into ``ceil(h / dt)`` equal

@@ -423,8 +423,11 @@ class CFixedStep:
     """A generated C integrator with fixed step ``dt``.
 
     ``method``: ``"rk4"`` (explicit, order 4), ``"implicit"`` (SDIRK3, order 3, L-stable)
-    or ``"discrete_gradient"`` (Gonzalez, order 2, exact discrete energy balance, whose
-    per-step log is returned in the result's ``energy_log``).
+    or ``"discrete_gradient"`` (Gonzalez, order 2, whose per-step energy balance, logged in
+    the result's ``energy_log``, is exact up to the Newton tolerance: ``H_k+1 - H_k + dt *
+    dissipation - dt * supply = dgH . r`` for the Newton residual ``r``, whose size is about
+    ``1e-12 (1 + |x|)``, so round-off on moderate states but, e.g., 4e-9 (1.6e-12 of H) on
+    ``H = q^4/4 + p^2/2 = 2500`` at ``dt = 0.05``).
     The output grid must be uniform with a spacing that is a multiple of ``dt``.
 
     The discrete gradient is A-stable but not L-stable: on a linear mode decaying at rate

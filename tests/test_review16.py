@@ -104,3 +104,33 @@ def test_to_control_parameter_override_is_held_to_the_assumptions():
     resp = ct.input_output_response(plant, t, 0, [1.0, 0.0], params={"c": 1.0}, **kw)
     same = ph.simulate(msd, [1.0, 0.0], t, params={"m": 1.0, "k": 1.0, "c": 1.0})
     assert np.abs(resp.states.T - same.x).max() < 1e-6
+
+
+def test_discrete_gradient_balance_is_exact_up_to_the_newton_residual():
+    """The README said the discrete gradient's energy balance is "exact to round-off"; on a
+    quartic oscillator with H = 2500 at dt = 0.05 a step's imbalance reaches 4e-9 (1.6e-12 of H),
+    and it is exactly -dgH . r for the Newton residual r of that step (recomputed here at 50
+    digits from the logged states): the balance holds up to the Newton tolerance, as the docs
+    now say. (A documentation fix: this passes on the parent commit too.)"""
+    mp = pytest.importorskip("mpmath")
+    q, p = sp.symbols("q p", real=True)
+    s = ph.PHSystem("duf4", (q, p), q**4 / 4 + p**2 / 2, J=[[0, 1], [-1, 0]], ports={"f": [[0], [1]]})
+    dt, u = 0.05, 0.3
+    dg_ = ph.CFixedStep("discrete_gradient", dt)
+    r = ph.simulate(s, [10.0, 0.0], np.arange(101) * dt, inputs=[u], integrator=dg_)
+    log = r.energy_log
+    bal = log[:, 1] - log[:, 0] + log[:, 2] - log[:, 3]
+    k = int(np.argmax(np.abs(bal)))
+    assert 1e-9 < abs(bal[k]) < 1e-8 and abs(bal[k]) / r.H[0] < 1e-11
+    with mp.workdps(50):
+        x0, x1 = ([mp.mpf(float(v)) for v in r.x[j]] for j in (k, k + 1))
+
+        def H(x):
+            return x[0] ** 4 / 4 + x[1] ** 2 / 2
+
+        d = [b - a for a, b in zip(x0, x1, strict=True)]
+        g = [((x0[0] + x1[0]) / 2) ** 3, (x0[1] + x1[1]) / 2]  # grad H at the midpoint
+        corr = (H(x1) - H(x0) - g[0] * d[0] - g[1] * d[1]) / (d[0] ** 2 + d[1] ** 2)
+        dg = [g[i] + corr * d[i] for i in range(2)]  # Gonzalez: H(x1) - H(x0) = dg . d exactly
+        res = [x0[0] + dt * dg[1] - x1[0], x0[1] + dt * (-dg[0] + u) - x1[1]]
+        assert abs(float(dg[0] * res[0] + dg[1] * res[1]) + bal[k]) < 1e-3 * abs(bal[k])
