@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 from sympy.codegen.ast import float32, float64, real
+from sympy.codegen.cfunctions import expm1
 from sympy.printing.c import C99CodePrinter
 
 from . import _sym
@@ -307,7 +308,8 @@ class DiscreteGradient(Discretisation):
 @dataclass(frozen=True)
 class ExactLinear(Discretisation):
     """The exact solution over ``dt`` with the measurements held: x_{k+1} = e^{A dt} x_k +
-    A^{-1}(e^{A dt} - I) b (dt b where A_ii = 0). Needs a diagonal A."""
+    A^{-1}(e^{A dt} - I) b (dt b where A_ii = 0). Needs a diagonal A. ``e^{a dt} - 1`` is
+    computed as ``expm1(a dt)`` (C99), accurate for slow rates ``|a| dt << 1`` too."""
 
     name = "exact (zero-order hold)"
 
@@ -320,8 +322,11 @@ class ExactLinear(Discretisation):
         for i in range(A.rows):
             a = A[i, i]
             held = x[i] + dt * b[i]
-            e = sp.exp(a * dt)
-            exact = e * x[i] + (e - 1) / a * b[i] if a != 0 else held
+            # e^{a dt} - 1 as expm1: as exp(a dt) - 1 it cancels for a small rate (a = 1e-6,
+            # dt = 1e-3 lost the input's whole contribution in float, 7e-5 of it in double at
+            # a = 1e-9)
+            e1 = expm1(a * dt)
+            exact = x[i] + e1 * x[i] + e1 / a * b[i] if a != 0 else held
             if a == 0 or a.is_zero is False:
                 rows.append(exact)
             else:

@@ -134,3 +134,25 @@ def test_discrete_gradient_balance_is_exact_up_to_the_newton_residual():
         dg = [g[i] + corr * d[i] for i in range(2)]  # Gonzalez: H(x1) - H(x0) = dg . d exactly
         res = [x0[0] + dt * dg[1] - x1[0], x0[1] + dt * (-dg[0] + u) - x1[1]]
         assert abs(float(dg[0] * res[0] + dg[1] * res[1]) + bal[k]) < 1e-3 * abs(bal[k])
+
+
+@pytest.mark.parametrize("real", ["double", "float"])
+@pytest.mark.parametrize(("rate", "dt"), [(1e-3, 1e-4), (1e-6, 1e-3), (1e-9, 1e-3), (1.0, 1e-3)])
+def test_exact_linear_update_of_a_slow_state_keeps_its_input(tmp_path, real, rate, dt):
+    """ExactLinear printed A^{-1}(e^{a dt} - 1) b as (q/a) e^{a dt} - q/a: for a slow leak
+    (x' = -a x + q, a = 1e-6, dt = 1e-3) the float build's one step from 0 gave x = 0 instead of
+    (1 - e^{-a dt}) / a = 1e-3 (the whole input lost), 22 % off at a = 1e-3, dt = 1e-4, and the
+    double build 7e-5 off at a = 1e-9; with expm1 it is right to the real type's precision."""
+    q, xs = sp.symbols("q xs", real=True)
+    a = sp.Symbol("a", positive=True)
+    law, dyn = sp.Matrix([xs]), {xs: -a * xs + q}
+    c = ph.Controller("leak", (q,), states=(xs,), law=law, dynamics=dyn, params=(a,))
+    gen = ph.generate_controller_c(c, tmp_path, {a: rate}, prefix="lk", method=ph.ExactLinear())
+    lib = ph.CompiledController(gen, real=real)
+    s = lib.init("leak")
+    x = 0.0  # the state starts at 0; then 20 steps with q = 1 and a decaying state
+    tol = 1e-14 if real == "double" else 1e-6
+    for _ in range(20):
+        assert lib.step("leak", s, [1.0], [], dt)[0] == 0
+        x = np.exp(-rate * dt) * x - np.expm1(-rate * dt) / rate
+        assert lib.state_values("leak", s)[0] == pytest.approx(x, rel=tol)
