@@ -848,13 +848,17 @@ def _step_function(c, prefix, P, nums, method, dt) -> str:
     n_all = len(c.all_states)
     if n_all:
         lines.append(f"    real x_next[{n_all}];")
+    # the first step writes the initial values before the law is evaluated: a result that is not
+    # finite restores the state as it was (not started), so that the next step starts afresh
     lines += [
+        f"    {prefix}_state before;",
         "    if (s == NULL || m == NULL || out == NULL) {",
         f"        return {P}_NULL_POINTER;",
         "    }",
         "    if (!(dt > 0) || !isfinite(dt)) {",
         f"        return {P}_BAD_DT;",
         "    }",
+        "    before = *s;",
     ]
     if nm:
         lines.append("    {")
@@ -877,7 +881,13 @@ def _step_function(c, prefix, P, nums, method, dt) -> str:
     fin = " ||\n            ".join(
         [f"!isfinite(out->u[{k}])" for k in range(c.n_outputs)] + [f"!isfinite({t})" for t in targets]
     )
-    lines += [f"        if ({fin}) {{", f"            return {P}_NOT_FINITE;", "        }", "    }"]
+    lines += [
+        f"        if ({fin}) {{",
+        "            *s = before;",
+        f"            return {P}_NOT_FINITE;",
+        "        }",
+        "    }",
+    ]
     for k in range(len(c.states)):
         lines.append(f"    s->x[{k}] = x_next[{k}];")
     off = len(c.states)

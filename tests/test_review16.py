@@ -156,3 +156,22 @@ def test_exact_linear_update_of_a_slow_state_keeps_its_input(tmp_path, real, rat
         assert lib.step("leak", s, [1.0], [], dt)[0] == 0
         x = np.exp(-rate * dt) * x - np.expm1(-rate * dt) / rate
         assert lib.state_values("leak", s)[0] == pytest.approx(x, rel=tol)
+
+
+def test_failed_first_controller_step_leaves_the_state_unstarted(tmp_path):
+    """The README: "on any error the state is kept". A first step whose output is not finite
+    (law sqrt(q) at q = -1) had already written the initial values (xs = 3 q = -3) and set
+    ``started``: the next, good sample (q = 4) ran from xs = -3 (u = -1) instead of starting
+    afresh from its own measurement (u = sqrt(4) + 3 * 4 = 14)."""
+    q, xs = sp.symbols("q xs", real=True)
+    a = sp.Symbol("a", positive=True)
+    law, dyn = sp.Matrix([sp.sqrt(q) + xs]), {xs: -a * xs + q}
+    c = ph.Controller("sq", (q,), states=(xs,), law=law, dynamics=dyn, params=(a,), initial={xs: 3 * q})
+    for real in ("double", "float"):
+        gen = ph.generate_controller_c(c, tmp_path / real, {a: 1.0}, prefix="sq")
+        lib = ph.CompiledController(gen, real=real)
+        s = lib.init("sq")
+        status, _ = lib.step("sq", s, [-1.0], [], 0.1)
+        assert status == ph.controller.STATUS_CODES["NOT_FINITE"]
+        assert s.started == 0 and lib.state_values("sq", s) == [0.0]
+        assert lib.step("sq", s, [4.0], [], 0.1) == (0, [pytest.approx(14.0)])

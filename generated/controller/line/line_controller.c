@@ -25,12 +25,14 @@ void line_controller_robot_1_init(line_controller_state *s)
 int line_controller_robot_1_step(line_controller_state *s, const line_controller_measurement *m, real dt, line_controller_output *out)
 {
     real x_next[4];
+    line_controller_state before;
     if (s == NULL || m == NULL || out == NULL) {
         return LINE_CONTROLLER_NULL_POINTER;
     }
     if (!(dt > 0) || !isfinite(dt)) {
         return LINE_CONTROLLER_BAD_DT;
     }
+    before = *s;
     {
         const real meas_q_x_1 = m->own[0];
         const real meas_q_y_1 = m->own[1];
@@ -104,6 +106,7 @@ int line_controller_robot_1_step(line_controller_state *s, const line_controller
             !isfinite(x_next[1]) ||
             !isfinite(x_next[2]) ||
             !isfinite(x_next[3])) {
+            *s = before;
             return LINE_CONTROLLER_NOT_FINITE;
         }
     }
@@ -135,12 +138,14 @@ void line_controller_robot_2_init(line_controller_state *s)
 int line_controller_robot_2_step(line_controller_state *s, const line_controller_measurement *m, real dt, line_controller_output *out)
 {
     real x_next[6];
+    line_controller_state before;
     if (s == NULL || m == NULL || out == NULL) {
         return LINE_CONTROLLER_NULL_POINTER;
     }
     if (!(dt > 0) || !isfinite(dt)) {
         return LINE_CONTROLLER_BAD_DT;
     }
+    before = *s;
     {
         const real meas_q_x_2 = m->own[0];
         const real meas_q_y_2 = m->own[1];
@@ -242,6 +247,7 @@ int line_controller_robot_2_step(line_controller_state *s, const line_controller
             !isfinite(x_next[3]) ||
             !isfinite(x_next[4]) ||
             !isfinite(x_next[5])) {
+            *s = before;
             return LINE_CONTROLLER_NOT_FINITE;
         }
     }
@@ -275,12 +281,14 @@ void line_controller_robot_3_init(line_controller_state *s)
 int line_controller_robot_3_step(line_controller_state *s, const line_controller_measurement *m, real dt, line_controller_output *out)
 {
     real x_next[4];
+    line_controller_state before;
     if (s == NULL || m == NULL || out == NULL) {
         return LINE_CONTROLLER_NULL_POINTER;
     }
     if (!(dt > 0) || !isfinite(dt)) {
         return LINE_CONTROLLER_BAD_DT;
     }
+    before = *s;
     {
         const real meas_q_x_3 = m->own[0];
         const real meas_q_y_3 = m->own[1];
@@ -354,6 +362,7 @@ int line_controller_robot_3_step(line_controller_state *s, const line_controller
             !isfinite(x_next[1]) ||
             !isfinite(x_next[2]) ||
             !isfinite(x_next[3])) {
+            *s = before;
             return LINE_CONTROLLER_NOT_FINITE;
         }
     }

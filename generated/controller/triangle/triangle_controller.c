@@ -25,12 +25,14 @@ void triangle_controller_robot_1_init(triangle_controller_state *s)
 int triangle_controller_robot_1_step(triangle_controller_state *s, const triangle_controller_measurement *m, real dt, triangle_controller_output *out)
 {
     real x_next[6];
+    triangle_controller_state before;
     if (s == NULL || m == NULL || out == NULL) {
         return TRIANGLE_CONTROLLER_NULL_POINTER;
     }
     if (!(dt > 0) || !isfinite(dt)) {
         return TRIANGLE_CONTROLLER_BAD_DT;
     }
+    before = *s;
     {
         const real meas_q_x_1 = m->own[0];
         const real meas_q_y_1 = m->own[1];
@@ -126,6 +128,7 @@ int triangle_controller_robot_1_step(triangle_controller_state *s, const triangl
             !isfinite(x_next[3]) ||
             !isfinite(x_next[4]) ||
             !isfinite(x_next[5])) {
+            *s = before;
             return TRIANGLE_CONTROLLER_NOT_FINITE;
         }
     }
@@ -159,12 +162,14 @@ void triangle_controller_robot_2_init(triangle_controller_state *s)
 int triangle_controller_robot_2_step(triangle_controller_state *s, const triangle_controller_measurement *m, real dt, triangle_controller_output *out)
 {
     real x_next[6];
+    triangle_controller_state before;
     if (s == NULL || m == NULL || out == NULL) {
         return TRIANGLE_CONTROLLER_NULL_POINTER;
     }
     if (!(dt > 0) || !isfinite(dt)) {
         return TRIANGLE_CONTROLLER_BAD_DT;
     }
+    before = *s;
     {
         const real meas_q_x_2 = m->own[0];
         const real meas_q_y_2 = m->own[1];
@@ -268,6 +273,7 @@ int triangle_controller_robot_2_step(triangle_controller_state *s, const triangl
             !isfinite(x_next[3]) ||
             !isfinite(x_next[4]) ||
             !isfinite(x_next[5])) {
+            *s = before;
             return TRIANGLE_CONTROLLER_NOT_FINITE;
         }
     }
@@ -301,12 +307,14 @@ void triangle_controller_robot_3_init(triangle_controller_state *s)
 int triangle_controller_robot_3_step(triangle_controller_state *s, const triangle_controller_measurement *m, real dt, triangle_controller_output *out)
 {
     real x_next[6];
+    triangle_controller_state before;
     if (s == NULL || m == NULL || out == NULL) {
         return TRIANGLE_CONTROLLER_NULL_POINTER;
     }
     if (!(dt > 0) || !isfinite(dt)) {
         return TRIANGLE_CONTROLLER_BAD_DT;
     }
+    before = *s;
     {
         const real meas_q_x_3 = m->own[0];
         const real meas_q_y_3 = m->own[1];
@@ -404,6 +412,7 @@ int triangle_controller_robot_3_step(triangle_controller_state *s, const triangl
             !isfinite(x_next[3]) ||
             !isfinite(x_next[4]) ||
             !isfinite(x_next[5])) {
+            *s = before;
             return TRIANGLE_CONTROLLER_NOT_FINITE;
         }
     }
