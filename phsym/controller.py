@@ -775,7 +775,7 @@ def elf_info(path: str | Path) -> ElfInfo:
 _MATH = frozenset(
     "sin cos tan sinh cosh tanh exp log sqrt pow fabs atan2 asin acos atan floor ceil fmod".split()
 )
-_RESERVED = frozenset("s m out dt x_next j k main isfinite NULL".split()) | _MATH
+_RESERVED = frozenset("s m out dt x_next before j k main isfinite NULL".split()) | _MATH
 _MATH_F = frozenset(f"{f}f" for f in _MATH)  # the float functions of <math.h>
 
 

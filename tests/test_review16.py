@@ -175,3 +175,12 @@ def test_failed_first_controller_step_leaves_the_state_unstarted(tmp_path):
         assert status == ph.controller.STATUS_CODES["NOT_FINITE"]
         assert s.started == 0 and lib.state_values("sq", s) == [0.0]
         assert lib.step("sq", s, [4.0], [], 0.1) == (0, [pytest.approx(14.0)])
+
+
+def test_controller_symbol_named_like_the_saved_state_is_refused(tmp_path):
+    """The step keeps a copy of the state in a local ``before`` (to restore it after a failed
+    first step): a measurement of that name would shadow it, so it is refused by name."""
+    before, xs = sp.symbols("before xs", real=True)
+    c = ph.Controller("b", (before,), states=(xs,), law=sp.Matrix([xs]), dynamics={xs: before})
+    with pytest.raises(ph.ModelError, match="'before'"):
+        ph.generate_controller_c(c, tmp_path, {})
