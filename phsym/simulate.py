@@ -230,7 +230,10 @@ class _Sundials:
 
 def _held_runs(u: HeldInput) -> list[tuple[int, int]]:
     """The segments of ``u`` as runs ``(k, r)`` (segments ``k .. r-1``): a run of more than one
-    is zero-order hold of one value over segments of one length (to 1e-12 relative)."""
+    is zero-order hold of one value over segments of one length (to 1e-12 of the length plus
+    64 units in the last place of the times: their round-off; a tolerance of 1e-12 of the
+    times themselves was 1 ms at t ~ 1e9 s, and segments of 9.5 ms and 10 ms were merged into
+    one run, its output times placed as if equally spaced)."""
     T = u.times
     runs = []
     k = 0
@@ -240,7 +243,7 @@ def _held_runs(u: HeldInput) -> list[tuple[int, int]]:
             h = T[k + 1] - T[k]
             while (
                 r < u.segments
-                and abs((T[r + 1] - T[r]) - h) <= 1e-12 * max(h, abs(T[r]))
+                and abs((T[r + 1] - T[r]) - h) <= 1e-12 * h + 64 * np.spacing(abs(T[r + 1]))
                 and np.array_equal(u.start[r], u.start[k])
             ):
                 r += 1

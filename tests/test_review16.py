@@ -184,3 +184,20 @@ def test_controller_symbol_named_like_the_saved_state_is_refused(tmp_path):
     c = ph.Controller("b", (before,), states=(xs,), law=sp.Matrix([xs]), dynamics={xs: before})
     with pytest.raises(ph.ModelError, match="'before'"):
         ph.generate_controller_c(c, tmp_path, {})
+
+
+@pytest.mark.parametrize("integrator", ["cvodes", "idas"])
+def test_held_run_of_unequal_segments_at_a_large_time_axis(integrator):
+    """Zero-order-hold segments of one value were integrated as one run with equally spaced
+    outputs when their lengths agreed to 1e-12 of the times: at t ~ 1e9 s that is 1 ms, so the
+    output times 1e9 + [0, 0.01, 0.0195, 0.03, 0.04] (segments 10, 9.5, 10.5, 10 ms) were
+    reported at 1e9 + [0, 0.01, 0.02, 0.03, 0.04]: the state 1e-3 off. The same run
+    at t0 = 0 is the reference (to the resolution of doubles at 1e9)."""
+    msd, vals = _msd(), {"m": 1, "k": 1, "c": 0.1}
+    runs = []
+    for t0 in (0.0, 1e9):
+        t = t0 + np.array([0.0, 0.01, 0.0195, 0.03, 0.04])
+        force = ph.Samples(t0 + np.array([0.0, 0.04]), [1.0, 1.0])
+        strategy = ph.integrator(integrator, rtol=1e-12, atol=1e-14)
+        runs.append(ph.simulate(msd, [1.0, 2.0], t, params=vals, inputs=force, integrator=strategy).x)
+    assert np.abs(runs[1] - runs[0]).max() < 1e-6
