@@ -15,9 +15,13 @@ An input of a simulation is one of
 
 :func:`held_input` turns any of them into a :class:`HeldInput`: the segments between the
 breakpoints (the output times and the sample times inside the simulated interval), each
-with the input at its start and at its end. A sample time within round-off (:data:`SNAP`
-relative) of an output time is taken as that output time. The integrators integrate segment by segment,
-so a step of a zero-order hold is never smeared over an integrator step.
+with the input at its start and at its end. A sample time within round-off of an output time
+is taken as that output time: within :data:`SNAP` relative to the times' scale, but at most
+:data:`SNAP_SPACING` of the smallest output spacing (at t ~ 1e9 s, 1e-12 relative is 1 ms,
+which moved a switch 0.5 ms from an output time onto it), and at least :data:`SNAP_ULPS`
+units in the last place of the scale (what ``np.linspace`` and sums of steps are off by).
+The integrators integrate segment by segment, so a step of a zero-order hold is never
+smeared over an integrator step.
 """
 
 from __future__ import annotations
@@ -34,6 +38,8 @@ __all__ = ["HOLDS", "HeldInput", "InputError", "Samples", "held_input"]
 
 HOLDS = ("zoh", "linear")
 SNAP = 1e-12  # a sample time this close (relative to the times' scale) to an output time is it
+SNAP_SPACING = 1e-6  # ... but never farther than this fraction of the smallest output spacing
+SNAP_ULPS = 64  # ... and always within this many units in the last place of the times' scale
 
 
 class InputError(PHSymError, ValueError):
@@ -255,7 +261,11 @@ def held_input(spec: Any, m: int, names: Sequence[str], tt: np.ndarray) -> np.nd
             f"inputs: the samples have {spec.m} column{'s' if spec.m != 1 else ''}, the system has {m} "
             f"input{'s' if m != 1 else ''} ({list(names)})"
         )
-    tol = SNAP * max(float(np.abs(tt).max()), float(tt[-1] - tt[0]))
+    scale = max(float(np.abs(tt).max()), float(tt[-1] - tt[0]))
+    tol = SNAP * scale
+    if len(tt) > 1:
+        tol = min(tol, SNAP_SPACING * float(np.diff(tt).min()))
+    tol = max(tol, SNAP_ULPS * float(np.spacing(scale)))
     lo, hi = spec.t[0], spec.t[-1]
     spec._check_covers(tt[(tt < lo - tol) | (tt > hi + tol)], "t (the simulation's output times)")
     if m == 0:

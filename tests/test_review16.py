@@ -187,6 +187,28 @@ def test_controller_symbol_named_like_the_saved_state_is_refused(tmp_path):
 
 
 @pytest.mark.parametrize("integrator", ["cvodes", "idas"])
+def test_input_switch_near_an_output_time_at_a_large_time_axis(integrator):
+    """A sample time within SNAP = 1e-12 of the times' scale was moved onto the nearest output
+    time: on an epoch-like axis (t ~ 1e9 s) that is 1 ms, so a force switched on at 1e9 + 0.5005
+    acted from 1e9 + 0.5 (p(1) 0.46764 instead of 0.46722, 9e-4 off). Now the snap is at most
+    1e-6 of the output spacing (and at least 64 ulps of the scale): the run matches the same run
+    at t0 = 0 to the time resolution of doubles at 1e9 (1.2e-7 s)."""
+    msd, vals = _msd(), {"m": 1, "k": 1, "c": 0.1}
+    runs = []
+    for t0 in (0.0, 1e9):
+        t = t0 + np.linspace(0.0, 1.0, 101)
+        push = ph.Samples(t0 + np.array([0.0, 0.5005, 1.0]), [0.0, 1.0, 1.0])
+        strategy = ph.integrator(integrator, rtol=1e-12, atol=1e-14)
+        runs.append(ph.simulate(msd, [0.0, 0.0], t, params=vals, inputs=push, integrator=strategy).x)
+    assert np.abs(runs[1] - runs[0]).max() < 1e-6
+    # round-off is still snapped: 1.2000000000000002 (np.linspace) is the output time 1.2
+    t = np.linspace(0.0, 2.0, 21)
+    step = ph.Samples([0.0, 1.2, 2.0], [0.0, 1.0, 1.0])
+    r = ph.simulate(msd, [0.0, 0.0], t, params=vals, inputs=step, integrator=integrator)
+    assert r.stats["segments"] == 20
+
+
+@pytest.mark.parametrize("integrator", ["cvodes", "idas"])
 def test_held_run_of_unequal_segments_at_a_large_time_axis(integrator):
     """Zero-order-hold segments of one value were integrated as one run with equally spaced
     outputs when their lengths agreed to 1e-12 of the times: at t ~ 1e9 s that is 1 ms, so the
