@@ -228,6 +228,11 @@ class _Sundials:
         return np.vstack(xs)[u.out], {"calls": len(runs), "segments": u.segments}
 
 
+_TIME_ULPS = 16
+"""Units in the last place of the largest time by which output or sample times may deviate from
+the fixed-step grid (their round-off: np.linspace at t ~ 1e6 s is off by 1e-10 s)."""
+
+
 def _held_runs(u: HeldInput) -> list[tuple[int, int]]:
     """The segments of ``u`` as runs ``(k, r)`` (segments ``k .. r-1``): a run of more than one
     is zero-order hold of one value over segments of one length (to 1e-12 of the length plus
@@ -493,10 +498,13 @@ class CFixedStep:
         spacing = np.diff(t)
         if len(t) > 1:
             h = spacing[0]
-            if not np.allclose(spacing, h, rtol=1e-9, atol=0):
+            # the times' own round-off (1.2e-7 s at t ~ 1e9 s) on top of 1e-9 of the spacing: a
+            # np.linspace grid from t = 1e6 was refused as not uniform
+            slack = _TIME_ULPS * float(np.spacing(np.abs(t).max()))
+            if np.abs(spacing - h).max() > 1e-9 * h + slack:
                 raise IntegratorError(f"{self.name}: the output times t must be uniformly spaced")
             stride = round(h / self.dt)
-            if stride < 1 or abs(stride * self.dt - h) > 1e-9 * h:
+            if stride < 1 or abs(stride * self.dt - h) > 1e-9 * h + slack:
                 raise IntegratorError(
                     f"{self.name}: the output spacing {h:.6g} is not a multiple of dt = {self.dt:.6g}"
                 )
@@ -591,7 +599,8 @@ class CFixedStep:
         check_steps(self.dt, 0)
         T = u.times
         n = np.rint((T - T[0]) / self.dt).astype(np.int64)
-        off = np.abs(n * self.dt - (T - T[0])) > 1e-9 * np.maximum(self.dt, np.abs(T - T[0]))
+        slack = _TIME_ULPS * float(np.spacing(np.abs(T).max()))  # the times' own round-off
+        off = np.abs(n * self.dt - (T - T[0])) > 1e-9 * np.maximum(self.dt, np.abs(T - T[0])) + slack
         off |= np.diff(n, prepend=-1) < 1
         if off.any():
             bad = T[off][:5].tolist()

@@ -223,3 +223,23 @@ def test_held_run_of_unequal_segments_at_a_large_time_axis(integrator):
         strategy = ph.integrator(integrator, rtol=1e-12, atol=1e-14)
         runs.append(ph.simulate(msd, [1.0, 2.0], t, params=vals, inputs=force, integrator=strategy).x)
     assert np.abs(runs[1] - runs[0]).max() < 1e-6
+
+
+@pytest.mark.parametrize("t0", [1e6, 1e9])
+def test_fixed_step_c_takes_a_linspace_grid_far_from_zero(t0):
+    """The C fixed-step integrators compared output spacings to 1e-9 of the spacing only: the
+    grid t0 + np.linspace(0, 1, 101) from t0 = 1e6 (spacings off by 1e-10 s, round-off) was
+    refused as "not uniformly spaced", and a held input's breakpoints as "not on the dt grid".
+    Now the times' own round-off (16 ulps) is allowed: the run is the one from t0 = 0, and a
+    grid that is not uniform is still refused."""
+    msd, vals = _msd(), {"m": 1, "k": 1, "c": 0.1}
+    rk4 = ph.CFixedStep("rk4", 1e-3)
+    for inputs in (None, "held"):
+        runs = []
+        for start in (0.0, t0):
+            u = None if inputs is None else ph.Samples(start + np.array([0.0, 0.5, 1.0]), [0.0, 1.0, 1.0])
+            t = start + np.linspace(0.0, 1.0, 101)
+            runs.append(ph.simulate(msd, [1.0, 0.0], t, params=vals, inputs=u, integrator=rk4).x)
+        assert (runs[0] == runs[1]).all()
+    with pytest.raises(ph.IntegratorError, match="uniformly spaced"):
+        ph.simulate(msd, [1.0, 0.0], t0 + np.array([0.0, 0.01, 0.021]), params=vals, integrator=rk4)
