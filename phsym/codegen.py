@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from string import Template
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -116,6 +117,36 @@ def check_steps(dt: float, nsteps: int, stride: int = 1) -> None:
         )
 
 
+def _values(
+    label: str, vals: Mapping | Sequence[float] | np.ndarray | None, names: Sequence[str]
+) -> list[float]:
+    """``vals`` (None: zeros; a mapping name or symbol -> value; or a sequence) as ``len(names)``
+    finite floats, or an :class:`ExportError` naming ``label`` and what is wrong."""
+    n = len(names)
+    if vals is None:
+        return [0.0] * n
+    if isinstance(vals, Mapping):
+        byname = {getattr(k, "name", k): v for k, v in vals.items()}
+        unknown = sorted(str(k) for k in set(byname) - set(names))
+        missing = [s for s in names if s not in byname]
+        if unknown or missing:
+            raise ExportError(f"{label}: unknown {unknown}, missing {missing} (expected {list(names)})")
+        raw: list[Any] = [byname[s] for s in names]
+    else:
+        raw = list(np.asarray(vals, dtype=object).reshape(-1)) if not isinstance(vals, str) else [vals]
+    try:
+        out = [float(v) for v in raw]
+    except (TypeError, ValueError):
+        raise ExportError(f"{label}: expected numbers ({', '.join(names)}), found {vals!r}") from None
+    if not isinstance(vals, Mapping):
+        if len(out) != n:
+            raise ExportError(f"{label}: expected {n} values ({', '.join(names)}), found {len(out)}")
+    bad = [s for s, v in zip(names, out, strict=True) if not math.isfinite(v)]
+    if bad:
+        raise ExportError(f"{label}: values of {bad} are not finite")
+    return out
+
+
 def generate_c(
     system: PHSystem | VectorField,
     directory: str | Path,
@@ -170,16 +201,8 @@ def generate_c(
         raise ExportError(
             f"method 'discrete_gradient' needs a pH system (J - R, g); {system.name!r} is not one"
         )
-    x0v = [0.0] * nx if x0 is None else [float(v) for v in x0]
-    if len(x0v) != nx:
-        raise ExportError(f"x0: expected {nx} values, found {len(x0v)}")
-    u0 = [0.0] * nu if inputs is None else [float(v) for v in inputs]
-    if len(u0) != nu:
-        raise ExportError(f"inputs: expected {nu} values, found {len(u0)}")
-    for label, vals in (("x0", x0v), ("inputs", u0)):
-        bad = [i for i, v in enumerate(vals) if not math.isfinite(v)]
-        if bad:
-            raise ExportError(f"{label}: entries {bad} are not finite")
+    x0v = _values("x0", x0, [s.name for s in system.states])
+    u0 = _values("inputs", inputs, [u.name for u in system.inputs])
     # the example main's defaults lie in the declared domains (its run-time check would refuse
     # them): x0 here, the given params in param_vector, the placeholder 1.0 here
     check_assumptions(system.states, x0v, label="x0")

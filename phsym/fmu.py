@@ -56,7 +56,7 @@ from . import _sym
 from .build import STRICT_FLAGS, compile_c
 from .casadi_export import ExportError, c_prefix, check_assumptions, param_vector
 from .cnames import c_comment, c_string
-from .codegen import METHODS, GeneratedC, generate_c
+from .codegen import METHODS, GeneratedC, _values, generate_c
 from .control import output_names
 from .errors import PHSymTypeError
 from .networks.binding import _NET_METHODS
@@ -105,29 +105,6 @@ class FMUExport:
             if v.name == name:
                 return v
         raise ExportError(f"no variable {name!r} in {self.path.name}")
-
-
-def _values(
-    label: str, vals: Mapping | Sequence[float] | np.ndarray | None, names: Sequence[str]
-) -> list[float]:
-    n = len(names)
-    if vals is None:
-        return [0.0] * n
-    if isinstance(vals, Mapping):
-        byname = {getattr(k, "name", k): v for k, v in vals.items()}
-        unknown = sorted(str(k) for k in set(byname) - set(names))
-        missing = [s for s in names if s not in byname]
-        if unknown or missing:
-            raise ExportError(f"{label}: unknown {unknown}, missing {missing} (expected {list(names)})")
-        out = [float(byname[s]) for s in names]
-    else:
-        out = [float(v) for v in np.asarray(vals, dtype=float).reshape(-1)]
-        if len(out) != n:
-            raise ExportError(f"{label}: expected {n} values ({', '.join(names)}), found {len(out)}")
-    bad = [s for s, v in zip(names, out, strict=True) if not math.isfinite(v)]
-    if bad:
-        raise ExportError(f"{label}: values of {bad} are not finite")
-    return out
 
 
 def _check_path(path: str | Path) -> Path:

@@ -119,7 +119,7 @@ def test_network_main_refuses_bad_arguments(network_main, args, message):
         ({"t_final": -1.0}, r"t_final = -1.0: expected a finite time >= 0"),
         ({"every": 0}, r"every = 0: expected an integer"),
         ({"every": 1.5}, r"every = 1.5: expected an integer"),
-        ({"x0": [float("nan"), 0.0]}, r"x0: entries \[0\] are not finite"),
+        ({"x0": [float("nan"), 0.0]}, r"x0: values of \['q'\] are not finite"),
     ],
 )
 def test_generate_c_refuses_defaults_that_c_cannot_take(kw, message, tmp_path):

@@ -243,3 +243,24 @@ def test_fixed_step_c_takes_a_linspace_grid_far_from_zero(t0):
         assert (runs[0] == runs[1]).all()
     with pytest.raises(ph.IntegratorError, match="uniformly spaced"):
         ph.simulate(msd, [1.0, 0.0], t0 + np.array([0.0, 0.01, 0.021]), params=vals, integrator=rk4)
+
+
+@pytest.mark.parametrize(
+    ("x0", "message"),
+    [
+        ({"q": 1.0}, r"x0: unknown \[\], missing \['p'\]"),
+        (["a", 0.0], r"x0: expected numbers \(q, p\), found \['a', 0.0\]"),
+        ([[1.0, 2.0], [3.0, 4.0]], r"x0: expected 2 values \(q, p\), found 4"),
+        ([float("nan"), 0.0], r"x0: values of \['q'\] are not finite"),
+    ],
+)
+def test_generate_c_names_a_bad_x0(tmp_path, x0, message):
+    """generate_c turned x0 into floats one entry at a time: a mapping state -> value raised
+    "TypeError: Cannot convert expression to float" (it iterated the symbols), a string entry a
+    bare ValueError, a nested list a TypeError, none naming x0. It now reads x0 (and inputs) as
+    export_fmu does: a sequence or a mapping, the errors naming the argument and the states."""
+    with pytest.raises(ph.ExportError, match=message):
+        ph.generate_c(_msd(), tmp_path, params={"m": 1, "k": 1, "c": 0.1}, x0=x0)
+    q, p = _msd().states
+    gen = ph.generate_c(_msd(), tmp_path, params={"m": 1, "k": 1, "c": 0.1}, x0={p: 0.5, q: 2.0})
+    assert "X0[2] = {2.0, 0.5};" in gen.main.read_text()
