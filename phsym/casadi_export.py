@@ -51,7 +51,7 @@ _UNARY = {
 }
 SUPPORTED = sorted(
     [f.__name__ for f in _UNARY]
-    + ["log", "sqrt", "Pow", "atan2", "Min", "Max", "Piecewise", "sec", "csc", "cot"]
+    + ["log", "sqrt", "Pow", "atan2", "Min", "Max", "Heaviside", "Piecewise", "sec", "csc", "cot"]
 )
 
 
@@ -155,6 +155,10 @@ def _tr_node(e: sp.Basic, mp: Mapping, memo: dict) -> ca.SX:
         return out
     if isinstance(e, sp.Piecewise):
         return _piecewise(e, mp, memo)
+    if isinstance(e, sp.Heaviside):  # the derivative of Max and Min (a one-sided spring's grad H)
+        a = _tr(e.args[0], mp, memo)
+        h0 = _tr(e.args[1] if len(e.args) > 1 else sp.S.Half, mp, memo)
+        return ca.if_else(a > 0, 1, ca.if_else(a < 0, 0, h0))
     if isinstance(e, (sp.Rel, sp.And, sp.Or, sp.Not)) or e in (sp.true, sp.false):
         return _condition(e, mp, memo)
     for f, cf in _UNARY.items():

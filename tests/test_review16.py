@@ -264,3 +264,20 @@ def test_generate_c_names_a_bad_x0(tmp_path, x0, message):
     q, p = _msd().states
     gen = ph.generate_c(_msd(), tmp_path, params={"m": 1, "k": 1, "c": 0.1}, x0={p: 0.5, q: 2.0})
     assert "X0[2] = {2.0, 0.5};" in gen.main.read_text()
+
+
+@pytest.mark.parametrize("integrator", ["cvodes", "c_rk4", "c_discrete_gradient"])
+def test_one_sided_spring_with_max_is_exported(integrator):
+    """Max and Min are supported by the export, but the gradient of H = Max(q, 0)^2 / 2 is
+    Heaviside(q) Max(0, q), and Heaviside was not: a one-sided spring could not be simulated
+    ("sympy function 'Heaviside' ... is not supported"). Now Heaviside(x, H0) is exported (H0 at
+    x = 0, 1/2 by default, as sympy). The mass flies freely from q = -0.5 at p = 1, meets the
+    spring at t = 0.5 and then moves as sin(t - 0.5)."""
+    q, p = sp.symbols("q p", real=True)
+    s = ph.PHSystem("one_sided", (q, p), sp.Max(q, 0) ** 2 / 2 + p**2 / 2, J=[[0, 1], [-1, 0]])
+    strategy = ph.integrator(integrator, **({"rtol": 1e-10, "atol": 1e-12} if integrator == "cvodes" else {}))
+    r = ph.simulate(s, [-0.5, 1.0], [0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0], integrator=strategy)
+    assert np.abs(r.x[1] - [-0.25, 1.0]).max() < 1e-6
+    assert np.abs(r.x[-1] - [np.sin(1.5), np.cos(1.5)]).max() < 1e-5
+    f = ph.to_casadi(ph.PHSystem("h", (q, p), sp.Min(q, 1) ** 2 / 2 + p**2 / 2, J=[[0, 1], [-1, 0]])).grad_H
+    assert [float(f([v, 0.0], [])[0]) for v in (0.5, 1.0, 2.0)] == [0.5, 0.5, 0.0]  # Heaviside(0) = 1/2
