@@ -542,7 +542,10 @@ class CFixedStep:
                 f"{model.system.name!r} is an explicit vector field (use c_implicit or c_rk4)"
             )
         lib = load(model.system, cache_dir=self.cache_dir)
-        traj, elog, st, done = lib.simulate(self.method, self.dt, nsteps, stride, x0, u, p, energy=True)
+        # the per-step energy log only where it is exact (the discrete gradient): for the other
+        # methods it was two H evaluations per step (20 % of an RK4 run) and 32 bytes per step
+        dg = self.method == "discrete_gradient"
+        traj, elog, st, done = lib.simulate(self.method, self.dt, nsteps, stride, x0, u, p, energy=dg)
         if st != 0:
             raise IntegratorError(
                 f"{self.name} failed at t = {t[0] + done * self.dt:.6g} (after {done} steps of dt = "
@@ -636,7 +639,7 @@ class CFixedStep:
                 else:
                     xa, ua, pa = xs[-1], u.start[k], p
                 traj, elog, st, done = lib.simulate(
-                    self.method, self.dt, steps, steps, xa, ua, pa, energy=True
+                    self.method, self.dt, steps, steps, xa, ua, pa, energy=self.method == "discrete_gradient"
                 )
                 if st != 0:
                     raise IntegratorError(
@@ -651,7 +654,7 @@ class CFixedStep:
             if bar is not None:
                 bar.close()
         stats = {"steps": int(n[-1]), "segments": u.segments, "library": str(lib.library)}
-        if not linear:
+        if self.method == "discrete_gradient":
             stats["energy_log"] = np.vstack(logs)
         return np.vstack(xs)[u.out], stats
 

@@ -281,3 +281,32 @@ def test_one_sided_spring_with_max_is_exported(integrator):
     assert np.abs(r.x[-1] - [np.sin(1.5), np.cos(1.5)]).max() < 1e-5
     f = ph.to_casadi(ph.PHSystem("h", (q, p), sp.Min(q, 1) ** 2 / 2 + p**2 / 2, J=[[0, 1], [-1, 0]])).grad_H
     assert [float(f([v, 0.0], [])[0]) for v in (0.5, 1.0, 2.0)] == [0.5, 0.5, 0.0]  # Heaviside(0) = 1/2
+
+
+def test_c_rk4_and_implicit_do_not_log_energy_per_step(monkeypatch):
+    """CFixedStep asked the C for the per-step energy log with every method: for rk4 and the
+    SDIRK the log is NaN in its last two columns and is dropped, yet it cost two H evaluations
+    per step (about 20 % of an RK4 run of the mass-spring-damper) and 32 bytes per step (320 MB
+    for 1e7 steps). Only the discrete gradient asks for it now; its log is unchanged."""
+    from phsym.codegen import CIntegrator
+
+    asked = []
+    original = CIntegrator.simulate
+
+    def spy(self, method, *args, energy=False):
+        asked.append((method, energy))
+        return original(self, method, *args, energy=energy)
+
+    monkeypatch.setattr(CIntegrator, "simulate", spy)
+    msd, vals = _msd(), {"m": 1, "k": 1, "c": 0.1}
+    t = np.linspace(0.0, 1.0, 11)
+    push = ph.Samples([0.0, 0.5, 1.0], [0.0, 1.0, 1.0])
+    for method in ("rk4", "implicit", "discrete_gradient"):
+        for inputs in (None, push):
+            r = ph.simulate(
+                msd, [1.0, 0.0], t, params=vals, inputs=inputs, integrator=ph.CFixedStep(method, 1e-2)
+            )
+            assert (r.energy_log is not None) == (method == "discrete_gradient")
+            if r.energy_log is not None:
+                assert r.energy_log.shape == (100, 4)
+    assert {m: e for m, e in asked} == {"rk4": False, "implicit": False, "discrete_gradient": True}
