@@ -310,3 +310,33 @@ def test_c_rk4_and_implicit_do_not_log_energy_per_step(monkeypatch):
             if r.energy_log is not None:
                 assert r.energy_log.shape == (100, 4)
     assert {m: e for m, e in asked} == {"rk4": False, "implicit": False, "discrete_gradient": True}
+
+
+def test_fmu_refuses_a_step_that_does_not_start_where_the_last_ended(tmp_path):
+    """fmi2DoStep ignored currentCommunicationPoint: an importer repeating the step 0 -> 0.1
+    (a rejected step, without fmi2SetFMUstate, which this FMU does not offer) got q = cos(0.2)
+    while the FMU's time said 0.1. Such a step is now an fmi2Error naming both times; steps
+    that do follow on are unchanged."""
+    fmpy = pytest.importorskip("fmpy")
+    from fmpy.fmi2 import FMU2Slave
+
+    vals = {"m": 1, "k": 1, "c": 0.1}
+    fmu = ph.export_fmu(_msd(), tmp_path / "m.fmu", params=vals, x0=[1, 0], method="rk4")
+    md = fmpy.read_model_description(str(fmu.path))
+    f = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(fmu.path)),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")  # fmt: skip
+    f.instantiate()
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    q = fmu.variable("q").value_reference
+    f.doStep(0.0, 0.1)
+    after = f.getReal([q])[0]
+    with pytest.raises(Exception, match="fmi2DoStep"):
+        f.doStep(0.0, 0.1)
+    assert f.getReal([q])[0] == after  # nothing was integrated
+    f.doStep(0.1, 0.1)
+    ref = ph.simulate(_msd(), [1.0, 0.0], [0.0, 0.1, 0.2], params=vals, integrator=ph.CFixedStep("rk4", 1e-3))
+    assert f.getReal([q])[0] == pytest.approx(ref.x[-1, 0], abs=1e-14)
+    f.terminate()
+    f.freeInstance()
