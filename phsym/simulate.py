@@ -1008,10 +1008,25 @@ def simulate(
     if tt.size < 1 or not np.all(np.isfinite(tt)) or np.any(np.diff(tt) <= 0):
         raise IntegratorError("t: expected finite, strictly increasing times")
     if isinstance(x0, Mapping):
-        missing = [s.name for s in sys_.states if s not in x0]
+        # by state symbol or state name; a key that is neither (a typo, a symbol of that name
+        # with other assumptions) is named, not ignored
+        state_set, by_name = set(sys_.states), {s.name: s for s in sys_.states}
+        given: dict[sp.Symbol, Any] = {}
+        problems = []
+        for key, value in x0.items():
+            sym = key if key in state_set else by_name.get(key) if isinstance(key, str) else None
+            if sym is None:
+                problems.append(f"x0: {key!r} is not a state of {sys_.name!r}")
+            elif sym in given:
+                problems.append(f"x0: state {sym.name} is given twice")
+            else:
+                given[sym] = value
+        missing = [s.name for s in sys_.states if s not in given]
         if missing:
-            raise ExportError(f"x0: no value for states {missing}")
-        x0 = [x0[s] for s in sys_.states]
+            problems.append(f"x0: no value for states {missing}")
+        if problems:
+            raise ExportError(problems)
+        x0 = [given[s] for s in sys_.states]
     xv = np.asarray(x0, dtype=float).reshape(-1)
     if xv.size != sys_.n:
         raise ExportError(f"x0: expected {sys_.n} values, found {xv.size}")

@@ -340,3 +340,20 @@ def test_fmu_refuses_a_step_that_does_not_start_where_the_last_ended(tmp_path):
     assert f.getReal([q])[0] == pytest.approx(ref.x[-1, 0], abs=1e-14)
     f.terminate()
     f.freeInstance()
+
+
+def test_x0_mapping_names_keys_that_are_not_states():
+    """An x0 mapping's keys that were not states were ignored (a typo ran silently when the
+    right keys were there too); a state given by its name was refused as missing. Now a name
+    is a state's name (as for params), and any other key is named."""
+    msd, vals, t = _msd(), {"m": 1, "k": 1, "c": 0.1}, [0.0, 1.0]
+    q, p = msd.states
+    ref = ph.simulate(msd, [1.0, 0.5], t, params=vals).x
+    assert (ph.simulate(msd, {"q": 1.0, "p": 0.5}, t, params=vals).x == ref).all()
+    assert (ph.simulate(msd, {q: 1.0, "p": 0.5}, t, params=vals).x == ref).all()
+    with pytest.raises(ph.ExportError, match=r"x0: 'qq' is not a state of 'mass_spring_damper'"):
+        ph.simulate(msd, {q: 1.0, p: 0.5, "qq": 3.0}, t, params=vals)
+    with pytest.raises(ph.ExportError, match=r"x0: q is not a state"):  # q without real=True
+        ph.simulate(msd, {sp.Symbol("q"): 1.0, p: 0.5}, t, params=vals)
+    with pytest.raises(ph.ExportError, match=r"x0: state q is given twice"):
+        ph.simulate(msd, {q: 1.0, "q": 2.0, p: 0.5}, t, params=vals)
