@@ -465,6 +465,15 @@ class CIntegrator:
         return _STATUS.get(code, f"status {code}")
 
 
+def _in_domain(s: Any) -> float:
+    """A number in the declared domain of ``s`` (0, 1, -1, 2, ... the first that fits), for the
+    example main's defaults when none are given."""
+    for v in (0.0, 1.0, -1.0, 2.0, -2.0, 3.0, -3.0, 0.5, -0.5):
+        if _sym.domain_violation(s, v) is None:
+            return v
+    raise ExportError(f"{s.name}: no default value in its declared domain; give one")
+
+
 def load(
     system: PHSystem | VectorField,
     *,
@@ -481,7 +490,12 @@ def load(
         tmp = tempfile.mkdtemp(prefix="phsym-c-")
         directory = tmp
     try:
-        gen = generate_c(system, directory)
+        # the library takes x0 and the parameters at run time; the example main (not built
+        # here) gets defaults in the declared domains: with zeros and ones a state declared
+        # positive or a parameter declared negative made every C integrator refuse the system
+        x0 = [_in_domain(s) for s in system.states]
+        params = [_in_domain(s) for s in system.params]
+        gen = generate_c(system, directory, x0=x0, params=params)
         lib = compile_c(
             gen.sources,
             gen.prefix,

@@ -357,3 +357,24 @@ def test_x0_mapping_names_keys_that_are_not_states():
         ph.simulate(msd, {sp.Symbol("q"): 1.0, p: 0.5}, t, params=vals)
     with pytest.raises(ph.ExportError, match=r"x0: state q is given twice"):
         ph.simulate(msd, {q: 1.0, "q": 2.0, p: 0.5}, t, params=vals)
+
+
+@pytest.mark.parametrize("method", ["rk4", "implicit", "discrete_gradient"])
+def test_c_integrators_take_a_positive_state_and_a_negative_parameter(method):
+    """The C integrators built their library through generate_c with the example main's
+    defaults, x0 = 0 and every parameter 1.0: a system with a state declared positive (a volume)
+    was refused by every C integrator with "x0: V = 0.0 violates its assumption positive",
+    whatever x0 the user gave (and a parameter declared negative with "the default value 1.0 of
+    the example main"). The defaults are now taken in the declared domains."""
+    V, p = sp.Symbol("V", positive=True), sp.Symbol("p", real=True)
+    a = sp.Symbol("a", negative=True)
+    H = V**2 / 2 - sp.log(V) + p**2 / 2 - a * p**4
+    s = ph.PHSystem("tank", (V, p), H, J=[[0, 1], [-1, 0]], ports={"f": [[0], [1]]}, params=(a,))
+    t = np.linspace(0.0, 1.0, 11)
+    ref = ph.simulate(
+        s, [1.5, 0.0], t, params={"a": -0.3}, inputs=[0.2], integrator=ph.Cvodes(rtol=1e-10, atol=1e-12)
+    )
+    r = ph.simulate(
+        s, [1.5, 0.0], t, params={"a": -0.3}, inputs=[0.2], integrator=ph.CFixedStep(method, 1e-3)
+    )
+    assert np.abs(r.x - ref.x).max() < 1e-6
