@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 from sympy.codegen.ast import float32, float64, real
+from sympy.codegen.cfunctions import expm1
 from sympy.printing.c import C99CodePrinter
 
 from . import _sym
@@ -307,7 +308,8 @@ class DiscreteGradient(Discretisation):
 @dataclass(frozen=True)
 class ExactLinear(Discretisation):
     """The exact solution over ``dt`` with the measurements held: x_{k+1} = e^{A dt} x_k +
-    A^{-1}(e^{A dt} - I) b (dt b where A_ii = 0). Needs a diagonal A."""
+    A^{-1}(e^{A dt} - I) b (dt b where A_ii = 0). Needs a diagonal A. ``e^{a dt} - 1`` is
+    computed as ``expm1(a dt)`` (C99), accurate for slow rates ``|a| dt << 1`` too."""
 
     name = "exact (zero-order hold)"
 
@@ -320,8 +322,11 @@ class ExactLinear(Discretisation):
         for i in range(A.rows):
             a = A[i, i]
             held = x[i] + dt * b[i]
-            e = sp.exp(a * dt)
-            exact = e * x[i] + (e - 1) / a * b[i] if a != 0 else held
+            # e^{a dt} - 1 as expm1: as exp(a dt) - 1 it cancels for a small rate (a = 1e-6,
+            # dt = 1e-3 lost the input's whole contribution in float, 7e-5 of it in double at
+            # a = 1e-9)
+            e1 = expm1(a * dt)
+            exact = x[i] + e1 * x[i] + e1 / a * b[i] if a != 0 else held
             if a == 0 or a.is_zero is False:
                 rows.append(exact)
             else:
@@ -388,6 +393,9 @@ class GeneratedController:
     n_states: int
     n_neighbour_states: int
     n_outputs: int
+    neighbour_slots: Mapping[str, int] = field(default_factory=dict)
+    """The number of neighbour slots each controller uses, by name (what ``step`` reads of
+    ``measurement.nb``)."""
 
 
 def _numeric(values: Mapping[sp.Symbol, object], params: Sequence[sp.Symbol]) -> dict:
@@ -584,7 +592,19 @@ def generate_controller_c(
         f'#include "{prefix}.h"\n\n#include <math.h>\n#include <stddef.h>\n\n' + "\n".join(bodies)
     )
     return GeneratedController(
-        d, h, src, main, prefix, tuple(names), max_neighbours, n_own, n_pn, n_x, n_xn, n_u
+        d,
+        h,
+        src,
+        main,
+        prefix,
+        tuple(names),
+        max_neighbours,
+        n_own,
+        n_pn,
+        n_x,
+        n_xn,
+        n_u,
+        MappingProxyType({c.name: c.n_neighbours for c in ctrls}),
     )
 
 
@@ -1029,7 +1049,33 @@ class CompiledController:
 
     def step(self, name: str, state, own, neighbours, dt: float) -> tuple[int, list[float]]:
         """One ``step``: ``own`` measurements, ``neighbours`` one sequence per slot; returns
-        (status, outputs) and advances ``state`` in place."""
+        (status, outputs) and advances ``state`` in place.
+
+        Raises
+        ------
+        ModelError
+            ``own`` does not hold one number per own measurement, ``neighbours`` not one slot
+            per neighbour slot of the controller, or a slot not one number per neighbour
+            measurement (the C would read zeros for the missing ones).
+        """
+        g = self.generated
+        fn = self._fn(name)[1]
+        slots = g.neighbour_slots.get(name, g.max_neighbours)
+        own, neighbours = list(own), [list(slot) for slot in neighbours]
+        problems = []
+        if len(own) != g.n_own:
+            problems.append(f"own: expected {g.n_own} measurements, found {len(own)}")
+        if len(neighbours) != slots:
+            problems.append(
+                f"neighbours: controller {name!r} has {slots} neighbour slots, found {len(neighbours)}"
+            )
+        problems += [
+            f"neighbours[{j}]: expected {g.n_per_neighbour} measurements, found {len(slot)}"
+            for j, slot in enumerate(neighbours)
+            if len(slot) != g.n_per_neighbour
+        ]
+        if problems:
+            raise ModelError(problems, context=f"{g.prefix} step of {name!r}")
         m = self.Measurement()
         for k, v in enumerate(own):
             m.own[k] = v
@@ -1037,7 +1083,7 @@ class CompiledController:
             for k, v in enumerate(slot):
                 m.nb[j][k] = v
         out = self.Output()
-        status = self._fn(name)[1](state, m, dt, out)
+        status = fn(state, m, dt, out)
         return int(status), [float(v) for v in out.u]
 
     def state_values(self, name: str, state) -> list[float]:

@@ -228,9 +228,17 @@ class _Sundials:
         return np.vstack(xs)[u.out], {"calls": len(runs), "segments": u.segments}
 
 
+_TIME_ULPS = 16
+"""Units in the last place of the largest time by which output or sample times may deviate from
+the fixed-step grid (their round-off: np.linspace at t ~ 1e6 s is off by 1e-10 s)."""
+
+
 def _held_runs(u: HeldInput) -> list[tuple[int, int]]:
     """The segments of ``u`` as runs ``(k, r)`` (segments ``k .. r-1``): a run of more than one
-    is zero-order hold of one value over segments of one length (to 1e-12 relative)."""
+    is zero-order hold of one value over segments of one length (to 1e-12 of the length plus
+    64 units in the last place of the times: their round-off; a tolerance of 1e-12 of the
+    times themselves was 1 ms at t ~ 1e9 s, and segments of 9.5 ms and 10 ms were merged into
+    one run, its output times placed as if equally spaced)."""
     T = u.times
     runs = []
     k = 0
@@ -240,7 +248,7 @@ def _held_runs(u: HeldInput) -> list[tuple[int, int]]:
             h = T[k + 1] - T[k]
             while (
                 r < u.segments
-                and abs((T[r + 1] - T[r]) - h) <= 1e-12 * max(h, abs(T[r]))
+                and abs((T[r + 1] - T[r]) - h) <= 1e-12 * h + 64 * np.spacing(abs(T[r + 1]))
                 and np.array_equal(u.start[r], u.start[k])
             ):
                 r += 1
@@ -423,8 +431,11 @@ class CFixedStep:
     """A generated C integrator with fixed step ``dt``.
 
     ``method``: ``"rk4"`` (explicit, order 4), ``"implicit"`` (SDIRK3, order 3, L-stable)
-    or ``"discrete_gradient"`` (Gonzalez, order 2, exact discrete energy balance, whose
-    per-step log is returned in the result's ``energy_log``).
+    or ``"discrete_gradient"`` (Gonzalez, order 2, whose per-step energy balance, logged in
+    the result's ``energy_log``, is exact up to the Newton tolerance: ``H_k+1 - H_k + dt *
+    dissipation - dt * supply = dgH . r`` for the Newton residual ``r``, whose size is about
+    ``1e-12 (1 + |x|)``, so round-off on moderate states but, e.g., 4e-9 (1.6e-12 of H) on
+    ``H = q^4/4 + p^2/2 = 2500`` at ``dt = 0.05``).
     The output grid must be uniform with a spacing that is a multiple of ``dt``.
 
     The discrete gradient is A-stable but not L-stable: on a linear mode decaying at rate
@@ -487,10 +498,13 @@ class CFixedStep:
         spacing = np.diff(t)
         if len(t) > 1:
             h = spacing[0]
-            if not np.allclose(spacing, h, rtol=1e-9, atol=0):
+            # the times' own round-off (1.2e-7 s at t ~ 1e9 s) on top of 1e-9 of the spacing: a
+            # np.linspace grid from t = 1e6 was refused as not uniform
+            slack = _TIME_ULPS * float(np.spacing(np.abs(t).max()))
+            if np.abs(spacing - h).max() > 1e-9 * h + slack:
                 raise IntegratorError(f"{self.name}: the output times t must be uniformly spaced")
             stride = round(h / self.dt)
-            if stride < 1 or abs(stride * self.dt - h) > 1e-9 * h:
+            if stride < 1 or abs(stride * self.dt - h) > 1e-9 * h + slack:
                 raise IntegratorError(
                     f"{self.name}: the output spacing {h:.6g} is not a multiple of dt = {self.dt:.6g}"
                 )
@@ -528,7 +542,10 @@ class CFixedStep:
                 f"{model.system.name!r} is an explicit vector field (use c_implicit or c_rk4)"
             )
         lib = load(model.system, cache_dir=self.cache_dir)
-        traj, elog, st, done = lib.simulate(self.method, self.dt, nsteps, stride, x0, u, p, energy=True)
+        # the per-step energy log only where it is exact (the discrete gradient): for the other
+        # methods it was two H evaluations per step (20 % of an RK4 run) and 32 bytes per step
+        dg = self.method == "discrete_gradient"
+        traj, elog, st, done = lib.simulate(self.method, self.dt, nsteps, stride, x0, u, p, energy=dg)
         if st != 0:
             raise IntegratorError(
                 f"{self.name} failed at t = {t[0] + done * self.dt:.6g} (after {done} steps of dt = "
@@ -585,7 +602,8 @@ class CFixedStep:
         check_steps(self.dt, 0)
         T = u.times
         n = np.rint((T - T[0]) / self.dt).astype(np.int64)
-        off = np.abs(n * self.dt - (T - T[0])) > 1e-9 * np.maximum(self.dt, np.abs(T - T[0]))
+        slack = _TIME_ULPS * float(np.spacing(np.abs(T).max()))  # the times' own round-off
+        off = np.abs(n * self.dt - (T - T[0])) > 1e-9 * np.maximum(self.dt, np.abs(T - T[0])) + slack
         off |= np.diff(n, prepend=-1) < 1
         if off.any():
             bad = T[off][:5].tolist()
@@ -621,7 +639,7 @@ class CFixedStep:
                 else:
                     xa, ua, pa = xs[-1], u.start[k], p
                 traj, elog, st, done = lib.simulate(
-                    self.method, self.dt, steps, steps, xa, ua, pa, energy=True
+                    self.method, self.dt, steps, steps, xa, ua, pa, energy=self.method == "discrete_gradient"
                 )
                 if st != 0:
                     raise IntegratorError(
@@ -636,7 +654,7 @@ class CFixedStep:
             if bar is not None:
                 bar.close()
         stats = {"steps": int(n[-1]), "segments": u.segments, "library": str(lib.library)}
-        if not linear:
+        if self.method == "discrete_gradient":
             stats["energy_log"] = np.vstack(logs)
         return np.vstack(xs)[u.out], stats
 
@@ -998,10 +1016,25 @@ def simulate(
     if tt.size < 1 or not np.all(np.isfinite(tt)) or np.any(np.diff(tt) <= 0):
         raise IntegratorError("t: expected finite, strictly increasing times")
     if isinstance(x0, Mapping):
-        missing = [s.name for s in sys_.states if s not in x0]
+        # by state symbol or state name; a key that is neither (a typo, a symbol of that name
+        # with other assumptions) is named, not ignored
+        state_set, by_name = set(sys_.states), {s.name: s for s in sys_.states}
+        given: dict[sp.Symbol, Any] = {}
+        problems = []
+        for key, value in x0.items():
+            sym = key if key in state_set else by_name.get(key) if isinstance(key, str) else None
+            if sym is None:
+                problems.append(f"x0: {key!r} is not a state of {sys_.name!r}")
+            elif sym in given:
+                problems.append(f"x0: state {sym.name} is given twice")
+            else:
+                given[sym] = value
+        missing = [s.name for s in sys_.states if s not in given]
         if missing:
-            raise ExportError(f"x0: no value for states {missing}")
-        x0 = [x0[s] for s in sys_.states]
+            problems.append(f"x0: no value for states {missing}")
+        if problems:
+            raise ExportError(problems)
+        x0 = [given[s] for s in sys_.states]
     xv = np.asarray(x0, dtype=float).reshape(-1)
     if xv.size != sys_.n:
         raise ExportError(f"x0: expected {sys_.n} values, found {xv.size}")
