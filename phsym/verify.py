@@ -1253,13 +1253,23 @@ _DEFINED_ON_REALS = (
 )  # fmt: skip
 
 
+#: Unevaluated operations of the states: sympy does not evaluate them, nor do their values exist
+#: everywhere (``Integral(1/s, (s, x, 1))`` is ``-log(x)``), so a match through one holds "where
+#: f is defined" (as :func:`continuity_doubts` doubts them).
+_UNEVALUATED = (sp.Integral, sp.Sum, sp.Product, sp.Limit)
+
+
 def _partial_functions(raw: sp.Expr) -> tuple[sp.Expr, ...]:
     """The applied functions of ``raw``'s symbols not known to have a value at every real
     argument: neither in :data:`_DEFINED_ON_REALS` nor in :data:`_POLES` (whose gaps are
-    stated as denominators), and a ``Piecewise`` whose last condition is not ``True``
-    (``Piecewise((q, q > 0))`` is ``nan`` at ``q = -1``)."""
+    stated as denominators), a ``Piecewise`` whose last condition is not ``True``
+    (``Piecewise((q, q > 0))`` is ``nan`` at ``q = -1``), and an unevaluated integral, sum,
+    product or limit of the symbols (:data:`_UNEVALUATED`)."""
     found: list[sp.Expr] = []
     for a in sp.preorder_traversal(raw):
+        if isinstance(a, _UNEVALUATED) and a.free_symbols and a not in found:
+            found.append(a)  # Integral(1/s, (s, x, 1)) = -log(x): no value at x <= 0
+            continue
         if not isinstance(a, sp.Function) or not a.free_symbols or a in found:
             continue
         if isinstance(a, sp.Piecewise):

@@ -56,3 +56,15 @@ def test_functions_defined_at_every_real_argument_stay_plainly_proved(a):
     assert res.status is P_
     assert res.claim == "f = (J - R) grad H + g u"
     assert res.checks[0].certificate.method == "simplification"
+
+
+def test_an_unevaluated_integral_of_the_states_makes_the_match_hold_where_f_is_defined():
+    """Integral(1/s, (s, x, 1)) is -log(x): no value at x = 0 (nor a real one below). It is no
+    sympy Function, and the match through it was PROVED 'everywhere' (review 17)."""
+    s = sp.Symbol("s", positive=True)
+    a = sp.Integral(1 / s, (s, x, 1))
+    assert a.doit() == -sp.log(x) and sp.simplify(_zero_through(a)) == 0  # truth: the gap at 0
+    res = ph.verify_match([-x + _zero_through(a)], _decay())
+    cert = res.checks[0].certificate
+    assert (res.status, res.claim) == (P_, "f = (J - R) grad H + g u where f is defined")
+    assert cert.method == "simplification where defined" and a in cert.data["partial_functions"]
