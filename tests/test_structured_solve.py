@@ -139,11 +139,12 @@ def test_adaptive_exact_solvers_meet_their_tolerance(integ, cache):
     assert errs[1] < errs[0] / 30, errs
 
 
-@pytest.mark.parametrize("name", ["c_bdf", "c_rosenbrock", "c_rosenbrock_exact"])
+@pytest.mark.parametrize("name", ["c_bdf", "c_rosenbrock_exact"])
 def test_adaptive_c_integrators_interpolate_a_fine_output_grid(name, cache):
     """Dense output: the steps end at the last output time only, the times they pass are
-    interpolated (c_bdf: by the step's BDF polynomial; the Rosenbrock methods: cubic Hermite in
-    the step's end states and slopes). 400 output times cost no extra step (stepped to each,
+    interpolated (c_bdf: by the step's BDF polynomial; c_rosenbrock_exact: cubic Hermite in
+    the step's end states and slopes; c_rosenbrock steps to each output time, see the next
+    test). 400 output times cost no extra step (stepped to each,
     c_bdf took 1,347 steps at rtol 1e-5 where two output times take about 100), the final
     state is that of the run with two output times to the bit, and every interpolated state is
     within the tolerance test's bound (100 rtol) of the closed form expm(A t) x0, falling with
@@ -161,6 +162,25 @@ def test_adaptive_c_integrators_interpolate_a_fine_output_grid(name, cache):
         errs.append(np.abs(res.x - want).max())
         assert errs[-1] < 100 * rtol, errs
     assert errs[1] < errs[0] / 30, errs
+
+
+def test_c_rosenbrock_meets_its_tolerance_between_steps_on_a_stiff_damper(cache):
+    """The chain of :func:`_chain` with c / m = 2e4, 201 output times: every state within
+    atol + rtol |x| of the closed form expm(A t) x0 (stepping to each output time: 1.5e-4 of
+    it at most at rtol 1e-8). The cubic Hermite interpolant between steps of 0.86 took the end
+    slopes f(x), whose stiff rows carry the end states' errors (4.5e-12 in p) times the rate
+    2e4, more than the true slope (2.9e-8): interpolated p off by 1.1e-8, 1,080 times atol +
+    rtol |x| (review 17)."""
+    net, x0, p = _chain()
+    p = {**p, "c": 1e4}
+    lib = ph.load_network(net, cache_dir=cache)
+    t = np.linspace(0.0, 2.0, 201)
+    want = np.array([_exact(lib, x0, p, tk) for tk in t])
+    rtol, atol = 1e-8, 1e-11
+    tr, st, _ = lib.integrate_adaptive(t, x0, p, rtol, atol)
+    assert st == 0
+    scaled = np.abs(tr - want) / (atol + rtol * np.abs(want))
+    assert scaled.max() < 1.0, scaled.max()
 
 
 def test_c_bdf_on_the_triangle_matches_cvodes(cache):

@@ -362,10 +362,12 @@ class CNetwork:
 
     def integrate_adaptive(self, t, x0, p, rtol: float = 1e-6, atol: float = 1e-9):
         """Adaptive ROS34PW2 (Rosenbrock-W, order 3 with an order-2 error estimate, L-stable;
-        W = the block-diagonal Jacobian) through the times ``t``: the steps end at ``t[-1]``
-        only, the times they pass are interpolated (cubic Hermite, third order). Returns
-        (states at ``t``, status, stats dict: steps, rejected, rhs, jacobians); on failure the
-        states up to the last output time reached."""
+        W = the block-diagonal Jacobian) through the times ``t``, stepping to each of them (no
+        dense output: the cubic Hermite interpolant's end slopes f(x) carry the stiff
+        components' end-state errors times their rate, and with the W of this method that put
+        interpolated states of a stiff damper (c / m = 2e4) 1,000 times outside atol + rtol |x|,
+        review 17). Returns (states at ``t``, status, stats dict: steps, rejected, rhs,
+        jacobians); on failure the states up to the last output time reached."""
         tt = _times(t)
         x, pv = self._x(x0).copy(), self._pv(p)
         traj = np.full((tt.size, self._n), np.nan)
@@ -375,7 +377,7 @@ class CNetwork:
             *self._g(),
             self._p(tt),
             tt.size,
-            0,
+            1,  # land: step to every output time (see the docstring)
             float(rtol),
             float(atol),
             self._p(x),
