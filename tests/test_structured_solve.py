@@ -12,6 +12,7 @@ import shutil
 import networkx as nx
 import numpy as np
 import pytest
+import scipy.integrate
 import scipy.linalg
 import scipy.sparse.linalg
 import sympy as sp
@@ -139,12 +140,11 @@ def test_adaptive_exact_solvers_meet_their_tolerance(integ, cache):
     assert errs[1] < errs[0] / 30, errs
 
 
-@pytest.mark.parametrize("name", ["c_bdf", "c_rosenbrock_exact"])
+@pytest.mark.parametrize("name", ["c_bdf"])
 def test_adaptive_c_integrators_interpolate_a_fine_output_grid(name, cache):
     """Dense output: the steps end at the last output time only, the times they pass are
-    interpolated (c_bdf: by the step's BDF polynomial; c_rosenbrock_exact: cubic Hermite in
-    the step's end states and slopes; c_rosenbrock steps to each output time, see the next
-    test). 400 output times cost no extra step (stepped to each,
+    interpolated by the step's BDF polynomial (the Rosenbrock methods step to each output
+    time, see the next tests). 400 output times cost no extra step (stepped to each,
     c_bdf took 1,347 steps at rtol 1e-5 where two output times take about 100), the final
     state is that of the run with two output times to the bit, and every interpolated state is
     within the tolerance test's bound (100 rtol) of the closed form expm(A t) x0, falling with
@@ -181,6 +181,36 @@ def test_c_rosenbrock_meets_its_tolerance_between_steps_on_a_stiff_damper(cache)
     assert st == 0
     scaled = np.abs(tr - want) / (atol + rtol * np.abs(want))
     assert scaled.max() < 1.0, scaled.max()
+
+
+def test_c_rosenbrock_exact_meets_its_tolerance_between_steps_on_a_stiff_nonlinear_ring(cache):
+    """Masses with a cubic restoring force and a damper (c / m = 2e3) and hardening springs on
+    a ring of 6, 601 output times, against Radau at rtol 1e-12: stepping to each output time,
+    c_rosenbrock_exact at rtol 1e-5 stays within 10 (atol + rtol |x|) (1.6 measured). The
+    cubic Hermite interpolant over steps of 1.3 reached 308 there (its step ends 16, review 17)."""
+    q, p_, a, yh, yt, z = sp.symbols("q p a yh yt z", real=True)
+    m, k, c, k3 = sp.symbols("m k c k3", positive=True)
+    node = ph.NodeKernel(
+        (q, p_), (a,), [p_ / m, a - c * p_ / m - q**3], [p_ / m], hamiltonian=p_**2 / (2 * m) + q**4 / 4
+    )
+    edge = ph.EdgeKernel(
+        (z,), (yh,), (yt,), [yh - yt], [-k * z - k3 * z**3], [k * z + k3 * z**3],
+        hamiltonian=k * z**2 / 2 + k3 * z**4 / 4,
+    )  # fmt: skip
+    net = ph.NetworkTemplate("nl_chain", node, edge, (m, k, c, k3)).on(ph.Graph.ring(6))
+    lib = ph.load_network(net, cache_dir=cache)
+    x0 = np.random.default_rng(3).normal(size=net.n)
+    pv = {"m": 0.5, "k": 3.0, "c": 1e3, "k3": 2.0}
+    t = np.linspace(0.0, 3.0, 601)
+    ref = scipy.integrate.solve_ivp(
+        lambda _, x: lib.rhs(x, pv), (0.0, 3.0), x0, method="Radau", t_eval=t, rtol=1e-12, atol=1e-14,
+        jac=lambda _, x: lib.jacobian(x, pv).toarray(),
+    ).y.T  # fmt: skip
+    rtol, atol = 1e-5, 1e-8
+    tr, st, _ = lib.integrate_exact(t, x0, pv, rtol, atol)
+    assert st == 0
+    scaled = np.abs(tr - ref) / (atol + rtol * np.abs(ref))
+    assert scaled.max() < 10.0, scaled.max()
 
 
 def test_c_bdf_on_the_triangle_matches_cvodes(cache):

@@ -499,8 +499,10 @@ class CNetwork:
     ):
         """Adaptive ROS34PW2 with the exact Jacobian and the structured block LU through the
         times ``t``; the Jacobian is kept for ``jac_reuse`` accepted steps and the factors
-        while the step is unchanged. The steps end at ``t[-1]`` only, the times they pass are
-        interpolated (cubic Hermite, third order). ``fixed=True``: no error control, one step
+        while the step is unchanged; it steps to each output time (as :meth:`integrate_adaptive`:
+        the cubic Hermite interpolant between steps amplified the stiff rows' end-state errors by
+        h times their rate, 300 times atol + rtol |x| on a nonlinear chain with c / m = 2e3 where
+        stepping gave 1.6, review 17). ``fixed=True``: no error control, one step
         per interval of the uniform grid ``t`` (for order tests). Returns (states at ``t``,
         status, stats dict: steps, rejected, rhs, jacobians, factorisations); on failure the
         states up to the last output time reached."""
@@ -525,7 +527,7 @@ class CNetwork:
             ctypes.byref(self._cplan),
             self._p(tt),
             tt.size,
-            1 if fixed else 0,
+            1,  # land: step to every output time (see the docstring)
             float(rtol),
             float(atol),
             int(jac_reuse),
