@@ -1242,10 +1242,11 @@ _POLES: dict[type, Callable[[sp.Expr], tuple[sp.Expr, ...]]] = {
 
 #: Functions with a finite value at every real argument (complex ones included: ``asin(2)``):
 #: no hidden denominator (``atan`` and ``acot`` only at a real argument: they have poles at
-#: ``+-i``). A function of the states outside this list and :data:`_POLES` (``zeta``,
-#: ``Ei``, ``erfinv``, ``Mod``, ``atan2``, a ``Piecewise`` with no ``True`` branch, ...) may have
-#: no value somewhere, so a match through it holds "where f is defined". The user's undefined
-#: functions (``V(q)``) are taken as defined, as :func:`continuity_doubts` takes them.
+#: ``+-i``; ``Heaviside`` only at a real argument: it has no value at a complex one). A
+#: function of the states outside this list and :data:`_POLES` (``zeta``, ``Ei``, ``erfinv``,
+#: ``Mod``, ``atan2``, a ``Piecewise`` with no ``True`` branch, ...) may have no value somewhere,
+#: so a match through it holds "where f is defined". The user's undefined functions (``V(q)``)
+#: are taken as defined, as :func:`continuity_doubts` takes them.
 _DEFINED_ON_REALS = (
     sp.exp, sp.sin, sp.cos, sp.sinh, sp.cosh, sp.atan, sp.acot, sp.asinh, sp.asin, sp.acos, sp.acosh,
     sp.erf, sp.erfc, sp.Abs, sp.sign, sp.floor, sp.ceiling, sp.frac, sp.Heaviside, sp.re, sp.im,
@@ -1275,8 +1276,10 @@ def _partial_functions(raw: sp.Expr) -> tuple[sp.Expr, ...]:
         if isinstance(a, sp.Piecewise):
             if a.args[-1].cond is not sp.true:
                 found.append(a)
-        elif isinstance(a, (sp.atan, sp.acot)):
-            if a.args[0].is_extended_real is not True:  # poles at +-i: atan(i q) at q = 1
+        elif isinstance(a, (sp.atan, sp.acot, sp.Heaviside)):
+            # atan, acot: poles at +-i (atan(i q) at q = 1); Heaviside: no value off the real
+            # line (Heaviside(sqrt(q)) at q = -1)
+            if a.args[0].is_extended_real is not True:
                 found.append(a)
         elif not isinstance(a, _DEFINED_ON_REALS) and type(a) not in _POLES:
             found.append(a)

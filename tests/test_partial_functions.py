@@ -68,3 +68,17 @@ def test_an_unevaluated_integral_of_the_states_makes_the_match_hold_where_f_is_d
     cert = res.checks[0].certificate
     assert (res.status, res.claim) == (P_, "f = (J - R) grad H + g u where f is defined")
     assert cert.method == "simplification where defined" and a in cert.data["partial_functions"]
+
+
+def test_heaviside_of_an_argument_not_shown_real_makes_the_match_hold_where_f_is_defined():
+    """Heaviside has no value at a complex argument (sympy: 'defined only for Real Values'), so
+    Heaviside(sqrt(x)) has none at x = -1; it was matched 'everywhere' (review 17)."""
+    a = sp.Heaviside(sp.sqrt(x))
+    with pytest.raises(ValueError, match="only for Real Values"):
+        a.subs(x, -1)  # truth: no value at x = -1
+    res = ph.verify_match([-x + _zero_through(a)], _decay())
+    assert (res.status, res.claim) == (P_, "f = (J - R) grad H + g u where f is defined")
+    assert a in res.checks[0].certificate.data["partial_functions"]
+    # at a real argument it stays defined
+    plain = ph.verify_match([-x + _zero_through(sp.Heaviside(x))], _decay())
+    assert plain.claim == "f = (J - R) grad H + g u"
