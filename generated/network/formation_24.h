@@ -76,8 +76,10 @@ int formation_24_simulate(long n_nodes, long n_edges, const int *head, const int
  * the nt times tout: x the state at tout[0] in, at tout[nt - 1] out; traj (may be NULL) nt rows.
  * land = 0: the steps are shortened to end at tout[nt - 1] only, an output time a step passes
  * is interpolated (cubic Hermite in the step's end states and slopes: third order, as the
- * method, so a fine output grid costs no extra steps); land = 1: every output time is stepped
- * to. *h: initial step in (<= 0: automatic), last accepted step out; stats (may be NULL), 4
+ * method, so a fine output grid costs no extra steps; but not error-controlled: the end slopes
+ * carry the stiff rows' end-state errors times their rate, and interpolated states of a stiff
+ * damper were 1,000 times outside atol + rtol |x|, so phsym's binding passes land = 1); land = 1:
+ * every output time is stepped to. *h: initial step in (<= 0: automatic), last accepted step out; stats (may be NULL), 4
  * counters increased: accepted steps, rejected steps, RHS evaluations, Jacobian evaluations.
  * Returns FORMATION_24_NEWTON_FAILED when the step size collapses; on failure x holds the last
  * accepted state and traj the rows of the output times passed before it (the rest untouched). */
