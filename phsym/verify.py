@@ -1264,12 +1264,18 @@ def _partial_functions(raw: sp.Expr) -> tuple[sp.Expr, ...]:
     """The applied functions of ``raw``'s symbols not known to have a value at every real
     argument: neither in :data:`_DEFINED_ON_REALS` nor in :data:`_POLES` (whose gaps are
     stated as denominators), a ``Piecewise`` whose last condition is not ``True``
-    (``Piecewise((q, q > 0))`` is ``nan`` at ``q = -1``), and an unevaluated integral, sum,
+    (``Piecewise((q, q > 0))`` is ``nan`` at ``q = -1``), ``atan``, ``acot``, ``Heaviside``,
+    ``Max`` and ``Min`` of an argument not shown real, and an unevaluated integral, sum,
     product or limit of the symbols (:data:`_UNEVALUATED`)."""
     found: list[sp.Expr] = []
     for a in sp.preorder_traversal(raw):
         if isinstance(a, _UNEVALUATED) and a.free_symbols and a not in found:
             found.append(a)  # Integral(1/s, (s, x, 1)) = -log(x): no value at x <= 0
+            continue
+        if isinstance(a, (sp.Max, sp.Min)) and a.free_symbols and a not in found:
+            # no sympy Function; no value where an argument is not real (Max(0, sqrt(q)) at q = -1)
+            if any(b.is_extended_real is not True for b in a.args):
+                found.append(a)
             continue
         if not isinstance(a, sp.Function) or not a.free_symbols or a in found:
             continue

@@ -82,3 +82,16 @@ def test_heaviside_of_an_argument_not_shown_real_makes_the_match_hold_where_f_is
     # at a real argument it stays defined
     plain = ph.verify_match([-x + _zero_through(sp.Heaviside(x))], _decay())
     assert plain.claim == "f = (J - R) grad H + g u"
+
+
+def test_max_and_min_of_an_argument_not_shown_real_make_the_match_hold_where_f_is_defined():
+    """Max(0, sqrt(x)) has no value at x = -1 (sympy: 'not comparable'); Max and Min are no
+    sympy Functions and the match through them was 'everywhere' (review 17)."""
+    for a in (sp.Max(0, sp.sqrt(x)), sp.Min(1, sp.sqrt(x))):
+        with pytest.raises(ValueError, match="not comparable"):
+            a.subs(x, -1)  # truth: no value at x = -1
+        res = ph.verify_match([-x + _zero_through(a)], _decay())
+        assert res.claim == "f = (J - R) grad H + g u where f is defined", a
+        assert a in res.checks[0].certificate.data["partial_functions"]
+    plain = ph.verify_match([-x + _zero_through(sp.Max(x, 0))], _decay())
+    assert plain.claim == "f = (J - R) grad H + g u"
