@@ -1242,10 +1242,11 @@ _POLES: dict[type, Callable[[sp.Expr], tuple[sp.Expr, ...]]] = {
 
 #: Functions with a finite value at every real argument (complex ones included: ``asin(2)``):
 #: no hidden denominator (``atan`` and ``acot`` only at a real argument: they have poles at
-#: ``+-i``). A function of the states outside this list and :data:`_POLES` (``zeta``,
-#: ``Ei``, ``erfinv``, ``Mod``, ``atan2``, a ``Piecewise`` with no ``True`` branch, ...) may have
-#: no value somewhere, so a match through it holds "where f is defined". The user's undefined
-#: functions (``V(q)``) are taken as defined, as :func:`continuity_doubts` takes them.
+#: ``+-i``; ``Heaviside`` only at a real argument: it has no value at a complex one). A
+#: function of the states outside this list and :data:`_POLES` (``zeta``, ``Ei``, ``erfinv``,
+#: ``Mod``, ``atan2``, a ``Piecewise`` with no ``True`` branch, ...) may have no value somewhere,
+#: so a match through it holds "where f is defined". The user's undefined functions (``V(q)``)
+#: are taken as defined, as :func:`continuity_doubts` takes them.
 _DEFINED_ON_REALS = (
     sp.exp, sp.sin, sp.cos, sp.sinh, sp.cosh, sp.atan, sp.acot, sp.asinh, sp.asin, sp.acos, sp.acosh,
     sp.erf, sp.erfc, sp.Abs, sp.sign, sp.floor, sp.ceiling, sp.frac, sp.Heaviside, sp.re, sp.im,
@@ -1253,20 +1254,38 @@ _DEFINED_ON_REALS = (
 )  # fmt: skip
 
 
+#: Unevaluated operations of the states: sympy does not evaluate them, nor do their values exist
+#: everywhere (``Integral(1/s, (s, x, 1))`` is ``-log(x)``), so a match through one holds "where
+#: f is defined" (as :func:`continuity_doubts` doubts them).
+_UNEVALUATED = (sp.Integral, sp.Sum, sp.Product, sp.Limit)
+
+
 def _partial_functions(raw: sp.Expr) -> tuple[sp.Expr, ...]:
     """The applied functions of ``raw``'s symbols not known to have a value at every real
     argument: neither in :data:`_DEFINED_ON_REALS` nor in :data:`_POLES` (whose gaps are
-    stated as denominators), and a ``Piecewise`` whose last condition is not ``True``
-    (``Piecewise((q, q > 0))`` is ``nan`` at ``q = -1``)."""
+    stated as denominators), a ``Piecewise`` whose last condition is not ``True``
+    (``Piecewise((q, q > 0))`` is ``nan`` at ``q = -1``), ``atan``, ``acot``, ``Heaviside``,
+    ``Max`` and ``Min`` of an argument not shown real, and an unevaluated integral, sum,
+    product or limit of the symbols (:data:`_UNEVALUATED`)."""
     found: list[sp.Expr] = []
     for a in sp.preorder_traversal(raw):
+        if isinstance(a, _UNEVALUATED) and a.free_symbols and a not in found:
+            found.append(a)  # Integral(1/s, (s, x, 1)) = -log(x): no value at x <= 0
+            continue
+        if isinstance(a, (sp.Max, sp.Min)) and a.free_symbols and a not in found:
+            # no sympy Function; no value where an argument is not real (Max(0, sqrt(q)) at q = -1)
+            if any(b.is_extended_real is not True for b in a.args):
+                found.append(a)
+            continue
         if not isinstance(a, sp.Function) or not a.free_symbols or a in found:
             continue
         if isinstance(a, sp.Piecewise):
             if a.args[-1].cond is not sp.true:
                 found.append(a)
-        elif isinstance(a, (sp.atan, sp.acot)):
-            if a.args[0].is_extended_real is not True:  # poles at +-i: atan(i q) at q = 1
+        elif isinstance(a, (sp.atan, sp.acot, sp.Heaviside)):
+            # atan, acot: poles at +-i (atan(i q) at q = 1); Heaviside: no value off the real
+            # line (Heaviside(sqrt(q)) at q = -1)
+            if a.args[0].is_extended_real is not True:
                 found.append(a)
         elif not isinstance(a, _DEFINED_ON_REALS) and type(a) not in _POLES:
             found.append(a)
