@@ -141,20 +141,22 @@ def test_zero_order_hold_in_c_matches_cvodes(integ, tol):
 
 @needs_cc
 @pytest.mark.parametrize("integ", ["c_rosenbrock", "c_rosenbrock_exact", "c_bdf"])
-def test_a_fine_output_grid_under_a_hold_costs_the_adaptive_c_methods_no_step(integ):
+def test_a_fine_output_grid_under_a_hold_costs_the_adaptive_c_methods_no_restart(integ):
     """Under a zero-order hold the adaptive C methods run from one change of the held value to
-    the next, through the output times between (interpolated): 301 output times take the same
-    steps as 31, and end in the same state to 1e-12 (the restarts are at the hold's changes in
-    both, up to the rounding of the grids' times: linspace's 0.5 of one grid may be an ulp off
-    the other's); each within its tolerance of CVODES at rtol 1e-10."""
+    the next, through the output times between (c_bdf interpolates them; the Rosenbrock methods
+    step to each): for c_bdf 301 output times take the same steps as 31, and end in the same
+    state to 1e-12 (the restarts are at the hold's changes in both, up to the rounding of the
+    grids' times: linspace's 0.5 of one grid may be an ulp off the other's); each within 1e-4
+    of CVODES at rtol 1e-10."""
     net = line(inputs={"push": [0, 2]})
     S = ph.Samples(PUSH.t, np.column_stack([PUSH.values, -PUSH.values]))
     x0 = [0.2, -0.1, 0.0, 0.05, 0.0]
     fine = np.linspace(0.0, 3.0, 301)
     coarse = ph.simulate(net, x0, T, params=VALUES, inputs=S, integrator=integ)
     res = ph.simulate(net, x0, fine, params=VALUES, inputs=S, integrator=integ)
-    assert res.stats["steps"] == coarse.stats["steps"], (res.stats, coarse.stats)
-    assert np.allclose(res.x[-1], coarse.x[-1], rtol=1e-12, atol=1e-14)
+    if integ == "c_bdf":
+        assert res.stats["steps"] == coarse.stats["steps"], (res.stats, coarse.stats)
+        assert np.allclose(res.x[-1], coarse.x[-1], rtol=1e-12, atol=1e-14)
     ref = ph.simulate(net, x0, fine, params=VALUES, inputs=S, integrator=ph.Cvodes(1e-10, 1e-12))
     assert np.abs(res.x - ref.x).max() < 1e-4
 

@@ -234,7 +234,7 @@ typedef struct {
     const int *nt, *et; /* node and edge types (NULL: all type 0) */
     long *xo;           /* state offset of every node, then of every edge */
     double *w, *y, *a, *k[4], *yv, *g0, *r, *mn, *me, *dydx, *fna, *blk, *wn, *we, *xn, *er, *wen;
-    double *fx; /* f at the Rosenbrock step's start (its first stage; the dense output's f0) */
+    double *fx; /* f at the Rosenbrock step's start (its first stage, kept for a retry after a rejection) */
     double hg; /* h * gamma of the factorised Newton / W matrix */
     double *pk;  /* one element's kernel parameters (NP_K) */
     long long int *iw;
@@ -998,40 +998,14 @@ static int ros_times(const double *tout, long nt) {
     return 1;
 }
 
-/* the output rows of an accepted Rosenbrock step from (t, x) to (t1, L->xn): every tout[*k] <= t1,
- * by the cubic Hermite interpolant of x and L->xn with the slopes f(x) (L->fx, the step's first
- * stage) and f(L->xn) (evaluated into L->r when an output time lies inside the step: *have_f1);
- * of third order, as the method, continuous across steps, and exactly L->xn at t1. traj NULL:
- * only *k advances. */
-static int ros_outputs(const double *tout, long nt, long *k, double t, double t1, const double *x,
-                       const double *p, layout *L, const int *head, const int *tail, double *traj,
-                       int *have_f1, long *stats) {
-    const double hs = t1 - t;
+/* an accepted Rosenbrock step that ends at the output time tout[*k] (the steps are shortened to
+ * end at every output time: a cubic Hermite interpolant between steps, from the end states and
+ * slopes, was tried and is not error-controlled on stiff networks, review 17): its row of traj */
+static void ros_output(long *k, const layout *L, double *traj) {
     long i;
-    int st;
-    *have_f1 = 0;
-    for (; *k < nt && tout[*k] <= t1; ++*k) {
-        double *row, th, h00, h10, h01, h11;
-        if (!traj) continue;
-        row = traj + *k * L->n;
-        if (tout[*k] == t1) {
-            for (i = 0; i < L->n; ++i) row[i] = L->xn[i];
-            continue;
-        }
-        if (!*have_f1) {
-            if ((st = rhs(L->xn, p, L->r, L, head, tail))) return st;
-            if (stats) stats[2]++;
-            *have_f1 = 1;
-        }
-        th = (tout[*k] - t) / hs;
-        h00 = (1.0 + 2.0 * th) * (1.0 - th) * (1.0 - th);
-        h10 = th * (1.0 - th) * (1.0 - th) * hs;
-        h01 = th * th * (3.0 - 2.0 * th);
-        h11 = th * th * (th - 1.0) * hs;
-        for (i = 0; i < L->n; ++i) row[i] = h00 * x[i] + h10 * L->fx[i] + h01 * L->xn[i] + h11 * L->r[i];
-        if (!finite_vec(row, L->n)) return FORMATION_24_NONFINITE;
-    }
-    return FORMATION_24_OK;
+    if (traj)
+        for (i = 0; i < L->n; ++i) traj[*k * L->n + i] = L->xn[i];
+    ++*k;
 }
 
 /* the first row of traj (x at tout[0]) and the first step: *h if positive, else 1e-4 (1 + span) */
@@ -1056,22 +1030,11 @@ static double ros_error(const double *x, const layout *L, double rtol, double at
     return sqrt(err / (double)L->n);
 }
 
-/* after an accepted step: f of the new state, if the dense output evaluated it (in L->r), becomes
- * the next step's first stage (L->fx and L->r swap buffers); returns whether it did */
-static int ros_next_f0(layout *L, int have_f1) {
-    if (have_f1) {
-        double *f = L->fx;
-        L->fx = L->r;
-        L->r = f;
-    }
-    return have_f1;
-}
-
 /* integrate x through the times tout with error control (RMS norm, weights atol + rtol |x|);
  * see the header. */
 int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head, const int *tail,
                               const int *node_type, const int *edge_type, const double *tout, long nt,
-                              int land, double rtol, double atol, double *x, const double *p, double *traj,
+                              double rtol, double atol, double *x, const double *p, double *traj,
                               double *h, void *work, long *stats) {
     layout L;
     double t, tb, hh, hg_factored = -1.0;
@@ -1087,9 +1050,9 @@ int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head,
     tb = tout[nt - 1];
     hh = ros_start(tout, nt, x, L.n, traj, *h);
     while (t < tb) {
-        const double target = land ? tout[k] : tb; /* land: every output time is stepped to */
+        const double target = tout[k]; /* every output time is stepped to */
         double err, fac, hprop = hh;
-        int last = 0, have_f1 = 0;
+        int last = 0;
         if (t + 1.0001 * hh >= target) {
             hh = target - t;
             last = 1;
@@ -1110,9 +1073,9 @@ int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head,
         err = ros_error(x, &L, rtol, atol, st);
         if (err <= 1.0) {
             const double t1 = last ? target : t + hh;
-            if ((st = ros_outputs(tout, nt, &k, t, t1, x, p, &L, head, tail, traj, &have_f1, stats))) return st;
+            if (last) ros_output(&k, &L, traj);
             for (i = 0; i < L.n; ++i) x[i] = L.xn[i];
-            have_f0 = ros_next_f0(&L, have_f1);
+            have_f0 = 0;
             t = t1;
             if (stats) stats[0]++;
             since_w++;
@@ -1557,7 +1520,7 @@ static int ros_exact_step(const ros_coeffs *R, double h, const double *x, const 
 
 int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, const int *tail,
                            const int *node_type, const int *edge_type, const formation_24_block_plan *plan,
-                           const double *tout, long nt, int land, double rtol, double atol, long jac_reuse,
+                           const double *tout, long nt, double rtol, double atol, long jac_reuse,
                            double *x, const double *p, double *traj, double *h, void *work, double *jac,
                            double *lu, int *piv, long *stats) {
     layout L;
@@ -1579,9 +1542,9 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
     tb = tout[nt - 1];
     hh = ros_start(tout, nt, x, L.n, traj, *h);
     while (t < tb) {
-        const double target = land ? tout[k] : tb; /* land: every output time is stepped to */
+        const double target = tout[k]; /* every output time is stepped to */
         double err, fac, hprop = hh;
-        int last = 0, have_f1 = 0;
+        int last = 0;
         if (t + 1.0001 * hh >= target) {
             hh = target - t;
             last = 1;
@@ -1603,9 +1566,9 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
         err = ros_error(x, &L, rtol, atol, st);
         if (err <= 1.0) {
             const double t1 = last ? target : t + hh;
-            if ((st = ros_outputs(tout, nt, &k, t, t1, x, p, &L, head, tail, traj, &have_f1, stats))) return st;
+            if (last) ros_output(&k, &L, traj);
             for (i = 0; i < L.n; ++i) x[i] = L.xn[i];
-            have_f0 = ros_next_f0(&L, have_f1);
+            have_f0 = 0;
             t = t1;
             if (stats) stats[0]++;
             since_j++;

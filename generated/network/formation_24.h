@@ -74,18 +74,16 @@ int formation_24_simulate(long n_nodes, long n_edges, const int *head, const int
 
 /* adaptive ROS34PW2 (Rosenbrock-W, order 3(2), L-stable; W the block-diagonal Jacobian) through
  * the nt times tout: x the state at tout[0] in, at tout[nt - 1] out; traj (may be NULL) nt rows.
- * land = 0: the steps are shortened to end at tout[nt - 1] only, an output time a step passes
- * is interpolated (cubic Hermite in the step's end states and slopes: third order, as the
- * method, so a fine output grid costs no extra steps; but not error-controlled: the end slopes
- * carry the stiff rows' end-state errors times their rate, and interpolated states of a stiff
- * damper were 1,000 times outside atol + rtol |x|, so phsym's binding passes land = 1); land = 1:
- * every output time is stepped to. *h: initial step in (<= 0: automatic), last accepted step out; stats (may be NULL), 4
- * counters increased: accepted steps, rejected steps, RHS evaluations, Jacobian evaluations.
+ * The steps are shortened to end at every output time (no interpolation: a cubic Hermite
+ * interpolant from the step's end states and slopes is not error-controlled, the end slopes of
+ * a stiff damper's rows carry their end states' errors times its rate; review 17). *h: initial
+ * step in (<= 0: automatic), last accepted step out; stats (may be NULL), 4 counters
+ * increased: accepted steps, rejected steps, RHS evaluations, Jacobian evaluations.
  * Returns FORMATION_24_NEWTON_FAILED when the step size collapses; on failure x holds the last
- * accepted state and traj the rows of the output times passed before it (the rest untouched). */
+ * accepted state and traj the rows of the output times reached before it (the rest untouched). */
 int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head, const int *tail,
                               const int *node_type, const int *edge_type, const double *tout, long nt,
-                              int land, double rtol, double atol, double *x, const double *p, double *traj,
+                              double rtol, double atol, double *x, const double *p, double *traj,
                               double *h, void *work, long *stats);
 
 /* ---- exact structured Newton solves: (I - c df/dx) v = b by a block LU on a fixed pattern ----
@@ -143,7 +141,7 @@ void formation_24_block_solve(const formation_24_block_plan *plan, const double 
  * factorisations in stats[4]. */
 int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, const int *tail,
                            const int *node_type, const int *edge_type, const formation_24_block_plan *plan,
-                           const double *tout, long nt, int land, double rtol, double atol, long jac_reuse,
+                           const double *tout, long nt, double rtol, double atol, long jac_reuse,
                            double *x, const double *p, double *traj, double *h, void *work, double *jac,
                            double *lu, int *piv, long *stats);
 

@@ -116,7 +116,6 @@ def _bind(library: str, pre: str) -> tuple[ctypes.CDLL, dict]:
                 ctypes.c_void_p,
                 dp,
                 ctypes.c_long,
-                ctypes.c_int,
                 ctypes.c_double,
                 ctypes.c_double,
                 ctypes.c_long,
@@ -159,7 +158,6 @@ def _bind(library: str, pre: str) -> tuple[ctypes.CDLL, dict]:
                 *graph,
                 dp,
                 ctypes.c_long,
-                ctypes.c_int,
                 ctypes.c_double,
                 ctypes.c_double,
                 dp,
@@ -377,7 +375,6 @@ class CNetwork:
             *self._g(),
             self._p(tt),
             tt.size,
-            1,  # land: step to every output time (see the docstring)
             float(rtol),
             float(atol),
             self._p(x),
@@ -527,7 +524,6 @@ class CNetwork:
             ctypes.byref(self._cplan),
             self._p(tt),
             tt.size,
-            1,  # land: step to every output time (see the docstring)
             float(rtol),
             float(atol),
             int(jac_reuse),
