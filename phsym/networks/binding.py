@@ -363,7 +363,7 @@ class CNetwork:
         W = the block-diagonal Jacobian) through the times ``t``, stepping to each of them (no
         dense output: the cubic Hermite interpolant's end slopes f(x) carry the stiff
         components' end-state errors times their rate, and with the W of this method that put
-        interpolated states of a stiff damper (c / m = 2e4) 1,000 times outside atol + rtol |x|,
+        interpolated states of a stiff damper (c / m = 2e4) 1,000 times outside ``atol + rtol |x|``,
         review 17). Returns (states at ``t``, status, stats dict: steps, rejected, rhs,
         jacobians); on failure the states up to the last output time reached."""
         tt = _times(t)
@@ -498,7 +498,7 @@ class CNetwork:
         times ``t``; the Jacobian is kept for ``jac_reuse`` accepted steps and the factors
         while the step is unchanged; it steps to each output time (as :meth:`integrate_adaptive`:
         the cubic Hermite interpolant between steps amplified the stiff rows' end-state errors by
-        h times their rate, 300 times atol + rtol |x| on a nonlinear chain with c / m = 2e3 where
+        h times their rate, 300 times ``atol + rtol |x|`` on a nonlinear chain with c / m = 2e3 where
         stepping gave 1.6, review 17). ``fixed=True``: no error control, one step
         per interval of the uniform grid ``t`` (for order tests). Returns (states at ``t``,
         status, stats dict: steps, rejected, rhs, jacobians, factorisations); on failure the
