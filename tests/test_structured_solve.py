@@ -164,6 +164,14 @@ def test_adaptive_c_integrators_interpolate_a_fine_output_grid(name, cache):
     assert errs[1] < errs[0] / 30, errs
 
 
+def _scaled_error(run, t, x0, p, want, rtol: float, atol: float) -> float:
+    """The largest error of ``run(t, x0, p, rtol, atol)`` against ``want`` in units of
+    atol + rtol |x| (the run must succeed)."""
+    tr, st, _ = run(t, x0, p, rtol, atol)
+    assert st == 0
+    return float((np.abs(tr - want) / (atol + rtol * np.abs(want))).max())
+
+
 def test_c_rosenbrock_meets_its_tolerance_between_steps_on_a_stiff_damper(cache):
     """The chain of :func:`_chain` with c / m = 2e4, 201 output times: every state within
     atol + rtol |x| of the closed form expm(A t) x0 (stepping to each output time: 1.5e-4 of
@@ -176,11 +184,8 @@ def test_c_rosenbrock_meets_its_tolerance_between_steps_on_a_stiff_damper(cache)
     lib = ph.load_network(net, cache_dir=cache)
     t = np.linspace(0.0, 2.0, 201)
     want = np.array([_exact(lib, x0, p, tk) for tk in t])
-    rtol, atol = 1e-8, 1e-11
-    tr, st, _ = lib.integrate_adaptive(t, x0, p, rtol, atol)
-    assert st == 0
-    scaled = np.abs(tr - want) / (atol + rtol * np.abs(want))
-    assert scaled.max() < 1.0, scaled.max()
+    scaled = _scaled_error(lib.integrate_adaptive, t, x0, p, want, 1e-8, 1e-11)
+    assert scaled < 1.0, scaled
 
 
 def test_c_rosenbrock_exact_meets_its_tolerance_between_steps_on_a_stiff_nonlinear_ring(cache):
@@ -206,11 +211,8 @@ def test_c_rosenbrock_exact_meets_its_tolerance_between_steps_on_a_stiff_nonline
         lambda _, x: lib.rhs(x, pv), (0.0, 3.0), x0, method="Radau", t_eval=t, rtol=1e-12, atol=1e-14,
         jac=lambda _, x: lib.jacobian(x, pv).toarray(),
     ).y.T  # fmt: skip
-    rtol, atol = 1e-5, 1e-8
-    tr, st, _ = lib.integrate_exact(t, x0, pv, rtol, atol)
-    assert st == 0
-    scaled = np.abs(tr - ref) / (atol + rtol * np.abs(ref))
-    assert scaled.max() < 10.0, scaled.max()
+    scaled = _scaled_error(lib.integrate_exact, t, x0, pv, ref, 1e-5, 1e-8)
+    assert scaled < 10.0, scaled
 
 
 def test_c_bdf_on_the_triangle_matches_cvodes(cache):
