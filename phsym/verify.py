@@ -740,7 +740,7 @@ def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
                 # the continuous functions with real singular points: log(Max(q, 0) + 2 Max(-q, 0))
                 # - log(Abs(q)) jumps; their zeros as in the matching check (_POLES)
                 denominators.update(_POLES[type(node)](node.args[0]))
-        elif isinstance(node, (sp.Derivative, sp.Integral, sp.Subs, sp.Sum, sp.Product, sp.Limit)):
+        elif isinstance(node, (sp.Derivative, sp.Subs, *_UNEVALUATED)):
             doubts.add(f"{type(node).__name__} is not evaluated")
         elif isinstance(node, sp.Pow):
             if node.base.free_symbols & xs and node.exp.is_nonnegative is not True:
@@ -1269,25 +1269,22 @@ def _partial_functions(raw: sp.Expr) -> tuple[sp.Expr, ...]:
     product or limit of the symbols (:data:`_UNEVALUATED`)."""
     found: list[sp.Expr] = []
     for a in sp.preorder_traversal(raw):
-        if isinstance(a, _UNEVALUATED) and a.free_symbols and a not in found:
-            found.append(a)  # Integral(1/s, (s, x, 1)) = -log(x): no value at x <= 0
+        if not a.free_symbols or a in found:
             continue
-        if isinstance(a, (sp.Max, sp.Min)) and a.free_symbols and a not in found:
-            # no sympy Function; no value where an argument is not real (Max(0, sqrt(q)) at q = -1)
-            if any(b.is_extended_real is not True for b in a.args):
-                found.append(a)
-            continue
-        if not isinstance(a, sp.Function) or not a.free_symbols or a in found:
-            continue
-        if isinstance(a, sp.Piecewise):
-            if a.args[-1].cond is not sp.true:
-                found.append(a)
-        elif isinstance(a, (sp.atan, sp.acot, sp.Heaviside)):
-            # atan, acot: poles at +-i (atan(i q) at q = 1); Heaviside: no value off the real
-            # line (Heaviside(sqrt(q)) at q = -1)
-            if a.args[0].is_extended_real is not True:
-                found.append(a)
-        elif not isinstance(a, _DEFINED_ON_REALS) and type(a) not in _POLES:
+        if isinstance(a, _UNEVALUATED):
+            partial = True  # Integral(1/s, (s, x, 1)) = -log(x): no value at x <= 0
+        elif isinstance(a, (sp.Max, sp.Min, sp.atan, sp.acot, sp.Heaviside)):
+            # no value where an argument is not real (Max(0, sqrt(q)) and Heaviside(sqrt(q)) at
+            # q = -1); atan, acot: poles at +-i (atan(i q) at q = 1). Max and Min are no sympy
+            # Functions.
+            args = a.args if isinstance(a, (sp.Max, sp.Min)) else a.args[:1]  # not Heaviside's H0
+            partial = any(b.is_extended_real is not True for b in args)
+        elif isinstance(a, sp.Piecewise):
+            partial = a.args[-1].cond is not sp.true
+        else:
+            defined = isinstance(a, _DEFINED_ON_REALS) or type(a) in _POLES  # _POLES: as denominators
+            partial = isinstance(a, sp.Function) and not defined
+        if partial:
             found.append(a)
     return tuple(sorted(found, key=sp.default_sort_key))
 
