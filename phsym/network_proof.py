@@ -302,14 +302,14 @@ def _network_bound(net: Network, items: Sequence[_TypeBound], samples: int) -> C
     where: list[str] = []
     order = sorted(items, key=lambda it: it[5].status is not Status.REFUTED)  # refuted types first
     for label, name, H, xs, count, r in order:
-        free = [x for x in _sym.sort_symbols(H.free_symbols | set(xs)) if x not in values]
-        candidates: list[dict[sp.Symbol, float]] = []
         if r.status is Status.REFUTED and r.counterexample is not None:
-            candidates.append({k: v for k, v in r.counterexample.items() if k not in values})
+            candidates = [{k: v for k, v in r.counterexample.items() if k not in values}]
         else:
+            free = [x for x in _sym.sort_symbols(H.free_symbols | set(xs)) if x not in values]
             sampler = _sym.Sampler(free)
             drawn = [sampler.point(sampler.sample(rng)) for _ in range(max(1, samples))]
-            candidates.extend([{**d, **{x: 0.0 for x in xs if x in d}} for d in drawn[:1]] + drawn)
+            origin = {**drawn[0], **{x: 0.0 for x in xs if x in drawn[0]}}  # the states at 0
+            candidates = [origin, *drawn]
         best = None
         for c in candidates:
             pt = {**values, **c}
