@@ -990,8 +990,8 @@ static int ros_fixed(double dt, double *x, const double *p, layout *L, const int
     return FORMATION_24_OK;
 }
 
-/* output times strictly increasing */
-static int ros_times(const double *tout, long nt) {
+/* output times strictly increasing (the adaptive integrators' tout) */
+static int increasing(const double *tout, long nt) {
     long k;
     for (k = 1; k < nt; ++k)
         if (!(tout[k] > tout[k - 1])) return 0;
@@ -1043,7 +1043,7 @@ int formation_24_integrate_adaptive(long n_nodes, long n_edges, const int *head,
     if (!check_graph(n_nodes, n_edges, head, tail, node_type, edge_type) || work == NULL || x == NULL ||
         h == NULL || tout == NULL || nt < 1)
         return FORMATION_24_BAD_ARGUMENT;
-    if (!(rtol > 0.0) || !(atol > 0.0) || !ros_times(tout, nt)) return FORMATION_24_BAD_ARGUMENT;
+    if (!(rtol > 0.0) || !(atol > 0.0) || !increasing(tout, nt)) return FORMATION_24_BAD_ARGUMENT;
     carve(n_nodes, n_edges, node_type, edge_type, work, &L);
     if (!finite_vec(x, L.n)) return FORMATION_24_BAD_ARGUMENT;
     t = tout[0];
@@ -1532,7 +1532,7 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
         h == NULL || plan == NULL || jac == NULL || lu == NULL || piv == NULL || jac_reuse < 1 ||
         tout == NULL || nt < 1)
         return FORMATION_24_BAD_ARGUMENT;
-    if (!(rtol > 0.0) || !(atol > 0.0) || !ros_times(tout, nt)) return FORMATION_24_BAD_ARGUMENT;
+    if (!(rtol > 0.0) || !(atol > 0.0) || !increasing(tout, nt)) return FORMATION_24_BAD_ARGUMENT;
     carve(n_nodes, n_edges, node_type, edge_type, work, &L);
     if (!plan_fits(plan, &L, formation_24_jac_nnz(n_nodes, n_edges, head, tail, node_type, edge_type), piv) ||
         !finite_vec(x, L.n))
@@ -1845,9 +1845,7 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
     if (!check_graph(n_nodes, n_edges, head, tail, node_type, edge_type) || work == NULL || x == NULL ||
         plan == NULL || tout == NULL || nt < 1 || bdf == NULL || jac == NULL || lu == NULL || piv == NULL)
         return FORMATION_24_BAD_ARGUMENT;
-    if (!(rtol > 0.0) || !(atol > 0.0)) return FORMATION_24_BAD_ARGUMENT;
-    for (k = 1; k < nt; ++k)
-        if (!(tout[k] > tout[k - 1])) return FORMATION_24_BAD_ARGUMENT;
+    if (!(rtol > 0.0) || !(atol > 0.0) || !increasing(tout, nt)) return FORMATION_24_BAD_ARGUMENT;
     carve(n_nodes, n_edges, node_type, edge_type, work, &L);
     n = L.n;
     if (!plan_fits(plan, &L, formation_24_jac_nnz(n_nodes, n_edges, head, tail, node_type, edge_type), piv) ||
