@@ -112,6 +112,45 @@ def domain_violation(s: sp.Symbol, v: float) -> str | None:
     return _fact_violated(s, v) if _exotic(s) else None
 
 
+_SIGN_TEXT: Mapping[str, str] = {
+    "zero": "= 0",
+    "positive": "> 0",
+    "nonnegative": ">= 0",
+    "negative": "< 0",
+    "nonpositive": "<= 0",
+    "nonzero": "!= 0",
+}
+
+
+def declared_domain(symbols: Iterable[sp.Symbol]) -> tuple[str, ...]:
+    """The domain the symbols' assumptions declare, one entry per symbol that narrows the reals
+    (sorted by name): its strongest sign and integrality and the facts of
+    :data:`_EXOTIC_FACTS` declared on it, as ``"m > 0"``, ``"n >= 0, integer"``,
+    ``"k prime"``. Proofs use these assumptions, so a claim holds on this domain only.
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> declared_domain([sp.Symbol("q", real=True), sp.Symbol("m", positive=True),
+    ...                  sp.Symbol("n", integer=True, nonnegative=True)])
+    ('m > 0', 'n >= 0, integer')
+    """
+    out = []
+    for s in sort_symbols(set(symbols)):
+        strongest = dict(_declared(s)[1])
+        sign = next((_SIGN_TEXT[f] for f in _SIGN_TEXT if f in strongest), None)
+        kinds = [f for f, _ in WHOLE_TESTS if f in strongest]
+        declared = getattr(s, "_assumptions_orig", s.assumptions0)  # as declared, not what follows
+        kinds += [f if declared[f] else f"not {f}" for f in _EXOTIC_FACTS if declared.get(f) is not None]
+        if sign is None and not kinds:
+            continue
+        if sign is None:
+            out.append(f"{s.name} {', '.join(kinds)}")
+        else:
+            out.append(", ".join([f"{s.name} {sign}", *kinds]))
+    return tuple(out)
+
+
 _EXOTIC_FACTS = ("prime", "composite", "rational", "irrational", "algebraic", "transcendental", "noninteger")
 """Assumptions the sign and integrality tables do not cover; a value is checked against them
 by sympy's facts of its exact binary value (:func:`admits`): ``4`` is not ``prime``."""

@@ -126,6 +126,7 @@ def result_json(res: VerificationResult) -> dict:
         "claim": res.claim,
         "status": res.status.value,
         "dHdt": None if res.dHdt is None else str(res.dHdt),
+        "domain": list(res.domain),
         "checks": [
             {
                 "claim": c.claim,

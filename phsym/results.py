@@ -176,6 +176,10 @@ class VerificationResult:
         The individual checks.
     dHdt : sympy.Expr or None
         dH/dt along the dynamics (port inputs as symbols), where it applies.
+    domain : tuple of str
+        The domain the symbols' sympy assumptions declare (``("m > 0", "q > 0")``; empty when
+        every symbol is a plain real): the proofs use these assumptions, so a PROVED claim is
+        proved there, and a counterexample lies there. Printed under the headline.
     """
 
     subject: str
@@ -183,6 +187,7 @@ class VerificationResult:
     status: Status
     checks: tuple[CheckResult, ...]
     dHdt: sp.Expr | None = None
+    domain: tuple[str, ...] = ()
 
     @property
     def certificate(self) -> Certificate | None:
@@ -242,6 +247,9 @@ class VerificationResult:
             by = [c.claim for c in self.checks if c.status is self.status]
             head += f" (by {'; '.join(by)}; the check {self.claim!r} itself is {own.status.value.upper()})"
         lines = [head]
+        if self.domain:
+            # the claims hold on it (review 15: "q > 0" made R >= 0, and nothing said so)
+            lines.append(f"  on the declared domain: {'; '.join(self.domain)} (the symbols' assumptions)")
         lines.extend("  " + c.summary() for c in self.checks)
         return "\n".join(lines)
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import contextlib
 import functools
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -841,13 +841,15 @@ def verify(
     from .vector_field import VectorField
 
     if isinstance(system, Network):
-        return verify_network(
+        res = verify_network(
             system, require_lower_bound=require_lower_bound, samples=samples, time_limit=time_limit
         )
+        return replace(res, domain=_template_domain(system.template))
     if isinstance(system, NetworkTemplate):
-        return verify_template(
+        res = verify_template(
             system, require_lower_bound=require_lower_bound, samples=samples, time_limit=time_limit
         )
+        return replace(res, domain=_template_domain(system))
     if isinstance(system, VectorField):
         return _verify_vector_field(system, require_lower_bound, samples, time_limit)
     if not isinstance(system, PHSystem):
@@ -930,7 +932,15 @@ def verify(
         status=Status.combine([c.status for c in checks]),
         checks=tuple(checks),
         dHdt=dHdt,
+        domain=_sym.declared_domain((*system.states, *system.params)),
     )
+
+
+def _template_domain(template: Any) -> tuple[str, ...]:
+    """The declared domain of a network template's parameters and element states (a state's
+    entry holds for that state of every node or edge of its type)."""
+    kernels = (*template.node_kernels, *template.edge_kernels)
+    return _sym.declared_domain((*template.params, *(s for k in kernels for s in k.states)))
 
 
 def _verify_vector_field(
@@ -955,6 +965,7 @@ def _verify_vector_field(
         status=Status.combine([c.status for c in checks]),
         checks=tuple(checks),
         dHdt=res.dHdt,
+        domain=res.domain,
     )
 
 
@@ -1073,6 +1084,7 @@ def verify_dynamics(
                 Status.PROVED,
                 (CheckResult(claim + where, Status.PROVED, certificate=cert),),
                 dHdt,
+                _sym.declared_domain(allowed),
             )
     try:
         with deadline.bounded("expand"):
@@ -1103,7 +1115,12 @@ def verify_dynamics(
                 r = CheckResult(claim, Status.PROVED, certificate=cert)
     checks.extend((_needs_continuous_H(_needs_real(r, real), H, states), *_listed(real)))
     return VerificationResult(
-        "vector field", claim, Status.combine([c.status for c in checks]), tuple(checks), dHdt
+        "vector field",
+        claim,
+        Status.combine([c.status for c in checks]),
+        tuple(checks),
+        dHdt,
+        _sym.declared_domain(allowed),
     )
 
 
@@ -1213,6 +1230,12 @@ def verify_match(
         claim="f = (J - R) grad H + g u" + (" where f is defined" if where else ""),
         status=Status.combine([c.status for c in checks]),
         checks=tuple(checks),
+        domain=_sym.declared_domain(
+            _sym.free_symbols([system.hamiltonian, system.J, system.R, *res])
+            | set(system.states)
+            | set(system.params)
+            | set(extra_params)
+        ),
     )
 
 

@@ -137,7 +137,8 @@ def test_latex_and_summary():
     res = ph.verify(msd)
     s = str(res)
     assert s.splitlines()[0] == "mass_spring_damper: dH/dt <= y^T u -- PROVED"
-    assert len(s.splitlines()) == 5
+    assert s.splitlines()[1] == "  on the declared domain: c > 0; k > 0; m > 0 (the symbols' assumptions)"
+    assert len(s.splitlines()) == 6  # the headline, the domain, four checks
     assert repr(msd) == "PHSystem('mass_spring_damper', n=2, ports=[force:1], params=3)"
 
 

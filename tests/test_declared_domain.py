@@ -1,0 +1,98 @@
+"""A verdict names the domain its symbols' assumptions declare (review 15: ``R = diag(0, q)``
+with ``q`` declared positive was PROVED ``R >= 0`` and nothing under the headline said it holds
+for ``q > 0`` only; with ``q`` a plain real the same ``R`` is refuted at ``q < 0``)."""
+
+from __future__ import annotations
+
+import json
+
+import networkx as nx
+import sympy as sp
+
+import phsym as ph
+from phsym import _sym
+from phsym.cli import result_json
+
+p = sp.Symbol("p", real=True)
+m = sp.Symbol("m", positive=True)
+
+
+def _system(q: sp.Symbol) -> ph.PHSystem:
+    return ph.PHSystem(
+        "s", (q, p), q**2 / 2 + p**2 / (2 * m), J=[[0, 1], [-1, 0]], R=[[0, 0], [0, q]], params=(m,)
+    )
+
+
+def test_each_assumption_is_named_and_a_plain_real_is_not():
+    syms = [
+        sp.Symbol("a", real=True),
+        sp.Symbol("b", positive=True),
+        sp.Symbol("c", nonnegative=True, integer=True),
+        sp.Symbol("d", negative=True),
+        sp.Symbol("e", nonpositive=True),
+        sp.Symbol("f", nonzero=True, real=True),
+        sp.Symbol("g", prime=True),
+        sp.Symbol("h", odd=True),
+        sp.Symbol("i", real=True, rational=False),
+        sp.Symbol("j", integer=True),
+    ]
+    assert _sym.declared_domain(syms) == (
+        "b > 0",
+        "c >= 0, integer",
+        "d < 0",
+        "e <= 0",
+        "f != 0",
+        "g > 0, integer, prime",  # prime implies positive and integer (sympy's facts)
+        "h != 0, odd",
+        "i != 0, not rational",  # a real that is not rational is not 0
+        "j integer",
+    )
+
+
+def test_a_proof_that_rests_on_a_declared_sign_says_so():
+    res = ph.verify(_system(sp.Symbol("q", positive=True)))
+    assert res.status is ph.Status.PROVED
+    assert res.domain == ("m > 0", "q > 0")
+    assert str(res).splitlines()[1] == "  on the declared domain: m > 0; q > 0 (the symbols' assumptions)"
+    # the same R with q a plain real is refuted (q < 0): the domain is what made it PROVED
+    plain = ph.verify(_system(sp.Symbol("q", real=True)))
+    assert plain.check("R >= 0").status is ph.Status.REFUTED
+    assert plain.counterexample[sp.Symbol("q", real=True)] < 0
+    assert plain.domain == ("m > 0",)
+
+
+def test_no_line_when_every_symbol_is_a_plain_real():
+    q = sp.Symbol("q", real=True)
+    res = ph.verify(ph.PHSystem("free", (q, p), (q**2 + p**2) / 2, J=[[0, 1], [-1, 0]]))
+    assert res.domain == ()
+    assert "declared domain" not in str(res)
+
+
+def test_verify_dynamics_and_verify_match_name_it_too():
+    q = sp.Symbol("q", positive=True)
+    c = sp.Symbol("c", nonnegative=True)
+    f = [p / m, -q - c * p / m]
+    dyn = ph.verify_dynamics(f, (q, p), q**2 / 2 + p**2 / (2 * m), (m, c))
+    assert dyn.status is ph.Status.PROVED and dyn.domain == ("c >= 0", "m > 0", "q > 0")
+    form = ph.PHSystem(
+        "f", (q, p), q**2 / 2 + p**2 / (2 * m), J=[[0, 1], [-1, 0]], R=[[0, 0], [0, c]], params=(m, c)
+    )
+    match = ph.verify_match(f, form)
+    assert match.status is ph.Status.PROVED and match.domain == ("c >= 0", "m > 0", "q > 0")
+    assert json.loads(json.dumps(result_json(match)))["domain"] == ["c >= 0", "m > 0", "q > 0"]
+
+
+def test_a_network_names_its_types_parameters_and_states():
+    q, z = sp.Symbol("q", real=True), sp.Symbol("z", real=True)
+    k = sp.Symbol("k", positive=True)
+    agent = ph.PHSystem(
+        "a", (q, p), p**2 / (2 * m) + q**2 / 2, J=[[0, 1], [-1, 0]], R=[[0, 0], [0, 1]],
+        ports={"f": [[0], [1]]}, params=(m,),
+    )  # fmt: skip
+    spring = ph.PHSystem("s", (z,), k * z**2 / 2, J=[[0]], ports={"in": [[1]]}, params=(k,))
+    net = ph.network(list(nx.cycle_graph(4).edges()), agent, spring, "f", "in")
+    res = ph.verify(net)
+    assert res.status is ph.Status.PROVED
+    assert res.domain == ("k > 0", "m > 0")
+    assert "on the declared domain: k > 0; m > 0" in str(res)
+    assert ph.verify(net.template).domain == ("k > 0", "m > 0")
