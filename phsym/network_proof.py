@@ -262,12 +262,20 @@ def _verify_from_types(
             )
         else:
             label, s, b = next(x for x in bounds if x[2].status is st)
+            # "every graph": a graph where this type's copies outweigh the rest (a node type: one
+            # node of it and no edges; an edge type: its copies grow with the square of the nodes)
+            witness = (
+                "; a graph of one such node and no edges has this H"
+                if label == "node"
+                else "; a graph with enough such edges (the complete graph on n nodes has n (n - 1) / 2 "
+                "edges, its nodes' H grows with n only) has H < 0"
+            )
             checks.append(
                 CheckResult(
                     "H >= 0",
                     st,
                     counterexample=b.counterexample,
-                    reason=f"{label} type {s.name!r}: {b.reason}",
+                    reason=f"{label} type {s.name!r}: {b.reason}{witness}",
                     evidence=dict(b.evidence),
                 )
                 if st is Status.REFUTED

@@ -92,3 +92,21 @@ def test_hand_written_kernels_are_bounded_by_the_sum_too():
         if expected is ph.Status.REFUTED:
             vals = {s: sp.Rational(v) for s, v in bound.counterexample.items()}
             assert (4 * node.hamiltonian + 4 * spr.hamiltonian).subs(vals) < 0
+
+
+def test_every_graph_is_refuted_with_the_graph_that_witnesses_it():
+    # "for every graph": nodes with H >= -1 make the one-node graph (no edges, which ph.Graph
+    # takes) a witness; springs with H >= -1/2 and nodes with H >= 0 make a graph with many edges
+    # one (the complete graph on n nodes: n (n - 1) / 2 (-1/2) < 0 for n >= 2)
+    res = ph.verify(_ring(5).template, require_lower_bound=True).check("H >= 0")
+    assert res.status is ph.Status.REFUTED
+    assert "a graph of one such node and no edges" in res.reason
+    src = ph.network_proof._source_of(_ring(5).template)
+    agent = src.nodes[0][1]
+    vals = {s: sp.Rational(v) for s, v in res.counterexample.items()}
+    assert agent.hamiltonian.subs(vals) < 0  # the one node's H is the network's
+    edge = ph.verify(_ring(-sp.Rational(1, 2), low=0).template, require_lower_bound=True).check("H >= 0")
+    assert edge.status is ph.Status.REFUTED
+    assert "the complete graph on n nodes" in edge.reason
+    K = _ring(-sp.Rational(1, 2), low=0).template.on(ph.Graph.from_networkx(nx.complete_graph(5)))
+    assert ph.verify(K, require_lower_bound=True).check("H >= 0").status is ph.Status.REFUTED
