@@ -37,6 +37,10 @@ WHOLE_TESTS: tuple[tuple[str, Any], ...] = (
 )
 
 
+_EXOTIC_FACTS = ("prime", "composite", "rational", "irrational", "algebraic", "transcendental", "noninteger")
+"""Assumptions the sign and integrality tables do not cover; a value is checked against them
+by sympy's facts of its exact binary value (:func:`admits`): ``4`` is not ``prime``."""
+
 #: The same tests for generated C (a condition on the double ``v`` that holds when the value
 #: satisfies the assumption), in the order of :data:`SIGN_TESTS` and :data:`WHOLE_TESTS`.
 _C_TESTS: Mapping[str, str] = {
@@ -50,31 +54,74 @@ _C_TESTS: Mapping[str, str] = {
     "odd": "phsym_whole(v) && !phsym_whole(v / 2.0)",
     "integer": "phsym_whole(v)",
 }
+#: Whether the exact binary value of the finite double ``v`` has each fact of
+#: :data:`_EXOTIC_FACTS`, in C (sympy's facts of ``Rational(v)``, as :func:`_lacked_fact` asks:
+#: every double is rational and algebraic, none is irrational or transcendental).
+_C_HAS: Mapping[str, str] = {
+    "prime": "phsym_prime(v)",
+    "composite": "(phsym_whole(v) && v > 1.0 && !phsym_prime(v))",
+    "rational": "1",
+    "irrational": "0",
+    "algebraic": "1",
+    "transcendental": "0",
+    "noninteger": "!phsym_whole(v)",
+}
+#: The C tests of the facts of :data:`_EXOTIC_FACTS` declared true (``"prime"``), then of those
+#: declared false (``"not prime"``): the order of :func:`_lacked_fact`, so that the C names the
+#: assumption Python names.
+_C_FACT_TESTS: tuple[tuple[str, str], ...] = (
+    *((f, _C_HAS[f]) for f in _EXOTIC_FACTS),
+    *((f"not {f}", f"!{_C_HAS[f]}") for f in _EXOTIC_FACTS),
+)
 #: Each assumption's bit in the masks the generated C checks (:func:`assumption_bits`).
 ASSUMPTION_BITS: tuple[tuple[str, int], ...] = tuple(
-    (flag, 1 << i) for i, (flag, _) in enumerate((*SIGN_TESTS, *WHOLE_TESTS))
+    (flag, 1 << i)
+    for i, flag in enumerate((*(f for f, _ in (*SIGN_TESTS, *WHOLE_TESTS)), *(f for f, _ in _C_FACT_TESTS)))
 )
 
 
 def assumption_bits(s: sp.Symbol) -> int:
     """The mask of the assumptions declared on ``s`` that values are checked against
-    (:data:`ASSUMPTION_BITS`; 0 for a plain real), for the generated C's tables."""
-    return sum(bit for flag, bit in ASSUMPTION_BITS if getattr(s, f"is_{flag}", None) is True)
+    (:data:`ASSUMPTION_BITS`; 0 for a plain real), for the generated C's tables: the sign and
+    integrality of the tables, and sympy's facts of :data:`_EXOTIC_FACTS` (``prime``, and
+    ``not prime`` for a symbol declared ``prime=False``)."""
+    facts = s.assumptions0
+    have = {f for f, _ in (*SIGN_TESTS, *WHOLE_TESTS) if getattr(s, f"is_{f}", None) is True}
+    have |= {f if facts[f] else f"not {f}" for f in _EXOTIC_FACTS if facts.get(f) is not None}
+    return sum(bit for flag, bit in ASSUMPTION_BITS if flag in have)
 
 
 def c_domain_check() -> str:
     """C99 of ``phsym_violated(v, a)``: the first assumption of the mask ``a``
     (:func:`assumption_bits`) that the value ``v`` violates, ``"finite"`` for a NaN or an
-    infinity, or NULL; the tests of the tables of :func:`domain_violation`, in its order (not its
-    sympy facts of the exact value: ``prime``, ``composite``, ... are checked in Python only). One
-    text for every generated program that checks values (the example mains, the FMU)."""
-    tests = "".join(
-        f'    if ((a & {bit}) && !({_C_TESTS[flag]})) return "{flag}";\n' for flag, bit in ASSUMPTION_BITS
-    )
+    infinity, or NULL: the tests of :func:`domain_violation`, in its order (the sign and
+    integrality tables, then sympy's facts of the exact value, ``prime``, ``composite``, ..., in
+    :func:`_lacked_fact`'s order). One text for every generated program that checks values (the
+    example mains, the FMU)."""
+    tests, table = "", {**_C_TESTS, **dict(_C_FACT_TESTS)}
+    for flag, bit in ASSUMPTION_BITS:
+        test = table[flag]
+        if test in ("1", "!0"):  # every double has it
+            continue
+        if test in ("0", "!1"):  # no double has it (a value can only be refused)
+            tests += f'    if (a & {bit}) return "{flag}";\n'
+        else:
+            tests += f'    if ((a & {bit}) && !({test})) return "{flag}";\n'
+
     return (
         "/* v is a whole number (v finite; every double of magnitude >= 2^52 is one) */\n"
         "static int phsym_whole(double v) {\n"
         "    return v >= 4503599627370496.0 || v <= -4503599627370496.0 || v == (double)(long long)v;\n"
+        "}\n\n"
+        "/* v is a prime number (every double of magnitude >= 2^53 is even; below, trial division) */\n"
+        "static int phsym_prime(double v) {\n"
+        "    unsigned long long n, d;\n"
+        "    if (!phsym_whole(v) || v < 2.0 || v >= 9007199254740992.0) return 0;\n"
+        "    n = (unsigned long long)v;\n"
+        "    if (n % 2ULL == 0ULL) return n == 2ULL;\n"
+        "    for (d = 3ULL; d <= n / d; d += 2ULL)\n"
+        "        if (n % d == 0ULL) return 0;\n"
+        "    return 1;\n"
         "}\n\n"
         "/* the first assumption of the mask a (bits of phsym._sym.ASSUMPTION_BITS) that v violates,\n"
         ' * "finite" for a NaN or an infinity, or NULL (the tests of phsym._sym.domain_violation) */\n'
@@ -149,11 +196,6 @@ def declared_domain(symbols: Iterable[sp.Symbol]) -> tuple[str, ...]:
         else:
             out.append(", ".join([f"{s.name} {sign}", *kinds]))
     return tuple(out)
-
-
-_EXOTIC_FACTS = ("prime", "composite", "rational", "irrational", "algebraic", "transcendental", "noninteger")
-"""Assumptions the sign and integrality tables do not cover; a value is checked against them
-by sympy's facts of its exact binary value (:func:`admits`): ``4`` is not ``prime``."""
 
 
 @functools.lru_cache(maxsize=4096)

@@ -217,6 +217,27 @@ def test_fmu_refuses_a_non_integer_value_of_an_integer_parameter(tmp_path, cache
         assert f"parameter 'n' = {value:g}: expected a {what} value".encode() in b"".join(msgs)
 
 
+def test_fmu_refuses_four_for_a_prime_parameter(tmp_path, cache):
+    """A parameter declared prime takes 3 and 2^31 - 1 through the FMU and not 4 or 2^32 + 1 (641 *
+    6700417): the C checks sympy's facts of the value as ph.simulate does (it took any integer)."""
+    q = sp.Symbol("q", real=True)
+    n = sp.Symbol("n", prime=True)
+    coil = ph.PHSystem("coil", (q,), n * q**2 / 2, [[0]], R=[[1]], params=(n,), ports={"u": [[1]]})
+    fmu = ph.export_fmu(coil, tmp_path / "coil.fmu", params={"n": 3}, cache_dir=cache)
+    for good in (3.0, 2147483647.0):
+        assert fmpy.simulate_fmu(str(fmu.path), stop_time=0.01, start_values={"n": good}) is not None
+    for value in (4.0, 4294967297.0):
+        msgs = []
+        with pytest.raises(Exception, match="fmi2ExitInitializationMode failed"):
+            fmpy.simulate_fmu(
+                str(fmu.path),
+                stop_time=0.01,
+                start_values={"n": value},
+                logger=lambda *a, msgs=msgs: msgs.append(a[-1]),
+            )
+        assert f"parameter 'n' = {value:g}: expected a prime value".encode() in b"".join(msgs)
+
+
 def test_export_fmu_errors_name_the_offender(tmp_path):
     msd = mass_spring_damper()
     with pytest.raises(ph.ExportError, match=r"kind 'fmi3': expected one of \['cs', 'me'\]"):

@@ -63,6 +63,17 @@ static int phsym_whole(double v) {
     return v >= 4503599627370496.0 || v <= -4503599627370496.0 || v == (double)(long long)v;
 }
 
+/* v is a prime number (every double of magnitude >= 2^53 is even; below, trial division) */
+static int phsym_prime(double v) {
+    unsigned long long n, d;
+    if (!phsym_whole(v) || v < 2.0 || v >= 9007199254740992.0) return 0;
+    n = (unsigned long long)v;
+    if (n % 2ULL == 0ULL) return n == 2ULL;
+    for (d = 3ULL; d <= n / d; d += 2ULL)
+        if (n % d == 0ULL) return 0;
+    return 1;
+}
+
 /* the first assumption of the mask a (bits of phsym._sym.ASSUMPTION_BITS) that v violates,
  * "finite" for a NaN or an infinity, or NULL (the tests of phsym._sym.domain_violation) */
 static const char *phsym_violated(double v, int a) {
@@ -76,6 +87,16 @@ static const char *phsym_violated(double v, int a) {
     if ((a & 64) && !(phsym_whole(v / 2.0))) return "even";
     if ((a & 128) && !(phsym_whole(v) && !phsym_whole(v / 2.0))) return "odd";
     if ((a & 256) && !(phsym_whole(v))) return "integer";
+    if ((a & 512) && !(phsym_prime(v))) return "prime";
+    if ((a & 1024) && !((phsym_whole(v) && v > 1.0 && !phsym_prime(v)))) return "composite";
+    if (a & 4096) return "irrational";
+    if (a & 16384) return "transcendental";
+    if ((a & 32768) && !(!phsym_whole(v))) return "noninteger";
+    if ((a & 65536) && !(!phsym_prime(v))) return "not prime";
+    if ((a & 131072) && !(!(phsym_whole(v) && v > 1.0 && !phsym_prime(v)))) return "not composite";
+    if (a & 262144) return "not rational";
+    if (a & 1048576) return "not algebraic";
+    if ((a & 4194304) && !(!!phsym_whole(v))) return "not noninteger";
     return NULL;
 }
 
