@@ -197,6 +197,17 @@ def test_fmu_refuses_bad_parameters_at_initialisation(tmp_path, cache):
     assert b"parameter 'dt' = 0: expected a finite step size > 0" in b"".join(msgs)
 
 
+def _refused(fmu, name: str, value: float) -> bytes:
+    """The FMU's log when FMPy sets the parameter ``name`` to ``value``, which must fail its
+    initialisation."""
+    msgs: list[bytes] = []
+    with pytest.raises(Exception, match="fmi2ExitInitializationMode failed"):
+        fmpy.simulate_fmu(
+            str(fmu.path), stop_time=0.01, start_values={name: value}, logger=lambda *a: msgs.append(a[-1])
+        )
+    return b"".join(msgs)
+
+
 def test_fmu_refuses_a_non_integer_value_of_an_integer_parameter(tmp_path, cache):
     """A parameter declared integer (here the number of turns of a coil, scaling its energy)
     cannot be set to 0.5 through the FMU: the proofs were made for integer values."""
@@ -206,15 +217,7 @@ def test_fmu_refuses_a_non_integer_value_of_an_integer_parameter(tmp_path, cache
     fmu = ph.export_fmu(coil, tmp_path / "coil.fmu", params={"n": 3}, cache_dir=cache)
     assert fmpy.simulate_fmu(str(fmu.path), stop_time=0.01, start_values={"n": 2.0}) is not None
     for value, what in ((0.5, "integer"), (-2.0, "positive")):
-        msgs = []
-        with pytest.raises(Exception, match="fmi2ExitInitializationMode failed"):
-            fmpy.simulate_fmu(
-                str(fmu.path),
-                stop_time=0.01,
-                start_values={"n": value},
-                logger=lambda *a, msgs=msgs: msgs.append(a[-1]),
-            )
-        assert f"parameter 'n' = {value:g}: expected a {what} value".encode() in b"".join(msgs)
+        assert f"parameter 'n' = {value:g}: expected a {what} value".encode() in _refused(fmu, "n", value)
 
 
 def test_fmu_refuses_four_for_a_prime_parameter(tmp_path, cache):
@@ -227,15 +230,7 @@ def test_fmu_refuses_four_for_a_prime_parameter(tmp_path, cache):
     for good in (3.0, 2147483647.0):
         assert fmpy.simulate_fmu(str(fmu.path), stop_time=0.01, start_values={"n": good}) is not None
     for value in (4.0, 4294967297.0):
-        msgs = []
-        with pytest.raises(Exception, match="fmi2ExitInitializationMode failed"):
-            fmpy.simulate_fmu(
-                str(fmu.path),
-                stop_time=0.01,
-                start_values={"n": value},
-                logger=lambda *a, msgs=msgs: msgs.append(a[-1]),
-            )
-        assert f"parameter 'n' = {value:g}: expected a prime value".encode() in b"".join(msgs)
+        assert f"parameter 'n' = {value:g}: expected a prime value".encode() in _refused(fmu, "n", value)
 
 
 def test_export_fmu_errors_name_the_offender(tmp_path):
