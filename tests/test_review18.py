@@ -1,0 +1,71 @@
+"""Regression tests of review 18 (the information-pattern checker, the per-robot controller C and
+the nonholonomic reduction)."""
+
+import re
+
+import pytest
+import sympy as sp
+
+import phsym as ph
+
+# ---------------------------------------------------------------------------
+# information pattern: quantities that are not free symbols
+
+
+def _time_signals():
+    t, k = sp.symbols("t k", real=True)
+    x, v = sp.Function("x")(t), sp.Function("v")(t)
+    return t, k, x, v
+
+
+def test_a_velocity_given_as_a_function_of_time_is_found():
+    """``free_symbols`` of ``v(t)`` is ``{t}``: with a clock among the signals, a law using the
+    declared velocity ``v(t)`` was reported as having no violations."""
+    t, k, x, v = _time_signals()
+    viol = ph.information_violations({1: sp.Matrix([-k * x - v])}, {1: {x, t}}, {k}, velocities={v})
+    assert viol == ["law of agent 1 uses v(t) (a velocity), which it does not measure"]
+    with pytest.raises(ph.ModelError, match=r"uses v\(t\) \(a velocity\)"):
+        ph.check_information_pattern({1: sp.Matrix([-k * x - v])}, {1: {x, t}}, {k}, velocities={v})
+
+
+def test_the_derivative_of_a_measured_signal_is_not_measured():
+    """d/dt of a measured position is its velocity: ``Derivative(x(t), t)`` passed."""
+    t, k, x, _ = _time_signals()
+    viol = ph.information_violations({1: sp.Matrix([-k * x.diff(t)])}, {1: {x, t}}, {k})
+    assert len(viol) == 1 and "Derivative(x(t), t) (a derivative" in viol[0]
+    # the measured x(t) itself is fine, and does not make t a used signal
+    assert ph.information_violations({1: sp.Matrix([-k * x])}, {1: {x}}, {k}) == []
+
+
+@pytest.mark.parametrize(
+    "make, named",
+    [
+        (lambda q, t: sp.Function("f")(q), "f(q) (an undefined function)"),
+        (lambda q, t: sp.Function("v")(q), "v(q) (an undefined function)"),
+        (lambda q, t: sp.Derivative(q, t), "Derivative(q, t) (a derivative"),
+    ],
+)
+def test_undefined_functions_and_derivatives_are_refused_by_the_controller(make, named):
+    """An undefined function of measured signals hides what it reads; the controller was
+    built (and only the C printer failed, with sympy's 'Unsupported by _Printer: f')."""
+    q, t, k = sp.symbols("q t k", real=True)
+    with pytest.raises(ph.ModelError, match=re.escape(named)):
+        ph.Controller("c", (q, t), law=sp.Matrix([k * make(q, t)]), params=(k,))
+
+
+def test_a_namesake_with_other_assumptions_is_named_as_such():
+    """``Symbol('x')`` is not the measured ``Symbol('x', real=True)``: still a violation, but
+    the message no longer says the agent does not measure an 'x' it lists."""
+    x = sp.Symbol("x", real=True)
+    viol = ph.information_violations({1: sp.Matrix([sp.Symbol("x")])}, {1: {x}}, ())
+    assert viol == [
+        "law of agent 1 uses x (not the declared x: a symbol of that name with other assumptions), "
+        "which it does not measure"
+    ]
+
+
+def test_bound_variables_are_not_used_signals():
+    """What genuinely does not depend on a velocity stays allowed."""
+    q, v, k = sp.symbols("q v k", real=True)
+    laws = {1: sp.Matrix([sp.Integral(v, (v, 0, q)), sp.Lambda(v, v**2)(q), k * q])}
+    assert ph.information_violations(laws, {1: {q}}, {k}, velocities={v}) == []
