@@ -877,6 +877,10 @@ def _step_function(c, prefix, P, nums, method, dt) -> str:
         lines += ["    }"]
     lines.append("    {")
     lines += ["    " + ln for ln in load]
+    # a measurement or state the law and the update do not read: no unused local (the C is
+    # built with -Wall -Werror, and a robot need not use everything it measures)
+    used = set().union(*(e.free_symbols for e in law + nxt))
+    lines += [f"        (void){r.name};" for r in ren.values() if r not in used]
     lines += _assignments([f"out->u[{k}]" for k in range(c.n_outputs)] + targets, law + nxt, "        ")
     fin = " ||\n            ".join(
         [f"!isfinite(out->u[{k}])" for k in range(c.n_outputs)] + [f"!isfinite({t})" for t in targets]

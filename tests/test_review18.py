@@ -7,6 +7,7 @@ import pytest
 import sympy as sp
 
 import phsym as ph
+from phsym.controller import STATUS_CODES
 
 # ---------------------------------------------------------------------------
 # information pattern: quantities that are not free symbols
@@ -69,3 +70,19 @@ def test_bound_variables_are_not_used_signals():
     q, v, k = sp.symbols("q v k", real=True)
     laws = {1: sp.Matrix([sp.Integral(v, (v, 0, q)), sp.Lambda(v, v**2)(q), k * q])}
     assert ph.information_violations(laws, {1: {q}}, {k}, velocities={v}) == []
+
+
+# ---------------------------------------------------------------------------
+# the per-robot controller C
+
+
+def test_a_measurement_the_law_does_not_use_compiles(tmp_path):
+    """An own measurement (or state) the law does not read left an unused local in ``step``:
+    the C failed to build under -Wall -Werror ('unused variable t')."""
+    q, t, xc, k = sp.symbols("q t x_c k", real=True)
+    c = ph.Controller(
+        "c", (q, t), states=(xc,), law=sp.Matrix([-k * sp.Abs(q)]), dynamics={xc: 0}, params=(k,)
+    )
+    lib = ph.CompiledController(ph.generate_controller_c(c, tmp_path, {k: 2}, prefix="tu"))
+    assert lib.step("c", lib.init("c"), [-1.5, 7.0], [], 0.1) == (0, [-3.0])
+    assert lib.step("c", lib.init("c"), [-1.5, float("nan")], [], 0.1)[0] == STATUS_CODES["BAD_MEASUREMENT"]
