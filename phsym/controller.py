@@ -433,6 +433,23 @@ class _Printer(C99CodePrinter):
     def _print_Exp1(self, expr):
         return self._print(sp.Float(math.e, 17))
 
+    def _print_Integer(self, expr):
+        """An integer beyond ``int`` as the floating literal of its nearest double: from 2**63 on
+        it is no C integer constant at all (``2**70 q`` failed to build), and it is converted
+        to ``real`` anyway. One beyond the range of ``double`` is refused, naming it; one beyond
+        that of ``float`` is ``HUGE_VALF`` in the float build (the overflow float arithmetic gives;
+        a literal there failed to build, a cast from double is undefined)."""
+        n = int(expr)
+        if abs(n) < 2**31:
+            return super()._print_Integer(expr)
+        try:
+            v = float(n)
+        except OverflowError:
+            raise ModelError(f"the constant {n} does not fit a C double") from None
+        if self.type_aliases.get(real) == float32 and abs(v) > float(np.finfo(np.float32).max):
+            return "HUGE_VALF" if n > 0 else "(-HUGE_VALF)"
+        return self._print_Float(sp.Float(v))
+
     def _print_Mod(self, expr):
         """sympy's ``Mod(p, q)`` is floored (the sign of ``q``: ``Mod(-1, 3) = 2``), C's ``fmod``
         truncated (the sign of ``p``: ``fmod(-1, 3) = -1``), and sympy prints one as the other:

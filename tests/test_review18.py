@@ -86,3 +86,22 @@ def test_a_measurement_the_law_does_not_use_compiles(tmp_path):
     lib = ph.CompiledController(ph.generate_controller_c(c, tmp_path, {k: 2}, prefix="tu"))
     assert lib.step("c", lib.init("c"), [-1.5, 7.0], [], 0.1) == (0, [-3.0])
     assert lib.step("c", lib.init("c"), [-1.5, float("nan")], [], 0.1)[0] == STATUS_CODES["BAD_MEASUREMENT"]
+
+
+def test_integer_constants_beyond_long_long_build(tmp_path):
+    """sympy prints an Integer as a C integer constant: ``2**70 q`` (or ``factorial(21) q``) was
+    'integer constant is too large' and the C did not build."""
+    q = sp.Symbol("q", real=True)
+    law = sp.Matrix([sp.Integer(2) ** 70 * q, sp.factorial(21) * q - sp.Integer(2) ** 200 * q**2])
+    c = ph.Controller("c", (q,), law=law)
+    gen = ph.generate_controller_c(c, tmp_path, {}, prefix="tb")
+    lib = ph.CompiledController(gen)
+    status, u = lib.step("c", lib.init("c"), [0.5], [], 0.1)
+    assert status == 0
+    assert u == [pytest.approx(2.0**69, rel=1e-15), pytest.approx(float(law[1].subs(q, 0.5)), rel=1e-15)]
+    lf = ph.CompiledController(gen, real="float")  # 2**200 is no float: HUGE_VALF, the float overflow
+    assert lf.step("c", lf.init("c"), [0.5], [], 0.1)[0] == STATUS_CODES["NOT_FINITE"]
+    with pytest.raises(ph.ModelError, match=r"the constant 1000000000\d+ does not fit a C double"):
+        ph.generate_controller_c(
+            ph.Controller("c", (q,), law=sp.Matrix([sp.Integer(10) ** 400 * q])), tmp_path, {}
+        )
