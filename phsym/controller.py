@@ -346,17 +346,22 @@ def discrete_update(controller: Controller, method: Discretisation, dt: sp.Symbo
     if not x:
         return sp.Matrix([])
     A = f.jacobian(x)
+    b = sp.expand(f - A * x)
+    # A and b in the states are not affine even where the second derivative vanishes: a
+    # piecewise linear rate (Piecewise((-x, x > 0), (-2 x, True))) has A(x_k), which no
+    # update of x' = A x + b computes
+    states = set(x)
     bad = [
         controller.all_states[i].name
         for i in range(A.rows)
-        if any(sp.simplify(e) != 0 for e in A[i, :].jacobian(x))
+        if (A[i, :].free_symbols | b[i].free_symbols) & states
+        or any(sp.simplify(e) != 0 for e in A[i, :].jacobian(x))
     ]
     if bad:
         raise ModelError(f"the rates of {bad} are not affine in the controller states: "
                          f"{method.name} needs x' = A x + b(measurements)")  # fmt: skip
     if A.free_symbols & set(controller.all_measurements):
         raise ModelError("the state matrix A depends on the measurements: the update would not be explicit")
-    b = sp.expand(f - A * x)
     return sp.Matrix(method.update(A, x, b, dt))
 
 

@@ -7,7 +7,7 @@ import pytest
 import sympy as sp
 
 import phsym as ph
-from phsym.controller import STATUS_CODES
+from phsym.controller import STATUS_CODES, discrete_update
 
 # ---------------------------------------------------------------------------
 # information pattern: quantities that are not free symbols
@@ -105,3 +105,17 @@ def test_integer_constants_beyond_long_long_build(tmp_path):
         ph.generate_controller_c(
             ph.Controller("c", (q,), law=sp.Matrix([sp.Integer(10) ** 400 * q])), tmp_path, {}
         )
+
+
+@pytest.mark.parametrize("method", [ph.ImplicitEuler(), ph.DiscreteGradient(), ph.ExactLinear()])
+def test_a_piecewise_linear_rate_is_not_affine(method):
+    """Piecewise((-x, x > 0), (-2 x, True)) + q has a zero second derivative in x: it was taken
+    for affine with A = A(x_k), and 'exact (zero-order hold)' generated for it."""
+    q, x = sp.symbols("q x_c", real=True)
+    rate = sp.Piecewise((-x, x > 0), (-2 * x, True)) + q
+    c = ph.Controller("c", (q,), states=(x,), law=sp.Matrix([x]), dynamics={x: rate})
+    with pytest.raises(ph.ModelError, match=r"rates of \['x_c'\] are not affine"):
+        discrete_update(c, method, sp.Symbol("dt", positive=True))
+    # an affine rate with a piecewise input is fine
+    ok = ph.Controller("c", (q,), states=(x,), law=sp.Matrix([x]), dynamics={x: -x + sp.Abs(q)})
+    assert discrete_update(ok, method, sp.Symbol("dt", positive=True)).free_symbols >= {x, q}
