@@ -45,8 +45,17 @@ def kernel_basis(At: sp.MatrixBase) -> sp.ImmutableMatrix:
     [cos(phi), sin(phi), 0],
     [       0,        0, 1]])
     """
+    At = sp.Matrix(At)
+    # pivots on constant entries first: sympy pivots on the first nonzero column, and a basis
+    # built on the pivot x of A^T = (x, y, 1) is (-y, x, 0), (-1, 0, x), of rank 1 at x = 0
+    # (a reduced mass singular where the constrained system is not); pivoting on the 1 gives
+    # (1, 0, -x), (0, 1, -y), independent everywhere
+    order = sorted(range(At.cols), key=lambda j: not any(e.is_number and e != 0 for e in At[:, j]))
     cols = []
-    for v in sp.Matrix(At).nullspace(simplify=True):
+    for w in At[:, order].nullspace(simplify=True):
+        v = sp.zeros(At.cols, 1)
+        for pos, j in enumerate(order):
+            v[j] = w[pos]
         v = v.applyfunc(sp.cancel)
         den = sp.lcm([sp.fraction(sp.together(e))[1] for e in v])
         w = (v * den).applyfunc(lambda e: sp.simplify(sp.cancel(e)))
@@ -80,6 +89,34 @@ class Reduction:
     bracket: sp.ImmutableMatrix
     constraint_force: sp.ImmutableMatrix
     momenta_on_manifold: sp.ImmutableMatrix
+
+
+def _constraint_problems(A: sp.MatrixBase, q: tuple, params: tuple) -> list[str]:
+    """What makes ``A(q)`` no constraint map: an entry that is not real (``I sin(theta)`` is two
+    real constraints, not one; the reduction came out complex), symbols other than the
+    configuration and the parameters (a momentum: not a Pfaffian constraint), dependent
+    columns (their multipliers are not determined), or no admissible velocity left."""
+    out = []
+    for (i, j), e in sorted(sp.Matrix(A).todok().items()):
+        if e.is_extended_real is False or e.has(sp.I):
+            out.append(f"constraint A[{i},{j}] = {e} is not real")
+    free = sp.Matrix(A).free_symbols - set(q) - set(params)
+    if free:
+        out.append(
+            f"constraint A uses {', '.join(sorted(map(str, free)))}: it may depend on the configuration "
+            "and the system's parameters only"
+        )
+    if out:
+        return out
+    rank = sp.Matrix(A).rank(simplify=True)
+    if rank < A.cols:
+        out.append(
+            f"constraint A: {A.cols} columns of rank {rank}: the constraints are dependent (keep "
+            f"{rank} independent ones)"
+        )
+    elif rank == len(q):
+        out.append(f"constraint A: rank {rank} = the number of coordinates: no admissible velocity is left")
+    return out
 
 
 def reduce_nonholonomic(
@@ -139,6 +176,7 @@ def reduce_nonholonomic(
     for port in system.ports.values():
         if any(port.g[i, j] != 0 for i in range(k) for j in range(port.dim)):
             problems.append(f"port {port.name!r} must act on the momenta only")
+    problems += _constraint_problems(A, q, tuple(system.params))
     if problems:
         raise ModelError(problems, context=f"reduce_nonholonomic of {system.name!r}")
     M = sp.simplify(Minv.inv())

@@ -119,3 +119,63 @@ def test_a_piecewise_linear_rate_is_not_affine(method):
     # an affine rate with a piecewise input is fine
     ok = ph.Controller("c", (q,), states=(x,), law=sp.Matrix([x]), dynamics={x: -x + sp.Abs(q)})
     assert discrete_update(ok, method, sp.Symbol("dt", positive=True)).free_symbols >= {x, q}
+
+
+# ---------------------------------------------------------------------------
+# the nonholonomic reduction
+
+
+def _planar_body(with_param=()):
+    """A free planar body (x, y, theta), M = diag(m, m, I), no potential, no ports."""
+    from phsym.mechanics import reduce_nonholonomic
+
+    q = sp.symbols("x y theta", real=True)
+    p = sp.symbols("p_x p_y p_theta", real=True)
+    m, inertia = sp.symbols("m I", positive=True)
+    H = (p[0] ** 2 + p[1] ** 2) / (2 * m) + p[2] ** 2 / (2 * inertia)
+    J = sp.BlockMatrix([[sp.zeros(3), sp.eye(3)], [-sp.eye(3), sp.zeros(3)]]).as_explicit()
+    body = ph.PHSystem("body", q + p, H, J, params=(m, inertia, *with_param))
+    return (lambda A, pr: reduce_nonholonomic(body, q, p, A, pr)), q, p, (m, inertia)
+
+
+@pytest.mark.parametrize(
+    "make_A, n_red, message",
+    [
+        # sympy's NonInvertibleMatrixError from (A^T M^-1 A)^-1
+        (lambda q: sp.Matrix([[1, 2], [-sp.cos(q[2]), -2 * sp.cos(q[2])], [0, 0]]), 2,
+         r"constraint A: 2 columns of rank 1: the constraints are dependent"),
+        (lambda q: sp.zeros(3, 1), 3, r"constraint A: 1 columns of rank 0"),
+        # a ShapeError from the empty kernel
+        (lambda q: sp.eye(3), 0, r"constraint A: rank 3 = the number of coordinates: no admissible velocity"),
+        # accepted: a complex S and J (i sin(theta) xdot = cos(theta) ydot is two real constraints)
+        (lambda q: sp.Matrix([sp.I * sp.sin(q[2]), -sp.cos(q[2]), 0]), 2,
+         r"constraint A\[0,0\] = I\*sin\(theta\) is not real"),
+        # the reduced PHSystem's 'hamiltonian: symbols p_x are free'
+        (lambda q: sp.Matrix([sp.Symbol("p_x", real=True), -sp.cos(q[2]), 0]), 2,
+         r"constraint A uses p_x: it may depend on the configuration and the system's parameters only"),
+    ],
+)  # fmt: skip
+def test_degenerate_constraints_are_named(make_A, n_red, message):
+    reduce, q, _, _ = _planar_body()
+    with pytest.raises(ph.ModelError, match=message):
+        reduce(make_A(q), sp.symbols(f"r0:{n_red}", real=True))
+
+
+def test_kernel_basis_pivots_on_a_constant_entry():
+    """A^T = (x, y, 1) (never zero): the basis (-y, x, 0), (-1, 0, x) built on the pivot x has
+    rank 1 at x = 0, and the reduced Hamiltonian had 1/x**2 where the constrained body is
+    regular (kinetic energy p^T M^-1 p / 2 finite on the constraint manifold)."""
+    reduce, q, _, (m, inertia) = _planar_body()
+    x, y, _ = q
+    red = reduce(sp.Matrix([x, y, 1]), sp.symbols("r1 r2", real=True))
+    assert red.S == sp.Matrix([[1, 0], [0, 1], [-x, -y]])
+    assert sp.Matrix(red.S).subs(x, 0).rank() == 2
+    H = red.system.hamiltonian
+    assert sp.simplify(H.subs(x, 0) - sp.limit(H, x, 0)) == 0 and H.subs(x, 0).is_finite is not False
+    # and the unicycle basis is unchanged (no constant nonzero entry to move)
+    from phsym.mechanics import kernel_basis
+
+    th = q[2]
+    assert kernel_basis(sp.Matrix([[sp.sin(th), -sp.cos(th), 0]])) == sp.Matrix(
+        [[sp.cos(th), 0], [sp.sin(th), 0], [0, 1]]
+    )
