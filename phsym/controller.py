@@ -346,17 +346,22 @@ def discrete_update(controller: Controller, method: Discretisation, dt: sp.Symbo
     if not x:
         return sp.Matrix([])
     A = f.jacobian(x)
+    b = sp.expand(f - A * x)
+    # A and b in the states are not affine even where the second derivative vanishes: a
+    # piecewise linear rate (Piecewise((-x, x > 0), (-2 x, True))) has A(x_k), which no
+    # update of x' = A x + b computes
+    states = set(x)
     bad = [
         controller.all_states[i].name
         for i in range(A.rows)
-        if any(sp.simplify(e) != 0 for e in A[i, :].jacobian(x))
+        if (A[i, :].free_symbols | b[i].free_symbols) & states
+        or any(sp.simplify(e) != 0 for e in A[i, :].jacobian(x))
     ]
     if bad:
         raise ModelError(f"the rates of {bad} are not affine in the controller states: "
                          f"{method.name} needs x' = A x + b(measurements)")  # fmt: skip
     if A.free_symbols & set(controller.all_measurements):
         raise ModelError("the state matrix A depends on the measurements: the update would not be explicit")
-    b = sp.expand(f - A * x)
     return sp.Matrix(method.update(A, x, b, dt))
 
 
@@ -432,6 +437,23 @@ class _Printer(C99CodePrinter):
 
     def _print_Exp1(self, expr):
         return self._print(sp.Float(math.e, 17))
+
+    def _print_Integer(self, expr):
+        """An integer beyond ``int`` as the floating literal of its nearest double: from 2**63 on
+        it is no C integer constant at all (``2**70 q`` failed to build), and it is converted
+        to ``real`` anyway. One beyond the range of ``double`` is refused, naming it; one beyond
+        that of ``float`` is ``HUGE_VALF`` in the float build (the overflow float arithmetic gives;
+        a literal there failed to build, a cast from double is undefined)."""
+        n = int(expr)
+        if abs(n) < 2**31:
+            return super()._print_Integer(expr)
+        try:
+            v = float(n)
+        except OverflowError:
+            raise ModelError(f"the constant {n} does not fit a C double") from None
+        if self.type_aliases.get(real) == float32 and abs(v) > float(np.finfo(np.float32).max):
+            return "HUGE_VALF" if n > 0 else "(-HUGE_VALF)"
+        return self._print_Float(sp.Float(v))
 
     def _print_Mod(self, expr):
         """sympy's ``Mod(p, q)`` is floored (the sign of ``q``: ``Mod(-1, 3) = 2``), C's ``fmod``
@@ -877,6 +899,10 @@ def _step_function(c, prefix, P, nums, method, dt) -> str:
         lines += ["    }"]
     lines.append("    {")
     lines += ["    " + ln for ln in load]
+    # a measurement or state the law and the update do not read: no unused local (the C is
+    # built with -Wall -Werror, and a robot need not use everything it measures)
+    used = set().union(*(e.free_symbols for e in law + nxt))
+    lines += [f"        (void){r.name};" for r in ren.values() if r not in used]
     lines += _assignments([f"out->u[{k}]" for k in range(c.n_outputs)] + targets, law + nxt, "        ")
     fin = " ||\n            ".join(
         [f"!isfinite(out->u[{k}])" for k in range(c.n_outputs)] + [f"!isfinite({t})" for t in targets]
