@@ -29,6 +29,7 @@ from sympy.codegen.cfunctions import expm1
 from sympy.printing.c import C99CodePrinter
 
 from . import _sym
+from .casadi_export import ExportError
 from .cnames import c_comment as _comment
 from .cnames import identifier_problem
 from .errors import ModelError, PHSymTypeError
@@ -499,17 +500,32 @@ def _printers() -> tuple[C99CodePrinter, C99CodePrinter]:
     )
 
 
-def _assignments(lhs: Sequence[str], exprs: Sequence[sp.Expr], indent: str = "    ") -> list[str]:
-    """Common subexpressions and assignments, printed twice (double, float) under PHSYM_REAL_FLOAT."""
+def _assignments(
+    lhs: Sequence[str], exprs: Sequence[sp.Expr], indent: str = "    ", who: str = "controller"
+) -> list[str]:
+    """Common subexpressions and assignments, printed twice (double, float) under PHSYM_REAL_FLOAT.
+
+    Raises :class:`~phsym.ExportError` naming ``who`` and the expression when sympy's C printer
+    has no C for it (``Integral``, ``LambertW``, ...)."""
     tmp = sp.numbered_symbols("t_")
     reps, red = sp.cse([_tanh(e) for e in exprs], symbols=tmp, optimizations="basic")
     pd, pf = _printers()
+
+    def c_of(printer: C99CodePrinter, e: sp.Expr, what: str) -> str:
+        try:
+            return printer.doprint(e)
+        except NotImplementedError as exc:  # sympy's PrintMethodNotImplementedError
+            raise ExportError(
+                f"{who}: {what} = {e} has no C99 form ({exc}); write it with the functions of "
+                "C99's math.h, or evaluate it"
+            ) from exc
+
     lines = ["#ifdef PHSYM_REAL_FLOAT"]
     for printer in (pf, pd):
         for s, e in reps:
-            lines.append(f"{indent}const real {s.name} = {printer.doprint(e)};")
+            lines.append(f"{indent}const real {s.name} = {c_of(printer, e, 'a subexpression')};")
         for name, e in zip(lhs, red, strict=True):
-            lines.append(f"{indent}{name} = {printer.doprint(e)};")
+            lines.append(f"{indent}{name} = {c_of(printer, e, name)};")
         if printer is pf:
             lines.append("#else")
     lines.append("#endif")
@@ -890,12 +906,12 @@ def _step_function(c, prefix, P, nums, method, dt) -> str:
         ]
         if init_targets:
             lines += ["        if (!s->started) {"]
-            lines += _assignments(init_targets, init_exprs, indent="            ")
+            lines += _assignments(init_targets, init_exprs, "            ", f"controller {c.name!r}")
             lines += ["        }"]
         lines += ["    }"]
     elif init_targets:  # initial values in the parameters only
         lines += ["    if (!s->started) {"]
-        lines += _assignments(init_targets, init_exprs, indent="        ")
+        lines += _assignments(init_targets, init_exprs, "        ", f"controller {c.name!r}")
         lines += ["    }"]
     lines.append("    {")
     lines += ["    " + ln for ln in load]
@@ -903,7 +919,12 @@ def _step_function(c, prefix, P, nums, method, dt) -> str:
     # built with -Wall -Werror, and a robot need not use everything it measures)
     used = set().union(*(e.free_symbols for e in law + nxt))
     lines += [f"        (void){r.name};" for r in ren.values() if r not in used]
-    lines += _assignments([f"out->u[{k}]" for k in range(c.n_outputs)] + targets, law + nxt, "        ")
+    lines += _assignments(
+        [f"out->u[{k}]" for k in range(c.n_outputs)] + targets,
+        law + nxt,
+        "        ",
+        f"controller {c.name!r}",
+    )
     fin = " ||\n            ".join(
         [f"!isfinite(out->u[{k}])" for k in range(c.n_outputs)] + [f"!isfinite({t})" for t in targets]
     )

@@ -179,3 +179,14 @@ def test_kernel_basis_pivots_on_a_constant_entry():
     assert kernel_basis(sp.Matrix([[sp.sin(th), -sp.cos(th), 0]])) == sp.Matrix(
         [[sp.cos(th), 0], [sp.sin(th), 0], [0, 1]]
     )
+
+
+def test_a_law_without_c99_form_is_refused_naming_the_controller(tmp_path):
+    # review 18's leftover: sympy's PrintMethodNotImplementedError (LambertW, Integral) reached the
+    # user without the controller or the output it was printing
+    q = sp.Symbol("q", real=True)
+    c = ph.Controller("lw", (q,), law=sp.Matrix([sp.LambertW(q) + 1, q]))
+    with pytest.raises(
+        ph.ExportError, match=r"controller 'lw': out->u\[0\] = LambertW\(q\) \+ 1 has no C99 form"
+    ):
+        ph.generate_controller_c(c, tmp_path, {}, prefix="lw")
