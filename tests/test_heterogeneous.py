@@ -196,6 +196,25 @@ def test_mismatched_port_dimensions_name_the_types():
         ph.NetworkTemplate("bad", {"one": one, "two": two}, edge)
 
 
+def test_a_parameter_name_with_two_assumptions_names_the_types():
+    """Two node types whose parameter ``M`` is declared positive in one and only real in the
+    other: the network names a parameter once, so this is refused naming both types and both
+    assumptions (it used to report ``symbols ['M'] are declared twice`` against an edge type
+    ``'edge'`` that the user never declared)."""
+    p = sp.Symbol("p", real=True)
+    loose = ph.PHSystem(
+        "loose", (p,), p**2 / 2, [[0]], R=[[sp.Symbol("M", real=True)]], ports={"force": [[1]]},
+        params=(sp.Symbol("M", real=True),),
+    )  # fmt: skip
+    tug = _tug()
+    with pytest.raises(
+        ph.ModelError,
+        match=r"parameter 'M' is declared with different assumptions \(node 'tug': M > 0; "
+        r"node 'loose': M real\)",
+    ):
+        ph.network(TREE6, lambda i: loose if i % 2 else tug, spring("s"), "force", "in")
+
+
 def test_element_types_are_checked():
     team = _team()
     with pytest.raises(ph.GraphError, match=r"the template has 3 node types \['light', 'heavy', 'tug'\]"):

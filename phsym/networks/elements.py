@@ -322,7 +322,7 @@ class NetworkTemplate:
                     both = (
                         ""
                         if single_n and single_e
-                        else f" ({lab('node', tn, False)}, {lab('edge', te, False)})"
+                        else f" ({lab('node', tn, single_n)}, {lab('edge', te, single_e)})"
                     )
                     msg = f"symbols {dup} are declared twice{both}"
                     if msg not in problems:

@@ -152,6 +152,7 @@ def ph_template(
                     f"node {ns.name!r} and edge {es.name!r} share the state symbols {_sym.names(common)} "
                     "(rename one with phsym.rename)"
                 )
+    problems += _param_clashes(nodes, edges)
     if problems:
         raise ModelError(problems, context="ph_template")
     nk, ek, params = _kernels(nodes, edges, node_port, edge_port, dims[0][3])
@@ -164,6 +165,34 @@ def ph_template(
     )
     _SOURCES[tpl] = _Source(nodes, edges, node_port, edge_port)
     return tpl
+
+
+def _domain_text(x: sp.Symbol) -> str:
+    """``"M > 0"`` for a positive ``M``, ``"M real"`` for one with no narrower domain."""
+    return ", ".join(_sym.declared_domain([x])) or f"{x.name} real"
+
+
+def _param_clashes(nodes, edges) -> list[str]:
+    """Parameters (and external inputs) of different types that share a name but are different
+    symbols (their assumptions differ): the network names a parameter once, so one name may not
+    stand for two symbols. One problem per name, listing each type's assumptions."""
+    seen: dict[str, dict[sp.Symbol, list[str]]] = {}
+    for label, types in (("node", nodes), ("edge", edges)):
+        for _, s in types:
+            for x in (*s.params, *s.inputs):
+                seen.setdefault(x.name, {}).setdefault(x, []).append(f"{label} {s.name!r}")
+    problems = []
+    for name, syms in seen.items():
+        if len(syms) > 1:
+            which = "; ".join(
+                f"{', '.join(dict.fromkeys(owners))}: {_domain_text(x)}" for x, owners in syms.items()
+            )
+            problems.append(
+                f"parameter {name!r} is declared with different assumptions ({which}); the network "
+                "names a parameter once: declare it with the same assumptions in every type, or "
+                "rename one (phsym.rename)"
+            )
+    return problems
 
 
 def _kernels(nodes, edges, node_port: str, edge_port: str, k: int):
