@@ -1035,12 +1035,19 @@ def simulate(
         if problems:
             raise ExportError(problems)
         x0 = [given[s] for s in sys_.states]
-    xv = np.asarray(x0, dtype=float).reshape(-1)
+    xa = np.asarray(x0, dtype=float)
+    if xa.ndim > 1:  # a (N, k) table flattened in an order the user did not choose
+        raise ExportError(
+            f"x0: expected a 1-D sequence of {sys_.n} values, found an array of shape {xa.shape}"
+        )
+    xv = xa.reshape(-1)
     if xv.size != sys_.n:
         raise ExportError(f"x0: expected {sys_.n} values, found {xv.size}")
     if not np.all(np.isfinite(xv)):
-        bad = [s.name for s, v in zip(sys_.states, xv, strict=True) if not np.isfinite(v)]
-        raise ExportError(f"x0: values of {bad} are not finite")
+        bad = np.flatnonzero(~np.isfinite(xv))
+        names = [sys_.states[i].name for i in bad[:10]]
+        more = f" and {bad.size - 10} more" if bad.size > 10 else ""
+        raise ExportError(f"x0: values of {names}{more} are not finite")
     if isinstance(sys_, Network):  # a state declared positive starts positive
         sys_.check_states(xv)  # vectorised over the copies of each element state
     else:

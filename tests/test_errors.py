@@ -373,3 +373,23 @@ def test_vector_field_declarations(states, params, pattern):
     dH/dt summed over the repeated state (review 5's name check, then the same for vector fields)."""
     with pytest.raises(ph.ModelError, match=pattern):
         ph.VectorField("v", states, [-s for s in states], hamiltonian=q**2 / 2, params=params)
+
+
+def test_x0_shape_and_non_finite_values_are_named():
+    """A user's (N, k) table of start states has the right number of values but no layout phsym
+    can know: refused, naming its shape (it used to be flattened silently). Non-finite start
+    values on a large network name the first ten states and count the rest (the message used to
+    list all of them: 220,000 characters at 3,000 nodes)."""
+    vals = {"m": 1.0, "k": 2.0}
+    chain = ph.network(nx.path_graph(4), mass("m"), spring("s"), "force", "in", shared=True)
+    with pytest.raises(
+        ph.ExportError, match=r"x0: expected a 1-D sequence of 7 values, found an array of shape \(7, 1\)"
+    ):
+        ph.simulate(chain, np.zeros((7, 1)), [0.0, 1.0], params=vals)
+    with pytest.raises(ph.ExportError, match=r"shape \(2, 2\)"):
+        ph.simulate(mass_spring_damper(), np.zeros((2, 2)), [0.0, 1.0], params={"m": 1, "k": 1, "c": 1})
+    big = ph.network(nx.path_graph(50), mass("m"), spring("s"), "force", "in", shared=True)
+    with pytest.raises(
+        ph.ExportError, match=r"x0: values of \['p_1', .*, 'p_10'\] and 89 more are not finite$"
+    ):
+        ph.simulate(big, np.full(big.n, np.nan), [0.0, 1.0], params=vals)
