@@ -5,6 +5,7 @@ wrap in a ctypes long, naming dt."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -105,6 +106,33 @@ def test_network_main_refuses_bad_arguments(network_main, args, message):
     out = subprocess.run([str(exe), "rk4", *full], input="", capture_output=True, text=True, timeout=60)
     assert out.returncode == 2, (out.stdout[:200], out.stderr)
     assert "bad arguments" in out.stderr and "runtime error" not in out.stderr
+    assert out.stdout == ""
+
+
+@needs_gcc
+@pytest.mark.parametrize(
+    ("edge", "message"),
+    [
+        ("1 1", r"edge 1 \(head 1, tail 1\): expected two different nodes in 0..2"),
+        ("3 0", r"edge 1 \(head 3, tail 0\): expected two different nodes in 0..2"),
+        ("0 -1", r"edge 1 \(head 0, tail -1\)"),
+    ],
+    ids=["self-loop", "head out of range", "negative tail"],
+)
+def test_network_main_refuses_a_bad_edge_naming_it(network_main, edge, message):
+    """A self-loop or an edge to a node that does not exist in the graph read from stdin is bad
+    input (exit 2, the edge named, nothing on stdout): it used to pass the reader and fail in
+    the integrator as "integration failed at t = 0 (status 4)", exit 1, after the CSV header
+    and the first row were printed."""
+    from phsym.models.formation import formation_template
+
+    net = formation_template("24").on(ph.Graph.line(3))
+    text = f"3 2\n1 0\n{edge}\n" + " ".join(["1"] * net.n_p) + "\n" + " ".join(["0"] * net.n) + "\n"
+    out = subprocess.run(
+        [str(network_main), "rk4", "0.001", "0.01", "1"], input=text, capture_output=True, text=True
+    )
+    assert out.returncode == 2, (out.stdout[:200], out.stderr)
+    assert re.search(message, out.stderr) and "runtime error" not in out.stderr
     assert out.stdout == ""
 
 

@@ -10,6 +10,7 @@
  *   than one node or edge type) N node types and M edge types (0-based), then the parameters
  *   (formation_24_n_params of them: I_cm, d, d_f, d_phi, df_x, df_y, k_phi, kc_x, kc_y, kd_x, kd_y, kf_x, kf_y, m, phi_star, v_star),
  *   then the initial states (formation_24_n_states of them).
+ * An edge whose ends are not two different nodes in 0..N-1 (a self-loop) is refused, naming it.
  * A parameter or an initial state outside its declared domain (a value that is not finite, a mass
  * declared positive at -1) is refused, naming it (m_3 of node 3, k_e2 of edge 2, 1-based).
  * DT must be finite and > 0, T_FINAL finite and >= 0, and T_FINAL / DT at most 1000000000000.0 steps.
@@ -172,6 +173,11 @@ int main(int argc, char **argv) {
     for (j = 0; j < n_edges; ++j) {
         if (scanf("%d %d", &head[j], &tail[j]) != 2) {
             fprintf(stderr, "input: expected head and tail of edge %ld\n", j);
+            return 2;
+        }
+        if (head[j] < 0 || head[j] >= n_nodes || tail[j] < 0 || tail[j] >= n_nodes || head[j] == tail[j]) {
+            fprintf(stderr, "input: edge %ld (head %d, tail %d): expected two different nodes in 0..%ld\n", j,
+                    head[j], tail[j], n_nodes - 1);
             return 2;
         }
     }
