@@ -398,13 +398,22 @@ class GeneratedController:
     ``measurement.nb``)."""
 
 
-def _numeric(values: Mapping[sp.Symbol, object], params: Sequence[sp.Symbol]) -> dict:
-    missing = [p.name for p in params if p not in values]
+_MISSING = object()
+
+
+def _numeric(values: Mapping[sp.Symbol | str, object], params: Sequence[sp.Symbol]) -> dict:
+    """A number for every parameter, looked up by symbol, else by name (as :func:`phsym.simulate`
+    takes them), checked against the parameter's assumptions."""
+
+    def lookup(p: sp.Symbol) -> object:
+        return values[p] if p in values else values.get(p.name, _MISSING)
+
+    missing = [p.name for p in params if lookup(p) is _MISSING]
     if missing:
         raise ModelError(f"values: no number for the parameters {missing}")
     out, problems = {}, []
     for p in params:
-        raw = values[p]
+        raw = lookup(p)
         try:
             v = None if isinstance(raw, (bool, np.bool_)) else sp.N(sp.sympify(raw), 17)
         except (sp.SympifyError, TypeError, ValueError, AttributeError):
@@ -497,7 +506,7 @@ def _assignments(lhs: Sequence[str], exprs: Sequence[sp.Expr], indent: str = "  
 def generate_controller_c(
     controllers: Controller | Sequence[Controller],
     directory: str | Path,
-    values: Mapping[sp.Symbol, object],
+    values: Mapping[sp.Symbol | str, object],
     *,
     prefix: str = "phsym_ctrl",
     method: Discretisation | None = None,
@@ -513,8 +522,9 @@ def generate_controller_c(
         slots of the same width), e.g. one per robot of a formation.
     directory : path
         Created if missing; the two files are (re)written.
-    values : mapping Symbol -> number
-        A number for every parameter of every controller (baked into the C as literals).
+    values : mapping Symbol or name -> number
+        A number for every parameter of every controller (baked into the C as literals), keyed
+        by the parameter's symbol or its name.
     prefix : str
         A C identifier; names every type, macro and function.
     method : Discretisation

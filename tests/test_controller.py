@@ -104,6 +104,21 @@ def test_missing_parameter_value_named():
         generate_controller_c(c, "unused-dir", {a: 1})
 
 
+def test_parameter_values_by_name_as_simulate_takes_them(tmp_path):
+    """``values`` keyed by parameter names (as :func:`phsym.simulate` takes them) is accepted and
+    gives the same C as keyed by symbols: it used to be refused as "no number for the parameters
+    ['a', 'k']" although both numbers were given."""
+    c = _pd()
+    a, k = c.params
+    by_name = generate_controller_c(c, tmp_path / "name", {"a": 0.5, "k": 2.0})
+    by_symbol = generate_controller_c(c, tmp_path / "symbol", {a: 0.5, k: 2.0})
+    assert by_name.source.read_text() == by_symbol.source.read_text()
+    gain = sp.Symbol("g", positive=True)
+    signed = Controller("p", (sp.Symbol("q", real=True),), law=sp.Matrix([-gain]), params=(gain,))
+    with pytest.raises(ph.ModelError, match=r"values: g = -1.0 violates its assumption positive"):
+        generate_controller_c(signed, tmp_path / "sign", {"g": -1.0})
+
+
 def test_exact_linear_needs_diagonal():
     x1, x2, q = sp.symbols("x1 x2 q", real=True)
     c = Controller("c", (q,), states=(x1, x2), law=sp.Matrix([x1]), dynamics={x1: x2, x2: -x1 + q})
