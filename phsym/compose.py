@@ -816,11 +816,11 @@ def _instances(group: list[PHSystem]) -> list[PHSystem]:
 # parameters and coordinates
 
 
-def substitute(system: PHSystem, values: Mapping[sp.Symbol, Any], name: str | None = None) -> PHSystem:
+def substitute(system: PHSystem, values: Mapping[sp.Symbol | str, Any], name: str | None = None) -> PHSystem:
     """Replace parameters by numbers or expressions.
 
-    Keys must be parameters of the system; values may be numbers or expressions in
-    parameters (symbols a value introduces become parameters). If every value provably
+    Keys must be parameters of the system (symbols, or their names); values may be numbers
+    or expressions in parameters (symbols a value introduces become parameters). If every value provably
     satisfies the assumptions of the parameter it replaces (e.g. a positive mass gets a
     positive value), the structure proofs carry over; otherwise the result is re-proved.
 
@@ -840,11 +840,22 @@ def substitute(system: PHSystem, values: Mapping[sp.Symbol, Any], name: str | No
             f"substitute: values must be a mapping symbol -> value, found {type(values).__name__}"
         )
     subs: dict[sp.Symbol, sp.Expr] = {}
-    for key, val in values.items():
+    by_name = {x.name: x for x in system.params}
+    for given, val in values.items():
+        key = by_name.get(given) if isinstance(given, str) else given  # a name, as simulate takes
         if key not in system.params:
+            alike = isinstance(given, sp.Symbol) and given.name in by_name
             problems.append(
-                f"{key} is not a parameter of {system.name!r} (parameters: {_sym.names(system.params)})"
+                f"{given} is not a parameter of {system.name!r} (parameters: {_sym.names(system.params)})"
+                + (
+                    f"; the parameter {given.name} is another symbol (its assumptions differ)"
+                    if alike
+                    else ""
+                )
             )
+            continue
+        if key in subs:
+            problems.append(f"{key} is given twice (by symbol and by name)")
             continue
         e = _sym.as_expr(val, f"value for {key}", problems)
         if e is None:

@@ -297,6 +297,21 @@ def test_substitute_errors():
         ph.substitute(sys, [(mm, 2)])
 
 
+def test_substitute_takes_names_and_explains_a_look_alike_symbol():
+    """Parameters by name, as :func:`phsym.simulate` takes them: ``{"m": 2}`` used to be refused
+    as "m is not a parameter (parameters: c, k, m)". A symbol named like a parameter but with
+    other assumptions (``Symbol("c")`` for a positive ``c``) is refused, saying why."""
+    sys = mass_spring_damper()
+    mm, kk, cc = sys.params
+    by_name, by_symbol = ph.substitute(sys, {"m": 2, kk: 3}), ph.substitute(sys, {mm: 2, kk: 3})
+    assert (by_name.hamiltonian, by_name.R, by_name.params) == (by_symbol.hamiltonian, by_symbol.R, (cc,))
+    assert ph.verify(by_name).status is ph.Status.PROVED
+    with pytest.raises(ph.ModelError, match=r"c is not a parameter .*; the parameter c is another symbol"):
+        ph.substitute(sys, {sp.Symbol("c", real=True): 1})
+    with pytest.raises(ph.ModelError, match=r"m is given twice \(by symbol and by name\)"):
+        ph.substitute(sys, {mm: 2, "m": 3})
+
+
 def test_change_coordinates_errors():
     sys = mass_spring_damper()
     qq, pp = sys.states
