@@ -106,6 +106,26 @@ def markdown(rows: list[dict], head: str) -> str:
             f"| {r['N']} | {r['rtol']:.1e} | {r['c_steps']} | {r['c_rhs']} | {r['c_cpu_s']:.4f} | "
             f"{r['c_error']:.2e} | {r['g_steps']} | {r['g_rhs']} | {r['g_cpu_s']:.4f} | {r['g_error']:.2e} |"
         )
+    lines += [
+        "",
+        "At matched accuracy: for each (c) point, the cheapest c_bdf point of the same N whose error is "
+        "at most (c)'s.",
+        "",
+        "| N | (c) rtol | (c) error | (c) CPU [s] | c_bdf rtol | c_bdf error | c_bdf CPU [s] | speed-up |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        ok = [g for g in rows if g["N"] == r["N"] and g["g_error"] <= r["c_error"]]
+        if not ok:
+            lines.append(
+                f"| {r['N']} | {r['rtol']:.1e} | {r['c_error']:.2e} | {r['c_cpu_s']:.4f} | none | | | |"
+            )
+            continue
+        g = min(ok, key=lambda g: g["g_cpu_s"])
+        lines.append(
+            f"| {r['N']} | {r['rtol']:.1e} | {r['c_error']:.2e} | {r['c_cpu_s']:.4f} | {g['rtol']:.1e} | "
+            f"{g['g_error']:.2e} | {g['g_cpu_s']:.4f} | {r['c_cpu_s'] / g['g_cpu_s']:.2f}x |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -114,7 +134,15 @@ def main() -> None:
     ap.add_argument("--sizes", default="300,3000")
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--out", type=Path, default=HERE / "results" / "issue14")
+    ap.add_argument(
+        "--report-only", action="store_true", help="redo the table from DIR's work_precision.json"
+    )
     a = ap.parse_args()
+    if a.report_only:
+        doc = json.loads((a.out / "work_precision.json").read_text())
+        head = (a.out / "work_precision.md").read_text().splitlines()[0]
+        (a.out / "work_precision.md").write_text(markdown(doc["rows"], head))
+        return
     rows = [r for N in (int(s) for s in a.sizes.split(",")) for r in sweep(N, a.reps)]
     a.out.mkdir(parents=True, exist_ok=True)
     (a.out / "work_precision.json").write_text(json.dumps({"machine": run.machine(), "rows": rows}, indent=1))
