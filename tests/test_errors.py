@@ -252,6 +252,17 @@ def test_disconnected_graph_warns():
         )
 
 
+def test_disconnected_graph_warns_for_a_templated_network_too():
+    # the fresh-user review: a networkx random geometric graph fell apart into pieces and only
+    # unrolled=True said so
+    g = nx.Graph([(0, 1), (2, 3)])
+    with pytest.warns(ph.PHSymWarning, match=r"the graph is not connected"):
+        ph.network(g, nodes=mass("a"), edges=spring("s"), node_port="force", edge_port="in")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ph.network(nx.path_graph(4), nodes=mass("a"), edges=spring("s"), node_port="force", edge_port="in")
+
+
 @pytest.mark.parametrize(
     ("B", "pattern"),
     [

@@ -567,6 +567,14 @@ def network(
             f"or names; () for none), found {shared!r}"
         )
     g, nkeys, ekeys = _graph_of(graph)
+    if g.n_nodes > 1 and len(_sym.connected_components(g.n_nodes, zip(g.head, g.tail, strict=True))) > 1:
+        # as the unrolled network warns (a user's random geometric graph fell apart silently)
+        warnings.warn(
+            f"network {name!r}: the graph is not connected; consensus/formation objectives need a "
+            "connected graph",
+            PHSymWarning,
+            stacklevel=2,
+        )
     ntypes, nidx = _element_types(nodes, nkeys, "node")
     etypes, eidx = _element_types(edges, ekeys, "edge")
     tpl = ph_template(
