@@ -973,7 +973,9 @@ def simulate(
         and sample times): exact for the hold with ``cvodes``/``idas`` (to their tolerance) and
         the C integrators (to their order; every breakpoint on their ``dt`` grid; the discrete
         gradient takes the zero-order hold only). ``supply``, ``dHdt`` and ``outputs`` use the
-        input at each output time (right-continuous).
+        input at each output time (right-continuous); a templated :class:`~phsym.Network` with
+        external inputs reports ``H`` and ``dHdt`` only (``supply`` and ``dissipation`` None,
+        no ``outputs``).
     integrator : name or strategy object (see :func:`integrator`). A graph-templated
         :class:`~phsym.Network` takes ``cvodes``, ``idas``, ``c_rk4``, ``c_implicit``,
         ``c_rosenbrock``, ``c_rosenbrock_exact``, ``c_bdf`` and, for a network of pH element
