@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import math
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -119,7 +120,7 @@ class _Sundials:
             try:
                 F = self._cached(model, t[0], t[1:])
                 xf = np.array(F(x0=x0, p=q)["xf"]).reshape(model.nx, -1)
-                return np.vstack([x0, xf.T]), {"calls": 1}
+                return np.vstack([x0, xf.T]), {"calls": 1, **_sundials_stats(F)}
             except RuntimeError:
                 pass  # retry interval by interval to report where it fails
 
@@ -226,6 +227,29 @@ class _Sundials:
                 X = np.vstack(self._segments(xs[-1], T[k : r + 1], from_segment(k), False)[1:])
             xs.extend(X)
         return np.vstack(xs)[u.out], {"calls": len(runs), "segments": u.segments}
+
+
+_SUNDIALS_STATS = (
+    ("steps", "nsteps"),
+    ("rejected", "netfails"),
+    ("rhs", "nfevals"),
+    ("factorisations", "nlinsetups"),
+    ("newton_iterations", "nniters"),
+    ("newton_failures", "nncfails"),
+)
+"""The counters of a SUNDIALS run (CasADi's ``stats()`` names) under the names the C integrators
+report them by."""
+
+
+def _sundials_stats(F: ca.Function) -> dict[str, int]:
+    """The counters of ``F``'s last run (:data:`_SUNDIALS_STATS`), where CasADi reports them."""
+    st = F.stats()
+    out = {}
+    for ours, theirs in _SUNDIALS_STATS:
+        v = st.get(theirs)
+        if isinstance(v, (int, float)) and math.isfinite(v):
+            out[ours] = int(v)
+    return out
 
 
 _TIME_ULPS = 16

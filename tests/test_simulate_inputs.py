@@ -177,7 +177,7 @@ def test_constant_input_path_is_unchanged():
     """A constant input runs the constant path (one integrator call), as before."""
     t = np.linspace(0.0, 2.0, 5)
     res = ph.simulate(lags(), [0.0, 0.0], t, params=LAG, inputs=[1.0, 0.0])
-    assert res.stats == {"calls": 1}
+    assert res.stats["calls"] == 1 and "segments" not in res.stats
     assert np.abs(res.x[:, 0] - lag_step(t, 0.0, 1.0)).max() < 1e-7
 
 
@@ -227,3 +227,21 @@ def test_input_errors(cache):
     field = ph.VectorField("decay", lags().states[:1], [-lags().states[0]])
     with pytest.raises(ph.InputError, match=r"the samples have 1 column, the system has 0 inputs \(\[\]\)"):
         ph.simulate(field, [1.0], t, inputs=ph.Samples([0.0, 1.0], [0.0, 1.0]))
+
+
+def test_cvodes_and_idas_report_their_counters():
+    # the fresh-user review: cvodes results had no stats where c_bdf reports steps and RHS calls
+    msd = mass_spring_damper()
+    vals = {"m": 1.0, "k": 1.0, "c": 0.1}
+    t = np.linspace(0, 10, 11)
+    for name, strategy in (("cvodes", ph.Cvodes), ("idas", ph.Idas)):
+        loose = ph.simulate(msd, [1.0, 0.0], t, params=vals, integrator=name).stats
+        tight = ph.simulate(
+            msd, [1.0, 0.0], t, params=vals, integrator=strategy(rtol=1e-12, atol=1e-14)
+        ).stats
+        assert loose["steps"] > 0 and loose["rhs"] >= loose["steps"]
+        assert tight["steps"] > 2 * loose["steps"], (
+            name,
+            loose,
+            tight,
+        )  # a tighter tolerance takes more steps
