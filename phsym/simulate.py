@@ -997,9 +997,11 @@ def simulate(
         and sample times): exact for the hold with ``cvodes``/``idas`` (to their tolerance) and
         the C integrators (to their order; every breakpoint on their ``dt`` grid; the discrete
         gradient takes the zero-order hold only). ``supply``, ``dHdt`` and ``outputs`` use the
-        input at each output time (right-continuous); a templated :class:`~phsym.Network` with
-        external inputs reports ``H`` and ``dHdt`` only (``supply`` and ``dissipation`` None,
-        no ``outputs``).
+        input at each output time (right-continuous). A templated :class:`~phsym.Network` of
+        pH types reports as ``outputs`` the output conjugate to each external input, by the
+        input's name (``u_push_1``: ``y = g^T grad H`` of node 1's port), ``supply`` as their
+        sum of ``y u`` and ``dissipation = supply - dHdt``; one of hand-written kernels ``H``
+        and ``dHdt`` only (no port says what an input's conjugate output is).
     integrator : name or strategy object (see :func:`integrator`). A graph-templated
         :class:`~phsym.Network` takes ``cvodes``, ``idas``, ``c_rk4``, ``c_implicit``,
         ``c_rosenbrock``, ``c_rosenbrock_exact``, ``c_bdf`` and, for a network of pH element
@@ -1107,7 +1109,14 @@ def simulate(
     H = np.array(model.H.map(K)(Xt, P)).reshape(-1) if energy is None else energy[0]
     diss: np.ndarray | None
     supp: np.ndarray | None
-    if energy is not None:  # a network: no dissipation/supply split (as below)
+    outs_ext = _network_port_outputs(sys_, X, pv)
+    if energy is not None and outs_ext is not None:  # a network of pH types: supply from its ports
+        dHdt = energy[1]
+        supp = np.zeros(K)
+        for k, name in enumerate(outs_ext):
+            supp += outs_ext[name] * U[k]
+        diss = supp - dHdt  # the balance dH/dt = supply - dissipation
+    elif energy is not None:  # a network of hand-written kernels: no dissipation/supply split
         diss = supp = None
         dHdt = energy[1]
     elif isinstance(model, CasadiModel) and model.is_ph:  # a NetworkCasadi is never is_ph
@@ -1120,6 +1129,8 @@ def simulate(
         diss = supp = None
         dHdt = np.array(model.dHdt.map(K)(Xt, U, P)).reshape(-1)
     outs = {name: np.array(f.map(K)(Xt, P)).T for name, f in model.outputs.items()}
+    if outs_ext is not None:
+        outs = {name: y.reshape(-1, 1) for name, y in outs_ext.items()}
     _warn_if_left_domain(sys_, tt, X, strategy)
     elog = stats.pop("energy_log", None)
     if elog is not None and np.all(np.isnan(elog[:, 2])):
@@ -1137,6 +1148,21 @@ def simulate(
         stats=stats,
         energy_log=elog,
     )
+
+
+def _network_port_outputs(system: Any, X: np.ndarray, pv: np.ndarray) -> dict[str, np.ndarray] | None:
+    """For a templated network of pH types: the output conjugate to each external input along
+    the trajectory (:func:`phsym.networks.from_ph.external_outputs`), by the input's name; None
+    otherwise, or where an output has no numeric form."""
+    from .networks.from_ph import external_outputs
+    from .templated import Network
+
+    if not isinstance(system, Network):
+        return None
+    try:
+        return external_outputs(system, X, pv)
+    except ValueError:  # an output with no numpy form (sympy's lambdify): no split, as before
+        return None
 
 
 def _domain_groups(system: Any) -> list[tuple[sp.Symbol, np.ndarray]]:

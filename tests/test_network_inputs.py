@@ -306,3 +306,30 @@ def test_the_network_discrete_gradient_refuses_external_inputs(tmp_path):
     free = ph.network([(0, 1), (1, 2)], pushed_mass(ports=()), spring("s"), "force", "in", shared=True)
     res = ph.simulate(free, x0, T, params=VALUES, integrator=dg)
     assert np.all(np.diff(res.H) <= 1e-12 * res.H[0])
+
+
+@needs_cc
+@pytest.mark.parametrize("integrator", ["cvodes", "c_bdf"])
+def test_supply_and_dissipation_of_a_network_of_ph_types(integrator):
+    # the fresh-user review: a network with external inputs reported H and dH/dt but no supply,
+    # dissipation or outputs, so dH/dt <= y^T u could not be checked on the result. Closed forms:
+    # y of the push on node i is p_i / m_i, the supply y u, the dissipation sum c_i p_i^2 / m_i^2
+    # (every node's damper; springs store only); per-node masses and dampers check the indexing
+    net = ph.network(
+        [(0, 1), (1, 2)], pushed_mass(), spring("s"), "force", "in", inputs={"push": [0, 2]}, shared=("k",)
+    )
+    m, c = np.array([1.5, 0.7, 2.0]), np.array([0.4, 0.9, 0.2])
+    x0 = np.array([0.3, -0.2, 0.5, 0.1, -0.4])  # p_1..p_3, then the springs
+    res = ph.simulate(
+        net, x0, T, params={"m": m, "c": c, "k": 2.0}, inputs=[1.0, -0.5], integrator=integrator
+    )
+    p = res.x[:, :3]
+    assert list(res.outputs) == ["u_push_1", "u_push_3"]
+    np.testing.assert_allclose(res.outputs["u_push_1"][:, 0], p[:, 0] / m[0], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(res.outputs["u_push_3"][:, 0], p[:, 2] / m[2], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(
+        res.supply, p[:, 0] / m[0] * 1.0 + p[:, 2] / m[2] * (-0.5), rtol=1e-12, atol=1e-14
+    )
+    # dH/dt (the library's or CasADi's) = supply - dissipation, so the dissipation is its closed form
+    np.testing.assert_allclose(res.dissipation, (c * p**2 / m**2).sum(axis=1), rtol=1e-9, atol=1e-12)
+    assert np.all(res.dHdt <= res.supply + 1e-12)  # the passivity the network's proof claims

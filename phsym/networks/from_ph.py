@@ -290,6 +290,40 @@ def unrolled_ph(net: Network) -> PHSystem | None:
     return compose_network(g.incidence(), nodes, edges, src.node_port, src.edge_port, name=net.name)
 
 
+def external_outputs(net: Network, X: np.ndarray, pv: np.ndarray) -> dict[str, np.ndarray] | None:
+    """The outputs conjugate to a network's external inputs along a trajectory: for every
+    network input ``<u>_<i>`` (:attr:`Network.inputs`), the output ``y = g^T grad H`` of node
+    ``i``'s port component that ``u`` drives, evaluated on the rows of ``X`` (output times x
+    states) with ``pv`` (the values of :attr:`Network.params`). None for hand-written kernels
+    (no port declares what an input's conjugate output is). So ``sum_u y_u u`` is the supply
+    of the balance ``dH/dt = supply - dissipation`` of a network of pH types."""
+    src = _source_of(net.template)
+    if src is None:
+        return None
+    t, g = net.template, net.graph
+    ns, shared, per_node = len(t.shared_params), t.shared_params, t.per_node
+    node_off = net.offsets[0]
+    X = np.atleast_2d(np.asarray(X, dtype=float))
+    made: dict[tuple[int, sp.Symbol], Any] = {}
+    out: dict[str, np.ndarray] = {}
+    names = iter(net.inputs)
+    for u, nodes in zip(t.input_symbols, net.input_nodes, strict=True):
+        for i in nodes:
+            ti = net.node_type[i]
+            system = src.nodes[ti][1]
+            if (ti, u) not in made:
+                port, j = next((p, p.inputs.index(u)) for p in system.ports.values() if u in p.inputs)
+                y = system.output(port)[j]
+                made[ti, u] = _sym.lambdify([*system.states, *shared, *per_node], y)
+            vals = [pv[k] for k in range(ns)] + [pv[ns + k * g.n_nodes + i] for k in range(len(per_node))]
+            cols = X[:, node_off[i] : node_off[i] + len(system.states)]
+            args = [cols[:, c] for c in range(cols.shape[1])] + [np.full(X.shape[0], v) for v in vals]
+            out[next(names).name] = np.broadcast_to(
+                np.asarray(made[ti, u](*args), dtype=float), X.shape[:1]
+            ).copy()
+    return out
+
+
 # ---------------------------------------------------------------------------- the entry point
 
 
