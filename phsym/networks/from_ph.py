@@ -15,6 +15,7 @@ import numpy as np
 import sympy as sp
 
 from .. import _sym
+from .._memo import derived
 from ..errors import GraphError, ModelError, PHSymError, PHSymTypeError, PHSymWarning, PortError
 from ..system import PHSystem
 from .elements import EdgeKernel, NetworkTemplate, NodeKernel
@@ -304,17 +305,23 @@ def external_outputs(net: Network, X: np.ndarray, pv: np.ndarray) -> dict[str, n
     ns, shared, per_node = len(t.shared_params), t.shared_params, t.per_node
     node_off = net.offsets[0]
     X = np.atleast_2d(np.asarray(X, dtype=float))
-    made: dict[tuple[int, sp.Symbol], Any] = {}
+
+    def make() -> dict[tuple[int, sp.Symbol], Any]:  # numpy functions, once per template
+        fns = {}
+        for ti, (_, system) in enumerate(src.nodes):
+            for port in system.ports.values():
+                for j, u in enumerate(port.inputs):
+                    y = system.output(port)[j]
+                    fns[ti, u] = _sym.lambdify([*system.states, *shared, *per_node], y)
+        return fns
+
+    made = derived(t, "_phsym_port_output_fns", t._sources(), make)
     out: dict[str, np.ndarray] = {}
     names = iter(net.inputs)
     for u, nodes in zip(t.input_symbols, net.input_nodes, strict=True):
         for i in nodes:
             ti = net.node_type[i]
             system = src.nodes[ti][1]
-            if (ti, u) not in made:
-                port, j = next((p, p.inputs.index(u)) for p in system.ports.values() if u in p.inputs)
-                y = system.output(port)[j]
-                made[ti, u] = _sym.lambdify([*system.states, *shared, *per_node], y)
             vals = [pv[k] for k in range(ns)] + [pv[ns + k * g.n_nodes + i] for k in range(len(per_node))]
             cols = X[:, node_off[i] : node_off[i] + len(system.states)]
             args = [cols[:, c] for c in range(cols.shape[1])] + [np.full(X.shape[0], v) for v in vals]
