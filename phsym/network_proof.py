@@ -37,6 +37,7 @@ certificate then names that domain and says that its invariance under the flow i
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 import sympy as sp
@@ -44,7 +45,7 @@ import sympy as sp
 from . import _sym
 from ._deadline import DEFAULT_TIME_LIMIT
 from .errors import PHSymTypeError
-from .networks.elements import EdgeKernel, NetworkTemplate, NodeKernel, _restriction
+from .networks.elements import EdgeKernel, NetworkTemplate, NodeKernel, _kernel_symbols, _restriction
 from .networks.from_ph import _source_of, network, ph_template
 from .networks.graph import Graph
 from .networks.network import Network
@@ -104,7 +105,23 @@ def verify_network(
         )
     else:
         res = _verify_kernels(net, samples, time_limit, require_lower_bound, used, whole=_template)
-    return res
+    # here, not in phsym.verify only: ph.verify_network and verify_template are public too (they
+    # said nothing of "k > 0" that the proof of a spring type rests on)
+    return replace(res, domain=_declared_domain(t, used))
+
+
+def _declared_domain(t: NetworkTemplate, used: tuple[frozenset[int], frozenset[int]]) -> tuple[str, ...]:
+    """The declared domain of the verified types (``used``): their states and the template's
+    parameters they use (an entry holds for that symbol of every node or edge of its type; a type
+    that is not verified adds nothing)."""
+    kernels: tuple[NodeKernel | EdgeKernel, ...] = (
+        *(k for i, k in enumerate(t.node_kernels) if i in used[0]),
+        *(k for j, k in enumerate(t.edge_kernels) if j in used[1]),
+    )
+    read = set().union(*(_kernel_symbols(k) for k in kernels))
+    return _sym.declared_domain(
+        (*(p for p in t.params if p in read), *(s for k in kernels for s in k.states))
+    )
 
 
 def verify_template(

@@ -6,7 +6,7 @@ from __future__ import annotations
 import contextlib
 import functools
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -841,15 +841,13 @@ def verify(
     from .vector_field import VectorField
 
     if isinstance(system, Network):
-        res = verify_network(
+        return verify_network(
             system, require_lower_bound=require_lower_bound, samples=samples, time_limit=time_limit
         )
-        return replace(res, domain=_template_domain(system.template))
     if isinstance(system, NetworkTemplate):
-        res = verify_template(
+        return verify_template(
             system, require_lower_bound=require_lower_bound, samples=samples, time_limit=time_limit
         )
-        return replace(res, domain=_template_domain(system))
     if isinstance(system, VectorField):
         return _verify_vector_field(system, require_lower_bound, samples, time_limit)
     if not isinstance(system, PHSystem):
@@ -934,13 +932,6 @@ def verify(
         dHdt=dHdt,
         domain=_sym.declared_domain((*system.states, *system.params)),
     )
-
-
-def _template_domain(template: Any) -> tuple[str, ...]:
-    """The declared domain of a network template's parameters and element states (a state's
-    entry holds for that state of every node or edge of its type)."""
-    kernels = (*template.node_kernels, *template.edge_kernels)
-    return _sym.declared_domain((*template.params, *(s for k in kernels for s in k.states)))
 
 
 def _verify_vector_field(

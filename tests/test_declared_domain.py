@@ -96,3 +96,21 @@ def test_a_network_names_its_types_parameters_and_states():
     assert res.domain == ("k > 0", "m > 0")
     assert "on the declared domain: k > 0; m > 0" in str(res)
     assert ph.verify(net.template).domain == ("k > 0", "m > 0")
+
+
+def test_verify_network_and_verify_template_name_it_when_called_directly():
+    # ph.verify_network and verify_template are public: called directly they said nothing of
+    # "k > 0" (only ph.verify added the domain); a type the network does not have adds nothing
+    x, a, yh, yt, z = sp.symbols("x a yh yt z", real=True)
+    k, c = sp.Symbol("k", positive=True), sp.Symbol("c", positive=True)
+    node = ph.NodeKernel((x,), (a,), [a], [x], hamiltonian=x**2 / 2)
+    spring = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-k * z], [k * z], hamiltonian=k * z**2 / 2)
+    stiff = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-c * z], [c * z], hamiltonian=c * z**2 / 2)
+    tpl = ph.NetworkTemplate("t", node, {"spring": spring, "stiff": stiff}, (k, c))
+    net = tpl.on(ph.Graph.line(3), edge_type=["spring", "spring"])
+    res = ph.verify_network(net)
+    assert res.status is ph.Status.PROVED
+    assert res.domain == ("k > 0",)  # c is stiff's only, and no edge here is stiff
+    assert ph.verify(net).domain == ("k > 0",)
+    assert ph.network_proof.verify_template(tpl).domain == ("c > 0", "k > 0")
+    assert ph.verify(tpl).domain == ("c > 0", "k > 0")
