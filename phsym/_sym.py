@@ -189,6 +189,7 @@ def declared_domain(symbols: Iterable[sp.Symbol]) -> tuple[str, ...]:
         kinds = [f for f, _ in WHOLE_TESTS if f in strongest]
         declared = getattr(s, "_assumptions_orig", s.assumptions0)  # as declared, not what follows
         kinds += [f if declared[f] else f"not {f}" for f in _EXOTIC_FACTS if declared.get(f) is not None]
+        kinds += _unshown_facts(s, strongest, kinds)
         if sign is None and not kinds:
             continue
         if sign is None:
@@ -196,6 +197,23 @@ def declared_domain(symbols: Iterable[sp.Symbol]) -> tuple[str, ...]:
         else:
             out.append(", ".join([f"{s.name} {sign}", *kinds]))
     return tuple(out)
+
+
+def _unshown_facts(s: sp.Symbol, strongest: Mapping[str, Any], kinds: Sequence[str]) -> list[str]:
+    """The facts of ``s`` that its entry (the strongest sign and integrality ``strongest``, the
+    facts ``kinds``) does not imply, as ``"noninteger"`` or ``"not even"``: what sympy derives
+    from a declaration that names none of them (``integer=False`` is ``noninteger``, which
+    ``_assumptions_orig`` does not hold; ``even=False`` is no sign or integrality)."""
+    shown = {f: True for f in strongest} | {
+        (f[4:] if f.startswith("not ") else f): not f.startswith("not ") for f in kinds
+    }
+    out: list[str] = []
+    for f in ("noninteger", "even", "odd", *_EXOTIC_FACTS):
+        want = s.assumptions0.get(f)
+        if want is not None and sp.Symbol(s.name, real=True, **shown).assumptions0.get(f) != want:
+            shown[f] = want
+            out.append(f if want else f"not {f}")
+    return out
 
 
 @functools.lru_cache(maxsize=4096)

@@ -4,6 +4,7 @@ for ``q > 0`` only; with ``q`` a plain real the same ``R`` is refuted at ``q < 0
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import networkx as nx
@@ -114,3 +115,40 @@ def test_verify_network_and_verify_template_name_it_when_called_directly():
     assert ph.verify(net).domain == ("k > 0",)
     assert ph.network_proof.verify_template(tpl).domain == ("c > 0", "k > 0")
     assert ph.verify(tpl).domain == ("c > 0", "k > 0")
+
+
+_SIGN = {"= 0": "zero", "> 0": "positive", ">= 0": "nonnegative", "< 0": "negative", "<= 0": "nonpositive"}
+_SIGN["!= 0"] = "nonzero"
+_FACTS = (
+    "positive", "negative", "nonnegative", "nonpositive", "zero", "nonzero", "integer", "even", "odd",
+    "prime", "composite", "rational", "irrational", "algebraic", "transcendental", "noninteger",
+)  # fmt: skip
+
+
+def _declared_by(entry: str, name: str) -> sp.Symbol:
+    """The symbol an entry of the domain declares (``"k != 0, noninteger"``)."""
+    kw = {"real": True}
+    for part in entry[len(name) + 1 :].split(", "):
+        if part in _SIGN:
+            kw[_SIGN[part]] = True
+        else:
+            kw[part.removeprefix("not ")] = not part.startswith("not ")
+    return sp.Symbol(name, **kw)
+
+
+def test_the_domain_says_every_fact_the_declaration_makes():
+    # integer=False is noninteger (sympy derives it; _assumptions_orig holds integer=False only):
+    # the domain said "k != 0", wider than the one the proofs and the value checks use
+    assert _sym.declared_domain([sp.Symbol("k", real=True, integer=False)]) == ("k != 0, noninteger",)
+    assert _sym.declared_domain([sp.Symbol("k", real=True, even=False)]) == ("k != 0, not even",)
+    # every real declaration of one or two facts: the entry declares the same symbol
+    for r in (1, 2):
+        for names in itertools.combinations(_FACTS, r):
+            for values in itertools.product((True, False), repeat=r):
+                try:
+                    s = sp.Symbol("k", real=True, **dict(zip(names, values, strict=True)))
+                except ValueError:  # sympy refuses a contradiction (InconsistentAssumptions)
+                    continue
+                entry = _sym.declared_domain([s])
+                again = _declared_by(entry[0], "k") if entry else sp.Symbol("k", real=True)
+                assert again.assumptions0 == s.assumptions0, (names, values, entry)
