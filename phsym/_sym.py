@@ -32,7 +32,8 @@ SIGN_TESTS: tuple[tuple[str, Any], ...] = (
 )
 WHOLE_TESTS: tuple[tuple[str, Any], ...] = (
     ("even", lambda v: np.mod(v, 2.0) == 0),
-    ("odd", lambda v: np.mod(v, 2.0) == 1),
+    # fmod is exact; mod is not for a negative v (-(1 - 2**-54) mod 2 rounds to 1: "odd")
+    ("odd", lambda v: np.abs(np.fmod(v, 2.0)) == 1),
     ("integer", lambda v: np.mod(v, 1.0) == 0),
 )
 
@@ -50,7 +51,7 @@ _C_TESTS: Mapping[str, str] = {
     "negative": "v < 0.0",
     "nonpositive": "v <= 0.0",
     "nonzero": "v != 0.0",
-    "even": "phsym_whole(v / 2.0)",
+    "even": "phsym_whole(v) && phsym_whole(v / 2.0)",  # 5e-324 / 2 rounds to 0, which is whole
     "odd": "phsym_whole(v) && !phsym_whole(v / 2.0)",
     "integer": "phsym_whole(v)",
 }

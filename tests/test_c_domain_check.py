@@ -20,6 +20,8 @@ DECLS = [
     {"positive": True},
     {"integer": True, "nonnegative": True},
     {"odd": True},
+    {"even": True},
+    {"odd": True, "negative": True},
     {"prime": True},
     {"composite": True},
     {"real": True, "prime": False},
@@ -35,9 +37,12 @@ DECLS = [
 VALUES = [
     -7.0, -4.0, -2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0, 3.0, 4.0, 9.0, 25.0, 97.0, 1e6 + 3,
     2147483647.0, 4294967291.0, 4294967297.0, 2.0**52 + 1, 2.0**53, 1e300, float("nan"), float("inf"),
+    5e-324, -5e-324, -0.0, -(1 - 2.0**-54), -(1 - 2.0**-53), -(2.0**53 - 1), 2.0**53 - 1, 2.0**53 + 2,
 ]  # fmt: skip
 """1e6 + 3 is prime; 2^31 - 1 and 4294967291 are prime; 2^32 + 1 = 641 * 6700417;
-2^52 + 1 = 17 * 264961 * ...; every double >= 2^53 is even."""
+2^52 + 1 = 17 * 264961 * ...; every double >= 2^53 is even. The smallest subnormal halves to 0
+(the C took it for even, then named "integer"); -(1 - 2^-54) mod 2 rounds to 1 (Python took it
+for odd, then named "integer")."""
 
 
 @pytest.fixture(scope="module")

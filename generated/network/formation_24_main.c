@@ -85,7 +85,7 @@ static const char *phsym_violated(double v, int a) {
     if ((a & 8) && !(v < 0.0)) return "negative";
     if ((a & 16) && !(v <= 0.0)) return "nonpositive";
     if ((a & 32) && !(v != 0.0)) return "nonzero";
-    if ((a & 64) && !(phsym_whole(v / 2.0))) return "even";
+    if ((a & 64) && !(phsym_whole(v) && phsym_whole(v / 2.0))) return "even";
     if ((a & 128) && !(phsym_whole(v) && !phsym_whole(v / 2.0))) return "odd";
     if ((a & 256) && !(phsym_whole(v))) return "integer";
     if ((a & 512) && !(phsym_prime(v))) return "prime";
