@@ -461,9 +461,37 @@ class _Printer(C99CodePrinter):
             v = float(n)
         except OverflowError:
             raise ModelError(f"the constant {n} does not fit a C double") from None
-        if self.type_aliases.get(real) == float32 and abs(v) > float(np.finfo(np.float32).max):
-            return "HUGE_VALF" if n > 0 else "(-HUGE_VALF)"
         return self._print_Float(sp.Float(v))
+
+    def _print_Rational(self, expr):
+        """A fraction of a numerator or denominator beyond ``int`` as its nearest double, as
+        :meth:`_print_Integer` prints an integer (sympy printed ``p.0/q.0``: ``10**40/3`` failed
+        the float build, ``10**400/3`` and ``1/10**400`` the double one); one whose value is
+        beyond ``double`` is refused, naming it."""
+        if abs(expr.p) < 2**31 and abs(expr.q) < 2**31:
+            return super()._print_Rational(expr)
+        v = float(expr)  # correctly rounded (sympy rounds p/q to 53 bits)
+        if not math.isfinite(v):
+            raise ModelError(f"the constant {expr} does not fit a C double")
+        return self._print_Float(sp.Float(v))
+
+    def _print_Float(self, expr):
+        """A floating literal of the build's type. In the float build, a value beyond ``float``
+        is ``HUGE_VALF`` (the overflow float arithmetic gives; a literal there failed to build,
+        a cast from double is undefined) and one that rounds to zero in ``float`` is ``0.0F`` (the
+        literal failed to build: 'floating constant truncated to zero'); a value beyond
+        ``double`` (a parameter of 1e400) is refused, naming it."""
+        v = float(expr)
+        if not math.isfinite(v):
+            raise ModelError(f"the constant {expr} does not fit a C double")
+        if self.type_aliases.get(real) == float32:
+            with np.errstate(over="ignore", under="ignore"):
+                f = float(np.float32(v))
+            if math.isinf(f):
+                return "HUGE_VALF" if v > 0 else "(-HUGE_VALF)"
+            if f == 0.0:
+                return "0.0F"
+        return super()._print_Float(expr)
 
     def _print_Mod(self, expr):
         """sympy's ``Mod(p, q)`` is floored (the sign of ``q``: ``Mod(-1, 3) = 2``), C's ``fmod``
