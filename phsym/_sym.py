@@ -32,7 +32,8 @@ SIGN_TESTS: tuple[tuple[str, Any], ...] = (
 )
 WHOLE_TESTS: tuple[tuple[str, Any], ...] = (
     ("even", lambda v: np.mod(v, 2.0) == 0),
-    ("odd", lambda v: np.mod(v, 2.0) == 1),
+    # fmod is exact; mod is not for a negative v (-(1 - 2**-54) mod 2 rounds to 1: "odd")
+    ("odd", lambda v: np.abs(np.fmod(v, 2.0)) == 1),
     ("integer", lambda v: np.mod(v, 1.0) == 0),
 )
 
@@ -50,7 +51,7 @@ _C_TESTS: Mapping[str, str] = {
     "negative": "v < 0.0",
     "nonpositive": "v <= 0.0",
     "nonzero": "v != 0.0",
-    "even": "phsym_whole(v / 2.0)",
+    "even": "phsym_whole(v) && phsym_whole(v / 2.0)",  # 5e-324 / 2 rounds to 0, which is whole
     "odd": "phsym_whole(v) && !phsym_whole(v / 2.0)",
     "integer": "phsym_whole(v)",
 }
@@ -189,6 +190,7 @@ def declared_domain(symbols: Iterable[sp.Symbol]) -> tuple[str, ...]:
         kinds = [f for f, _ in WHOLE_TESTS if f in strongest]
         declared = getattr(s, "_assumptions_orig", s.assumptions0)  # as declared, not what follows
         kinds += [f if declared[f] else f"not {f}" for f in _EXOTIC_FACTS if declared.get(f) is not None]
+        kinds += _unshown_facts(s, strongest, kinds)
         if sign is None and not kinds:
             continue
         if sign is None:
@@ -196,6 +198,23 @@ def declared_domain(symbols: Iterable[sp.Symbol]) -> tuple[str, ...]:
         else:
             out.append(", ".join([f"{s.name} {sign}", *kinds]))
     return tuple(out)
+
+
+def _unshown_facts(s: sp.Symbol, strongest: Mapping[str, Any], kinds: Sequence[str]) -> list[str]:
+    """The facts of ``s`` that its entry (the strongest sign and integrality ``strongest``, the
+    facts ``kinds``) does not imply, as ``"noninteger"`` or ``"not even"``: what sympy derives
+    from a declaration that names none of them (``integer=False`` is ``noninteger``, which
+    ``_assumptions_orig`` does not hold; ``even=False`` is no sign or integrality)."""
+    shown = {f: True for f in strongest} | {
+        (f[4:] if f.startswith("not ") else f): not f.startswith("not ") for f in kinds
+    }
+    out: list[str] = []
+    for f in ("noninteger", "even", "odd", *_EXOTIC_FACTS):
+        want = s.assumptions0.get(f)
+        if want is not None and sp.Symbol(s.name, real=True, **shown).assumptions0.get(f) != want:
+            shown[f] = want
+            out.append(f if want else f"not {f}")
+    return out
 
 
 @functools.lru_cache(maxsize=4096)
