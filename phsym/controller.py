@@ -417,6 +417,9 @@ def _numeric(values: Mapping[sp.Symbol | str, object], params: Sequence[sp.Symbo
     missing = [p.name for p in params if lookup(p) is _MISSING]
     if missing:
         raise ModelError(f"values: no number for the parameters {missing}")
+    twice = [p.name for p in params if p in values and p.name in values]
+    if twice:  # as ph.simulate and ph.substitute refuse it: which one was meant is not known
+        raise ModelError(f"values: the parameters {twice} are given twice (by symbol and by name)")
     out, problems = {}, []
     for p in params:
         raw = lookup(p)

@@ -117,6 +117,9 @@ def test_parameter_values_by_name_as_simulate_takes_them(tmp_path):
     signed = Controller("p", (sp.Symbol("q", real=True),), law=sp.Matrix([-gain]), params=(gain,))
     with pytest.raises(ph.ModelError, match=r"values: g = -1.0 violates its assumption positive"):
         generate_controller_c(signed, tmp_path / "sign", {"g": -1.0})
+    # both keys for one parameter (review 19: the symbol's value was taken silently)
+    with pytest.raises(ph.ModelError, match=r"the parameters \['a'\] are given twice"):
+        generate_controller_c(c, tmp_path / "twice", {a: 0.5, "a": 0.7, k: 2.0})
 
 
 def test_exact_linear_needs_diagonal():
