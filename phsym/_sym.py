@@ -42,6 +42,10 @@ _EXOTIC_FACTS = ("prime", "composite", "rational", "irrational", "algebraic", "t
 """Assumptions the sign and integrality tables do not cover; a value is checked against them
 by sympy's facts of its exact binary value (:func:`admits`): ``4`` is not ``prime``."""
 
+_NEGATED_ONLY = ("even", "odd")
+"""Parities whose declared negation (``even=False``: no even integer) the integrality table,
+which tests what is declared true, does not cover; checked like :data:`_EXOTIC_FACTS`."""
+
 #: The same tests for generated C (a condition on the double ``v`` that holds when the value
 #: satisfies the assumption), in the order of :data:`SIGN_TESTS` and :data:`WHOLE_TESTS`.
 _C_TESTS: Mapping[str, str] = {
@@ -73,6 +77,7 @@ _C_HAS: Mapping[str, str] = {
 _C_FACT_TESTS: tuple[tuple[str, str], ...] = (
     *((f, _C_HAS[f]) for f in _EXOTIC_FACTS),
     *((f"not {f}", f"!{_C_HAS[f]}") for f in _EXOTIC_FACTS),
+    *((f"not {f}", f"!({_C_TESTS[f]})") for f in _NEGATED_ONLY),
 )
 #: Each assumption's bit in the masks the generated C checks (:func:`assumption_bits`).
 ASSUMPTION_BITS: tuple[tuple[str, int], ...] = tuple(
@@ -89,6 +94,7 @@ def assumption_bits(s: sp.Symbol) -> int:
     facts = s.assumptions0
     have = {f for f, _ in (*SIGN_TESTS, *WHOLE_TESTS) if getattr(s, f"is_{f}", None) is True}
     have |= {f if facts[f] else f"not {f}" for f in _EXOTIC_FACTS if facts.get(f) is not None}
+    have |= {f"not {f}" for f in _NEGATED_ONLY if facts.get(f) is False}
     return sum(bit for flag, bit in ASSUMPTION_BITS if flag in have)
 
 
@@ -219,8 +225,12 @@ def _unshown_facts(s: sp.Symbol, strongest: Mapping[str, Any], kinds: Sequence[s
 
 @functools.lru_cache(maxsize=4096)
 def _exotic(s: sp.Symbol) -> bool:
-    """Some of :data:`_EXOTIC_FACTS` is declared on ``s`` (cached, as :func:`_declared`)."""
-    return any(s.assumptions0.get(f) is not None for f in _EXOTIC_FACTS)
+    """Some of :data:`_EXOTIC_FACTS` is declared on ``s``, or the negation of one of
+    :data:`_NEGATED_ONLY` (cached, as :func:`_declared`)."""
+    facts = s.assumptions0
+    return any(facts.get(f) is not None for f in _EXOTIC_FACTS) or any(
+        facts.get(f) is False for f in _NEGATED_ONLY
+    )
 
 
 def _lacked_fact(s: sp.Symbol, v: float, facts: Iterable[str]) -> str | None:
@@ -240,8 +250,14 @@ def _lacked_fact(s: sp.Symbol, v: float, facts: Iterable[str]) -> str | None:
 
 
 def _fact_violated(s: sp.Symbol, v: float) -> str | None:
-    """The first of :data:`_EXOTIC_FACTS` declared on ``s`` that the exact value of ``v`` lacks."""
-    return _lacked_fact(s, v, _EXOTIC_FACTS)
+    """The first of :data:`_EXOTIC_FACTS` declared on ``s`` that the exact value of ``v`` lacks,
+    then ``"not even"`` / ``"not odd"`` for an even / odd value of a symbol declared
+    ``even=False`` / ``odd=False`` (review 19: 2 was taken for ``even=False``)."""
+    lacked = _lacked_fact(s, v, _EXOTIC_FACTS)
+    if lacked is not None:
+        return lacked
+    negated = [f for f in _NEGATED_ONLY if s.assumptions0.get(f) is False]
+    return _lacked_fact(s, v, negated) if negated else None
 
 
 @functools.lru_cache(maxsize=4096)

@@ -33,6 +33,8 @@ DECLS = [
     {"real": True, "rational": False},
     {"algebraic": True, "real": True},
     {"transcendental": True, "real": True},
+    {"real": True, "even": False},  # review 19: 2 was taken
+    {"real": True, "odd": False},
 ]
 VALUES = [
     -7.0, -4.0, -2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0, 3.0, 4.0, 9.0, 25.0, 97.0, 1e6 + 3,
@@ -82,3 +84,11 @@ def test_a_prime_parameter_at_four_is_refused_by_the_c():
     n = sp.Symbol("n", prime=True)
     assert _sym.domain_violation(n, 4.0) == "prime"
     assert _sym.assumption_bits(n) & dict(_sym.ASSUMPTION_BITS)["prime"]
+
+
+def test_a_declared_negated_parity_is_checked():
+    # review 19's leftover: k declared real and not even took 2 (Python and the C)
+    k = sp.Symbol("k", real=True, even=False)
+    assert _sym.domain_violation(k, 2.0) == "not even" and _sym.domain_violation(k, 3.0) is None
+    j = sp.Symbol("j", real=True, odd=False)
+    assert _sym.domain_violation(j, -3.0) == "not odd" and _sym.domain_violation(j, 2.5) is None

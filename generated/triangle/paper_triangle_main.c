@@ -71,6 +71,8 @@ static const char *phsym_violated(double v, int a) {
     if (a & 262144) return "not rational";
     if (a & 1048576) return "not algebraic";
     if ((a & 4194304) && !(!!phsym_whole(v))) return "not noninteger";
+    if ((a & 8388608) && !(!(phsym_whole(v) && phsym_whole(v / 2.0)))) return "not even";
+    if ((a & 16777216) && !(!(phsym_whole(v) && !phsym_whole(v / 2.0)))) return "not odd";
     return NULL;
 }
 
