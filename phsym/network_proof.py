@@ -279,20 +279,12 @@ def _verify_from_types(
             )
         else:
             label, s, b = next(x for x in bounds if x[2].status is st)
-            # "every graph": a graph where this type's copies outweigh the rest (a node type: one
-            # node of it and no edges; an edge type: its copies grow with the square of the nodes)
-            witness = (
-                "; a graph of one such node and no edges has this H"
-                if label == "node"
-                else "; a graph with enough such edges (the complete graph on n nodes has n (n - 1) / 2 "
-                "edges, its nodes' H grows with n only) has H < 0"
-            )
             checks.append(
                 CheckResult(
                     "H >= 0",
                     st,
                     counterexample=b.counterexample,
-                    reason=f"{label} type {s.name!r}: {b.reason}{witness}",
+                    reason=f"{label} type {s.name!r}: {b.reason}{_witness(label)}",
                     evidence=dict(b.evidence),
                 )
                 if st is Status.REFUTED
@@ -303,6 +295,18 @@ def _verify_from_types(
         claim=claim + (" and H >= 0" if require_lower_bound else ""),
         status=Status.combine([c.status for c in checks]),
         checks=tuple(checks),
+    )
+
+
+def _witness(label: str) -> str:
+    """Why one type's negative H refutes ``H >= 0`` "on every graph": a graph where that type's
+    copies outweigh the rest (a node type: one such node and no edges, which :class:`Graph`
+    takes; an edge type: its copies grow with the square of the nodes, theirs with the nodes)."""
+    if label == "node":
+        return "; a graph of one such node and no edges has this H"
+    return (
+        "; a graph with enough such edges (the complete graph on n nodes has n (n - 1) / 2 edges, its "
+        "nodes' H grows with n only) has H < 0"
     )
 
 
@@ -715,7 +719,20 @@ def _verify_kernels(
                     deadline=Deadline.after(time_limit),
                 )
                 bounds.append((kind, tname, k.hamiltonian, k.states, of.count(ti), r))
-        if whole or all(b[5].status is Status.PROVED for b in bounds):
+        if whole:  # "every graph": a type's refuted bound refutes it, in its witness graph
+            checks.extend(
+                CheckResult(
+                    b[5].claim,
+                    b[5].status,
+                    counterexample=b[5].counterexample,
+                    reason=f"{b[5].reason or 'refuted at the counterexample'}{_witness(b[0])}",
+                    evidence=dict(b[5].evidence),
+                )
+                if b[5].status is Status.REFUTED
+                else b[5]
+                for b in bounds
+            )
+        elif all(b[5].status is Status.PROVED for b in bounds):
             checks.extend(b[5] for b in bounds)
         else:  # one type's H < 0 somewhere is no counterexample to this network's sum (review 12)
             checks.append(_network_bound(net, bounds, samples))

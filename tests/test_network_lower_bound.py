@@ -110,3 +110,19 @@ def test_every_graph_is_refuted_with_the_graph_that_witnesses_it():
     assert "the complete graph on n nodes" in edge.reason
     K = _ring(-sp.Rational(1, 2), low=0).template.on(ph.Graph.from_networkx(nx.complete_graph(5)))
     assert ph.verify(K, require_lower_bound=True).check("H >= 0").status is ph.Status.REFUTED
+
+
+def test_every_graph_from_hand_written_kernels_names_the_witness_too():
+    # review 19's leftover: the kernel path's refuted type bound carried no witness graph
+    a, yh, yt = sp.symbols("a yh yt", real=True)
+    d = sp.Symbol("d", positive=True)
+    node = ph.NodeKernel(
+        (q, p), (a,), [p / m, a - d * p / m], [p / m], hamiltonian=p**2 / (2 * m) + q**2 / 2 - 1
+    )
+    spr = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-k * z], [k * z], hamiltonian=k * z**2 / 2)
+    res = ph.verify(ph.NetworkTemplate("hand", node, spr, (m, k, d)), require_lower_bound=True)
+    bound = res.check("H_node >= 0")
+    assert bound.status is ph.Status.REFUTED
+    assert "a graph of one such node and no edges has this H" in bound.reason
+    vals = {s: sp.Rational(v) for s, v in bound.counterexample.items()}
+    assert node.hamiltonian.subs(vals) < 0  # the one-node graph's H
