@@ -80,14 +80,19 @@ def test_kernels_without_coupling_are_proved_or_refuted_by_their_edges():
 
 
 def test_network_on_a_graph_without_edges():
-    # ph.network raised StopIteration (no edge gave a type)
-    net = ph.network(
-        ph.Graph(3, (), ()), nodes=mass("a"), edges=spring("s"), node_port="force", edge_port="in"
-    )
+    # ph.network raised StopIteration (no edge gave a type); three nodes and no edges are not
+    # connected, which ph.network says
+    with pytest.warns(ph.PHSymWarning, match="the graph is not connected"):
+        net = ph.network(
+            ph.Graph(3, (), ()), nodes=mass("a"), edges=spring("s"), node_port="force", edge_port="in"
+        )
     assert ph.verify(net).status is ph.Status.PROVED
     run = ph.simulate(net, [1.0, 2.0, 3.0], [0.0, 1.0], params={"m": [1.0, 2.0, 3.0], "k": 1.0})
     assert np.allclose(run.x[-1], [1.0, 2.0, 3.0])  # free masses keep their momenta
-    with pytest.raises(ph.GraphError, match="the graph has no edges, so a mapping"):
+    with (
+        pytest.raises(ph.GraphError, match="the graph has no edges, so a mapping"),
+        pytest.warns(ph.PHSymWarning),
+    ):
         ph.network(ph.Graph(3, (), ()), mass("a"), lambda e: spring("s"), "force", "in")
 
 
