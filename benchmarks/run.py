@@ -489,6 +489,9 @@ def interleaved(N: int, reps: int) -> list[dict]:
         "g_simulate_cvodes": public(ph.Cvodes(RTOL, ATOL)),
         "g_simulate_c_bdf": public(ph.CBDF(RTOL, ATOL, cache)),
         "g_simulate_c_bdf_tight": public(ph.CBDF(RTOL_TIGHT, ATOL_TIGHT, cache)),
+        # the same on two threads (the same results to the bit; wall time is what they gain)
+        "g_simulate_c_bdf_2threads": public(ph.CBDF(RTOL, ATOL, cache, threads=2)),
+        "g_simulate_c_bdf_tight_2threads": public(ph.CBDF(RTOL_TIGHT, ATOL_TIGHT, cache, threads=2)),
     }
     finals = {k: f() for k, f in runs.items()}  # warm-up: builds
     wall: dict[str, list[float]] = {k: [] for k in runs}

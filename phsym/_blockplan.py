@@ -15,7 +15,7 @@ from __future__ import annotations
 import ctypes
 import heapq
 from array import array
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -39,8 +39,9 @@ class BlockPlan:
         blocks (neighbour, k) and (k, neighbour)
     uptr, ua, ub, ut : the Schur updates of each pivot (CSR): block ``ut -= (ua, k) inv(k, k)
         (k, ub)``, ``ua`` and ``ub`` indexing ``npos``
-    nvals : doubles of the C ``lu`` buffer: the factor values (``nfac``), then 4 bytes per block
-        (the diagonal ones, then two per entry of ``npos``) for the bounding box of its nonzeros
+    nvals : doubles of the C ``lu`` buffer: the factor values (``nfac``), the side region
+        (``nside``), the packed offsets of ``dq`` (``dq.size``), then 4 bytes per block (the
+        diagonal ones, then two per entry of ``npos``) for the bounding box of its nonzeros
     nfac : doubles of the factor values
     dest : where each Jacobian entry goes in the factor values
     blocks, fill : off-diagonal block pairs of the Jacobian's pattern, and pairs added by fill
@@ -49,6 +50,17 @@ class BlockPlan:
         only from the pivots of the lowest kind, none if all are of one kind; the updates outside
         that pattern dropped), which only a Newton iteration that tests its own convergence may use
     updates : the block Schur updates of one factorisation (``ut.size``)
+    p1, p2 : the split of the positions into two parts and their separator, ``[0, p1)``,
+        ``[p1, p2)`` and ``[p2, nv)`` (``p1 = p2 = nv``: no split). A pivot of one part has
+        later neighbours only in its own part and the separator, so the two parts are
+        factorised and solved independently (by two threads, or one after the other with the
+        same arithmetic): the second part's Schur updates of separator blocks go to a side
+        region of ``nside`` doubles after the factor values (``ut`` points there), added to
+        the separator's blocks once both parts are done
+    dq, dk : the neighbour entries (indices of ``npos``) of second-part pivots that lie in
+        the separator, and their pivots' positions: the forward solve subtracts their terms
+        from the separator's right-hand side after both parts (their packed offsets are kept
+        as ``dq.size`` doubles after the side region)
     """
 
     order: np.ndarray
@@ -70,6 +82,114 @@ class BlockPlan:
     nfac: int
     exact: bool = True
     updates: int = 0
+    p1: int = 0
+    p2: int = 0
+    nside: int = 0
+    dq: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=CLONG))
+    dk: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=CLONG))
+
+
+def _adjacency(nv: int, pairs: tuple[list[int], list[int]]) -> list[set[int]]:
+    adj: list[set[int]] = [set() for _ in range(nv)]
+    for a, b in zip(*pairs, strict=True):
+        adj[a].add(b)
+        adj[b].add(a)
+    return adj
+
+
+def _bfs(adj: list[set[int]], start: int) -> list[int]:
+    """Breadth-first levels from ``start`` (-1: not reached)."""
+    level = [-1] * len(adj)
+    level[start] = 0
+    front = [start]
+    while front:
+        nxt = []
+        for v in front:
+            for u in adj[v]:
+                if level[u] < 0:
+                    level[u] = level[v] + 1
+                    nxt.append(u)
+        front = nxt
+    return level
+
+
+def _split(adj: list[set[int]], weight: list[int]) -> list[int] | None:
+    """Two parts and a separator of a connected block graph (group 0, 1, 2 per vertex), or
+    None where no small separator is found. A tree is cut at its centroid (one vertex: the
+    parts' elimination takes no fill); another graph at the breadth-first level, from a
+    pseudo-peripheral vertex, of fewest vertices among those that leave 35-65 % of the
+    states on either side (a ring: two opposite vertices, a grid: a diagonal). Kept only if
+    the separator has at most 5 % of the vertices (at least 1 or 2 allowed)."""
+    nv = len(adj)
+    if nv < 3:
+        return None
+    level = _bfs(adj, 0)
+    if min(level) < 0:  # not connected
+        return None
+    total = sum(weight)
+    n_links = sum(len(a) for a in adj) // 2
+    if n_links == nv - 1:  # a tree: its weighted centroid
+        parent, seen, order = [-1] * nv, [False] * nv, []
+        stack, seen[0] = [0], True
+        while stack:
+            v = stack.pop()
+            order.append(v)
+            for u in adj[v]:
+                if not seen[u]:
+                    seen[u], parent[u] = True, v
+                    stack.append(u)
+        sub = list(weight)
+        for v in reversed(order):
+            if parent[v] >= 0:
+                sub[parent[v]] += sub[v]
+        best, cen = total + 1, 0
+        for v in range(nv):
+            worst = max([total - sub[v]] + [sub[u] for u in adj[v] if u != parent[v]])
+            if worst < best:
+                best, cen = worst, v
+        if len(adj[cen]) < 2:
+            return None
+        group = [2] * nv
+        load = [0, 0]
+        comps = []
+        for u in adj[cen]:  # the components of the tree without the centroid
+            comp, stack = [u], [u]
+            seen_c = {cen, u}
+            while stack:
+                v = stack.pop()
+                for w in adj[v]:
+                    if w not in seen_c:
+                        seen_c.add(w)
+                        comp.append(w)
+                        stack.append(w)
+            comps.append((sum(weight[v] for v in comp), min(comp), comp))
+        for wsum, _, comp in sorted(comps, key=lambda c: (-c[0], c[1])):
+            part = 0 if load[0] <= load[1] else 1
+            load[part] += wsum
+            for v in comp:
+                group[v] = part
+        return group if load[0] and load[1] else None
+    for _ in range(2):  # a pseudo-peripheral start: the farthest vertex of a farthest one
+        far = max(range(nv), key=lambda v: (level[v], -v))
+        level = _bfs(adj, far)
+    depth = max(level) + 1
+    lw, lc = [0] * depth, [0] * depth
+    for v in range(nv):
+        lw[level[v]] += weight[v]
+        lc[level[v]] += 1
+    best_l = -1
+    best_key: tuple[int, int] | None = None
+    below = 0
+    for lv in range(depth):
+        above = total - below - lw[lv]
+        if below >= 0.35 * total and above >= 0.35 * total:
+            key = (lc[lv], abs(below - above))
+            if best_key is None or key < best_key:
+                best_l, best_key = lv, key
+        below += lw[lv]
+    if best_l < 0 or lc[best_l] > max(2, nv // 20):
+        return None
+    return [0 if level[v] < best_l else 1 if level[v] > best_l else 2 for v in range(nv)]
 
 
 def _eliminate(
@@ -78,27 +198,47 @@ def _eliminate(
     kd: list[int],
     max_updates: int | None,
     fill_from: frozenset[int] | None,
+    group: list[int] | None = None,
 ) -> tuple[list[int] | None, list[list[int]] | None, int, int]:
     """Minimum-degree elimination of the block graph with the off-diagonal ``pairs`` (each
     direction): (order, later neighbours per position, fill pairs, Schur updates). ``fill_from``:
-    only the pivots of those kinds add fill (``None``: every pivot; empty: none).
-    ``(None, None, fill, updates)`` as soon as the updates pass ``max_updates``."""
-    adj: list[set[int]] = [set() for _ in range(nv)]
-    for a, b in zip(*pairs, strict=True):
-        adj[a].add(b)
-        adj[b].add(a)
+    only the pivots of those kinds add fill (``None``: every pivot; empty: none). ``group``
+    (0, 1, 2 per vertex, from ``_split``): the vertices of group 0 first, then 1, then 2, each
+    by minimum degree. ``(None, None, fill, updates)`` as soon as the updates pass
+    ``max_updates``."""
+    adj = _adjacency(nv, pairs)
+    grp = group if group is not None else [0] * nv
+    # ties of degree and kind go to the vertex farther from the separator: a part's path (an
+    # arc of a ring between the two separator vertices) is then eliminated from its middle
+    # outwards, so that only its two ends gain the separator as a neighbour (from one end
+    # onwards, every pivot would: a serial term of the solve per pivot)
+    far = [0] * nv
+    if group is not None:
+        front = [v for v in range(nv) if grp[v] == 2]
+        seen = [grp[v] == 2 for v in range(nv)]
+        dist = 0
+        while front:
+            dist += 1
+            nxt = []
+            for v in front:
+                for u in adj[v]:
+                    if not seen[u]:
+                        seen[u] = True
+                        far[u] = -dist
+                        nxt.append(u)
+            front = nxt
     # minimum degree counted in blocks, with lazy heap entries. (Counted in states, a ring's
     # 5-state nodes would go before its 4-state edges: 16 % fewer factor values, but without
     # pivoting across blocks the solve lost 3 digits at c = 10 on the formation ring.)
     sdeg = [len(adj[v]) for v in range(nv)]
-    heap = [(sdeg[v], kd[v], v) for v in range(nv)]
+    heap = [(grp[v], sdeg[v], kd[v], far[v], v) for v in range(nv)]
     heapq.heapify(heap)
     done = [False] * nv
     order: list[int] = []
     later: list[list[int]] = []
     fill = updates = 0
     while heap:
-        deg, _, v = heapq.heappop(heap)
+        _, deg, _, _, v = heapq.heappop(heap)
         if done[v] or deg != sdeg[v]:
             continue
         done[v] = True
@@ -116,7 +256,7 @@ def _eliminate(
             au.update(new)
             sdeg[u] = len(au)
             fill += len(new)
-            heapq.heappush(heap, (sdeg[u], kd[u], u))
+            heapq.heappush(heap, (grp[u], sdeg[u], kd[u], far[u], u))
         adj[v] = set()
     return order, later, fill // 2, updates
 
@@ -185,7 +325,8 @@ def block_plan(
     lo, hi = np.minimum(off_keys // nv, off_keys % nv), np.maximum(off_keys // nv, off_keys % nv)
     blocks = int(np.unique(lo * nv + hi).size)  # adjacent pairs, either direction
     kinds_l = [int(k) for k in kd]
-    order, later, fill, updates = _eliminate(nv, pairs, kinds_l, max_updates, fill_from=None)
+    group = _split(_adjacency(nv, pairs), [int(v) for v in d])
+    order, later, fill, updates = _eliminate(nv, pairs, kinds_l, max_updates, fill_from=None, group=group)
     exact = order is not None
     if not exact:
         # an incomplete block LU: fill only from eliminating a vertex of the lower kind (the
@@ -196,7 +337,13 @@ def block_plan(
         lowest = min(kinds_l)
         grow = frozenset((lowest,)) if max(kinds_l) > lowest else frozenset()
         order, later, fill, updates = _eliminate(nv, pairs, kinds_l, None, fill_from=grow)
+        group = None
     assert order is not None and later is not None
+    if group is None:
+        p1 = p2 = nv
+    else:
+        p1 = sum(1 for g in group if g == 0)
+        p2 = p1 + sum(1 for g in group if g == 1)
     pos = np.empty(nv, dtype=np.int64)
     pos[np.asarray(order, dtype=np.int64)] = np.arange(nv)
     # storage: per pivot its diagonal block, then (j, k) and (k, j) for every later neighbour j
@@ -224,9 +371,13 @@ def block_plan(
             boff[(v, w)] = off
             off += dk * dw
         nptr[k + 1] = len(npos_l)
+    sbase = int(doff[p2]) if p2 < nv else off  # the separator's factor values: [sbase, off)
+    nside = off - sbase if p2 > p1 else 0
     uptr = np.zeros(nv + 1, dtype=np.int64)
     ua_l, ub_l, ut_l = array("q"), array("q"), array("q")  # 8 bytes an entry, not a Python int's 36
+    dq_l, dk_l = array("q"), array("q")
     for k in range(nv):
+        second = p1 <= k < p2
         base, nbs = int(nptr[k]), later[k]
         for ia, wa in enumerate(nbs):
             for ib, wb in enumerate(nbs):
@@ -235,8 +386,13 @@ def block_plan(
                     continue
                 ua_l.append(base + ia)
                 ub_l.append(base + ib)
-                ut_l.append(t)
+                ut_l.append(off + t - sbase if second and t >= sbase else t)
         uptr[k + 1] = len(ut_l)
+        if second:
+            for q in range(base, int(nptr[k + 1])):
+                if npos_l[q] >= p2:
+                    dq_l.append(q)
+                    dk_l.append(k)
     # every Jacobian entry's place: block offset + local row + local column * block rows (every
     # pair of the pattern is stored: a diagonal block, or a neighbour's, which elimination keeps)
     bkeys = np.fromiter((a * nv + b for a, b in boff), dtype=np.int64, count=len(boff))
@@ -265,11 +421,16 @@ def block_plan(
         ua=c(ua_l),
         ub=c(ub_l),
         ut=c(ut_l),
-        nvals=off + (4 * (nv + 2 * len(npos_l)) + 7) // 8,
+        nvals=off + nside + len(dq_l) + (4 * (nv + 2 * len(npos_l)) + 7) // 8,
         dest=c(dest),
         blocks=blocks,
         fill=fill,
         nfac=off,
         exact=exact,
         updates=len(ut_l),
+        p1=p1,
+        p2=p2,
+        nside=nside,
+        dq=c(dq_l),
+        dk=c(dk_l),
     )

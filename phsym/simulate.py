@@ -399,6 +399,13 @@ class CBDF:
     by that step's BDF polynomial (dense output, as CVODE's and ``scipy.integrate.BDF``'s), so
     a fine output grid costs no extra steps. Networks only.
 
+    With ``threads=2`` a second thread takes half of every pass (the RHS's nodes and edges,
+    the vector passes, and the two parts of the graph that the block LU's plan splits off at
+    a small separator: a ring's two arcs, a tree's sides of its centroid). The passes are cut
+    in the same halves with one thread, so the result is the same to the bit either way; the
+    second thread gains on large networks only (none at a few hundred nodes) and spins while
+    it waits, so give it a core of its own.
+
     Examples
     --------
     A damped chain of three masses (the example of :class:`~phsym.NetworkTemplate`):
@@ -419,6 +426,11 @@ class CBDF:
     rtol: float = 1e-6
     atol: float = 1e-9
     cache_dir: Path | None = None
+    threads: int = 1
+
+    def __post_init__(self) -> None:
+        if isinstance(self.threads, bool) or not isinstance(self.threads, int) or self.threads not in (1, 2):
+            raise IntegratorError(f"c_bdf: threads must be 1 or 2, found {self.threads!r}")
 
     @property
     def name(self) -> str:
@@ -436,7 +448,7 @@ class CBDF:
             )
         net = _shared_binding(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
         pu = model.network.run_vector(p, u)
-        traj, st, stats = net.integrate_bdf(t, x0, pu, self.rtol, self.atol)
+        traj, st, stats = net.integrate_bdf(t, x0, pu, self.rtol, self.atol, self.threads)
         if st:
             raise IntegratorError(
                 f"c_bdf failed after t = {t[len(traj) - 1]:.6g} (rtol {self.rtol:g}): "
@@ -749,7 +761,9 @@ def _network_held(
                 r += 1
             seg = T[k : r + 1]
             if isinstance(strategy, CBDF):
-                traj, st, stats = lib.integrate_bdf(seg, xs[-1], pk, strategy.rtol, strategy.atol)
+                traj, st, stats = lib.integrate_bdf(
+                    seg, xs[-1], pk, strategy.rtol, strategy.atol, strategy.threads
+                )
             elif strategy.jacobian == "exact":
                 traj, st, stats = lib.integrate_exact(
                     seg, xs[-1], pk, strategy.rtol, strategy.atol, strategy.jac_reuse

@@ -483,7 +483,9 @@ def test_the_solve_multiplies_by_the_nonzero_boxes_only(cache):
     than their blocks (the q rows of the velocity-free law do not depend on the coupling).
     Unpacked, with zeros outside the boxes, the block factors multiply back to I - c J in the
     elimination order: a box that left out a nonzero would show here (and in
-    test_block_lu_solve_equals_dense_solve)."""
+    test_block_lu_solve_equals_dense_solve). The ring's plan is split in two parts and a
+    separator, each packed from the start of its own region (the boxes follow the side
+    region and the deferred offsets)."""
     import ctypes
 
     net = formation_template().on(ph.Graph.ring(9))
@@ -504,7 +506,8 @@ def test_the_solve_multiplies_by_the_nonzero_boxes_only(cache):
         == 0
     )
     nv = P.dim.size
-    box = lu[P.nfac :].view(np.uint8)
+    assert 0 < P.p1 < P.p2 < nv and P.nside > 0 and P.dq.size > 0  # the split is exercised
+    box = lu[P.nfac + P.nside + P.dq.size :].view(np.uint8)
     start = np.concatenate(([0], np.cumsum(P.dim)))  # the states of position k, in order
     Lt = np.zeros((net.n, net.n))  # block lower: D_k on the diagonal, (j, k) below
     Ut = np.eye(net.n)  # unit block upper: X(k, j)
@@ -522,6 +525,9 @@ def test_the_solve_multiplies_by_the_nonzero_boxes_only(cache):
         return A, nr * nc < m * n
 
     for k in range(nv):
+        if k in (P.p1, P.p2):  # a part packs from the start of its region
+            assert at <= P.doff[k]
+            at = int(P.doff[k])
         d = int(P.dim[k])
         sk = slice(start[k], start[k] + d)
         Lt[sk, sk] = np.linalg.inv(lu[at : at + d * d].reshape(d, d).T)

@@ -113,7 +113,18 @@ typedef struct {
     const long *dest;  /* [nnz] where Jacobian entry e goes in the factor values */
     long nfac;         /* doubles of the factor values; from lu + nfac, 4 bytes per block (the
                         * diagonal ones, then (neighbour, k) and (k, neighbour) for each entry of
-                        * npos): the bounding box of its nonzeros, which the solve multiplies by */
+                        * npos): the bounding box of its nonzeros, which the solve multiplies by
+                        * (from lu + nfac + nside + ndq when the plan is split) */
+    long p1, p2;       /* the split: positions [0, p1) and [p1, p2) are two parts whose pivots
+                        * have later neighbours only in their own part and in the separator
+                        * [p2, nv) (p1 = p2 = nv: no split); factorised and solved part by part
+                        * (in parallel by integrate_bdf's threads, with the same arithmetic) */
+    long nside;        /* doubles after the factor values for the second part's Schur updates of
+                        * separator blocks (ut points there), added to them after both parts */
+    long ndq;          /* second-part neighbour entries in the separator: */
+    const long *dq;    /*   [ndq] their npos indices and */
+    const long *dk;    /*   [ndq] their pivots' positions (the forward solve subtracts their terms
+                        *   after both parts; their packed offsets are kept after the side region) */
 } formation_24_block_plan;
 
 /* FORMATION_24_OK if the plan is this graph's with these element types, with every block and
@@ -153,12 +164,18 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
  * (dense output, as CVODE's and scipy's), so a fine output grid costs no extra steps. On
  * failure x is left as given (the state at tout[0]) and traj holds the rows of the output
  * times passed before it (the rest untouched).
- * bdf: 15 n doubles of the caller's; stats (may be NULL), 6 counters increased: steps,
- * error-test failures, RHS evaluations, Jacobians, factorisations, Newton failures. */
+ * bdf: formation_24_bdf_size(n_nodes, n_edges, n) doubles of the caller's; stats (may be NULL), 6
+ * counters increased: steps, error-test failures, RHS evaluations, Jacobians, factorisations,
+ * Newton failures. threads: 1, or 2 for a second thread (built with PHSYM_THREADS, else one
+ * thread does its work too): every pass is cut in the same two halves either way, so the
+ * results are the same to the bit. */
 int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, const int *tail,
                          const int *node_type, const int *edge_type, const formation_24_block_plan *plan,
                          const double *tout, long nt, double rtol, double atol, double *x, const double *p,
                          double *traj, void *work, double *bdf, double *jac, double *lu, int *piv,
-                         long *stats);
+                         long *stats, int threads);
+
+/* the doubles of integrate_bdf's bdf buffer */
+long formation_24_bdf_size(long n_nodes, long n_edges, long n_states);
 
 #endif

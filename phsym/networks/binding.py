@@ -54,6 +54,12 @@ class _CPlan(ctypes.Structure):
         ("nnz", ctypes.c_long),
         ("dest", ctypes.POINTER(ctypes.c_long)),
         ("nfac", ctypes.c_long),
+        ("p1", ctypes.c_long),
+        ("p2", ctypes.c_long),
+        ("nside", ctypes.c_long),
+        ("ndq", ctypes.c_long),
+        ("dq", ctypes.POINTER(ctypes.c_long)),
+        ("dk", ctypes.POINTER(ctypes.c_long)),
     ]
 
 
@@ -149,9 +155,11 @@ def _bind(library: str, pre: str) -> tuple[ctypes.CDLL, dict]:
                 dp,
                 ip,
                 lp,
+                ctypes.c_int,
             ],
             ctypes.c_int,
         ),
+        ("bdf_size", [ctypes.c_long, ctypes.c_long, ctypes.c_long], ctypes.c_long),
         (
             "integrate_adaptive",
             [
@@ -464,6 +472,12 @@ class CNetwork:
             P.dest.size,
             P.dest.ctypes.data_as(ptr),
             P.nfac,
+            P.p1,
+            P.p2,
+            P.nside,
+            P.dq.size,
+            P.dq.ctypes.data_as(ptr),
+            P.dk.ctypes.data_as(ptr),
         )
 
     def newton_solve(self, x, p, c: float, b) -> np.ndarray:
@@ -540,16 +554,20 @@ class CNetwork:
         names = ("steps", "rejected", "rhs", "jacobians", "factorisations")
         return _reached(traj, st), int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
 
-    def integrate_bdf(self, t, x0, p, rtol: float = 1e-6, atol: float = 1e-9):
+    def integrate_bdf(self, t, x0, p, rtol: float = 1e-6, atol: float = 1e-9, threads: int = 1):
         """Variable-order (1-5), variable-step BDF with the exact Jacobian and the structured
-        block LU, through the times ``t``. Returns (states at ``t``, status, stats dict:
-        steps, rejected, rhs, jacobians, factorisations, newton_failures); on failure the
-        states up to the last output time reached."""
+        block LU, through the times ``t``, on ``threads`` threads (1 or 2; the results are the
+        same to the bit). Returns (states at ``t``, status, stats dict: steps, rejected, rhs,
+        jacobians, factorisations, newton_failures); on failure the states up to the last
+        output time reached."""
+        if isinstance(threads, bool) or not isinstance(threads, int) or threads not in (1, 2):
+            raise ValueError(f"integrate_bdf: threads must be 1 or 2, found {threads!r}")
         tt = _times(t)
         x, pv = self._x(x0).copy(), self._pv(p)
         P, n = self.block_plan, self._n
         jac, lu = np.zeros(max(1, P.dest.size)), np.zeros(max(1, P.nvals))
-        piv, bdf = np.zeros(max(1, n), dtype=np.intc), np.zeros(max(1, 15 * n))
+        size = self._fn["bdf_size"](self._N, self._M, n)
+        piv, bdf = np.zeros(max(1, n), dtype=np.intc), np.zeros(max(1, size))
         traj = np.full((tt.size, n), np.nan)
         stats = np.zeros(6, dtype=CLONG)
         lp, ip = ctypes.POINTER(ctypes.c_long), ctypes.POINTER(ctypes.c_int)
@@ -569,6 +587,7 @@ class CNetwork:
             self._p(lu),
             piv.ctypes.data_as(ip),
             stats.ctypes.data_as(lp),
+            threads,
         )
         names = ("steps", "rejected", "rhs", "jacobians", "factorisations", "newton_failures")
         return _reached(traj, st), int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
@@ -696,6 +715,10 @@ class CNetwork:
 _BINDINGS = ContentLRU(8)
 """Bindings (:class:`CNetwork`) by library, network content and thread (:func:`_shared_binding`)."""
 
+NETWORK_FLAGS: tuple[str, ...] = (*SIMULATION_FLAGS, "-pthread", "-DPHSYM_THREADS")
+"""The network library's default flags: the simulation flags, with POSIX threads for
+``integrate_bdf``'s second thread."""
+
 _BUILDS = ContentLRU(32)
 """Generated and compiled network C by (template content, the pH structure of its types for the
 discrete gradient, cache directory, flags, compiler);
@@ -710,7 +733,7 @@ def _build(template: NetworkTemplate, cache_dir, flags, compiler) -> tuple[Gener
         lib = compile_c(
             gen.sources,
             gen.prefix,
-            flags=SIMULATION_FLAGS if flags is None else flags,
+            flags=NETWORK_FLAGS if flags is None else flags,
             compiler=compiler,
             cache_dir=cache_dir,
         )
@@ -737,7 +760,7 @@ def load_network(
     lib = compile_c(
         gen.sources,
         gen.prefix,
-        flags=SIMULATION_FLAGS if flags is None else tuple(flags),
+        flags=NETWORK_FLAGS if flags is None else tuple(flags),
         compiler=compiler,
         cache_dir=cache_dir,
     )
