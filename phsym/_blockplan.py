@@ -280,13 +280,14 @@ def block_plan(
 
     Examples
     --------
-    A path of three scalar vertices, 0 - 1 - 2, eliminated from its ends (no fill):
+    A path of three scalar vertices, 0 - 1 - 2, eliminated from its ends (no fill); a tree, it
+    is split at its centroid 1 into the parts [0) and [2), the separator last:
 
     >>> import numpy as np
     >>> r, c = np.array([0, 1, 1, 2, 0, 1, 2]), np.array([1, 0, 2, 1, 0, 1, 2])
     >>> plan = block_plan(np.ones(3, int), np.arange(3), np.zeros(3, int), r, c)
-    >>> plan.order.tolist(), plan.fill, plan.blocks
-    ([0, 1, 2], 0, 2)
+    >>> plan.order.tolist(), plan.fill, plan.blocks, (plan.p1, plan.p2)
+    ([0, 2, 1], 0, 2, (1, 2))
     """
     dims = np.asarray(dims, dtype=np.int64)
     offsets = np.asarray(offsets, dtype=np.int64)
