@@ -146,3 +146,22 @@ def test_threads_must_be_one_or_two(cache):
     p = net.run_vector(net.param_vector(_params(net)), np.zeros(0))
     with pytest.raises(ValueError, match=r"integrate_bdf: threads must be 1 or 2, found 0"):
         lib.integrate_bdf([0.0, 1.0], _x0(net), p, threads=0)
+
+
+def test_a_split_that_passes_the_budget_falls_back_to_the_unsplit_exact_elimination(monkeypatch):
+    """Review 20: on some graphs the split's order takes more Schur updates than plain minimum
+    degree (a 30 x 30 grid: 200,876 against 185,929). With a budget between the two, the plan
+    was made incomplete although an exact elimination within the budget exists (the plan before
+    the split was exact there); the unsplit exact elimination must be tried first."""
+    from test_incomplete_plan import _pattern
+
+    from phsym import _blockplan
+
+    G = nx.convert_node_labels_to_integers(nx.grid_2d_graph(30, 30))
+    split = _blockplan.block_plan(*_pattern(G))
+    with monkeypatch.context() as m:
+        m.setattr(_blockplan, "_split", lambda adj, weight: None)
+        plain = _blockplan.block_plan(*_pattern(G))
+    assert split.p1 < split.p2 and split.updates > plain.updates  # the case this test is about
+    P = _blockplan.block_plan(*_pattern(G), max_updates=plain.updates)
+    assert P.exact and P.updates == plain.updates and P.p1 == P.p2 == P.dim.size
