@@ -328,6 +328,12 @@ def block_plan(
     kinds_l = [int(k) for k in kd]
     group = _split(_adjacency(nv, pairs), [int(v) for v in d])
     order, later, fill, updates = _eliminate(nv, pairs, kinds_l, max_updates, fill_from=None, group=group)
+    if order is None and group is not None:
+        # the split's order can take more updates than plain minimum degree (a 30 x 30 grid:
+        # 8 % more): past the budget, the unsplit exact elimination is tried before an
+        # incomplete one (each attempt stops at the budget)
+        group = None
+        order, later, fill, updates = _eliminate(nv, pairs, kinds_l, max_updates, fill_from=None)
     exact = order is not None
     if not exact:
         # an incomplete block LU: fill only from eliminating a vertex of the lower kind (the
