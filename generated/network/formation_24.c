@@ -1952,7 +1952,7 @@ struct bdf_job {
     /* the team */
     int nt;
     bdf_task fn;
-    int go, done;
+    unsigned go, done; /* pass counters (unsigned: they wrap, after 2^32 passes, without overflow) */
 #ifdef PHSYM_THREADS
     pthread_t th;
 #endif
@@ -1979,7 +1979,7 @@ struct bdf_job {
 static void job_run(bdf_job *J, bdf_task fn) {
 #ifdef PHSYM_THREADS
     if (J->nt == 2) {
-        const int g = J->go + 1;
+        const unsigned g = J->go + 1u;
         long spin = 0;
         J->fn = fn;
         __atomic_store_n(&J->go, g, __ATOMIC_RELEASE);
@@ -1996,10 +1996,10 @@ static void job_run(bdf_job *J, bdf_task fn) {
 #ifdef PHSYM_THREADS
 static void *job_worker(void *arg) {
     bdf_job *J = (bdf_job *)arg;
-    int seen = 0;
+    unsigned seen = 0;
     for (;;) {
         long spin = 0;
-        int g;
+        unsigned g;
         while ((g = __atomic_load_n(&J->go, __ATOMIC_ACQUIRE)) == seen)
             if (++spin > 4000) sched_yield();
         seen = g;
@@ -2445,7 +2445,7 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
     job.n = n;
     job.lu = lu;
     job.piv = piv;
-    job.go = job.done = 0;
+    job.go = job.done = 0u;
     job.nt = 1;
 #ifdef PHSYM_THREADS
     if (threads >= 2 && pthread_create(&job.th, NULL, job_worker, &job) == 0) job.nt = 2;
@@ -2454,7 +2454,7 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
 #ifdef PHSYM_THREADS
     if (job.nt == 2) {
         job.fn = NULL;
-        __atomic_store_n(&job.go, job.go + 1, __ATOMIC_RELEASE);
+        __atomic_store_n(&job.go, job.go + 1u, __ATOMIC_RELEASE);
         pthread_join(job.th, NULL);
     }
 #endif
