@@ -199,14 +199,17 @@ def _eliminate(
     max_updates: int | None,
     fill_from: frozenset[int] | None,
     group: list[int] | None = None,
+    adj: list[set[int]] | None = None,
 ) -> tuple[list[int] | None, list[list[int]] | None, int, int]:
     """Minimum-degree elimination of the block graph with the off-diagonal ``pairs`` (each
     direction): (order, later neighbours per position, fill pairs, Schur updates). ``fill_from``:
     only the pivots of those kinds add fill (``None``: every pivot; empty: none). ``group``
     (0, 1, 2 per vertex, from ``_split``): the vertices of group 0 first, then 1, then 2, each
-    by minimum degree. ``(None, None, fill, updates)`` as soon as the updates pass
+    by minimum degree. ``adj``: the adjacency of ``pairs`` (``_adjacency``) if already made, which
+    the elimination consumes. ``(None, None, fill, updates)`` as soon as the updates pass
     ``max_updates``."""
-    adj = _adjacency(nv, pairs)
+    if adj is None:
+        adj = _adjacency(nv, pairs)
     grp = group if group is not None else [0] * nv
     # ties of degree and kind go to the vertex farther from the separator: a part's path (an
     # arc of a ring between the two separator vertices) is then eliminated from its middle
@@ -326,8 +329,11 @@ def block_plan(
     lo, hi = np.minimum(off_keys // nv, off_keys % nv), np.maximum(off_keys // nv, off_keys % nv)
     blocks = int(np.unique(lo * nv + hi).size)  # adjacent pairs, either direction
     kinds_l = [int(k) for k in kd]
-    group = _split(_adjacency(nv, pairs), [int(v) for v in d])
-    order, later, fill, updates = _eliminate(nv, pairs, kinds_l, max_updates, fill_from=None, group=group)
+    adj = _adjacency(nv, pairs)  # made once for the split and the first elimination (which consumes it)
+    group = _split(adj, [int(v) for v in d])
+    order, later, fill, updates = _eliminate(
+        nv, pairs, kinds_l, max_updates, fill_from=None, group=group, adj=adj
+    )
     if order is None and group is not None:
         # the split's order can take more updates than plain minimum degree (a 30 x 30 grid:
         # 8 % more): past the budget, the unsplit exact elimination is tried before an
