@@ -1952,7 +1952,7 @@ struct bdf_job {
     /* the team */
     int nt;
     bdf_task fn;
-    int go, done;
+    unsigned go, done; /* pass counters (unsigned: they wrap, after 2^32 passes, without overflow) */
 #ifdef PHSYM_THREADS
     pthread_t th;
 #endif
@@ -1979,7 +1979,7 @@ struct bdf_job {
 static void job_run(bdf_job *J, bdf_task fn) {
 #ifdef PHSYM_THREADS
     if (J->nt == 2) {
-        const int g = J->go + 1;
+        const unsigned g = J->go + 1u;
         long spin = 0;
         J->fn = fn;
         __atomic_store_n(&J->go, g, __ATOMIC_RELEASE);
@@ -1993,13 +1993,28 @@ static void job_run(bdf_job *J, bdf_task fn) {
     fn(J, 1);
 }
 
+/* a pass over the states: on both threads only from BDF_PAR_STATES states on (below, one
+ * thread takes both halves, one after the other, with the same arithmetic: a hand-over costs
+ * more than half of a short pass) */
+#ifndef BDF_PAR_STATES
+#define BDF_PAR_STATES 0
+#endif
+static void job_vec(bdf_job *J, bdf_task fn) {
+    if (J->n >= BDF_PAR_STATES) {
+        job_run(J, fn);
+        return;
+    }
+    fn(J, 0);
+    fn(J, 1);
+}
+
 #ifdef PHSYM_THREADS
 static void *job_worker(void *arg) {
     bdf_job *J = (bdf_job *)arg;
-    int seen = 0;
+    unsigned seen = 0;
     for (;;) {
         long spin = 0;
-        int g;
+        unsigned g;
         while ((g = __atomic_load_n(&J->go, __ATOMIC_ACQUIRE)) == seen)
             if (++spin > 4000) sched_yield();
         seen = g;
@@ -2259,7 +2274,7 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                     /* the prediction (again after a failed Newton: yn and d are overwritten) */
                     J->order = order;
                     J->alpha = alpha[order];
-                    job_run(J, task_predict);
+                    job_vec(J, task_predict);
                     pend.on = 0;
                     if (!jac_current && lu_ok < 0) { /* Newton failed with an old Jacobian */
                         if ((st = jacobian(yn, p, jac, 0.0, Lp, head, tail))) return st;
@@ -2282,13 +2297,13 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                         if (stats) stats[2]++;
                         J->c = c;
                         J->first = n_iter == 1;
-                        job_run(J, task_dy);
+                        job_vec(J, task_dy);
                         if (J->st[0] || J->st[1]) break; /* f is not finite */
                         job_solve(J);
                         /* yn and d take the correction in the pass that measures it; a diverging
                          * iteration abandons them (the prediction is made again) */
                         J->s = scale_dy;
-                        job_run(J, task_update);
+                        job_vec(J, task_update);
                         dn = sqrt((J->sum[0] + J->sum[1]) / (double)n);
                         rate = dy_old < 0.0 ? -1.0 : dn / dy_old;
                         if (rate >= 0.0) crate = rate;
@@ -2316,7 +2331,7 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                     continue;
                 }
                 J->ec = econst[order];
-                job_run(J, task_error);
+                job_vec(J, task_error);
                 err = sqrt((J->sum[0] + J->sum[1]) / (double)n);
                 if (err > 1.0) { /* CVODE's eta (BIAS2 = 6), within [0.2, 0.9] */
                     double fac = 1.0 / (pow(BDF_BIAS2 * err, 1.0 / (order + 1)) + BDF_ADDON);
@@ -2344,7 +2359,7 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                 J->select = select;
                 J->cm = order > 1 ? econst[order - 1] : 0.0;
                 J->cp = order < BDF_MAX_ORDER ? econst[order + 1] : 0.0;
-                job_run(J, task_accept);
+                job_vec(J, task_accept);
                 nrm[0] = J->nrm[0][0] + J->nrm[1][0];
                 nrm[1] = J->nrm[0][1] + J->nrm[1][1];
                 if (select) {
@@ -2385,7 +2400,7 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                     J->order = step_order;
                     J->ds = (tout[k] - t) / h;
                     J->row = row;
-                    job_run(J, task_dense);
+                    job_vec(J, task_dense);
                 }
                 if (!finite_vec(row, n)) return FORMATION_24_NONFINITE;
             }
@@ -2411,7 +2426,7 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
     carve(n_nodes, n_edges, node_type, edge_type, work, &L);
     n = L.n;
     if (!plan_fits(plan, &L, formation_24_jac_nnz(n_nodes, n_edges, head, tail, node_type, edge_type), piv) ||
-        !finite_vec(x, n) || threads < 1)
+        !finite_vec(x, n) || threads < 1 || threads > 2)
         return FORMATION_24_BAD_ARGUMENT;
     /* the caller's bdf buffer (formation_24_bdf_size doubles): the BDF's vectors (15 n), the edges'
      * inputs to the nodes, the second thread's kernel parameters, then the nodes' edge lists */
@@ -2445,7 +2460,7 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
     job.n = n;
     job.lu = lu;
     job.piv = piv;
-    job.go = job.done = 0;
+    job.go = job.done = 0u;
     job.nt = 1;
 #ifdef PHSYM_THREADS
     if (threads >= 2 && pthread_create(&job.th, NULL, job_worker, &job) == 0) job.nt = 2;
@@ -2454,7 +2469,7 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
 #ifdef PHSYM_THREADS
     if (job.nt == 2) {
         job.fn = NULL;
-        __atomic_store_n(&job.go, job.go + 1, __ATOMIC_RELEASE);
+        __atomic_store_n(&job.go, job.go + 1u, __ATOMIC_RELEASE);
         pthread_join(job.th, NULL);
     }
 #endif

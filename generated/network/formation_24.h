@@ -108,13 +108,14 @@ typedef struct {
     const long *ua;    /*   ua, ub index the entries of npos above, ut is the target block's offset */
     const long *ub;
     const long *ut;
-    long nvals;        /* doubles of the lu buffer: the factor values, then the blocks' boxes */
+    long nvals;        /* doubles of the lu buffer: the factor values, the side region, the
+                        * deferred entries' offsets, then the blocks' boxes */
     long nnz;          /* Jacobian entries (formation_24_jac_nnz) */
     const long *dest;  /* [nnz] where Jacobian entry e goes in the factor values */
-    long nfac;         /* doubles of the factor values; from lu + nfac, 4 bytes per block (the
-                        * diagonal ones, then (neighbour, k) and (k, neighbour) for each entry of
-                        * npos): the bounding box of its nonzeros, which the solve multiplies by
-                        * (from lu + nfac + nside + ndq when the plan is split) */
+    long nfac;         /* doubles of the factor values; from lu + nfac + nside + ndq, 4 bytes per
+                        * block (the diagonal ones, then (neighbour, k) and (k, neighbour) for
+                        * each entry of npos): the bounding box of its nonzeros, which the solve
+                        * multiplies by */
     long p1, p2;       /* the split: positions [0, p1) and [p1, p2) are two parts whose pivots
                         * have later neighbours only in their own part and in the separator
                         * [p2, nv) (p1 = p2 = nv: no split); factorised and solved part by part
