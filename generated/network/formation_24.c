@@ -1993,21 +1993,6 @@ static void job_run(bdf_job *J, bdf_task fn) {
     fn(J, 1);
 }
 
-/* a pass over the states: on both threads only from BDF_PAR_STATES states on (below, one
- * thread takes both halves, one after the other, with the same arithmetic: a hand-over costs
- * more than half of a short pass) */
-#ifndef BDF_PAR_STATES
-#define BDF_PAR_STATES 0
-#endif
-static void job_vec(bdf_job *J, bdf_task fn) {
-    if (J->n >= BDF_PAR_STATES) {
-        job_run(J, fn);
-        return;
-    }
-    fn(J, 0);
-    fn(J, 1);
-}
-
 #ifdef PHSYM_THREADS
 static void *job_worker(void *arg) {
     bdf_job *J = (bdf_job *)arg;
@@ -2274,7 +2259,7 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                     /* the prediction (again after a failed Newton: yn and d are overwritten) */
                     J->order = order;
                     J->alpha = alpha[order];
-                    job_vec(J, task_predict);
+                    job_run(J, task_predict);
                     pend.on = 0;
                     if (!jac_current && lu_ok < 0) { /* Newton failed with an old Jacobian */
                         if ((st = jacobian(yn, p, jac, 0.0, Lp, head, tail))) return st;
@@ -2297,13 +2282,13 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                         if (stats) stats[2]++;
                         J->c = c;
                         J->first = n_iter == 1;
-                        job_vec(J, task_dy);
+                        job_run(J, task_dy);
                         if (J->st[0] || J->st[1]) break; /* f is not finite */
                         job_solve(J);
                         /* yn and d take the correction in the pass that measures it; a diverging
                          * iteration abandons them (the prediction is made again) */
                         J->s = scale_dy;
-                        job_vec(J, task_update);
+                        job_run(J, task_update);
                         dn = sqrt((J->sum[0] + J->sum[1]) / (double)n);
                         rate = dy_old < 0.0 ? -1.0 : dn / dy_old;
                         if (rate >= 0.0) crate = rate;
@@ -2331,7 +2316,7 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                     continue;
                 }
                 J->ec = econst[order];
-                job_vec(J, task_error);
+                job_run(J, task_error);
                 err = sqrt((J->sum[0] + J->sum[1]) / (double)n);
                 if (err > 1.0) { /* CVODE's eta (BIAS2 = 6), within [0.2, 0.9] */
                     double fac = 1.0 / (pow(BDF_BIAS2 * err, 1.0 / (order + 1)) + BDF_ADDON);
@@ -2359,7 +2344,7 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                 J->select = select;
                 J->cm = order > 1 ? econst[order - 1] : 0.0;
                 J->cp = order < BDF_MAX_ORDER ? econst[order + 1] : 0.0;
-                job_vec(J, task_accept);
+                job_run(J, task_accept);
                 nrm[0] = J->nrm[0][0] + J->nrm[1][0];
                 nrm[1] = J->nrm[0][1] + J->nrm[1][1];
                 if (select) {
@@ -2400,7 +2385,7 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                     J->order = step_order;
                     J->ds = (tout[k] - t) / h;
                     J->row = row;
-                    job_vec(J, task_dense);
+                    job_run(J, task_dense);
                 }
                 if (!finite_vec(row, n)) return FORMATION_24_NONFINITE;
             }
