@@ -7,7 +7,10 @@ CPU time, steps, time per step and per step and robot, and the process's peak RS
 baseline (c) (hand-written CasADi SX + cvodes) runs beside it in its own process, under a time
 limit; where it does not finish, the row says so.
 
-    python benchmarks/large.py [--sizes 10000,100000] [--baseline-limit 600] [--out DIR]
+    python benchmarks/large.py [--sizes 10000,100000] [--threads 1,2] [--baseline-limit 600] [--out DIR]
+
+(``--threads``: one c_bdf row per thread count, ``ph.CBDF(threads=k)``; the baseline's speed-up
+is against the first.)
 
 writes large.json and large.md (default DIR: benchmarks/results/issue14). ``--plot`` only draws
 time_vs_N_cpu.png: CPU time of (c) and c_bdf against N from DIR's interleaved.json (N <= 10,000,
@@ -37,17 +40,18 @@ def peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def one_c_bdf(N: int, out: Path) -> dict:
+def one_c_bdf(N: int, out: Path, threads: int = 1) -> dict:
     import phsym as ph
     from phsym.models.formation import formation_template
 
     p = run.values()
     t0 = time.perf_counter()
     x0 = run.initial(N)
-    res: dict = {"approach": "g_simulate_c_bdf", "N": N, "initial_state_s": time.perf_counter() - t0}
+    name = "g_simulate_c_bdf" if threads == 1 else f"g_simulate_c_bdf_{threads}threads"
+    res: dict = {"approach": name, "N": N, "initial_state_s": time.perf_counter() - t0}
     net = formation_template().on(ph.Graph.ring(N))
     params = {k: p[k] for k in run.PNAMES}
-    integ = ph.CBDF(run.RTOL, run.ATOL)
+    integ = ph.CBDF(run.RTOL, run.ATOL, threads=threads)
     for key in ("first_call", "sim"):
         t0, c0 = time.perf_counter(), time.process_time()
         r = ph.simulate(net, x0, [0.0, run.T_FINAL], params=params, integrator=integ)
@@ -94,7 +98,7 @@ def spawn(kind: str, N: int, work: Path, limit: float) -> dict:
             timeout=limit,
         )
     except subprocess.TimeoutExpired:
-        name = "c_casadi_sx" if kind == "baseline" else "g_simulate_c_bdf"
+        name = "c_casadi_sx" if kind == "baseline" else f"g_simulate_{kind}"
         return {"approach": name, "N": N, "skipped": f"not done within {limit:g} s"}
     if proc.returncode != 0:
         raise SystemExit(proc.stderr)
@@ -108,6 +112,7 @@ def main() -> None:
     ap.add_argument("--sizes", default="10000,100000")
     ap.add_argument("--baseline-limit", type=float, default=600.0, help="seconds for (c) per N")
     ap.add_argument("--no-baseline", action="store_true")
+    ap.add_argument("--threads", default="1", help="c_bdf's thread counts, e.g. 1,2 (one row each)")
     ap.add_argument("--out", default=str(HERE / "results" / "issue14"))
     ap.add_argument("--one", nargs=3, metavar=("KIND", "N", "OUT"), help=argparse.SUPPRESS)
     ap.add_argument("--plot", action="store_true", help="only draw time_vs_N_cpu.png from DIR's JSON")
@@ -116,8 +121,12 @@ def main() -> None:
         plot(Path(args.out))
         return
     if args.one:
-        fn = one_c_bdf if args.one[0] == "c_bdf" else one_baseline
-        print(json.dumps(fn(int(args.one[1]), Path(args.one[2]))))
+        kind, n_, path = args.one[0], int(args.one[1]), Path(args.one[2])
+        if kind == "baseline":
+            print(json.dumps(one_baseline(n_, path)))
+        else:  # c_bdf, or c_bdf_<k>threads
+            k = 1 if kind == "c_bdf" else int(kind.removeprefix("c_bdf_").removesuffix("threads"))
+            print(json.dumps(one_c_bdf(n_, path, k)))
         return
     import tempfile
 
@@ -126,10 +135,14 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="phsym-large-"))
     rows = []
     for N in (int(s) for s in args.sizes.split(",")):
-        r = spawn("c_bdf", N, work, 3600.0)
-        rows.append(r)
-        print(f"N = {N}: c_bdf {r}", flush=True)
-        if not args.no_baseline:
+        r = None  # (c)'s speed-up and difference are against the first c_bdf row
+        for k in (int(v) for v in args.threads.split(",")):
+            kind = "c_bdf" if k == 1 else f"c_bdf_{k}threads"
+            rk = spawn(kind, N, work, 3600.0)
+            rows.append(rk)
+            print(f"N = {N}: {kind} {rk}", flush=True)
+            r = rk if r is None else r
+        if not args.no_baseline and r is not None:
             b = spawn("baseline", N, work, args.baseline_limit)
             if "final_state" in b:
                 b["speedup_cpu"] = b["sim_cpu_s"] / r["sim_cpu_s"]
