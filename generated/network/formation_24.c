@@ -2147,12 +2147,11 @@ static int job_factor(bdf_job *J, const double *jac, double c) {
 }
 
 /* f(x) into J->f with the team (as rhs) */
-static int job_rhs(bdf_job *J, const double *x) {
+static void job_rhs(bdf_job *J, const double *x) {
     J->x = x;
     job_run(J, task_rhs_y);
     job_run(J, task_rhs_e);
     job_run(J, task_rhs_n);
-    return FORMATION_24_OK;
 }
 
 long formation_24_bdf_size(long n_nodes, long n_edges, long n_states) {
@@ -2162,7 +2161,7 @@ long formation_24_bdf_size(long n_nodes, long n_edges, long n_states) {
 }
 
 static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double atol, double *x, double *traj,
-                   double *jac, long *stats) {
+                   double *bdf, double *jac, long *stats) {
     static const double kappa[BDF_MAX_ORDER + 1] = {0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0};
     double gamma[BDF_MAX_ORDER + 2], alpha[BDF_MAX_ORDER + 1], econst[BDF_MAX_ORDER + 2];
     layout *Lp = J->L[0];
@@ -2173,7 +2172,6 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
     long i, k;
     int order = 1, n_equal = 0, lu_ok = 0, jac_current = 0, st, j;
     double t, h_abs, lu_c = 0.0, newton_tol, crate = 1.0, *D, *w, *psi, *yn, *d, *sc, *f, *dy;
-    double *bdf = J->ew - 15 * n;
     gamma[0] = 0.0;
     for (j = 1; j <= BDF_MAX_ORDER + 1; ++j) gamma[j] = gamma[j - 1] + 1.0 / (double)j;
     for (j = 0; j <= BDF_MAX_ORDER; ++j) alpha[j] = (1.0 - kappa[j]) * gamma[j];
@@ -2450,7 +2448,7 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
 #ifdef PHSYM_THREADS
     if (threads >= 2 && pthread_create(&job.th, NULL, job_worker, &job) == 0) job.nt = 2;
 #endif
-    st = bdf_run(J, tout, nt, rtol, atol, x, traj, jac, stats);
+    st = bdf_run(J, tout, nt, rtol, atol, x, traj, bdf, jac, stats);
 #ifdef PHSYM_THREADS
     if (job.nt == 2) {
         job.fn = NULL;
