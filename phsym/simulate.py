@@ -406,6 +406,17 @@ class CBDF:
     second thread gains on large networks only (none at a few hundred nodes) and spins while
     it waits, so give it a core of its own.
 
+    With ``factors="single"`` the block LU is computed in double and its values are then
+    kept in float, which halves the memory that each Newton solve reads (the sums are in
+    double). The Newton iteration corrects the rounding, as it corrects an old Jacobian: the
+    accuracy is the tolerances', not float's. The run goes on in double, and
+    ``stats["fallbacks_to_double"]`` counts it, when a value is beyond float's range or Newton
+    fails with a fresh Jacobian (the rounding is about 1e-7 times the condition number of
+    ``I - h/alpha J``). ``factors="double"`` keeps double throughout; ``"auto"`` (the default)
+    takes single for factors of more than 16 MB
+    (:data:`phsym.networks.binding.SINGLE_FACTORS_BYTES`; about 9,000 robots of the
+    paper's ring), where it was measured faster, and double below, where it was slower.
+
     Examples
     --------
     A damped chain of three masses (the example of :class:`~phsym.NetworkTemplate`):
@@ -427,10 +438,15 @@ class CBDF:
     atol: float = 1e-9
     cache_dir: Path | None = None
     threads: int = 1
+    factors: str = "auto"
 
     def __post_init__(self) -> None:
         if isinstance(self.threads, bool) or not isinstance(self.threads, int) or self.threads not in (1, 2):
             raise IntegratorError(f"c_bdf: threads must be 1 or 2, found {self.threads!r}")
+        if not isinstance(self.factors, str) or self.factors not in ("auto", "single", "double"):
+            raise IntegratorError(
+                f"c_bdf: factors must be 'auto', 'single' or 'double', found {self.factors!r}"
+            )
 
     @property
     def name(self) -> str:
@@ -448,7 +464,7 @@ class CBDF:
             )
         net = _shared_binding(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
         pu = model.network.run_vector(p, u)
-        traj, st, stats = net.integrate_bdf(t, x0, pu, self.rtol, self.atol, self.threads)
+        traj, st, stats = net.integrate_bdf(t, x0, pu, self.rtol, self.atol, self.threads, self.factors)
         if st:
             raise IntegratorError(
                 f"c_bdf failed after t = {t[len(traj) - 1]:.6g} (rtol {self.rtol:g}): "
@@ -762,7 +778,7 @@ def _network_held(
             seg = T[k : r + 1]
             if isinstance(strategy, CBDF):
                 traj, st, stats = lib.integrate_bdf(
-                    seg, xs[-1], pk, strategy.rtol, strategy.atol, strategy.threads
+                    seg, xs[-1], pk, strategy.rtol, strategy.atol, strategy.threads, strategy.factors
                 )
             elif strategy.jacobian == "exact":
                 traj, st, stats = lib.integrate_exact(

@@ -8,8 +8,10 @@
 #include <pthread.h>
 #include <sched.h>
 #endif
+#include <float.h>
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 #include "formation_24.h"
 #include "formation_24_kernels.h"
 
@@ -1118,6 +1120,10 @@ FORMATION_24_INLINE void gemv_sub(double *restrict y, const double *restrict A, 
     }
 }
 
+/* The structured solve's products and passes, for factor values of type double (this file is
+ * network_solve.c.in, instantiated twice in network.c.in: double, and float for the BDF's
+ * single-precision factors, whose products are summed in double). */
+
 /* y (m) = A (m x n) x (n), summed in the order of gemv_sub (so -(0 - a x) is the same number) */
 FORMATION_24_INLINE void gemv_set(double *restrict y, const double *restrict A, const double *restrict x, long m,
                             long n) {
@@ -1132,21 +1138,6 @@ FORMATION_24_INLINE void gemv_set(double *restrict y, const double *restrict A, 
     }
 }
 
-/* the largest node and edge types' block sizes as compile-time constants (the loops unroll;
- * with one type each these are every block), any other size through the general loop */
-FORMATION_24_INLINE void gemv_sub_blk(double *y, const double *A, const double *x, long m, long n) {
-    if (m == NXN && n == NXN)
-        gemv_sub(y, A, x, NXN, NXN);
-    else if (m == NXN && n == NXE)
-        gemv_sub(y, A, x, NXN, NXE);
-    else if (m == NXE && n == NXN)
-        gemv_sub(y, A, x, NXE, NXN);
-    else if (m == NXE && n == NXE)
-        gemv_sub(y, A, x, NXE, NXE);
-    else
-        gemv_sub(y, A, x, m, n);
-}
-
 FORMATION_24_INLINE void gemv_set_sq(double *y, const double *A, const double *x, long d) {
     if (d == NXN)
         gemv_set(y, A, x, NXN, NXN);
@@ -1154,29 +1145,6 @@ FORMATION_24_INLINE void gemv_set_sq(double *y, const double *A, const double *x
         gemv_set(y, A, x, NXE, NXE);
     else
         gemv_set(y, A, x, d, d);
-}
-
-/* the bounding box (rows r0 .. r0 + nr - 1, columns c0 .. c0 + nc - 1) of the nonzeros of the
- * m x n block A, as 4 bytes r0 nr c0 nc (nr = nc = 0 for a block of zeros); the solve multiplies
- * by the box only, which skips exact zeros and nothing else (a NaN is not zero) */
-static void block_box(const double *A, long m, long n, unsigned char *bx) {
-    long i, j, r0 = m, r1 = -1, c0 = n, c1 = -1;
-    for (j = 0; j < n; ++j)
-        for (i = 0; i < m; ++i)
-            if (A[i + j * m] != 0.0) {
-                if (i < r0) r0 = i;
-                if (i > r1) r1 = i;
-                if (j < c0) c0 = j;
-                if (j > c1) c1 = j;
-            }
-    if (r1 < 0) {
-        bx[0] = bx[1] = bx[2] = bx[3] = 0;
-        return;
-    }
-    bx[0] = (unsigned char)r0;
-    bx[1] = (unsigned char)(r1 - r0 + 1);
-    bx[2] = (unsigned char)c0;
-    bx[3] = (unsigned char)(c1 - c0 + 1);
 }
 
 /* y (m) -= A x (n) for the m x n submatrix A with leading dimension lda */
@@ -1191,7 +1159,6 @@ FORMATION_24_INLINE void gemv_sub_ld(double *restrict y, const double *restrict 
     }
 }
 
-/* y -= A x over the box bx of the m x n block A (the full block through gemv_sub_blk) */
 /* y (m) -= A x (n) for the m x n submatrix A with leading dimension lda, with constant sizes
  * up to 5 x 5 (one place for the dispatch: the solve's boxes and the Schur updates) */
 static void gemv_sub_small(double *y, const double *A, long lda, const double *x, long m, long n) {
@@ -1228,6 +1195,268 @@ static void gemv_sub_small(double *y, const double *A, long lda, const double *x
     }
 }
 
+/* the start of the factor values of the part beginning at position k0 */
+static const double *part_values(const formation_24_block_plan *P, const double *lu, long k0) {
+    return (const double *)(lu + (k0 < P->nv ? P->doff[k0] : P->nfac));
+}
+
+
+/* the forward solve of positions k0 .. k1 - 1 from their packed values at v: z_k = inv(D_k) b_k,
+ * later b_i -= A(i, k) z_k, except for the neighbours in the separator when skip (the second
+ * part: solve_deferred subtracts them); returns the end of the part's values */
+static const double *solve_forward(const formation_24_block_plan *P, const double *lu, const double *v, double *b,
+                                   long k0, long k1, int skip) {
+    long k, q;
+    const long nv = P->nv, *dim = P->dim, *soff = P->soff, *nptr = P->nptr, *npos = P->npos;
+    const unsigned char *box = (const unsigned char *)(lu + P->nfac + P->nside + P->ndq), *bx;
+    for (k = k0; k < k1; ++k) {
+        const long d = dim[k];
+        double *z = b + soff[k], tmp[BLOCK_MAX];
+        long i;
+        for (i = 0; i < d; ++i) tmp[i] = z[i];
+        gemv_set_sq(z, v, tmp, d);
+        v += d * d;
+        for (q = nptr[k]; q < nptr[k + 1]; ++q) {
+            bx = box + 4 * (nv + 2 * q);
+            if (!skip || npos[q] < P->p2)
+                gemv_sub_small(b + soff[npos[q]] + bx[0], v, bx[1], z + bx[2], bx[1], bx[3]);
+            v += bx[1] * bx[3];
+            bx += 4;
+            v += bx[1] * bx[3];
+        }
+    }
+    return v;
+}
+
+/* the second part's terms of the separator's right-hand side, in the plan's order */
+static void solve_deferred(const formation_24_block_plan *P, const double *lu, double *b) {
+    const unsigned char *box = (const unsigned char *)(lu + P->nfac + P->nside + P->ndq);
+    const double *off = lu + P->nfac + P->nside;
+    const double *v1 = part_values(P, lu, P->p1); /* the second part's values (it has the deferred terms) */
+    const long o1 = P->p1 < P->nv ? P->doff[P->p1] : P->nfac;
+    long i;
+    for (i = 0; i < P->ndq; ++i) {
+        const long q = P->dq[i];
+        const unsigned char *bx = box + 4 * (P->nv + 2 * q);
+        gemv_sub_small(b + P->soff[P->npos[q]] + bx[0], v1 + ((long)off[i] - o1), bx[1], b + P->soff[P->dk[i]] + bx[2],
+                       bx[1], bx[3]);
+    }
+}
+
+/* the backward solve of positions k1 - 1 down to k0, from the end v of their values:
+ * x_k = z_k - sum X(k, j) x_j */
+static void solve_backward(const formation_24_block_plan *P, const double *lu, const double *v, double *b, long k0,
+                           long k1) {
+    long k, q;
+    const long nv = P->nv, *dim = P->dim, *soff = P->soff, *nptr = P->nptr, *npos = P->npos;
+    const unsigned char *box = (const unsigned char *)(lu + P->nfac + P->nside + P->ndq), *bx;
+    for (k = k1 - 1; k >= k0; --k) {
+        const long d = dim[k];
+        double *z = b + soff[k];
+        const double *u;
+        for (q = nptr[k]; q < nptr[k + 1]; ++q) { /* back to the start of position k's values */
+            bx = box + 4 * (nv + 2 * q);
+            v -= bx[1] * bx[3] + bx[5] * bx[7];
+        }
+        v -= d * d;
+        u = v + d * d;
+        for (q = nptr[k]; q < nptr[k + 1]; ++q) {
+            bx = box + 4 * (nv + 2 * q);
+            u += bx[1] * bx[3];
+            gemv_sub_small(z + bx[4], u, bx[5], b + soff[npos[q]] + bx[6], bx[5], bx[7]);
+            u += bx[5] * bx[7];
+        }
+    }
+}
+
+/* The structured solve's products and passes, for factor values of type float (this file is
+ * network_solve.c.in, instantiated twice in network.c.in: double, and float for the BDF's
+ * single-precision factors, whose products are summed in double). */
+
+/* y (m) = A (m x n) x (n), summed in the order of gemv_sub (so -(0 - a x) is the same number) */
+FORMATION_24_INLINE void gemv_set_f(double *restrict y, const float *restrict A, const double *restrict x, long m,
+                            long n) {
+    long i, j;
+#pragma GCC unroll 8
+    for (i = 0; i < m; ++i) y[i] = A[i] * x[0];
+#pragma GCC unroll 8
+    for (j = 1; j < n; ++j) {
+        const double v = x[j];
+#pragma GCC unroll 8
+        for (i = 0; i < m; ++i) y[i] += A[i + j * m] * v;
+    }
+}
+
+FORMATION_24_INLINE void gemv_set_sq_f(double *y, const float *A, const double *x, long d) {
+    if (d == NXN)
+        gemv_set_f(y, A, x, NXN, NXN);
+    else if (d == NXE)
+        gemv_set_f(y, A, x, NXE, NXE);
+    else
+        gemv_set_f(y, A, x, d, d);
+}
+
+/* y (m) -= A x (n) for the m x n submatrix A with leading dimension lda */
+FORMATION_24_INLINE void gemv_sub_ld_f(double *restrict y, const float *restrict A, long lda, const double *restrict x,
+                               long m, long n) {
+    long i, j;
+#pragma GCC unroll 8
+    for (j = 0; j < n; ++j) {
+        const double v = x[j];
+#pragma GCC unroll 8
+        for (i = 0; i < m; ++i) y[i] -= A[i + j * lda] * v;
+    }
+}
+
+/* y (m) -= A x (n) for the m x n submatrix A with leading dimension lda, with constant sizes
+ * up to 5 x 5 (one place for the dispatch: the solve's boxes and the Schur updates) */
+static void gemv_sub_small_f(double *y, const float *A, long lda, const double *x, long m, long n) {
+    if (m == 0) return;
+    /* unrolled up to 5 x 5; the key m * 8 + n is one-to-one only there (1 x 9 would read as
+     * 2 x 1), so anything larger takes the general loop */
+    switch (m <= 5 && n <= 5 ? m * 8 + n : 0) {
+    case 9: gemv_sub_ld_f(y, A, lda, x, 1, 1); break;
+    case 10: gemv_sub_ld_f(y, A, lda, x, 1, 2); break;
+    case 11: gemv_sub_ld_f(y, A, lda, x, 1, 3); break;
+    case 12: gemv_sub_ld_f(y, A, lda, x, 1, 4); break;
+    case 13: gemv_sub_ld_f(y, A, lda, x, 1, 5); break;
+    case 17: gemv_sub_ld_f(y, A, lda, x, 2, 1); break;
+    case 18: gemv_sub_ld_f(y, A, lda, x, 2, 2); break;
+    case 19: gemv_sub_ld_f(y, A, lda, x, 2, 3); break;
+    case 20: gemv_sub_ld_f(y, A, lda, x, 2, 4); break;
+    case 21: gemv_sub_ld_f(y, A, lda, x, 2, 5); break;
+    case 25: gemv_sub_ld_f(y, A, lda, x, 3, 1); break;
+    case 26: gemv_sub_ld_f(y, A, lda, x, 3, 2); break;
+    case 27: gemv_sub_ld_f(y, A, lda, x, 3, 3); break;
+    case 28: gemv_sub_ld_f(y, A, lda, x, 3, 4); break;
+    case 29: gemv_sub_ld_f(y, A, lda, x, 3, 5); break;
+    case 33: gemv_sub_ld_f(y, A, lda, x, 4, 1); break;
+    case 34: gemv_sub_ld_f(y, A, lda, x, 4, 2); break;
+    case 35: gemv_sub_ld_f(y, A, lda, x, 4, 3); break;
+    case 36: gemv_sub_ld_f(y, A, lda, x, 4, 4); break;
+    case 37: gemv_sub_ld_f(y, A, lda, x, 4, 5); break;
+    case 41: gemv_sub_ld_f(y, A, lda, x, 5, 1); break;
+    case 42: gemv_sub_ld_f(y, A, lda, x, 5, 2); break;
+    case 43: gemv_sub_ld_f(y, A, lda, x, 5, 3); break;
+    case 44: gemv_sub_ld_f(y, A, lda, x, 5, 4); break;
+    case 45: gemv_sub_ld_f(y, A, lda, x, 5, 5); break;
+    default: gemv_sub_ld_f(y, A, lda, x, m, n); break;
+    }
+}
+
+/* the start of the factor values of the part beginning at position k0 */
+static const float *part_values_f(const formation_24_block_plan *P, const double *lu, long k0) {
+    return (const float *)(lu + (k0 < P->nv ? P->doff[k0] : P->nfac));
+}
+
+
+/* the forward solve of positions k0 .. k1 - 1 from their packed values at v: z_k = inv(D_k) b_k,
+ * later b_i -= A(i, k) z_k, except for the neighbours in the separator when skip (the second
+ * part: solve_deferred subtracts them); returns the end of the part's values */
+static const float *solve_forward_f(const formation_24_block_plan *P, const double *lu, const float *v, double *b,
+                                   long k0, long k1, int skip) {
+    long k, q;
+    const long nv = P->nv, *dim = P->dim, *soff = P->soff, *nptr = P->nptr, *npos = P->npos;
+    const unsigned char *box = (const unsigned char *)(lu + P->nfac + P->nside + P->ndq), *bx;
+    for (k = k0; k < k1; ++k) {
+        const long d = dim[k];
+        double *z = b + soff[k], tmp[BLOCK_MAX];
+        long i;
+        for (i = 0; i < d; ++i) tmp[i] = z[i];
+        gemv_set_sq_f(z, v, tmp, d);
+        v += d * d;
+        for (q = nptr[k]; q < nptr[k + 1]; ++q) {
+            bx = box + 4 * (nv + 2 * q);
+            if (!skip || npos[q] < P->p2)
+                gemv_sub_small_f(b + soff[npos[q]] + bx[0], v, bx[1], z + bx[2], bx[1], bx[3]);
+            v += bx[1] * bx[3];
+            bx += 4;
+            v += bx[1] * bx[3];
+        }
+    }
+    return v;
+}
+
+/* the second part's terms of the separator's right-hand side, in the plan's order */
+static void solve_deferred_f(const formation_24_block_plan *P, const double *lu, double *b) {
+    const unsigned char *box = (const unsigned char *)(lu + P->nfac + P->nside + P->ndq);
+    const double *off = lu + P->nfac + P->nside;
+    const float *v1 = part_values_f(P, lu, P->p1); /* the second part's values (it has the deferred terms) */
+    const long o1 = P->p1 < P->nv ? P->doff[P->p1] : P->nfac;
+    long i;
+    for (i = 0; i < P->ndq; ++i) {
+        const long q = P->dq[i];
+        const unsigned char *bx = box + 4 * (P->nv + 2 * q);
+        gemv_sub_small_f(b + P->soff[P->npos[q]] + bx[0], v1 + ((long)off[i] - o1), bx[1], b + P->soff[P->dk[i]] + bx[2],
+                       bx[1], bx[3]);
+    }
+}
+
+/* the backward solve of positions k1 - 1 down to k0, from the end v of their values:
+ * x_k = z_k - sum X(k, j) x_j */
+static void solve_backward_f(const formation_24_block_plan *P, const double *lu, const float *v, double *b, long k0,
+                           long k1) {
+    long k, q;
+    const long nv = P->nv, *dim = P->dim, *soff = P->soff, *nptr = P->nptr, *npos = P->npos;
+    const unsigned char *box = (const unsigned char *)(lu + P->nfac + P->nside + P->ndq), *bx;
+    for (k = k1 - 1; k >= k0; --k) {
+        const long d = dim[k];
+        double *z = b + soff[k];
+        const float *u;
+        for (q = nptr[k]; q < nptr[k + 1]; ++q) { /* back to the start of position k's values */
+            bx = box + 4 * (nv + 2 * q);
+            v -= bx[1] * bx[3] + bx[5] * bx[7];
+        }
+        v -= d * d;
+        u = v + d * d;
+        for (q = nptr[k]; q < nptr[k + 1]; ++q) {
+            bx = box + 4 * (nv + 2 * q);
+            u += bx[1] * bx[3];
+            gemv_sub_small_f(z + bx[4], u, bx[5], b + soff[npos[q]] + bx[6], bx[5], bx[7]);
+            u += bx[5] * bx[7];
+        }
+    }
+}
+
+/* the largest node and edge types' block sizes as compile-time constants (the loops unroll;
+ * with one type each these are every block), any other size through the general loop */
+FORMATION_24_INLINE void gemv_sub_blk(double *y, const double *A, const double *x, long m, long n) {
+    if (m == NXN && n == NXN)
+        gemv_sub(y, A, x, NXN, NXN);
+    else if (m == NXN && n == NXE)
+        gemv_sub(y, A, x, NXN, NXE);
+    else if (m == NXE && n == NXN)
+        gemv_sub(y, A, x, NXE, NXN);
+    else if (m == NXE && n == NXE)
+        gemv_sub(y, A, x, NXE, NXE);
+    else
+        gemv_sub(y, A, x, m, n);
+}
+
+/* the bounding box (rows r0 .. r0 + nr - 1, columns c0 .. c0 + nc - 1) of the nonzeros of the
+ * m x n block A, as 4 bytes r0 nr c0 nc (nr = nc = 0 for a block of zeros); the solve multiplies
+ * by the box only, which skips exact zeros and nothing else (a NaN is not zero) */
+static void block_box(const double *A, long m, long n, unsigned char *bx) {
+    long i, j, r0 = m, r1 = -1, c0 = n, c1 = -1;
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < m; ++i)
+            if (A[i + j * m] != 0.0) {
+                if (i < r0) r0 = i;
+                if (i > r1) r1 = i;
+                if (j < c0) c0 = j;
+                if (j > c1) c1 = j;
+            }
+    if (r1 < 0) {
+        bx[0] = bx[1] = bx[2] = bx[3] = 0;
+        return;
+    }
+    bx[0] = (unsigned char)r0;
+    bx[1] = (unsigned char)(r1 - r0 + 1);
+    bx[2] = (unsigned char)c0;
+    bx[3] = (unsigned char)(c1 - c0 + 1);
+}
+
+/* y -= A x over the box bx of the m x n block A (the full block through gemv_sub_blk) */
 FORMATION_24_INLINE void gemv_sub_box(double *y, const double *A, const double *x, long m, long n,
                                 const unsigned char *bx) {
     const long r0 = bx[0], nr = bx[1], c0 = bx[2], nc = bx[3];
@@ -1307,8 +1536,10 @@ static void factor_init(const formation_24_block_plan *P, const double *jac, dou
 }
 
 /* the pivots of positions k0 .. k1 - 1 (one part of the plan, or all of it), packed from the
- * start of the part's region; rec: see pack_position */
-static int factor_part(const formation_24_block_plan *P, double *lu, int *piv, long k0, long k1, double *rec) {
+ * start of the part's region (end, if not NULL: the end of the packed values); rec: see
+ * pack_position */
+static int factor_part(const formation_24_block_plan *P, double *lu, int *piv, long k0, long k1, double *rec,
+                       long *end) {
     long k, q, u, j, i, w = k0 < P->nv ? P->doff[k0] : 0;
     unsigned char *box = (unsigned char *)(lu + P->nfac + P->nside + P->ndq);
     for (k = k0; k < k1; ++k) {
@@ -1350,7 +1581,30 @@ static int factor_part(const formation_24_block_plan *P, double *lu, int *piv, l
         }
         pack_position(P, lu, box, k, &w, rec ? &rec : NULL);
     }
+    if (end) *end = w;
     return FORMATION_24_OK;
+}
+
+/* the packed values of the part beginning at position k0 (up to end) rounded to float, in
+ * place from the start of the part's region, as solve_forward_f reads them. Each chunk of
+ * floats is converted into a local buffer and stored by memcpy over doubles already read (so
+ * that no memory is accessed through both types at once). Returns 0, or 1 if a value is
+ * beyond float's range (the conversion would be undefined; the caller factors in double). */
+static int round_part(const formation_24_block_plan *P, double *lu, long k0, long end) {
+    const long o = k0 < P->nv ? P->doff[k0] : P->nfac, n = end - o;
+    const double *src = lu + o;
+    char *dst = (char *)(lu + o);
+    double big = 0.0;
+    long i, c;
+    for (i = 0; i < n; ++i) big = fabs(src[i]) > big ? fabs(src[i]) : big; /* (NaN converts) */
+    if (big > FLT_MAX) return 1;
+    for (c = 0; c < n; c += 64) {
+        float f[64];
+        const long m = n - c < 64 ? n - c : 64;
+        for (i = 0; i < m; ++i) f[i] = (float)src[c + i];
+        memcpy(dst + c * (long)sizeof(float), f, (size_t)m * sizeof(float));
+    }
+    return 0;
 }
 
 /* the second part's updates of the separator's blocks added to them (after both parts) */
@@ -1365,10 +1619,10 @@ int formation_24_block_factor(const formation_24_block_plan *P, const double *ja
     int st;
     if (P == NULL || jac == NULL || lu == NULL || piv == NULL) return FORMATION_24_BAD_ARGUMENT;
     factor_init(P, jac, c, lu);
-    if ((st = factor_part(P, lu, piv, 0, P->p1, NULL))) return st;
-    if ((st = factor_part(P, lu, piv, P->p1, P->p2, lu + P->nfac + P->nside))) return st;
+    if ((st = factor_part(P, lu, piv, 0, P->p1, NULL, NULL))) return st;
+    if ((st = factor_part(P, lu, piv, P->p1, P->p2, lu + P->nfac + P->nside, NULL))) return st;
     factor_merge(P, lu);
-    return factor_part(P, lu, piv, P->p2, P->nv, NULL);
+    return factor_part(P, lu, piv, P->p2, P->nv, NULL, NULL);
 }
 
 /* the block of sz doubles at t lies where the pivots of part (0, 1, 2: the separator) may
@@ -1465,77 +1719,6 @@ int formation_24_plan_check(long n_nodes, long n_edges, const int *head, const i
     return plan_fits(plan, &L, formation_24_jac_nnz(n_nodes, n_edges, head, tail, node_type, edge_type), mark)
                ? FORMATION_24_OK
                : FORMATION_24_BAD_ARGUMENT;
-}
-
-/* the forward solve of positions k0 .. k1 - 1 from their packed values at v: z_k = inv(D_k) b_k,
- * later b_i -= A(i, k) z_k, except for the neighbours in the separator when skip (the second
- * part: solve_deferred subtracts them); returns the end of the part's values */
-static const double *solve_forward(const formation_24_block_plan *P, const double *lu, const double *v, double *b,
-                                   long k0, long k1, int skip) {
-    long k, q;
-    const long nv = P->nv, *dim = P->dim, *soff = P->soff, *nptr = P->nptr, *npos = P->npos;
-    const unsigned char *box = (const unsigned char *)(lu + P->nfac + P->nside + P->ndq), *bx;
-    for (k = k0; k < k1; ++k) {
-        const long d = dim[k];
-        double *z = b + soff[k], tmp[BLOCK_MAX];
-        long i;
-        for (i = 0; i < d; ++i) tmp[i] = z[i];
-        gemv_set_sq(z, v, tmp, d);
-        v += d * d;
-        for (q = nptr[k]; q < nptr[k + 1]; ++q) {
-            bx = box + 4 * (nv + 2 * q);
-            if (!skip || npos[q] < P->p2)
-                gemv_sub_small(b + soff[npos[q]] + bx[0], v, bx[1], z + bx[2], bx[1], bx[3]);
-            v += bx[1] * bx[3];
-            bx += 4;
-            v += bx[1] * bx[3];
-        }
-    }
-    return v;
-}
-
-/* the second part's terms of the separator's right-hand side, in the plan's order */
-static void solve_deferred(const formation_24_block_plan *P, const double *lu, double *b) {
-    const unsigned char *box = (const unsigned char *)(lu + P->nfac + P->nside + P->ndq);
-    const double *off = lu + P->nfac + P->nside;
-    long i;
-    for (i = 0; i < P->ndq; ++i) {
-        const long q = P->dq[i];
-        const unsigned char *bx = box + 4 * (P->nv + 2 * q);
-        gemv_sub_small(b + P->soff[P->npos[q]] + bx[0], lu + (long)off[i], bx[1], b + P->soff[P->dk[i]] + bx[2],
-                       bx[1], bx[3]);
-    }
-}
-
-/* the backward solve of positions k1 - 1 down to k0, from the end v of their values:
- * x_k = z_k - sum X(k, j) x_j */
-static void solve_backward(const formation_24_block_plan *P, const double *lu, const double *v, double *b, long k0,
-                           long k1) {
-    long k, q;
-    const long nv = P->nv, *dim = P->dim, *soff = P->soff, *nptr = P->nptr, *npos = P->npos;
-    const unsigned char *box = (const unsigned char *)(lu + P->nfac + P->nside + P->ndq), *bx;
-    for (k = k1 - 1; k >= k0; --k) {
-        const long d = dim[k];
-        double *z = b + soff[k];
-        const double *u;
-        for (q = nptr[k]; q < nptr[k + 1]; ++q) { /* back to the start of position k's values */
-            bx = box + 4 * (nv + 2 * q);
-            v -= bx[1] * bx[3] + bx[5] * bx[7];
-        }
-        v -= d * d;
-        u = v + d * d;
-        for (q = nptr[k]; q < nptr[k + 1]; ++q) {
-            bx = box + 4 * (nv + 2 * q);
-            u += bx[1] * bx[3];
-            gemv_sub_small(z + bx[4], u, bx[5], b + soff[npos[q]] + bx[6], bx[5], bx[7]);
-            u += bx[5] * bx[7];
-        }
-    }
-}
-
-/* the start of the factor values of the part beginning at position k0 */
-static const double *part_values(const formation_24_block_plan *P, const double *lu, long k0) {
-    return lu + (k0 < P->nv ? P->doff[k0] : P->nfac);
 }
 
 void formation_24_block_solve(const formation_24_block_plan *P, const double *lu, const int *piv, double *b) {
@@ -1967,11 +2150,14 @@ struct bdf_job {
     /* the pass's arguments and the halves' results */
     double *D, *yn, *psi, *w, *d, *dy, *f, *lu, *row;
     int *piv;
+    int single;     /* the factors rounded to float (round_part) and solved by the _f passes */
+    int range[2];   /* a part's value beyond float's range */
     const double *gamma, *x;
     const bdf_pending *pd;
     double alpha, rtol, atol, c, s, ec, cm, cp, ds;
     int order, first, select;
     const double *vend[2];
+    const float *vendf[2];
     double sum[2], nrm[2][2];
     int st[2];
 };
@@ -2078,18 +2264,31 @@ static void task_dy(bdf_job *J, int h) {
 static void task_forward(bdf_job *J, int h) {
     const formation_24_block_plan *P = J->P;
     const long k0 = h ? P->p1 : 0, k1 = h ? P->p2 : P->p1;
-    J->vend[h] = solve_forward(P, J->lu, part_values(P, J->lu, k0), J->dy, k0, k1, h);
+    if (J->single)
+        J->vendf[h] = solve_forward_f(P, J->lu, part_values_f(P, J->lu, k0), J->dy, k0, k1, h);
+    else
+        J->vend[h] = solve_forward(P, J->lu, part_values(P, J->lu, k0), J->dy, k0, k1, h);
 }
 
 static void task_backward(bdf_job *J, int h) {
     const formation_24_block_plan *P = J->P;
-    solve_backward(P, J->lu, J->vend[h], J->dy, h ? P->p1 : 0, h ? P->p2 : P->p1);
+    const long k0 = h ? P->p1 : 0, k1 = h ? P->p2 : P->p1;
+    if (J->single)
+        solve_backward_f(P, J->lu, J->vendf[h], J->dy, k0, k1);
+    else
+        solve_backward(P, J->lu, J->vend[h], J->dy, k0, k1);
 }
 
+/* a part's pivots, then (single) its values rounded to float: the rest of the factorisation
+ * reads only the separator's and the side region's values */
 static void task_factor(bdf_job *J, int h) {
     const formation_24_block_plan *P = J->P;
-    J->st[h] = h ? factor_part(P, J->lu, J->piv, P->p1, P->p2, J->lu + P->nfac + P->nside)
-                 : factor_part(P, J->lu, J->piv, 0, P->p1, NULL);
+    const long k0 = h ? P->p1 : 0;
+    long end = 0;
+    J->range[h] = 0;
+    J->st[h] = h ? factor_part(P, J->lu, J->piv, P->p1, P->p2, J->lu + P->nfac + P->nside, &end)
+                 : factor_part(P, J->lu, J->piv, 0, P->p1, NULL, &end);
+    if (!J->st[h] && J->single) J->range[h] = round_part(P, J->lu, k0, end);
 }
 
 static void task_update(bdf_job *J, int h) {
@@ -2127,23 +2326,40 @@ static void task_dense(bdf_job *J, int h) {
 /* the structured solve of (I - c J) v = dy in place, with the team (as formation_24_block_solve) */
 static void job_solve(bdf_job *J) {
     const formation_24_block_plan *P = J->P;
-    const double *es;
     job_run(J, task_forward);
-    solve_deferred(P, J->lu, J->dy);
-    es = solve_forward(P, J->lu, part_values(P, J->lu, P->p2), J->dy, P->p2, P->nv, 0);
-    solve_backward(P, J->lu, es, J->dy, P->p2, P->nv);
+    if (J->single) {
+        const float *es;
+        solve_deferred_f(P, J->lu, J->dy);
+        es = solve_forward_f(P, J->lu, part_values_f(P, J->lu, P->p2), J->dy, P->p2, P->nv, 0);
+        solve_backward_f(P, J->lu, es, J->dy, P->p2, P->nv);
+    } else {
+        const double *es;
+        solve_deferred(P, J->lu, J->dy);
+        es = solve_forward(P, J->lu, part_values(P, J->lu, P->p2), J->dy, P->p2, P->nv, 0);
+        solve_backward(P, J->lu, es, J->dy, P->p2, P->nv);
+    }
     job_run(J, task_backward);
 }
 
-/* the factorisation with the team (as formation_24_block_factor) */
-static int job_factor(bdf_job *J, const double *jac, double c) {
+/* the factorisation with the team (as formation_24_block_factor); single: the values rounded to
+ * float, or, when one is beyond float's range, the factorisation again in double, and double
+ * from then on (fallback counts it) */
+static int job_factor(bdf_job *J, const double *jac, double c, long *fallback) {
     const formation_24_block_plan *P = J->P;
+    long end = 0;
+    int st;
     factor_init(P, jac, c, J->lu);
     job_run(J, task_factor);
     if (J->st[0]) return J->st[0];
     if (J->st[1]) return J->st[1];
     factor_merge(P, J->lu);
-    return factor_part(P, J->lu, J->piv, P->p2, P->nv, NULL);
+    if ((st = factor_part(P, J->lu, J->piv, P->p2, P->nv, NULL, &end))) return st;
+    if (J->single && (J->range[0] || J->range[1] || round_part(P, J->lu, P->p2, end))) {
+        J->single = 0;
+        if (fallback) ++*fallback;
+        return job_factor(J, jac, c, fallback);
+    }
+    return FORMATION_24_OK;
 }
 
 /* f(x) into J->f with the team (as rhs) */
@@ -2266,7 +2482,7 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                         lu_ok = 0;
                     }
                     if (lu_ok <= 0 || fabs(c / lu_c - 1.0) > 0.3) {
-                        if ((st = job_factor(J, jac, c))) return st;
+                        if ((st = job_factor(J, jac, c, stats ? stats + 6 : NULL))) return st;
                         if (stats) stats[4]++;
                         lu_c = c;
                         lu_ok = 1;
@@ -2302,7 +2518,16 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                         dy_old = dn;
                     }
                     if (n_iter > BDF_NEWTON_MAXITER) n_iter = BDF_NEWTON_MAXITER;
-                    if (converged || jac_current) break;
+                    if (converged) break;
+                    if (jac_current && J->single) {
+                        /* failed with a fresh Jacobian in float: its rounding (about 1e-7 times
+                         * the condition number of I - cJ) may be why; double from here on */
+                        J->single = 0;
+                        if (stats) stats[6]++;
+                        lu_ok = 0;
+                        continue;
+                    }
+                    if (jac_current) break;
                     lu_ok = -1; /* refresh the Jacobian at the prediction, then factor again */
                 }
                 if (!converged) {
@@ -2397,7 +2622,7 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
                          const int *node_type, const int *edge_type, const formation_24_block_plan *plan,
                          const double *tout, long nt, double rtol, double atol, double *x, const double *p,
                          double *traj, void *work, double *bdf, double *jac, double *lu, int *piv,
-                         long *stats, int threads) {
+                         long *stats, int threads, int single) {
     layout L, L1;
     bdf_job job, *J = &job;
     long n, i, j, *cnt;
@@ -2409,7 +2634,7 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
     carve(n_nodes, n_edges, node_type, edge_type, work, &L);
     n = L.n;
     if (!plan_fits(plan, &L, formation_24_jac_nnz(n_nodes, n_edges, head, tail, node_type, edge_type), piv) ||
-        !finite_vec(x, n) || threads < 1 || threads > 2)
+        !finite_vec(x, n) || threads < 1 || threads > 2 || single < 0 || single > 1)
         return FORMATION_24_BAD_ARGUMENT;
     /* the caller's bdf buffer (formation_24_bdf_size doubles): the BDF's vectors (15 n), the edges'
      * inputs to the nodes, the second thread's kernel parameters, then the nodes' edge lists */
@@ -2443,6 +2668,7 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
     job.n = n;
     job.lu = lu;
     job.piv = piv;
+    job.single = single;
     job.go = job.done = 0u;
     job.nt = 1;
 #ifdef PHSYM_THREADS

@@ -165,16 +165,20 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
  * (dense output, as CVODE's and scipy's), so a fine output grid costs no extra steps. On
  * failure x is left as given (the state at tout[0]) and traj holds the rows of the output
  * times passed before it (the rest untouched).
- * bdf: formation_24_bdf_size(n_nodes, n_edges, n) doubles of the caller's; stats (may be NULL), 6
+ * bdf: formation_24_bdf_size(n_nodes, n_edges, n) doubles of the caller's; stats (may be NULL), 7
  * counters increased: steps, error-test failures, RHS evaluations, Jacobians, factorisations,
- * Newton failures. threads: 1, or 2 for a second thread (built with PHSYM_THREADS, else one
- * thread does its work too): every pass is cut in the same two halves either way, so the
- * results are the same to the bit. */
+ * Newton failures, falls back to double. threads: 1, or 2 for a second thread (built with
+ * PHSYM_THREADS, else one thread does its work too): every pass is cut in the same two halves
+ * either way, so the results are the same to the bit. single: 1 to keep the factors in float
+ * (computed in double, then rounded; the solve sums in double): half the memory the solve
+ * reads. The Newton iteration corrects the rounding as it corrects an old Jacobian; the run
+ * goes on in double (and counts it) when a factor value is beyond float's range or Newton
+ * fails with a fresh Jacobian. 0: double throughout. */
 int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, const int *tail,
                          const int *node_type, const int *edge_type, const formation_24_block_plan *plan,
                          const double *tout, long nt, double rtol, double atol, double *x, const double *p,
                          double *traj, void *work, double *bdf, double *jac, double *lu, int *piv,
-                         long *stats, int threads);
+                         long *stats, int threads, int single);
 
 /* the doubles of integrate_bdf's bdf buffer */
 long formation_24_bdf_size(long n_nodes, long n_edges, long n_states);

@@ -156,6 +156,7 @@ def _bind(library: str, pre: str) -> tuple[ctypes.CDLL, dict]:
                 ip,
                 lp,
                 ctypes.c_int,
+                ctypes.c_int,
             ],
             ctypes.c_int,
         ),
@@ -554,14 +555,30 @@ class CNetwork:
         names = ("steps", "rejected", "rhs", "jacobians", "factorisations")
         return _reached(traj, st), int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
 
-    def integrate_bdf(self, t, x0, p, rtol: float = 1e-6, atol: float = 1e-9, threads: int = 1):
+    def integrate_bdf(
+        self,
+        t,
+        x0,
+        p,
+        rtol: float = 1e-6,
+        atol: float = 1e-9,
+        threads: int = 1,
+        factors: str = "auto",
+    ):
         """Variable-order (1-5), variable-step BDF with the exact Jacobian and the structured
         block LU, through the times ``t``, on ``threads`` threads (1 or 2; the results are the
-        same to the bit). Returns (states at ``t``, status, stats dict: steps, rejected, rhs,
-        jacobians, factorisations, newton_failures); on failure the states up to the last
-        output time reached."""
+        same to the bit), with the factors kept in ``factors`` precision: "single" (computed in
+        double, rounded to float, the solve summed in double, falling back to double when a
+        value is beyond float's range or Newton fails with a fresh Jacobian), "double", or
+        "auto" (single when the factor values take more than :data:`SINGLE_FACTORS_BYTES` in
+        double).
+        Returns (states at ``t``, status, stats dict: steps, rejected, rhs, jacobians,
+        factorisations, newton_failures, fallbacks_to_double); on failure the states up to the
+        last output time reached."""
         if isinstance(threads, bool) or not isinstance(threads, int) or threads not in (1, 2):
             raise ValueError(f"integrate_bdf: threads must be 1 or 2, found {threads!r}")
+        if not isinstance(factors, str) or factors not in FACTORS:
+            raise ValueError(f"integrate_bdf: factors must be one of {FACTORS}, found {factors!r}")
         tt = _times(t)
         x, pv = self._x(x0).copy(), self._pv(p)
         P, n = self.block_plan, self._n
@@ -569,7 +586,7 @@ class CNetwork:
         size = self._fn["bdf_size"](self._N, self._M, n)
         piv, bdf = np.zeros(max(1, n), dtype=np.intc), np.zeros(max(1, size))
         traj = np.full((tt.size, n), np.nan)
-        stats = np.zeros(6, dtype=CLONG)
+        stats = np.zeros(7, dtype=CLONG)
         lp, ip = ctypes.POINTER(ctypes.c_long), ctypes.POINTER(ctypes.c_int)
         st = self._fn["integrate_bdf"](
             *self._g(),
@@ -588,8 +605,17 @@ class CNetwork:
             piv.ctypes.data_as(ip),
             stats.ctypes.data_as(lp),
             threads,
+            int(factors == "single" or (factors == "auto" and 8 * P.nfac > SINGLE_FACTORS_BYTES)),
         )
-        names = ("steps", "rejected", "rhs", "jacobians", "factorisations", "newton_failures")
+        names = (
+            "steps",
+            "rejected",
+            "rhs",
+            "jacobians",
+            "factorisations",
+            "newton_failures",
+            "fallbacks_to_double",
+        )
         return _reached(traj, st), int(st), {n: int(v) for n, v in zip(names, stats, strict=True)}
 
     @property
@@ -714,6 +740,16 @@ class CNetwork:
 
 _BINDINGS = ContentLRU(8)
 """Bindings (:class:`CNetwork`) by library, network content and thread (:func:`_shared_binding`)."""
+
+FACTORS = ("auto", "single", "double")
+"""The precisions of :meth:`CNetwork.integrate_bdf`'s factors (``factors``)."""
+
+SINGLE_FACTORS_BYTES = 16 * 2**20
+"""``factors="auto"`` keeps the factors in float when they take more than this in double. On
+the 2-core AMD EPYC of issue 14 (L3 32 MB), the ring of law (24) took 5-9 % less time in float
+at N = 10,000 (18 MB of factors) and 15-17 % less at 100,000, but 0-5 % more at 3,000 and
+6,000 (5 and 11 MB) and 8 % more at 300: the solve gains where its factors do not stay in the
+cache, and pays for the conversions where they do."""
 
 NETWORK_FLAGS: tuple[str, ...] = (*SIMULATION_FLAGS, "-pthread", "-DPHSYM_THREADS")
 """The network library's default flags: the simulation flags, with POSIX threads for

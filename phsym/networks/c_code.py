@@ -124,6 +124,7 @@ def generate_network_c(
         **_layout_subs(template, pre),
     }
     subs |= _dg_subs(subs, dg is not None, len(nks), len(eks), table)
+    subs |= _solve_subs(subs)
     out = Path(directory)
     templates = (
         ("network.h.in", f"{pre}.h"),
@@ -149,6 +150,17 @@ def _grad_kernels(k: dict, template: NetworkTemplate, pre: str) -> dict[str, ca.
             x, p = ca.SX.sym("x", H.size1_in(0)), ca.SX.sym("p", H.size1_in(1))
             out[f"{name}_grad_H"] = ca.Function(f"{pre}_{name}_grad_H", [x, p], [ca.gradient(H(x, p), x)])
     return out
+
+
+def _solve_subs(subs: dict) -> dict[str, str]:
+    """The structured solve's C (``network_solve.c.in``) twice: for factor values in double
+    (``solve_forward`` ...) and in float (``solve_forward_f`` ..., the BDF's single-precision
+    factors)."""
+    text = resources.files("phsym").joinpath("c", "network_solve.c.in").read_text()
+    return {
+        f"solve_{name}": Template(text).substitute(subs | {"T": t, "S": suffix})
+        for name, t, suffix in (("double", "double", ""), ("single", "float", "_f"))
+    }
 
 
 def _dg_subs(subs: dict, ph_types: bool, ntn: int, nte: int, table) -> dict[str, str]:
