@@ -51,6 +51,8 @@ ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
 T_FINAL = 20.0
+GRID = np.linspace(0.0, T_FINAL, 41)
+"""The output times of the accuracy over the trajectory (--interleaved): every 0.5 s."""
 RTOL, ATOL = 1e-6, 1e-9
 # the loosest of a sweep (2026-12-21) where c_bdf's error <= cvodes' at RTOL, ATOL (N = 300, 3000, 10000)
 RTOL_TIGHT, ATOL_TIGHT = 4e-7, 2e-10
@@ -294,12 +296,13 @@ def one(approach: str, N: int, out: Path) -> dict:
         r = ph.simulate(
             net,
             x0,
-            [0.0, T_FINAL],
+            GRID,
             params={k: p[k] for k in PNAMES},
             integrator=ph.Cvodes(1e-11, 1e-13, 10**7),
         )
         res["sim_s"] = time.perf_counter() - t0
         xf = r.x[-1]
+        np.save(out.with_name(f"reference_trajectory_{N}.npy"), r.x)  # at GRID
     elif approach in ("a_numpy_bdf", "b_sympy_lambdify"):
         from scipy.integrate import solve_ivp
 
@@ -465,10 +468,17 @@ def c_rhs_timing(N: int) -> dict:
     }
 
 
-def interleaved(N: int, reps: int) -> list[dict]:
+def interleaved(N: int, reps: int, reference: Path) -> list[dict]:
     """The expert baseline (c) and the public ph.simulate paths called alternately in one
     process, ``reps`` rounds after a warm-up call each (so all see the same machine load);
-    best wall and CPU time per approach, and the speed-up over (c) of each."""
+    best wall and CPU time per approach, and the speed-up over (c) of each. Then, untimed,
+    the accuracy: the max abs error of the final state, and over the 40 output times of GRID,
+    against the reference trajectory (``reference``: CVODES at rtol 1e-11, at GRID). The
+    c_bdf runs through GRID take the same steps as the timed calls (their output times are
+    interpolated), which the row checks (``grid_run_same``: the same final state to the bit);
+    (c) and g_simulate_cvodes through GRID are CVODES runs of their own (CasADi's integrator
+    with an output grid takes other steps), so their errors over GRID are of a run like the
+    timed one, not of the timed one."""
     import casadi as ca
 
     import phsym as ph
@@ -484,15 +494,16 @@ def interleaved(N: int, reps: int) -> list[dict]:
     def public(integ):
         return lambda: ph.simulate(net, x0, [0.0, T_FINAL], params=params, integrator=integ).x[-1]
 
-    runs = {
-        "c_casadi_sx": lambda: np.array(F(x0=x0)["xf"]).ravel(),
-        "g_simulate_cvodes": public(ph.Cvodes(RTOL, ATOL)),
-        "g_simulate_c_bdf": public(ph.CBDF(RTOL, ATOL, cache)),
-        "g_simulate_c_bdf_tight": public(ph.CBDF(RTOL_TIGHT, ATOL_TIGHT, cache)),
+    integs = {
+        "g_simulate_cvodes": ph.Cvodes(RTOL, ATOL),
+        "g_simulate_c_bdf": ph.CBDF(RTOL, ATOL, cache),
+        "g_simulate_c_bdf_tight": ph.CBDF(RTOL_TIGHT, ATOL_TIGHT, cache),
         # the same on two threads (the same results to the bit; wall time is what they gain)
-        "g_simulate_c_bdf_2threads": public(ph.CBDF(RTOL, ATOL, cache, threads=2)),
-        "g_simulate_c_bdf_tight_2threads": public(ph.CBDF(RTOL_TIGHT, ATOL_TIGHT, cache, threads=2)),
+        "g_simulate_c_bdf_2threads": ph.CBDF(RTOL, ATOL, cache, threads=2),
+        "g_simulate_c_bdf_tight_2threads": ph.CBDF(RTOL_TIGHT, ATOL_TIGHT, cache, threads=2),
     }
+    runs = {"c_casadi_sx": lambda: np.array(F(x0=x0)["xf"]).ravel()}
+    runs |= {k: public(integ) for k, integ in integs.items()}
     finals = {k: f() for k, f in runs.items()}  # warm-up: builds
     wall: dict[str, list[float]] = {k: [] for k in runs}
     cpu: dict[str, list[float]] = {k: [] for k in runs}
@@ -502,8 +513,14 @@ def interleaved(N: int, reps: int) -> list[dict]:
             finals[k] = f()
             cpu[k].append(time.process_time() - c0)
             wall[k].append(time.perf_counter() - t0)
+    ref = np.load(reference)
+    FG = ca.integrator("FG", "cvodes", {"x": x, "ode": xdot}, 0.0, GRID[1:], {"abstol": ATOL, "reltol": RTOL})
     rows = []
     for k in runs:
+        if k == "c_casadi_sx":
+            traj = np.vstack([x0, np.array(FG(x0=x0)["xf"]).T])
+        else:
+            traj = ph.simulate(net, x0, GRID, params=params, integrator=integs[k]).x
         rows.append(
             {
                 "approach": k,
@@ -512,7 +529,9 @@ def interleaved(N: int, reps: int) -> list[dict]:
                 "cpu_s": min(cpu[k]),
                 "speedup_wall": min(wall["c_casadi_sx"]) / min(wall[k]),
                 "speedup_cpu": min(cpu["c_casadi_sx"]) / min(cpu[k]),
-                "final": finals[k].tolist(),
+                "max_abs_error": float(np.abs(finals[k] - ref[-1]).max()),
+                "max_abs_error_grid": float(np.abs(traj[1:] - ref[1:]).max()),
+                "grid_run_same": bool(np.array_equal(traj[-1], finals[k])),
             }
         )
     return rows
@@ -572,13 +591,14 @@ def main() -> None:
         help="instead: (c) and the public ph.simulate paths alternately in one process per N, "
         "best of REPS rounds (writes interleaved.json, interleaved.md)",
     )
-    ap.add_argument("--interleaved-one", nargs=2, metavar=("N", "REPS"), help=argparse.SUPPRESS)
+    ap.add_argument("--interleaved-one", nargs=3, metavar=("N", "REPS", "REF"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
         print(json.dumps(one(args.one[0], int(args.one[1]), Path(args.one[2]))))
         return
     if args.interleaved_one:
-        print(json.dumps(interleaved(int(args.interleaved_one[0]), int(args.interleaved_one[1]))))
+        n_, reps_, ref_ = args.interleaved_one
+        print(json.dumps(interleaved(int(n_), int(reps_), Path(ref_))))
         return
     if args.interleaved:
         write_interleaved([int(s) for s in args.sizes.split(",")], args.interleaved, Path(args.out))
@@ -628,9 +648,11 @@ def write_interleaved(sizes: list[int], reps: int, out: Path) -> None:
     rows, rhs = [], []
     for N in sizes:
         ref = spawn("reference", N, work)
-        xr = np.load(ref["final_state"])
+        if "final_state" not in ref:
+            raise SystemExit(f"the reference at N = {N}: {ref}")
+        traj = Path(ref["final_state"]).with_name(f"reference_trajectory_{N}.npy")
         proc = subprocess.run(
-            [sys.executable, __file__, "--interleaved-one", str(N), str(reps)],
+            [sys.executable, __file__, "--interleaved-one", str(N), str(reps), str(traj)],
             capture_output=True,
             text=True,
             timeout=LIMIT_S * 4,
@@ -638,12 +660,12 @@ def write_interleaved(sizes: list[int], reps: int, out: Path) -> None:
         if proc.returncode != 0:
             raise SystemExit(proc.stderr)
         for r in json.loads(proc.stdout.strip().splitlines()[-1]):
-            r["max_abs_error"] = float(np.abs(np.array(r.pop("final")) - xr).max())
             rows.append(r)
             print(
                 f"N = {N}: {r['approach']:24s} wall {r['wall_s']:.3f} s, cpu {r['cpu_s']:.3f} s, "
                 f"speed-up {r['speedup_wall']:.2f} (cpu {r['speedup_cpu']:.2f}), "
-                f"err {r['max_abs_error']:.1e}",
+                f"err {r['max_abs_error']:.1e}, over the grid {r['max_abs_error_grid']:.1e}"
+                f"{'' if r['grid_run_same'] else ' (a run of its own)'}",
                 flush=True,
             )
         rt = c_rhs_timing(N)  # the generated RHS against benchmarks/handwritten.c, in C
@@ -664,13 +686,19 @@ def write_interleaved(sizes: list[int], reps: int, out: Path) -> None:
         f"(c) and the public ph.simulate paths alternately in one process, best of {reps} rounds; "
         f"{doc['machine']}; {doc['date']} (load average at the end {doc['load_average_at_end']}).",
         "",
-        "| approach | N | wall [s] | CPU [s] | speed-up over (c), wall | CPU | max abs error |",
-        "|---|---|---|---|---|---|---|",
+        "Max abs error against CVODES at rtol 1e-11: of the final state (the timed call's), and over",
+        "the 40 output times t = 0.5, 1, ..., 20 (the c_bdf rows: the timed call's steps, with output;",
+        "rows marked *: CVODES through the output times, a run of its own).",
+        "",
+        "| approach | N | wall [s] | CPU [s] | speed-up over (c), wall | CPU | error, final "
+        "| error, 40 times |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['approach']} | {r['N']} | {r['wall_s']:.3f} | {r['cpu_s']:.3f} | "
-            f"{r['speedup_wall']:.2f} | {r['speedup_cpu']:.2f} | {r['max_abs_error']:.1e} |"
+            f"{r['speedup_wall']:.2f} | {r['speedup_cpu']:.2f} | {r['max_abs_error']:.1e} | "
+            f"{r['max_abs_error_grid']:.1e}{'' if r['grid_run_same'] else ' *'} |"
         )
     lines += [
         "",
