@@ -387,9 +387,11 @@ class CRosenbrock:
 class CBDF:
     """Variable-order (1-5), variable-step BDF in the generated C of a graph-templated
     :class:`~phsym.Network` (the quasi-constant step formulation of Shampine & Reichelt, as
-    in ``scipy.integrate.BDF``, with CVODE's step-size and order selection: each candidate
-    order's error estimate scaled by a bias, 6 or 10, and no change unless the step grows by
-    1.5x), with the exact Jacobian and the structured block LU of the
+    in ``scipy.integrate.BDF``, with CVODE's error test and step-size and order selection:
+    the error estimate is of the local error of the state, the formula's truncation error
+    divided by its leading coefficient, as CVODE's; each candidate order's estimate scaled by a
+    bias, 6 or 10, and no change unless the step grows by 1.5x), with the exact Jacobian and
+    the structured block LU of the
     network's graph: minimum-degree elimination order and fill pattern computed once per
     graph and element types (each node and edge a block of its type's state count), a numeric
     block LU per Newton matrix (no fill on trees and stars; a ring gets one
@@ -408,14 +410,16 @@ class CBDF:
 
     With ``factors="single"`` the block LU is computed in double and its values are then
     kept in float, which halves the memory that each Newton solve reads (the sums are in
-    double). The Newton iteration corrects the rounding, as it corrects an old Jacobian: the
-    accuracy is the tolerances', not float's. The run goes on in double, and
-    ``stats["fallbacks_to_double"]`` counts it, when a value is beyond float's range or Newton
-    fails with a fresh Jacobian (the rounding is about 1e-7 times the condition number of
-    ``I - h/alpha J``). ``factors="double"`` keeps double throughout; ``"auto"`` (the default)
-    takes single for factors of more than 16 MB
-    (:data:`phsym.networks.binding.SINGLE_FACTORS_BYTES`; about 9,000 robots of the
-    paper's ring), where it was measured faster, and double below, where it was slower.
+    double); the default is ``"double"``. The Newton iteration corrects the rounding, as it
+    corrects an old Jacobian, and the run goes on in double (``stats["fallbacks_to_double"]``
+    counts it) when a value is beyond float's range or Newton fails with a fresh Jacobian.
+    Measured on the paper's ring (2-core AMD EPYC, L3 32 MB): 15-17 % faster at 100,000
+    robots, 5-9 % at 10,000, none at 3,000 and 8 % slower at 300, where the factors stay in
+    the cache. On an ill-conditioned network it can cost accuracy or fail where double does
+    not: the rounding is about 1e-7 times the condition number of ``I - h/alpha J``, and a
+    Newton iteration that stops on a rate measured before the rounding shows can accept an
+    inexact step (tests/test_bdf_single.py has a node with a mode of rate 2e12 beside one of
+    rate 1, at rtol 1e-8, that stops with a step-size failure in float and runs in double).
 
     Examples
     --------
@@ -438,15 +442,13 @@ class CBDF:
     atol: float = 1e-9
     cache_dir: Path | None = None
     threads: int = 1
-    factors: str = "auto"
+    factors: str = "double"
 
     def __post_init__(self) -> None:
         if isinstance(self.threads, bool) or not isinstance(self.threads, int) or self.threads not in (1, 2):
             raise IntegratorError(f"c_bdf: threads must be 1 or 2, found {self.threads!r}")
-        if not isinstance(self.factors, str) or self.factors not in ("auto", "single", "double"):
-            raise IntegratorError(
-                f"c_bdf: factors must be 'auto', 'single' or 'double', found {self.factors!r}"
-            )
+        if not isinstance(self.factors, str) or self.factors not in ("double", "single"):
+            raise IntegratorError(f"c_bdf: factors must be 'double' or 'single', found {self.factors!r}")
 
     @property
     def name(self) -> str:

@@ -1892,7 +1892,8 @@ int formation_24_integrate_exact(long n_nodes, long n_edges, const int *head, co
 /* ---- variable-order, variable-step BDF (orders 1-5) with the exact Jacobian and the
  * structured solve: the quasi-constant step size formulation of Shampine & Reichelt (1997),
  * as in scipy.integrate.BDF (backward differences D, step changes by the R U transform,
- * simplified Newton with a rate test), with CVODE's step-size and order selection (each
+ * simplified Newton with a rate test), with CVODE's error test (of the local error of y; see
+ * econst in bdf_run) and step-size and order selection (each
  * candidate's error scaled by its bias, 6 or 10, no change unless the step grows 1.5x: on the
  * oscillating random network of tests/test_incomplete_plan.py 1.2-1.5x faster at matched
  * accuracy than scipy's safety factor, with a fraction of its rejected steps; the same on the
@@ -2391,8 +2392,15 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
     gamma[0] = 0.0;
     for (j = 1; j <= BDF_MAX_ORDER + 1; ++j) gamma[j] = gamma[j - 1] + 1.0 / (double)j;
     for (j = 0; j <= BDF_MAX_ORDER; ++j) alpha[j] = (1.0 - kappa[j]) * gamma[j];
-    for (j = 0; j <= BDF_MAX_ORDER; ++j) econst[j] = kappa[j] * gamma[j] + 1.0 / (double)(j + 1);
-    econst[BDF_MAX_ORDER + 1] = 1.0 / (double)(BDF_MAX_ORDER + 2); /* kappa = 0 beyond the last order */
+    /* the local error of y_n of order j: the formula's truncation error (kappa_j gamma_j +
+     * 1 / (j + 1)) d (Shampine & Reichelt; scipy's error_const) divided by the coefficient of
+     * y_n in the formula, alpha_j: the quantity CVODE tests (tq[2] = 1 / ((q + 1) gamma_q) at a
+     * constant step, for BDF), for which its biases below are made. Without the division the
+     * test was alpha_j (2.28 at order 5) times stricter, and took 12-16 % more steps than
+     * cvodes at the same tolerances on the formation ring. */
+    econst[0] = 1.0; /* (unused: no order 0) */
+    for (j = 1; j <= BDF_MAX_ORDER; ++j) econst[j] = (kappa[j] * gamma[j] + 1.0 / (double)(j + 1)) / alpha[j];
+    econst[BDF_MAX_ORDER + 1] = 1.0 / (double)(BDF_MAX_ORDER + 2) / gamma[BDF_MAX_ORDER + 1]; /* kappa = 0 */
     newton_tol = 0.03; /* of the error test's unit (0.1 as CVODE's coefficient: 3x the error here) */
     pend.on = 0;
     D = bdf; /* D[0 .. BDF_MAX_ORDER + 2], then the vectors below (15 n doubles in all) */

@@ -563,15 +563,13 @@ class CNetwork:
         rtol: float = 1e-6,
         atol: float = 1e-9,
         threads: int = 1,
-        factors: str = "auto",
+        factors: str = "double",
     ):
         """Variable-order (1-5), variable-step BDF with the exact Jacobian and the structured
         block LU, through the times ``t``, on ``threads`` threads (1 or 2; the results are the
-        same to the bit), with the factors kept in ``factors`` precision: "single" (computed in
-        double, rounded to float, the solve summed in double, falling back to double when a
-        value is beyond float's range or Newton fails with a fresh Jacobian), "double", or
-        "auto" (single when the factor values take more than :data:`SINGLE_FACTORS_BYTES` in
-        double).
+        same to the bit), with the factors kept in ``factors`` precision: "double", or "single"
+        (computed in double, rounded to float, the solve summed in double; see
+        :class:`phsym.CBDF`).
         Returns (states at ``t``, status, stats dict: steps, rejected, rhs, jacobians,
         factorisations, newton_failures, fallbacks_to_double); on failure the states up to the
         last output time reached."""
@@ -605,7 +603,7 @@ class CNetwork:
             piv.ctypes.data_as(ip),
             stats.ctypes.data_as(lp),
             threads,
-            int(factors == "single" or (factors == "auto" and 8 * P.nfac > SINGLE_FACTORS_BYTES)),
+            int(factors == "single"),
         )
         names = (
             "steps",
@@ -741,15 +739,8 @@ class CNetwork:
 _BINDINGS = ContentLRU(8)
 """Bindings (:class:`CNetwork`) by library, network content and thread (:func:`_shared_binding`)."""
 
-FACTORS = ("auto", "single", "double")
+FACTORS = ("double", "single")
 """The precisions of :meth:`CNetwork.integrate_bdf`'s factors (``factors``)."""
-
-SINGLE_FACTORS_BYTES = 16 * 2**20
-"""``factors="auto"`` keeps the factors in float when they take more than this in double. On
-the 2-core AMD EPYC of issue 14 (L3 32 MB), the ring of law (24) took 5-9 % less time in float
-at N = 10,000 (18 MB of factors) and 15-17 % less at 100,000, but 0-5 % more at 3,000 and
-6,000 (5 and 11 MB) and 8 % more at 300: the solve gains where its factors do not stay in the
-cache, and pays for the conversions where they do."""
 
 NETWORK_FLAGS: tuple[str, ...] = (*SIMULATION_FLAGS, "-pthread", "-DPHSYM_THREADS")
 """The network library's default flags: the simulation flags, with POSIX threads for
