@@ -11,7 +11,7 @@ by each approach side by side in one run:
     (rtol 1e-6 / atol 1e-9), the implicit ones with the block lower-triangular Jacobian
 (g) the public path ``ph.simulate(net, x0, [0, 20], params=..., integrator=...)`` with cvodes,
     c_rosenbrock, c_rosenbrock_exact (ROS34PW2 with the exact Jacobian and the structured
-    block LU) and c_bdf (variable-order BDF on the same solve; also at rtol 4e-7 / atol 2e-10,
+    block LU) and c_bdf (variable-order BDF on the same solve; also at rtol 2.5e-7 / atol 1.25e-10,
     the loosest tolerance of a sweep at which its error is at most that of cvodes at the common
     tolerances at N = 300, 3000 and 10,000); sim_s is the second call
     (the cached build), first_call_s the first
@@ -54,8 +54,10 @@ T_FINAL = 20.0
 GRID = np.linspace(0.0, T_FINAL, 41)
 """The output times of the accuracy over the trajectory (--interleaved): every 0.5 s."""
 RTOL, ATOL = 1e-6, 1e-9
-# the loosest of a sweep (2026-12-21) where c_bdf's error <= cvodes' at RTOL, ATOL (N = 300, 3000, 10000)
-RTOL_TIGHT, ATOL_TIGHT = 4e-7, 2e-10
+# the loosest of a sweep (2026-12-21 evening, c_bdf with CVODE's error test: rtol 1e-6 to 1e-7, atol
+# rtol / 2000) where c_bdf's final-state error <= cvodes' at RTOL, ATOL at N = 300, 3000 and 10000
+# (3e-7 missed at N = 300 by 4 %); over the 40 output times its error is below cvodes' there too
+RTOL_TIGHT, ATOL_TIGHT = 2.5e-7, 1.25e-10
 LIMIT_S = 300
 APPROACHES = (
     "a_numpy_bdf",
@@ -423,7 +425,7 @@ def one(approach: str, N: int, out: Path) -> dict:
             "g_simulate_c_rosenbrock": ph.CRosenbrock(RTOL, ATOL, cache),
             "g_simulate_c_rosenbrock_exact": ph.CRosenbrock(RTOL, ATOL, cache, "exact"),
             "g_simulate_c_bdf": ph.CBDF(RTOL, ATOL, cache),
-            # at RTOL / ATOL c_bdf's error is 1.2-3.5x cvodes'; these give at most cvodes' error
+            # at RTOL / ATOL c_bdf's final-state error is 2-5x cvodes'; these give at most cvodes' error
             "g_simulate_c_bdf_tight": ph.CBDF(RTOL_TIGHT, ATOL_TIGHT, cache),
         }[approach]
         params = {k: p[k] for k in PNAMES}
