@@ -320,14 +320,35 @@ def test_fmu_refuses_a_step_that_does_not_start_where_the_last_ended(tmp_path):
     while the FMU's time said 0.1. Such a step is now an fmi2Error naming both times; steps
     that do follow on are unchanged."""
     fmpy = pytest.importorskip("fmpy")
-    from fmpy.fmi2 import FMU2Slave
+    import ctypes
+
+    from fmpy.fmi2 import (
+        FMU2Slave,
+        fmi2CallbackAllocateMemoryTYPE,
+        fmi2CallbackFreeMemoryTYPE,
+        fmi2CallbackFunctions,
+        fmi2CallbackLoggerTYPE,
+    )
+    from fmpy.logging import addLoggerProxy
+    from fmpy.simulation import calloc, free
+
+    # own callbacks, alive for the whole test (as test_fmu.test_cs_fmi_calls): FMPy's native
+    # logger proxy keeps one global logger, which a finished simulate_fmu(logger=...) leaves
+    # dangling for its default callbacks; this test's error message went through it and
+    # crashed the process when test_fmu.py had run before it in the same process
+    msgs: list[bytes] = []
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: msgs.append(msg))
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    addLoggerProxy(ctypes.byref(callbacks))
 
     vals = {"m": 1, "k": 1, "c": 0.1}
     fmu = ph.export_fmu(_msd(), tmp_path / "m.fmu", params=vals, x0=[1, 0], method="rk4")
     md = fmpy.read_model_description(str(fmu.path))
     f = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(fmu.path)),
                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")  # fmt: skip
-    f.instantiate()
+    f.instantiate(callbacks=callbacks)
     f.setupExperiment(startTime=0.0)
     f.enterInitializationMode()
     f.exitInitializationMode()
@@ -336,6 +357,7 @@ def test_fmu_refuses_a_step_that_does_not_start_where_the_last_ended(tmp_path):
     after = f.getReal([q])[0]
     with pytest.raises(Exception, match="fmi2DoStep"):
         f.doStep(0.0, 0.1)
+    assert any(b"currentCommunicationPoint = 0" in m and b"expected 0.1" in m for m in msgs), msgs
     assert f.getReal([q])[0] == after  # nothing was integrated
     f.doStep(0.1, 0.1)
     ref = ph.simulate(_msd(), [1.0, 0.0], [0.0, 0.1, 0.2], params=vals, integrator=ph.CFixedStep("rk4", 1e-3))
