@@ -16,7 +16,6 @@ state). Tolerances:
 
 from __future__ import annotations
 
-import ctypes
 import os
 import shutil
 import zipfile
@@ -337,29 +336,14 @@ def test_unrolled_vector_field_fmu_matches_network_fmu(tmp_path, cache, line):
     assert np.abs(_states(a, names) - _states(b, names)).max() < 1e-9
 
 
-def test_cs_fmi_calls(tmp_path, cache):
+def test_cs_fmi_calls(tmp_path, cache, fmpy_callbacks):
     """The FMI 2.0 calls one by one (FMPy's FMU2Slave): a communication step that is not a
     multiple of dt is split into ceil(h / dt) equal steps; fixed parameters cannot be set once
     initialised; fmi2Reset restores the start values; a wrong GUID is refused."""
     from fmpy import extract, read_model_description
-    from fmpy.fmi2 import (
-        FMU2Slave,
-        fmi2CallbackAllocateMemoryTYPE,
-        fmi2CallbackFreeMemoryTYPE,
-        fmi2CallbackFunctions,
-        fmi2CallbackLoggerTYPE,
-    )
-    from fmpy.logging import addLoggerProxy
-    from fmpy.simulation import calloc, free
+    from fmpy.fmi2 import FMU2Slave
 
-    # own callbacks, alive for the whole test: FMPy's native logger proxy keeps one global
-    # logger, which a finished simulate_fmu(logger=...) leaves dangling for its defaults
-    msgs: list[bytes] = []
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: msgs.append(msg))
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    addLoggerProxy(ctypes.byref(callbacks))
+    callbacks, msgs = fmpy_callbacks  # (conftest: FMPy's default callbacks can dangle)
 
     msd = mass_spring_damper()
     fmu = ph.export_fmu(msd, tmp_path / "msd.fmu", params=VALS, x0=[1, 0], cache_dir=cache)

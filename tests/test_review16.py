@@ -314,35 +314,17 @@ def test_c_rk4_and_implicit_do_not_log_energy_per_step(monkeypatch):
     assert {m: e for m, e in asked} == {"rk4": False, "implicit": False, "discrete_gradient": True}
 
 
-def test_fmu_refuses_a_step_that_does_not_start_where_the_last_ended(tmp_path):
+def test_fmu_refuses_a_step_that_does_not_start_where_the_last_ended(tmp_path, fmpy_callbacks):
     """fmi2DoStep ignored currentCommunicationPoint: an importer repeating the step 0 -> 0.1
     (a rejected step, without fmi2SetFMUstate, which this FMU does not offer) got q = cos(0.2)
     while the FMU's time said 0.1. Such a step is now an fmi2Error naming both times; steps
     that do follow on are unchanged."""
     fmpy = pytest.importorskip("fmpy")
-    import ctypes
+    from fmpy.fmi2 import FMU2Slave
 
-    from fmpy.fmi2 import (
-        FMU2Slave,
-        fmi2CallbackAllocateMemoryTYPE,
-        fmi2CallbackFreeMemoryTYPE,
-        fmi2CallbackFunctions,
-        fmi2CallbackLoggerTYPE,
-    )
-    from fmpy.logging import addLoggerProxy
-    from fmpy.simulation import calloc, free
-
-    # own callbacks, alive for the whole test (as test_fmu.test_cs_fmi_calls): FMPy's native
-    # logger proxy keeps one global logger, which a finished simulate_fmu(logger=...) leaves
-    # dangling for its default callbacks; this test's error message went through it and
-    # crashed the process when test_fmu.py had run before it in the same process
-    msgs: list[bytes] = []
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: msgs.append(msg))
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    addLoggerProxy(ctypes.byref(callbacks))
-
+    # own callbacks (conftest.fmpy_callbacks): through FMPy's default ones this test's error
+    # message crashed the process whenever test_fmu.py had run before it there
+    callbacks, msgs = fmpy_callbacks
     vals = {"m": 1, "k": 1, "c": 0.1}
     fmu = ph.export_fmu(_msd(), tmp_path / "m.fmu", params=vals, x0=[1, 0], method="rk4")
     md = fmpy.read_model_description(str(fmu.path))
