@@ -395,8 +395,11 @@ class CBDF:
     network's graph: minimum-degree elimination order and fill pattern computed once per
     graph and element types (each node and edge a block of its type's state count), a numeric
     block LU per Newton matrix (no fill on trees and stars; a ring gets one
-    row of fill blocks). The Jacobian is re-evaluated only when Newton fails with an old one,
-    the factors are kept while h / alpha changes by less than 30 %. The steps are shortened
+    row of fill blocks). The factors are kept while h / alpha changes by less than 30 % (as
+    CVODE's); each new factorisation, and a retry after Newton fails with an old one, takes a
+    Jacobian evaluated anew at the step's prediction (in the generated C it costs two to three
+    RHS evaluations, a fifth of a factorisation; CVODE, whose Jacobian is dearer, keeps one for
+    up to 50 steps). The steps are shortened
     to end at the last time of ``t`` only: the output times a step passes are interpolated
     by that step's BDF polynomial (dense output, as CVODE's and ``scipy.integrate.BDF``'s), so
     a fine output grid costs no extra steps. Networks only.

@@ -228,6 +228,21 @@ def test_c_bdf_on_the_triangle_matches_cvodes(cache):
     assert res.stats["jacobians"] >= 1 and res.stats["factorisations"] < res.stats["steps"]
 
 
+def test_c_bdf_takes_a_fresh_jacobian_with_each_factorisation(cache):
+    """The CBDF policy: every factorisation (none after a Newton failure here) takes the
+    Jacobian at the step's prediction, so the Newton iteration converges in about one
+    iteration a step on the Section IV triangle (with one Jacobian for the whole run it took
+    about 1.2 on the ring); the RHS count includes the initial step's two."""
+    sc = section_iv.scenario("triangle")
+    net = formation_template().on(ph.Graph.ring(3))
+    names = [s.name for s in sc.system.states]
+    x0 = np.array(sc.x0)[[names.index(n) for n in net.state_names]]
+    st = ph.simulate(net, x0, [0.0, 20.0], params=_params(net), integrator=ph.CBDF(1e-6, 1e-9, cache)).stats
+    assert st["newton_failures"] == 0
+    assert st["jacobians"] == st["factorisations"] > 5
+    assert st["rhs"] - 2 < 1.1 * st["steps"], st
+
+
 def test_strategy_errors_name_the_offender():
     with pytest.raises(ph.IntegratorError, match="c_bdf: available for graph-templated networks"):
         sc = section_iv.scenario("line")

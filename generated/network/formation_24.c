@@ -573,83 +573,103 @@ static void chain3(const double *fna, const double *wy, const double *dydx, doub
     matmul(fna, tmp, out, ns, NA, no);
 }
 
-/* values (may be NULL) in the pattern's order; with newton_c > 0 also the block-diagonal Newton
- * matrices I - newton_c * (diagonal blocks), not yet factorised. Per-element blocks are stored
- * at strides of the largest type (NXN, NXE), each column-major with its own size. */
-static int jacobian(const double *x, const double *p, double *values, double newton_c, layout *L,
-                    const int *head, const int *tail) {
-    long i, j, k = 0;
+/* node i's diagonal block of the Jacobian into values (may be NULL: then only the layout's
+ * fna and dydx of node i, and with newton_c > 0 its block of the W matrix, mn), at the coupled
+ * state of couple (L->y, L->a); node blocks are stored at strides of the largest type (NXN) */
+static int jac_node(const double *x, const double *p, double *values, double newton_c, layout *L, long i) {
+    const int ni = XN(L, i);
+    double *fx = values ? values : L->blk + 9 * BLK;
+    if (call(NODE_JAC[TN(L, i)], x + L->xo[i], L->a + i * NA, kparams(p, L, 0, i), NULL, fx,
+             L->fna + i * NXN * NA, L->dydx + i * NY * NXN, L))
+        return FORMATION_24_BAD_ARGUMENT;
+    if (newton_c > 0.0) copy(fx, L->mn + i * NXN * NXN, ni * ni);
+    return FORMATION_24_OK;
+}
+
+/* edge j's blocks of the Jacobian, in the pattern's order, into values (may be NULL), after
+ * every node's jac_node (it reads their fna and dydx); with newton_c > 0 also its parts of the
+ * W matrix (mn, me, wen). Per-element blocks are stored at strides of the largest type (NXN,
+ * NXE), each column-major with its own size. */
+static int jac_edge(const double *x, const double *p, double *values, double newton_c, layout *L,
+                    const int *head, const int *tail, long j) {
+    long k = 0;
     double *b = L->blk;
     /* edge kernel blocks: fe_xe fe_yh fe_yt wh_xe wh_yh wh_yt wt_xe wt_yh wt_yt, then temporaries */
     double *B[9], *t0 = b + 9 * BLK, *t1 = b + 10 * BLK;
-    for (i = 0; i < 9; ++i) B[i] = b + i * BLK;
-    couple(x, p, NULL, L, head, tail);
-    for (i = 0; i < L->nn; ++i) {
-        const int ni = XN(L, i);
-        double *fx = values ? values + k : t0;
-        if (call(NODE_JAC[TN(L, i)], x + L->xo[i], L->a + i * NA, kparams(p, L, 0, i), NULL, fx,
-                 L->fna + i * NXN * NA, L->dydx + i * NY * NXN, L))
-            return FORMATION_24_BAD_ARGUMENT;
-        if (newton_c > 0.0) copy(fx, L->mn + i * NXN * NXN, ni * ni);
-        if (values) k += ni * ni;
-    }
-    for (j = 0; j < L->ne; ++j) {
-        const double *xe = x + L->xo[L->nn + j];
-        long h = head[j], t = tail[j];
-        const int nh = XN(L, h), nt = XN(L, t), ne = XE(L, j);
-        const double *yh = L->y + h * NY, *yt = L->y + t * NY;
-        const double *fh = L->fna + h * NXN * NA, *ft = L->fna + t * NXN * NA;
-        const double *dh = L->dydx + h * NY * NXN, *dt = L->dydx + t * NY * NXN;
-        const double *argv[SZ_ARG];
-        double *resv[SZ_RES];
-        int q;
-        for (q = 0; q < SZ_ARG; ++q) argv[q] = NULL;
-        for (q = 0; q < SZ_RES; ++q) resv[q] = NULL;
-        argv[0] = xe;
-        argv[1] = yh;
-        argv[2] = yt;
-        argv[3] = kparams(p, L, 1, j);
-        for (q = 0; q < 9; ++q) resv[q] = B[q];
-        if (EDGE_JAC[TE(L, j)](argv, resv, L->iw, L->w, 0)) return FORMATION_24_BAD_ARGUMENT;
+    const double *xe = x + L->xo[L->nn + j];
+    long h = head[j], t = tail[j];
+    const int nh = XN(L, h), nt = XN(L, t), ne = XE(L, j);
+    const double *yh = L->y + h * NY, *yt = L->y + t * NY;
+    const double *fh = L->fna + h * NXN * NA, *ft = L->fna + t * NXN * NA;
+    const double *dh = L->dydx + h * NY * NXN, *dt = L->dydx + t * NY * NXN;
+    const double *argv[SZ_ARG];
+    double *resv[SZ_RES];
+    int q;
+    for (q = 0; q < 9; ++q) B[q] = b + q * BLK;
+    for (q = 0; q < SZ_ARG; ++q) argv[q] = NULL;
+    for (q = 0; q < SZ_RES; ++q) resv[q] = NULL;
+    argv[0] = xe;
+    argv[1] = yh;
+    argv[2] = yt;
+    argv[3] = kparams(p, L, 1, j);
+    for (q = 0; q < 9; ++q) resv[q] = B[q];
+    if (EDGE_JAC[TE(L, j)](argv, resv, L->iw, L->w, 0)) return FORMATION_24_BAD_ARGUMENT;
 #define OUT(size) (values ? values + k : t1)
 #define ADV(size) do { if (values) k += (size); } while (0)
-        /* without values only the diagonal blocks (for the Newton / W matrix) are formed */
-        if (NZ_FN_A && NZ_WH_XE) { if (values) matmul(fh, B[3], OUT(0), nh, NA, ne); ADV(nh * ne); }
-        if (NZ_FN_A && NZ_WT_XE) { if (values) matmul(ft, B[6], OUT(0), nt, NA, ne); ADV(nt * ne); }
-        if (NZ_FN_A && NZ_WH_YH) {
-            double *o = OUT(0);
-            chain3(fh, B[4], dh, t0, o, nh, nh);
-            if (newton_c > 0.0) { int q2; for (q2 = 0; q2 < nh * nh; ++q2) L->mn[h * NXN * NXN + q2] += o[q2]; }
-            ADV(nh * nh);
-        }
-        if (NZ_FN_A && NZ_WH_YT) { if (values) chain3(fh, B[5], dt, t0, OUT(0), nh, nt); ADV(nh * nt); }
-        if (NZ_FN_A && NZ_WT_YH) { if (values) chain3(ft, B[7], dh, t0, OUT(0), nt, nh); ADV(nt * nh); }
-        if (NZ_FN_A && NZ_WT_YT) {
-            double *o = OUT(0);
-            chain3(ft, B[8], dt, t0, o, nt, nt);
-            if (newton_c > 0.0) { int q2; for (q2 = 0; q2 < nt * nt; ++q2) L->mn[t * NXN * NXN + q2] += o[q2]; }
-            ADV(nt * nt);
-        }
-        if (NZ_FE_XE) {
-            if (values) copy(B[0], values + k, ne * ne);
-            ADV(ne * ne);
-        }
-        if (newton_c > 0.0) copy(B[0], L->me + j * NXE * NXE, ne * ne);
-        /* edge <- node blocks: also kept (raw) for the block lower-triangular Newton / W matrix */
-        if (NZ_FE_YH) {
-            double *o = newton_c > 0.0 ? L->wen + 2 * j * NXE * NXN : OUT(0);
-            matmul(B[1], dh, o, ne, NY, nh);
-            if (values && o != values + k) copy(o, values + k, ne * nh);
-            ADV(ne * nh);
-        }
-        if (NZ_FE_YT) {
-            double *o = newton_c > 0.0 ? L->wen + (2 * j + 1) * NXE * NXN : OUT(0);
-            matmul(B[2], dt, o, ne, NY, nt);
-            if (values && o != values + k) copy(o, values + k, ne * nt);
-            ADV(ne * nt);
-        }
+    /* without values only the diagonal blocks (for the Newton / W matrix) are formed */
+    if (NZ_FN_A && NZ_WH_XE) { if (values) matmul(fh, B[3], OUT(0), nh, NA, ne); ADV(nh * ne); }
+    if (NZ_FN_A && NZ_WT_XE) { if (values) matmul(ft, B[6], OUT(0), nt, NA, ne); ADV(nt * ne); }
+    if (NZ_FN_A && NZ_WH_YH) {
+        double *o = OUT(0);
+        chain3(fh, B[4], dh, t0, o, nh, nh);
+        if (newton_c > 0.0) { int q2; for (q2 = 0; q2 < nh * nh; ++q2) L->mn[h * NXN * NXN + q2] += o[q2]; }
+        ADV(nh * nh);
+    }
+    if (NZ_FN_A && NZ_WH_YT) { if (values) chain3(fh, B[5], dt, t0, OUT(0), nh, nt); ADV(nh * nt); }
+    if (NZ_FN_A && NZ_WT_YH) { if (values) chain3(ft, B[7], dh, t0, OUT(0), nt, nh); ADV(nt * nh); }
+    if (NZ_FN_A && NZ_WT_YT) {
+        double *o = OUT(0);
+        chain3(ft, B[8], dt, t0, o, nt, nt);
+        if (newton_c > 0.0) { int q2; for (q2 = 0; q2 < nt * nt; ++q2) L->mn[t * NXN * NXN + q2] += o[q2]; }
+        ADV(nt * nt);
+    }
+    if (NZ_FE_XE) {
+        if (values) copy(B[0], values + k, ne * ne);
+        ADV(ne * ne);
+    }
+    if (newton_c > 0.0) copy(B[0], L->me + j * NXE * NXE, ne * ne);
+    /* edge <- node blocks: also kept (raw) for the block lower-triangular Newton / W matrix */
+    if (NZ_FE_YH) {
+        double *o = newton_c > 0.0 ? L->wen + 2 * j * NXE * NXN : OUT(0);
+        matmul(B[1], dh, o, ne, NY, nh);
+        if (values && o != values + k) copy(o, values + k, ne * nh);
+        ADV(ne * nh);
+    }
+    if (NZ_FE_YT) {
+        double *o = newton_c > 0.0 ? L->wen + (2 * j + 1) * NXE * NXN : OUT(0);
+        matmul(B[2], dt, o, ne, NY, nt);
+        if (values && o != values + k) copy(o, values + k, ne * nt);
+        ADV(ne * nt);
+    }
 #undef OUT
 #undef ADV
+    return FORMATION_24_OK;
+}
+
+/* values (may be NULL) in the pattern's order (the node blocks, then each edge's
+ * edge_blocks); with newton_c > 0 also the block-diagonal Newton matrices I - newton_c *
+ * (diagonal blocks), not yet factorised */
+static int jacobian(const double *x, const double *p, double *values, double newton_c, layout *L,
+                    const int *head, const int *tail) {
+    long i, j, k = 0;
+    couple(x, p, NULL, L, head, tail);
+    for (i = 0; i < L->nn; ++i) {
+        if (jac_node(x, p, values ? values + k : NULL, newton_c, L, i)) return FORMATION_24_BAD_ARGUMENT;
+        k += (long)XN(L, i) * XN(L, i);
+    }
+    for (j = 0; j < L->ne; ++j) {
+        if (jac_edge(x, p, values ? values + k : NULL, newton_c, L, head, tail, j)) return FORMATION_24_BAD_ARGUMENT;
+        k += edge_blocks(XN(L, head[j]), XN(L, tail[j]), XE(L, j));
     }
     return FORMATION_24_OK;
 }
@@ -2149,7 +2169,8 @@ struct bdf_job {
     const formation_24_block_plan *P;
     long n;
     /* the pass's arguments and the halves' results */
-    double *D, *yn, *psi, *w, *d, *dy, *f, *lu, *row;
+    double *D, *yn, *psi, *w, *d, *dy, *f, *lu, *row, *jac;
+    long jk[3]; /* jac's offsets of node N / 2, of edge 0 and of edge M / 2 (the halves' starts) */
     int *piv;
     int single;     /* the factors rounded to float (round_part) and solved by the _f passes */
     int range[2];   /* a part's value beyond float's range */
@@ -2245,6 +2266,36 @@ static void task_rhs_n(bdf_job *J, int h) {
             for (c = 0; c < NA; ++c) a[c] += src[c];
         }
         node_f(TN(L, i), J->x + L->xo[i], a, kparams(J->p, L, 0, i), J->f + L->xo[i]);
+    }
+}
+
+/* the Jacobian's node blocks at J->x, after the RHS's passes there (they leave the coupled
+ * state in L->y, L->a, as couple does, to the same bits); then its edge blocks */
+static void task_jac_n(bdf_job *J, int h) {
+    layout *L = J->L[h];
+    long i, lo, hi, k = h ? J->jk[0] : 0;
+    half(L->nn, h, &lo, &hi);
+    J->st[h] = FORMATION_24_OK;
+    for (i = lo; i < hi; ++i) {
+        if (jac_node(J->x, J->p, J->jac + k, 0.0, L, i)) {
+            J->st[h] = FORMATION_24_BAD_ARGUMENT;
+            return;
+        }
+        k += (long)XN(L, i) * XN(L, i);
+    }
+}
+
+static void task_jac_e(bdf_job *J, int h) {
+    layout *L = J->L[h];
+    long j, lo, hi, k = J->jk[h ? 2 : 1];
+    half(L->ne, h, &lo, &hi);
+    J->st[h] = FORMATION_24_OK;
+    for (j = lo; j < hi; ++j) {
+        if (jac_edge(J->x, J->p, J->jac + k, 0.0, L, J->head, J->tail, j)) {
+            J->st[h] = FORMATION_24_BAD_ARGUMENT;
+            return;
+        }
+        k += edge_blocks(XN(L, J->head[j]), XN(L, J->tail[j]), XE(L, j));
     }
 }
 
@@ -2371,9 +2422,20 @@ static void job_rhs(bdf_job *J, const double *x) {
     job_run(J, task_rhs_n);
 }
 
+/* the Jacobian at J->x into J->jac with the team, right after job_rhs(J, x) (as jacobian) */
+static int job_jacobian(bdf_job *J) {
+    job_run(J, task_jac_n);
+    if (J->st[0] || J->st[1]) return FORMATION_24_BAD_ARGUMENT;
+    job_run(J, task_jac_e);
+    return J->st[0] || J->st[1] ? FORMATION_24_BAD_ARGUMENT : FORMATION_24_OK;
+}
+
+/* the second thread's kernel work arrays and blocks (SZ_W, 16 BLK doubles, SZ_IW long longs) */
+#define BDF_SCRATCH (SZ_W + 16 * BLK + (long)((SZ_IW * sizeof(long long int) + sizeof(double) - 1) / sizeof(double)))
+
 long formation_24_bdf_size(long n_nodes, long n_edges, long n_states) {
     const long longs = n_nodes + 1 + 2 * n_edges;
-    return 15 * n_states + 2 * NA * n_edges + (NP_K > 0 ? NP_K : 1) +
+    return 15 * n_states + 2 * NA * n_edges + (NP_K > 0 ? NP_K : 1) + BDF_SCRATCH +
            (long)((longs * (long)sizeof(long) + (long)sizeof(double) - 1) / (long)sizeof(double));
 }
 
@@ -2450,9 +2512,7 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
         D[i] = x[i];
         D[n + i] = f[i] * h_abs;
     }
-    if ((st = jacobian(x, p, jac, 0.0, Lp, head, tail))) return st;
-    if (stats) stats[3]++;
-    jac_current = 1;
+    J->jac = jac; /* evaluated with the first factorisation, at the first prediction */
     k = 1; /* the next output time: passed by a step, it is interpolated (not stepped to) */
     {
         const double tb = tout[nt - 1]; /* steps are shortened to end here only */
@@ -2477,26 +2537,20 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                 h_abs = h;
                 c = h / alpha[order];
                 for (;;) {
-                    double dy_old = -1.0, rate = -1.0, scale_dy;
+                    double dy_old = -1.0, rate = -1.0, scale_dy = 1.0;
+                    /* the matrix is factorised again when c has moved by 30 % since (CVODE's
+                     * dgmax) or after a failure, with the Jacobian evaluated anew at the
+                     * prediction unless it is of this step already. CVODE keeps a Jacobian for up
+                     * to 50 steps, because its Jacobian costs many RHS evaluations; here it costs
+                     * two to three, a fifth of a factorisation, and a fresh one takes the Newton
+                     * iteration from about 1.2 to 1.05 iterations a step on the formation ring
+                     * (one Jacobian for the whole run before), and makes each step more accurate. */
+                    int refactor = lu_ok <= 0 || fabs(c / lu_c - 1.0) > 0.3, bad_prediction = 0;
                     /* the prediction (again after a failed Newton: yn and d are overwritten) */
                     J->order = order;
                     J->alpha = alpha[order];
                     job_run(J, task_predict);
                     pend.on = 0;
-                    if (!jac_current && lu_ok < 0) { /* Newton failed with an old Jacobian */
-                        if ((st = jacobian(yn, p, jac, 0.0, Lp, head, tail))) return st;
-                        if (stats) stats[3]++;
-                        jac_current = 1;
-                        lu_ok = 0;
-                    }
-                    if (lu_ok <= 0 || fabs(c / lu_c - 1.0) > 0.3) {
-                        if ((st = job_factor(J, jac, c, stats ? stats + 6 : NULL))) return st;
-                        if (stats) stats[4]++;
-                        lu_c = c;
-                        lu_ok = 1;
-                        crate = 1.0;
-                    }
-                    scale_dy = 2.0 / (1.0 + c / lu_c);
                     converged = 0;
                     for (n_iter = 1; n_iter <= BDF_NEWTON_MAXITER; ++n_iter) {
                         double dn;
@@ -2505,7 +2559,24 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                         J->c = c;
                         J->first = n_iter == 1;
                         job_run(J, task_dy);
-                        if (J->st[0] || J->st[1]) break; /* f is not finite */
+                        if (J->st[0] || J->st[1]) { /* f is not finite */
+                            bad_prediction = n_iter == 1; /* (no Jacobian helps: a shorter step) */
+                            break;
+                        }
+                        if (refactor) { /* the Jacobian at yn: after job_rhs(J, yn), as it needs */
+                            if (!jac_current) {
+                                if ((st = job_jacobian(J))) return st;
+                                if (stats) stats[3]++;
+                                jac_current = 1;
+                            }
+                            if ((st = job_factor(J, jac, c, stats ? stats + 6 : NULL))) return st;
+                            if (stats) stats[4]++;
+                            lu_c = c;
+                            lu_ok = 1;
+                            crate = 1.0;
+                            refactor = 0;
+                        }
+                        scale_dy = 2.0 / (1.0 + c / lu_c);
                         job_solve(J);
                         /* yn and d take the correction in the pass that measures it; a diverging
                          * iteration abandons them (the prediction is made again) */
@@ -2526,7 +2597,7 @@ static int bdf_run(bdf_job *J, const double *tout, long nt, double rtol, double 
                         dy_old = dn;
                     }
                     if (n_iter > BDF_NEWTON_MAXITER) n_iter = BDF_NEWTON_MAXITER;
-                    if (converged) break;
+                    if (converged || bad_prediction) break;
                     if (jac_current && J->single) {
                         /* failed with a fresh Jacobian in float: its rounding (about 1e-7 times
                          * the condition number of I - cJ) may be why; double from here on */
@@ -2645,13 +2716,17 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
         !finite_vec(x, n) || threads < 1 || threads > 2 || single < 0 || single > 1)
         return FORMATION_24_BAD_ARGUMENT;
     /* the caller's bdf buffer (formation_24_bdf_size doubles): the BDF's vectors (15 n), the edges'
-     * inputs to the nodes, the second thread's kernel parameters, then the nodes' edge lists */
+     * inputs to the nodes, the second thread's kernel parameters and scratch (the kernels' work
+     * arrays, the Jacobian's blocks), then the nodes' edge lists */
     job.L[0] = &L;
     L1 = L;
     job.L[1] = &L1;
     job.ew = bdf + 15 * n;
     L1.pk = job.ew + 2 * NA * n_edges;
-    cnt = (long *)(L1.pk + (NP_K > 0 ? NP_K : 1));
+    L1.w = L1.pk + (NP_K > 0 ? NP_K : 1);
+    L1.blk = L1.w + SZ_W;
+    L1.iw = (long long int *)(L1.blk + 16 * BLK);
+    cnt = (long *)(L1.pk + (NP_K > 0 ? NP_K : 1) + BDF_SCRATCH);
     job.iptr = cnt;
     job.inc = cnt + n_nodes + 1;
     for (i = 0; i <= n_nodes; ++i) cnt[i] = 0;
@@ -2671,6 +2746,13 @@ int formation_24_integrate_bdf(long n_nodes, long n_edges, const int *head, cons
     }
     job.head = head;
     job.tail = tail;
+    /* the Jacobian's halves start at node N / 2, edge 0 and edge M / 2 (task_jac_n, task_jac_e) */
+    job.jk[0] = 0;
+    for (i = 0; i < n_nodes / 2; ++i) job.jk[0] += (long)XN(&L, i) * XN(&L, i);
+    job.jk[1] = job.jk[0];
+    for (; i < n_nodes; ++i) job.jk[1] += (long)XN(&L, i) * XN(&L, i);
+    job.jk[2] = job.jk[1];
+    for (j = 0; j < n_edges / 2; ++j) job.jk[2] += edge_blocks(XN(&L, head[j]), XN(&L, tail[j]), XE(&L, j));
     job.p = p;
     job.P = plan;
     job.n = n;
