@@ -714,7 +714,8 @@ def network(
         undirected graph orients each edge as listed).
     nodes, edges : PHSystem or sequence of PHSystem
         One system for all (replicated, states renamed ``x_1 ... x_N``) or one per
-        node/edge. A system that appears more than once is renamed per copy.
+        node/edge. A system that appears more than once is renamed per copy, by its 1-based
+        index, and so is one whose states share a name with such a system's.
     node_port, edge_port : str or Port
         The port of each node/edge used for the coupling (by name).
     name : str
@@ -807,9 +808,19 @@ def _replicate(spec: Any, count: int, label: str, problems: list[str]) -> list[P
 
 
 def _instances(group: list[PHSystem]) -> list[PHSystem]:
-    """Rename systems that occur more than once (by identity) with their 1-based index."""
-    ids = [id(s) for s in group]
-    return [rename(s, str(i + 1)) if ids.count(id(s)) > 1 else s for i, s in enumerate(group)]
+    """Rename with their 1-based index the systems that occur more than once (by identity),
+    and a system whose states share a name with such a system's (three copies of an agent and
+    one leaky agent of the same symbols were q_1, q_2, q_3 and q: a user's counterexamples
+    mixed p with p_1; now the fourth is q_4). Two systems used once each that share a state
+    name are left as they are (the composition refuses them, as before)."""
+    from collections import Counter
+
+    ids = Counter(id(s) for s in group)
+    copied = {x.name for s in group if ids[id(s)] > 1 for x in s.states}
+    return [
+        rename(s, str(i + 1)) if ids[id(s)] > 1 or any(x.name in copied for x in s.states) else s
+        for i, s in enumerate(group)
+    ]
 
 
 # ---------------------------------------------------------------------------

@@ -51,6 +51,7 @@ from .networks.graph import Graph
 from .networks.network import Network
 from .prove import DEFAULT_SAMPLES
 from .results import Certificate, CheckResult, Status, VerificationResult
+from .system import PHSystem
 from .verify import REAL
 
 __all__ = ["network", "ph_template", "verify_network", "verify_template"]
@@ -156,6 +157,22 @@ def _verify_from_types(
     nodes = tuple(x for i, x in enumerate(src.nodes) if i in used[0])
     edges = tuple(x for j, x in enumerate(src.edges) if j in used[1])
     kinds = tuple(("node", x) for _, x in nodes) + tuple(("edge", x) for _, x in edges)
+    # the types by the template's names (two PHSystems of one name are 'agent' and 'agent_'; a
+    # user's refuted 'agent_' was reported as 'agent', the name of the good one) and the elements
+    # of each type here, 1-based as the states' suffixes
+    named = [("node", i, n) for i, (n, _) in enumerate(src.nodes) if i in used[0]] + [
+        ("edge", j, n) for j, (n, _) in enumerate(src.edges) if j in used[1]
+    ]
+    type_name = {id(s): name for (_, s), (_, _, name) in zip(kinds, named, strict=True)}
+
+    def members(label: str, s: PHSystem) -> str:
+        if whole:
+            return ""
+        i = next(ti for (lb, ti, _), (_, x) in zip(named, kinds, strict=True) if lb == label and x is s)
+        of = np.flatnonzero(np.asarray(net.node_type if label == "node" else net.edge_type) == i) + 1
+        shown = ", ".join(str(int(v)) for v in of[:10]) + (", ..." if of.size > 10 else "")
+        return f" ({label}{'s' if of.size > 1 else ''} {shown})"
+
     checks: list[CheckResult] = []
     parts = []
     for label, s in kinds:
@@ -226,14 +243,15 @@ def _verify_from_types(
         bad = next(
             c for c in r.checks if c.status is status and (status is not Status.REFUTED or _refutes(r, c))
         )
+        tn = type_name[id(s)]
         if status is Status.REFUTED:
             where = _where_refuted(label, bad.claim == r.claim)
             checks.append(
                 CheckResult(
-                    f"{bad.claim} ({label} type {s.name!r})",
+                    f"{bad.claim} ({label} type {tn!r})",
                     status,
                     counterexample=bad.counterexample,
-                    reason=f"{label} type {s.name!r}: {bad.reason} ({where})",
+                    reason=f"{label} type {tn!r}{members(label, s)}: {bad.reason} ({where})",
                     evidence=dict(bad.evidence),
                 )
             )
@@ -245,7 +263,8 @@ def _verify_from_types(
                 if refuted
                 else ""
             )
-            checks.append(CheckResult(claim, status, reason=f"{label} type {s.name!r}: {bad.reason}{also}"))
+            why = f"{label} type {tn!r}{members(label, s)}: {bad.reason}{also}"
+            checks.append(CheckResult(claim, status, reason=why))
     if require_lower_bound:
         bounds = [(label, s, lower_bound(s, samples, time_limit)) for label, s in kinds]
         st = Status.combine([b.status for _, _, b in bounds])

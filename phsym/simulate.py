@@ -1251,6 +1251,7 @@ def _warn_if_left_domain(system: Any, t: np.ndarray, X: np.ndarray, strategy: An
         scale = float(np.abs(block).max())
         margin = max(10.0 * (atol + rtol * scale), 1e-6 * scale)
         found: tuple[int, str] | None = None
+        crossing = None
         for flag, _ in _declared(s)[1]:
             if flag in below or flag in above:
                 out = block < -margin if flag in below else block > margin
@@ -1258,6 +1259,29 @@ def _warn_if_left_domain(system: Any, t: np.ndarray, X: np.ndarray, strategy: An
                 if idx.size:
                     found = (int(idx[0]), flag)
                     break
+            if flag == "nonzero" and block.shape[0] > 1:
+                # two half-lines: a sign change between output times is a pass through 0, which a
+                # continuous solution cannot avoid (5 Abs(q)/q jumped by 10 there while dH/dt <= 0
+                # was PROVED on q != 0; adversarial review, session 15)
+                pos, neg = block > margin, block < -margin
+                idx = np.flatnonzero(((pos[:-1] & neg[1:]) | (neg[:-1] & pos[1:])).reshape(-1))
+                if idx.size:
+                    crossing = divmod(int(idx[0]), cols.size)
+                    break
+        if crossing is not None:
+            r, c = crossing
+            warnings.warn(
+                f"{system.name}: the trajectory leaves the states' declared domain: "
+                f"{names[cols[c]]} changes sign between t = {float(t[rows[r]]):.6g} and "
+                f"t = {float(t[rows[r + 1]]):.6g} ({float(block[r, c]):.6g} to "
+                f"{float(block[r + 1, c]):.6g}), "
+                "so it passes through 0, which its assumption nonzero excludes; the proofs hold on that "
+                "domain only (that the flow keeps the states in it is not proved), and past that point the "
+                "simulation follows the formulas outside the declared model",
+                PHSymWarning,
+                stacklevel=3,
+            )
+            return
         if found is None:  # zero, nonzero, integrality, ...: exact, as for x0
             others = [
                 (i, f)

@@ -708,7 +708,13 @@ def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
     ``5 Abs(q - 1)/(q - 1)`` jumps by 10 where ``q`` crosses 1 with a zero gradient on both
     sides, and ``1/(q - 1)`` from ``-oo`` to ``+oo``, which a vector field bounded there carries a
     solution across. A configuration-dependent mass ``2 + sin(q)``, never zero, is not shown
-    nonzero by these rules, and leaves the claim INCONCLUSIVE too.
+    nonzero by these rules, and leaves the claim INCONCLUSIVE too. ``Max`` or ``Min`` of three
+    or more functions of the states is doubted too: ``H`` is continuous, but sympy's gradient
+    at a tie of three is not a subgradient (each tied argument weighs ``Heaviside(0) = 1/2``), so
+    ``dH/dt`` is not the rate of ``H`` along a solution that stays on the tie (``Abs`` and ``Max``
+    or ``Min`` of two are: their gradients at a kink, ``sign(0) = 0`` and ``1/2, 1/2``, are
+    subgradients, and where a solution stays on the kink the tied functions have the same
+    rate).
 
     Examples
     --------
@@ -717,6 +723,11 @@ def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
     []
     >>> continuity_doubts(5 * sp.Abs(q - 1) / (q - 1), [q])
     ['the denominator q - 1 is not shown nonzero']
+    >>> q1, q2, q3 = sp.symbols("q1 q2 q3", real=True)
+    >>> continuity_doubts(sp.Max(q1, q2) + sp.Min(q1, q2, 0), [q1, q2])
+    []
+    >>> continuity_doubts(sp.Max(q1, q2, q3), [q1, q2, q3])
+    ['Max of three or more functions of the states: its gradient at a tie of three is not a subgradient']
     """
     from .prove import prove_positive
 
@@ -727,8 +738,20 @@ def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
     for node in sp.preorder_traversal(H):
         if isinstance(node, DISCONTINUOUS):
             doubts.add(f"{type(node).__name__} may jump")
-        elif isinstance(node, (AppliedUndef, sp.Max, sp.Min)):
-            continue  # Max and Min are continuous (lattice operations, not sympy Functions)
+        elif isinstance(node, (sp.Max, sp.Min)):
+            # continuous (lattice operations, not sympy Functions), but sympy's gradient at a tie
+            # weighs each tied argument by Heaviside(0) = 1/2: a subgradient where two tie, not
+            # where three or more of the states do (the weights add up to 3/2), and solutions
+            # can stay on such a tie (agents in lockstep): Max(q1, q2, q3) - (q1 + q2 + q3)/2
+            # + p**2/2 with J coupling p to all three was PROVED dH/dt <= 0 while H rose
+            # (adversarial review, session 15)
+            if sum(1 for a in node.args if a.free_symbols & xs) >= 3:
+                doubts.add(
+                    f"{type(node).__name__} of three or more functions of the states: its gradient at a "
+                    "tie of three is not a subgradient"
+                )
+        elif isinstance(node, AppliedUndef):
+            continue
         elif isinstance(node, sp.Function):
             if not isinstance(node, CONTINUOUS):
                 doubts.add(f"{type(node).__name__} is not known to be continuous")
@@ -774,9 +797,11 @@ def _needs_continuous_H(result: CheckResult, H: sp.Expr, states: Sequence[sp.Sym
     return CheckResult(
         result.claim,
         Status.INCONCLUSIVE,
-        reason=f"H is piecewise or may jump or be singular ({'; '.join(doubts)}) and its continuity is "
-        "not shown: a jump of H (across a branch boundary, a step, a branch cut or a zero of a denominator) "
-        "is not in dH/dt (sympy differentiates each side), so dH/dt <= 0 where defined does not bound H",
+        reason=f"H is piecewise or may jump or be singular, or its gradient may not be its rate "
+        f"({'; '.join(doubts)}), and this is not ruled out: a jump of H (across a branch boundary, a step, "
+        "a branch cut or a zero of a denominator) is not in dH/dt (sympy differentiates each side), nor is "
+        "the rate of H along a tie of a Max or Min that is not its gradient's, so dH/dt <= 0 where defined "
+        "does not bound H",
     )
 
 

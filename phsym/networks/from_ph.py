@@ -558,7 +558,10 @@ def network(
         Return the unrolled composition (a :class:`~phsym.PHSystem` with every element written
         out, :func:`phsym.compose.network`) instead: for small N, and for parts with ports
         other than the connecting one (they become ports of the network). Every parameter is
-        then shared, as the parts declare it.
+        then shared, as the parts declare it. ``nodes`` and ``edges`` are taken as above; a
+        part used more than once, or whose states share a name with another part's, has its
+        states and port inputs suffixed with its 1-based index (``q_4`` for node 4), as the
+        templated network's.
 
     Returns
     -------
@@ -594,6 +597,22 @@ def network(
             )
         from ..compose import network as unrolled_network
 
+        def keyed(spec: Any) -> bool:
+            return isinstance(spec, Mapping) or (callable(spec) and not isinstance(spec, PHSystem))
+
+        if keyed(nodes) or keyed(edges):
+            # a mapping or a function of the element, as for the templated network (a user's
+            # function of the node was refused): resolved on the graph's own order of nodes and
+            # edges, then composed as a sequence
+            g, nkeys, ekeys = _graph_of(graph)
+            per: list[Any] = []
+            for spec, keys, kind in ((nodes, nkeys, "node"), (edges, ekeys, "edge")):
+                if keyed(spec):
+                    types, idx = _element_types(spec, keys, kind)
+                    systems = list(types.values())
+                    spec = [systems[t] for t in idx]
+                per.append(spec)
+            return unrolled_network(g.incidence(), per[0], per[1], node_port, edge_port, name)
         if isinstance(graph, Graph):  # as documented above; the composition takes its incidence matrix
             graph = graph.incidence()
         elif _nested_sequence(graph):
