@@ -320,16 +320,20 @@ def _generate_from_scenario(spec: str, out: Path, build: bool, overrides: Sequen
     (d / "states.txt").write_text("\n".join(f"x{k} {n}" for k, n in enumerate(net.state_names)) + "\n")
     # the main's static storage sized for this graph (its defaults hold 1024 nodes, 2048 edges)
     sizes = (f"-DMAX_NODES={g.n_nodes}", f"-DMAX_EDGES={max(g.n_edges, 1)}")
+    from phsym.build import STRICT_FLAGS
+
+    # builds main from the C beside it, every time (no stale binary: the C may have been
+    # generated again), as the library builds it, then runs it (a user's run.sh called a
+    # ./main that only the cache held)
     (d / "run.sh").write_text(
-        f"#!/bin/sh\n# build: cc -std=c99 -O2 {' '.join(sizes)} *.c -lm -o main\n"
+        '#!/bin/sh\nset -e\ncd "$(dirname "$0")"\n'
+        f"${{CC:-cc}} {' '.join(STRICT_FLAGS)} {' '.join(sizes)} *.c -lm -o main\n"
         f"./main {method} {sc.dt} "
         f"{sc.t_final:g} {round(sc.sample_dt / sc.dt)} < input.txt\n"
     )
     if sc.noise or sc.failure:
         print(f"note: {sc.name}: the generated main runs the nominal loop (no noise, no failure)")
     if build:
-        from phsym.build import STRICT_FLAGS
-
         exe = compile_c(
             [gen.main, *gen.sources], f"{gen.prefix}_main", shared=False, flags=(*STRICT_FLAGS, *sizes)
         )

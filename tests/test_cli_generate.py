@@ -54,6 +54,13 @@ def test_generate_with_overrides_writes_that_size(tmp_path, capsys):
     assert np.all(np.isfinite(data))
     x0 = np.array(lines[-1].split(), dtype=float)
     assert np.array_equal(data[0, 1:], x0)  # the first row is the initial state of input.txt
+    # run.sh builds its main from the C beside it (with the strict flags) and runs it, from any
+    # directory (it called a ./main that only the build cache held)
+    assert "-Wall -Wextra -Werror -pedantic" in run
+    res = subprocess.run(["sh", str(d / "run.sh")], cwd=tmp_path, capture_output=True, text=True, check=True)
+    rows = res.stdout.splitlines()
+    assert rows[0].startswith("t,") and len(rows) == 1 + 21, rows[:3]  # t = 0, 0.1, ..., 2 (every 100 steps)
+    assert (d / "main").is_file()
 
 
 def test_generate_override_errors(tmp_path, capsys):
