@@ -47,6 +47,15 @@ def test_generate_with_overrides_writes_that_size(tmp_path, capsys):
         check=True,
     )
     rows = res.stdout.splitlines()
+    # a T_FINAL that DT does not divide is refused (0.3 into 1 ended at 0.9, silently), and a
+    # graph beyond the build's storage names the macros that size it
+    with (d / "input.txt").open() as inp:
+        bad = subprocess.run([exe, "implicit", "0.3", "1", "1"], stdin=inp, capture_output=True, text=True)
+    assert bad.returncode == 2 and "T_FINAL = 1 is not a whole number of steps DT = 0.3" in bad.stderr
+    big = subprocess.run(
+        [exe, "implicit", "0.001", "0.01", "10"], input="7 7\n", capture_output=True, text=True
+    )
+    assert big.returncode == 2 and "-DMAX_NODES=" in big.stderr, big.stderr
     data = np.array([[float(v) for v in r.split(",")] for r in rows[1:]])
     names = (d / "states.txt").read_text().splitlines()
     assert len(names) == 5 * 7 + 5 * 4 and names[0] == "x0 qbar_x_1" and names[-1] == "x54 zd_y_5"

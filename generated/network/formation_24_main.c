@@ -19,6 +19,7 @@
 #include <errno.h>
 #include <float.h>
 #include <limits.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -188,9 +189,17 @@ int main(int argc, char **argv) {
         return 2;
     }
     nsteps = (long)steps;
+    /* T_FINAL a whole number of steps (as ph.simulate asks): 0.3 into 1 ended at 0.9, silently */
+    if (fabs((double)nsteps * dt - t_final) > 1e-9 * (t_final > 1.0 ? t_final : 1.0)) {
+        fprintf(stderr, "bad arguments: T_FINAL = %g is not a whole number of steps DT = %g (%g steps)\n", t_final,
+                dt, t_final / dt);
+        return 2;
+    }
     if (scanf("%ld %ld", &n_nodes, &n_edges) != 2 || n_nodes < 1 || n_nodes > MAX_NODES || n_edges < 0 ||
         n_edges > MAX_EDGES) {
-        fprintf(stderr, "input: expected N (1..%d) and M (0..%d)\n", MAX_NODES, MAX_EDGES);
+        fprintf(stderr, "input: expected N (1..%d) and M (0..%d): this build holds at most MAX_NODES = %d nodes "
+                        "and MAX_EDGES = %d edges (build with -DMAX_NODES=... -DMAX_EDGES=... for more)\n",
+                MAX_NODES, MAX_EDGES, MAX_NODES, MAX_EDGES);
         return 2;
     }
     for (j = 0; j < n_edges; ++j) {
