@@ -103,6 +103,11 @@ def load_factory(target: str) -> Callable[[], PHSystem]:
         if spec is None or spec.loader is None:
             raise TargetError(f"target {target!r}: {where} cannot be loaded as a Python module")
         module = importlib.util.module_from_spec(spec)
+        # the file's folder first on the path, as `python file.py` puts it: a user's factory
+        # that imports its sibling module (from agent import ...) crashed with ModuleNotFoundError
+        folder = str(path.resolve().parent)
+        if folder not in sys.path:
+            sys.path.insert(0, folder)
         spec.loader.exec_module(module)
     else:
         try:
@@ -164,9 +169,16 @@ def _cmd_verify(args: argparse.Namespace) -> int:
             return EXIT[Status.REFUTED]
         return EXIT[Status.INCONCLUSIVE] if Status.INCONCLUSIVE in statuses else EXIT[Status.PROVED]
     try:
+        from .templated import Network, NetworkTemplate
+        from .vector_field import VectorField
+
         system = load_factory(args.target)()
-        if not isinstance(system, PHSystem):
-            raise TargetError(f"target {args.target!r} returned {type(system).__name__}, not a PHSystem")
+        if not isinstance(system, (PHSystem, Network, NetworkTemplate, VectorField)):
+            # what ph.verify takes (a network was refused here)
+            raise TargetError(
+                f"target {args.target!r} returned {type(system).__name__}, not a PHSystem, Network, "
+                "NetworkTemplate or VectorField"
+            )
     except PHSymError as exc:
         print(f"phsym verify: {exc}", file=sys.stderr)
         return BAD_INPUT

@@ -166,3 +166,27 @@ def test_the_paper_describes_its_verify_targets(capsys):
         main(["verify", "--help"])
     out = " ".join(capsys.readouterr().out.split())
     assert "package.module:function (a model factory), or a scenario (bundled name or .toml" in out
+
+
+def test_verify_a_file_that_imports_its_sibling_and_returns_a_network(tmp_path, capsys, monkeypatch):
+    """A user's factory file imports its own agent module beside it (ModuleNotFoundError
+    before: the file's folder was not on the path) and returns a Network (refused before,
+    although ph.verify takes it)."""
+    (tmp_path / "agent15.py").write_text(
+        "import sympy as sp\nimport phsym as ph\n"
+        "q, p, z = sp.symbols('q p z', real=True)\n"
+        "def agent():\n"
+        "    return ph.PHSystem('agent', (q, p), p**2 / 2 + q**2 / 2, J=[[0, 1], [-1, 0]],\n"
+        "                       R=sp.diag(0, 1), ports={'f': [[0], [1]]})\n"
+        "def spring():\n"
+        "    return ph.PHSystem('spring', (z,), z**2 / 2, J=[[0]], ports={'in': [[1]]})\n"
+    )
+    (tmp_path / "factory15.py").write_text(
+        "import phsym as ph\nfrom agent15 import agent, spring\n"
+        "def team():\n"
+        "    return ph.network([(0, 1), (1, 2)], agent(), spring(), 'f', 'in')\n"
+    )
+    monkeypatch.chdir(tmp_path.parent)  # not the files' folder
+    monkeypatch.setattr(sys, "path", list(sys.path))  # the folder goes onto a copy
+    assert main(["verify", f"{tmp_path / 'factory15.py'}:team"]) == 0
+    assert "PROVED" in capsys.readouterr().out
