@@ -11,7 +11,7 @@ by each approach side by side in one run:
     (rtol 1e-6 / atol 1e-9), the implicit ones with the block lower-triangular Jacobian
 (g) the public path ``ph.simulate(net, x0, [0, 20], params=..., integrator=...)`` with cvodes,
     c_rosenbrock, c_rosenbrock_exact (ROS34PW2 with the exact Jacobian and the structured
-    block LU) and c_bdf (variable-order BDF on the same solve; also at rtol 2.5e-7 / atol 1.25e-10,
+    block LU) and c_bdf (variable-order BDF on the same solve; also at rtol 2e-7 / atol 1e-10,
     the loosest tolerance of a sweep at which its error is at most that of cvodes at the common
     tolerances at N = 300, 3000 and 10,000); sim_s is the second call
     (the cached build), first_call_s the first
@@ -54,10 +54,13 @@ T_FINAL = 20.0
 GRID = np.linspace(0.0, T_FINAL, 41)
 """The output times of the accuracy over the trajectory (--interleaved): every 0.5 s."""
 RTOL, ATOL = 1e-6, 1e-9
-# the loosest of a sweep (2026-12-21 evening, c_bdf with CVODE's error test: rtol 1e-6 to 1e-7, atol
-# rtol / 2000) where c_bdf's final-state error <= cvodes' at RTOL, ATOL at N = 300, 3000 and 10000
-# (3e-7 missed at N = 300 by 4 %); over the 40 output times its error is below cvodes' there too
-RTOL_TIGHT, ATOL_TIGHT = 2.5e-7, 1.25e-10
+# the loosest of a sweep (2026-12-21, session 15, c_bdf with a fresh Jacobian per factorisation:
+# rtol 5e-7 to 1.2e-7 at N = 300 and 3000, 5e-7 to 2e-7 at 10000; atol rtol / 2000) at which
+# c_bdf's final-state error <= cvodes' at RTOL, ATOL at N = 300, 3000 and 10000 at that rtol and
+# every tighter one of the sweep (3e-7 passed too, but 2.5e-7 and 2.2e-7 missed at N = 300 by
+# 2-4 %: the final state's error is not monotone in rtol); over the 40 output times its error
+# is below cvodes' there too
+RTOL_TIGHT, ATOL_TIGHT = 2e-7, 1e-10
 LIMIT_S = 300
 APPROACHES = (
     "a_numpy_bdf",
