@@ -670,7 +670,21 @@ def _verify_kernels(
         )
         energy = sp.Add(*(k.hamiltonian for k in kernels))
         xs = tuple(x for k in kernels for x in k.states)
-        checks.append(_needs_continuous_H(CheckResult(claim, Status.PROVED, certificate=cert), energy, xs))
+        dynamics = [
+            (f"the {type(k).__name__} field", e)
+            for k in kernels
+            for e in (k.field, *((k.output,) if isinstance(k, NodeKernel) else (k.to_head, k.to_tail)))
+        ]
+        # the fields' jumps in the coupling variables too (a node field with sign(a) jumps with
+        # its neighbours' states)
+        ys = tuple(
+            v for k in kernels for v in (k.coupling if isinstance(k, NodeKernel) else (*k.head, *k.tail))
+        )
+        checks.append(
+            _needs_continuous_H(
+                CheckResult(claim, Status.PROVED, certificate=cert), energy, (*xs, *ys), dynamics
+            )
+        )
     else:
         fi = next(i for i, f in enumerate(facts) if f.status is not Status.PROVED)
         failed = facts[fi]

@@ -780,7 +780,72 @@ def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
     return sorted(doubts)
 
 
-def _needs_continuous_H(result: CheckResult, H: sp.Expr, states: Sequence[sp.Symbol]) -> CheckResult:
+#: Continuous functions with kinks: sympy's gradient there is a valid one (a combination of the
+#: sides' gradients with weights adding up to 1: ``sign(0) = 0``, ``Heaviside(0) = 1/2`` for two
+#: tied arguments) only for the vector field that uses it; a solution that slides along the kink
+#: because the dynamics jump there (``J`` with ``sign(q1 - q2)``) moves with another velocity.
+KINKS = (sp.Abs, sp.Max, sp.Min)
+
+
+def kinks(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
+    """The kinks of ``H`` in the states: ``Abs``, ``Max``, ``Min`` of them, and non-integer
+    powers of a base of the states not shown positive (``(q**2)**(1/3)``), by name.
+
+    Examples
+    --------
+    >>> q1, q2 = sp.symbols("q1 q2", real=True)
+    >>> kinks(sp.Max(q1, q2) + sp.sqrt(q1**2 + 1), [q1, q2])
+    ['Max']
+    """
+    xs = set(states)
+    out: set[str] = set()
+    for node in sp.preorder_traversal(sp.sympify(H)):
+        if isinstance(node, KINKS) and any(a.free_symbols & xs for a in node.args):
+            out.add(type(node).__name__)
+        elif (
+            isinstance(node, sp.Pow)
+            and node.base.free_symbols & xs
+            and node.exp.is_integer is not True
+            and node.base.is_positive is not True
+        ):
+            out.add(f"the power {node}")
+    return sorted(out)
+
+
+def _sliding_doubts(
+    H: sp.Expr, states: Sequence[sp.Symbol], structure: Sequence[tuple[str, Any]]
+) -> list[str]:
+    """Why a solution may slide along a kink of ``H`` with a velocity other than the vector
+    field's there: ``H`` has a kink (:func:`kinks`) and an entry of the dynamics (``J``, ``R``, a
+    port's ``g``, or ``f``) may jump (:func:`continuity_doubts`). ``H = Max(q1, q2)`` with
+    ``J = [[0, s], [-s, 0]]``, ``s = -sign(q1 - q2)``, was PROVED ``dH/dt <= 0`` while a solution
+    slid along ``q1 = q2`` (Filippov's, which the integrators follow) with ``H`` rising as ``t/2``
+    (review of session 15): the velocity on the tie is a combination of the two sides' fields,
+    and its rate of ``H`` has the cross term ``grad b . (J_A - J_B) grad a``, zero only when the
+    dynamics do not jump. (With a smooth ``H`` a jump of ``J`` or ``R`` is harmless: the rate
+    is ``-grad H^T R grad H`` on either side and on the combination.)"""
+    k = kinks(H, states)
+    if not k:
+        return []
+    jumps = []
+    for label, obj in structure:
+        entries = list(sp.Matrix(obj)) if isinstance(obj, (sp.MatrixBase, list, tuple)) else [sp.sympify(obj)]
+        if any(continuity_doubts(e, states) for e in entries if e.free_symbols & set(states)):
+            jumps.append(label)
+    if not jumps:
+        return []
+    return [
+        f"H has a kink ({', '.join(k)}) and {', '.join(jumps)} may jump: a solution can slide along the "
+        "kink, where the rate of H is not dH/dt"
+    ]
+
+
+def _needs_continuous_H(
+    result: CheckResult,
+    H: sp.Expr,
+    states: Sequence[sp.Symbol],
+    structure: Sequence[tuple[str, Any]] = (),
+) -> CheckResult:
     """A PROVED ``dH/dt`` claim stands on ``H`` being continuous along solutions: sympy
     differentiates a ``Piecewise`` branch by branch, so a jump of ``H`` (``x**2`` below 1,
     ``x**2 - 5`` above) is not in ``dH/dt``, and ``H`` can rise while ``dH/dt <= 0`` wherever
@@ -791,7 +856,7 @@ def _needs_continuous_H(result: CheckResult, H: sp.Expr, states: Sequence[sp.Sym
     ``-3/(1 + q**2)`` is smooth, and ``5 Abs(q - 1)/(q - 1)`` by 10 at ``q = 1``."""
     if result.status is not Status.PROVED:
         return result
-    doubts = continuity_doubts(H, states)
+    doubts = continuity_doubts(H, states) or _sliding_doubts(H, states, structure)
     if not doubts:
         return result
     return CheckResult(
@@ -936,7 +1001,12 @@ def verify(
     real = _real_values(system, time_limit)
     checks = [
         *pieces,
-        _needs_continuous_H(_needs_real(passivity, real), system.hamiltonian, system.states),
+        _needs_continuous_H(
+            _needs_real(passivity, real),
+            system.hamiltonian,
+            system.states,
+            (("J", system.J), ("R", system.R), *((f"g of port {n!r}", g.g) for n, g in system.ports.items())),
+        ),
         *_listed(real),
     ]
     if require_lower_bound:
@@ -1129,7 +1199,7 @@ def verify_dynamics(
             if atoms is not None:
                 cert = Certificate(claim, atoms.method, atoms.detail, atoms.data, atoms.parts)
                 r = CheckResult(claim, Status.PROVED, certificate=cert)
-    checks.extend((_needs_continuous_H(_needs_real(r, real), H, states), *_listed(real)))
+    checks.extend((_needs_continuous_H(_needs_real(r, real), H, states, (("f", F),)), *_listed(real)))
     return VerificationResult(
         "vector field",
         claim,

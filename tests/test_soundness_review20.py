@@ -91,6 +91,9 @@ def test_a_nonzero_state_that_crosses_zero_is_reported_by_simulate():
     assert res.domain == ("q != 0",) and "on the declared domain: q != 0" in str(res)
     with pytest.warns(ph.PHSymWarning, match=r"q changes sign between t = .* passes through 0"):
         ph.simulate(s, [-1.0, 1.0], [0.0, 0.5, 1.5, 2.0])
+    # an output at q ~ -1e-15, within the integrator's error of 0, between the two signs
+    with pytest.warns(ph.PHSymWarning, match=r"q changes sign between t = 0 and t = 2"):
+        ph.simulate(s, [-1.0, 1.0], [0.0, 1.0, 2.0])
 
 
 def test_a_nonzero_state_that_stays_on_its_side_is_not_reported():
@@ -137,6 +140,10 @@ def test_unrolled_names_a_part_used_once_by_its_index_when_its_states_clash():
     f = ph.network(nx.path_graph(4), nodes=lambda i: leaky if i == 3 else a, edges=_maxwell(),
                    node_port="f", edge_port="in", unrolled=True)  # fmt: skip
     assert [s.name for s in f.states] == names
+    # a function that builds a fresh system for every node (the templated network takes it)
+    fresh = ph.network(nx.path_graph(3), nodes=lambda i: _agent(), edges=_maxwell(), node_port="f",
+                       edge_port="in", unrolled=True)  # fmt: skip
+    assert [s.name for s in fresh.states][:6] == ["q_1", "p_1", "q_2", "p_2", "q_3", "p_3"]
 
 
 def test_a_refuted_type_is_named_as_the_template_names_it_with_its_nodes():
@@ -152,3 +159,31 @@ def test_a_refuted_type_is_named_as_the_template_names_it_with_its_nodes():
     bad_check = next(ch for ch in res.checks if ch.status is ph.Status.REFUTED)
     assert "node type 'agent_' (node 7)" in bad_check.reason, bad_check.reason
     assert bad_check.claim.endswith("(node type 'agent_')")
+
+
+# ---------------------------------------------------------------------------
+# a kink of H with dynamics that jump there: Filippov sliding (review of session 15)
+
+
+def test_a_kink_of_H_where_J_jumps_is_not_proved():
+    """H = Max(q1, q2), J = [[0, s], [-s, 0]] with s = -sign(q1 - q2): on either side the
+    solution runs into the tie q1 = q2, then slides along it (Filippov's solution, which the
+    integrators follow) with velocity (1/2, 1/2), the combination of the sides' fields that keeps
+    q1 = q2, so H = q1 rises as t/2. Was PROVED dH/dt <= 0 (J skew on each side)."""
+    s_ = -sp.sign(q1 - q2)
+    sys_ = ph.PHSystem("slide", (q1, q2), sp.Max(q1, q2), J=[[0, s_], [-s_, 0]])
+    # the independent truth: the field just above the tie (q1 > q2) is (0, 1), just below (1, 0):
+    # both point into it, so the solution slides along it with (1/2, 1/2), and H = q1 rises at 1/2
+    f = sp.Matrix(sys_.dynamics)
+    assert list(f.subs({q1: 1.001, q2: 1})) == [0, 1] and list(f.subs({q1: 1, q2: 1.001})) == [1, 0]
+    res = ph.verify(sys_)
+    assert res.status is not ph.Status.PROVED
+    dH = next(c for c in res.checks if c.claim.startswith("dH/dt"))
+    assert "H has a kink (Max) and J may jump" in dH.reason
+
+
+def test_a_jump_of_J_with_a_smooth_H_stays_proved():
+    """With a smooth H the rate on either side and on any combination is -grad H^T R grad H."""
+    s_ = sp.sign(q1 - q2)
+    sys_ = ph.PHSystem("switch", (q1, q2), (q1**2 + q2**2) / 2, J=[[0, s_], [-s_, 0]], R=sp.diag(1, 1))
+    assert ph.verify(sys_).status is ph.Status.PROVED
