@@ -329,7 +329,7 @@ def _generate_from_scenario(spec: str, out: Path, build: bool, overrides: Sequen
         '#!/bin/sh\nset -e\ncd "$(dirname "$0")"\n'
         f"${{CC:-cc}} {' '.join(STRICT_FLAGS)} {' '.join(sizes)} *.c -lm -o main\n"
         f"./main {method} {sc.dt} "
-        f"{sc.t_final:g} {round(sc.sample_dt / sc.dt)} < input.txt\n"
+        f"{float(sc.t_final)!r} {round(sc.sample_dt / sc.dt)} < input.txt\n"
     )
     if sc.noise or sc.failure:
         print(f"note: {sc.name}: the generated main runs the nominal loop (no noise, no failure)")

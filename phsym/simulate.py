@@ -1263,18 +1263,25 @@ def _warn_if_left_domain(system: Any, t: np.ndarray, X: np.ndarray, strategy: An
                 # two half-lines: a sign change between output times is a pass through 0, which a
                 # continuous solution cannot avoid (5 Abs(q)/q jumped by 10 there while dH/dt <= 0
                 # was PROVED on q != 0; adversarial review, session 15)
-                pos, neg = block > margin, block < -margin
-                idx = np.flatnonzero(((pos[:-1] & neg[1:]) | (neg[:-1] & pos[1:])).reshape(-1))
-                if idx.size:
-                    crossing = divmod(int(idx[0]), cols.size)
+                # (an output within the margin of 0 between the two signs is skipped: -1, -1e-15, 1
+                # changes sign too)
+                sg = np.sign(block) * (np.abs(block) > margin)
+                at = np.arange(sg.shape[0])[:, None]
+                last = np.maximum.accumulate(np.where(sg != 0, at, -1), axis=0)
+                prev = np.vstack([np.full((1, sg.shape[1]), -1), last[:-1]])
+                before = np.take_along_axis(sg, np.maximum(prev, 0), axis=0)
+                change = np.argwhere((sg != 0) & (prev >= 0) & (before != sg))
+                if change.size:
+                    r1, c = (int(v) for v in change[0])
+                    crossing = (int(prev[r1, c]), r1, c)
                     break
         if crossing is not None:
-            r, c = crossing
+            r, r1, c = crossing
             warnings.warn(
                 f"{system.name}: the trajectory leaves the states' declared domain: "
                 f"{names[cols[c]]} changes sign between t = {float(t[rows[r]]):.6g} and "
-                f"t = {float(t[rows[r + 1]]):.6g} ({float(block[r, c]):.6g} to "
-                f"{float(block[r + 1, c]):.6g}), "
+                f"t = {float(t[rows[r1]]):.6g} ({float(block[r, c]):.6g} to "
+                f"{float(block[r1, c]):.6g}), "
                 "so it passes through 0, which its assumption nonzero excludes; the proofs hold on that "
                 "domain only (that the flow keeps the states in it is not proved), and past that point the "
                 "simulation follows the formulas outside the declared model",

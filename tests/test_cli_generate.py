@@ -37,7 +37,7 @@ def test_generate_with_overrides_writes_that_size(tmp_path, capsys):
     assert lines[0] == "5 5"
     assert lines[1:6] == ["1 0", "2 1", "3 2", "4 3", "0 4"]  # ring edges head tail (0-based)
     run = (d / "run.sh").read_text()
-    assert "-DMAX_NODES=5 -DMAX_EDGES=5" in run and "./main implicit 0.001 2 100 < input.txt" in run
+    assert "-DMAX_NODES=5 -DMAX_EDGES=5" in run and "./main implicit 0.001 2.0 100 < input.txt" in run
     exe = next(line.split(" ", 1)[1] for line in printed.splitlines() if line.startswith("built "))
     res = subprocess.run(
         [exe, "implicit", "0.001", "0.01", "10"],

@@ -190,7 +190,7 @@ int main(int argc, char **argv) {
     }
     nsteps = (long)steps;
     /* T_FINAL a whole number of steps (as ph.simulate asks): 0.3 into 1 ended at 0.9, silently */
-    if (fabs((double)nsteps * dt - t_final) > 1e-9 * (t_final > 1.0 ? t_final : 1.0)) {
+    if (fabs(t_final / dt - (double)nsteps) > 1e-9 * (steps > 1.0 ? steps : 1.0)) { /* relative to a step */
         fprintf(stderr, "bad arguments: T_FINAL = %g is not a whole number of steps DT = %g (%g steps)\n", t_final,
                 dt, t_final / dt);
         return 2;

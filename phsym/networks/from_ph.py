@@ -604,6 +604,10 @@ def network(
             # a mapping or a function of the element, as for the templated network (a user's
             # function of the node was refused): resolved on the graph's own order of nodes and
             # edges, then composed as a sequence
+            from collections import Counter
+
+            from ..compose import rename
+
             g, nkeys, ekeys = _graph_of(graph)
             per: list[Any] = []
             for spec, keys, kind in ((nodes, nkeys, "node"), (edges, ekeys, "edge")):
@@ -611,6 +615,13 @@ def network(
                     types, idx = _element_types(spec, keys, kind)
                     systems = list(types.values())
                     spec = [systems[t] for t in idx]
+                    # a function that builds a fresh system per element (lambda i: agent()):
+                    # every element whose state names another element has too, by its index
+                    count = Counter(x.name for sy in spec for x in sy.states)
+                    spec = [
+                        rename(sy, str(i + 1)) if any(count[x.name] > 1 for x in sy.states) else sy
+                        for i, sy in enumerate(spec)
+                    ]
                 per.append(spec)
             return unrolled_network(g.incidence(), per[0], per[1], node_port, edge_port, name)
         if isinstance(graph, Graph):  # as documented above; the composition takes its incidence matrix
