@@ -807,18 +807,24 @@ def _replicate(spec: Any, count: int, label: str, problems: list[str]) -> list[P
     return []
 
 
-def _instances(group: list[PHSystem]) -> list[PHSystem]:
+def _instances(group: list[PHSystem], every_shared: bool = False) -> list[PHSystem]:
     """Rename with their 1-based index the systems that occur more than once (by identity),
     and a system whose states share a name with such a system's (three copies of an agent and
     one leaky agent of the same symbols were q_1, q_2, q_3 and q: a user's counterexamples
     mixed p with p_1; now the fourth is q_4). Two systems used once each that share a state
-    name are left as they are (the composition refuses them, as before)."""
+    name are left as they are (the composition refuses them, as before), unless
+    ``every_shared``: then every system whose state names another element's is renamed (the
+    elements of a function that builds a fresh system per element, ``lambda i: agent()``)."""
     from collections import Counter
 
     ids = Counter(id(s) for s in group)
-    copied = {x.name for s in group if ids[id(s)] > 1 for x in s.states}
+    if every_shared:
+        count = Counter(x.name for s in group for x in s.states)
+        shared = {n for n, c in count.items() if c > 1}
+    else:
+        shared = {x.name for s in group if ids[id(s)] > 1 for x in s.states}
     return [
-        rename(s, str(i + 1)) if ids[id(s)] > 1 or any(x.name in copied for x in s.states) else s
+        rename(s, str(i + 1)) if ids[id(s)] > 1 or any(x.name in shared for x in s.states) else s
         for i, s in enumerate(group)
     ]
 

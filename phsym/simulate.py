@@ -1275,21 +1275,15 @@ def _warn_if_left_domain(system: Any, t: np.ndarray, X: np.ndarray, strategy: An
                     r1, c = (int(v) for v in change[0])
                     crossing = (int(prev[r1, c]), r1, c)
                     break
+        what = None
         if crossing is not None:
             r, r1, c = crossing
-            warnings.warn(
-                f"{system.name}: the trajectory leaves the states' declared domain: "
+            what = (
                 f"{names[cols[c]]} changes sign between t = {float(t[rows[r]]):.6g} and "
-                f"t = {float(t[rows[r1]]):.6g} ({float(block[r, c]):.6g} to "
-                f"{float(block[r1, c]):.6g}), "
-                "so it passes through 0, which its assumption nonzero excludes; the proofs hold on that "
-                "domain only (that the flow keeps the states in it is not proved), and past that point the "
-                "simulation follows the formulas outside the declared model",
-                PHSymWarning,
-                stacklevel=3,
+                f"t = {float(t[rows[r1]]):.6g} ({float(block[r, c]):.6g} to {float(block[r1, c]):.6g}), "
+                "so it passes through 0, which its assumption nonzero excludes"
             )
-            return
-        if found is None:  # zero, nonzero, integrality, ...: exact, as for x0
+        elif found is None:  # zero, nonzero, integrality, ...: exact, as for x0
             others = [
                 (i, f)
                 for i, f in domain_violations(s, block.reshape(-1), limit=1)
@@ -1299,12 +1293,15 @@ def _warn_if_left_domain(system: Any, t: np.ndarray, X: np.ndarray, strategy: An
         if found is not None:
             i, flag = found
             r, c = divmod(i, cols.size)
-            warnings.warn(
-                f"{system.name}: the trajectory leaves the states' declared domain: "
+            what = (
                 f"{names[cols[c]]} = {float(block[r, c]):.6g} at t = {float(t[rows[r]]):.6g} violates its "
-                f"assumption {flag}; the proofs hold on that domain only (that the flow keeps the states "
-                "in it is not proved), and past that point the simulation follows the formulas outside "
-                "the declared model",
+                f"assumption {flag}"
+            )
+        if what is not None:
+            warnings.warn(
+                f"{system.name}: the trajectory leaves the states' declared domain: {what}; the proofs "
+                "hold on that domain only (that the flow keeps the states in it is not proved), and past "
+                "that point the simulation follows the formulas outside the declared model",
                 PHSymWarning,
                 stacklevel=3,
             )

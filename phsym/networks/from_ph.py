@@ -604,9 +604,7 @@ def network(
             # a mapping or a function of the element, as for the templated network (a user's
             # function of the node was refused): resolved on the graph's own order of nodes and
             # edges, then composed as a sequence
-            from collections import Counter
-
-            from ..compose import rename
+            from ..compose import _instances
 
             g, nkeys, ekeys = _graph_of(graph)
             per: list[Any] = []
@@ -614,14 +612,8 @@ def network(
                 if keyed(spec):
                     types, idx = _element_types(spec, keys, kind)
                     systems = list(types.values())
-                    spec = [systems[t] for t in idx]
-                    # a function that builds a fresh system per element (lambda i: agent()):
-                    # every element whose state names another element has too, by its index
-                    count = Counter(x.name for sy in spec for x in sy.states)
-                    spec = [
-                        rename(sy, str(i + 1)) if any(count[x.name] > 1 for x in sy.states) else sy
-                        for i, sy in enumerate(spec)
-                    ]
+                    # (a function may build a fresh system per element: each is suffixed)
+                    spec = _instances([systems[t] for t in idx], every_shared=True)
                 per.append(spec)
             return unrolled_network(g.incidence(), per[0], per[1], node_port, edge_port, name)
         if isinstance(graph, Graph):  # as documented above; the composition takes its incidence matrix
