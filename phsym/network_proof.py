@@ -517,7 +517,7 @@ def _verify_kernels(
 ) -> VerificationResult:
     from ._deadline import Deadline, TimeLimitError
     from .prove import check_nonnegative, time_limit_result
-    from .verify import _needs_continuous_H, verify_dynamics
+    from .verify import _needs_continuous_H, _needs_continuous_supply, verify_dynamics
 
     t = net.template
     claim = _claim(net)
@@ -680,9 +680,19 @@ def _verify_kernels(
         ys = tuple(
             v for k in kernels for v in (k.coupling if isinstance(k, NodeKernel) else (*k.head, *k.tail))
         )
+        # the external inputs' maps G_u: where one jumps, so does the supply (G_u^T grad H)^T u
+        supply = [
+            (f"the external input map of node type {tname!r}", k.field.jacobian(sp.Matrix(list(k.inputs))))
+            for i, (tname, k) in enumerate(zip(t.node_types, t.node_kernels, strict=True))
+            if i in used[0] and k.inputs
+        ]
         checks.append(
-            _needs_continuous_H(
-                CheckResult(claim, Status.PROVED, certificate=cert), energy, (*xs, *ys), dynamics
+            _needs_continuous_supply(
+                _needs_continuous_H(
+                    CheckResult(claim, Status.PROVED, certificate=cert), energy, (*xs, *ys), dynamics
+                ),
+                supply,
+                (*xs, *ys),
             )
         )
     else:

@@ -780,36 +780,111 @@ def continuity_doubts(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
     return sorted(doubts)
 
 
-#: Continuous functions with kinks: sympy's gradient there is a valid one (a combination of the
-#: sides' gradients with weights adding up to 1: ``sign(0) = 0``, ``Heaviside(0) = 1/2`` for two
-#: tied arguments) only for the vector field that uses it; a solution that slides along the kink
-#: because the dynamics jump there (``J`` with ``sign(q1 - q2)``) moves with another velocity.
-KINKS = (sp.Abs, sp.Max, sp.Min)
+#: Functions that are smooth (C^1) wherever they are real and finite, of arguments of the states
+#: (poles and branch points are the denominators and realness of :func:`continuity_doubts`); any
+#: other function of the states counts as a possible kink for :func:`kinks`.
+SMOOTH = (
+    sp.Add,
+    sp.Mul,
+    sp.exp,
+    sp.log,
+    sp.sin,
+    sp.cos,
+    sp.tan,
+    sp.cot,
+    sp.sec,
+    sp.csc,
+    sp.sinh,
+    sp.cosh,
+    sp.tanh,
+    sp.coth,
+    sp.sech,
+    sp.csch,
+    sp.atan,
+    sp.asinh,
+    sp.atanh,
+    sp.erf,
+    sp.erfc,
+)
 
 
 def kinks(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
-    """The kinks of ``H`` in the states: ``Abs``, ``Max``, ``Min`` of them, and non-integer
-    powers of a base of the states not shown positive (``(q**2)**(1/3)``), by name.
+    """The possible kinks of ``H`` in the states, by name: every function of the states that is
+    not smooth wherever it is real (a whitelist, :data:`SMOOTH`), so ``Abs``, ``Max``, ``Min``
+    and any function not listed; non-integer powers of a base not shown positive
+    (``(q**2)**(1/3)``); ``acosh(a)`` unless ``a - 1`` is shown positive and ``asin(a)``,
+    ``acos(a)`` unless ``1 - a`` and ``1 + a`` are: their slope is infinite at the end of their
+    real domain, so that ``acosh(1 + (q1 - q2)**2)``, about ``sqrt(2) |q1 - q2|``, has the kink
+    of an ``Abs`` (red team of session 16: PROVED with a ``J`` that jumps there, while a solution
+    slid along ``q1 = q2`` with ``H`` rising, as with ``Max(q1, q2)``). Sympy's gradient at a kink
+    is a valid one (a combination of the sides' gradients with weights adding up to 1) only for
+    the vector field that uses it; a solution that slides along the kink because the dynamics
+    jump there moves with another velocity (:func:`_sliding_doubts`).
 
     Examples
     --------
     >>> q1, q2 = sp.symbols("q1 q2", real=True)
     >>> kinks(sp.Max(q1, q2) + sp.sqrt(q1**2 + 1), [q1, q2])
     ['Max']
+    >>> kinks(sp.acosh(1 + (q1 - q2) ** 2) + sp.acosh(2 + q1**2), [q1, q2])
+    ['acosh']
     """
+    from .prove import prove_positive
+
     xs = set(states)
     out: set[str] = set()
     for node in sp.preorder_traversal(sp.sympify(H)):
-        if isinstance(node, KINKS) and any(a.free_symbols & xs for a in node.args):
+        if node.is_Atom or not node.free_symbols & xs or isinstance(node, SMOOTH):
+            continue
+        if isinstance(node, sp.Pow):
+            if node.exp.is_integer is not True and node.base.is_positive is not True:
+                out.add(f"the power {node}")
+        elif isinstance(node, sp.acosh):
+            if prove_positive(node.args[0] - 1) is None:
+                out.add("acosh")
+        elif isinstance(node, (sp.asin, sp.acos)):
+            a = node.args[0]
+            if prove_positive(1 - a) is None or prove_positive(1 + a) is None:
+                out.add(type(node).__name__)
+        else:
             out.add(type(node).__name__)
-        elif (
-            isinstance(node, sp.Pow)
-            and node.base.free_symbols & xs
-            and node.exp.is_integer is not True
-            and node.base.is_positive is not True
-        ):
-            out.add(f"the power {node}")
     return sorted(out)
+
+
+def _jumps(structure: Sequence[tuple[str, Any]], states: Sequence[sp.Symbol]) -> list[str]:
+    """The labels of ``structure`` (label, matrix or expression) with an entry of the states
+    that may jump (:func:`continuity_doubts`)."""
+    out = []
+    for label, obj in structure:
+        entries = list(sp.Matrix(obj)) if isinstance(obj, (sp.MatrixBase, list, tuple)) else [sp.sympify(obj)]
+        if any(continuity_doubts(e, states) for e in entries if e.free_symbols & set(states)):
+            out.append(label)
+    return out
+
+
+def _needs_continuous_supply(
+    result: CheckResult, supply: Sequence[tuple[str, Any]], states: Sequence[sp.Symbol]
+) -> CheckResult:
+    """A PROVED ``dH/dt <= supply`` stands on the supply being continuous where the dynamics
+    jump: a solution that slides along a jump of the dynamics (Filippov's, which the integrators
+    follow) moves with a combination ``lam f_A + (1 - lam) f_B`` of the two sides' fields, and
+    its rate of a smooth ``H`` is at most ``lam s_A + (1 - lam) s_B``, the sides' supplies, which
+    is the supply there only if it does not jump. ``H = (q1**2 + q2**2)/2`` with a port
+    ``g = (-1 - 2 sign(q1), sign(q1))`` was PROVED passive, while with ``u = 1`` a solution slides
+    along ``q1 = 0`` with ``H`` rising from 0.5 to 2 over 2 s and ``y = g^T grad H = 0`` there
+    (red team of session 16). ``supply``: (label, matrix or expression) whose jumps make the
+    supply jump (a port's ``g``, or the supply itself where the field may jump too)."""
+    if result.status is not Status.PROVED:
+        return result
+    jumps = _jumps(supply, states)
+    if not jumps:
+        return result
+    return CheckResult(
+        result.claim,
+        Status.INCONCLUSIVE,
+        reason=f"{', '.join(jumps)} may jump: a solution can slide along the jump, where its rate of H is "
+        "a combination of the two sides' supplies, not the supply there",
+    )
 
 
 def _sliding_doubts(
@@ -827,11 +902,7 @@ def _sliding_doubts(
     k = kinks(H, states)
     if not k:
         return []
-    jumps = []
-    for label, obj in structure:
-        entries = list(sp.Matrix(obj)) if isinstance(obj, (sp.MatrixBase, list, tuple)) else [sp.sympify(obj)]
-        if any(continuity_doubts(e, states) for e in entries if e.free_symbols & set(states)):
-            jumps.append(label)
+    jumps = _jumps(structure, states)
     if not jumps:
         return []
     return [
@@ -1001,11 +1072,19 @@ def verify(
     real = _real_values(system, time_limit)
     checks = [
         *pieces,
-        _needs_continuous_H(
-            _needs_real(passivity, real),
-            system.hamiltonian,
+        _needs_continuous_supply(
+            _needs_continuous_H(
+                _needs_real(passivity, real),
+                system.hamiltonian,
+                system.states,
+                (
+                    ("J", system.J),
+                    ("R", system.R),
+                    *((f"g of port {n!r}", g.g) for n, g in system.ports.items()),
+                ),
+            ),
+            [(f"g of port {n!r}", g.g) for n, g in system.ports.items()],
             system.states,
-            (("J", system.J), ("R", system.R), *((f"g of port {n!r}", g.g) for n, g in system.ports.items())),
         ),
         *_listed(real),
     ]
@@ -1199,7 +1278,10 @@ def verify_dynamics(
             if atoms is not None:
                 cert = Certificate(claim, atoms.method, atoms.detail, atoms.data, atoms.parts)
                 r = CheckResult(claim, Status.PROVED, certificate=cert)
-    checks.extend((_needs_continuous_H(_needs_real(r, real), H, states, (("f", F),)), *_listed(real)))
+    r = _needs_continuous_H(_needs_real(r, real), H, states, (("f", F),))
+    if S != 0 and _jumps((("f", F),), states):
+        r = _needs_continuous_supply(r, (("the supply", S),), states)
+    checks.extend((r, *_listed(real)))
     return VerificationResult(
         "vector field",
         claim,

@@ -1,0 +1,165 @@
+"""Red team of session 16: two wrong PROVEDs, both about solutions that slide along a jump of
+the dynamics (Filippov's solutions, which the integrators follow).
+
+1. A kink of H that ``kinks()`` did not know: ``acosh(1 + d**2)``, about ``sqrt(2) |d|``, has
+   the kink of an ``Abs``; with a J that jumps there, ``dH/dt <= 0`` was PROVED while H rises
+   along the tie (the session-15 bug with ``Max``, reached through another function).
+   ``kinks()`` is now a whitelist of functions smooth wherever they are real.
+2. A port map g that jumps, with a smooth H: PROVED passive, while with u = 1 a solution slides
+   along the jump with H rising and the output y = g^T grad H zero there. The supplied power on
+   the sliding set is a combination of the two sides', not y^T u.
+
+The truth is computed independently: the exact sliding solution substituted into H, and its
+velocity shown to be a convex combination of the one-sided fields (evaluated from J, g at
+points just off the jump)."""
+
+from __future__ import annotations
+
+import sympy as sp
+
+import phsym as ph
+from phsym import Status
+from phsym.verify import kinks
+
+q1, q2, t = sp.symbols("q1 q2 t", real=True)
+d = q1 - q2
+
+
+def _field(sys_, point, u=0):
+    """f = (J - R) grad H + g u at a numeric point (the raw definitions, not phsym's)."""
+    grad = sp.Matrix([sp.diff(sys_.hamiltonian, s) for s in sys_.states])
+    f = (sp.Matrix(sys_.J) - sp.Matrix(sys_.R)) * grad
+    for port in sys_.ports.values():
+        f += sp.Matrix(port.g) * u
+    return [float(v) for v in f.subs(dict(zip(sys_.states, point, strict=True)))]
+
+
+def test_an_acosh_kink_where_J_jumps_is_not_proved():
+    """H = (q1 + q2)/2 + acosh(1 + d^2) / (2 sqrt 2), J = [[0, s], [-s, 0]], s = -sign(d)."""
+    s = -sp.sign(d)
+    H = (q1 + q2) / 2 + sp.acosh(1 + d**2) / (2 * sp.sqrt(2))
+    sys_ = ph.PHSystem("hidden_kink", (q1, q2), H, J=[[0, s], [-s, 0]])
+    # the truth: just above and below the tie the fields point into it, (0, 1) and (1, 0) to
+    # 1e-6; their mean (1/2, 1/2) runs along it, and on x(t) = (t/2, t/2) H = t/2 rises
+    eps = 1e-6
+    fa, fb = _field(sys_, (eps, 0.0)), _field(sys_, (0.0, eps))
+    assert abs(fa[0]) < 1e-5 and abs(fa[1] - 1) < 1e-5 and abs(fb[0] - 1) < 1e-5 and abs(fb[1]) < 1e-5
+    assert sp.simplify(H.subs({q1: t / 2, q2: t / 2}) - t / 2) == 0
+    r = ph.verify(sys_)
+    assert r.status is Status.INCONCLUSIVE
+    assert "acosh" in r.checks[-1].reason or any("acosh" in (c.reason or "") for c in r.checks)
+    # the same field as a VectorField and verify_dynamics
+    f = (sp.Matrix([[0, s], [-s, 0]]) * sp.Matrix([sp.diff(H, q1), sp.diff(H, q2)])).T.tolist()[0]
+    assert ph.verify_dynamics(f, (q1, q2), H).status is Status.INCONCLUSIVE
+
+
+def test_smooth_acosh_and_asin_stay_proved_and_their_kinks_are_named():
+    """acosh(2 + d^2) is smooth (its argument stays above 1): the same jumping J is PROVED, as
+    for any smooth H. asin/acos are kinks unless their argument is shown inside (-1, 1)."""
+    s = -sp.sign(d)
+    H = (q1 + q2) / 2 + sp.acosh(2 + d**2)
+    assert ph.verify(ph.PHSystem("smooth_acosh", (q1, q2), H, J=[[0, s], [-s, 0]])).status is Status.PROVED
+    assert kinks(sp.acosh(2 + d**2), [q1, q2]) == []
+    assert kinks(sp.acosh(1 + d**2), [q1, q2]) == ["acosh"]
+    assert kinks(sp.asin(sp.sin(q1)), [q1]) == ["asin"]
+    assert kinks(sp.acos(sp.tanh(q1) / 2), [q1]) == []  # inside (-1, 1)
+    assert kinks(sp.exp(q1) * sp.atan(q2) + sp.log(1 + q1**2), [q1, q2]) == []
+    f = sp.Function("f")
+    assert kinks(f(q1), [q1]) == ["f"]  # an unknown function: a possible kink
+
+
+def test_a_port_map_that_jumps_is_not_proved_passive():
+    """H = (q1^2 + q2^2)/2, J = R = 0, g = (-1 - 2 sign q1, sign q1)."""
+    sg = sp.sign(q1)
+    sys_ = ph.PHSystem(
+        "jumping_g", (q1, q2), (q1**2 + q2**2) / 2, J=[[0, 0], [0, 0]], ports={"u": [[-1 - 2 * sg], [sg]]}
+    )
+    # the truth with u = 1: the fields beside q1 = 0 are (-3, 1) and (1, -1), both toward it;
+    # 1/4 and 3/4 of them make (0, -1/2), along it: x(t) = (0, -1 - t/2), H from 1/2 to 2 over
+    # [0, 2], while y = g^T grad H is 0 on q1 = 0, so the supplied energy is 0
+    fa, fb = _field(sys_, (1e-9, -1.0), u=1), _field(sys_, (-1e-9, -1.0), u=1)
+    assert fa == [-3.0, 1.0] and fb == [1.0, -1.0]
+    v = [0.25 * a + 0.75 * b for a, b in zip(fa, fb, strict=True)]
+    assert v == [0.0, -0.5]
+    H = sys_.hamiltonian
+    path = {q1: 0, q2: -1 - t / 2}
+    assert H.subs(path).subs(t, 2) - H.subs(path).subs(t, 0) == sp.Rational(3, 2)
+    y = (sp.Matrix(sys_.ports["u"].g).T * sp.Matrix([q1, q2]))[0, 0]
+    assert y.subs(path) == 0
+    r = ph.verify(sys_)
+    assert r.status is Status.INCONCLUSIVE
+    assert any("g of port 'u' may jump" in (c.reason or "") for c in r.checks)
+    # a smooth g is still PROVED
+    smooth = ph.PHSystem(
+        "smooth_g", (q1, q2), (q1**2 + q2**2) / 2, J=[[0, 0], [0, 0]], ports={"u": [[1], [q1]]}
+    )
+    assert ph.verify(smooth).status is Status.PROVED
+
+
+def test_a_field_and_a_supply_that_both_jump_are_not_proved():
+    """verify_dynamics: f = g u with the jumping g above and the supply (g . grad H) u, which
+    jumps with it: INCONCLUSIVE. A jumping f with a continuous supply stays PROVED: f = (-sign
+    q1, u), dH/dt = -|q1| + q2 u <= q2 u (on the sliding set q1 = 0 the combination is (0, u)
+    and the rate q2 u, the supply)."""
+    u = sp.Symbol("u", real=True)
+    sg = sp.sign(q1)
+    g = [-1 - 2 * sg, sg]
+    H = (q1**2 + q2**2) / 2
+    S = (g[0] * q1 + g[1] * q2) * u
+    r = ph.verify_dynamics([g[0] * u, g[1] * u], (q1, q2), H, inputs=(u,), supply=S)
+    assert r.status is Status.INCONCLUSIVE and "the supply may jump" in r.checks[0].reason
+    ok = ph.verify_dynamics([-sg, u], (q1, q2), H, inputs=(u,), supply=q2 * u)
+    assert ok.status is Status.PROVED
+
+
+def test_a_network_whose_external_input_map_jumps_is_not_proved():
+    """A mass pushed through a map that jumps with its momentum (g_u = 1 + 2 sign p - a smooth
+    coupling): the network claim with external inputs is INCONCLUSIVE, naming the node type;
+    with a smooth map it is PROVED."""
+    from phsym.models.components import spring
+
+    p = sp.Symbol("p", real=True)
+    m, c = sp.symbols("m c", positive=True)
+
+    def mass(gu):
+        return ph.PHSystem(
+            "pushed",
+            (p,),
+            p**2 / (2 * m),
+            [[0]],
+            R=[[c]],
+            ports={"force": [[1]], "push": [[gu]]},
+            params=(m, c),
+        )
+
+    bad = ph.network(
+        [(0, 1)], mass(1 + 2 * sp.sign(p)), spring("s"), "force", "in", shared=True, inputs={"push": "all"}
+    )
+    r = ph.verify(bad)
+    assert r.status is Status.INCONCLUSIVE
+    assert any("'pushed'" in (c.reason or "") and "may jump" in (c.reason or "") for c in r.checks)
+    good = ph.network(
+        [(0, 1)], mass(2 + sp.tanh(p)), spring("s"), "force", "in", shared=True, inputs={"push": "all"}
+    )
+    assert ph.verify(good).status is Status.PROVED
+
+
+def test_a_kernel_whose_external_input_map_jumps_is_not_proved():
+    """The same through hand-written kernels (the kernel energy balance of network_proof):
+    f = a + (1 + 2 sign p) d - c p / m is INCONCLUSIVE, naming the input map; with
+    (2 + tanh p) d it is PROVED."""
+    p, a, d, yh, yt, z = sp.symbols("p a d yh yt z", real=True)
+    m, k, c = sp.symbols("m k c", positive=True)
+
+    def template(gu):
+        node = ph.NodeKernel(
+            (p,), (a,), [a + gu * d - c * p / m], [p / m], hamiltonian=p**2 / (2 * m), inputs=(d,)
+        )
+        edge = ph.EdgeKernel((z,), (yh,), (yt,), [yh - yt], [-k * z], [k * z], hamiltonian=k * z**2 / 2)
+        return ph.NetworkTemplate("kern", node, edge, (m, k, c))
+
+    bad = ph.verify(template(1 + 2 * sp.sign(p)).on(ph.Graph.line(3), inputs={"d": [0]}))
+    assert bad.status is Status.INCONCLUSIVE
+    assert any("external input map" in (ch.reason or "") for ch in bad.checks), bad
+    good = ph.verify(template(2 + sp.tanh(p)).on(ph.Graph.line(3), inputs={"d": [0]}))
+    assert good.status is Status.PROVED
