@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import ctypes
 import heapq
-from array import array
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -192,6 +191,95 @@ def _split(adj: list[set[int]], weight: list[int]) -> list[int] | None:
     return [0 if level[v] < best_l else 1 if level[v] > best_l else 2 for v in range(nv)]
 
 
+# nested dissection stops at parts of this many vertices (minimum degree orders them)
+_ND_LEAF = 64
+
+
+def _dissect(adj: list[set[int]], weight: list[int], group: list[int] | None) -> list[int]:
+    """A nested dissection of the block graph (George 1973): each part is cut at the
+    breadth-first level, from a pseudo-peripheral vertex, of fewest vertices among those that
+    leave 30-70 % of its states on either side, its two sides ordered first (recursively), the
+    level last; a part of at most ``_ND_LEAF`` vertices, or without such a level, is left
+    whole. Returns the priority of every vertex for ``_eliminate`` (minimum degree within
+    each part or level). With ``group`` (``_split``'s two parts and separator) the two parts are
+    dissected each and the separator comes last, so that the split still holds. On a 2-D grid
+    this halves minimum degree's Schur updates (100 x 100 nodes: 8.4 million against 15)."""
+    nv = len(adj)
+    prio = [0] * nv
+    mark = [-1] * nv
+    count = 0
+    token = 0
+
+    def bfs(start: int, tok: int) -> dict[int, int]:
+        lev = {start: 0}
+        front = [start]
+        d = 0
+        while front:
+            d += 1
+            nxt = []
+            for v in front:
+                for u in adj[v]:
+                    if mark[u] == tok and u not in lev:
+                        lev[u] = d
+                        nxt.append(u)
+            front = nxt
+        return lev
+
+    def rec(vs: list[int]) -> None:
+        nonlocal count, token
+        stack: list[tuple[list[int], bool]] = [(vs, False)]
+        while stack:
+            part, done = stack.pop()
+            if done or len(part) <= _ND_LEAF:
+                for v in part:
+                    prio[v] = count
+                count += 1
+                continue
+            token += 1
+            tok = token
+            for v in part:
+                mark[v] = tok
+            lev = bfs(part[0], tok)
+            if len(lev) < len(part):  # not connected: its first component, then the rest
+                rest = [v for v in part if v not in lev]
+                stack.append((rest, False))
+                stack.append((list(lev), False))
+                continue
+            for _ in range(2):  # a pseudo-peripheral start: the farthest vertex of a farthest one
+                far = max(lev, key=lambda v: (lev[v], -v))
+                lev = bfs(far, tok)
+            depth = max(lev.values()) + 1
+            lw, lc = [0] * depth, [0] * depth
+            for v, lv in lev.items():
+                lw[lv] += weight[v]
+                lc[lv] += 1
+            total, below, best, best_key = sum(lw), 0, -1, None
+            for lv in range(depth):
+                above = total - below - lw[lv]
+                if below >= 0.3 * total and above >= 0.3 * total:
+                    key = (lc[lv], abs(below - above))
+                    if best_key is None or key < best_key:
+                        best, best_key = lv, key
+                below += lw[lv]
+            if best < 0:
+                stack.append((part, True))
+                continue
+            # popped last to first: the low side, the high side, then the level
+            stack.append(([v for v in part if lev[v] == best], True))
+            stack.append(([v for v in part if lev[v] > best], False))
+            stack.append(([v for v in part if lev[v] < best], False))
+
+    if group is None:
+        rec(list(range(nv)))
+    else:
+        rec([v for v in range(nv) if group[v] == 0])
+        rec([v for v in range(nv) if group[v] == 1])
+        for v in range(nv):
+            if group[v] == 2:
+                prio[v] = count
+    return prio
+
+
 def _eliminate(
     nv: int,
     pairs: tuple[list[int], list[int]],
@@ -200,25 +288,27 @@ def _eliminate(
     fill_from: frozenset[int] | None,
     group: list[int] | None = None,
     adj: list[set[int]] | None = None,
+    priority: list[int] | None = None,
 ) -> tuple[list[int] | None, list[list[int]] | None, int, int]:
     """Minimum-degree elimination of the block graph with the off-diagonal ``pairs`` (each
     direction): (order, later neighbours per position, fill pairs, Schur updates). ``fill_from``:
     only the pivots of those kinds add fill (``None``: every pivot; empty: none). ``group``
     (0, 1, 2 per vertex, from ``_split``): the vertices of group 0 first, then 1, then 2, each
-    by minimum degree. ``adj``: the adjacency of ``pairs`` (``_adjacency``) if already made, which
-    the elimination consumes. ``(None, None, fill, updates)`` as soon as the updates pass
-    ``max_updates``."""
+    by minimum degree. ``priority`` (from ``_dissect``, ascending with ``group``): the vertices
+    by priority first, then by minimum degree (``group`` only keeps its tie-break). ``adj``: the
+    adjacency of ``pairs`` (``_adjacency``) if already made, which the elimination consumes.
+    ``(None, None, fill, updates)`` as soon as the updates pass ``max_updates``."""
     if adj is None:
         adj = _adjacency(nv, pairs)
-    grp = group if group is not None else [0] * nv
+    grp = priority if priority is not None else group if group is not None else [0] * nv
     # ties of degree and kind go to the vertex farther from the separator: a part's path (an
     # arc of a ring between the two separator vertices) is then eliminated from its middle
     # outwards, so that only its two ends gain the separator as a neighbour (from one end
     # onwards, every pivot would: a serial term of the solve per pivot)
     far = [0] * nv
     if group is not None:
-        front = [v for v in range(nv) if grp[v] == 2]
-        seen = [grp[v] == 2 for v in range(nv)]
+        front = [v for v in range(nv) if group[v] == 2]
+        seen = [group[v] == 2 for v in range(nv)]
         dist = 0
         while front:
             dist += 1
@@ -262,6 +352,137 @@ def _eliminate(
             heapq.heappush(heap, (grp[u], sdeg[u], kd[u], far[u], u))
         adj[v] = set()
     return order, later, fill // 2, updates
+
+
+@dataclass(frozen=True, eq=False)
+class _Layout:
+    """The storage of an elimination (arrays indexed by position ``k`` and neighbour entry
+    ``q``; see :class:`BlockPlan`)."""
+
+    doff: np.ndarray
+    nptr: np.ndarray
+    npos: np.ndarray
+    loff: np.ndarray
+    uoff: np.ndarray
+    uptr: np.ndarray
+    ua: np.ndarray
+    ub: np.ndarray
+    ut: np.ndarray
+    dq: np.ndarray
+    dk: np.ndarray
+    nfac: int
+    nside: int
+    ekey: np.ndarray  # k * nv + npos per entry (ascending)
+
+    def lookup(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """The offset of the block of positions (a, b) in the factor values, -1 where it is not
+        stored: a diagonal block, (k, neighbour) of k = a < b, or (neighbour, k) of k = b < a."""
+        nv = self.doff.size
+        a, b = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
+        out = np.full(a.shape, -1, dtype=np.int64)
+        if self.ekey.size:
+            key = np.minimum(a, b) * nv + np.maximum(a, b)
+            at = np.minimum(np.searchsorted(self.ekey, key), self.ekey.size - 1)
+            found = self.ekey[at] == key
+            out = np.where(found, np.where(a < b, self.uoff[at], self.loff[at]), -1)
+        return np.where(a == b, self.doff[a], out)
+
+
+# nested dissection is tried where minimum degree takes more Schur updates than this per vertex
+# (a ring or a tree: 4-7; a 30 x 30 grid: 76, a 100 x 100 grid: 470)
+_ND_FROM = 50
+# solves per factorisation in the cost of an order (c_bdf on a 100 x 100 grid: 447 and 9)
+_SOLVES = 50
+
+
+def _cost(elim: tuple) -> int:
+    """The work of an elimination: its Schur updates (the factorisation) and, ``_SOLVES`` times,
+    its off-diagonal blocks (each solve multiplies by every one twice)."""
+    return elim[3] + _SOLVES * sum(len(nb) for nb in elim[1])
+
+
+# the Schur updates are listed this many at a time (bounds the scratch memory at about 50 bytes each)
+_CHUNK = 1 << 16
+
+
+def _assemble(pos: np.ndarray, dpos: np.ndarray, later: list[list[int]], p1: int, p2: int) -> _Layout:
+    """The storage of an elimination: per position ``k`` (block size ``dpos[k]``) its diagonal
+    block, then ``(j, k)`` and ``(k, j)`` for every later neighbour ``j`` in the order of
+    positions; the Schur updates of every pivot, ``(a, k) X(k, b)`` for every pair of its
+    neighbours (``a`` outer, ``b`` inner), into the stored block ``(a, b)`` (a pair not stored,
+    only in an incomplete plan, is dropped); for a split plan the second part's updates of
+    separator blocks redirected to the side region, and its separator entries (``dq``, ``dk``).
+    ``pos``: the position of each vertex; ``later[k]``: the later neighbours of position k
+    (vertices)."""
+    nv = dpos.size
+    m = np.fromiter((len(nb) for nb in later), dtype=np.int64, count=nv)
+    nq = int(m.sum())
+    kpos = np.repeat(np.arange(nv, dtype=np.int64), m)
+    npos = pos[np.fromiter((w for nb in later for w in nb), dtype=np.int64, count=nq)]
+    srt = np.lexsort((npos, kpos))  # by position, then neighbour position
+    npos = npos[srt]
+    nptr = np.zeros(nv + 1, dtype=np.int64)
+    nptr[1:] = np.cumsum(m)
+    dk_q, dw_q = dpos[kpos], dpos[npos]
+    ent = 2 * dk_q * dw_q
+    size = dpos * dpos + np.bincount(kpos, weights=ent, minlength=nv).astype(np.int64)
+    doff = np.zeros(nv, dtype=np.int64)
+    if nv:
+        doff[1:] = np.cumsum(size)[:-1]
+    nfac = int(size.sum())
+    excl = np.cumsum(ent) - ent  # the entries' sizes before each, from the start of its position
+    within = excl - excl[nptr[kpos]] if nq else excl
+    loff = doff[kpos] + dk_q * dk_q + within
+    uoff = loff + dw_q * dk_q
+    ekey = kpos * nv + npos
+    sbase = int(doff[p2]) if p2 < nv else nfac  # the separator's factor values: [sbase, nfac)
+    nside = nfac - sbase if p2 > p1 else 0
+    lay = _Layout(
+        doff,
+        nptr,
+        npos,
+        loff,
+        uoff,
+        np.zeros(0, np.int64),
+        np.zeros(0, np.int64),
+        np.zeros(0, np.int64),
+        np.zeros(0, np.int64),
+        np.zeros(0, np.int64),
+        np.zeros(0, np.int64),
+        nfac,
+        nside,
+        ekey,
+    )
+    # the updates, position by position, a chunk of about _CHUNK at a time (small arrays that
+    # stay in cache: fresh large ones cost page faults), written into the plan's own arrays
+    cnt = m * m
+    cum = np.cumsum(cnt)
+    total = int(cum[-1]) if nv else 0
+    ua, ub, ut = (np.empty(total, dtype=CLONG) for _ in range(3))
+    uptr = np.zeros(nv + 1, dtype=np.int64)
+    k0 = w = 0
+    while k0 < nv:
+        k1 = max(int(np.searchsorted(cum, (cum[k0 - 1] if k0 else 0) + _CHUNK, side="right")), k0 + 1)
+        # per entry q of these positions (the neighbour a), a run over its position's entries (b)
+        q = np.arange(nptr[k0], nptr[k1], dtype=np.int64)
+        run = m[kpos[q]]
+        ia = np.repeat(q, run)
+        ib = np.arange(ia.size, dtype=np.int64) - np.repeat(np.cumsum(run) - run - nptr[kpos[q]], run)
+        kk = kpos[ia]
+        t = lay.lookup(npos[ia], npos[ib])
+        keep = t >= 0
+        if not keep.all():  # an incomplete plan: the blocks it does not keep
+            kk, ia, ib, t = kk[keep], ia[keep], ib[keep], t[keep]
+        if p2 > p1:  # the second part's updates of separator blocks: to the side region
+            t = np.where((kk >= p1) & (kk < p2) & (t >= sbase), nfac + t - sbase, t)
+        uptr[k0 + 1 : k1 + 1] = w + np.cumsum(np.bincount(kk - k0, minlength=k1 - k0))
+        ua[w : w + t.size], ub[w : w + t.size], ut[w : w + t.size] = ia, ib, t
+        w += t.size
+        k0 = k1
+    if w < total:
+        ua, ub, ut = ua[:w].copy(), ub[:w].copy(), ut[:w].copy()
+    sep = np.flatnonzero((kpos >= p1) & (kpos < p2) & (npos >= p2)) if p2 > p1 else np.zeros(0, np.int64)
+    return _Layout(doff, nptr, npos, loff, uoff, uptr, ua, ub, ut, sep, kpos[sep], nfac, nside, ekey)
 
 
 def block_plan(
@@ -330,10 +551,22 @@ def block_plan(
     blocks = int(np.unique(lo * nv + hi).size)  # adjacent pairs, either direction
     kinds_l = [int(k) for k in kd]
     adj = _adjacency(nv, pairs)  # made once for the split and the first elimination (which consumes it)
-    group = _split(adj, [int(v) for v in d])
+    weight = [int(v) for v in d]
+    group = _split(adj, weight)
+    tree = len(pairs[0]) // 2 == nv - 1  # (connected: a tree, whose minimum degree takes no fill)
     order, later, fill, updates = _eliminate(
         nv, pairs, kinds_l, max_updates, fill_from=None, group=group, adj=adj
     )
+    prio = (
+        None
+        if tree or not (order is None or updates > _ND_FROM * nv)
+        else _dissect(_adjacency(nv, pairs), weight, group)
+    )
+    if prio is not None:
+        # a graph that fills in (a grid, a mesh): nested dissection, kept if it costs less
+        nd = _eliminate(nv, pairs, kinds_l, max_updates, fill_from=None, group=group, priority=prio)
+        if nd[0] is not None and (order is None or _cost(nd) < _cost((order, later, fill, updates))):
+            order, later, fill, updates = nd
     if order is None and group is not None:
         # the split's order can take more updates than plain minimum degree (a 30 x 30 grid:
         # 8 % more): past the budget, the unsplit exact elimination is tried before an
@@ -359,65 +592,20 @@ def block_plan(
         p2 = p1 + sum(1 for g in group if g == 1)
     pos = np.empty(nv, dtype=np.int64)
     pos[np.asarray(order, dtype=np.int64)] = np.arange(nv)
-    # storage: per pivot its diagonal block, then (j, k) and (k, j) for every later neighbour j
-    boff: dict[tuple[int, int], int] = {}
-    doff = np.zeros(nv, dtype=np.int64)
-    nptr = np.zeros(nv + 1, dtype=np.int64)
-    npos_l: list[int] = []
-    loff_l: list[int] = []
-    uoff_l: list[int] = []
-    off = 0
-    for k, v in enumerate(order):
-        dk = int(d[v])
-        doff[k] = off
-        boff[(v, v)] = off
-        off += dk * dk
-        nbs = sorted(later[k], key=lambda w: pos[w])
-        later[k] = nbs
-        for w in nbs:
-            dw = int(d[w])
-            npos_l.append(int(pos[w]))
-            loff_l.append(off)
-            boff[(w, v)] = off
-            off += dw * dk
-            uoff_l.append(off)
-            boff[(v, w)] = off
-            off += dk * dw
-        nptr[k + 1] = len(npos_l)
-    sbase = int(doff[p2]) if p2 < nv else off  # the separator's factor values: [sbase, off)
-    nside = off - sbase if p2 > p1 else 0
-    uptr = np.zeros(nv + 1, dtype=np.int64)
-    ua_l, ub_l, ut_l = array("q"), array("q"), array("q")  # 8 bytes an entry, not a Python int's 36
-    dq_l, dk_l = array("q"), array("q")
-    for k in range(nv):
-        second = p1 <= k < p2
-        base, nbs = int(nptr[k]), later[k]
-        for ia, wa in enumerate(nbs):
-            for ib, wb in enumerate(nbs):
-                t = boff.get((wa, wb))
-                if t is None:  # only in an incomplete plan: a fill block it does not keep
-                    continue
-                ua_l.append(base + ia)
-                ub_l.append(base + ib)
-                ut_l.append(off + t - sbase if second and t >= sbase else t)
-        uptr[k + 1] = len(ut_l)
-        if second:
-            for q in range(base, int(nptr[k + 1])):
-                if npos_l[q] >= p2:
-                    dq_l.append(q)
-                    dk_l.append(k)
+    lay = _assemble(pos, d[np.asarray(order, dtype=np.int64)], later, p1, p2)
     # every Jacobian entry's place: block offset + local row + local column * block rows (every
     # pair of the pattern is stored: a diagonal block, or a neighbour's, which elimination keeps)
-    bkeys = np.fromiter((a * nv + b for a, b in boff), dtype=np.int64, count=len(boff))
-    boffs = np.fromiter(boff.values(), dtype=np.int64, count=len(boff))
-    srt = np.argsort(bkeys)
-    at = np.searchsorted(bkeys[srt], ukeys)
-    bo = boffs[srt][at]
+    bo = lay.lookup(pos[ukeys // nv], pos[ukeys % nv])
+    assert np.all(bo >= 0)
     dest = bo[inv.reshape(-1)] + (rows - so[rv]) + (cols - so[cv]) * d[rv]
+    off, nside = lay.nfac, lay.nside
     ordv = np.asarray(order, dtype=np.int64)
 
     def c(a) -> np.ndarray:
-        out = np.array(np.asarray(a, dtype=np.int64), dtype=CLONG, order="C")  # a copy of its own
+        if isinstance(a, np.ndarray) and a.dtype == CLONG and a.flags.c_contiguous and a.base is None:
+            out = a  # made here, for the plan only (the updates' arrays: no copy of 100s of MB)
+        else:
+            out = np.array(np.asarray(a, dtype=np.int64), dtype=CLONG, order="C")  # a copy of its own
         out.flags.writeable = False  # shared by every binding of the graph (the plan cache)
         return out
 
@@ -425,25 +613,25 @@ def block_plan(
         order=c(has[ordv]),
         dim=c(d[ordv]),
         soff=c(so[ordv]),
-        doff=c(doff),
-        nptr=c(nptr),
-        npos=c(npos_l),
-        loff=c(loff_l),
-        uoff=c(uoff_l),
-        uptr=c(uptr),
-        ua=c(ua_l),
-        ub=c(ub_l),
-        ut=c(ut_l),
-        nvals=off + nside + len(dq_l) + (4 * (nv + 2 * len(npos_l)) + 7) // 8,
+        doff=c(lay.doff),
+        nptr=c(lay.nptr),
+        npos=c(lay.npos),
+        loff=c(lay.loff),
+        uoff=c(lay.uoff),
+        uptr=c(lay.uptr),
+        ua=c(lay.ua),
+        ub=c(lay.ub),
+        ut=c(lay.ut),
+        nvals=off + nside + lay.dq.size + (4 * (nv + 2 * lay.npos.size) + 7) // 8,
         dest=c(dest),
         blocks=blocks,
         fill=fill,
         nfac=off,
         exact=exact,
-        updates=len(ut_l),
+        updates=lay.ut.size,
         p1=p1,
         p2=p2,
         nside=nside,
-        dq=c(dq_l),
-        dk=c(dk_l),
+        dq=c(lay.dq),
+        dk=c(lay.dk),
     )

@@ -158,6 +158,9 @@ def test_a_split_that_passes_the_budget_falls_back_to_the_unsplit_exact_eliminat
     from phsym import _blockplan
 
     G = nx.convert_node_labels_to_integers(nx.grid_2d_graph(30, 30))
+    # minimum degree's orders only (nested dissection, since session 16, gives this grid's split
+    # order fewer updates than the unsplit one: the premise is of minimum degree)
+    monkeypatch.setattr(_blockplan, "_dissect", lambda adj, weight, group: None)
     split = _blockplan.block_plan(*_pattern(G))
     with monkeypatch.context() as m:
         m.setattr(_blockplan, "_split", lambda adj, weight: None)
