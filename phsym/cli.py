@@ -228,9 +228,12 @@ OUT_HELP = (
 
 
 def _seconds(text: str) -> float:
-    value = float(text)
-    if not value >= 0:
-        raise ValueError(text)  # argparse: "invalid _seconds value"
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value >= 0:  # (argparse's own message names the function: "invalid _seconds value")
+        raise argparse.ArgumentTypeError(f"expected a number of seconds >= 0, found {text!r}")
     return value
 
 

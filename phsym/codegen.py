@@ -288,6 +288,12 @@ def _main_defaults(dt: float, t_final: float, every: int) -> tuple[float, float,
         problems.append(f"t_final = {t_final!r}: expected a finite time >= 0")
     if not problems and not tf / dtf + 0.5 <= MAX_STEPS:
         problems.append(f"dt = {dtf!r}, t_final = {tf!r}: more than {MAX_STEPS} steps")
+    elif not problems:
+        steps = math.floor(tf / dtf + 0.5)
+        if abs(tf / dtf - steps) > 1e-9 * max(steps, 1):  # the main's own check (relative to a step)
+            problems.append(
+                f"t_final = {tf!r} is not a whole number of steps dt = {dtf!r} ({tf / dtf:g} steps)"
+            )
     if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or not 1 <= every <= MAX_STEPS:
         problems.append(f"every = {every!r}: expected an integer in 1..{MAX_STEPS}")
     if problems:

@@ -657,6 +657,12 @@ def generate_controller_c(
     # the sampling period: a Dummy, so that a parameter of the law named dt (a time constant,
     # baked in as a number) is not taken for it
     dt = sp.Dummy("dt", positive=True)
+    known = {q for c in ctrls for q in c.params}
+    pnames = {q.name for q in known}
+    # a misspelt override ({**defaults, "Kp": 5}) would bake the default kp in silently
+    unknown = sorted(str(k) for k in values if not (k in known or (isinstance(k, str) and k in pnames)))
+    if unknown:
+        raise ModelError(f"values: unknown parameters {unknown} (the controllers have {sorted(pnames)})")
     for c in ctrls:
         nums = _numeric(values, c.params)
         bodies.append(_step_function(c, prefix, P, nums, method, dt))

@@ -14,6 +14,7 @@
 #include <errno.h>
 #include <float.h>
 #include <limits.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -142,6 +143,12 @@ int main(int argc, char **argv) {
         return 1;
     }
     nsteps = (long)steps;
+    /* T_FINAL a whole number of steps (as the network main): 0.3 into 1 ended at 0.9, silently */
+    if (fabs(t_final / dt - (double)nsteps) > 1e-9 * (steps > 1.0 ? steps : 1.0)) { /* relative to a step */
+        fprintf(stderr, "bad arguments: T_FINAL = %g is not a whole number of steps DT = %g (%g steps)\n", t_final,
+                dt, t_final / dt);
+        return 1;
+    }
     if (!in_domain()) return 1;
     paper_triangle_init(&w);
     for (i = 0; i < 27; ++i) x[i] = X0[i];

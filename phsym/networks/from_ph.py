@@ -337,7 +337,7 @@ def external_outputs(net: Network, X: np.ndarray, pv: np.ndarray) -> dict[str, n
 def _graph_of(graph: Any) -> tuple[Graph, list, list]:
     """(Graph, node keys, edge keys): a :class:`Graph` (keys: indices), a networkx graph (its
     node labels and edge tuples), an edge list of ``(tail, head)`` pairs (labels in order of
-    first appearance, or ``0..N-1`` when they are all integers) or an incidence matrix (keys:
+    first appearance, or ``0..N-1`` when they are all integers, each in an edge) or an incidence matrix (keys:
     indices). Built in O(N + M) except for a dense incidence matrix, which is read once."""
     if isinstance(graph, Graph):
         return graph, list(range(graph.n_nodes)), list(range(graph.n_edges))
@@ -360,6 +360,17 @@ def _graph_of(graph: Any) -> tuple[Graph, list, list]:
             if min(ends) < 0:
                 raise GraphError(f"graph: node indices must be >= 0, found {min(ends)}")
             labels = list(range(int(max(ends)) + 1))
+            missing = sorted(set(labels) - {int(v) for v in ends})
+            if missing:
+                # read as indices, robot ids 101..105 made 101 phantom nodes (fresh-user check of
+                # session 16); a gap is more likely labels than isolated nodes
+                raise GraphError(
+                    f"graph: an edge list of integers is read as node indices 0..{labels[-1]}, and nodes "
+                    f"{missing[:10]}{' ...' if len(missing) > 10 else ''} "
+                    f"({len(missing)} of {len(labels)}) are in no edge: for labels that are not 0..N-1 "
+                    "pass a networkx graph (networkx.Graph(edges) or DiGraph(edges)), whose labels name "
+                    "the nodes; for isolated nodes by index, a phsym.Graph"
+                )
         else:
             labels = list(dict.fromkeys(ends))
         pos = {v: i for i, v in enumerate(labels)}
@@ -526,8 +537,13 @@ def network(
     ----------
     graph : phsym.Graph, networkx graph, edge list or incidence matrix
         A networkx ``DiGraph`` orients edges tail -> head (an undirected graph as listed); an
-        edge list is a sequence of ``(tail, head)`` pairs; an incidence matrix (sympy, numpy
-        or scipy sparse) has +1 at each edge's head and -1 at its tail.
+        edge list is a sequence of ``(tail, head)`` pairs, whose nodes are numbered in order of
+        first appearance, or, when all are integers, are the indices ``0..N-1`` (each in some
+        edge: a gap is refused, pass ``networkx.Graph(edges)`` for integer labels such as robot
+        ids); an incidence matrix (sympy, numpy or scipy sparse) has +1 at each edge's head
+        and -1 at its tail. Per-node and per-edge arrays (parameters, ``x0``'s blocks, the
+        result's columns) follow this order: a networkx graph's ``list(G.nodes)`` and
+        ``list(G.edges)``, an edge list's order.
     nodes, edges : PHSystem, mapping, sequence or function
         One system for every element; a mapping from element (networkx node label or edge
         tuple, an edge list's node label or ``(tail, head)`` pair, else the 0-based index) to
