@@ -70,9 +70,9 @@ binding)."""
 
 MAX_EXACT_UPDATES = 20_000_000
 """Schur updates of one exact factorisation beyond which the plan is an incomplete block LU (a
-2-D grid of 10,000 nodes takes 15 million, a ring of 100,000 0.8 million; a random 3-regular
-graph of 10,000 would take billions, and the plan alone filled 20 GB of memory before this
-limit)."""
+2-D grid of 10,000 nodes takes 8.3 million, 14 million in minimum degree's order; a ring of
+100,000 0.8 million; a random 3-regular graph of 10,000 would take billions, and the plan alone
+filled 20 GB of memory before this limit)."""
 
 
 def _times(t) -> np.ndarray:
