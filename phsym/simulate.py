@@ -1041,7 +1041,10 @@ def simulate(
         :class:`~phsym.Network` takes ``cvodes``, ``idas``, ``c_rk4``, ``c_implicit``,
         ``c_rosenbrock``, ``c_rosenbrock_exact``, ``c_bdf`` and, for a network of pH element
         types, ``c_discrete_gradient`` (with its per-step ``energy_log``; see
-        :class:`CFixedStep`).
+        :class:`CFixedStep`). On a network of more than a few hundred nodes take ``c_bdf``:
+        the default ``cvodes`` solves with a general sparse LU, which fills in where the
+        structured solve of ``c_bdf`` does not (a user's Barabasi-Albert graph of 2,000 nodes,
+        6,640 states: 235 s for 2 s simulated, against 0.9 s with ``c_bdf``).
     progress : show a progress bar (tqdm)
 
     Examples

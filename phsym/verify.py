@@ -1314,6 +1314,13 @@ def match(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol] = ()) -> s
     return sp.ImmutableMatrix([_simplest(e) for e in _residual(f, system, extra_params)])
 
 
+def _assumptions(s: sp.Symbol) -> str:
+    """A symbol's declared domain, as the network's clash message gives it (``k > 0``)."""
+    if s.is_real is not True:
+        return f"{s.name} not declared real"
+    return ", ".join(_sym.declared_domain([s])) or f"{s.name} real"
+
+
 def _residual(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol]) -> sp.ImmutableMatrix:
     """``f - ((J - R) grad H + sum_p g_p u_p)`` unsimplified, after checking ``f``'s symbols."""
     problems: list[str] = []
@@ -1326,6 +1333,16 @@ def _residual(f: Any, system: PHSystem, extra_params: Sequence[sp.Symbol]) -> sp
             problems.append(
                 f"f: symbols {_sym.names(free)} are free (not states, params or inputs of {system.name!r})"
             )
+            # the classic sympy pitfall: Symbol("k", real=True) is not Symbol("k", positive=True)
+            known = (*system.states, *system.params, *system.inputs, *extra_params)
+            for s in sorted(free, key=lambda v: v.name):
+                twin = next((k for k in known if k.name == s.name), None)
+                if twin is not None:
+                    problems.append(
+                        f"f: {s.name!r} is declared with other assumptions than in {system.name!r} (f: "
+                        f"{_assumptions(s)}; {system.name!r}: {_assumptions(twin)}), so sympy takes them for "
+                        "two symbols: declare it alike in both"
+                    )
     if problems:
         raise ModelError(problems, context=f"match against {system.name!r}")
     return _sym.exact(sp.ImmutableMatrix(F - system.dynamics))

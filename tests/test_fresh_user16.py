@@ -72,3 +72,15 @@ def test_a_negative_time_limit_is_refused_in_the_users_words():
     )
     assert res.returncode == 64 or res.returncode == 2
     assert "expected a number of seconds >= 0, found '-1'" in res.stderr and "_seconds" not in res.stderr
+
+
+def test_a_symbol_of_the_same_name_with_other_assumptions_is_named_in_a_match():
+    """verify_match said only 'symbols k are free' when f's k was real and the system's k > 0."""
+    q, pp = sp.symbols("q p", real=True)
+    k = sp.Symbol("k", positive=True)
+    osc = ph.PHSystem("osc", (q, pp), pp**2 / 2 + k * q**2 / 2, [[0, 1], [-1, 0]], params=(k,))
+    with pytest.raises(
+        ph.ModelError,
+        match=r"'k' is declared with other assumptions than in 'osc' \(f: k real; 'osc': k > 0\)",
+    ):
+        ph.verify_match([pp, -sp.Symbol("k", real=True) * q], osc)
