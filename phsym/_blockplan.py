@@ -203,7 +203,7 @@ def _dissect(adj: list[set[int]], weight: list[int], group: list[int] | None) ->
     whole. Returns the priority of every vertex for ``_eliminate`` (minimum degree within
     each part or level). With ``group`` (``_split``'s two parts and separator) the two parts are
     dissected each and the separator comes last, so that the split still holds. On a 2-D grid
-    this halves minimum degree's Schur updates (100 x 100 nodes: 8.4 million against 15)."""
+    this cuts minimum degree's Schur updates (100 x 100 nodes: 8.3 million against 14.0)."""
     nv = len(adj)
     prio = [0] * nv
     mark = [-1] * nv
@@ -553,7 +553,9 @@ def block_plan(
     adj = _adjacency(nv, pairs)  # made once for the split and the first elimination (which consumes it)
     weight = [int(v) for v in d]
     group = _split(adj, weight)
-    tree = len(pairs[0]) // 2 == nv - 1  # (connected: a tree, whose minimum degree takes no fill)
+    # a tree, if connected (whose minimum degree takes no fill); a disconnected graph of as many
+    # links only skips nested dissection
+    tree = len(pairs[0]) // 2 == nv - 1
     order, later, fill, updates = _eliminate(
         nv, pairs, kinds_l, max_updates, fill_from=None, group=group, adj=adj
     )
@@ -596,7 +598,8 @@ def block_plan(
     # every Jacobian entry's place: block offset + local row + local column * block rows (every
     # pair of the pattern is stored: a diagonal block, or a neighbour's, which elimination keeps)
     bo = lay.lookup(pos[ukeys // nv], pos[ukeys % nv])
-    assert np.all(bo >= 0)
+    if np.any(bo < 0):  # (every pair of the pattern is stored: a plan that breaks this is wrong)
+        raise AssertionError("block_plan: a block of the pattern has no place in the factor values")
     dest = bo[inv.reshape(-1)] + (rows - so[rv]) + (cols - so[cv]) * d[rv]
     off, nside = lay.nfac, lay.nside
     ordv = np.asarray(order, dtype=np.int64)

@@ -407,6 +407,11 @@ class GeneratedController:
 _MISSING = object()
 
 
+def _norm(name: str) -> str:
+    """A name without case and underscores: ``Kp``, ``k_p`` and ``kp`` are near misses of one another."""
+    return name.lower().replace("_", "")
+
+
 def _numeric(values: Mapping[sp.Symbol | str, object], params: Sequence[sp.Symbol]) -> dict:
     """A number for every parameter, looked up by symbol, else by name (as :func:`phsym.simulate`
     takes them), checked against the parameter's assumptions."""
@@ -659,10 +664,18 @@ def generate_controller_c(
     dt = sp.Dummy("dt", positive=True)
     known = {q for c in ctrls for q in c.params}
     pnames = {q.name for q in known}
-    # a misspelt override ({**defaults, "Kp": 5}) would bake the default kp in silently
-    unknown = sorted(str(k) for k in values if not (k in known or (isinstance(k, str) and k in pnames)))
-    if unknown:
-        raise ModelError(f"values: unknown parameters {unknown} (the controllers have {sorted(pnames)})")
+    # a misspelt override ({**defaults, "Kp": 5}) would bake the default kp in silently; other
+    # names are allowed (one mapping of the plant's and the controllers' values, as the paper's:
+    # a close match by difflib took the plant's d_phi for the gain k_phi)
+    unknown = [str(k) for k in values if not (k in known or (isinstance(k, str) and k in pnames))]
+    near = {k: close for k in unknown if (close := [n for n in sorted(pnames) if _norm(n) == _norm(k)])}
+    if near:
+        raise ModelError(
+            [
+                f"values: {k!r} is no parameter of the controllers: did you mean {v[0]!r}?"
+                for k, v in near.items()
+            ]
+        )
     for c in ctrls:
         nums = _numeric(values, c.params)
         bodies.append(_step_function(c, prefix, P, nums, method, dt))

@@ -483,6 +483,10 @@ class CBDF:
         return _network_held(self, model, x0, t, u, p, progress)
 
 
+#: The methods of :class:`CFixedStep` (``"rosenbrock"``: networks only).
+_FIXED_METHODS = ("rk4", "implicit", "discrete_gradient", "rosenbrock")
+
+
 @dataclass(frozen=True)
 class CFixedStep:
     """A generated C integrator with fixed step ``dt``.
@@ -544,6 +548,14 @@ class CFixedStep:
     dt: float = 1e-3
     cache_dir: Path | None = None
 
+    def __post_init__(self) -> None:
+        # refused here, not at the first simulate (which named an integrator "c_euler")
+        if not isinstance(self.method, str) or self.method not in _FIXED_METHODS:
+            raise IntegratorError(
+                f"CFixedStep: method {self.method!r}: expected one of {list(_FIXED_METHODS)} "
+                "('rosenbrock' on networks only); the adaptive C integrators are CRosenbrock and CBDF"
+            )
+
     @property
     def name(self) -> str:
         return f"c_{self.method}"
@@ -577,7 +589,8 @@ class CFixedStep:
                 return self._run_network_dg(model, x0, t, p, nsteps, stride)
             if self.method not in ("rk4", "implicit", "rosenbrock"):
                 raise IntegratorError(
-                    f"{self.name}: networks support c_rk4, c_implicit, c_rosenbrock and c_discrete_gradient"
+                    f"{self.name}: the fixed-step C methods of networks are rk4, implicit, rosenbrock and "
+                    "discrete_gradient (adaptive: c_rosenbrock, c_rosenbrock_exact, c_bdf; and cvodes, idas)"
                 )
             net = _shared_binding(model.network.with_inputs_as_params, cache_dir=self.cache_dir)
             pu = model.network.run_vector(p, u)

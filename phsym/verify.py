@@ -854,10 +854,22 @@ def kinks(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
 def _jumps(structure: Sequence[tuple[str, Any]], states: Sequence[sp.Symbol]) -> list[str]:
     """The labels of ``structure`` (label, matrix or expression) with an entry of the states
     that may jump (:func:`continuity_doubts`)."""
+    xs = set(states)
+
+    def frozen(e: sp.Expr) -> sp.Expr:
+        # a part free of the states is constant along solutions: sign(c) of a parameter c does
+        # not jump (review of session 16: g = (q1 sign(c), 1) was left inconclusive)
+        return e.replace(
+            lambda n: (
+                isinstance(n, sp.Basic) and not n.is_Atom and bool(n.free_symbols) and not n.free_symbols & xs
+            ),
+            lambda n: sp.Dummy(real=True),
+        )
+
     out = []
     for label, obj in structure:
         entries = list(sp.Matrix(obj)) if isinstance(obj, (sp.MatrixBase, list, tuple)) else [sp.sympify(obj)]
-        if any(continuity_doubts(e, states) for e in entries if e.free_symbols & set(states)):
+        if any(continuity_doubts(frozen(e), states) for e in entries if e.free_symbols & xs):
             out.append(label)
     return out
 
@@ -884,6 +896,30 @@ def _needs_continuous_supply(
         Status.INCONCLUSIVE,
         reason=f"{', '.join(jumps)} may jump: a solution can slide along the jump, where its rate of H is "
         "a combination of the two sides' supplies, not the supply there",
+    )
+
+
+def _needs_smooth_H_for_ports(result: CheckResult, system: PHSystem) -> CheckResult:
+    """A PROVED ``dH/dt <= y^T u`` with a kink of ``H`` and a port that acts: the output
+    ``y = g^T grad H`` jumps with ``grad H`` at the kink, and so does the field, so a solution
+    can slide along the kink with a supply that is a combination of the sides', not ``y^T u``.
+    ``H = |q1| + q2**2/2``, ``J = [[0, 1], [-1, 0]]``, ``R = diag(4, 0)``, ``g = (-3, 0)`` was
+    PROVED while with ``u = 1`` a solution slid along ``q1 = 0`` with ``H`` rising from 0 to 1.8
+    by t = 4 and ``y = -3 sign(q1) = 0`` there (review of session 16). Without a port (or with
+    ``g = 0``) the claim stands: on the kink the rate is ``-xi^T R xi <= 0`` for the
+    combination ``xi`` of the sides' gradients."""
+    if result.status is not Status.PROVED:
+        return result
+    acting = [n for n, port in system.ports.items() if any(e != 0 for e in sp.Matrix(port.g))]
+    k = kinks(system.hamiltonian, system.states) if acting else []
+    if not k:
+        return result
+    return CheckResult(
+        result.claim,
+        Status.INCONCLUSIVE,
+        reason=f"H has a kink ({', '.join(k)}) and the ports {acting} act: their output g^T grad H jumps "
+        "there, and a solution can slide along the kink with a supply that is a combination of the two "
+        "sides', not y^T u",
     )
 
 
@@ -1072,19 +1108,22 @@ def verify(
     real = _real_values(system, time_limit)
     checks = [
         *pieces,
-        _needs_continuous_supply(
-            _needs_continuous_H(
-                _needs_real(passivity, real),
-                system.hamiltonian,
-                system.states,
-                (
-                    ("J", system.J),
-                    ("R", system.R),
-                    *((f"g of port {n!r}", g.g) for n, g in system.ports.items()),
+        _needs_smooth_H_for_ports(
+            _needs_continuous_supply(
+                _needs_continuous_H(
+                    _needs_real(passivity, real),
+                    system.hamiltonian,
+                    system.states,
+                    (
+                        ("J", system.J),
+                        ("R", system.R),
+                        *((f"g of port {n!r}", g.g) for n, g in system.ports.items()),
+                    ),
                 ),
+                [(f"g of port {n!r}", g.g) for n, g in system.ports.items()],
+                system.states,
             ),
-            [(f"g of port {n!r}", g.g) for n, g in system.ports.items()],
-            system.states,
+            system,
         ),
         *_listed(real),
     ]

@@ -34,14 +34,20 @@ def test_an_integer_edge_list_with_gaps_is_refused_naming_the_missing_nodes():
     assert net.graph.n_nodes == 4 and net.graph.n_edges == 3
 
 
-def test_an_unknown_controller_gain_is_refused(tmp_path):
-    """{**defaults, "Kp": 5} baked the default kp into the C without a word."""
+def test_a_misspelt_controller_gain_is_refused(tmp_path):
+    """{**defaults, "Kp": 5} baked the default kp into the C without a word. A near miss of a
+    parameter's name (another case, other underscores) is refused; other names are
+    allowed (one mapping of the plant's and the controllers' values, as the paper's
+    controller_values)."""
     q = sp.Symbol("q", real=True)
-    kp = sp.Symbol("kp", positive=True)
+    kp = sp.Symbol("kp_gain", positive=True)
     ctrl = ph.Controller("c", (q,), law=sp.Matrix([-kp * q]), params=(kp,))
-    with pytest.raises(ph.ModelError, match=r"unknown parameters \['Kp'\] \(the controllers have \['kp'\]\)"):
-        ph.generate_controller_c(ctrl, tmp_path, {"kp": 2.0, "Kp": 5.0}, prefix="cc")
-    ph.generate_controller_c(ctrl, tmp_path, {"kp": 2.0}, prefix="cc")  # (the same, well spelt)
+    for typo in ("Kp_gain", "kpgain"):
+        with pytest.raises(
+            ph.ModelError, match=rf"'{typo}' is no parameter of the controllers: did you mean 'kp_gain'"
+        ):
+            ph.generate_controller_c(ctrl, tmp_path, {"kp_gain": 2.0, typo: 5.0}, prefix="cc")
+    ph.generate_controller_c(ctrl, tmp_path, {"kp_gain": 2.0, "m": 1.0, "I_cm": 0.3}, prefix="cc")
 
 
 def test_a_t_final_that_dt_does_not_divide_is_refused(tmp_path):
@@ -84,3 +90,11 @@ def test_a_symbol_of_the_same_name_with_other_assumptions_is_named_in_a_match():
         match=r"'k' is declared with other assumptions than in 'osc' \(f: k real; 'osc': k > 0\)",
     ):
         ph.verify_match([pp, -sp.Symbol("k", real=True) * q], osc)
+
+
+def test_an_unknown_fixed_step_method_is_refused_when_made():
+    """CFixedStep("euler") was accepted, and simulate then named a "c_euler" the user never wrote,
+    in a list of network integrators that left out c_bdf, c_rosenbrock_exact, cvodes and idas."""
+    with pytest.raises(ph.IntegratorError, match=r"CFixedStep: method 'euler': expected one of \['rk4', "):
+        ph.CFixedStep("euler", 1e-3)
+    assert ph.CFixedStep("rosenbrock", 1e-3).name == "c_rosenbrock"

@@ -241,3 +241,17 @@ def test_a_grid_solves_as_dense_and_runs_the_same_on_two_threads(grid_net, tmp_p
     assert np.array_equal(one.x, two.x)
     ref = ph.simulate(net, x0, t, params=pv, integrator=ph.Cvodes(1e-10, 1e-12))
     assert np.abs(one.x - ref.x).max() < 1e-6
+
+
+@pytest.mark.parametrize(
+    "dims", [[], [3], [2, 1, 4]], ids=["no vertex", "one vertex", "diagonal blocks only"]
+)
+def test_plans_without_neighbours(dims):
+    """No vertex, one, or blocks without off-diagonal neighbours: the diagonal blocks end to end."""
+    d = np.array(dims, dtype=np.int64)
+    offs = np.concatenate([[0], np.cumsum(d)[:-1]]).astype(np.int64) if d.size else d
+    rows = np.concatenate([np.repeat(np.arange(o, o + k), k) for o, k in zip(offs, d, strict=True)] or [[]])
+    cols = np.concatenate([np.tile(np.arange(o, o + k), k) for o, k in zip(offs, d, strict=True)] or [[]])
+    P = bp.block_plan(d, offs, np.ones(d.size, dtype=np.int64), rows.astype(np.int64), cols.astype(np.int64))
+    assert P.npos.size == 0 and P.updates == 0 and P.nfac == int((d * d).sum())
+    assert P.doff.tolist() == np.concatenate([[0], np.cumsum(d * d)[:-1]]).tolist()[: d.size]

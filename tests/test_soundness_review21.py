@@ -163,3 +163,43 @@ def test_a_kernel_whose_external_input_map_jumps_is_not_proved():
     assert any("external input map" in (ch.reason or "") for ch in bad.checks), bad
     good = ph.verify(template(2 + sp.tanh(p)).on(ph.Graph.line(3), inputs={"d": [0]}))
     assert good.status is Status.PROVED
+
+
+def test_a_kink_of_H_with_a_port_that_acts_is_not_proved_passive():
+    """The review of this change: H = |q1| + q2^2/2, J = [[0, 1], [-1, 0]], R = diag(4, 0),
+    g = (-3, 0), all constant, was still PROVED passive. With u = 1 the fields beside q1 = 0 are
+    (q2 - 7, -1) and (q2 + 1, 1), both toward it; the combination with weight lam = (1 + q2)/8
+    runs along it with q2' = 1 - 2 lam, so q2 = 3 - 3 exp(-t/4) from q2 = 0, and H = q2^2/2
+    rises, while y = -3 sign(q1) = 0 there supplies nothing. Without the port it stays PROVED
+    (the rate on the kink is -xi^T R xi <= 0)."""
+    H = sp.Abs(q1) + q2**2 / 2
+    sys_ = ph.PHSystem("kink_port", (q1, q2), H, [[0, 1], [-1, 0]], R=sp.diag(4, 0), ports={"u": [[-3], [0]]})
+    q2v = 0.5
+    fa, fb = _field(sys_, (1e-9, q2v), u=1), _field(sys_, (-1e-9, q2v), u=1)
+    assert (
+        abs(fa[0] - (q2v - 7)) < 1e-12 and fa[1] == -1.0 and abs(fb[0] - (q2v + 1)) < 1e-12 and fb[1] == 1.0
+    )
+    lam = (1 + q2v) / 8
+    assert abs(lam * fa[0] + (1 - lam) * fb[0]) < 1e-12  # tangent to q1 = 0
+    path = 3 - 3 * sp.exp(-t / 4)
+    assert (
+        sp.simplify(sp.diff(path, t) - (1 - 2 * (1 + path) / 8)) == 0
+    )  # q2' = 1 - 2 lam = lam (-1) + (1 - lam) (1)
+    assert float(H.subs({q1: 0, q2: path}).subs(t, 4)) > 1.7
+    r = ph.verify(sys_)
+    assert r.status is Status.INCONCLUSIVE and any("ports ['u'] act" in (c.reason or "") for c in r.checks)
+    closed = ph.PHSystem("kink_closed", (q1, q2), H, [[0, 1], [-1, 0]], R=sp.diag(4, 0))
+    assert ph.verify(closed).status is Status.PROVED
+
+
+def test_a_port_map_with_the_sign_of_a_parameter_only_stays_proved():
+    """The review of this change: sign(c) of a parameter c is constant along solutions: g = (q1
+    sign(c), 1) is PROVED passive; sign(c q1) may jump and is not."""
+    c = sp.Symbol("c", real=True)
+    H = (q1**2 + q2**2) / 2
+    ok = ph.PHSystem("g_c", (q1, q2), H, [[0, 0], [0, 0]], ports={"u": [[q1 * sp.sign(c)], [1]]}, params=(c,))
+    assert ph.verify(ok).status is Status.PROVED
+    bad = ph.PHSystem(
+        "g_cq", (q1, q2), H, [[0, 0], [0, 0]], ports={"u": [[sp.sign(c * q1)], [1]]}, params=(c,)
+    )
+    assert ph.verify(bad).status is Status.INCONCLUSIVE
