@@ -87,7 +87,7 @@ def verify_network(
     verified (the certificate names it), and is no counterexample to the network
     (:func:`verify_template` verifies every type).
     """
-    from .verify import lower_bound, verify
+    from .verify import lower_bound
 
     if not isinstance(net, Network):
         raise PHSymTypeError(f"verify_network: expected a Network, found {type(net).__name__}")
@@ -102,7 +102,7 @@ def verify_network(
     src = _source_of(t)  # the pH types, if t is still exactly what ph_template made of them
     if src is not None:
         res = _verify_from_types(
-            net, src, samples, time_limit, verify, lower_bound, require_lower_bound, used, whole=_template
+            net, src, samples, time_limit, lower_bound, require_lower_bound, used, whole=_template
         )
     else:
         res = _verify_kernels(net, samples, time_limit, require_lower_bound, used, whole=_template)
@@ -148,9 +148,9 @@ def verify_template(
     )
 
 
-def _verify_from_types(
-    net, src, samples, time_limit, verify, lower_bound, require_lower_bound, used, whole=False
-):
+def _verify_from_types(net, src, samples, time_limit, lower_bound, require_lower_bound, used, whole=False):
+    from .verify import _verify_type
+
     t = net.template
     claim = _claim(net)
     # src lists the types in the template's order (ph_template made both from one mapping)
@@ -176,7 +176,10 @@ def _verify_from_types(
     checks: list[CheckResult] = []
     parts = []
     for label, s in kinds:
-        r = verify(s, samples=samples, time_limit=time_limit)
+        # the coupling port's supply is internal (see _verify_type)
+        r = _verify_type(
+            s, src.node_port if label == "node" else src.edge_port, samples=samples, time_limit=time_limit
+        )
         parts.append((label, s, r))
     # what the network's balance needs of a type is its dissipation inequality (with the
     # realness and continuity it stands on), not R >= 0 or J skew themselves: R may be

@@ -899,7 +899,9 @@ def _needs_continuous_supply(
     )
 
 
-def _needs_smooth_H_for_ports(result: CheckResult, system: PHSystem) -> CheckResult:
+def _needs_smooth_H_for_ports(
+    result: CheckResult, system: PHSystem, internal: frozenset[str] = frozenset()
+) -> CheckResult:
     """A PROVED ``dH/dt <= y^T u`` with a kink of ``H`` and a port that acts: the output
     ``y = g^T grad H`` jumps with ``grad H`` at the kink, and so does the field, so a solution
     can slide along the kink with a supply that is a combination of the sides', not ``y^T u``.
@@ -907,12 +909,21 @@ def _needs_smooth_H_for_ports(result: CheckResult, system: PHSystem) -> CheckRes
     PROVED while with ``u = 1`` a solution slid along ``q1 = 0`` with ``H`` rising from 0 to 1.8
     by t = 4 and ``y = -3 sign(q1) = 0`` there (review of session 16). Without a port (or with
     ``g = 0``) the claim stands: on the kink the rate is ``-xi^T R xi <= 0`` for the
-    combination ``xi`` of the sides' gradients."""
+    combination ``xi`` of the sides' gradients; so it does where ``(J - R) grad H`` does not jump
+    (and ``g`` does not: :func:`_needs_continuous_supply`), since then no solution slides and on
+    the kink the rate is ``-xi0^T R xi0 + y^T u`` with sympy's gradient ``xi0`` there.
+    ``internal``: ports exempt (a network's coupling, see :func:`_verify_type`)."""
     if result.status is not Status.PROVED:
         return result
-    acting = [n for n, port in system.ports.items() if any(e != 0 for e in sp.Matrix(port.g))]
+    acting = [
+        n for n, port in system.ports.items() if n not in internal and any(e != 0 for e in sp.Matrix(port.g))
+    ]
     k = kinks(system.hamiltonian, system.states) if acting else []
     if not k:
+        return result
+    # no sliding where the field does not jump: (J - R) grad H continuous (a rope's sqrt(z^T z)
+    # with J = R = 0 and g = I: z' = u crosses z = 0), g's jumps being the other rules'
+    if not _jumps((("(J - R) grad H", (system.J - system.R) * system.grad_H),), system.states):
         return result
     return CheckResult(
         result.claim,
@@ -1052,6 +1063,36 @@ def verify(
             "verify: expected a PHSystem, a VectorField with a hamiltonian, a NetworkTemplate or a "
             f"templated Network, found {type(system).__name__}"
         )
+    return _verify_ph(system, require_lower_bound, samples, time_limit)
+
+
+def _verify_type(
+    system: PHSystem,
+    internal: str,
+    *,
+    samples: int = DEFAULT_SAMPLES,
+    time_limit: float | None = DEFAULT_TIME_LIMIT,
+) -> VerificationResult:
+    """:func:`verify` of a network's element type whose port ``internal`` is the coupling: the
+    supplies of the coupling ports cancel in the network, whose claim is about ``H`` of the
+    whole, so the rules about a supply on a jump or a kink (:func:`_needs_continuous_supply`,
+    :func:`_needs_smooth_H_for_ports`) apply to its other ports only. Along a solution of the
+    network that slides on a kink of a type's ``H`` or a jump of its coupling map, the velocity
+    is ``(J - R) xi`` of the whole interconnection (continuous where the types' ``J``, ``R``,
+    ``g`` are: else the sliding rule of :func:`_needs_continuous_H` applies) for a combination
+    ``xi`` of the sides' gradients, so the rate of ``H`` is ``-xi^T R xi <= 0``: a user's pucks
+    and ropes of rest length ``L`` (``sqrt(z^T z)`` in ``H``) stay PROVED."""
+    return _verify_ph(system, False, samples, time_limit, frozenset((internal,)))
+
+
+def _verify_ph(
+    system: PHSystem,
+    require_lower_bound: bool,
+    samples: int,
+    time_limit: float | None,
+    internal: frozenset[str] = frozenset(),
+) -> VerificationResult:
+    """:func:`verify` of a :class:`PHSystem` (``internal``: see :func:`_verify_type`)."""
     st = structure(system, samples, time_limit)
     gH = system.grad_H
     dissip = sp.Add(*[gH[i] * e * gH[j] for i, j, e in _sym.nonzero_items(system.R)])
@@ -1120,10 +1161,11 @@ def verify(
                         *((f"g of port {n!r}", g.g) for n, g in system.ports.items()),
                     ),
                 ),
-                [(f"g of port {n!r}", g.g) for n, g in system.ports.items()],
+                [(f"g of port {n!r}", g.g) for n, g in system.ports.items() if n not in internal],
                 system.states,
             ),
             system,
+            internal,
         ),
         *_listed(real),
     ]

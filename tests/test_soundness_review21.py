@@ -203,3 +203,34 @@ def test_a_port_map_with_the_sign_of_a_parameter_only_stays_proved():
         "g_cq", (q1, q2), H, [[0, 0], [0, 0]], ports={"u": [[sp.sign(c * q1)], [1]]}, params=(c,)
     )
     assert ph.verify(bad).status is Status.INCONCLUSIVE
+
+
+def test_a_kink_of_H_where_the_field_does_not_jump_stays_proved():
+    """A rope of rest length L in the plane, H = k (sqrt(z^T z) - L)^2 / 2 (a kink at z = 0),
+    J = R = 0, g = I: z' = u does not depend on grad H, so no solution slides, and the
+    dissipation inequality holds wherever y is defined: PROVED, alone and in a network of pucks
+    (where the coupling's supply is internal and the network's rate on a kink is -xi^T R xi)."""
+    import networkx as nx
+
+    zx, zy, px, py = sp.symbols("zx zy px py", real=True)
+    k, L, m, c = sp.symbols("k L m c", positive=True)
+    rope = ph.PHSystem(
+        "rope",
+        (zx, zy),
+        k * (sp.sqrt(zx**2 + zy**2) - L) ** 2 / 2,
+        J=sp.zeros(2),
+        ports={"in": sp.eye(2)},
+        params=(k, L),
+    )
+    assert kinks(rope.hamiltonian, rope.states) != []
+    assert ph.verify(rope).status is Status.PROVED
+    puck = ph.PHSystem(
+        "puck",
+        (px, py),
+        (px**2 + py**2) / (2 * m),
+        J=sp.zeros(2),
+        R=sp.diag(c, c),
+        ports={"f": sp.eye(2)},
+        params=(m, c),
+    )
+    assert ph.verify(ph.network(nx.star_graph(3), puck, rope, "f", "in", shared=True)).status is Status.PROVED
