@@ -671,7 +671,6 @@ def _verify_kernels(
             + _domain(net),
             parts=(*(f.proof for f in facts), real.proof),  # all PROVED: each has its certificate
         )
-        energy = sp.Add(*(k.hamiltonian for k in kernels))
         xs = tuple(x for k in kernels for x in k.states)
         dynamics = [
             (f"the {type(k).__name__} field", e)
@@ -689,15 +688,14 @@ def _verify_kernels(
             for i, (tname, k) in enumerate(zip(t.node_types, t.node_kernels, strict=True))
             if i in used[0] and k.inputs
         ]
-        checks.append(
-            _needs_continuous_supply(
-                _needs_continuous_H(
-                    CheckResult(claim, Status.PROVED, certificate=cert), energy, (*xs, *ys), dynamics
-                ),
-                supply,
-                (*xs, *ys),
-            )
-        )
+        # each type's H on its own: in the network every element has its own copies of the
+        # states, but types may share the symbols, and their sum cancels (step(x) - step(x) of two
+        # node types, or Max - Max, was PROVED while x of one node crossed the step: red team of
+        # session 16)
+        r = CheckResult(claim, Status.PROVED, certificate=cert)
+        for k in kernels:
+            r = _needs_continuous_H(r, k.hamiltonian, (*xs, *ys), dynamics)
+        checks.append(_needs_continuous_supply(r, supply, (*xs, *ys)))
     else:
         fi = next(i for i, f in enumerate(facts) if f.status is not Status.PROVED)
         failed = facts[fi]

@@ -234,3 +234,26 @@ def test_a_kink_of_H_where_the_field_does_not_jump_stays_proved():
         params=(m, c),
     )
     assert ph.verify(ph.network(nx.star_graph(3), puck, rope, "f", "in", shared=True)).status is Status.PROVED
+
+
+def test_two_kernel_types_whose_jumps_cancel_in_shared_symbols_are_not_proved():
+    """Red team (second round) of session 16: node types A (H = step(x) + p^2/2, x' = 1) and B
+    (H = -step(x) + p^2/2, x' = 0) written in the same symbols: the guard saw their sum, in
+    which the steps cancel, and the network was PROVED. In the network each node has its own
+    x: x_1 = t - 1, x_2 = -1, p = 0 is an exact solution, and H = step(x_1) - step(x_2) rises by
+    5 at t = 1. Each type's H is now guarded on its own."""
+    x, pp, a, yh, yt = sp.symbols("x p a yh yt", real=True)
+    step = sp.Piecewise((0, x < 0), (5, True))
+    A = ph.NodeKernel((x, pp), (a,), [1, a], [pp], hamiltonian=step + pp**2 / 2)
+    B = ph.NodeKernel((x, pp), (a,), [0, a], [pp], hamiltonian=-step + pp**2 / 2)
+    E = ph.EdgeKernel((), (yh,), (yt,), [], [-(yh - yt)], [yh - yt])
+    T = ph.NetworkTemplate("cancel", {"A": A, "B": B}, E)
+    net = T.on(ph.Graph(2, (1,), (0,)), node_type=["A", "B"], edge_type=[0])
+    vf = net.vector_field()
+    sol = dict(zip(vf.states, [t - 1, 0, -1, 0], strict=True))
+    residual = [sp.simplify(sp.diff(v, t) - f.subs(sol)) for v, f in zip(sol.values(), vf.field, strict=True)]
+    assert residual == [0, 0, 0, 0]  # an exact solution
+    Ht = vf.hamiltonian.subs(sol)
+    assert Ht.subs(t, sp.Rational(1, 2)) == 0 and Ht.subs(t, sp.Rational(3, 2)) == 5
+    assert ph.verify(net).status is Status.INCONCLUSIVE
+    assert ph.verify(T).status is Status.INCONCLUSIVE
