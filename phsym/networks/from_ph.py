@@ -356,25 +356,26 @@ def _graph_of(graph: Any) -> tuple[Graph, list, list]:
                 + (f"; entries {bad[:5]} are not pairs" if bad else "")
             )
         ends = [v for e in pairs for v in e]
-        if all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in ends):
+        integers = all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in ends)
+        if integers:
             if min(ends) < 0:
                 raise GraphError(f"graph: node indices must be >= 0, found {min(ends)}")
             labels = list(range(int(max(ends)) + 1))
-            missing = sorted(set(labels) - {int(v) for v in ends})
-            if missing:
-                # read as indices, robot ids 101..105 made 101 phantom nodes (fresh-user check of
-                # session 16); a gap is more likely labels than isolated nodes
-                raise GraphError(
-                    f"graph: an edge list of integers is read as node indices 0..{labels[-1]}, and nodes "
-                    f"{missing[:10]}{' ...' if len(missing) > 10 else ''} "
-                    f"({len(missing)} of {len(labels)}) are in no edge: for labels that are not 0..N-1 "
-                    "pass a networkx graph (networkx.Graph(edges) or DiGraph(edges)), whose labels name "
-                    "the nodes; for isolated nodes by index, a phsym.Graph"
-                )
         else:
             labels = list(dict.fromkeys(ends))
         pos = {v: i for i, v in enumerate(labels)}
         g = Graph(len(labels), tuple(pos[e[1]] for e in pairs), tuple(pos[e[0]] for e in pairs))
+        missing = sorted(set(range(len(labels))) - {int(v) for v in ends}) if integers else []
+        if missing:
+            # read as indices, robot ids 101..105 made 101 phantom nodes (fresh-user check of
+            # session 16); a gap is more likely labels than isolated nodes
+            raise GraphError(
+                f"graph: an edge list of integers is read as node indices 0..{labels[-1]}, and nodes "
+                f"{missing[:10]}{' ...' if len(missing) > 10 else ''} "
+                f"({len(missing)} of {len(labels)}) are in no edge: for labels that are not 0..N-1 "
+                "pass a networkx graph (networkx.Graph(edges) or DiGraph(edges)), whose labels name "
+                "the nodes; for isolated nodes by index, a phsym.Graph"
+            )
         return g, labels, [(e[0], e[1]) for e in pairs]
     raise PHSymTypeError(
         "network: graph must be a phsym.Graph, a networkx graph, an edge list of (tail, head) pairs or an "
