@@ -149,7 +149,7 @@ def verify_template(
 
 
 def _verify_from_types(net, src, samples, time_limit, lower_bound, require_lower_bound, used, whole=False):
-    from .verify import _verify_type
+    from .verify import kinks, verify
 
     t = net.template
     claim = _claim(net)
@@ -176,10 +176,7 @@ def _verify_from_types(net, src, samples, time_limit, lower_bound, require_lower
     checks: list[CheckResult] = []
     parts = []
     for label, s in kinds:
-        # the coupling port's supply is internal (see _verify_type)
-        r = _verify_type(
-            s, src.node_port if label == "node" else src.edge_port, samples=samples, time_limit=time_limit
-        )
+        r = verify(s, samples=samples, time_limit=time_limit)
         parts.append((label, s, r))
     # what the network's balance needs of a type is its dissipation inequality (with the
     # realness and continuity it stands on), not R >= 0 or J skew themselves: R may be
@@ -240,7 +237,34 @@ def _verify_from_types(net, src, samples, time_limit, lower_bound, require_lower
                 coupling,
             ),
         )
-        checks.append(CheckResult(claim, Status.PROVED, certificate=cert))
+        # external inputs on a type whose H has a kink: in the network the coupling can make
+        # the field jump at the kink (a neighbour's force follows this node's output g^T grad H),
+        # so a solution can slide along it, where the external supply is a combination of the
+        # two sides', not y^T u (the type alone, with a continuous field, does not slide)
+        kinked = sorted(
+            {
+                type_name[id(x)]
+                for label, x in kinds
+                if label == "node"
+                and (t.input_symbols if whole else any(len(ns) for ns in net.input_nodes))
+                and any(
+                    n != src.node_port and any(e != 0 for e in sp.Matrix(pt.g)) for n, pt in x.ports.items()
+                )
+                and kinks(x.hamiltonian, x.states)
+            }
+        )
+        if kinked:
+            checks.append(
+                CheckResult(
+                    claim,
+                    Status.INCONCLUSIVE,
+                    reason=f"node types {kinked} have a kink in H and external inputs: the coupling can make "
+                    "the network's field jump at the kink, so a solution can slide along it with an external "
+                    "supply that is a combination of the two sides', not y^T u",
+                )
+            )
+        else:
+            checks.append(CheckResult(claim, Status.PROVED, certificate=cert))
     else:
         label, s, r = next(p for p, st in zip(parts, statuses, strict=True) if st is status)
         bad = next(

@@ -899,9 +899,7 @@ def _needs_continuous_supply(
     )
 
 
-def _needs_smooth_H_for_ports(
-    result: CheckResult, system: PHSystem, internal: frozenset[str] = frozenset()
-) -> CheckResult:
+def _needs_smooth_H_for_ports(result: CheckResult, system: PHSystem, psd: CheckResult) -> CheckResult:
     """A PROVED ``dH/dt <= y^T u`` with a kink of ``H`` and a port that acts: the output
     ``y = g^T grad H`` jumps with ``grad H`` at the kink, and so does the field, so a solution
     can slide along the kink with a supply that is a combination of the sides', not ``y^T u``.
@@ -909,17 +907,32 @@ def _needs_smooth_H_for_ports(
     PROVED while with ``u = 1`` a solution slid along ``q1 = 0`` with ``H`` rising from 0 to 1.8
     by t = 4 and ``y = -3 sign(q1) = 0`` there (review of session 16). Without a port (or with
     ``g = 0``) the claim stands: on the kink the rate is ``-xi^T R xi <= 0`` for the
-    combination ``xi`` of the sides' gradients; so it does where ``(J - R) grad H`` does not jump
-    (and ``g`` does not: :func:`_needs_continuous_supply`), since then no solution slides and on
-    the kink the rate is ``-xi0^T R xi0 + y^T u`` with sympy's gradient ``xi0`` there.
-    ``internal``: ports exempt (a network's coupling, see :func:`_verify_type`)."""
+    combination ``xi`` of the sides' gradients, if ``R >= 0`` is proved (``psd``): a proof from
+    ``grad H^T R grad H >= 0`` alone covers sympy's gradients, not their combinations on a kink
+    (``H = sqrt(q1^2 + q2^2) + q3`` with ``R = diag(2, 2, -1)`` was PROVED in a network while a
+    solution stayed at the apex with ``H`` rising as ``2 t``: the review of session 16), so with a
+    kink of ``H`` and ``R >= 0`` not proved the claim is INCONCLUSIVE, with or without ports (in a
+    network another type's field may make it slide). With a proved ``R >= 0`` it stands where
+    ``(J - R) grad H`` does not jump (and ``g`` does not: :func:`_needs_continuous_supply`), since
+    then no solution slides and on the kink the rate is ``-xi0^T R xi0 + y^T u`` with sympy's
+    gradient ``xi0`` there; in a network, where the other types' fields may make a solution
+    slide on this type's kink, the rate is ``-xi^T R xi`` of the whole (its coupling continuous,
+    each type's ``g`` being so: :func:`_needs_continuous_supply`)."""
     if result.status is not Status.PROVED:
         return result
-    acting = [
-        n for n, port in system.ports.items() if n not in internal and any(e != 0 for e in sp.Matrix(port.g))
-    ]
-    k = kinks(system.hamiltonian, system.states) if acting else []
+    k = kinks(system.hamiltonian, system.states)
     if not k:
+        return result
+    if psd.status is not Status.PROVED:
+        return CheckResult(
+            result.claim,
+            Status.INCONCLUSIVE,
+            reason=f"H has a kink ({', '.join(k)}) and R >= 0 is {psd.status.value}: the proof from "
+            "grad H^T R grad H >= 0 covers the gradients, not the combinations of the two sides' "
+            "gradients with which a solution slides along the kink",
+        )
+    acting = [n for n, port in system.ports.items() if any(e != 0 for e in sp.Matrix(port.g))]
+    if not acting:
         return result
     # no sliding where the field does not jump: (J - R) grad H continuous (a rope's sqrt(z^T z)
     # with J = R = 0 and g = I: z' = u crosses z = 0), g's jumps being the other rules'
@@ -1066,33 +1079,10 @@ def verify(
     return _verify_ph(system, require_lower_bound, samples, time_limit)
 
 
-def _verify_type(
-    system: PHSystem,
-    internal: str,
-    *,
-    samples: int = DEFAULT_SAMPLES,
-    time_limit: float | None = DEFAULT_TIME_LIMIT,
-) -> VerificationResult:
-    """:func:`verify` of a network's element type whose port ``internal`` is the coupling: the
-    supplies of the coupling ports cancel in the network, whose claim is about ``H`` of the
-    whole, so the rules about a supply on a jump or a kink (:func:`_needs_continuous_supply`,
-    :func:`_needs_smooth_H_for_ports`) apply to its other ports only. Along a solution of the
-    network that slides on a kink of a type's ``H`` or a jump of its coupling map, the velocity
-    is ``(J - R) xi`` of the whole interconnection (continuous where the types' ``J``, ``R``,
-    ``g`` are: else the sliding rule of :func:`_needs_continuous_H` applies) for a combination
-    ``xi`` of the sides' gradients, so the rate of ``H`` is ``-xi^T R xi <= 0``: a user's pucks
-    and ropes of rest length ``L`` (``sqrt(z^T z)`` in ``H``) stay PROVED."""
-    return _verify_ph(system, False, samples, time_limit, frozenset((internal,)))
-
-
 def _verify_ph(
-    system: PHSystem,
-    require_lower_bound: bool,
-    samples: int,
-    time_limit: float | None,
-    internal: frozenset[str] = frozenset(),
+    system: PHSystem, require_lower_bound: bool, samples: int, time_limit: float | None
 ) -> VerificationResult:
-    """:func:`verify` of a :class:`PHSystem` (``internal``: see :func:`_verify_type`)."""
+    """:func:`verify` of a :class:`PHSystem`."""
     st = structure(system, samples, time_limit)
     gH = system.grad_H
     dissip = sp.Add(*[gH[i] * e * gH[j] for i, j, e in _sym.nonzero_items(system.R)])
@@ -1161,11 +1151,11 @@ def _verify_ph(
                         *((f"g of port {n!r}", g.g) for n, g in system.ports.items()),
                     ),
                 ),
-                [(f"g of port {n!r}", g.g) for n, g in system.ports.items() if n not in internal],
+                [(f"g of port {n!r}", g.g) for n, g in system.ports.items()],
                 system.states,
             ),
             system,
-            internal,
+            st.psd,
         ),
         *_listed(real),
     ]

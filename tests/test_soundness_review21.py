@@ -15,6 +15,7 @@ points just off the jump)."""
 
 from __future__ import annotations
 
+import numpy as np
 import sympy as sp
 
 import phsym as ph
@@ -208,8 +209,9 @@ def test_a_port_map_with_the_sign_of_a_parameter_only_stays_proved():
 def test_a_kink_of_H_where_the_field_does_not_jump_stays_proved():
     """A rope of rest length L in the plane, H = k (sqrt(z^T z) - L)^2 / 2 (a kink at z = 0),
     J = R = 0, g = I: z' = u does not depend on grad H, so no solution slides, and the
-    dissipation inequality holds wherever y is defined: PROVED, alone and in a network of pucks
-    (where the coupling's supply is internal and the network's rate on a kink is -xi^T R xi)."""
+    dissipation inequality holds wherever y is defined: PROVED, alone and in a closed network of
+    pucks (where a solution may slide on the kink, its rate is -xi^T R xi of the whole with
+    every type's R >= 0 proved and its coupling continuous)."""
     import networkx as nx
 
     zx, zy, px, py = sp.symbols("zx zy px py", real=True)
@@ -257,3 +259,84 @@ def test_two_kernel_types_whose_jumps_cancel_in_shared_symbols_are_not_proved():
     assert Ht.subs(t, sp.Rational(1, 2)) == 0 and Ht.subs(t, sp.Rational(3, 2)) == 5
     assert ph.verify(net).status is Status.INCONCLUSIVE
     assert ph.verify(T).status is Status.INCONCLUSIVE
+
+
+def test_a_kink_where_R_is_only_nonnegative_at_the_gradients_is_not_proved():
+    """Review of this session's change: H = sqrt(q1^2 + q2^2) + q3 with R = diag(2, 2, -1), whose
+    dH/dt = -grad H^T R grad H = -3 is proved from grad H^T R grad H >= 0, while R >= 0 is
+    refuted. From (1, 0, 0) the solution q1 = 1 - 2t, q3 = t reaches the apex at t = 1/2 (H = 1 - t
+    until then) and stays there with q3' = 1: (0, 0, 1) is the mean of the fields beside the
+    apex in the directions +e1 and -e1, so it is a Filippov solution, along which H = t rises.
+    With a kink of H, R >= 0 must be proved: INCONCLUSIVE alone and in a network (another type's
+    field could make a solution slide on the kink)."""
+    import networkx as nx
+
+    a1, a2, a3, e = sp.symbols("a1 a2 a3 e", real=True)
+    H = sp.sqrt(a1**2 + a2**2) + a3
+    cone = ph.PHSystem(
+        "cone", (a1, a2, a3), H, J=sp.zeros(3), R=sp.diag(2, 2, -1), ports={"c": [[0], [0], [1]]}
+    )
+    east, west = _field(cone, (1e-9, 0.0, 0.0)), _field(cone, (-1e-9, 0.0, 0.0))
+    assert east == [-2.0, 0.0, 1.0] and west == [
+        2.0,
+        0.0,
+        1.0,
+    ]  # their mean (0, 0, 1): the apex holds, q3 rises
+    assert H.subs({a1: 1 - 2 * t, a2: 0, a3: t}).subs(t, sp.Rational(1, 4)) == sp.Rational(3, 4)
+    assert H.subs({a1: 0, a2: 0, a3: t}).subs(t, 2) == 2  # from 1/2 at t = 1/2
+    closed = ph.PHSystem("cone_closed", (a1, a2, a3), H, J=sp.zeros(3), R=sp.diag(2, 2, -1))
+    for sys_ in (cone, closed):
+        r = ph.verify(sys_)
+        assert r.status is not Status.PROVED
+        assert any("R >= 0 is refuted" in (c.reason or "") for c in r.checks)
+    spring = ph.PHSystem("spring", (e,), e**2 / 2, J=[[0]], ports={"in": [[1]]})
+    net = ph.network(nx.path_graph(2), cone, spring, "c", "in", shared=True)
+    assert ph.verify(net).status is Status.INCONCLUSIVE
+
+
+def test_one_types_kink_and_another_types_jumping_coupling_are_not_proved():
+    """Review of this session's change: a node type with a smooth H = q^2/2 + p, J = [[0, -s],
+    [s, 0]] and coupling g = (0, 2 s), s = sign q, and an edge type H = |z|, R = 3, g = 1: each
+    type alone is INCONCLUSIVE (a jumping g; a kink with an acting port where the field jumps),
+    and so is their network (an exemption of the coupling ports, tried and reverted, made it
+    PROVED while q = z = 0, p_i = p_i(0) + 2 t, a Filippov solution, has H rising at rate 4)."""
+    import networkx as nx
+
+    q, pp, z = sp.symbols("q p z", real=True)
+    s = sp.sign(q)
+    node = ph.PHSystem(
+        "node", (q, pp), q**2 / 2 + pp, J=sp.Matrix([[0, -s], [s, 0]]), ports={"c": [[0], [2 * s]]}
+    )
+    edge = ph.PHSystem("edge", (z,), sp.Abs(z), J=sp.zeros(1), R=[[3]], ports={"in": [[1]]})
+    net = ph.network(nx.path_graph(2), node, edge, "c", "in", shared=True)
+    vf = net.vector_field()
+    f = sp.lambdify(vf.states, vf.field)
+    eps = 1e-9
+    # the fields beside q_1 = q_2 = z = 0 in the orthants (+, -, +) and (-, +, -)
+    one = [float(v) for v in np.asarray(f(eps, 0.0, -eps, 0.0, eps), dtype=float).ravel()]
+    two = [float(v) for v in np.asarray(f(-eps, 0.0, eps, 0.0, -eps), dtype=float).ravel()]
+    mean = [(a + b) / 2 for a, b in zip(one, two, strict=True)]
+    assert [round(v, 6) for v in mean] == [0.0, 2.0, 0.0, 2.0, 0.0]  # q = z = 0 held, p rising at 2
+    assert sp.diff(vf.hamiltonian, vf.states[1]) == 1 and sp.diff(vf.hamiltonian, vf.states[3]) == 1  # H' = 4
+    assert ph.verify(net).status is Status.INCONCLUSIVE
+    assert ph.verify(ph.ph_template(node, edge, "c", "in")).status is Status.INCONCLUSIVE
+
+
+def test_a_kinked_type_with_an_external_input_is_not_proved_in_a_network():
+    """A node type with H = |q| + p^2/2 and no field of its own through grad H (J = R = 0, so
+    alone it does not slide), a coupling port and an external port: in a network the coupling
+    makes the field jump at the kink (the edge's rate follows the node's output), so the external
+    supply on a sliding solution is not y^T u: INCONCLUSIVE with inputs, PROVED without."""
+    import networkx as nx
+
+    q, pp, z = sp.symbols("q p z", real=True)
+    node = ph.PHSystem(
+        "kinked", (q, pp), sp.Abs(q) + pp**2 / 2, J=sp.zeros(2), ports={"c": [[1], [0]], "push": [[1], [0]]}
+    )
+    spring = ph.PHSystem("spring", (z,), z**2 / 2, J=[[0]], ports={"in": [[1]]})
+    assert ph.verify(node).status is Status.PROVED
+    closed = ph.network(nx.path_graph(3), node, spring, "c", "in", shared=True, inputs={})
+    assert ph.verify(closed).status is Status.PROVED
+    pushed = ph.network(nx.path_graph(3), node, spring, "c", "in", shared=True, inputs={"push": "all"})
+    r = ph.verify(pushed)
+    assert r.status is Status.INCONCLUSIVE and any("kinked" in (c.reason or "") for c in r.checks)
