@@ -811,8 +811,10 @@ SMOOTH = (
 def kinks(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
     """The possible kinks of ``H`` in the states, by name: every function of the states that is
     not smooth wherever it is real (a whitelist, :data:`SMOOTH`), so ``Abs``, ``Max``, ``Min``
-    and any function not listed; non-integer powers of a base not shown positive
-    (``(q**2)**(1/3)``); ``acosh(a)`` unless ``a - 1`` is shown positive and ``asin(a)``,
+    and any function not listed except an undefined one (``V(q)``: smooth, as
+    :func:`continuity_doubts` takes it continuous, the convention for a generic potential);
+    non-integer powers of a base not shown positive (``(q**2)**(1/3)``); ``acosh(a)`` unless
+    ``a - 1`` is shown positive and ``asin(a)``,
     ``acos(a)`` unless ``1 - a`` and ``1 + a`` are: their slope is infinite at the end of their
     real domain, so that ``acosh(1 + (q1 - q2)**2)``, about ``sqrt(2) |q1 - q2|``, has the kink
     of an ``Abs`` (red team of session 16: PROVED with a ``J`` that jumps there, while a solution
@@ -834,7 +836,7 @@ def kinks(H: sp.Expr, states: Sequence[sp.Symbol]) -> list[str]:
     xs = set(states)
     out: set[str] = set()
     for node in sp.preorder_traversal(sp.sympify(H)):
-        if node.is_Atom or not node.free_symbols & xs or isinstance(node, SMOOTH):
+        if node.is_Atom or not node.free_symbols & xs or isinstance(node, (*SMOOTH, AppliedUndef)):
             continue
         if isinstance(node, sp.Pow):
             if node.exp.is_integer is not True and node.base.is_positive is not True:
@@ -857,11 +859,16 @@ def _jumps(structure: Sequence[tuple[str, Any]], states: Sequence[sp.Symbol]) ->
     xs = set(states)
 
     def frozen(e: sp.Expr) -> sp.Expr:
-        # a part free of the states is constant along solutions: sign(c) of a parameter c does
-        # not jump (review of session 16: g = (q1 sign(c), 1) was left inconclusive)
+        # a real part free of the states is constant along solutions: sign(c) of a parameter c
+        # does not jump (review of session 16: g = (q1 sign(c), 1) was left inconclusive); a part
+        # not shown real is kept (sqrt(c) of a real c: sqrt(sqrt(c) x - 1) crosses a branch cut)
         return e.replace(
             lambda n: (
-                isinstance(n, sp.Basic) and not n.is_Atom and bool(n.free_symbols) and not n.free_symbols & xs
+                isinstance(n, sp.Expr)
+                and not n.is_Atom
+                and bool(n.free_symbols)
+                and not n.free_symbols & xs
+                and n.is_extended_real is True
             ),
             lambda n: sp.Dummy(real=True),
         )

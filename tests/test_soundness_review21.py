@@ -66,7 +66,8 @@ def test_smooth_acosh_and_asin_stay_proved_and_their_kinks_are_named():
     assert kinks(sp.acos(sp.tanh(q1) / 2), [q1]) == []  # inside (-1, 1)
     assert kinks(sp.exp(q1) * sp.atan(q2) + sp.log(1 + q1**2), [q1, q2]) == []
     f = sp.Function("f")
-    assert kinks(f(q1), [q1]) == ["f"]  # an unknown function: a possible kink
+    assert kinks(f(q1), [q1]) == []  # an undefined function: smooth by convention (a generic potential)
+    assert kinks(sp.floor(q1), [q1]) == ["floor"]  # a known function off the list: a possible kink
 
 
 def test_a_port_map_that_jumps_is_not_proved_passive():
@@ -340,3 +341,32 @@ def test_a_kinked_type_with_an_external_input_is_not_proved_in_a_network():
     pushed = ph.network(nx.path_graph(3), node, spring, "c", "in", shared=True, inputs={"push": "all"})
     r = ph.verify(pushed)
     assert r.status is Status.INCONCLUSIVE and any("kinked" in (c.reason or "") for c in r.checks)
+
+
+def test_a_parameter_part_not_shown_real_is_not_frozen_in_the_jump_test():
+    """Final review of this session: the jump test replaced every part free of the states by a
+    real symbol, so sqrt(c) of a real c hid the branch cut of sqrt(sqrt(c) x - 1):
+    sig(x) = |sqrt(sqrt(c) x - 1) + i| - 1 is real, and for c = -1 it is -1 for x < 0 and +1 for
+    x >= 0 (its values beside 0 at 50 digits), so J = [[0, -s], [s, 0]], s = sig(q1 - q2), with
+    H = Max(q1, q2) is the sliding example of session 15 again: PROVED, now INCONCLUSIVE. A
+    generic potential V(q) with a force port stays PROVED (undefined functions are smooth by
+    convention)."""
+    c = sp.Symbol("c", real=True)
+
+    def sig(x):
+        return sp.Abs(sp.sqrt(sp.sqrt(c) * x - 1) + sp.I) - 1
+
+    below, above = (complex(sp.N(sig(sp.Rational(k, 10**6)).subs(c, -1), 50)) for k in (-1, 1))
+    assert abs(below + 1) < 1e-5 and abs(above - 1) < 1e-5  # -1 below the tie, +1 above (to 5e-7)
+    s = sig(q1 - q2)
+    A = ph.PHSystem(
+        "cut", (q1, q2), sp.Max(q1, q2), J=[[0, -s], [s, 0]], ports={"c": [[0], [0]]}, params=(c,)
+    )
+    assert ph.verify(A).status is Status.INCONCLUSIVE
+    q, pp = sp.symbols("q p", real=True)
+    m = sp.Symbol("m", positive=True)
+    V = sp.Function("V", real=True)
+    mass = ph.PHSystem(
+        "mass", (q, pp), pp**2 / (2 * m) + V(q), [[0, 1], [-1, 0]], ports={"f": [[0], [1]]}, params=(m,)
+    )
+    assert ph.verify(mass).status is Status.PROVED
