@@ -92,10 +92,10 @@ def _residual(elog: np.ndarray) -> np.ndarray:
 
 @needs_cc
 def test_user_network_at_1000_nodes_dg_energy_balance_at_round_off(tmp_path):
-    # the done-when of issue 13 was declare + verify + generate + compile in under 10 s (about
-    # 4 s on this machine unloaded); a timed test is no speed measurement, and beside another job
-    # the compile alone took 13.7 s here (session 16), so this guards against a gross regression
-    # only (a compile per node, a proof per element), with the same C for 10 nodes checked below
+    # the done-when of issue 13 was declare + verify + generate + compile in under 10 s; a timed
+    # test is no speed measurement, and beside another job this took 13.7-14.7 s here (session 16,
+    # verify 0.2 s of it), so this guards against a gross regression only (a compile per node, a
+    # proof per element), with the same C for 10 nodes checked below
     start = time.perf_counter()
     big = _star(1000)
     assert ph.verify(big).status is P
