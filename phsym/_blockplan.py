@@ -375,17 +375,21 @@ class _Layout:
     ekey: np.ndarray  # k * nv + npos per entry (ascending)
 
     def lookup(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """The offset of the block of positions (a, b) in the factor values, -1 where it is not
-        stored: a diagonal block, (k, neighbour) of k = a < b, or (neighbour, k) of k = b < a."""
-        nv = self.doff.size
-        a, b = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
-        out = np.full(a.shape, -1, dtype=np.int64)
-        if self.ekey.size:
-            key = np.minimum(a, b) * nv + np.maximum(a, b)
-            at = np.minimum(np.searchsorted(self.ekey, key), self.ekey.size - 1)
-            found = self.ekey[at] == key
-            out = np.where(found, np.where(a < b, self.uoff[at], self.loff[at]), -1)
-        return np.where(a == b, self.doff[a], out)
+        """The offset of the block of positions (a, b) in the factor values (:func:`_lookup`)."""
+        return _lookup(self.doff, self.loff, self.uoff, self.ekey, a, b)
+
+
+def _lookup(doff, loff, uoff, ekey, a, b) -> np.ndarray:
+    """The offset of the block of positions (a, b) in the factor values, -1 where it is not
+    stored: a diagonal block, (k, neighbour) of k = a < b, or (neighbour, k) of k = b < a."""
+    nv = doff.size
+    a, b = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
+    out = np.full(a.shape, -1, dtype=np.int64)
+    if ekey.size:
+        key = np.minimum(a, b) * nv + np.maximum(a, b)
+        at = np.minimum(np.searchsorted(ekey, key), ekey.size - 1)
+        out = np.where(ekey[at] == key, np.where(a < b, uoff[at], loff[at]), -1)
+    return np.where(a == b, doff[a], out)
 
 
 # nested dissection is tried where minimum degree takes more Schur updates than this per vertex
@@ -437,22 +441,6 @@ def _assemble(pos: np.ndarray, dpos: np.ndarray, later: list[list[int]], p1: int
     ekey = kpos * nv + npos
     sbase = int(doff[p2]) if p2 < nv else nfac  # the separator's factor values: [sbase, nfac)
     nside = nfac - sbase if p2 > p1 else 0
-    lay = _Layout(
-        doff,
-        nptr,
-        npos,
-        loff,
-        uoff,
-        np.zeros(0, np.int64),
-        np.zeros(0, np.int64),
-        np.zeros(0, np.int64),
-        np.zeros(0, np.int64),
-        np.zeros(0, np.int64),
-        np.zeros(0, np.int64),
-        nfac,
-        nside,
-        ekey,
-    )
     # the updates, position by position, a chunk of about _CHUNK at a time (small arrays that
     # stay in cache: fresh large ones cost page faults), written into the plan's own arrays
     cnt = m * m
@@ -469,7 +457,7 @@ def _assemble(pos: np.ndarray, dpos: np.ndarray, later: list[list[int]], p1: int
         ia = np.repeat(q, run)
         ib = np.arange(ia.size, dtype=np.int64) - np.repeat(np.cumsum(run) - run - nptr[kpos[q]], run)
         kk = kpos[ia]
-        t = lay.lookup(npos[ia], npos[ib])
+        t = _lookup(doff, loff, uoff, ekey, npos[ia], npos[ib])
         keep = t >= 0
         if not keep.all():  # an incomplete plan: the blocks it does not keep
             kk, ia, ib, t = kk[keep], ia[keep], ib[keep], t[keep]
